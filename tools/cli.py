@@ -1,0 +1,65 @@
+"""``abs-bench``: one console command with subcommands, in the manner of ``cantools``.
+
+Each subcommand lives in its own module ``abs_bench.cmd_<name>`` exposing
+``add_subparser(subparsers)``, which registers the parser and sets ``func`` to a
+``_do_<name>(args) -> int`` function. Errors the user can act on are raised as
+:class:`~abs_bench.errors.BenchError` (or another project error root) and printed as one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from abs_bench.errors import BenchError
+
+# Order is the order shown in --help.
+_SUBCOMMAND_MODULES: tuple[str, ...] = (
+)
+
+
+def _project_error_types() -> tuple[type[BaseException], ...]:
+    """The error roots of every package: these become one line on stderr, not a traceback."""
+    roots: list[type[BaseException]] = [BenchError]
+    for module_name, attr in (
+        ("abs_dbc.errors", "AbsDbcError"),
+        ("abs_plant.errors", "PlantError"),
+        ("abs_ecu.errors", "EcuError"),
+    ):
+        try:
+            roots.append(getattr(importlib.import_module(module_name), attr))
+        except (ImportError, AttributeError):
+            continue
+    return tuple(roots)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="abs-bench",
+        description="Bench for ABS firmware on a virtual CAN bus.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers.required = True
+    for module_name in _SUBCOMMAND_MODULES:
+        module = importlib.import_module(f"abs_bench.{module_name}")
+        module.add_subparser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except _project_error_types() as err:
+        print(f"abs-bench {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"abs-bench {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
