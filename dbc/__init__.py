@@ -1,1 +1,40 @@
-"""The wire contract: the DBC file and a typed codec around it (installed as ``abs_dbc``)."""
+"""The wire contract: the DBC file and a typed codec around it (installed as ``abs_dbc``).
+
+``abs_dbc.DBC_PATH`` is the DBC file itself, for ``candump vcan0 | cantools decode <path>``.
+"""
+
+from abs_dbc.codec import (
+    DBC_PATH,
+    Codec,
+    CounterMonitor,
+    MessageSpec,
+    RxFrame,
+    RxStatus,
+    SignalSpec,
+    default_codec,
+    load_database,
+)
+from abs_dbc.errors import (
+    AbsDbcError,
+    BusOpenError,
+    DatabaseError,
+    SignalValueError,
+    UnknownMessageError,
+)
+
+__all__ = [
+    "DBC_PATH",
+    "AbsDbcError",
+    "BusOpenError",
+    "Codec",
+    "CounterMonitor",
+    "DatabaseError",
+    "MessageSpec",
+    "RxFrame",
+    "RxStatus",
+    "SignalSpec",
+    "SignalValueError",
+    "UnknownMessageError",
+    "default_codec",
+    "load_database",
+]

@@ -1,0 +1,453 @@
+"""Typed encode/decode of the bench's frames, with strict ranges and AUTOSAR E2E profile 2.
+
+The DBC file beside this module is the only place where IDs, layouts, scaling, ranges and cycle
+times live; everything here is derived from it through cantools when the database is loaded.
+Three messages are end-to-end protected (their ``E2EProfile`` attribute is ``P02``): byte 0 is
+a CRC8 over the rest of the payload and the data ID that the DBC's ``E2EDataIDList`` gives for
+the frame's 4-bit alive counter (low nibble of byte 1), as AUTOSAR profile 2 does. CRCs are
+computed and checked with cantools' own helpers.
+
+Two views of every signal are offered: physical (floats in the DBC's units, ``scaling=True``)
+for the plant and the tools, and raw (the integers on the wire, ``scaling=False``) for the
+firmware, which works on integers only.
+
+Decoding never raises on bad input from the bus: a wrong length, an unknown ID, a bad CRC or a
+value outside the DBC's range gives an :class:`RxFrame` whose :class:`RxStatus` says so.
+Counter supervision needs memory and lives in :class:`CounterMonitor`.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+
+import bitstruct
+import cantools
+from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
+from cantools.database.can import Database, Message
+
+from abs_dbc.errors import DatabaseError, SignalValueError, UnknownMessageError
+
+#: The contract, shipped inside the package so installed tools find it.
+DBC_PATH = Path(__file__).with_name("abs_bench.dbc")
+
+E2E_PROFILE_2 = "P02"
+COUNTER_MODULO = 16
+
+
+class RxStatus(enum.Enum):
+    """Outcome of receiving one frame; everything but OK means the content must not be used."""
+
+    OK = "ok"
+    UNKNOWN_ID = "unknown id"
+    WRONG_LENGTH = "wrong length"
+    CRC_ERROR = "crc error"
+    OUT_OF_RANGE = "out of range"
+    COUNTER_REPEATED = "counter repeated"
+    COUNTER_JUMP = "counter jump"
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    """One signal as the DBC defines it.
+
+    Attributes
+    ----------
+    name : str
+    start_bit, length : int
+        DBC start bit and length [bit].
+    scale, offset : float
+        physical = raw · scale + offset.
+    minimum, maximum : float
+        Physical range [unit].
+    raw_minimum, raw_maximum : int
+        The same range on the wire.
+    unit : str
+    is_signed : bool
+    """
+
+    name: str
+    start_bit: int
+    length: int
+    scale: float
+    offset: float
+    minimum: float
+    maximum: float
+    raw_minimum: int
+    raw_maximum: int
+    unit: str
+    is_signed: bool
+
+    def describe_range(self, scaling: bool) -> str:
+        if scaling:
+            unit = f" {self.unit}" if self.unit else ""
+            return f"{self.minimum:g}..{self.maximum:g}{unit}"
+        return f"{self.raw_minimum}..{self.raw_maximum} (raw)"
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    """One message as the DBC defines it, with its E2E settings."""
+
+    name: str
+    frame_id: int
+    length: int
+    cycle_time_ms: int | None
+    senders: tuple[str, ...]
+    signals: Mapping[str, SignalSpec]
+    e2e_data_ids: tuple[int, ...] | None
+    crc_signal: str | None
+    counter_signal: str | None
+
+    @property
+    def is_e2e_protected(self) -> bool:
+        return self.e2e_data_ids is not None
+
+    @property
+    def payload_signals(self) -> tuple[str, ...]:
+        """Signals a sender fills in: all but the CRC, which the codec computes."""
+        return tuple(name for name in self.signals if name != self.crc_signal)
+
+
+@dataclass(frozen=True)
+class RxFrame:
+    """A received frame after length, E2E CRC and range checks.
+
+    ``signals`` is empty unless the status is OK or OUT_OF_RANGE (then it holds the decoded
+    values, so a diagnostic can show them); ``counter`` is set for E2E frames whose CRC
+    matched.
+    """
+
+    status: RxStatus
+    frame_id: int
+    name: str | None
+    signals: Mapping[str, float | int]
+    counter: int | None = None
+    detail: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RxStatus.OK
+
+
+_EMPTY: Mapping[str, float | int] = MappingProxyType({})
+
+
+@functools.cache
+def load_database(path: Path = DBC_PATH) -> Database:
+    """Load a DBC file once per process (cantools parsing takes milliseconds).
+
+    Raises
+    ------
+    DatabaseError
+        If the file is missing or cantools cannot parse it.
+    """
+    try:
+        db = cantools.database.load_file(str(path), strict=True)
+    except (OSError, cantools.database.errors.Error) as err:
+        raise DatabaseError(f"Cannot load the DBC file {path}: {err}") from err
+    if not isinstance(db, Database):
+        raise DatabaseError(f"Expected a CAN database in {path}, but got {type(db).__name__}.")
+    return db
+
+
+def _attribute(message: Message, name: str) -> str | int | float | None:
+    attributes = message.dbc.attributes if message.dbc is not None else {}
+    attribute = attributes.get(name)
+    return None if attribute is None else attribute.value
+
+
+def _parse_data_ids(message: Message, text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(item.strip(), 0) for item in text.split(","))
+    except ValueError as err:
+        raise DatabaseError(
+            f'Expected E2EDataIDList of message "{message.name}" to be 16 comma-separated '
+            f"integers, but got {text!r}."
+        ) from err
+    if len(ids) != COUNTER_MODULO or not all(0 <= i <= 0xFF for i in ids):
+        raise DatabaseError(
+            f'Expected E2EDataIDList of message "{message.name}" to hold 16 data IDs within '
+            f"0..255, but got {text!r}."
+        )
+    return ids
+
+
+def _signal_spec(message: Message, signal: cantools.database.can.Signal) -> SignalSpec:
+    if signal.minimum is None or signal.maximum is None:
+        raise DatabaseError(
+            f'Expected signal "{signal.name}" in message "{message.name}" to have a range.'
+        )
+    raw_min = int(signal.conversion.numeric_scaled_to_raw(signal.minimum))
+    raw_max = int(signal.conversion.numeric_scaled_to_raw(signal.maximum))
+    field_min = -(1 << (signal.length - 1)) if signal.is_signed else 0
+    field_max = (1 << (signal.length - 1)) - 1 if signal.is_signed else (1 << signal.length) - 1
+    if raw_min < field_min or raw_max > field_max:
+        raise DatabaseError(
+            f'Expected the range of signal "{signal.name}" in message "{message.name}" to fit '
+            f"its {signal.length}-bit field, but raw {raw_min}..{raw_max} does not."
+        )
+    return SignalSpec(
+        name=signal.name,
+        start_bit=signal.start,
+        length=signal.length,
+        scale=float(signal.scale),
+        offset=float(signal.offset),
+        minimum=float(signal.minimum),
+        maximum=float(signal.maximum),
+        raw_minimum=raw_min,
+        raw_maximum=raw_max,
+        unit=signal.unit or "",
+        is_signed=signal.is_signed,
+    )
+
+
+def _message_spec(message: Message) -> MessageSpec:
+    signals = {s.name: _signal_spec(message, s) for s in message.signals}
+    cycle = message.cycle_time
+    profile = _attribute(message, "E2EProfile")
+    data_ids: tuple[int, ...] | None = None
+    crc_signal = counter_signal = None
+    if profile == E2E_PROFILE_2:
+        data_ids = _parse_data_ids(message, str(_attribute(message, "E2EDataIDList") or ""))
+        crc_signal, counter_signal = f"{message.name}_CRC", f"{message.name}_Counter"
+        crc, counter = signals.get(crc_signal), signals.get(counter_signal)
+        # Profile 2 fixes the layout: CRC in byte 0, counter in the low nibble of byte 1.
+        if crc is None or (crc.start_bit, crc.length) != (0, 8):
+            raise DatabaseError(f'Expected signal "{crc_signal}" at bits 0..7 of "{message.name}".')
+        if counter is None or (counter.start_bit, counter.length) != (8, 4):
+            raise DatabaseError(
+                f'Expected signal "{counter_signal}" at bits 8..11 of "{message.name}".'
+            )
+    elif profile:
+        raise DatabaseError(
+            f'Expected E2EProfile of message "{message.name}" to be "{E2E_PROFILE_2}" or empty, '
+            f"but got {profile!r}."
+        )
+    return MessageSpec(
+        name=message.name,
+        frame_id=message.frame_id,
+        length=message.length,
+        cycle_time_ms=int(cycle) if cycle else None,
+        senders=tuple(message.senders),
+        signals=MappingProxyType(signals),
+        e2e_data_ids=data_ids,
+        crc_signal=crc_signal,
+        counter_signal=counter_signal,
+    )
+
+
+class Codec:
+    """Encoder and decoder for every message of the DBC.
+
+    Parameters
+    ----------
+    path : Path
+        The DBC file; the bench's own by default.
+    """
+
+    def __init__(self, path: Path = DBC_PATH) -> None:
+        self.database = load_database(path)
+        self._messages = {m.name: m for m in self.database.messages}
+        self._by_id = {m.frame_id: m for m in self.database.messages}
+        self._specs = {m.name: _message_spec(m) for m in self.database.messages}
+
+    # -- the contract, derived -------------------------------------------------------------
+
+    @property
+    def message_names(self) -> tuple[str, ...]:
+        return tuple(self._specs)
+
+    def spec(self, name: str) -> MessageSpec:
+        """The message called ``name``; raises :class:`UnknownMessageError` if there is none."""
+        try:
+            return self._specs[name]
+        except KeyError:
+            raise UnknownMessageError(
+                f'Expected a message of the DBC ({", ".join(self._specs)}), but got "{name}".'
+            ) from None
+
+    def spec_by_id(self, frame_id: int) -> MessageSpec | None:
+        message = self._by_id.get(frame_id)
+        return None if message is None else self._specs[message.name]
+
+    def frame_id(self, name: str) -> int:
+        return self.spec(name).frame_id
+
+    # -- encoding --------------------------------------------------------------------------
+
+    def encode(
+        self, name: str, signals: Mapping[str, float | int], *, scaling: bool = True
+    ) -> bytes:
+        """Encode one frame, computing the E2E CRC where the message is protected.
+
+        Parameters
+        ----------
+        name : str
+            Message name.
+        signals : mapping
+            Every signal of the message but the CRC (E2E messages need their counter), as
+            physical values (``scaling=True``) or raw integers (``scaling=False``).
+
+        Raises
+        ------
+        SignalValueError
+            A signal is missing, unknown, not finite, or outside its DBC range, e.g.
+            ``Expected signal "VehicleSpeed" in message "WheelSpeed" within 0..100 m/s, but got
+            700.0.``
+        """
+        spec = self.spec(name)
+        expected = spec.payload_signals
+        missing = [s for s in expected if s not in signals]
+        unknown = [s for s in signals if s not in spec.signals or s == spec.crc_signal]
+        if missing or unknown:
+            parts = []
+            if missing:
+                parts.append(f"missing {', '.join(missing)}")
+            if unknown:
+                parts.append(f"unknown {', '.join(unknown)}")
+            raise SignalValueError(
+                f'Expected signals {", ".join(expected)} in message "{name}", but got '
+                f"{'; '.join(parts)}."
+            )
+        for signal_name in expected:
+            self._check_value(spec, spec.signals[signal_name], signals[signal_name], scaling)
+        data: dict[str, float | int] = dict(signals)
+        if spec.crc_signal is not None:
+            data[spec.crc_signal] = 0
+        try:
+            payload = self._messages[name].encode(
+                data, scaling=scaling, padding=False, strict=False
+            )
+        except (cantools.database.EncodeError, bitstruct.Error, OverflowError) as err:
+            raise SignalValueError(f'Cannot encode message "{name}": {err}') from err
+        if spec.e2e_data_ids is None:
+            return bytes(payload)
+        counter = payload[1] & 0x0F
+        protected = apply_profile2_crc(payload, spec.e2e_data_ids[counter])
+        assert protected is not None  # profile 2 applies to every payload of 2 bytes or more
+        return bytes(protected)
+
+    @staticmethod
+    def _check_value(
+        spec: MessageSpec, signal: SignalSpec, value: float | int, scaling: bool
+    ) -> None:
+        where = f'signal "{signal.name}" in message "{spec.name}"'
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise SignalValueError(f"Expected a number for {where}, but got {value!r}.")
+        if not scaling:
+            if not isinstance(value, int):
+                raise SignalValueError(f"Expected a raw integer for {where}, but got {value!r}.")
+            if not signal.raw_minimum <= value <= signal.raw_maximum:
+                raise SignalValueError(
+                    f"Expected {where} within {signal.describe_range(False)}, but got {value!r}."
+                )
+        else:
+            if not math.isfinite(value):
+                raise SignalValueError(f"Expected a finite value for {where}, but got {value!r}.")
+            # Half a step of tolerance: a value that rounds onto the range's end is in range.
+            half_step = 0.5 * abs(signal.scale)
+            if not signal.minimum - half_step < value < signal.maximum + half_step:
+                raise SignalValueError(
+                    f"Expected {where} within {signal.describe_range(True)}, but got {value!r}."
+                )
+
+    # -- decoding --------------------------------------------------------------------------
+
+    def decode(self, frame_id: int, data: bytes | bytearray, *, scaling: bool = True) -> RxFrame:
+        """Check and decode one received frame; never raises for bad bus input.
+
+        The checks run in the order a receiver needs them: known ID, length, E2E CRC, range.
+        """
+        message = self._by_id.get(frame_id)
+        if message is None:
+            return RxFrame(RxStatus.UNKNOWN_ID, frame_id, None, _EMPTY, detail=f"id 0x{frame_id:X}")
+        spec = self._specs[message.name]
+        if len(data) != spec.length:
+            return RxFrame(
+                RxStatus.WRONG_LENGTH,
+                frame_id,
+                spec.name,
+                _EMPTY,
+                detail=f"expected {spec.length} bytes, got {len(data)}",
+            )
+        counter: int | None = None
+        if spec.e2e_data_ids is not None:
+            counter = data[1] & 0x0F
+            if not check_profile2_crc(bytes(data), spec.e2e_data_ids[counter]):
+                return RxFrame(
+                    RxStatus.CRC_ERROR, frame_id, spec.name, _EMPTY, detail=f"crc 0x{data[0]:02X}"
+                )
+        values = message.decode(bytes(data), scaling=scaling, decode_choices=False)
+        assert isinstance(values, dict)  # a plain (non-container) message decodes to a dict
+        signals: dict[str, float | int] = {
+            k: v for k, v in values.items() if isinstance(v, int | float)
+        }
+        for signal_name, value in signals.items():
+            signal = spec.signals[signal_name]
+            raw = value if not scaling else None
+            if raw is not None:
+                in_range = signal.raw_minimum <= raw <= signal.raw_maximum
+            else:
+                half_step = 0.5 * abs(signal.scale)
+                in_range = signal.minimum - half_step < value < signal.maximum + half_step
+            if not in_range:
+                return RxFrame(
+                    RxStatus.OUT_OF_RANGE,
+                    frame_id,
+                    spec.name,
+                    MappingProxyType(signals),
+                    counter,
+                    detail=(
+                        f'expected signal "{signal_name}" within '
+                        f"{signal.describe_range(scaling)}, got {value!r}"
+                    ),
+                )
+        return RxFrame(RxStatus.OK, frame_id, spec.name, MappingProxyType(signals), counter)
+
+
+class CounterMonitor:
+    """Supervises the alive counter of one E2E-protected message stream.
+
+    The first frame is accepted as is; after that the counter must advance by 1 to
+    ``max_delta`` (mod 16). 0 is a repeated frame; a larger step means frames were lost.
+    A rejected counter still becomes the reference, so one lost frame gives one error, not a
+    run of them.
+
+    Parameters
+    ----------
+    max_delta : int within [1, 15]
+        Largest accepted counter step (AUTOSAR's MaxDeltaCounter).
+    """
+
+    def __init__(self, max_delta: int = 1) -> None:
+        if not 1 <= max_delta < COUNTER_MODULO:
+            raise ValueError(f"Expected max_delta within 1..15, but got {max_delta}.")
+        self.max_delta = max_delta
+        self._last: int | None = None
+
+    def reset(self) -> None:
+        """Forget the reference, e.g. after a timeout: the next counter is accepted as is."""
+        self._last = None
+
+    def check(self, counter: int) -> RxStatus:
+        last, self._last = self._last, counter
+        if last is None:
+            return RxStatus.OK
+        delta = (counter - last) % COUNTER_MODULO
+        if delta == 0:
+            return RxStatus.COUNTER_REPEATED
+        if delta > self.max_delta:
+            return RxStatus.COUNTER_JUMP
+        return RxStatus.OK
+
+
+@functools.cache
+def default_codec() -> Codec:
+    """The bench's codec, built once per process."""
+    return Codec()
