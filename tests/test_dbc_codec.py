@@ -1,4 +1,4 @@
-"""The wire contract: the DBC round-trips, every range is enforced, E2E is right, decode never crashes."""
+"""The wire contract: DBC round trip, ranges enforced, E2E right, decode never crashes."""
 
 from __future__ import annotations
 
@@ -10,8 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from abs_dbc import DBC_PATH, Codec, CounterMonitor, RxStatus, SignalValueError, default_codec
-from abs_dbc import names
+from abs_dbc import (
+    DBC_PATH,
+    Codec,
+    CounterMonitor,
+    RxStatus,
+    SignalValueError,
+    default_codec,
+    names,
+)
 from abs_dbc.codec import load_database
 
 WHEEL_RADIUS_M = 0.32  # Table III; the slip-resolution proof needs it
