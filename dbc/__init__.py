@@ -21,6 +21,7 @@ from abs_dbc.errors import (
     SignalValueError,
     UnknownMessageError,
 )
+from abs_dbc.frame import Frame
 
 __all__ = [
     "DBC_PATH",
@@ -29,6 +30,7 @@ __all__ = [
     "Codec",
     "CounterMonitor",
     "DatabaseError",
+    "Frame",
     "MessageSpec",
     "RxFrame",
     "RxStatus",
