@@ -1,0 +1,279 @@
+"""The plant's side of the bus protocol, without any I/O: frames out, frames in, one tick at a time.
+
+:class:`PlantApp` wraps :class:`~abs_plant.quarter_car.QuarterCarPlant` with the DBC contract.
+The process (:mod:`abs_plant.node`) moves its frames over a real bus; the in-process runner
+hands them to the ECU application directly. Both see the same bytes, so a lockstep run over the
+bus reproduces an in-process run bit for bit.
+
+Protocol of tick k (t_k = k · control tick)::
+
+    frames = app.tick_frames()     # DriverBrakeDemand (every pedal cycle), WheelSpeed,
+                                   # PlantTruth* (every truth cycle), in that order
+    ... deliver them, and feed everything the ECU sends to app.on_frame(frame) ...
+    app.command_received()         # True once the BrakeTorqueCmd answering tick k arrived
+    app.advance()                  # integrate [t_k, t_k+1) with that command
+
+A command answers tick k when its E2E counter equals tick k's WheelSpeed counter. A command that
+fails its checks (length, CRC, range) is counted as invalid; one with another counter is late
+(it answers an earlier tick) and counted as such. When tick k's command is missing the plant
+holds the last valid command and counts the miss: the world does not stop because the ECU
+misbehaves.
+
+Cycle times come from the DBC (``GenMsgCycleTime``) and are converted to whole control ticks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abs_dbc import Codec, Frame, RxStatus, default_codec
+from abs_dbc import names as n
+from abs_plant.errors import ScenarioError
+from abs_plant.quarter_car import EndReason, QuarterCarPlant
+from abs_plant.scenario import Scenario
+from abs_plant.summary import summarize
+from abs_plant.trace import TraceRecorder
+
+#: Surface registry names → the DBC's ``Surface`` value table (1-based; 0 is UNKNOWN there).
+_SURFACE_CODES = {"dry_asphalt": 1, "wet_asphalt": 2, "cobblestone": 3, "snow": 4}
+
+_RUN_STATE = {None: 0, EndReason.STOPPED: 1, EndReason.END_TIME: 2}
+RUN_STATE_ABORTED = 3
+
+
+@dataclass
+class CommandStats:
+    """What the plant saw of the ECU's commands over a run."""
+
+    received: int = 0
+    invalid: int = 0
+    late: int = 0
+    missed: int = 0
+
+
+def cycle_in_ticks(codec: Codec, message: str, control_tick_s: float) -> int:
+    """A message's DBC cycle time in whole control ticks (at least 1).
+
+    Raises
+    ------
+    ScenarioError
+        If the cycle time is not a whole number of control ticks.
+    """
+    cycle_ms = codec.spec(message).cycle_time_ms
+    if cycle_ms is None:
+        raise ScenarioError(f'Expected message "{message}" to have a cycle time in the DBC')
+    ticks = cycle_ms / (control_tick_s * 1000.0)
+    whole = max(1, round(ticks))
+    if abs(ticks - whole) > 1e-9 * whole and ticks > 1:
+        raise ScenarioError(
+            f"Expected a control tick that divides the {cycle_ms} ms cycle of {message}, "
+            f"but got {control_tick_s * 1000.0:g} ms"
+        )
+    return whole
+
+
+class PlantApp:
+    """The plant node's logic: a quarter-car run spoken in DBC frames.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    codec : Codec, optional
+        The bench's codec by default.
+    """
+
+    def __init__(self, scenario: Scenario, codec: Codec | None = None) -> None:
+        self.codec = codec or default_codec()
+        self.scenario = scenario
+        self._check_scenario_fits_the_wire(scenario)
+        self.plant = QuarterCarPlant(scenario)
+        self.recorder = TraceRecorder()
+        self.stats = CommandStats()
+        tick_s = scenario.control_tick_s
+        self._pedal_every = cycle_in_ticks(self.codec, n.DriverBrakeDemand.MESSAGE, tick_s)
+        self._truth_every = cycle_in_ticks(self.codec, n.PlantTruthKinematics.MESSAGE, tick_s)
+        self._cmd_id = self.codec.frame_id(n.BrakeTorqueCmd.MESSAGE)
+        self._ws_counter = 0
+        self._pedal_counter = 0
+        self._cmd_nm_for_tick: float | None = None
+        self._last_valid_cmd_nm = 0.0
+        self._aborted = False
+        self._previous_v_m_s: float | None = None
+
+    def _check_scenario_fits_the_wire(self, scenario: Scenario) -> None:
+        speed = self.codec.spec(n.WheelSpeed.MESSAGE).signals[n.WheelSpeed.VEHICLE_SPEED]
+        if not speed.minimum <= scenario.initial_speed_m_s <= speed.maximum:
+            raise ScenarioError(
+                f"Expected initial_speed_m_s within {speed.describe_range(True)} (the DBC's "
+                f"VehicleSpeed), but got {scenario.initial_speed_m_s!r}"
+            )
+
+    # ----- state -------------------------------------------------------------------------
+
+    @property
+    def tick(self) -> int:
+        return self.plant.tick
+
+    @property
+    def finished(self) -> EndReason | None:
+        return self.plant.finished
+
+    @property
+    def wheel_speed_counter(self) -> int:
+        """E2E counter of this tick's WheelSpeed frame, which the answering command carries."""
+        return self._ws_counter
+
+    def command_received(self) -> bool:
+        """Whether the command answering this tick has arrived (lockstep waits for it)."""
+        return self._cmd_nm_for_tick is not None
+
+    # ----- frames out --------------------------------------------------------------------
+
+    def tick_frames(self) -> list[Frame]:
+        """The frames the plant sends at the start of this tick, in sending order."""
+        k = self.plant.tick
+        frames: list[Frame] = []
+        if k % self._pedal_every == 0:
+            frames.append(self._pedal_frame())
+        measurement = self.plant.measure()
+        frames.append(
+            self._encode(
+                n.WheelSpeed.MESSAGE,
+                {
+                    n.WheelSpeed.COUNTER: self._ws_counter,
+                    n.WheelSpeed.WHEEL_ANGULAR_SPEED: measurement.wheel_speed_rad_s,
+                    n.WheelSpeed.VEHICLE_SPEED: measurement.vehicle_speed_m_s,
+                },
+            )
+        )
+        if k % self._truth_every == 0:
+            frames.extend(self.truth_frames())
+        return frames
+
+    def _pedal_frame(self) -> Frame:
+        demand = self.plant.pedal_demand_nm()
+        frame = self._encode(
+            n.DriverBrakeDemand.MESSAGE,
+            {
+                n.DriverBrakeDemand.COUNTER: self._pedal_counter,
+                n.DriverBrakeDemand.PEDAL_APPLIED: 1 if demand > 0.0 else 0,
+                n.DriverBrakeDemand.PEDAL_TORQUE_DEMAND: demand,
+            },
+        )
+        self._pedal_counter = (self._pedal_counter + 1) % 16
+        return frame
+
+    def truth_frames(self) -> list[Frame]:
+        """PlantTruthKinematics and PlantTruthTyre for the current tick."""
+        state = self.plant.state
+        run_state = RUN_STATE_ABORTED if self._aborted else _RUN_STATE[self.plant.finished]
+        # Deceleration over the last tick (0 on the first tick).
+        decel = 0.0
+        if self._previous_v_m_s is not None:
+            decel = (self._previous_v_m_s - state.vehicle_speed_m_s) / self.scenario.control_tick_s
+        decel_spec = self.codec.spec(n.PlantTruthTyre.MESSAGE).signals[
+            n.PlantTruthTyre.VEHICLE_DECEL
+        ]
+        decel = min(max(decel, decel_spec.minimum), decel_spec.maximum)
+        return [
+            self._encode(
+                n.PlantTruthKinematics.MESSAGE,
+                {
+                    n.PlantTruthKinematics.SIM_TIME: state.t_s,
+                    n.PlantTruthKinematics.DISTANCE: state.distance_m,
+                    n.PlantTruthKinematics.SURFACE: _SURFACE_CODES[state.surface_name],
+                    n.PlantTruthKinematics.RUN_STATE: run_state,
+                },
+            ),
+            self._encode(
+                n.PlantTruthTyre.MESSAGE,
+                {
+                    n.PlantTruthTyre.TRUE_SLIP: state.slip,
+                    n.PlantTruthTyre.APPLIED_TORQUE: state.applied_torque_nm,
+                    n.PlantTruthTyre.FRICTION: state.friction,
+                    n.PlantTruthTyre.VEHICLE_DECEL: decel,
+                },
+            ),
+        ]
+
+    def _encode(self, message: str, signals: dict[str, float | int]) -> Frame:
+        return Frame(self.codec.frame_id(message), self.codec.encode(message, signals))
+
+    # ----- frames in ---------------------------------------------------------------------
+
+    def on_frame(self, frame: Frame) -> None:
+        """Take one frame from the bus; only BrakeTorqueCmd concerns the physics."""
+        if frame.arbitration_id != self._cmd_id:
+            return
+        rx = self.codec.decode(frame.arbitration_id, frame.data)
+        if rx.status is not RxStatus.OK:
+            self.stats.invalid += 1
+            return
+        if rx.counter != self._ws_counter or self._cmd_nm_for_tick is not None:
+            # An answer to an earlier tick, or a second answer to this one.
+            self.stats.late += 1
+            return
+        self.stats.received += 1
+        torque = float(rx.signals[n.BrakeTorqueCmd.TORQUE_REQUEST])
+        self._cmd_nm_for_tick = torque
+        self._last_valid_cmd_nm = torque
+
+    def inject_command(self, torque_nm: float) -> None:
+        """Open loop: use ``torque_nm`` as this tick's command, as if the ECU had sent it."""
+        self.stats.received += 1
+        self._cmd_nm_for_tick = torque_nm
+        self._last_valid_cmd_nm = torque_nm
+
+    # ----- advancing ---------------------------------------------------------------------
+
+    def command_for_tick(self) -> float:
+        """The torque this tick is integrated with: its own command, else the last valid one."""
+        if self._cmd_nm_for_tick is None:
+            return self._last_valid_cmd_nm
+        return self._cmd_nm_for_tick
+
+    def advance(self) -> None:
+        """Integrate this tick with its command (counting a miss if it has none)."""
+        if self._cmd_nm_for_tick is None:
+            self.stats.missed += 1
+        command = self.command_for_tick()
+        plant = self.plant
+        self.recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm(), command)
+        self._previous_v_m_s = plant.state.vehicle_speed_m_s
+        plant.step(command)
+        self._cmd_nm_for_tick = None
+        self._ws_counter = (self._ws_counter + 1) % 16
+        if plant.finished is not None:
+            self.recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm())
+
+    def abort(self) -> list[Frame]:
+        """End the run early (SIGINT/SIGTERM, ECU lost): record the state, say so on the bus."""
+        self._aborted = True
+        self.recorder.record(self.plant.state, self.plant.measure(), self.plant.pedal_demand_nm())
+        return self.truth_frames()
+
+    def final_frames(self) -> list[Frame]:
+        """Truth frames that tell the bus the run has ended, and why."""
+        return self.truth_frames()
+
+    # ----- results -----------------------------------------------------------------------
+
+    def trace(self) -> NDArray[np.void]:
+        return self.recorder.to_array()
+
+    def summary(self) -> dict[str, Any]:
+        end_reason = None if self._aborted else self.plant.finished
+        summary = summarize(
+            self.trace(),
+            end_reason,
+            self.scenario.stop_speed_m_s,
+            missed_commands=self.stats.missed,
+            invalid_commands=self.stats.invalid,
+        )
+        summary["late_commands"] = self.stats.late
+        summary["received_commands"] = self.stats.received
+        return summary

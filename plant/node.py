@@ -1,0 +1,270 @@
+"""``abs-plant``: the quarter-car as a process on a CAN bus.
+
+Three modes:
+
+* ``lockstep`` (default): simulated time waits for the ECU. Tick k's frames go out, the plant
+  waits up to ``--reply-timeout-ms`` of wall time for the BrakeTorqueCmd carrying tick k's
+  counter, then integrates. Runs as fast as the bus allows and reproduces an in-process run
+  bit for bit.
+* ``realtime``: ticks on the wall clock. The command that arrived before the tick boundary is
+  used; ticks without one are deadline misses. Tick jitter (send time minus the ideal boundary)
+  is measured and reported as p50/p99/max.
+* ``open-loop``: no ECU; the torque comes from ``--torque-nm`` or a ``--torque-profile`` of
+  breakpoints, for physics checks. Frames still go out, so the bus shows the run.
+
+At the end (or on SIGINT/SIGTERM, with what was recorded so far) the trace and the summary are
+written, and one line of summary goes to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import can
+import numpy as np
+
+from abs_dbc import AbsDbcError, Frame
+from abs_dbc.bus import add_bus_arguments, open_bus_from_args
+from abs_plant.app import PlantApp
+from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.driver import PedalProfile
+from abs_plant.errors import PlantError
+from abs_plant.summary import write_summary_json
+from abs_plant.trace import write_trace_csv, write_trace_npz
+
+#: Lockstep: consecutive unanswered ticks after which the ECU is taken to be gone.
+DEFAULT_MAX_CONSECUTIVE_MISSES = 50
+
+
+class _Stop:
+    """Set by SIGINT/SIGTERM; the loops poll it, so a signal ends the run between ticks."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.signal_name = ""
+
+    def is_set(self) -> bool:
+        # A method, not the attribute, in loop conditions: the flag changes behind the code's
+        # back (in a signal handler), which a type checker's narrowing cannot know.
+        return self.requested
+
+    def __call__(self, signum: int, _frame: FrameType | None) -> None:
+        self.requested = True
+        self.signal_name = signal.Signals(signum).name
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="abs-plant", description="The braking quarter-car as a process on a CAN bus."
+    )
+    parser.add_argument(
+        "--mode", choices=("lockstep", "realtime", "open-loop"), default="lockstep"
+    )
+    parser.add_argument(
+        "--reply-timeout-ms",
+        type=float,
+        default=200.0,
+        help="lockstep: wall time to wait for each tick's command (default 200)",
+    )
+    parser.add_argument(
+        "--max-consecutive-misses",
+        type=int,
+        default=DEFAULT_MAX_CONSECUTIVE_MISSES,
+        help="lockstep: give up after this many unanswered ticks in a row (default 50)",
+    )
+    parser.add_argument(
+        "--ecu-wait-s",
+        type=float,
+        default=10.0,
+        help="lockstep/realtime: wall time to wait for the ECU's first frame before tick 0 "
+        "(0: do not wait; default 10)",
+    )
+    parser.add_argument("--torque-nm", type=float, help="open-loop: constant command [N·m]")
+    parser.add_argument(
+        "--torque-profile",
+        metavar="PROFILE",
+        help="open-loop: command as torque_nm@time_s breakpoints, e.g. '0@0,4000@0.5'",
+    )
+    parser.add_argument("--trace", type=Path, metavar="PATH", help="trace file (.csv or .npz)")
+    parser.add_argument("--summary", type=Path, metavar="PATH", help="summary JSON file")
+    add_scenario_arguments(parser)
+    add_bus_arguments(parser)
+    return parser
+
+
+def _ecu_frame_ids(app: PlantApp) -> frozenset[int]:
+    codec = app.codec
+    return frozenset(
+        codec.frame_id(name) for name in codec.message_names if "ECU" in codec.spec(name).senders
+    )
+
+
+def _send(bus: can.BusABC, frames: Sequence[Frame]) -> None:
+    for frame in frames:
+        bus.send(frame.to_message())
+
+
+def _wait_for_ecu(bus: can.BusABC, app: PlantApp, wait_s: float, stop: _Stop) -> None:
+    """Block until the ECU shows up on the bus, so tick 0 is not sent into the void."""
+    if wait_s <= 0:
+        return
+    ecu_ids = _ecu_frame_ids(app)
+    deadline = time.monotonic() + wait_s
+    while not stop.is_set():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise PlantError(
+                f"Expected a frame from the ECU within {wait_s:g} s (is abs-ecu running on "
+                "this bus?), but none came"
+            )
+        message = bus.recv(timeout=min(remaining, 0.1))
+        if message is not None and message.arbitration_id in ecu_ids:
+            return
+
+
+def run_lockstep(
+    bus: can.BusABC, app: PlantApp, reply_timeout_s: float, max_misses: int, stop: _Stop
+) -> dict[str, Any]:
+    consecutive = 0
+    while app.finished is None and not stop.is_set():
+        _send(bus, app.tick_frames())
+        deadline = time.monotonic() + reply_timeout_s
+        while not app.command_received():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or stop.is_set():
+                break
+            message = bus.recv(timeout=min(remaining, 0.1))
+            if message is not None:
+                app.on_frame(Frame.from_message(message))
+        consecutive = 0 if app.command_received() else consecutive + 1
+        if consecutive >= max_misses:
+            raise PlantError(
+                f"Expected the ECU to answer, but {consecutive} ticks in a row went unanswered "
+                f"(reply timeout {reply_timeout_s * 1000:g} ms)"
+            )
+        if stop.is_set():
+            break
+        app.advance()
+    return {}
+
+
+def run_realtime(bus: can.BusABC, app: PlantApp, stop: _Stop) -> dict[str, Any]:
+    period = app.scenario.control_tick_s
+    jitter_s: list[float] = []
+    misses = 0
+    start = time.perf_counter()
+    while app.finished is None and not stop.is_set():
+        boundary = start + app.tick * period
+        now = time.perf_counter()
+        if now < boundary:
+            time.sleep(boundary - now)
+        jitter_s.append(time.perf_counter() - boundary)
+        _send(bus, app.tick_frames())
+        next_boundary = boundary + period
+        while True:
+            remaining = next_boundary - time.perf_counter()
+            if remaining <= 0:
+                break
+            message = bus.recv(timeout=remaining)
+            if message is not None:
+                app.on_frame(Frame.from_message(message))
+        if not app.command_received():
+            misses += 1
+        app.advance()
+    jitter_us = np.asarray(jitter_s) * 1e6
+    return {
+        "deadline_misses": misses,
+        "tick_jitter_us_p50": float(np.percentile(jitter_us, 50)) if jitter_s else None,
+        "tick_jitter_us_p99": float(np.percentile(jitter_us, 99)) if jitter_s else None,
+        "tick_jitter_us_max": float(jitter_us.max()) if jitter_s else None,
+    }
+
+
+def run_open_loop_on_bus(
+    bus: can.BusABC, app: PlantApp, profile: PedalProfile, stop: _Stop
+) -> dict[str, Any]:
+    while app.finished is None and not stop.is_set():
+        _send(bus, app.tick_frames())
+        app.inject_command(profile.demand_nm(app.plant.t_s))
+        app.advance()
+    return {}
+
+
+def _write_outputs(app: PlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
+    summary = app.summary()
+    summary.update(extra)
+    summary["mode"] = args.mode
+    summary["scenario"] = app.scenario.to_mapping()
+    if args.trace is not None:
+        trace = app.trace()
+        if args.trace.suffix == ".npz":
+            write_trace_npz(trace, args.trace)
+        else:
+            write_trace_csv(trace, args.trace)
+    if args.summary is not None:
+        write_summary_json(summary, args.summary)
+    keys = (
+        "end_reason",
+        "stopping_distance_m",
+        "final_vehicle_speed_m_s",
+        "missed_commands",
+        "invalid_commands",
+    )
+    print(json.dumps({k: summary.get(k) for k in keys}))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.mode == "open-loop" and (args.torque_nm is None) == (args.torque_profile is None):
+        parser.error("open-loop mode needs exactly one of --torque-nm and --torque-profile")
+    if args.reply_timeout_ms <= 0:
+        parser.error(f"expected --reply-timeout-ms > 0, but got {args.reply_timeout_ms:g}")
+    stop = _Stop()
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    app: PlantApp | None = None
+    extra: dict[str, Any] = {}
+    try:
+        app = PlantApp(scenario_from_args(args))
+        profile = None
+        if args.mode == "open-loop":
+            text = args.torque_profile or f"{args.torque_nm!r}@0"
+            profile = PedalProfile.parse(text)
+        with open_bus_from_args(args) as bus:
+            if profile is not None:
+                extra = run_open_loop_on_bus(bus, app, profile, stop)
+            else:
+                _wait_for_ecu(bus, app, args.ecu_wait_s, stop)
+                if args.mode == "lockstep":
+                    extra = run_lockstep(
+                        bus,
+                        app,
+                        args.reply_timeout_ms / 1000.0,
+                        args.max_consecutive_misses,
+                        stop,
+                    )
+                else:
+                    extra = run_realtime(bus, app, stop)
+            _send(bus, app.final_frames() if app.finished is not None else app.abort())
+    except (PlantError, AbsDbcError) as err:
+        print(f"abs-plant: error: {err}", file=sys.stderr)
+        if app is not None and app.tick > 0:
+            _write_outputs(app, args, extra)  # keep what was recorded
+        return 2
+    if stop.requested:
+        print(f"abs-plant: stopped by {stop.signal_name} at tick {app.tick}", file=sys.stderr)
+    _write_outputs(app, args, extra)
+    return 0 if not stop.requested else 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
