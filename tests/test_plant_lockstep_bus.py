@@ -1,0 +1,57 @@
+"""The plant process in lockstep on a real vcan0 reproduces the in-process run byte for byte.
+
+A scripted torque sender (:mod:`abs_bench.scripted_ecu`) plays the ECU in a separate OS
+process; the plant runs as ``abs-plant`` in another. The same scenario and the same script run
+in-process through :func:`abs_bench.runner.run_inprocess`; the two trace files must be equal.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from abs_bench.runner import run_inprocess
+from abs_bench.scripted_ecu import ScriptedTorqueEcu
+from abs_plant.cli_args import scenario_from_args
+from abs_plant.driver import PedalProfile
+from abs_plant.node import build_parser
+from abs_plant.trace import write_trace_csv
+
+# A torque step that locks the wheel, released to let it spin up again: exercises stick-slip.
+PROFILE = "0@0,3000@0.05,3000@0.25,500@0.3"
+PLANT_ARGS = ["--surface", "wet_asphalt,snow@4", "--end-time", "0.4"]
+
+
+@pytest.mark.bus
+def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path) -> None:
+    bus_trace = tmp_path / "bus_trace.csv"
+    summary_path = tmp_path / "summary.json"
+    sender = subprocess.Popen(
+        [sys.executable, "-m", "abs_bench.scripted_ecu", "--torque-profile", PROFILE,
+         "-i", "socketcan", "-c", "vcan0"],
+    )
+    try:
+        plant = subprocess.run(
+            [sys.executable, "-m", "abs_plant.node", *PLANT_ARGS, "--mode", "lockstep",
+             "--trace", str(bus_trace), "--summary", str(summary_path),
+             "-i", "socketcan", "-c", "vcan0"],
+            capture_output=True, text=True, timeout=120,
+        )
+    finally:
+        sender.terminate()
+        sender.wait(timeout=10)
+    assert plant.returncode == 0, plant.stderr
+    summary = json.loads(summary_path.read_text())
+    assert summary["missed_commands"] == 0 and summary["invalid_commands"] == 0
+
+    scenario = scenario_from_args(build_parser().parse_args(PLANT_ARGS))
+    ecu = ScriptedTorqueEcu(PedalProfile.parse(PROFILE), scenario.control_tick_s)
+    result = run_inprocess(scenario, ecu)
+    local_trace = tmp_path / "local_trace.csv"
+    write_trace_csv(result.trace, local_trace)
+    assert result.summary["first_lock_time_s"] is not None  # the profile does lock the wheel
+    assert bus_trace.read_bytes() == local_trace.read_bytes()
