@@ -55,3 +55,33 @@ def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path) -> None:
     write_trace_csv(result.trace, local_trace)
     assert result.summary["first_lock_time_s"] is not None  # the profile does lock the wheel
     assert bus_trace.read_bytes() == local_trace.read_bytes()
+
+
+@pytest.mark.bus
+def test_plant_process_in_realtime_reports_deadlines_and_jitter(tmp_path: Path) -> None:
+    summary_path = tmp_path / "summary.json"
+    sender = subprocess.Popen(
+        [sys.executable, "-m", "abs_bench.scripted_ecu", "--torque-profile", "1000@0",
+         "-i", "socketcan", "-c", "vcan0"],
+    )
+    try:
+        plant = subprocess.run(
+            [sys.executable, "-m", "abs_plant.node", "--mode", "realtime", "--end-time", "0.5",
+             "--summary", str(summary_path), "-i", "socketcan", "-c", "vcan0"],
+            capture_output=True, text=True, timeout=120,
+        )
+    finally:
+        sender.terminate()
+        sender.wait(timeout=10)
+    assert plant.returncode == 0, plant.stderr
+    summary = json.loads(summary_path.read_text())
+    assert summary["ticks"] == 500
+    # Every tick is either answered in time or a counted deadline miss; late answers are
+    # counted too, never applied to the wrong tick.
+    assert 0 <= summary["deadline_misses"] < summary["ticks"]
+    assert summary["missed_commands"] == summary["deadline_misses"]
+    assert summary["received_commands"] + summary["deadline_misses"] == summary["ticks"]
+    assert 0 <= summary["tick_jitter_us_p50"] <= summary["tick_jitter_us_p99"]
+    assert summary["tick_jitter_us_p99"] <= summary["tick_jitter_us_max"]
+    # 1000 N·m from t = 0 on dry asphalt: the plant really applied it (dead time + lag).
+    assert summary["steady_torque_nm"] == pytest.approx(1000.0, rel=0.01)
