@@ -1,0 +1,80 @@
+"""``abs-bench decode LOG``: turn a recorded bus log back into the run's trace, summary and plots.
+
+Reads any log python-can reads (candump ``.log``, ``.asc``, ``.blf``), decodes every frame with
+the project's codec and rebuilds the trace as :mod:`abs_bench.logs` describes: speeds, slip and
+commands every tick, the plant's truth (distance, friction, applied torque) every 10 ms. Writes
+``trace.csv``, ``summary.json`` and the figures into ``--out`` (default: ``decoded/`` beside
+the log) and prints the summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from abs_bench.errors import BenchError
+from abs_bench.logs import check_log_path, decode_log, decoded_summary, read_log
+from abs_bench.plots import write_run_figures
+from abs_bench.results import (
+    RUN_TABLE_HEADERS,
+    complete_summary,
+    peaks_for_surface_names,
+    run_table_row,
+    text_table,
+    write_json,
+)
+from abs_plant.trace import write_trace_csv
+
+
+def _do_decode(args: argparse.Namespace) -> int:
+    log_path = check_log_path(args.log)
+    if args.tick_ms is not None and args.tick_ms <= 0:
+        raise BenchError(f"Expected --tick-ms > 0, but got {args.tick_ms:g}.")
+    if args.wheel_radius <= 0:
+        raise BenchError(f"Expected --wheel-radius > 0 m, but got {args.wheel_radius:g}.")
+    out = Path(args.out) if args.out else log_path.parent / "decoded"
+    decoded = decode_log(
+        read_log(log_path),
+        wheel_radius_m=args.wheel_radius,
+        tick_s=None if args.tick_ms is None else args.tick_ms / 1000.0,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    summary = complete_summary(
+        decoded_summary(decoded, args.stop_speed), decoded.trace,
+        peaks_for_surface_names(decoded.surfaces),
+    )
+    summary["source_log"] = str(log_path)
+    summary["surfaces"] = list(decoded.surfaces)
+    write_trace_csv(decoded.trace, out / "trace.csv")
+    write_json(summary, out / "summary.json")
+    if not args.no_plots:
+        write_run_figures({log_path.name: decoded.trace}, out, title=f"decoded from {log_path}")
+    stats = decoded.stats
+    rejected = ", ".join(f"{k} {v}" for k, v in stats.rejected.items()) or "none"
+    print(f"{stats.frames} frames, {len(decoded.trace)} ticks of {stats.tick_s * 1000:g} ms, "
+          f"surfaces {', '.join(decoded.surfaces) or 'unknown'}; rejected frames: {rejected}; "
+          f"unmatched commands: {stats.unmatched_commands}")
+    print(text_table(RUN_TABLE_HEADERS, [run_table_row(log_path.name, summary)]))
+    print(f"trace, summary and plots in {out}")
+    return 0
+
+
+def add_subparser(subparsers: Any) -> None:
+    """Register ``decode`` on the ``abs-bench`` parser."""
+    parser = subparsers.add_parser(
+        "decode",
+        description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
+        help="turn a bus log back into the trace, summary and plots",
+    )
+    parser.add_argument("log", metavar="LOG", help="bus log (.log candump, .asc or .blf)")
+    parser.add_argument("--out", metavar="DIR", help="output directory (default: decoded/ "
+                        "beside the log)")
+    parser.add_argument("--tick-ms", type=float, metavar="MS",
+                        help="control tick (default: from the plant's SimTime frames)")
+    parser.add_argument("--wheel-radius", type=float, default=0.32, metavar="M",
+                        help="wheel radius r for r·ω and the slip [m] (default 0.32, Table III)")
+    parser.add_argument("--stop-speed", type=float, default=1.11, metavar="M_S",
+                        help="speed that ended the run [m/s] (default 1.11)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.set_defaults(func=_do_decode)

@@ -1,0 +1,216 @@
+"""Starting, watching and stopping the bench's node processes, leaving nothing running.
+
+Each child runs in its own session (``start_new_session=True``), so it leads a process group and
+everything it forks can be signalled at once. Stopping is the usual escalation: SIGTERM to the
+group (the nodes write what they recorded and exit), a grace period, then SIGKILL. A child that
+exits on its own with a non-zero status, or outlives its deadline, is reported by name with the
+tail of its standard error, and the others are stopped. :class:`Supervisor` is a context
+manager whose exit stops whatever is still running, also on an exception or Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import IO
+
+from abs_bench.errors import BenchError
+
+
+class ProcessFailedError(BenchError):
+    """A node exited with an error, died on a signal, or hung past its deadline."""
+
+
+@dataclass
+class Child:
+    """One supervised process.
+
+    Attributes
+    ----------
+    name : str
+        Shown in reports (``abs-ecu``, ``abs-plant``).
+    argv : list of str
+    popen : subprocess.Popen
+    stderr_path : Path
+        Where its standard error goes (kept for the report).
+    """
+
+    name: str
+    argv: list[str]
+    popen: subprocess.Popen[bytes]
+    stderr_path: Path
+    stdout_path: Path
+    _stderr: IO[bytes]
+    _stdout: IO[bytes]
+
+    @property
+    def returncode(self) -> int | None:
+        return self.popen.poll()
+
+    def stderr_tail(self, lines: int = 3) -> str:
+        """Last lines of its standard error, joined with " | " for a one-line report."""
+        try:
+            text = self.stderr_path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+        kept = [line.strip() for line in text.splitlines() if line.strip()]
+        return " | ".join(kept[-lines:])
+
+    def describe_exit(self) -> str:
+        code = self.returncode
+        if code is None:
+            return f"{self.name} is still running"
+        if code < 0:
+            try:
+                sig = signal.Signals(-code).name
+            except ValueError:
+                sig = f"signal {-code}"
+            text = f"{self.name} was killed by {sig}"
+        else:
+            text = f"{self.name} exited with status {code}"
+        tail = self.stderr_tail()
+        return f"{text}: {tail}" if tail else text
+
+
+class Supervisor:
+    """Runs node processes and guarantees they are gone when it exits.
+
+    Parameters
+    ----------
+    log_dir : path
+        Each child's standard output and error go to ``<log_dir>/<name>.stdout|stderr``.
+    grace_s : float > 0 [s]
+        Time between SIGTERM and SIGKILL when stopping.
+    """
+
+    def __init__(self, log_dir: str | Path, grace_s: float = 3.0) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.grace_s = grace_s
+        self.children: dict[str, Child] = {}
+
+    def start(
+        self, name: str, argv: Sequence[str], *, env: Mapping[str, str] | None = None,
+        cwd: str | Path | None = None,
+    ) -> Child:
+        """Start ``argv`` as a new process group; raises :class:`ProcessFailedError` if it can't."""
+        if name in self.children:
+            raise BenchError(f"Expected a new process name, but {name!r} is already running.")
+        stdout_path = self.log_dir / f"{name}.stdout"
+        stderr_path = self.log_dir / f"{name}.stderr"
+        stdout = stdout_path.open("wb")
+        stderr = stderr_path.open("wb")
+        try:
+            popen = subprocess.Popen(
+                list(argv), stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
+                start_new_session=True, env=None if env is None else dict(env), cwd=cwd,
+            )
+        except OSError as err:
+            stdout.close()
+            stderr.close()
+            raise ProcessFailedError(f"Cannot start {name} ({argv[0]}): {err.strerror}") from err
+        child = Child(name, list(argv), popen, stderr_path, stdout_path, stderr, stdout)
+        self.children[name] = child
+        return child
+
+    def check_alive(self, *names: str) -> None:
+        """Raise :class:`ProcessFailedError` if any of ``names`` (default: all) has exited."""
+        for name in names or tuple(self.children):
+            child = self.children[name]
+            if child.returncode is not None:
+                raise ProcessFailedError(f"{child.describe_exit()} before the run ended")
+
+    def wait_until(
+        self, condition: Callable[[], bool], timeout_s: float, what: str,
+        *, poll_s: float = 0.01, watch: Sequence[str] = (),
+    ) -> None:
+        """Poll ``condition`` until it holds; a watched child exiting or the timeout is an error."""
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if watch:
+                self.check_alive(*watch)
+            if time.monotonic() > deadline:
+                raise ProcessFailedError(f"Timed out after {timeout_s:g} s waiting for {what}")
+            time.sleep(poll_s)
+
+    def wait_exit(
+        self, name: str, timeout_s: float, *, watch: Sequence[str] = (),
+        tick: Callable[[], None] | None = None, poll_s: float = 0.05,
+    ) -> int:
+        """Wait for ``name`` to exit; it must do so with status 0 within ``timeout_s``.
+
+        Parameters
+        ----------
+        name : str
+        timeout_s : float [s]
+            Deadline; past it the child counts as hung and is reported.
+        watch : sequence of str
+            Other children that must stay alive meanwhile (a dying ECU ends a run early).
+        tick : callable, optional
+            Called every poll (e.g. to advance a progress bar).
+        """
+        child = self.children[name]
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                code = child.popen.wait(timeout=poll_s)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+            if tick is not None:
+                tick()
+            for other in watch:
+                if self.children[other].returncode is not None:
+                    raise ProcessFailedError(
+                        f"{self.children[other].describe_exit()} while {name} was running"
+                    )
+            if time.monotonic() > deadline:
+                raise ProcessFailedError(
+                    f"{name} did not finish within {timeout_s:g} s (hung?); stopped it"
+                )
+        if code != 0:
+            raise ProcessFailedError(child.describe_exit())
+        return code
+
+    def stop(self, name: str) -> int | None:
+        """Stop one child: SIGTERM to its group, then SIGKILL after the grace period."""
+        child = self.children[name]
+        if child.returncode is None:
+            self._signal_group(child, signal.SIGTERM)
+            try:
+                child.popen.wait(timeout=self.grace_s)
+            except subprocess.TimeoutExpired:
+                self._signal_group(child, signal.SIGKILL)
+                child.popen.wait(timeout=self.grace_s)
+        else:
+            # The leader is gone; anything it left in its group goes too.
+            self._signal_group(child, signal.SIGKILL)
+        child._stdout.close()
+        child._stderr.close()
+        return child.returncode
+
+    def stop_all(self) -> None:
+        """Stop every child, the most recently started first."""
+        for name in reversed(list(self.children)):
+            self.stop(name)
+
+    @staticmethod
+    def _signal_group(child: Child, sig: signal.Signals) -> None:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(child.popen.pid, sig)
+
+    def __enter__(self) -> Supervisor:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop_all()
