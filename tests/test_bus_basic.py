@@ -193,6 +193,7 @@ def test_candump_captures_what_python_can_sends(candump: queue.Queue[str]) -> No
         ("7FF#", 0x7FF, False, False, b""),
         ("321#R", 0x321, False, True, b""),
     ],
+    ids=["standard", "extended", "empty", "remote"],
 )
 def test_python_can_receives_what_cansend_injects(
     frame_text: str, arbitration_id: int, extended: bool, remote: bool, data: bytes
@@ -219,3 +220,67 @@ def test_round_trip_measurement_between_two_processes() -> None:
     assert 0 < stats.p50_us <= stats.p99_us <= stats.max_us
     # A loose ceiling that still catches a lost frame being waited out (the timeout is 2 s).
     assert stats.p99_us < 100_000
+
+
+# ---------------------------------------------------------------------------------------------
+# The same paths with the project's DBC frames: what the bench sends, can-utils and cantools
+# read; what can-utils injects, the project's codec decodes.
+
+_WHEEL_SPEED = {"WheelSpeed_Counter": 3, "WheelAngularSpeed": 41.5, "VehicleSpeed": 12.25}
+
+
+def test_candump_piped_through_cantools_decode_shows_project_frames(
+    candump: queue.Queue[str],
+) -> None:
+    from abs_dbc import DBC_PATH, default_codec
+    from abs_dbc.bus import open_bus
+
+    codec = default_codec()
+    frame_id = codec.frame_id("WheelSpeed")
+    data = codec.encode("WheelSpeed", _WHEEL_SPEED)
+    deadline = time.monotonic() + TIMEOUT_S
+    suffix = f"{CHANNEL} {frame_id:03X}#{data.hex().upper()}"
+    with open_bus("socketcan", CHANNEL) as bus:
+        # candump gives no sign that it is listening: send until it prints the frame.
+        while True:
+            bus.send(can.Message(arbitration_id=frame_id, is_extended_id=False, data=data))
+            try:
+                line = candump.get(timeout=0.1)
+            except queue.Empty:
+                line = ""
+            if line.endswith(suffix):
+                break
+            if time.monotonic() > deadline:
+                pytest.fail(f"candump never printed {suffix!r}")
+    decoded = subprocess.run(
+        [sys.executable, "-m", "cantools", "decode", str(DBC_PATH)],
+        input=line + "\n",
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+        check=True,
+    ).stdout
+    assert "WheelSpeed(" in decoded, decoded
+    assert "WheelAngularSpeed: 41.5 rad/s" in decoded, decoded
+    assert "VehicleSpeed: 12.25 m/s" in decoded, decoded
+
+
+def test_project_codec_decodes_a_frame_cansend_injects() -> None:
+    if shutil.which("cansend") is None:
+        pytest.skip("needs cansend: install can-utils (apt-get install can-utils)")
+    from abs_dbc import default_codec
+    from abs_dbc.bus import open_bus
+
+    codec = default_codec()
+    frame_id = codec.frame_id("WheelSpeed")
+    text = f"{frame_id:03X}#{codec.encode('WheelSpeed', _WHEEL_SPEED).hex().upper()}"
+    with open_bus("socketcan", CHANNEL) as bus:
+        subprocess.run(["cansend", CHANNEL, text], check=True, timeout=TIMEOUT_S)
+        msg = bus.recv(timeout=TIMEOUT_S)
+    assert msg is not None, f"nothing arrived after cansend {text}"
+    rx = codec.decode(msg.arbitration_id, bytes(msg.data))
+    assert rx.ok, rx
+    assert rx.name == "WheelSpeed"
+    assert rx.counter == 3
+    assert rx.signals["WheelAngularSpeed"] == pytest.approx(41.5, abs=0.0005)
+    assert rx.signals["VehicleSpeed"] == pytest.approx(12.25, abs=0.0005)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -195,8 +196,12 @@ def test_two_sandboxes_at_once_keep_their_own_files(uml_sandbox: sandbox.Kernel)
 @pytest.mark.slow
 def test_a_setup_failure_inside_is_reported(uml_sandbox: sandbox.Kernel, tmp_path: Path) -> None:
     broken = dataclasses.replace(uml_sandbox, modules=tmp_path / "no-modules-here")
-    with pytest.raises(BenchError, match=r"set-up failed: insmod net/can/can\.ko failed"):
+    with pytest.raises(BenchError, match=r"set-up failed: insmod net/can/can\.ko failed") as info:
         sandbox.run(["true"], kernel=broken)
+    # The run directory is kept for the user to inspect; this test has seen enough of it.
+    kept = Path(str(info.value).rsplit("run directory kept: ", 1)[1].rstrip(")"))
+    assert (kept / "init").is_file()
+    shutil.rmtree(kept)
 
 
 @pytest.mark.slow

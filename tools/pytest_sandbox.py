@@ -128,6 +128,9 @@ class _SandboxSession:
             kernel = sandbox.provision(log=self._say)
             runs = sandbox.cache_dir() / "pytest"
             runs.mkdir(parents=True, exist_ok=True)
+            # Sessions with failures keep their files; the five latest are enough to look into.
+            for old in sorted(runs.glob("bus-*"), key=lambda p: p.stat().st_mtime)[:-5]:
+                shutil.rmtree(old, ignore_errors=True)
             # On the host disk, not /tmp: the sandbox has its own /tmp.
             self._results_dir = Path(tempfile.mkdtemp(prefix="bus-", dir=runs))
             results = self._results_dir / "results.json"

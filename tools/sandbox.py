@@ -404,6 +404,9 @@ def run(
         finally:
             if proc.poll() is None:
                 _stop(proc)
+                # Stopped early (timeout, Ctrl-C): its output was relayed already.
+                if not keep_run_dir:
+                    shutil.rmtree(run_dir, ignore_errors=True)
     end = time.time()
     for relay in relays:
         relay.pump()
