@@ -61,7 +61,7 @@ def check_log_path(path: str | Path) -> Path:
     return result
 
 
-class FrameLogWriter:
+class FrameLogWriter(can.Listener):
     """Writes frames into a bus log with python-can's :class:`can.Logger` (use with ``with``).
 
     For in-process runs, which have no bus, each frame is stamped with the simulated time of the
@@ -81,6 +81,7 @@ class FrameLogWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.channel = channel
         self.count = 0
+        self._closed = False
         self._logger: can.io.generic.MessageWriter | Any = can.Logger(str(self.path))
 
     def write_frame(self, frame: Frame, timestamp_s: float) -> None:
@@ -101,8 +102,14 @@ class FrameLogWriter:
         self._logger.on_message_received(message)
         self.count += 1
 
+    def stop(self) -> None:
+        """Flush and close the file (idempotent: a Notifier stops its listeners, too)."""
+        if not self._closed:
+            self._closed = True
+            self._logger.stop()
+
     def close(self) -> None:
-        self._logger.stop()
+        self.stop()
 
     def __enter__(self) -> FrameLogWriter:
         return self

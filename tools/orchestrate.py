@@ -1,0 +1,298 @@
+"""One braking run, in-process or as two node processes on a CAN bus, with its bus log.
+
+:func:`run_over_bus` is what ``abs-bench run`` does on a real bus: it opens the bus itself and
+logs every frame on it through python-can's :class:`can.Notifier` and :class:`can.Logger`,
+starts ``abs-ecu`` (unless the run is open loop) and ``abs-plant`` as separate processes under a
+:class:`~abs_bench.supervise.Supervisor`, waits for the plant to finish its scenario, then stops
+the ECU and closes the log. The scenario goes to the plant as a JSON file written from the very
+:class:`~abs_plant.scenario.Scenario` object the caller holds, so both paths run the same
+scenario. :func:`run_inprocess_logged` is the fast path: the same applications, no bus, and a log
+written from the frames they exchange.
+
+The logger is opened before either node starts, so it sees the first frame; after the plant has
+exited it waits until the bus has been quiet for a moment, so the ECU's last replies are in the
+log too.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+from numpy.typing import NDArray
+
+from abs_bench.errors import BenchError
+from abs_bench.logs import FrameLogWriter
+from abs_bench.runner import EcuLike, run_inprocess
+from abs_bench.supervise import ProcessFailedError, Supervisor
+from abs_dbc import default_codec, names
+from abs_dbc.bus import open_bus
+from abs_plant.scenario import Scenario
+from abs_plant.summary import write_summary_json
+from abs_plant.trace import read_trace_csv
+
+#: Called with the number of control ticks done so far (drives a progress bar).
+Progress = Callable[[int], None]
+
+#: Time the bus must stay quiet after the plant has exited before the log is closed [s].
+_QUIET_S = 0.15
+_QUIET_MAX_S = 3.0
+
+
+@dataclass(frozen=True)
+class BusSpec:
+    """A python-can bus: interface and channel (``socketcan:vcan0``, ``virtual:x``)."""
+
+    interface: str
+    channel: str
+
+    def __str__(self) -> str:
+        return f"{self.interface}:{self.channel}"
+
+    def node_arguments(self) -> list[str]:
+        """The nodes' bus options (python-can's ``-i``/``-c`` of ``can.cli``)."""
+        return ["--interface", self.interface, "--channel", self.channel]
+
+
+def parse_bus(text: str) -> str | BusSpec:
+    """``auto``, ``inprocess`` or ``<interface>:<channel>``; anything else is a BenchError."""
+    if text in ("auto", "inprocess"):
+        return text
+    interface, sep, channel = text.partition(":")
+    if not sep or not interface or not channel:
+        raise BenchError(
+            f"Expected --bus auto, inprocess or <interface>:<channel> (e.g. socketcan:vcan0), "
+            f"but got {text!r}."
+        )
+    return BusSpec(interface, channel)
+
+
+@dataclass(frozen=True)
+class EcuSpec:
+    """How to run one controller: as the ``abs-ecu`` process and as an in-process application.
+
+    Attributes
+    ----------
+    name : str
+        The controller's name on the command line.
+    node_command : list of str
+        The ECU process's command without bus and tick options, e.g. ``["abs-ecu",
+        "--controller", "flc-vzlc"]``; a first word without "/" is one of the project's
+        console commands, found next to this Python.
+    make_app : callable
+        Builds a fresh in-process ECU application for a control tick [s].
+    """
+
+    name: str
+    node_command: list[str]
+    make_app: Callable[[float], EcuLike]
+
+
+@dataclass
+class RunOutcome:
+    """What a run left: trace, the plant's summary, and where the files are.
+
+    Attributes
+    ----------
+    trace : structured array of TRACE_DTYPE
+    summary : dict
+        The plant's summary (bus runs: as the plant process wrote it).
+    log_path : Path
+    frames_logged : int
+    wall_s : float [s]
+        Wall time of the run itself (without writing plots).
+    warnings : list of str
+        Things the user should know that did not invalidate the run.
+    """
+
+    trace: NDArray[np.void]
+    summary: dict[str, Any]
+    log_path: Path
+    frames_logged: int
+    wall_s: float
+    warnings: list[str] = field(default_factory=list)
+
+
+def _console_script(name: str) -> str:
+    """The path of one of the project's console commands, next to this Python if possible."""
+    beside = Path(sys.executable).parent / name
+    if beside.is_file():
+        return str(beside)
+    found = shutil.which(name)
+    if found is None:
+        raise BenchError(f"Cannot find the {name} command (is the project installed?).")
+    return found
+
+
+def run_inprocess_logged(
+    scenario: Scenario,
+    ecu: EcuSpec | None,
+    log_path: Path,
+    *,
+    open_loop_torque_nm: float | None = None,
+    progress: Progress | None = None,
+) -> RunOutcome:
+    """The fast path, with a bus log written from the exchanged frames (simulated time stamps).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    ecu : EcuSpec or None
+        None for an open-loop run with ``open_loop_torque_nm``.
+    log_path : Path
+        ``.log``, ``.asc`` or ``.blf``.
+    open_loop_torque_nm : float [N·m], optional
+    progress : callable, optional
+        Called with the tick count as the run goes.
+    """
+    start = time.perf_counter()
+    app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
+    with FrameLogWriter(log_path) as writer:
+        result = run_inprocess(
+            scenario, app, open_loop_torque_nm=open_loop_torque_nm,
+            listener=lambda t_s, frame, _sender: writer.write_frame(frame, t_s),
+            on_tick=None if progress is None else (lambda plant: progress(plant.tick)),
+        )
+        count = writer.count
+    return RunOutcome(result.trace, dict(result.summary), log_path, count,
+                      time.perf_counter() - start)
+
+
+class _TickCounter(can.Listener):
+    """Counts WheelSpeed frames (one per tick) and notes when the bus last carried a frame."""
+
+    def __init__(self) -> None:
+        self.ticks = 0
+        self.last_frame_s = time.monotonic()
+        self._wheel_speed_id = default_codec().frame_id(names.WheelSpeed.MESSAGE)
+        self._lock = threading.Lock()
+
+    def on_message_received(self, msg: can.Message) -> None:
+        with self._lock:
+            self.last_frame_s = time.monotonic()
+            if msg.arbitration_id == self._wheel_speed_id:
+                self.ticks += 1
+
+
+def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
+    """Wall-clock deadline for the plant process: generous, yet a hang is caught."""
+    ticks = scenario.end_tick
+    if mode == "realtime":
+        return 30.0 + scenario.end_time_s * 1.5
+    # Lockstep in the sandbox runs at roughly 0.3–1 ms per tick; allow 10 ms.
+    return 30.0 + 0.01 * ticks
+
+
+def run_over_bus(
+    scenario: Scenario,
+    ecu: EcuSpec | None,
+    bus: BusSpec,
+    out_dir: Path,
+    log_path: Path,
+    *,
+    mode: str = "lockstep",
+    open_loop_torque_nm: float | None = None,
+    progress: Progress | None = None,
+    ecu_extra: list[str] | None = None,
+) -> RunOutcome:
+    """Run ``scenario`` with ``abs-ecu`` and ``abs-plant`` as processes on ``bus``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    ecu : EcuSpec or None
+        None: open loop (``abs-plant --mode open-loop --torque-nm``), no ECU process.
+    bus : BusSpec
+    out_dir : Path
+        Receives ``scenario.json``, ``trace.csv``, ``summary.json`` and the nodes' output
+        (``abs-ecu.stderr`` …).
+    log_path : Path
+        The bus log to write.
+    mode : {"lockstep", "realtime"}
+    open_loop_torque_nm : float [N·m], optional
+    progress : callable, optional
+    ecu_extra : list of str, optional
+        More ``abs-ecu`` options.
+
+    Raises
+    ------
+    ProcessFailedError
+        A node failed to start, exited with an error, died, or hung; the other was stopped.
+    BenchError
+        The bus cannot be opened.
+    """
+    if mode not in ("lockstep", "realtime"):
+        raise BenchError(f"Expected --mode lockstep or realtime, but got {mode!r}.")
+    if (ecu is None) == (open_loop_torque_nm is None):
+        raise BenchError("Expected either a controller or an open-loop torque, not both.")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scenario_path = out_dir / "scenario.json"
+    write_summary_json(scenario.to_mapping(), scenario_path)
+    trace_path = out_dir / "trace.csv"
+    summary_path = out_dir / "summary.json"
+    for stale in (trace_path, summary_path):
+        stale.unlink(missing_ok=True)
+    tick_ms = f"{scenario.control_tick_s * 1000.0!r}"
+    plant_argv = [
+        _console_script("abs-plant"), "--scenario", str(scenario_path),
+        "--trace", str(trace_path), "--summary", str(summary_path), *bus.node_arguments(),
+    ]
+    if ecu is None:
+        plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
+    else:
+        plant_argv += ["--mode", mode]
+    warnings: list[str] = []
+    counter = _TickCounter()
+    start = time.perf_counter()
+    with open_bus(bus.interface, bus.channel) as log_bus, FrameLogWriter(
+        log_path, channel=bus.channel
+    ) as writer:
+        notifier = can.Notifier(log_bus, [writer, counter], timeout=0.05)
+        try:
+            with Supervisor(out_dir) as supervisor:
+                watch: list[str] = []
+                if ecu is not None:
+                    program, *rest = ecu.node_command
+                    if "/" not in program:
+                        program = _console_script(program)
+                    supervisor.start("abs-ecu", [
+                        program, *rest, "--tick-ms", tick_ms, *bus.node_arguments(),
+                        *(ecu_extra or []),
+                    ])
+                    watch.append("abs-ecu")
+                supervisor.start("abs-plant", plant_argv)
+                supervisor.wait_exit(
+                    "abs-plant", _plant_timeout_s(scenario, mode), watch=watch,
+                    tick=None if progress is None else (lambda: progress(counter.ticks)),
+                )
+                wall_s = time.perf_counter() - start
+                # Let the last replies reach the log before the ECU goes.
+                deadline = time.monotonic() + _QUIET_MAX_S
+                while (time.monotonic() - counter.last_frame_s < _QUIET_S
+                       and time.monotonic() < deadline):
+                    time.sleep(0.02)
+                if ecu is not None:
+                    code = supervisor.stop("abs-ecu")
+                    if code not in (0, 130, -15):
+                        warnings.append(
+                            f"{supervisor.children['abs-ecu'].describe_exit()} when stopped"
+                        )
+        finally:
+            notifier.stop()
+        frames = writer.count
+    if progress is not None:
+        progress(counter.ticks)
+    if not trace_path.is_file() or not summary_path.is_file():
+        raise ProcessFailedError(f"abs-plant exited without writing {trace_path.name} and "
+                                 f"{summary_path.name} into {out_dir}")
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    return RunOutcome(read_trace_csv(trace_path), summary, log_path, frames, wall_s, warnings)
