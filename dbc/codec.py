@@ -4,8 +4,8 @@ The DBC file beside this module is the only place where IDs, layouts, scaling, r
 times live; everything here is derived from it through cantools when the database is loaded.
 Three messages are end-to-end protected (their ``E2EProfile`` attribute is ``P02``): byte 0 is
 a CRC8 over the rest of the payload and the data ID that the DBC's ``E2EDataIDList`` gives for
-the frame's 4-bit alive counter (low nibble of byte 1), as AUTOSAR profile 2 does. CRCs are
-computed and checked with cantools' own helpers.
+the frame's 4-bit alive counter (low nibble of byte 1), as AUTOSAR profile 2 does. The CRC is
+:mod:`abs_dbc.e2e`'s table version of cantools' profile 2 helper, tested equal to it.
 
 Two views of every signal are offered: physical (floats in the DBC's units, ``scaling=True``)
 for the plant and the tools, and raw (the integers on the wire, ``scaling=False``) for the
@@ -21,16 +21,16 @@ from __future__ import annotations
 import enum
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any, NoReturn
 
-import bitstruct
 import cantools
-from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
 from cantools.database.can import Database, Message
 
+from abs_dbc.e2e import profile2_crc
 from abs_dbc.errors import DatabaseError, SignalValueError, UnknownMessageError
 
 #: The contract, shipped inside the package so installed tools find it.
@@ -242,8 +242,66 @@ def _message_spec(message: Message) -> MessageSpec:
     )
 
 
+@dataclass(frozen=True, slots=True)
+class _Field:
+    """How one signal sits in the payload, folded for the per-frame hot path."""
+
+    name: str
+    shift: int
+    mask: int
+    sign_bit: int  # 0 for unsigned signals
+    to_raw: Callable[[float], int | float]
+    to_scaled: Callable[..., Any]
+    raw_minimum: int
+    raw_maximum: int
+    scaled_low: float  # open interval, half a step beyond the range on each side
+    scaled_high: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Layout:
+    spec: MessageSpec
+    fields: tuple[_Field, ...]  # every signal, CRC first if the message has one
+    payload_fields: tuple[_Field, ...]  # the ones a sender fills in
+    payload_names: frozenset[str]
+
+
+def _layout(message: Message, spec: MessageSpec) -> _Layout:
+    fields = []
+    for signal in message.signals:
+        if signal.byte_order != "little_endian" or signal.is_float or signal.multiplexer_ids:
+            raise DatabaseError(
+                f'Expected signal "{signal.name}" in message "{message.name}" to be a plain '
+                "little-endian integer signal (the contract's layout rule)"
+            )
+        s = spec.signals[signal.name]
+        half_step = 0.5 * abs(s.scale)
+        fields.append(
+            _Field(
+                name=s.name,
+                shift=s.start_bit,
+                mask=(1 << s.length) - 1,
+                sign_bit=(1 << (s.length - 1)) if s.is_signed else 0,
+                # cantools' own conversions, so rounding and scaling are exactly cantools'.
+                to_raw=signal.conversion.numeric_scaled_to_raw,
+                to_scaled=signal.conversion.raw_to_scaled,
+                raw_minimum=s.raw_minimum,
+                raw_maximum=s.raw_maximum,
+                scaled_low=s.minimum - half_step,
+                scaled_high=s.maximum + half_step,
+            )
+        )
+    payload = tuple(f for f in fields if f.name != spec.crc_signal)
+    return _Layout(spec, tuple(fields), payload, frozenset(f.name for f in payload))
+
+
 class Codec:
     """Encoder and decoder for every message of the DBC.
+
+    Layouts (bit positions, masks, ranges) and cantools' scaling functions are taken from the
+    database once, here; encoding and decoding then pack and unpack the payload as one
+    little-endian integer. ``tests/test_dbc_codec.py`` holds the result to cantools' own
+    ``Message.encode``/``decode`` on random values.
 
     Parameters
     ----------
@@ -253,9 +311,9 @@ class Codec:
 
     def __init__(self, path: Path = DBC_PATH) -> None:
         self.database = load_database(path)
-        self._messages = {m.name: m for m in self.database.messages}
-        self._by_id = {m.frame_id: m for m in self.database.messages}
         self._specs = {m.name: _message_spec(m) for m in self.database.messages}
+        self._layouts = {m.name: _layout(m, self._specs[m.name]) for m in self.database.messages}
+        self._by_id = {m.frame_id: self._layouts[m.name] for m in self.database.messages}
 
     # -- the contract, derived -------------------------------------------------------------
 
@@ -273,8 +331,8 @@ class Codec:
             ) from None
 
     def spec_by_id(self, frame_id: int) -> MessageSpec | None:
-        message = self._by_id.get(frame_id)
-        return None if message is None else self._specs[message.name]
+        layout = self._by_id.get(frame_id)
+        return None if layout is None else layout.spec
 
     def frame_id(self, name: str) -> int:
         return self.spec(name).frame_id
@@ -297,65 +355,67 @@ class Codec:
         Raises
         ------
         SignalValueError
-            A signal is missing, unknown, not finite, or outside its DBC range, e.g.
-            ``Expected signal "VehicleSpeed" in message "WheelSpeed" within 0..100 m/s, but got
-            700.0.``
+            A signal is missing, unknown, not a number, not finite, or outside its DBC range,
+            e.g. ``Expected signal "VehicleSpeed" in message "WheelSpeed" within 0..100 m/s,
+            but got 700.0.``
         """
-        spec = self.spec(name)
-        expected = spec.payload_signals
-        missing = [s for s in expected if s not in signals]
-        unknown = [s for s in signals if s not in spec.signals or s == spec.crc_signal]
-        if missing or unknown:
-            parts = []
-            if missing:
-                parts.append(f"missing {', '.join(missing)}")
-            if unknown:
-                parts.append(f"unknown {', '.join(unknown)}")
-            raise SignalValueError(
-                f'Expected signals {", ".join(expected)} in message "{name}", but got '
-                f"{'; '.join(parts)}."
-            )
-        for signal_name in expected:
-            self._check_value(spec, spec.signals[signal_name], signals[signal_name], scaling)
-        data: dict[str, float | int] = dict(signals)
-        if spec.crc_signal is not None:
-            data[spec.crc_signal] = 0
-        try:
-            payload = self._messages[name].encode(
-                data, scaling=scaling, padding=False, strict=False
-            )
-        except (cantools.database.EncodeError, bitstruct.Error, OverflowError) as err:
-            raise SignalValueError(f'Cannot encode message "{name}": {err}') from err
-        if spec.e2e_data_ids is None:
-            return bytes(payload)
-        counter = payload[1] & 0x0F
-        protected = apply_profile2_crc(payload, spec.e2e_data_ids[counter])
-        assert protected is not None  # profile 2 applies to every payload of 2 bytes or more
-        return bytes(protected)
+        layout = self._layouts.get(name)
+        if layout is None:
+            self.spec(name)  # raises the unknown-message error
+            raise AssertionError("unreachable")
+        if signals.keys() != layout.payload_names:
+            self._raise_signal_set(layout.spec, signals)
+        word = 0
+        for field in layout.payload_fields:
+            value = signals[field.name]
+            if scaling:
+                # The comparison is False for NaN and for non-numbers alike; sort them out there.
+                if (
+                    isinstance(value, bool)
+                    or not isinstance(value, int | float)
+                    or not field.scaled_low < value < field.scaled_high
+                ):
+                    self._raise_bad_value(layout.spec, field.name, value, scaling)
+                raw = field.to_raw(value)
+                if not field.raw_minimum <= raw <= field.raw_maximum:  # float rounding at an end
+                    self._raise_bad_value(layout.spec, field.name, value, scaling)
+            else:
+                if type(value) is not int or not field.raw_minimum <= value <= field.raw_maximum:
+                    self._raise_bad_value(layout.spec, field.name, value, scaling)
+                raw = value
+            word |= (int(raw) & field.mask) << field.shift
+        spec = layout.spec
+        payload = bytearray(word.to_bytes(spec.length, "little"))
+        if spec.e2e_data_ids is not None:
+            payload[0] = profile2_crc(payload, spec.e2e_data_ids[payload[1] & 0x0F])
+        return bytes(payload)
 
     @staticmethod
-    def _check_value(
-        spec: MessageSpec, signal: SignalSpec, value: float | int, scaling: bool
-    ) -> None:
-        where = f'signal "{signal.name}" in message "{spec.name}"'
+    def _raise_signal_set(spec: MessageSpec, signals: Mapping[str, float | int]) -> NoReturn:
+        expected = spec.payload_signals
+        missing = [s for s in expected if s not in signals]
+        unknown = [s for s in signals if s not in expected]
+        parts = []
+        if missing:
+            parts.append(f"missing {', '.join(missing)}")
+        if unknown:
+            parts.append(f"unknown {', '.join(unknown)}")
+        raise SignalValueError(
+            f'Expected signals {", ".join(expected)} in message "{spec.name}", but got '
+            f"{'; '.join(parts)}."
+        )
+
+    @staticmethod
+    def _raise_bad_value(spec: MessageSpec, name: str, value: object, scaling: bool) -> NoReturn:
+        where = f'signal "{name}" in message "{spec.name}"'
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise SignalValueError(f"Expected a number for {where}, but got {value!r}.")
-        if not scaling:
-            if not isinstance(value, int):
-                raise SignalValueError(f"Expected a raw integer for {where}, but got {value!r}.")
-            if not signal.raw_minimum <= value <= signal.raw_maximum:
-                raise SignalValueError(
-                    f"Expected {where} within {signal.describe_range(False)}, but got {value!r}."
-                )
-        else:
-            if not math.isfinite(value):
-                raise SignalValueError(f"Expected a finite value for {where}, but got {value!r}.")
-            # Half a step of tolerance: a value that rounds onto the range's end is in range.
-            half_step = 0.5 * abs(signal.scale)
-            if not signal.minimum - half_step < value < signal.maximum + half_step:
-                raise SignalValueError(
-                    f"Expected {where} within {signal.describe_range(True)}, but got {value!r}."
-                )
+        if not scaling and not isinstance(value, int):
+            raise SignalValueError(f"Expected a raw integer for {where}, but got {value!r}.")
+        if not math.isfinite(value):
+            raise SignalValueError(f"Expected a finite value for {where}, but got {value!r}.")
+        range_text = spec.signals[name].describe_range(scaling)
+        raise SignalValueError(f"Expected {where} within {range_text}, but got {value!r}.")
 
     # -- decoding --------------------------------------------------------------------------
 
@@ -364,10 +424,10 @@ class Codec:
 
         The checks run in the order a receiver needs them: known ID, length, E2E CRC, range.
         """
-        message = self._by_id.get(frame_id)
-        if message is None:
+        layout = self._by_id.get(frame_id)
+        if layout is None:
             return RxFrame(RxStatus.UNKNOWN_ID, frame_id, None, _EMPTY, detail=f"id 0x{frame_id:X}")
-        spec = self._specs[message.name]
+        spec = layout.spec
         if len(data) != spec.length:
             return RxFrame(
                 RxStatus.WRONG_LENGTH,
@@ -379,35 +439,33 @@ class Codec:
         counter: int | None = None
         if spec.e2e_data_ids is not None:
             counter = data[1] & 0x0F
-            if not check_profile2_crc(bytes(data), spec.e2e_data_ids[counter]):
+            if profile2_crc(data, spec.e2e_data_ids[counter]) != data[0]:
                 return RxFrame(
                     RxStatus.CRC_ERROR, frame_id, spec.name, _EMPTY, detail=f"crc 0x{data[0]:02X}"
                 )
-        values = message.decode(bytes(data), scaling=scaling, decode_choices=False)
-        assert isinstance(values, dict)  # a plain (non-container) message decodes to a dict
-        signals: dict[str, float | int] = {
-            k: v for k, v in values.items() if isinstance(v, int | float)
-        }
-        for signal_name, value in signals.items():
-            signal = spec.signals[signal_name]
-            raw = value if not scaling else None
-            if raw is not None:
-                in_range = signal.raw_minimum <= raw <= signal.raw_maximum
-            else:
-                half_step = 0.5 * abs(signal.scale)
-                in_range = signal.minimum - half_step < value < signal.maximum + half_step
-            if not in_range:
-                return RxFrame(
-                    RxStatus.OUT_OF_RANGE,
-                    frame_id,
-                    spec.name,
-                    MappingProxyType(signals),
-                    counter,
-                    detail=(
-                        f'expected signal "{signal_name}" within '
-                        f"{signal.describe_range(scaling)}, got {value!r}"
-                    ),
-                )
+        word = int.from_bytes(data, "little")
+        signals: dict[str, float | int] = {}
+        bad: _Field | None = None
+        for field in layout.fields:
+            raw = (word >> field.shift) & field.mask
+            if raw & field.sign_bit:
+                raw -= field.sign_bit << 1
+            if bad is None and not field.raw_minimum <= raw <= field.raw_maximum:
+                bad = field
+            signals[field.name] = field.to_scaled(raw, False) if scaling else raw
+        if bad is not None:
+            return RxFrame(
+                RxStatus.OUT_OF_RANGE,
+                frame_id,
+                spec.name,
+                MappingProxyType(signals),
+                counter,
+                detail=(
+                    f'expected signal "{bad.name}" within '
+                    f"{spec.signals[bad.name].describe_range(scaling)}, "
+                    f"got {signals[bad.name]!r}"
+                ),
+            )
         return RxFrame(RxStatus.OK, frame_id, spec.name, MappingProxyType(signals), counter)
 
 

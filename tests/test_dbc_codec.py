@@ -7,6 +7,7 @@ import math
 import cantools
 import crccheck
 import pytest
+from cantools.autosar.end_to_end import apply_profile2_crc
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -342,3 +343,70 @@ def test_decode_of_arbitrary_bytes_never_raises(frame_id: int, data: bytes) -> N
 
 def test_dbc_path_is_shipped_with_the_package() -> None:
     assert DBC_PATH.is_file() and DBC_PATH.suffix == ".dbc"
+
+
+# -- the fast path is cantools, exactly -------------------------------------------------------
+
+
+def _cantools_encode(message: str, values: dict[str, float | int], *, scaling: bool) -> bytes:
+    spec = default_codec().spec(message)
+    db_message = load_database().get_message_by_name(message)
+    data = dict(values)
+    if spec.crc_signal is not None:
+        data[spec.crc_signal] = 0
+    payload = db_message.encode(data, scaling=scaling, strict=False)
+    if spec.e2e_data_ids is not None:
+        protected = apply_profile2_crc(payload, spec.e2e_data_ids[payload[1] & 0x0F])
+        assert protected is not None
+        payload = protected
+    return bytes(payload)
+
+
+@settings(max_examples=400, deadline=None)
+@given(_message_and_raw_values())
+def test_raw_encoding_equals_cantools(case: tuple[str, dict[str, float | int]]) -> None:
+    message, raw = case
+    assert default_codec().encode(message, raw, scaling=False) == _cantools_encode(
+        message, raw, scaling=False
+    )
+
+
+@st.composite
+def _message_and_physical_values(draw: st.DrawFn) -> tuple[str, dict[str, float | int]]:
+    codec = default_codec()
+    message = draw(st.sampled_from(codec.message_names))
+    spec = codec.spec(message)
+    values: dict[str, float | int] = {
+        n: draw(st.floats(spec.signals[n].minimum, spec.signals[n].maximum))
+        for n in spec.payload_signals
+    }
+    return message, values
+
+
+@settings(max_examples=400, deadline=None)
+@given(_message_and_physical_values())
+def test_physical_encoding_equals_cantools(case: tuple[str, dict[str, float | int]]) -> None:
+    message, values = case
+    assert default_codec().encode(message, values) == _cantools_encode(
+        message, values, scaling=True
+    )
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    message=st.sampled_from(default_codec().message_names),
+    data=st.data(),
+    scaling=st.booleans(),
+)
+def test_decoding_equals_cantools(message: str, data: st.DataObject, scaling: bool) -> None:
+    codec = default_codec()
+    spec = codec.spec(message)
+    payload = bytearray(data.draw(st.binary(min_size=spec.length, max_size=spec.length)))
+    if spec.e2e_data_ids is not None:  # make the CRC right, so decoding goes past it
+        payload[0] = _reference_profile2_crc(bytes(payload), spec.e2e_data_ids[payload[1] & 0xF])
+    frame = codec.decode(spec.frame_id, bytes(payload), scaling=scaling)
+    expected = load_database().get_message_by_name(message).decode(
+        bytes(payload), scaling=scaling, decode_choices=False
+    )
+    assert frame.status in (RxStatus.OK, RxStatus.OUT_OF_RANGE)
+    assert dict(frame.signals) == expected

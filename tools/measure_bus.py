@@ -24,6 +24,7 @@ import can
 
 from abs_bench import sandbox
 from abs_bench.errors import BenchError
+from abs_dbc import default_codec, names
 from abs_dbc.bus import open_bus
 from abs_dbc.errors import AbsDbcError
 
@@ -98,12 +99,87 @@ def ping(bus: can.BusABC, count: int, warmup: int = 100) -> list[float]:
     return samples
 
 
+def codec_echo(bus: can.BusABC) -> int:
+    """The ECU's half of a lockstep tick through the codec: WheelSpeed in, BrakeTorqueCmd out.
+
+    Each WheelSpeed frame is checked and decoded (raw, as the firmware does) and answered with
+    an encoded, E2E-protected command carrying its counter; a stop frame ends it.
+    """
+    codec = default_codec()
+    ws_id = codec.frame_id(names.WheelSpeed.MESSAGE)
+    cmd_id = codec.frame_id(names.BrakeTorqueCmd.MESSAGE)
+    echoed = 0
+    while True:
+        msg = bus.recv(timeout=30.0)
+        if msg is None or msg.arbitration_id == STOP_ID:
+            return echoed
+        if msg.arbitration_id != ws_id:
+            continue
+        rx = codec.decode(ws_id, bytes(msg.data), scaling=False)
+        if not rx.ok or rx.counter is None:
+            continue
+        payload = codec.encode(
+            names.BrakeTorqueCmd.MESSAGE,
+            {
+                names.BrakeTorqueCmd.COUNTER: rx.counter,
+                names.BrakeTorqueCmd.ABS_ACTIVE: 1,
+                names.BrakeTorqueCmd.TORQUE_REQUEST: int(rx.signals["VehicleSpeed"]) % 40000,
+            },
+            scaling=False,
+        )
+        bus.send(can.Message(arbitration_id=cmd_id, is_extended_id=False, data=payload))
+        echoed += 1
+
+
+def codec_ping(bus: can.BusABC, count: int, warmup: int = 100) -> list[float]:
+    """Time the plant's half: encode WheelSpeed, send, await and decode the matching command."""
+    codec = default_codec()
+    ws_id = codec.frame_id(names.WheelSpeed.MESSAGE)
+    cmd_id = codec.frame_id(names.BrakeTorqueCmd.MESSAGE)
+    samples: list[float] = []
+    for seq in range(warmup + count):
+        counter = seq % 16
+        start = time.perf_counter()
+        payload = codec.encode(
+            names.WheelSpeed.MESSAGE,
+            {
+                names.WheelSpeed.COUNTER: counter,
+                names.WheelSpeed.WHEEL_ANGULAR_SPEED: 90.0 - seq * 1e-3,
+                names.WheelSpeed.VEHICLE_SPEED: 30.0 - seq * 1e-4,
+            },
+        )
+        bus.send(can.Message(arbitration_id=ws_id, is_extended_id=False, data=payload))
+        while True:
+            reply = bus.recv(timeout=_REPLY_TIMEOUT_S)
+            if reply is None:
+                raise BenchError(f"no command for tick {seq} within {_REPLY_TIMEOUT_S:g} s")
+            if reply.arbitration_id != cmd_id:
+                continue
+            rx = codec.decode(cmd_id, bytes(reply.data))
+            if rx.ok and rx.counter == counter:
+                break
+        if seq >= warmup:
+            samples.append(time.perf_counter() - start)
+    bus.send(can.Message(arbitration_id=STOP_ID, is_extended_id=False))
+    return samples
+
+
 def measure_round_trip(
-    count: int = 2000, warmup: int = 100, interface: str | None = None, channel: str | None = None
+    count: int = 2000,
+    warmup: int = 100,
+    interface: str | None = None,
+    channel: str | None = None,
+    *,
+    through_codec: bool = False,
 ) -> RoundTripStats:
-    """Ping-pong between this process and an echo process started here (both open the bus)."""
+    """Ping-pong between this process and an echo process started here (both open the bus).
+
+    With ``through_codec`` both ends encode, E2E-protect, check and decode the bench's own
+    WheelSpeed and BrakeTorqueCmd frames, as a lockstep tick does.
+    """
     bus_args = [*(["--interface", interface] if interface else [])]
     bus_args += ["--channel", channel] if channel else []
+    bus_args += ["--codec"] if through_codec else []
     echo_proc = subprocess.Popen(
         [sys.executable, "-m", "abs_bench.measure_bus", "--echo", *bus_args],
         stdout=subprocess.PIPE,
@@ -114,7 +190,7 @@ def measure_round_trip(
         if echo_proc.stdout.readline().strip() != "ready":
             raise BenchError("the echo process did not start (see its error above)")
         with open_bus(interface, channel) as bus:
-            samples = ping(bus, count, warmup)
+            samples = (codec_ping if through_codec else ping)(bus, count, warmup)
         echo_proc.wait(timeout=30)
     finally:
         if echo_proc.poll() is None:
@@ -139,12 +215,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--interface", default=None, help="python-can interface")
     parser.add_argument("--channel", default=None, help="python-can channel")
     parser.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--codec", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     try:
         if args.echo:
             with open_bus(args.interface, args.channel) as bus:
                 print("ready", flush=True)
-                echo(bus)
+                (codec_echo if args.codec else echo)(bus)
             return 0
         if args.count < 2 or args.warmup < 0 or args.boots < 0:
             raise BenchError("expected --count >= 2, --warmup >= 0 and --boots >= 0")
@@ -165,9 +242,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             result = sandbox.run(inner)
             print(f"(inside the sandbox; its boot took {result.boot_s:.3f} s)")
             return result.returncode
-        stats = measure_round_trip(args.count, args.warmup, args.interface, args.channel)
         where = "inside the UML sandbox" if sandbox.inside_sandbox() else "on this host"
-        print(f"plain python-can ping-pong between two processes {where}: {stats}")
+        plain = measure_round_trip(args.count, args.warmup, args.interface, args.channel)
+        print(f"plain python-can ping-pong between two processes {where}: {plain}")
+        coded = measure_round_trip(
+            args.count, args.warmup, args.interface, args.channel, through_codec=True
+        )
+        print(f"through the codec (WheelSpeed -> BrakeTorqueCmd, E2E) {where}: {coded}")
+        print(f"codec / plain, p50: {coded.p50_us / plain.p50_us:.2f}x")
         return 0
     except (BenchError, AbsDbcError, OSError, can.CanError) as err:
         print(f"measure_bus: error: {err}", file=sys.stderr)
