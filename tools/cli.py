@@ -17,6 +17,8 @@ from abs_bench.errors import BenchError
 
 # Order is the order shown in --help.
 _SUBCOMMAND_MODULES: tuple[str, ...] = (
+    "cmd_run",
+    "cmd_decode",
     "cmd_lutgen",
     "cmd_sandbox",
     "cmd_vcan_up",

@@ -1,0 +1,254 @@
+"""``abs-bench run``: one emergency stop (or one per surface), over the bus or in-process, shown.
+
+Starts ``abs-ecu`` and ``abs-plant`` as separate processes on the chosen bus and runs the
+scenario (``--bus <interface>:<channel>``), or runs both cores in this process without CAN
+(``--bus inprocess``, the fast path). ``--bus auto`` (the default) takes vcan0 when it is up;
+where it is not, it re-runs the whole command inside ``abs-bench sandbox`` (User-Mode Linux with
+vcan0) when that can be had, and otherwise says why neither works and falls back to in-process.
+
+Writes into ``--out``: ``bus.log`` (every frame, candump format; ``--log-format asc|blf`` for
+Vector's), ``trace.csv``, ``summary.json`` (the plant's keys plus rise and settling time,
+overshoot, steady slip, adhesion utilisation, deadline misses), ``scenario.json`` and the
+figures. ``--surface all`` runs the four surfaces into ``<out>/<surface>/`` and draws each
+figure with all four in ``<out>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from abs_bench import sandbox
+from abs_bench.controllers import DEFAULT_CONTROLLER, NONE, controller_names, ecu_spec
+from abs_bench.errors import BenchError
+from abs_bench.logs import DEFAULT_LOG_NAME
+from abs_bench.orchestrate import (
+    BusSpec,
+    RunOutcome,
+    parse_bus,
+    run_inprocess_logged,
+    run_over_bus,
+)
+from abs_bench.plots import write_run_figures
+from abs_bench.results import (
+    RUN_TABLE_HEADERS,
+    complete_summary,
+    run_table_row,
+    segment_peaks,
+    text_table,
+    write_json,
+)
+from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.scenario import Scenario
+from abs_plant.trace import write_trace_csv
+from abs_plant.tyre import SURFACES
+
+ALL_SURFACES = "all"
+_PARSER: argparse.ArgumentParser | None = None
+
+
+def _say(line: str) -> None:
+    print(f"abs-bench run: {line}", file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class BusChoice:
+    """Where the run goes: in-process, a bus here, or the whole command into the sandbox."""
+
+    kind: str  # "inprocess" | "bus" | "sandbox"
+    bus: BusSpec | None = None
+
+
+def sandbox_problem() -> str | None:
+    """Why the sandbox cannot be had here (None when it can be provisioned and booted)."""
+    if sandbox.inside_sandbox():
+        return "this command already runs inside the sandbox, and a sandbox does not nest"
+    problem = sandbox.platform_problem()
+    if problem is not None:
+        return problem
+    if sandbox.provisioned_kernel() is not None:
+        return None
+    missing = sandbox.missing_host_packages()
+    if missing and os.geteuid() != 0:
+        return (f"it is not provisioned yet and needs the Debian packages {' '.join(missing)}, "
+                "which only root can install")
+    return None
+
+
+def choose_bus(text: str) -> BusChoice:
+    """Resolve ``--bus`` (see the module docstring); ``auto`` says what it chose and why."""
+    parsed = parse_bus(text)
+    if isinstance(parsed, BusSpec):
+        return BusChoice("bus", parsed)
+    if parsed == "inprocess":
+        return BusChoice("inprocess")
+    if sandbox.vcan_available("vcan0"):
+        return BusChoice("bus", BusSpec("socketcan", "vcan0"))
+    why_no_vcan = (
+        "this kernel has no CAN support" if not sandbox.kernel_has_can()
+        else "vcan0 is not up (abs-bench vcan-up brings it up as root)"
+    )
+    problem = sandbox_problem()
+    if problem is None:
+        _say(f"{why_no_vcan}; running the whole command inside the sandbox "
+             "(User-Mode Linux with vcan0)")
+        return BusChoice("sandbox")
+    _say(f"{why_no_vcan}, and the sandbox cannot be used: {problem}. Falling back to "
+         "--bus inprocess (both cores in this process, no CAN).")
+    return BusChoice("inprocess")
+
+
+def _argv_for_sandbox(args: argparse.Namespace) -> list[str]:
+    """This command line again, with paths made absolute and ``--bus socketcan:vcan0``."""
+    assert _PARSER is not None
+    argv = ["run"]
+    for action in _PARSER._actions:
+        if not action.option_strings or action.dest in ("help", "bus"):
+            continue
+        value = getattr(args, action.dest, None)
+        if value is None or value == action.default:
+            continue
+        option = action.option_strings[-1]
+        if isinstance(action, argparse._StoreTrueAction):
+            argv.append(option)
+            continue
+        if action.dest in ("out", "scenario"):
+            value = str(Path(value).absolute())
+        argv += [option, str(value)]
+    if not any(a == "--out" for a in argv):
+        argv += ["--out", str(Path(args.out).absolute())]
+    return [sys.executable, "-m", "abs_bench.cli", *argv, "--bus", "socketcan:vcan0"]
+
+
+def _scenarios(args: argparse.Namespace) -> list[tuple[str, Scenario]]:
+    """(label, scenario) per run: one, or the four surfaces for ``--surface all``."""
+    if args.surface == ALL_SURFACES:
+        return [(name, scenario_from_args(args, surface=name)) for name in SURFACES]
+    scenario = scenario_from_args(args)
+    return [(scenario.road.to_string(), scenario)]
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if args.controller not in controller_names():
+        raise BenchError(f"Expected --controller among {', '.join(controller_names())}, but got "
+                         f"{args.controller!r}.")
+    if args.controller == NONE and args.torque_nm is None:
+        raise BenchError("Expected --torque-nm with --controller none (an open-loop run).")
+    if args.controller != NONE and args.torque_nm is not None:
+        raise BenchError("Expected --torque-nm only with --controller none; the controller "
+                         f"{args.controller!r} sets the torque itself.")
+    if args.torque_nm is not None and not 0.0 <= args.torque_nm <= 4000.0:
+        raise BenchError(f"Expected --torque-nm within 0..4000 N·m, but got {args.torque_nm:g}.")
+    if args.controller == NONE and args.mode == "realtime":
+        raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
+                         "keep up with).")
+
+
+def run_one(
+    label: str, scenario: Scenario, choice: BusChoice, args: argparse.Namespace, out: Path
+) -> tuple[RunOutcome, dict[str, Any]]:
+    """One run into ``out``: outputs written, summary completed with the metrics."""
+    spec = ecu_spec(args.controller)
+    log_path = out / f"{Path(DEFAULT_LOG_NAME).stem}.{args.log_format}"
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=scenario.end_tick, desc=label, unit="tick", delay=1.0, leave=False,
+               file=sys.stderr, disable=args.quiet or None)
+
+    def progress(ticks: int) -> None:
+        bar.update(max(0, ticks - bar.n))
+
+    try:
+        if choice.kind == "inprocess":
+            outcome = run_inprocess_logged(scenario, spec, log_path,
+                                           open_loop_torque_nm=args.torque_nm, progress=progress)
+            write_trace_csv(outcome.trace, out / "trace.csv")
+            write_json(scenario.to_mapping(), out / "scenario.json")
+        else:
+            assert choice.bus is not None
+            outcome = run_over_bus(scenario, spec, choice.bus, out, log_path, mode=args.mode,
+                                   open_loop_torque_nm=args.torque_nm, progress=progress)
+    finally:
+        bar.close()
+    summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
+    summary["controller"] = args.controller
+    summary["bus"] = "inprocess" if choice.bus is None else str(choice.bus)
+    summary["mode"] = "inprocess" if choice.bus is None else (
+        "open-loop" if args.controller == NONE else args.mode)
+    summary["frames_logged"] = outcome.frames_logged
+    summary["wall_time_s"] = outcome.wall_s
+    summary["scenario"] = scenario.to_mapping()
+    write_json(summary, out / "summary.json")
+    if not args.no_plots:
+        write_run_figures({label: outcome.trace}, out,
+                          title=f"{label}, {args.controller}, {summary['bus']}")
+    for warning in outcome.warnings:
+        _say(f"warning: {warning}")
+    return outcome, summary
+
+
+def _do_run(args: argparse.Namespace) -> int:
+    _check_args(args)
+    runs = _scenarios(args)  # validates the scenario options before anything starts
+    choice = choose_bus(args.bus)
+    if choice.kind == "sandbox":
+        result = sandbox.run(_argv_for_sandbox(args), timeout_s=args.sandbox_timeout,
+                             log=_say)
+        return result.returncode
+    out = Path(args.out)
+    traces: dict[str, Any] = {}
+    rows = []
+    summaries: dict[str, Any] = {}
+    for label, scenario in runs:
+        run_dir = out / label if len(runs) > 1 else out
+        outcome, summary = run_one(label, scenario, choice, args, run_dir)
+        traces[label] = outcome.trace
+        summaries[label] = summary
+        rows.append(run_table_row(label, summary))
+    if len(runs) > 1:
+        write_json(summaries, out / "summary.json")
+        if not args.no_plots:
+            write_run_figures(traces, out, title=f"all surfaces, {args.controller}")
+    where = "in-process (no CAN)" if choice.bus is None else f"on {choice.bus}"
+    print(f"{args.controller} {where}, {runs[0][1].initial_speed_m_s:g} m/s, "
+          f"tick {runs[0][1].control_tick_s * 1000:g} ms")
+    print(text_table(RUN_TABLE_HEADERS, rows))
+    print(f"bus log, trace, summary.json and plots in {out.absolute()}")
+    return 0
+
+
+def add_subparser(subparsers: Any) -> None:
+    """Register ``run`` on the ``abs-bench`` parser."""
+    global _PARSER
+    parser = subparsers.add_parser(
+        "run",
+        description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
+        help="run an emergency stop with abs-ecu and abs-plant on a bus, and show it",
+    )
+    parser.add_argument("--bus", default="auto", metavar="BUS",
+                        help="auto (default), inprocess, or <interface>:<channel> such as "
+                             "socketcan:vcan0")
+    parser.add_argument("--controller", default=DEFAULT_CONTROLLER, metavar="NAME",
+                        help=f"one of {', '.join(controller_names())} (default "
+                             f"{DEFAULT_CONTROLLER}); none runs open loop with --torque-nm")
+    parser.add_argument("--torque-nm", type=float, metavar="NM",
+                        help="open-loop brake torque command [N·m] (with --controller none)")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                        help="over a bus: lockstep (default, as fast as the bus allows) or "
+                             "realtime (the plant ticks on the wall clock)")
+    parser.add_argument("--out", default="bench-out", metavar="DIR",
+                        help="output directory (default: bench-out)")
+    parser.add_argument("--log-format", choices=("log", "asc", "blf"), default="log",
+                        help="bus log format: log (candump, default), asc or blf")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--sandbox-timeout", type=float, default=1800.0, metavar="S",
+                        help="stop the sandbox after S seconds (default 1800)")
+    add_scenario_arguments(parser)
+    parser.set_defaults(func=_do_run)
+    _PARSER = parser
