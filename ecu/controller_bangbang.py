@@ -88,8 +88,12 @@ class BangBangController:
         self.step_dnm = max(1, div_round(self.bangbang.rate_dnm_per_ms * tick_us, 1000))
         self.torque_dnm = 0
 
-    def reset(self) -> None:
-        self.torque_dnm = 0
+    def reset(self, limit_dnm: int = 0) -> None:
+        """Start a new ABS cycle from the calibration's pre-fill torque, held in the window.
+
+        The same start as the firmware's FLC variants, so a comparison differs only in the law.
+        """
+        self.torque_dnm = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
 
     @property
     def z0_in_use_q15(self) -> int:

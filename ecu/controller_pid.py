@@ -118,10 +118,15 @@ class PidController:
         self.e2_q15 = 0
         self.torque_dnm = 0
 
-    def reset(self) -> None:
+    def reset(self, limit_dnm: int = 0) -> None:
+        """Start a new ABS cycle from the calibration's pre-fill torque, held in the window.
+
+        The same start as the firmware's FLC variants, so a comparison differs only in the law;
+        the past errors are forgotten (the first increments see E[n−1] = E[n−2] = 0).
+        """
         self.e1_q15 = 0
         self.e2_q15 = 0
-        self.torque_dnm = 0
+        self.torque_dnm = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
 
     @property
     def z0_in_use_q15(self) -> int:

@@ -19,6 +19,7 @@ from abs_bench.errors import BenchError
 _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "cmd_run",
     "cmd_decode",
+    "cmd_paper",
     "cmd_lutgen",
     "cmd_sandbox",
     "cmd_vcan_up",

@@ -120,10 +120,19 @@ def text_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(headers), rule, *(line(row) for row in rows)])
 
 
-def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    """The same table as GitHub-flavoured Markdown."""
+def markdown_table(
+    headers: Sequence[str], rows: Sequence[Sequence[str]], align: str | None = None
+) -> str:
+    """The same table as GitHub-flavoured Markdown.
+
+    Parameters
+    ----------
+    align : str, optional
+        One letter per column, ``l`` or ``r``; default: the first left, the rest right.
+    """
+    letters = align or "l" + "r" * (len(headers) - 1)
     head = "| " + " | ".join(headers) + " |"
-    rule = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(headers))) + "|"
+    rule = "|" + "|".join("---" if a == "l" else "---:" for a in letters) + "|"
     return "\n".join([head, rule, *("| " + " | ".join(row) + " |" for row in rows)])
 
 
