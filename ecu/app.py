@@ -1,0 +1,214 @@
+"""The ECU's communication layer around the core: frames in, frames out, no I/O and no clock.
+
+:class:`EcuApp` is what the ``abs-ecu`` process and the in-process runner both drive. It decodes
+every received frame with the DBC codec in raw mode (``scaling=False``), so the core only ever
+sees the integers on the wire, and encodes the core's outputs the same way. Per frame:
+
+* **WheelSpeed** → one control tick → exactly one BrakeTorqueCmd carrying the frame's E2E
+  counter (whatever the frame's checks said: the plant matches replies by counter, and a faulty
+  input is answered with the driver's demand, ABS passive). A frame too short to carry a counter
+  is answered with the previous reply's counter + 1. Every ``status cycle`` ticks (AbsStatus'
+  10 ms over the tick period) the tick also sends AbsStatus and AbsErrorCounters.
+* **DriverBrakeDemand** → stored in the core (supervised there); no reply.
+* anything else → ignored.
+
+:meth:`EcuApp.on_watchdog` is the node's wall-clock watchdog: no WheelSpeed frame came for its
+timeout. It returns the status frames, so a silent ECU still says on the bus that it is there
+(and, once a stream was lost, that it is in FAULT).
+
+No input can make the app raise: the codec reports bad frames through their status, the core
+never raises on input, and every encoded value is within its DBC range by construction.
+"""
+
+from __future__ import annotations
+
+from abs_dbc import Codec, Frame, RxFrame, RxStatus, default_codec
+from abs_dbc import names as n
+from abs_ecu.calibration import Calibration, default_calibration
+from abs_ecu.codes import RxCode
+from abs_ecu.core import CoreOutputs, EcuCore
+from abs_ecu.errors import EcuError
+from abs_ecu.friction import MU_Q14_ONE
+from abs_ecu.q15 import sat_range
+from abs_ecu.supervision import PedalSample, WheelSpeedSample
+
+_RX_CODES = {
+    RxStatus.OK: RxCode.OK,
+    RxStatus.CRC_ERROR: RxCode.CRC,
+    RxStatus.WRONG_LENGTH: RxCode.LENGTH,
+    RxStatus.OUT_OF_RANGE: RxCode.RANGE,
+}
+
+
+def _raw(rx: RxFrame, signal: str) -> int:
+    """A raw (integer) signal value of a decoded frame; 0 if absent."""
+    value = rx.signals.get(signal, 0)
+    # Raw decoding gives ints; a float here would be a codec bug, not bus input.
+    if not isinstance(value, int):
+        raise EcuError(f'Expected a raw integer for signal "{signal}", but got {value!r}.')
+    return value
+
+
+class EcuApp:
+    """The ECU node's logic (see the module docstring).
+
+    Parameters
+    ----------
+    core : EcuCore or None
+        The firmware core; a default one (packaged calibration, ``flc-vzlc``) if None.
+    codec : Codec or None
+        The bench's codec by default.
+
+    Raises
+    ------
+    EcuError
+        The calibration's T_max differs from the DBC's TorqueRequest range, or the tick does not
+        divide AbsStatus' cycle time.
+    """
+
+    def __init__(self, core: EcuCore | None = None, codec: Codec | None = None) -> None:
+        self.codec = codec or default_codec()
+        self.core = core if core is not None else EcuCore(default_calibration())
+        cal: Calibration = self.core.calibration
+        c = self.codec
+        self._ws_id = c.frame_id(n.WheelSpeed.MESSAGE)
+        self._pedal_id = c.frame_id(n.DriverBrakeDemand.MESSAGE)
+        self._cmd_id = c.frame_id(n.BrakeTorqueCmd.MESSAGE)
+        self._status_id = c.frame_id(n.AbsStatus.MESSAGE)
+        self._counters_id = c.frame_id(n.AbsErrorCounters.MESSAGE)
+        torque = c.spec(n.BrakeTorqueCmd.MESSAGE).signals[n.BrakeTorqueCmd.TORQUE_REQUEST]
+        if torque.raw_maximum != cal.torque_max_dnm:
+            raise EcuError(
+                f"Expected the calibration's torque_max_dnm to equal the DBC's TorqueRequest "
+                f"maximum {torque.raw_maximum} (raw), but got {cal.torque_max_dnm}."
+            )
+        status = c.spec(n.AbsStatus.MESSAGE)
+        cycle_us = (status.cycle_time_ms or 10) * 1000
+        if cycle_us % self.core.tick_us:
+            raise EcuError(
+                f"Expected a control tick that divides the {cycle_us // 1000} ms AbsStatus "
+                f"cycle, but got {self.core.tick_us} µs."
+            )
+        #: Control ticks per status frame.
+        self.status_every = cycle_us // self.core.tick_us
+        friction = status.signals[n.AbsStatus.FRICTION_ESTIMATE]
+        # Configuration time, outside the control path: the DBC's 0.01 step as an integer.
+        self._friction_per_unit = round(1.0 / friction.scale)
+        self._friction_raw_max = friction.raw_maximum
+        slip = status.signals[n.AbsStatus.SLIP_ESTIMATE]
+        self._slip_raw_max = slip.raw_maximum
+        self._z0_raw_max = status.signals[n.AbsStatus.Z0_IN_USE].raw_maximum
+        self._last_reply_counter = 15
+        self.ticks = 0
+        self.frames_ignored = 0
+
+    # -- frames in -------------------------------------------------------------------------
+
+    def on_frame(self, frame: Frame) -> list[Frame]:
+        """Handle one received frame; returns the frames to send (possibly none)."""
+        if frame.arbitration_id == self._ws_id:
+            return self._on_wheel_speed(frame)
+        if frame.arbitration_id == self._pedal_id:
+            rx = self.codec.decode(frame.arbitration_id, frame.data, scaling=False)
+            self.core.pedal(
+                PedalSample(
+                    rx=_RX_CODES.get(rx.status, RxCode.CRC),
+                    counter=rx.counter if rx.counter is not None else -1,
+                    applied=_raw(rx, n.DriverBrakeDemand.PEDAL_APPLIED),
+                    demand_dnm=_raw(rx, n.DriverBrakeDemand.PEDAL_TORQUE_DEMAND),
+                )
+            )
+            return []
+        self.frames_ignored += 1
+        return []
+
+    def _on_wheel_speed(self, frame: Frame) -> list[Frame]:
+        rx = self.codec.decode(frame.arbitration_id, frame.data, scaling=False)
+        code = _RX_CODES.get(rx.status, RxCode.CRC)
+        ok = code is RxCode.OK
+        outputs = self.core.step(
+            WheelSpeedSample(
+                rx=code,
+                counter=rx.counter if rx.counter is not None else -1,
+                omega_mrad_s=_raw(rx, n.WheelSpeed.WHEEL_ANGULAR_SPEED) if ok else 0,
+                v_mm_s=_raw(rx, n.WheelSpeed.VEHICLE_SPEED) if ok else 0,
+            )
+        )
+        # The reply's counter is the frame's nibble even when its CRC failed: the plant matches
+        # commands to ticks by it, and a corrupt nibble simply makes the reply "late" there.
+        if rx.counter is not None:
+            counter = rx.counter
+        elif len(frame.data) >= 2:
+            counter = frame.data[1] & 0x0F
+        else:
+            counter = (self._last_reply_counter + 1) & 0x0F
+        self._last_reply_counter = counter
+        replies = [self._command_frame(outputs, counter)]
+        if self.ticks % self.status_every == 0:
+            replies.extend(self.status_frames(outputs))
+        self.ticks += 1
+        return replies
+
+    def on_watchdog(self) -> list[Frame]:
+        """The node's watchdog expired (no WheelSpeed for its timeout): status frames."""
+        return self.status_frames(self.core.watchdog())
+
+    def hello(self) -> list[Frame]:
+        """Status frames for start-up, so a waiting plant sees the ECU on the bus."""
+        return self.status_frames(self.core.outputs)
+
+    # -- frames out ------------------------------------------------------------------------
+
+    def _command_frame(self, outputs: CoreOutputs, counter: int) -> Frame:
+        data = self.codec.encode(
+            n.BrakeTorqueCmd.MESSAGE,
+            {
+                n.BrakeTorqueCmd.COUNTER: counter,
+                n.BrakeTorqueCmd.ABS_ACTIVE: outputs.abs_active,
+                n.BrakeTorqueCmd.TORQUE_REQUEST: outputs.torque_dnm,
+            },
+            scaling=False,
+        )
+        return Frame(self._cmd_id, data)
+
+    def friction_raw(self, friction_q14: int) -> int:
+        """μ̂ (Q14) in the DBC's FrictionEstimate raw unit (0.01), rounded and clamped.
+
+        Notes
+        -----
+        Scaling and overflow: Q14 × 100 < 2²² (int32), rounded right by 14.
+        """
+        raw = (friction_q14 * self._friction_per_unit + (MU_Q14_ONE >> 1)) >> 14
+        return sat_range(raw, 0, self._friction_raw_max)
+
+    def status_frames(self, outputs: CoreOutputs) -> list[Frame]:
+        """AbsStatus and AbsErrorCounters for the given outputs."""
+        c = outputs.counters
+        status = self.codec.encode(
+            n.AbsStatus.MESSAGE,
+            {
+                n.AbsStatus.ABS_STATE: int(outputs.state),
+                n.AbsStatus.SURFACE_CLASS: outputs.surface_class,
+                n.AbsStatus.FAULT_CODE: int(outputs.fault_code),
+                n.AbsStatus.SLIP_ESTIMATE: sat_range(outputs.slip_q15, 0, self._slip_raw_max),
+                n.AbsStatus.Z0_IN_USE: sat_range(outputs.z0_q15, 0, self._z0_raw_max),
+                n.AbsStatus.FRICTION_ESTIMATE: self.friction_raw(outputs.friction_q14),
+                n.AbsStatus.ERROR_COUNT_TOTAL: c.total,
+            },
+            scaling=False,
+        )
+        counters = self.codec.encode(
+            n.AbsErrorCounters.MESSAGE,
+            {
+                n.AbsErrorCounters.WHEEL_SPEED_CRC_ERRORS: c.wheel_speed_crc,
+                n.AbsErrorCounters.WHEEL_SPEED_COUNTER_ERRORS: c.wheel_speed_counter,
+                n.AbsErrorCounters.WHEEL_SPEED_LENGTH_ERRORS: c.wheel_speed_length,
+                n.AbsErrorCounters.WHEEL_SPEED_TIMEOUTS: c.wheel_speed_timeouts,
+                n.AbsErrorCounters.WHEEL_SPEED_IMPLAUSIBLE: c.wheel_speed_implausible,
+                n.AbsErrorCounters.PEDAL_ERRORS: c.pedal_errors,
+                n.AbsErrorCounters.PEDAL_TIMEOUTS: c.pedal_timeouts,
+                n.AbsErrorCounters.FAULT_ENTRIES: c.fault_entries,
+            },
+            scaling=False,
+        )
+        return [Frame(self._status_id, status), Frame(self._counters_id, counters)]

@@ -1,0 +1,64 @@
+"""Integer codes the firmware reports, mirroring the DBC's value tables.
+
+The core works on plain integers, so the value tables of ``AbsStatus`` (AbsState, FaultCode,
+SurfaceClass) are mirrored here as :class:`enum.IntEnum`; ``tests/test_ecu_codes.py`` checks that
+they equal the DBC's tables name for name and value for value, so a change of the wire contract
+fails a test instead of a run. :class:`RxCode` is the firmware's own view of a received frame's
+checks (the codec's :class:`~abs_dbc.RxStatus` reduced to what the core needs).
+"""
+
+from __future__ import annotations
+
+import enum
+
+
+class AbsState(enum.IntEnum):
+    """DBC ``AbsStatus.AbsState``."""
+
+    STANDBY = 0
+    ACTIVE = 1
+    LOW_SPEED_OFF = 2
+    FAULT = 3
+
+
+class FaultCode(enum.IntEnum):
+    """DBC ``AbsStatus.FaultCode``: the fault that put the ECU into FAULT (NONE otherwise)."""
+
+    NONE = 0
+    WHEEL_SPEED_TIMEOUT = 1
+    WHEEL_SPEED_CRC = 2
+    WHEEL_SPEED_COUNTER = 3
+    WHEEL_SPEED_LENGTH = 4
+    WHEEL_SPEED_IMPLAUSIBLE = 5
+    PEDAL_TIMEOUT = 6
+    PEDAL_CRC = 7
+    PEDAL_COUNTER = 8
+    PEDAL_LENGTH = 9
+    PEDAL_IMPLAUSIBLE = 10
+
+
+class SurfaceClass(enum.IntEnum):
+    """DBC ``AbsStatus.SurfaceClass``."""
+
+    UNKNOWN = 0
+    DRY_ASPHALT = 1
+    WET_ASPHALT = 2
+    COBBLESTONE = 3
+    SNOW = 4
+
+
+class RxCode(enum.IntEnum):
+    """Outcome of the stateless checks of one received frame (length, E2E CRC, range).
+
+    Counter supervision needs memory and is done by the core (:mod:`abs_ecu.supervision`).
+    """
+
+    OK = 0
+    CRC = 1
+    LENGTH = 2
+    RANGE = 3
+
+
+#: Faults that only a power cycle clears: a plausibility failure points at a defective sensor,
+#: not at a disturbed bus (see :mod:`abs_ecu.state_machine`).
+LATCHED_FAULTS = frozenset({FaultCode.WHEEL_SPEED_IMPLAUSIBLE, FaultCode.PEDAL_IMPLAUSIBLE})

@@ -1,0 +1,261 @@
+"""The firmware core: one control tick from checked inputs to a brake torque, on integers only.
+
+:class:`EcuCore` owns the input supervisor, the mode state machine, the friction estimate and a
+slip controller variant, and runs them in a fixed order each tick. It has no I/O and no clock:
+the application (:mod:`abs_ecu.app`) decodes frames into :class:`WheelSpeedSample` and
+:class:`PedalSample`, and the node tells it when its watchdog expired. Everything here is integer
+arithmetic in the raw units of the DBC: ω in mrad/s, v in mm/s, torques in 0.1 N·m; slip, error
+and z_0 in Q15, friction in Q14.
+
+One control tick (:meth:`EcuCore.step`, driven by a WheelSpeed frame)::
+
+    supervise the sample (hold the last accepted one if bad) → pedal timeout book-keeping
+    → slip λ = (v − r·ω)/v → mode transition → in ACTIVE: friction estimate, z_0 schedule,
+    controller; otherwise the driver's demand → outputs
+
+The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
+ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
+arbitrary input sequences).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from abs_ecu.calibration import Calibration, default_calibration
+from abs_ecu.codes import AbsState, FaultCode
+from abs_ecu.controller import ControlInputs, SlipController, make_controller
+from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
+from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
+from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
+from abs_ecu.supervision import (
+    ErrorCounters,
+    InputSupervisor,
+    PedalSample,
+    SupervisorState,
+    WheelSpeedSample,
+    sat_inc8,
+)
+
+
+def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int) -> int:
+    """Longitudinal slip λ = (v − r·ω)/v in Q15, clamped to [0, Q15_MAX].
+
+    Parameters
+    ----------
+    omega_mrad_s : int within [0, 10⁶] [mrad/s]
+        Wheel angular speed.
+    v_mm_s : int within [0, 10⁵] [mm/s]
+        Vehicle speed.
+    radius_mm : int within [1, 2047] [mm]
+        Wheel radius calibration.
+    min_speed_mm_s : int > 0 [mm/s]
+        Below this speed the slip is 0 (undefined at standstill).
+
+    Returns
+    -------
+    int within [0, Q15_MAX], Q15
+        A wheel faster than the car (traction, noise) reads 0; a locked wheel reads Q15_MAX.
+
+    Notes
+    -----
+    Scaling and overflow: r·ω: 2047 × 10⁶ < 2³¹ in int32, rounded to mm/s by /1000. The
+    difference v − r·ω is clamped to [0, v], so (v − r·ω) << 15 ≤ 10⁵ · 2¹⁵ < 2³² fits a uint32
+    (``UDIV``); the quotient is truncated (≤ 1 LSB low) and ≤ 2¹⁵, saturated to Q15_MAX.
+    """
+    if v_mm_s < min_speed_mm_s:
+        return 0
+    rw_mm_s = (omega_mrad_s * radius_mm + 500) // 1000
+    diff = sat_range(v_mm_s - rw_mm_s, 0, v_mm_s)
+    lam = (diff << Q15_FRAC_BITS) // v_mm_s
+    return Q15_MAX if lam > Q15_MAX else lam
+
+
+@dataclass(frozen=True, slots=True)
+class CoreOutputs:
+    """What one tick produces (integers and int enums only).
+
+    Attributes
+    ----------
+    torque_dnm : int within [0, min(T_max, demand)] [0.1 N·m]
+        Brake torque command (the BrakeTorqueCmd TorqueRequest).
+    abs_active : int, 0 or 1
+        1 only in ACTIVE.
+    state : AbsState
+    fault_code : FaultCode
+    surface_class : int within [0, 4]
+        DBC SurfaceClass of the friction estimate (0 = UNKNOWN).
+    slip_q15 : int, Q15
+        Slip the ECU computed this tick.
+    z0_q15 : int, Q15
+        Zero in use (0 for variants without a compensator).
+    friction_q14 : int, Q14
+        Friction estimate μ̂ (0 until valid).
+    counters : ErrorCounters
+        A snapshot of the error counters.
+    """
+
+    torque_dnm: int
+    abs_active: int
+    state: AbsState
+    fault_code: FaultCode
+    surface_class: int
+    slip_q15: int
+    z0_q15: int
+    friction_q14: int
+    counters: ErrorCounters
+
+
+class EcuCore:
+    """The ABS firmware core (see the module docstring).
+
+    Parameters
+    ----------
+    calibration : Calibration or None
+        The packaged calibration by default.
+    tick_us : int > 0 [µs]
+        Control tick; must equal the plant's (``abs-ecu --tick-ms``).
+    controller : str or SlipController
+        A variant name of :data:`abs_ecu.controller.CONTROLLERS` or a ready instance.
+    z0_fixed_q15 : int or None, Q15
+        Zero of the fixed-zero variant.
+    """
+
+    def __init__(
+        self,
+        calibration: Calibration | None = None,
+        tick_us: int = 1000,
+        controller: str | SlipController = "flc-vzlc",
+        z0_fixed_q15: int | None = None,
+    ) -> None:
+        cal = calibration if calibration is not None else default_calibration()
+        if tick_us <= 0:
+            raise ValueError(f"Expected tick_us > 0, but got {tick_us}.")
+        self.calibration = cal
+        self.tick_us = tick_us
+        self.supervisor = InputSupervisor(cal, tick_us)
+        self.modes = AbsModeMachine(cal.low_speed_off_mm_s, self.supervisor.recovery_ticks)
+        self.friction = FrictionEstimator(cal, tick_us)
+        self.controller: SlipController = (
+            make_controller(controller, cal, tick_us, z0_fixed_q15)
+            if isinstance(controller, str)
+            else controller
+        )
+        self.ticks = 0
+        self._outputs = self._make_outputs(0, 0, 0)
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def pedal(self, sample: PedalSample) -> None:
+        """Take a DriverBrakeDemand frame (between ticks; it acts from the next tick)."""
+        self.supervisor.pedal_sample(sample)
+
+    def step(self, sample: WheelSpeedSample) -> CoreOutputs:
+        """One control tick, driven by a WheelSpeed frame (valid or not).
+
+        Returns
+        -------
+        CoreOutputs
+            Its torque answers this frame.
+        """
+        sup = self.supervisor
+        cal = self.calibration
+        accepted = sup.wheel_sample(sample)
+        sup.tick(accepted)
+        self.ticks += 1
+        v = sup.v_mm_s
+        lam = slip_q15(sup.omega_mrad_s, v, cal.wheel_radius_mm, cal.slip_min_speed_mm_s)
+        self._transition(v)
+        demand = sup.pedal_demand_dnm
+        limit = sat_range(demand, 0, cal.torque_max_dnm)
+        if self.modes.state is AbsState.ACTIVE:
+            self.friction.step(v, lam)
+            torque = self.controller.step(
+                ControlInputs(slip_q15=lam, v_mm_s=v, limit_dnm=limit,
+                              z0_q15=self.friction.state.z0_q15)
+            )
+            # Belt and braces: whatever a variant does, the window holds.
+            torque = sat_range(torque, 0, limit)
+            active = 1
+        else:
+            torque, active = limit, 0
+        self._outputs = self._make_outputs(torque, active, lam)
+        return self._outputs
+
+    def watchdog(self) -> CoreOutputs:
+        """The node's watchdog expired: no WheelSpeed frame for its timeout.
+
+        Returns
+        -------
+        CoreOutputs
+            Status after the timeout (FAULT once a first frame had been seen). There is no
+            frame to answer, so the torque is informative only.
+        """
+        if self.supervisor.wheel_timeout():
+            self._transition(self.supervisor.v_mm_s)
+        limit = sat_range(self.supervisor.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
+        self._outputs = self._make_outputs(limit, 0, self._outputs.slip_q15)
+        return self._outputs
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _transition(self, v_mm_s: int) -> None:
+        sup = self.supervisor
+        braking = sup.pedal_applied == 1 and sup.pedal_demand_dnm > 0
+        before, after = self.modes.update(
+            ModeInputs(
+                qualified_fault=sup.qualified_fault(),
+                braking=braking,
+                v_mm_s=v_mm_s,
+                inputs_valid_ticks=sup.inputs_valid_ticks,
+            )
+        )
+        if after is before:
+            return
+        if after is AbsState.FAULT:
+            c = sup.counters
+            c.fault_entries = sat_inc8(c.fault_entries)
+        elif before is AbsState.FAULT:
+            sup.clear_qualification()
+        if after is AbsState.ACTIVE:
+            limit = sat_range(sup.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
+            self.controller.reset(limit)
+            self.friction.reset(v_mm_s)
+
+    def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
+        c = self.supervisor.counters
+        snapshot = ErrorCounters(
+            c.wheel_speed_crc, c.wheel_speed_counter, c.wheel_speed_length,
+            c.wheel_speed_timeouts, c.wheel_speed_implausible, c.pedal_errors,
+            c.pedal_timeouts, c.fault_entries, c.total,
+        )
+        valid = self.friction.valid
+        return CoreOutputs(
+            torque_dnm=torque_dnm,
+            abs_active=abs_active,
+            state=self.modes.state,
+            fault_code=self.modes.fault_code,
+            surface_class=self.friction.state.surface_class,
+            slip_q15=lam_q15,
+            z0_q15=self.controller.z0_in_use_q15,
+            friction_q14=self.friction.mu_q14 if valid else 0,
+            counters=snapshot,
+        )
+
+    @property
+    def outputs(self) -> CoreOutputs:
+        """The latest outputs."""
+        return self._outputs
+
+    @property
+    def fault_code(self) -> FaultCode:
+        return self.modes.fault_code
+
+    def state_c_size_bytes(self) -> dict[str, int]:
+        """Bytes of each part's state as an MCU would hold it (C struct widths, no padding)."""
+        return {
+            "controller": self.controller.state_c_size_bytes,
+            "friction_estimate": FrictionEstimatorState.C_SIZE_BYTES,
+            "supervision": SupervisorState.C_SIZE_BYTES,
+            "mode": ModeState.C_SIZE_BYTES,
+        }

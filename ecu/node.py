@@ -1,0 +1,210 @@
+"""``abs-ecu``: the ECU as an OS process on a CAN bus, around :class:`~abs_ecu.app.EcuApp`.
+
+The node only moves frames: it receives from the bus, hands every frame to the application and
+sends what comes back. It works unchanged in lockstep and real-time runs because it only
+reacts. The one clock in the ECU lives here: the **watchdog**. The receive call times out when
+no WheelSpeed frame came for ``--watchdog-ms`` of wall time, and the application is told
+(:meth:`~abs_ecu.app.EcuApp.on_watchdog`), which faults the ECU once a stream had been seen and
+sends the status frames either way, so an idle ECU keeps saying on the bus that it is there.
+
+In lockstep the plant may pause simulated time (a slow tick, a debugger, the UML sandbox), so
+the wall-clock gap between two WheelSpeed frames says nothing about simulated time there:
+orchestrators of lockstep runs pass a watchdog far above their worst tick (e.g. 1000 ms). The
+default 20 ms is 20 control ticks, meant for real-time runs.
+
+The bus comes from python-can's conventions (``-i/--interface``, ``-c/--channel``,
+``--bus-kwargs``, its config files and ``CAN_INTERFACE``/``CAN_CHANNEL``; default socketcan
+on vcan0). SIGINT and SIGTERM end the loop cleanly: the bus is closed and the exit status is 0.
+Bad frames never end it; bad command-line input is one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import NoReturn
+
+import can
+
+from abs_dbc import AbsDbcError, Frame, default_codec
+from abs_dbc import names as n
+from abs_dbc.bus import add_bus_arguments, open_bus_from_args
+from abs_ecu.app import EcuApp
+from abs_ecu.calibration import default_calibration, load_calibration
+from abs_ecu.controller import CONTROLLERS
+from abs_ecu.core import CoreOutputs, EcuCore
+from abs_ecu.errors import EcuError
+from abs_ecu.lag import Z0_MAX_Q15, Z0_MIN_Q15
+
+PROG = "abs-ecu"
+DEFAULT_WATCHDOG_MS = 20.0
+
+
+class _Stop:
+    """Set by SIGINT/SIGTERM; the loop checks it at least every watchdog period."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (``abs-ecu: error: …``) and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(
+        prog=PROG,
+        description="ABS firmware (fixed-point FLC-VZLC) as a node on a CAN bus: answers every "
+        "WheelSpeed frame with a BrakeTorqueCmd carrying its E2E counter.",
+    )
+    parser.add_argument(
+        "--controller",
+        default="flc-vzlc",
+        help=f"controller variant: {', '.join(CONTROLLERS)} (default flc-vzlc)",
+    )
+    parser.add_argument(
+        "--z0", type=float, default=None,
+        help="zero of flc-vzlc-fixed, within 0.691 … 0.9472 (default: the calibration's)",
+    )
+    parser.add_argument(
+        "--tick-ms", type=float, default=1.0,
+        help="control tick [ms]; must equal the plant's (default 1)",
+    )
+    parser.add_argument(
+        "--watchdog-ms", type=float, default=DEFAULT_WATCHDOG_MS,
+        help="wheel-speed timeout [ms of wall time] (default 20; lockstep orchestrators pass "
+        "more, since the plant may pause simulated time)",
+    )
+    parser.add_argument(
+        "--exit-after-idle-s", type=float, default=None,
+        help="exit (status 0) after this long without any received frame",
+    )
+    parser.add_argument(
+        "--calibration", type=Path, default=None,
+        help="calibration JSON file (default: the packaged ecu/calibration.json)",
+    )
+    parser.add_argument(
+        "--log-status", action="store_true",
+        help="print every status cycle (state, fault, slip, z0, friction) to stderr",
+    )
+    add_bus_arguments(parser)
+    return parser
+
+
+def _z0_q15(parser: argparse.ArgumentParser, z0: float | None) -> int | None:
+    if z0 is None:
+        return None
+    # Configuration time, outside the control path: the one float → Q15 conversion.
+    q = round(z0 * 32768)
+    if not Z0_MIN_Q15 <= q <= Z0_MAX_Q15:
+        parser.error(f"expected --z0 within 0.691 … 0.9472, but got {z0:g}")
+    return q
+
+
+def _log_status(outputs: CoreOutputs) -> None:
+    print(
+        f"{PROG}: state={outputs.state.name} fault={outputs.fault_code.name} "
+        f"torque={outputs.torque_dnm / 10:.1f}Nm slip={outputs.slip_q15 / 32768:.4f} "
+        f"z0={outputs.z0_q15 / 32768:.4f} mu={outputs.friction_q14 / 16384:.3f} "
+        f"surface={outputs.surface_class} errors={outputs.counters.total}",
+        file=sys.stderr,
+    )
+
+
+def _send(bus: can.BusABC, frames: Sequence[Frame], errors: list[int]) -> None:
+    for frame in frames:
+        try:
+            bus.send(frame.to_message())
+        except can.CanError:
+            # A full transmit queue must not end the ECU; count it and go on.
+            errors[0] += 1
+
+
+def run(bus: can.BusABC, app: EcuApp, args: argparse.Namespace, stop: _Stop) -> int:
+    """The receive loop; returns when stopped or idle."""
+    watchdog_s = args.watchdog_ms / 1000.0
+    ws_id = default_codec().frame_id(n.WheelSpeed.MESSAGE)
+    status_id = default_codec().frame_id(n.AbsStatus.MESSAGE)
+    send_errors = [0]
+    _send(bus, app.hello(), send_errors)
+    now = time.monotonic()
+    last_wheel = now
+    last_any = now
+    idle_s = args.exit_after_idle_s
+    while not stop.requested:
+        # At most 0.1 s per wait, so a stop request is seen soon even with a long watchdog.
+        timeout = min(0.1, max(0.0, last_wheel + watchdog_s - time.monotonic()))
+        message = bus.recv(timeout=timeout)
+        now = time.monotonic()
+        if message is not None:
+            last_any = now
+            if message.is_error_frame or message.is_remote_frame or message.is_extended_id:
+                app.frames_ignored += 1
+            else:
+                frame = Frame.from_message(message)
+                replies = app.on_frame(frame)
+                if frame.arbitration_id == ws_id:
+                    last_wheel = now
+                _send(bus, replies, send_errors)
+                if args.log_status and any(r.arbitration_id == status_id for r in replies):
+                    _log_status(app.core.outputs)
+        # Checked whatever arrived: other traffic must not hide a silent wheel-speed stream.
+        if now - last_wheel >= watchdog_s:
+            replies = app.on_watchdog()
+            last_wheel = now  # the next watchdog one period later: a 1/watchdog status cycle
+            _send(bus, replies, send_errors)
+            if args.log_status:
+                _log_status(app.core.outputs)
+        if idle_s is not None and now - last_any >= idle_s:
+            break
+    if send_errors[0]:
+        print(f"{PROG}: {send_errors[0]} frames could not be sent", file=sys.stderr)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.controller not in CONTROLLERS:
+        parser.error(
+            f"expected --controller among {', '.join(CONTROLLERS)}, but got {args.controller!r}"
+        )
+    if not args.tick_ms > 0 or abs(args.tick_ms * 1000 - round(args.tick_ms * 1000)) > 1e-6:
+        parser.error(f"expected --tick-ms > 0 in whole µs, but got {args.tick_ms:g}")
+    if not args.watchdog_ms > 0:
+        parser.error(f"expected --watchdog-ms > 0, but got {args.watchdog_ms:g}")
+    if args.exit_after_idle_s is not None and not args.exit_after_idle_s > 0:
+        parser.error(f"expected --exit-after-idle-s > 0, but got {args.exit_after_idle_s:g}")
+    z0 = _z0_q15(parser, args.z0)
+    tick_us = round(args.tick_ms * 1000)
+    stop = _Stop()
+    try:
+        signal.signal(signal.SIGINT, stop)
+        signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread (an in-process test): no signals to catch
+        pass
+    try:
+        cal = default_calibration() if args.calibration is None else load_calibration(
+            args.calibration
+        )
+        app = EcuApp(EcuCore(cal, tick_us, args.controller, z0))
+        with open_bus_from_args(args) as bus:
+            return run(bus, app, args, stop)
+    except (EcuError, AbsDbcError) as err:
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
