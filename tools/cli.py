@@ -20,6 +20,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "cmd_run",
     "cmd_decode",
     "cmd_paper",
+    "cmd_compare",
     "cmd_lutgen",
     "cmd_sandbox",
     "cmd_vcan_up",
