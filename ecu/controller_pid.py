@@ -22,8 +22,8 @@ The integral zero cancels that pole (Ki/Kp = 20 /s), leaving an integrator of ga
 Kp·r/(J·v_ref): Kp = 6000 N·m per unit slip puts the crossover at 40 rad/s, where dead time
 and lag leave about 27° of phase margin; the speed schedule keeps that crossover at every speed.
 Kd = Kp × 5 ms adds a little lead. Measured closed around the plant (no ECU state machine): rise
-0.22 s, overshoot 0.2 %, steady slip 0.100 on dry asphalt; on snow λ_d = 0.1 lies past the
-friction peak (λ* = 0.078), the linearisation's pole is unstable and the PID overshoots ~57 %.
+0.23 s, overshoot 0.2 %, steady slip 0.100 on dry asphalt; on snow λ_d = 0.1 lies past the
+friction peak (λ* = 0.078), the linearisation's pole is unstable and the PID overshoots ~32 %.
 """
 
 from __future__ import annotations
@@ -116,16 +116,19 @@ class PidController:
         self.a2_q8 = kd_dt
         self.e1_q15 = 0
         self.e2_q15 = 0
+        self.primed = False
         self.torque_dnm = 0
 
     def reset(self, limit_dnm: int = 0) -> None:
         """Start a new ABS cycle from the calibration's pre-fill torque, held in the window.
 
         The same start as the firmware's FLC variants, so a comparison differs only in the law;
-        the past errors are forgotten (the first increments see E[n−1] = E[n−2] = 0).
+        the past errors are forgotten, and the first step takes E[n−1] = E[n−2] = E[n] (see
+        :meth:`step`).
         """
         self.e1_q15 = 0
         self.e2_q15 = 0
+        self.primed = False
         self.torque_dnm = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
 
     @property
@@ -134,8 +137,8 @@ class PidController:
 
     @property
     def state_c_size_bytes(self) -> int:
-        # Two int16 past errors and the int32 output.
-        return 2 + 2 + 4
+        # Two int16 past errors, the primed flag (uint8) and the int32 output.
+        return 2 + 2 + 1 + 4
 
     def step(self, inputs: ControlInputs) -> int:
         """One tick → torque [0.1 N·m] within [0, min(T_max, inputs.limit_dnm)].
@@ -146,11 +149,18 @@ class PidController:
         ~1.2·10⁵ dNm · 2⁸) × 2¹⁵ → < 2⁴⁰; three of them accumulate in int64 (``SMLALD``) below 2⁴²;
         × v_s (≤ 10⁵ < 2¹⁷) < 2⁵⁹, still int64; divided by v_ref·2²³ with rounding to 0.1 N·m.
         The output is int32 and held in the window before it is stored.
+
+        The first step after a reset takes the past errors equal to the present one, so it adds
+        only the integral term: with E[n−1] = 0 the velocity form would apply the full
+        proportional step and a derivative kick of Kd/Δt·E (3000 N·m at E = λ_d) at once.
         """
         cal = self.calibration
         p = self.pid
         limit = sat_range(inputs.limit_dnm, 0, cal.torque_max_dnm)
         e0 = ssat16(cal.slip_target_q15 - inputs.slip_q15)
+        if not self.primed:
+            self.e1_q15 = self.e2_q15 = e0
+            self.primed = True
         acc = self.a0_q8 * e0 + self.a1_q8 * self.e1_q15 + self.a2_q8 * self.e2_q15
         v_s = sat_range(inputs.v_mm_s, p.speed_min_mm_s, p.speed_ref_mm_s)
         delta = div_round(acc * v_s, p.speed_ref_mm_s << (Q15_FRAC_BITS + PID_GAIN_FRAC_BITS))

@@ -78,7 +78,7 @@ def test_pid_increments_round_the_float_reference_to_the_nearest_lsb(
 ) -> None:
     pid = PidController(CAL, 1000)
     pid.torque_dnm = 20_000  # mid-window, so no clamping interferes
-    history = [0, 0]
+    history = [errors[0], errors[0]]  # the first step takes the past errors equal to it
     for error in errors:
         before = pid.torque_dnm
         after = pid.step(ControlInputs(TARGET - error, v_mm_s, 40_000, 0))
@@ -93,6 +93,15 @@ def test_pid_gains_fold_as_cmsis_arm_pid_init() -> None:
                                                        kd_dnm_us=3000))
     # Q8: Kp = 100·256, Ki·Δt = 2000·0.001·256 = 512, Kd/Δt = 3000/1000·256 = 768.
     assert (pid.a0_q8, pid.a1_q8, pid.a2_q8) == (25600 + 512 + 768, -25600 - 1536, 768)
+
+
+def test_pid_first_step_after_reset_has_no_proportional_or_derivative_kick() -> None:
+    pid = PidController(CAL, 1000)
+    pid.reset(40_000)
+    error = 1000
+    first = pid.step(ControlInputs(TARGET - error, 30_000, 40_000, 0))
+    ki_dt_q8 = pid.a0_q8 + pid.a1_q8 + pid.a2_q8  # (A0 + A1 + A2) = Ki·Δt
+    assert first == CAL.prefill_dnm + round(ki_dt_q8 * error / 2.0**23)
 
 
 def test_pid_reset_forgets_its_history() -> None:

@@ -19,9 +19,11 @@ from abs_bench.errors import BenchError
 _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "cmd_run",
     "cmd_decode",
+    "cmd_replay",
     "cmd_paper",
     "cmd_compare",
     "cmd_lutgen",
+    "cmd_calibrate",
     "cmd_sandbox",
     "cmd_vcan_up",
 )

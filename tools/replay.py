@@ -1,0 +1,184 @@
+"""Firmware regression check: play a recorded run's plant frames into a fresh ECU, compare replies.
+
+The ECU only reacts to frames (no clock in the control path), so a recorded run's plant frames
+— WheelSpeed, DriverBrakeDemand, the truth frames it ignores — played in their recorded order
+into a fresh ECU must give back the very BrakeTorqueCmd frames of the recording, byte for byte,
+unless the firmware changed. :func:`replay_inprocess` plays them into an
+:class:`abs_ecu.app.EcuApp`; :func:`replay_over_bus` into a fresh ``abs-ecu`` process, one
+WheelSpeed at a time, waiting for its reply (lockstep). :func:`compare_commands` says where the
+first difference is.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from abs_bench.errors import BenchError
+from abs_bench.orchestrate import BusSpec, EcuSpec, _console_script
+from abs_bench.runner import EcuLike
+from abs_bench.supervise import ProcessFailedError, Supervisor
+from abs_dbc import Frame, default_codec, names
+from abs_dbc.bus import open_bus
+
+_REPLY_TIMEOUT_S = 2.0
+_HELLO_TIMEOUT_S = 20.0
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A log split by sender: what the plant sent, and the ECU's torque commands.
+
+    Attributes
+    ----------
+    plant_frames : list of Frame
+        Every frame the DBC says the plant sends, in log order.
+    commands : list of Frame
+        The BrakeTorqueCmd frames, in log order (one per WheelSpeed frame of the run).
+    """
+
+    plant_frames: list[Frame]
+    commands: list[Frame]
+
+
+def split_recording(frames: Iterable[tuple[float, Frame]]) -> Recording:
+    """Sort a log's frames into the plant's and the ECU's torque commands."""
+    codec = default_codec()
+    cmd_id = codec.frame_id(names.BrakeTorqueCmd.MESSAGE)
+    plant_ids = {codec.frame_id(name) for name in codec.message_names
+                 if "PLANT" in codec.spec(name).senders}
+    plant: list[Frame] = []
+    commands: list[Frame] = []
+    for _timestamp, frame in frames:
+        if frame.arbitration_id in plant_ids:
+            plant.append(frame)
+        elif frame.arbitration_id == cmd_id:
+            commands.append(frame)
+    if not commands:
+        raise BenchError("Expected BrakeTorqueCmd frames in the log, but found none: an open-loop "
+                         "run has no ECU commands to compare.")
+    return Recording(plant, commands)
+
+
+def replay_inprocess(recording: Recording, ecu: EcuLike) -> list[Frame]:
+    """The BrakeTorqueCmd frames a fresh in-process ECU sends for the recorded plant frames."""
+    cmd_id = default_codec().frame_id(names.BrakeTorqueCmd.MESSAGE)
+    replies: list[Frame] = []
+    for frame in recording.plant_frames:
+        replies.extend(r for r in ecu.on_frame(frame) if r.arbitration_id == cmd_id)
+    return replies
+
+
+def replay_over_bus(
+    recording: Recording, spec: EcuSpec, bus: BusSpec, tick_s: float, work_dir: Path
+) -> list[Frame]:
+    """The same through a fresh ``abs-ecu`` process on ``bus`` (lockstep on WheelSpeed).
+
+    Raises
+    ------
+    ProcessFailedError
+        The ECU process failed, or did not answer a WheelSpeed frame within 2 s.
+    """
+    codec = default_codec()
+    cmd_id = codec.frame_id(names.BrakeTorqueCmd.MESSAGE)
+    ws_id = codec.frame_id(names.WheelSpeed.MESSAGE)
+    ecu_ids = {codec.frame_id(name) for name in codec.message_names
+               if "ECU" in codec.spec(name).senders}
+    program, *rest = spec.node_command
+    if "/" not in program:
+        program = _console_script(program)
+    replies: list[Frame] = []
+    with open_bus(bus.interface, bus.channel) as can_bus, Supervisor(work_dir) as supervisor:
+        supervisor.start("abs-ecu", [program, *rest, "--tick-ms", repr(tick_s * 1000.0),
+                                     *bus.node_arguments()])
+
+        def ecu_seen() -> bool:
+            message = can_bus.recv(timeout=0.05)
+            return message is not None and message.arbitration_id in ecu_ids
+
+        supervisor.wait_until(ecu_seen, _HELLO_TIMEOUT_S, "abs-ecu's first frame",
+                              poll_s=0.0, watch=["abs-ecu"])
+        while can_bus.recv(timeout=0.05) is not None:
+            pass  # drop the start-up chatter
+        for index, frame in enumerate(recording.plant_frames):
+            can_bus.send(frame.to_message())
+            if frame.arbitration_id != ws_id:
+                continue
+            deadline = time.monotonic() + _REPLY_TIMEOUT_S
+            while True:
+                message = can_bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+                if message is None:
+                    supervisor.check_alive("abs-ecu")
+                    raise ProcessFailedError(
+                        f"abs-ecu did not answer plant frame {index} within "
+                        f"{_REPLY_TIMEOUT_S:g} s")
+                if message.arbitration_id == cmd_id:
+                    replies.append(Frame.from_message(message))
+                    break
+    return replies
+
+
+@dataclass(frozen=True)
+class Difference:
+    """Where a replay first departs from the recording.
+
+    Attributes
+    ----------
+    index : int
+        Index of the command (= the control tick it answers).
+    time_s : float [s]
+        index × control tick.
+    recorded, replayed : Frame or None
+        None where one side has no command at that index.
+    count : int
+        Commands that differ in all (including a length difference).
+    """
+
+    index: int
+    time_s: float
+    recorded: Frame | None
+    replayed: Frame | None
+    count: int
+
+    def describe(self) -> str:
+        codec = default_codec()
+
+        def show(frame: Frame | None) -> str:
+            if frame is None:
+                return "no command"
+            rx = codec.decode(frame.arbitration_id, frame.data)
+            torque = rx.signals.get(names.BrakeTorqueCmd.TORQUE_REQUEST)
+            active = rx.signals.get(names.BrakeTorqueCmd.ABS_ACTIVE)
+            shown = f"{torque:.1f}" if isinstance(torque, float) else str(torque)
+            return (f"{shown} N·m, AbsActive {active}, counter {rx.counter}, "
+                    f"bytes {frame.data.hex().upper()}")
+
+        return (f"first difference at command {self.index} (tick {self.index}, "
+                f"t = {self.time_s:.3f} s): recorded {show(self.recorded)}; replayed "
+                f"{show(self.replayed)}; {self.count} commands differ")
+
+
+def compare_commands(
+    recorded: Sequence[Frame], replayed: Sequence[Frame], tick_s: float
+) -> Difference | None:
+    """The first difference between two command sequences, or None if they are identical."""
+    length = max(len(recorded), len(replayed))
+    first: int | None = None
+    count = 0
+    for index in range(length):
+        a = recorded[index] if index < len(recorded) else None
+        b = replayed[index] if index < len(replayed) else None
+        if a != b:
+            count += 1
+            if first is None:
+                first = index
+    if first is None:
+        return None
+    return Difference(
+        index=first, time_s=first * tick_s,
+        recorded=recorded[first] if first < len(recorded) else None,
+        replayed=replayed[first] if first < len(replayed) else None,
+        count=count,
+    )
