@@ -48,6 +48,7 @@ from abs_ecu.lag import (
     LagStateQ15,
     lag_dc_gain_q12,
     lag_init_q15,
+    lag_reset_q15,
     lag_set_zero_q15,
     lag_step_clamped_q15,
 )
@@ -189,6 +190,8 @@ class FlcVzlcController:
         self.dc_gain_q12 = lag_dc_gain_q12(self.lag.z0_q15, Z_P_Q15)
         #: Integrated Δu, 0.1 N·m in Q8 (int32).
         self.integrator_q8 = 0
+        #: Last output [0.1 N·m] (uint16), for the bumpless zero change.
+        self.output_dnm = 0
 
     def reset(self, limit_dnm: int = 0) -> None:
         """Start a new ABS cycle from the calibrated pre-fill torque (bounded by the window).
@@ -202,7 +205,8 @@ class FlcVzlcController:
         preset = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
         u0 = (preset << 12) // self.dc_gain_q12
         self.integrator_q8 = u0 << INTEGRATOR_FRAC_BITS
-        self.lag = lag_init_q15(z0, Z_P_Q15, u0, (u0 * self.dc_gain_q12) >> 12)
+        self.output_dnm = (u0 * self.dc_gain_q12) >> 12
+        self.lag = lag_init_q15(z0, Z_P_Q15, u0, self.output_dnm)
 
     @property
     def z0_in_use_q15(self) -> int:
@@ -215,8 +219,9 @@ class FlcVzlcController:
 
     @property
     def state_c_size_bytes(self) -> int:
-        # e_prev int16, primed uint8, integrator int32, lag (int32 + 2 × int16), DC gain uint16.
-        return 2 + 1 + 4 + 8 + 2
+        # e_prev int16, primed uint8, integrator int32, lag (int32 + 2 × int16), DC gain uint16,
+        # last output uint16.
+        return 2 + 1 + 4 + 8 + 2 + 2
 
     def integrator_limit_q8(self, limit_dnm: int) -> int:
         """The integrator's top: limit / G in 0.1 N·m Q8, so the lag's output stays in the window.
@@ -241,14 +246,34 @@ class FlcVzlcController:
         window and the clamped value fed back).
         """
         if self.z0_fixed_q15 is None and inputs.z0_q15 != self.lag.z0_q15:
-            lag_set_zero_q15(self.lag, inputs.z0_q15)
-            self.dc_gain_q12 = lag_dc_gain_q12(self.lag.z0_q15, Z_P_Q15)
+            self._change_zero(inputs.z0_q15)
         limit = sat_range(inputs.limit_dnm, 0, self.calibration.torque_max_dnm)
         du_q8 = self.fuzzy.increment_q8(inputs.slip_q15, inputs.v_mm_s)
         self.integrator_q8 = sat_range(
             self.integrator_q8 + du_q8, 0, self.integrator_limit_q8(limit)
         )
-        return lag_step_clamped_q15(self.lag, self.integrator_dnm, 0, limit)
+        self.output_dnm = lag_step_clamped_q15(self.lag, self.integrator_dnm, 0, limit)
+        return self.output_dnm
+
+    def _change_zero(self, z0_q15: int) -> None:
+        """Schedule a new zero with bumpless gain transfer.
+
+        The lag's own zero change is bumpless for one step only: its output then drifts to the
+        new DC gain times the integrator, i.e. the torque moves by ΔG/G (40 % from z_0 = 0.93 to
+        0.90) although the slip asked for nothing. So the integrator is rescaled by G_old/G_new,
+        keeping the steady torque G·u, and the lag restarts as if settled at (u, y_last).
+
+        Notes
+        -----
+        Scaling and overflow: integrator (0.1 N·m Q8, < 2²⁴) × G_old (Q12, < 2¹⁵) < 2³⁹ in
+        int64, divided by G_new (Q12) with rounding → 0.1 N·m Q8, then clamped again by the
+        next step's anti-windup bound.
+        """
+        g_old = self.dc_gain_q12
+        lag_set_zero_q15(self.lag, z0_q15)
+        self.dc_gain_q12 = lag_dc_gain_q12(self.lag.z0_q15, Z_P_Q15)
+        self.integrator_q8 = div_round(self.integrator_q8 * g_old, self.dc_gain_q12)
+        lag_reset_q15(self.lag, self.integrator_dnm, self.output_dnm)
 
 
 class FlcVzlcFixedController(FlcVzlcController):

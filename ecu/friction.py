@@ -244,6 +244,11 @@ class FrictionEstimator:
         if s.windows < 0xFF:
             s.windows += 1
         if self.valid:
+            cal = self.calibration
             mu = self.mu_q14
-            s.surface_class = surface_class_of(mu, self.calibration.surface_mu_q14)
-            s.z0_q15 = z0_schedule_q15(mu, self.calibration.z0_schedule)
+            s.surface_class = surface_class_of(mu, cal.surface_mu_q14)
+            # Rate-limited: z_0 sets the loop gain, and a zero that followed every wobble of
+            # the estimate would modulate the gain in step with the slip and feed it.
+            target_z0 = z0_schedule_q15(mu, cal.z0_schedule)
+            step = cal.z0_step_max_q15
+            s.z0_q15 += sat_range(target_z0 - s.z0_q15, -step, step)

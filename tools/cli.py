@@ -24,6 +24,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "cmd_compare",
     "cmd_lutgen",
     "cmd_calibrate",
+    "cmd_calibrate",
     "cmd_sandbox",
     "cmd_vcan_up",
 )
