@@ -24,7 +24,6 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "cmd_compare",
     "cmd_lutgen",
     "cmd_calibrate",
-    "cmd_calibrate",
     "cmd_sandbox",
     "cmd_vcan_up",
 )
