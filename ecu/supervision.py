@@ -29,6 +29,7 @@ wheel-speed silence         node watchdog            ``--watchdog-ms`` (20) + la
 pedal CRC / length / range  3 pedal frames           30 ms (pedal cycle 10 ms)
 / counter / implausible
 pedal silence               50 control ticks         50 ms after the last valid frame
+                            (5 missed cycles)
 ==========================  =======================  ====================================
 
 Error counters are per kind and saturate at 255, as the DBC's 8-bit fields.
@@ -120,6 +121,7 @@ class SupervisorState:
 
     wheel_started: bool = False  # uint8 flag
     wheel_last_counter: int = -1  # int8
+    wheel_bad_frames: int = 0  # uint8: frames without a usable counter since the last one
     wheel_debounce: int = 0  # uint8
     wheel_kind: FaultCode = FaultCode.NONE  # uint8: last bad kind
     omega_mrad_s: int = 0  # uint32: last accepted
@@ -136,7 +138,7 @@ class SupervisorState:
     good_ticks: int = 0  # uint16, saturating: consecutive ticks with every input valid
     counters: ErrorCounters = field(default_factory=ErrorCounters)
 
-    C_SIZE_BYTES = 1 + 1 + 1 + 1 + 4 + 4 + 2 + 1 + 1 + 1 + 1 + 2 + 1 + 2 + 1 + 2 + 9
+    C_SIZE_BYTES = 1 + 1 + 1 + 1 + 1 + 4 + 4 + 2 + 1 + 1 + 1 + 1 + 2 + 1 + 2 + 1 + 2 + 9
     """Bytes as a C struct of the widths above, without padding."""
 
 
@@ -280,16 +282,19 @@ class InputSupervisor:
             s.ticks_since_accepted += 1
         if sample.rx is not RxCode.OK:
             self._wheel_bad(_WHEEL_RX_FAULT[sample.rx])
+            # The frame came (it was a tick) but its counter is unusable: the next good counter
+            # will have advanced past it, which is not a lost frame.
+            s.wheel_bad_frames = min(0xFF, s.wheel_bad_frames + 1)
             return False
         lost = 0
         if s.wheel_last_counter >= 0:
             delta = (sample.counter - s.wheel_last_counter) % COUNTER_MODULO
-            if delta == 0:
-                s.wheel_last_counter = sample.counter
+            if delta == 0 and s.wheel_bad_frames == 0:
                 self._wheel_bad(FaultCode.WHEEL_SPEED_COUNTER)
                 return False
-            lost = delta - 1
+            lost = max(0, delta - 1 - s.wheel_bad_frames)
         s.wheel_last_counter = sample.counter
+        s.wheel_bad_frames = 0
         if lost:
             # The frame itself is fresh and intact: count the gap, then judge its values.
             self._wheel_bad(FaultCode.WHEEL_SPEED_COUNTER, lost)

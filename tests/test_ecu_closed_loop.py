@@ -1,0 +1,107 @@
+"""The firmware closed around the plant model in-process, through real encoded DBC frames.
+
+Each surface runs the paper's emergency stop (30 m/s, full 4000 N·m pedal from t = 0) with the
+scheduled FLC-VZLC, the plant and :class:`abs_ecu.app.EcuApp` exchanging frames through
+:func:`abs_bench.runner.run_inprocess`. The bands are what the calibrated firmware reaches
+(measured, with margin); Table VI's figures are in the module of the paper report.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from abs_bench import metrics
+from abs_bench.runner import run_inprocess
+from abs_dbc import Frame, default_codec
+from abs_dbc import names as n
+from abs_ecu.app import EcuApp
+from abs_ecu.codes import SurfaceClass
+from abs_ecu.core import EcuCore
+from abs_plant.road import SurfaceProfile
+from abs_plant.scenario import Scenario
+
+SURFACES = {
+    "dry_asphalt": SurfaceClass.DRY_ASPHALT,
+    "wet_asphalt": SurfaceClass.WET_ASPHALT,
+    "cobblestone": SurfaceClass.COBBLESTONE,
+    "snow": SurfaceClass.SNOW,
+}
+#: Time by which the surface class must be right, and stay right to the end [s].
+CLASS_SETTLED_BY_S = {"dry_asphalt": 0.8, "wet_asphalt": 0.6, "cobblestone": 0.6, "snow": 0.3}
+
+
+class Recorder:
+    """Wraps an EcuApp to keep every AbsStatus the ECU sends, decoded raw."""
+
+    def __init__(self, app: EcuApp) -> None:
+        self.app = app
+        self.codec = default_codec()
+        self.status: list[tuple[int, dict[str, Any]]] = []
+        self.commands = 0
+        self._status_id = self.codec.frame_id(n.AbsStatus.MESSAGE)
+        self._cmd_id = self.codec.frame_id(n.BrakeTorqueCmd.MESSAGE)
+
+    def on_frame(self, frame: Frame) -> list[Frame]:
+        replies = self.app.on_frame(frame)
+        for r in replies:
+            if r.arbitration_id == self._status_id:
+                rx = self.codec.decode(r.arbitration_id, r.data, scaling=False)
+                self.status.append((self.app.ticks - 1, dict(rx.signals)))
+            elif r.arbitration_id == self._cmd_id:
+                self.commands += 1
+        return replies
+
+
+_RUNS: dict[str, Any] = {}
+
+
+def run(surface: str) -> tuple[Any, Recorder]:
+    if surface not in _RUNS:
+        rec = Recorder(EcuApp(EcuCore(controller="flc-vzlc")))
+        result = run_inprocess(Scenario(road=SurfaceProfile.uniform(surface)), rec)
+        _RUNS[surface] = (result, rec)
+    return _RUNS[surface]
+
+
+@pytest.mark.parametrize("surface", list(SURFACES))
+def test_slip_tracks_the_target_on_every_surface(surface: str) -> None:
+    result, rec = run(surface)
+    trace = result.trace
+    t, slip = trace["t_s"], trace["slip"]
+    rise = metrics.rise_time_s(t, slip)
+    settle = metrics.settling_time_s(t, slip)
+    overshoot = metrics.overshoot_pct(slip)
+    assert rise is not None and rise < 0.6
+    assert settle is not None and settle < 1.0  # ±2 % of λ_d from then to the end of the run
+    assert overshoot < 10.0
+    late = slip[t >= 1.0]
+    assert np.all(np.abs(late - 0.1) <= 0.002)
+    assert not np.any(trace["wheel_locked"])
+    cmd = trace["torque_cmd_nm"][:-1]  # the final record has no command (NaN)
+    assert np.all(cmd <= trace["pedal_demand_nm"][:-1] + 1e-9)
+    assert result.summary["missed_commands"] == 0 and result.summary["invalid_commands"] == 0
+    assert rec.commands == result.summary["received_commands"]
+
+
+@pytest.mark.parametrize("surface", list(SURFACES))
+def test_friction_estimate_settles_on_the_right_surface(surface: str) -> None:
+    result, rec = run(surface)
+    expected = int(SURFACES[surface])
+    wrong_after = [tick for tick, s in rec.status if s[n.AbsStatus.SURFACE_CLASS] != expected]
+    settled_tick = (max(wrong_after) + 1) if wrong_after else 0
+    assert settled_tick * 0.001 <= CLASS_SETTLED_BY_S[surface]
+    # The friction estimate on the bus agrees with the plant's μ(λ_d) within 0.05.
+    mu_bus = rec.status[-1][1][n.AbsStatus.FRICTION_ESTIMATE] * 0.01
+    mu_true = float(np.mean(result.trace["friction"][-200:]))
+    assert abs(mu_bus - mu_true) < 0.05
+
+
+def test_fixed_zero_and_flc_variants_also_stop_the_car() -> None:
+    for controller, z0 in (("flc-vzlc-fixed", 29491), ("flc", None)):
+        app = EcuApp(EcuCore(controller=controller, z0_fixed_q15=z0))
+        result = run_inprocess(Scenario(), app)
+        assert result.summary["end_reason"] == "stopped"
+        assert not np.any(result.trace["wheel_locked"])

@@ -1,0 +1,327 @@
+"""The firmware core on its own: slip, state machine, fault bounds, recovery, command bounds.
+
+Everything here drives :class:`abs_ecu.core.EcuCore` with integer samples directly (no codec,
+no plant), so each test pins one rule of the supervision or the mode machine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from abs_ecu.calibration import Calibration, default_calibration
+from abs_ecu.codes import LATCHED_FAULTS, AbsState, FaultCode, RxCode
+from abs_ecu.core import EcuCore, slip_q15
+from abs_ecu.supervision import PedalSample, WheelSpeedSample
+
+V_MM_S = 30_000
+RADIUS_MM = 320
+OMEGA_ROLLING = V_MM_S * 1000 // RADIUS_MM  # mrad/s of a free-rolling wheel at 30 m/s
+FULL_PEDAL_DNM = 40_000
+
+
+class Driver:
+    """Feeds a core like the plant does: a pedal frame every 10 ticks, then the wheel speed."""
+
+    def __init__(self, core: EcuCore, pedal_dnm: int = FULL_PEDAL_DNM) -> None:
+        self.core = core
+        self.pedal_dnm = pedal_dnm
+        self.k = 0
+        self.ws_counter = 0
+        self.pedal_counter = 0
+        self.omega = OMEGA_ROLLING
+        self.v = V_MM_S
+
+    def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
+              counter: int | None = None) -> None:
+        demand = self.pedal_dnm
+        self.core.pedal(PedalSample(
+            rx, self.pedal_counter if counter is None else counter,
+            (1 if demand > 0 else 0) if applied is None else applied, demand,
+        ))
+        self.pedal_counter = (self.pedal_counter + 1) % 16
+
+    def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, *, pedal: bool = True,
+             omega: int | None = None, v: int | None = None):  # type: ignore[no-untyped-def]
+        if pedal and self.k % 10 == 0:
+            self.pedal()
+        c = self.ws_counter if counter is None else counter
+        out = self.core.step(WheelSpeedSample(
+            rx, c, self.omega if omega is None else omega, self.v if v is None else v))
+        self.ws_counter = (c + 1) % 16
+        self.k += 1
+        return out
+
+    def run(self, n: int, **kw: object) -> Iterator[object]:
+        for _ in range(n):
+            yield self.tick(**kw)  # type: ignore[arg-type]
+
+
+def active_core(controller: str = "flc-vzlc") -> tuple[EcuCore, Driver]:
+    core = EcuCore(default_calibration(), 1000, controller)
+    drv = Driver(core)
+    out = drv.tick()
+    assert out.state is AbsState.ACTIVE
+    return core, drv
+
+
+# -- slip ---------------------------------------------------------------------------------------
+
+def test_slip_of_rolling_locked_and_slow_wheels() -> None:
+    assert slip_q15(OMEGA_ROLLING, V_MM_S, RADIUS_MM, 500) in (0, 1)
+    assert slip_q15(0, V_MM_S, RADIUS_MM, 500) == 32767
+    # 10 % slip: r·ω = 0.9·v.
+    assert abs(slip_q15(OMEGA_ROLLING * 9 // 10, V_MM_S, RADIUS_MM, 500) - 3277) <= 2
+    assert slip_q15(0, 499, RADIUS_MM, 500) == 0  # below the minimum speed
+    assert slip_q15(2 * OMEGA_ROLLING, V_MM_S, RADIUS_MM, 500) == 0  # wheel faster than car
+
+
+@given(st.integers(0, 1_000_000), st.integers(0, 100_000))
+def test_slip_stays_in_q15_range(omega: int, v: int) -> None:
+    lam = slip_q15(omega, v, RADIUS_MM, 500)
+    assert 0 <= lam <= 32767
+    # The numerator must fit the uint32 the docstring promises.
+    assert max(0, v) << 15 < 2**32
+
+
+# -- state machine ------------------------------------------------------------------------------
+
+def test_standby_without_demand_passes_zero() -> None:
+    core = EcuCore(default_calibration(), 1000)
+    drv = Driver(core, pedal_dnm=0)
+    for out in drv.run(30):
+        assert out.state is AbsState.STANDBY  # type: ignore[attr-defined]
+        assert out.torque_dnm == 0 and out.abs_active == 0  # type: ignore[attr-defined]
+
+
+def test_active_then_standby_on_release_then_low_speed_off() -> None:
+    _core, drv = active_core()
+    out = drv.tick()
+    assert out.abs_active == 1
+    drv.pedal_dnm = 0
+    outs = list(drv.run(20))
+    assert outs[-1].state is AbsState.STANDBY  # type: ignore[attr-defined]
+    assert outs[-1].torque_dnm == 0  # type: ignore[attr-defined]
+    # Braking from below the 1.11 m/s cut-out (a fresh core: a jump there is implausible).
+    slow = Driver(EcuCore(default_calibration(), 1000))
+    slow.v, slow.omega = 1100, 1100 * 1000 // RADIUS_MM
+    outs = list(slow.run(20))
+    assert outs[-1].state is AbsState.LOW_SPEED_OFF  # type: ignore[attr-defined]
+    assert outs[-1].torque_dnm == FULL_PEDAL_DNM  # type: ignore[attr-defined]
+    assert outs[-1].abs_active == 0  # type: ignore[attr-defined]
+
+
+def test_active_goes_low_speed_off_at_cut_out_and_stays_until_release() -> None:
+    core2 = EcuCore(default_calibration(), 1000)
+    d2 = Driver(core2)
+    v = 3000
+    d2.v, d2.omega = v, v * 1000 // RADIUS_MM
+    states = []
+    for _ in range(200):
+        v -= 15
+        d2.v, d2.omega = v, v * 1000 // RADIUS_MM
+        states.append(d2.tick().state)
+    assert states[0] is AbsState.ACTIVE
+    first_off = states.index(AbsState.LOW_SPEED_OFF)
+    assert 3000 - 15 * (first_off + 1) <= 1110 < 3000 - 15 * first_off
+    assert all(s is AbsState.LOW_SPEED_OFF for s in states[first_off:])
+
+
+# -- fault bounds ------------------------------------------------------------------------------
+
+def ticks_to_fault(drv: Driver, **bad: object) -> int:
+    for n in range(1, 200):
+        if drv.tick(**bad).state is AbsState.FAULT:  # type: ignore[arg-type]
+            return n
+    raise AssertionError("no fault within 200 ticks")
+
+
+@pytest.mark.parametrize(
+    ("rx", "code"),
+    [
+        (RxCode.CRC, FaultCode.WHEEL_SPEED_CRC),
+        (RxCode.LENGTH, FaultCode.WHEEL_SPEED_LENGTH),
+        (RxCode.RANGE, FaultCode.WHEEL_SPEED_IMPLAUSIBLE),
+    ],
+)
+def test_wheel_speed_frame_errors_fault_on_third_tick(rx: RxCode, code: FaultCode) -> None:
+    core, drv = active_core()
+    assert ticks_to_fault(drv, rx=rx) == 3
+    assert core.fault_code is code
+    out = drv.tick(rx=rx)
+    assert out.torque_dnm == FULL_PEDAL_DNM and out.abs_active == 0  # passive: demand passes
+
+
+def test_repeated_counter_faults_on_third_tick() -> None:
+    core, drv = active_core()
+    stuck = drv.ws_counter - 1
+    assert ticks_to_fault(drv, counter=stuck % 16) == 3
+    assert core.fault_code is FaultCode.WHEEL_SPEED_COUNTER
+    assert core.outputs.counters.wheel_speed_counter == 3
+
+
+def test_counter_jump_of_three_lost_frames_faults_on_that_frame() -> None:
+    _core, drv = active_core()
+    assert drv.tick(counter=(drv.ws_counter + 2) % 16).state is AbsState.ACTIVE  # 2 lost: not yet
+    core2, drv2 = active_core()
+    assert drv2.tick(counter=(drv2.ws_counter + 3) % 16).state is AbsState.FAULT  # 3 lost
+    assert core2.fault_code is FaultCode.WHEEL_SPEED_COUNTER
+
+
+def test_implausible_wheel_speed_step_faults_on_third_tick() -> None:
+    core, drv = active_core()
+    # 50 rad/s in a tick: more than 3000 rad/s² allows even after the hold of a few ticks.
+    assert ticks_to_fault(drv, omega=OMEGA_ROLLING + 50_000) == 3
+    assert core.fault_code is FaultCode.WHEEL_SPEED_IMPLAUSIBLE
+
+
+def test_wheel_much_faster_than_car_is_implausible() -> None:
+    core, drv = active_core()
+    assert ticks_to_fault(drv, omega=OMEGA_ROLLING * 2, v=V_MM_S) == 3
+    assert core.fault_code is FaultCode.WHEEL_SPEED_IMPLAUSIBLE
+
+
+def test_isolated_errors_one_in_five_never_fault() -> None:
+    core, drv = active_core()
+    for k in range(2000):
+        out = drv.tick(rx=RxCode.CRC if k % 5 == 0 else RxCode.OK)
+        assert out.state is AbsState.ACTIVE
+    assert core.outputs.counters.wheel_speed_crc == 255  # 400 errors, saturated at 8 bits
+
+
+def test_watchdog_faults_at_once_but_not_before_the_first_frame() -> None:
+    core = EcuCore(default_calibration(), 1000)
+    assert core.watchdog().state is AbsState.STANDBY  # nothing seen yet: not a fault
+    core, _drv = active_core()
+    out = core.watchdog()
+    assert out.state is AbsState.FAULT and out.fault_code is FaultCode.WHEEL_SPEED_TIMEOUT
+    assert out.counters.wheel_speed_timeouts == 1
+
+
+@pytest.mark.parametrize(
+    ("rx", "code"),
+    [
+        (RxCode.CRC, FaultCode.PEDAL_CRC),
+        (RxCode.LENGTH, FaultCode.PEDAL_LENGTH),
+        (RxCode.RANGE, FaultCode.PEDAL_IMPLAUSIBLE),
+    ],
+)
+def test_pedal_frame_errors_fault_on_third_pedal_frame(rx: RxCode, code: FaultCode) -> None:
+    core, drv = active_core()
+    for frame in range(1, 4):
+        drv.pedal(rx=rx)
+        out = drv.tick(pedal=False)
+        assert (out.state is AbsState.FAULT) == (frame == 3)
+    assert core.fault_code is code
+
+
+def test_pedal_counter_and_plausibility_faults() -> None:
+    core, drv = active_core()
+    stale = (drv.pedal_counter - 1) % 16
+    for _ in range(3):
+        drv.pedal(counter=stale)  # the last frame's counter, again and again
+    assert drv.tick(pedal=False).state is AbsState.FAULT
+    assert core.fault_code is FaultCode.PEDAL_COUNTER
+    core, drv = active_core()
+    for _ in range(3):
+        drv.pedal(applied=0)  # switch says released, demand says 4000 N·m
+    assert drv.tick(pedal=False).state is AbsState.FAULT
+    assert core.fault_code is FaultCode.PEDAL_IMPLAUSIBLE
+
+
+def test_pedal_timeout_after_fifty_ticks_without_a_valid_frame() -> None:
+    core, drv = active_core()  # its pedal frame came at tick 0
+    states = [drv.tick(pedal=False).state for _ in range(60)]
+    # The 50th tick after the last valid frame, when the 5th pedal frame in a row is missing.
+    assert states.index(AbsState.FAULT) + 1 == 50
+    assert core.fault_code is FaultCode.PEDAL_TIMEOUT
+    assert core.outputs.counters.pedal_timeouts == 1
+
+
+# -- recovery ----------------------------------------------------------------------------------
+
+def test_communication_fault_heals_after_one_second_valid_with_brake_released() -> None:
+    core, drv = active_core()
+    ticks_to_fault(drv, rx=RxCode.CRC)
+    # Valid inputs but the brake still applied: stays passive, however long.
+    assert all(o.state is AbsState.FAULT for o in drv.run(1500))  # type: ignore[attr-defined]
+    drv.pedal_dnm = 0
+    # Valid for 1 s already: heals on the first tick after the next pedal frame says released.
+    assert AbsState.STANDBY in [drv.tick().state for _ in range(10)]
+    assert core.fault_code is FaultCode.NONE
+
+    core, drv = active_core()
+    ticks_to_fault(drv, rx=RxCode.CRC)
+    drv.pedal_dnm = 0
+    states = [drv.tick().state for _ in range(1100)]
+    # Released at once: it takes the 1000 ticks (1 s) of valid inputs.
+    assert states.index(AbsState.STANDBY) + 1 == 1000
+    assert core.outputs.counters.fault_entries == 1
+    drv.pedal_dnm = FULL_PEDAL_DNM
+    assert [drv.tick() for _ in range(11)][-1].state is AbsState.ACTIVE
+
+
+def test_plausibility_fault_is_latched_until_power_cycle() -> None:
+    core, drv = active_core()
+    ticks_to_fault(drv, omega=OMEGA_ROLLING * 2)
+    assert core.fault_code in LATCHED_FAULTS
+    drv.pedal_dnm = 0
+    assert all(o.state is AbsState.FAULT for o in drv.run(3000))  # type: ignore[attr-defined]
+    fresh = EcuCore(default_calibration(), 1000)  # a power cycle
+    assert Driver(fresh).tick().state is AbsState.ACTIVE
+
+
+# -- command bounds ---------------------------------------------------------------------------
+
+sample = st.builds(
+    WheelSpeedSample,
+    rx=st.sampled_from(list(RxCode)),
+    counter=st.integers(-1, 15),
+    omega_mrad_s=st.integers(0, 1_000_000),
+    v_mm_s=st.integers(0, 100_000),
+)
+pedal = st.builds(
+    PedalSample,
+    rx=st.sampled_from(list(RxCode)),
+    counter=st.integers(-1, 15),
+    applied=st.integers(0, 1),
+    demand_dnm=st.integers(0, 40_000),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.sampled_from(["flc-vzlc", "flc-vzlc-fixed", "flc"]),
+    st.lists(st.tuples(st.one_of(st.none(), pedal), sample), min_size=1, max_size=300),
+)
+def test_command_never_exceeds_demand_or_t_max(controller: str, steps: list) -> None:  # type: ignore[type-arg]
+    core = EcuCore(default_calibration(), 1000, controller)
+    for maybe_pedal, ws in steps:
+        if maybe_pedal is not None:
+            core.pedal(maybe_pedal)
+        out = core.step(ws)
+        demand = core.supervisor.pedal_demand_dnm
+        assert 0 <= out.torque_dnm <= min(40_000, demand)
+        assert isinstance(out.torque_dnm, int)
+        assert out.abs_active == (1 if out.state is AbsState.ACTIVE else 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),
+                          st.integers(1200, 40_000)), min_size=1, max_size=400))
+def test_controller_output_within_window_over_arbitrary_slip_and_demand(steps: list) -> None:  # type: ignore[type-arg]
+    # Valid, plausible-looking frames but arbitrary slip and demand: the ACTIVE path itself.
+    cal: Calibration = default_calibration().replace(
+        omega_noise_mrad_s=1 << 29, vehicle_noise_mm_s=1 << 29, wheel_overspeed_mm_s=1 << 29)
+    core = EcuCore(cal, 1000)
+    counter = 0
+    for k, (demand, slip, v) in enumerate(steps):
+        if k % 10 == 0:
+            core.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+        omega = (v * (32768 - slip) >> 15) * 1000 // RADIUS_MM
+        out = core.step(WheelSpeedSample(RxCode.OK, counter, omega, v))
+        counter = (counter + 1) % 16
+        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.pedal_demand_dnm)

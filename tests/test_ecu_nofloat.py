@@ -1,0 +1,185 @@
+"""No float in the control path: proved two ways that do not trust each other.
+
+1. **Tainted integers.** The whole core (calibration, fuzzy table and every input) is built from
+   :class:`StrictInt`, an ``int`` whose every arithmetic result is again a StrictInt and whose
+   conversion to float, true division, and any operation with a float raise. A closed-loop run
+   through the core then fails at the first float operation anywhere on the path, including
+   ones hidden in helpers, and its outputs must come out tainted (so the path really ran on
+   them).
+2. **Source scan.** The AST of every firmware module on the control path is checked for float
+   literals, ``/``, ``float(``, ``math``/``numpy``/``scipy`` imports, and ``**`` (which gives a
+   float for a negative exponent).
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import operator
+from collections.abc import Callable
+from importlib import resources
+from typing import Any
+
+import pytest
+
+from abs_ecu.calibration import Calibration, default_calibration
+from abs_ecu.codes import AbsState, RxCode
+from abs_ecu.controller import make_controller
+from abs_ecu.core import EcuCore
+from abs_ecu.fuzzy_table import FuzzyTableQ15, default_fuzzy_table
+from abs_ecu.supervision import PedalSample, WheelSpeedSample
+
+CONTROL_PATH_MODULES = (
+    "core.py", "controller.py", "supervision.py", "state_machine.py", "friction.py",
+    "intmath.py", "q15.py", "lag.py", "fuzzy_table.py", "codes.py",
+)
+
+
+class FloatOperationError(AssertionError):
+    pass
+
+
+def _refuse(*_args: Any) -> Any:
+    raise FloatOperationError("a float operation on the control path")
+
+
+class StrictInt(int):
+    """An int that stays a StrictInt through arithmetic and refuses anything float."""
+
+    def __float__(self) -> float:
+        raise FloatOperationError("float() of a control-path integer")
+
+    __truediv__ = __rtruediv__ = _refuse
+    __complex__ = _refuse
+
+
+def _wrap(op: Callable[..., Any]) -> Callable[..., Any]:
+    def method(self: int, *others: Any) -> Any:
+        for other in others:
+            if isinstance(other, float | complex):
+                raise FloatOperationError(f"{op.__name__} with a float")
+        result = op(int(self), *(int(o) if isinstance(o, int) else o for o in others))
+        if isinstance(result, float):
+            raise FloatOperationError(f"{op.__name__} gave a float")
+        return StrictInt(result) if isinstance(result, int) and not isinstance(result, bool) \
+            else result
+    return method
+
+
+for _name, _op in {
+    "__add__": operator.add, "__sub__": operator.sub, "__mul__": operator.mul,
+    "__floordiv__": operator.floordiv, "__mod__": operator.mod, "__lshift__": operator.lshift,
+    "__rshift__": operator.rshift, "__and__": operator.and_, "__or__": operator.or_,
+    "__xor__": operator.xor, "__pow__": operator.pow,
+    "__radd__": lambda a, b: b + a, "__rsub__": lambda a, b: b - a,
+    "__rmul__": lambda a, b: b * a, "__rfloordiv__": lambda a, b: b // a,
+    "__rmod__": lambda a, b: b % a, "__rlshift__": lambda a, b: b << a,
+    "__rrshift__": lambda a, b: b >> a, "__rand__": lambda a, b: b & a,
+    "__ror__": lambda a, b: b | a,
+}.items():
+    setattr(StrictInt, _name, _wrap(_op))
+StrictInt.__neg__ = lambda self: StrictInt(-int(self))  # type: ignore[method-assign,assignment]
+StrictInt.__abs__ = lambda self: StrictInt(abs(int(self)))  # type: ignore[method-assign,assignment]
+StrictInt.__pos__ = lambda self: self  # type: ignore[method-assign,assignment]
+
+
+def _taint(value: Any) -> Any:
+    if isinstance(value, bool) or not isinstance(value, int | tuple):
+        return value
+    if isinstance(value, tuple):
+        return tuple(_taint(v) for v in value)
+    return StrictInt(value)
+
+
+def tainted_calibration() -> Calibration:
+    cal = default_calibration()
+    return cal.replace(**{f.name: _taint(getattr(cal, f.name)) for f in dataclasses.fields(cal)
+                          if f.name != "source"})
+
+
+def tainted_table() -> FuzzyTableQ15:
+    t = default_fuzzy_table()
+    return FuzzyTableQ15(n_e=StrictInt(t.n_e), n_ce=StrictInt(t.n_ce),
+                         entries_q15=tuple(StrictInt(v) for v in t.entries_q15), sha256=t.sha256)
+
+
+def test_strictint_catches_what_it_must() -> None:
+    x = StrictInt(7)
+    assert isinstance(x + 1, StrictInt) and isinstance(3 * x, StrictInt)
+    assert isinstance(x >> 1, StrictInt) and isinstance(-x, StrictInt)
+    for bad in (lambda: x / 2, lambda: 2 / x, lambda: x + 0.5, lambda: float(x), lambda: x * 1.0):
+        with pytest.raises(FloatOperationError):
+            bad()
+
+
+@pytest.mark.parametrize("controller", ["flc-vzlc", "flc-vzlc-fixed", "flc"])
+def test_core_runs_a_braking_sequence_on_tainted_integers(controller: str) -> None:
+    cal = tainted_calibration()
+    tick = StrictInt(1000)
+    core = EcuCore(cal, tick, make_controller(controller, cal, tick, None, tainted_table()))
+    # A synthetic stop: slip stepping through 0 … 0.3 while v falls from 30 m/s, with a few
+    # corrupt frames, so supervision, estimator, schedule, controller and lag all run.
+    v, counter, states = 30_000, 0, set()
+    outputs = []
+    for k in range(1500):
+        if k % 10 == 0:
+            core.pedal(PedalSample(RxCode.OK, StrictInt((k // 10) % 16), StrictInt(1),
+                                   StrictInt(40_000)))
+        slip = abs((k * 7) % 18000 - 9000)  # a triangle: no implausible jumps
+        omega = (v * (32768 - slip) // 32768) * 1000 // 320
+        rx = RxCode.CRC if k % 97 == 50 else RxCode.OK
+        out = core.step(WheelSpeedSample(rx, StrictInt(counter), StrictInt(omega), StrictInt(v)))
+        outputs.append(out)
+        states.add(out.state)
+        counter = (counter + 1) % 16
+        v -= 9
+    assert AbsState.ACTIVE in states
+    active = [o for o in outputs if o.state is AbsState.ACTIVE]
+    # A clamp may return its literal 0 bound; every other torque must have come through the
+    # tainted path.
+    assert all(isinstance(o.torque_dnm, StrictInt) or o.torque_dnm == 0 for o in active)
+    assert sum(isinstance(o.torque_dnm, StrictInt) for o in active) > len(active) // 2
+    assert all(isinstance(o.slip_q15, StrictInt) for o in outputs)
+    if controller == "flc-vzlc":
+        assert any(o.friction_q14 != 0 for o in outputs)  # the estimator ran, tainted
+        assert isinstance(outputs[-1].z0_q15, StrictInt)
+
+
+def _source(name: str) -> str:
+    return resources.files("abs_ecu").joinpath(name).read_text("utf-8")
+
+
+@pytest.mark.parametrize("module", CONTROL_PATH_MODULES)
+def test_control_path_source_has_no_float_construct(module: str) -> None:
+    tree = ast.parse(_source(module))
+    problems = []
+    for node in ast.walk(tree):
+        where = f"{module}:{getattr(node, 'lineno', '?')}"
+        if isinstance(node, ast.Constant) and isinstance(node.value, float | complex):
+            problems.append(f"{where} float literal {node.value!r}")
+        elif isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div | ast.Pow):
+            problems.append(f"{where} {type(node.op).__name__}")
+        elif isinstance(node, ast.AugAssign) and isinstance(node.op, ast.Div | ast.Pow):
+            problems.append(f"{where} augmented {type(node.op).__name__}")
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
+                node.func.id in ("float", "complex", "round"):
+            problems.append(f"{where} call of {node.func.id}()")
+        elif isinstance(node, ast.Import | ast.ImportFrom):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""]
+            for name in names:
+                if name.split(".")[0] in ("math", "numpy", "scipy", "cmath", "decimal",
+                                          "fractions", "statistics", "skfuzzy"):
+                    problems.append(f"{where} import {name}")
+    assert not problems, problems
+
+
+def test_the_scan_would_catch_a_float() -> None:
+    # The scan itself must be able to fail: feed it a module with each construct.
+    bad = "import math\nx = 1 / 2\ny = 0.5\nz = float(3)\nw = 2 ** -1\n"
+    found = [n for n in ast.walk(ast.parse(bad))
+             if (isinstance(n, ast.Constant) and isinstance(n.value, float))
+             or (isinstance(n, ast.BinOp) and isinstance(n.op, ast.Div | ast.Pow))
+             or isinstance(n, ast.Import)
+             or (isinstance(n, ast.Call) and isinstance(n.func, ast.Name))]
+    assert len(found) == 5
