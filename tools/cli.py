@@ -22,6 +22,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "cmd_replay",
     "cmd_paper",
     "cmd_compare",
+    "cmd_bench",
     "cmd_lutgen",
     "cmd_calibrate",
     "cmd_sandbox",

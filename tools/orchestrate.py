@@ -250,6 +250,11 @@ def run_over_bus(
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
         plant_argv += ["--mode", mode]
+    if ecu is not None and mode == "lockstep":
+        # In lockstep simulated time waits for the bus, so wall-clock gaps between ticks mean
+        # nothing; the ECU's 20 ms wheel-speed watchdog must not mistake a slow tick for a lost
+        # stream (a realtime run keeps it: there a late frame *is* a fault).
+        ecu_extra = ["--watchdog-ms", "10000", *(ecu_extra or [])]
     warnings: list[str] = []
     counter = _TickCounter()
     start = time.perf_counter()

@@ -91,8 +91,9 @@ def replay_over_bus(
         program = _console_script(program)
     replies: list[Frame] = []
     with open_bus(bus.interface, bus.channel) as can_bus, Supervisor(work_dir) as supervisor:
+        # Replay is lockstep: a long watchdog, so pauses between frames are no timeouts.
         supervisor.start("abs-ecu", [program, *rest, "--tick-ms", repr(tick_s * 1000.0),
-                                     *bus.node_arguments()])
+                                     "--watchdog-ms", "10000", *bus.node_arguments()])
 
         def ecu_seen() -> bool:
             message = can_bus.recv(timeout=0.05)
