@@ -360,12 +360,13 @@ def run(
     run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=runs))
     if any(ch.isspace() for ch in str(run_dir)):
         raise BenchError(f"the sandbox directory must not contain whitespace: {run_dir}")
-    # The sandbox's own /tmp hides the host's; where the command or its files live under the
-    # host's /tmp it has to stay visible.
+    # The sandbox's own /tmp hides the host's; where the command, its files or a path among its
+    # arguments (``--out /tmp/run``, ``--out=/tmp/run``) lie under the host's /tmp, it has to
+    # stay visible, or what the command writes there would vanish with the sandbox.
     tmp = Path("/tmp").resolve()
-    private_tmp = not any(
-        _under(p, tmp) for p in (cwd, run_dir, Path(argv[0]), Path(sys.prefix), kernel.binary)
-    )
+    places = [cwd, run_dir, Path(argv[0]), Path(sys.prefix), kernel.binary]
+    places += [Path(arg.partition("=")[2] or arg) for arg in argv[1:] if "/" in arg]
+    private_tmp = not any(_under(p, tmp) for p in places)
     (run_dir / "env.sh").write_text(env_file_text(env_out))
     init = run_dir / "init"
     init.write_text(init_script(kernel, run_dir, argv, cwd, private_tmp=private_tmp))
