@@ -1,0 +1,71 @@
+"""A lockstep run of abs-ecu and abs-plant over vcan0 reproduces the in-process run bit for bit.
+
+Marked ``bus``: where the host has no vcan0 the sandbox plugin runs it inside User-Mode Linux.
+One short run per test keeps it cheap (0.5 s simulated, 500 ticks).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from abs_bench.cmd_run import BusChoice, run_one
+from abs_bench.controllers import ecu_spec
+from abs_bench.logs import read_log
+from abs_bench.orchestrate import BusSpec, run_inprocess_logged, run_over_bus
+from abs_bench.replay import compare_commands, replay_over_bus, split_recording
+from abs_plant.road import SurfaceProfile
+from abs_plant.scenario import Scenario
+
+VOLATILE = {"bus", "mode", "wall_time_s", "frames_logged", "late_commands", "received_commands"}
+
+
+def _same_trace(a: np.ndarray, b: np.ndarray) -> bool:  # type: ignore[type-arg]
+    return len(a) == len(b) and all(
+        np.array_equal(a[c], b[c], equal_nan=a[c].dtype.kind == "f") for c in a.dtype.names or ()
+    )
+
+
+@pytest.mark.bus
+@pytest.mark.parametrize("controller", ["flc-vzlc", "pid"])
+def test_lockstep_over_vcan0_equals_the_inprocess_run(controller: str, tmp_path: Path) -> None:
+    scenario = Scenario(end_time_s=0.5, road=SurfaceProfile.uniform("wet_asphalt"))
+    spec = ecu_spec(controller)
+    assert spec is not None
+    bus = run_over_bus(scenario, spec, BusSpec("socketcan", "vcan0"), tmp_path / "bus",
+                       tmp_path / "bus" / "bus.log")
+    here = run_inprocess_logged(scenario, spec, tmp_path / "inprocess.log")
+    assert bus.summary["missed_commands"] == 0
+    assert _same_trace(bus.trace, here.trace)
+    differing = {k for k in here.summary if bus.summary.get(k) != here.summary[k]} - VOLATILE
+    assert not differing, {k: (bus.summary.get(k), here.summary[k]) for k in differing}
+
+
+@pytest.mark.bus
+def test_run_command_over_vcan0_gives_the_inprocess_summary(tmp_path: Path) -> None:
+    import argparse
+
+    args = argparse.Namespace(controller="flc-vzlc", torque_nm=None, mode="lockstep",
+                              log_format="log", quiet=True, no_plots=True)
+    scenario = Scenario(end_time_s=0.3)
+    _, over_bus = run_one("dry", scenario, BusChoice("bus", BusSpec("socketcan", "vcan0")),
+                          args, tmp_path / "bus")
+    _, inproc = run_one("dry", scenario, BusChoice("inprocess"), args, tmp_path / "inproc")
+    differing = {k for k in inproc if over_bus.get(k) != inproc[k]} - VOLATILE
+    assert not differing, {k: (over_bus.get(k), inproc[k]) for k in differing}
+    assert (tmp_path / "bus" / "trace.csv").read_bytes() == (
+        tmp_path / "inproc" / "trace.csv").read_bytes()
+
+
+@pytest.mark.bus
+def test_replay_into_a_fresh_abs_ecu_process_matches(tmp_path: Path) -> None:
+    scenario = Scenario(end_time_s=0.3)
+    spec = ecu_spec("flc-vzlc")
+    assert spec is not None
+    recorded = run_inprocess_logged(scenario, spec, tmp_path / "bus.log")
+    recording = split_recording(read_log(recorded.log_path))
+    replayed = replay_over_bus(recording, spec, BusSpec("socketcan", "vcan0"), 0.001,
+                               tmp_path / "replay")
+    assert compare_commands(recording.commands, replayed, 0.001) is None
