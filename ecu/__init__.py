@@ -1,1 +1,1 @@
-"""ABS firmware: the fixed-point fuzzy controller and variable-zero lag compensator (installed as ``abs_ecu``)."""
+"""ABS firmware: fixed-point fuzzy controller and variable-zero lag compensator (``abs_ecu``)."""
