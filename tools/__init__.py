@@ -1,1 +1,1 @@
-"""The bench around the ECU and the plant: sandbox, LUT generation, runs, reports (``abs_bench``)."""
+"""The bench around the ECU and the plant: sandbox, LUT generation, runs and reports."""
