@@ -16,7 +16,6 @@ figure with all four in ``<out>``.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,22 +64,6 @@ class BusChoice:
     bus: BusSpec | None = None
 
 
-def sandbox_problem() -> str | None:
-    """Why the sandbox cannot be had here (None when it can be provisioned and booted)."""
-    if sandbox.inside_sandbox():
-        return "this command already runs inside the sandbox, and a sandbox does not nest"
-    problem = sandbox.platform_problem()
-    if problem is not None:
-        return problem
-    if sandbox.provisioned_kernel() is not None:
-        return None
-    missing = sandbox.missing_host_packages()
-    if missing and os.geteuid() != 0:
-        return (f"it is not provisioned yet and needs the Debian packages {' '.join(missing)}, "
-                "which only root can install")
-    return None
-
-
 def choose_bus(text: str) -> BusChoice:
     """Resolve ``--bus`` (see the module docstring); ``auto`` says what it chose and why."""
     parsed = parse_bus(text)
@@ -94,7 +77,7 @@ def choose_bus(text: str) -> BusChoice:
         "this kernel has no CAN support" if not sandbox.kernel_has_can()
         else "vcan0 is not up (abs-bench vcan-up brings it up as root)"
     )
-    problem = sandbox_problem()
+    problem = sandbox.unavailable_reason()
     if problem is None:
         _say(f"{why_no_vcan}; running the whole command inside the sandbox "
              "(User-Mode Linux with vcan0)")

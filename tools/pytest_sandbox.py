@@ -55,24 +55,6 @@ def _mode() -> str:
     return mode
 
 
-def sandbox_unavailable_reason() -> str | None:
-    """Why no sandbox can be had on this host (None when it can be provisioned and run)."""
-    if sandbox.inside_sandbox():
-        return "already inside the sandbox (a sandbox does not nest)"
-    problem = sandbox.platform_problem()
-    if problem is not None:
-        return problem
-    if sandbox.provisioned_kernel() is not None:
-        return None
-    missing = sandbox.missing_host_packages()
-    if missing and (os.geteuid() != 0 or not shutil.which("apt-get")):
-        return (
-            f"the sandbox needs the Debian packages {' '.join(missing)} "
-            f"(as root: apt-get install {' '.join(missing)})"
-        )
-    return None
-
-
 @dataclass
 class _Outcome:
     """One test's result inside the sandbox, as the inner session recorded it."""
@@ -312,7 +294,7 @@ def pytest_collection_modifyitems(
             f"{MODE_ENV} to run these tests inside the sandbox"
         )
     else:
-        reason = sandbox_unavailable_reason()
+        reason = sandbox.unavailable_reason()
         if reason is not None:
             message = (
                 "needs a real SocketCAN vcan0: this kernel has none (`abs-bench vcan-up` says "
@@ -357,7 +339,7 @@ def uml_sandbox() -> sandbox.Kernel:
 
     Skips (with what to install) where none can be had, except on CI, where it fails.
     """
-    reason = sandbox_unavailable_reason()
+    reason = sandbox.unavailable_reason()
     if reason is not None:
         if _on_ci():
             pytest.fail(f"CI must be able to run the sandbox: {reason}")

@@ -79,6 +79,24 @@ RMEM_DEFAULT_BYTES = 8 * 1024 * 1024
 _SHELL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
+def unavailable_reason() -> str | None:
+    """Why no sandbox can be had on this host, or None when it can be provisioned and run."""
+    if inside_sandbox():
+        return "this already runs inside the sandbox, and a sandbox does not nest"
+    problem = platform_problem()
+    if problem is not None:
+        return problem
+    if provisioned_kernel() is not None:
+        return None
+    missing = missing_host_packages()
+    if missing and (os.geteuid() != 0 or not shutil.which("apt-get")):
+        return (
+            f"the sandbox needs the Debian packages {' '.join(missing)} "
+            f"(as root: apt-get install {' '.join(missing)})"
+        )
+    return None
+
+
 def inside_sandbox() -> bool:
     """True when this process runs inside an ``abs-bench sandbox`` kernel."""
     return os.environ.get(INSIDE_SANDBOX_ENV) == "1"
