@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -34,6 +33,7 @@ import can
 from abs_dbc import AbsDbcError, Frame, default_codec
 from abs_dbc import names as n
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
+from abs_dbc.rawcan import FrameIO
 from abs_ecu.app import EcuApp
 from abs_ecu.calibration import default_calibration, load_calibration
 from abs_ecu.controller import CONTROLLERS
@@ -122,52 +122,70 @@ def _log_status(outputs: CoreOutputs) -> None:
     )
 
 
-def _send(bus: can.BusABC, frames: Sequence[Frame], errors: list[int]) -> None:
+def _send(io: FrameIO, frames: Sequence[Frame], errors: list[int]) -> None:
     for frame in frames:
         try:
-            bus.send(frame.to_message())
+            io.send(frame)
         except can.CanError:
             # A full transmit queue must not end the ECU; count it and go on.
             errors[0] += 1
 
 
+#: Longest single wait [s], so a stop request is seen soon even with a long watchdog.
+_MAX_WAIT_S = 0.1
+#: How much earlier than the watchdog deadline a wait may end without being shortened [s]:
+#: shortening costs a system call (the socket's receive timeout), so small slack is accepted.
+_WAIT_SLACK_S = 0.001
+
+
 def run(bus: can.BusABC, app: EcuApp, args: argparse.Namespace, stop: _Stop) -> int:
-    """The receive loop; returns when stopped or idle."""
+    """The receive loop; returns when stopped or idle.
+
+    The watchdog is timed by the frames' receive time stamps (:attr:`FrameIO.timestamp`: the
+    kernel's on SocketCAN, so no clock read per frame); the clock is read only when a wait ends
+    without a frame. A wait never runs past the watchdog deadline by more than ``_WAIT_SLACK_S``.
+    """
     watchdog_s = args.watchdog_ms / 1000.0
     ws_id = default_codec().frame_id(n.WheelSpeed.MESSAGE)
     status_id = default_codec().frame_id(n.AbsStatus.MESSAGE)
+    io = FrameIO(bus, timestamps=True)
     send_errors = [0]
-    _send(bus, app.hello(), send_errors)
-    now = time.monotonic()
+    _send(io, app.hello(), send_errors)
+    now = io.clock()
     last_wheel = now
     last_any = now
     idle_s = args.exit_after_idle_s
+    full_wait = min(_MAX_WAIT_S, watchdog_s)
+    wait = full_wait
+    log_status = args.log_status
     while not stop.requested:
-        # At most 0.1 s per wait, so a stop request is seen soon even with a long watchdog.
-        timeout = min(0.1, max(0.0, last_wheel + watchdog_s - time.monotonic()))
-        message = bus.recv(timeout=timeout)
-        now = time.monotonic()
-        if message is not None:
+        frame = io.recv(wait)
+        if frame is not None:
+            now = io.timestamp
             last_any = now
-            if message.is_error_frame or message.is_remote_frame or message.is_extended_id:
+            if io.special:
                 app.frames_ignored += 1
             else:
-                frame = Frame.from_message(message)
                 replies = app.on_frame(frame)
                 if frame.arbitration_id == ws_id:
                     last_wheel = now
-                _send(bus, replies, send_errors)
-                if args.log_status and any(r.arbitration_id == status_id for r in replies):
+                _send(io, replies, send_errors)
+                if log_status and any(r.arbitration_id == status_id for r in replies):
                     _log_status(app.core.outputs)
+        else:
+            now = io.clock()
         # Checked whatever arrived: other traffic must not hide a silent wheel-speed stream.
         if now - last_wheel >= watchdog_s:
             replies = app.on_watchdog()
             last_wheel = now  # the next watchdog one period later: a 1/watchdog status cycle
-            _send(bus, replies, send_errors)
-            if args.log_status:
+            _send(io, replies, send_errors)
+            if log_status:
                 _log_status(app.core.outputs)
         if idle_s is not None and now - last_any >= idle_s:
             break
+        # The next wait ends by the watchdog deadline (within the slack).
+        remaining = last_wheel + watchdog_s - now
+        wait = full_wait if remaining >= full_wait - _WAIT_SLACK_S else max(remaining, 0.0)
     if send_errors[0]:
         print(f"{PROG}: {send_errors[0]} frames could not be sent", file=sys.stderr)
     return 0

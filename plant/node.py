@@ -33,6 +33,7 @@ import numpy as np
 
 from abs_dbc import AbsDbcError, Frame
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
+from abs_dbc.rawcan import FrameIO
 from abs_plant.app import PlantApp
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
 from abs_plant.driver import PedalProfile
@@ -107,9 +108,9 @@ def _ecu_frame_ids(app: PlantApp) -> frozenset[int]:
     )
 
 
-def _send(bus: can.BusABC, frames: Sequence[Frame]) -> None:
+def _send(io: FrameIO, frames: Sequence[Frame]) -> None:
     for frame in frames:
-        bus.send(frame.to_message())
+        io.send(frame)
 
 
 def _wait_for_ecu(bus: can.BusABC, app: PlantApp, wait_s: float, stop: _Stop) -> None:
@@ -130,20 +131,44 @@ def _wait_for_ecu(bus: can.BusABC, app: PlantApp, wait_s: float, stop: _Stop) ->
             return
 
 
+#: Longest single wait for a reply [s], so a stop request is seen soon.
+_MAX_WAIT_S = 0.1
+
+
 def run_lockstep(
     bus: can.BusABC, app: PlantApp, reply_timeout_s: float, max_misses: int, stop: _Stop
 ) -> dict[str, Any]:
+    """Tick by tick: send tick k's frames, wait for the command answering tick k, integrate.
+
+    The clock is read only when a tick's command is not the next thing that arrives (a wait
+    that ends without a frame, or a frame that does not answer the tick), so an answered tick
+    costs no clock read: the reply timeout starts at the first such event. A tick therefore waits
+    at least ``reply_timeout_s`` for its command and at most one wait (``min(0.1,
+    reply_timeout_s / 4)``) longer. Returns the loop's wall time and tick count (two clock
+    reads per run) and whether the direct socket path was used, for the summary.
+    """
+    io = FrameIO(bus)
+    wait = min(_MAX_WAIT_S, reply_timeout_s / 4)
     consecutive = 0
+    first_tick = app.tick
+    start = time.perf_counter()
     while app.finished is None and not stop.is_set():
-        _send(bus, app.tick_frames())
-        deadline = time.monotonic() + reply_timeout_s
+        _send(io, app.tick_frames())
+        deadline: float | None = None
         while not app.command_received():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or stop.is_set():
+            frame = io.recv(wait)
+            if frame is not None:
+                app.on_frame(frame)
+                if app.command_received():
+                    break
+            if stop.is_set():
                 break
-            message = bus.recv(timeout=min(remaining, 0.1))
-            if message is not None:
-                app.on_frame(Frame.from_message(message))
+            now = time.monotonic()
+            if deadline is None:
+                # A wait that ended empty began at least ``wait`` ago.
+                deadline = now + reply_timeout_s - (wait if frame is None else 0.0)
+            if now >= deadline:
+                break
         consecutive = 0 if app.command_received() else consecutive + 1
         if consecutive >= max_misses:
             raise PlantError(
@@ -153,10 +178,13 @@ def run_lockstep(
         if stop.is_set():
             break
         app.advance()
-    return {}
+    # Two clock reads per run: the bench's lockstep figure without a logger on the bus.
+    return {"lockstep_wall_s": time.perf_counter() - start,
+            "lockstep_ticks": app.tick - first_tick, "fast_path": io.fast}
 
 
 def run_realtime(bus: can.BusABC, app: PlantApp, stop: _Stop) -> dict[str, Any]:
+    io = FrameIO(bus)
     period = app.scenario.control_tick_s
     jitter_s: list[float] = []
     misses = 0
@@ -167,15 +195,15 @@ def run_realtime(bus: can.BusABC, app: PlantApp, stop: _Stop) -> dict[str, Any]:
         if now < boundary:
             time.sleep(boundary - now)
         jitter_s.append(time.perf_counter() - boundary)
-        _send(bus, app.tick_frames())
+        _send(io, app.tick_frames())
         next_boundary = boundary + period
         while True:
             remaining = next_boundary - time.perf_counter()
             if remaining <= 0:
                 break
-            message = bus.recv(timeout=remaining)
-            if message is not None:
-                app.on_frame(Frame.from_message(message))
+            frame = io.recv(remaining)
+            if frame is not None:
+                app.on_frame(frame)
         if not app.command_received():
             misses += 1
         app.advance()
@@ -191,8 +219,9 @@ def run_realtime(bus: can.BusABC, app: PlantApp, stop: _Stop) -> dict[str, Any]:
 def run_open_loop_on_bus(
     bus: can.BusABC, app: PlantApp, profile: PedalProfile, stop: _Stop
 ) -> dict[str, Any]:
+    io = FrameIO(bus)
     while app.finished is None and not stop.is_set():
-        _send(bus, app.tick_frames())
+        _send(io, app.tick_frames())
         app.inject_command(profile.demand_nm(app.plant.t_s))
         app.advance()
     return {}
@@ -254,7 +283,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     )
                 else:
                     extra = run_realtime(bus, app, stop)
-            _send(bus, app.final_frames() if app.finished is not None else app.abort())
+            _send(FrameIO(bus), app.final_frames() if app.finished is not None else app.abort())
     except (PlantError, AbsDbcError) as err:
         print(f"abs-plant: error: {err}", file=sys.stderr)
         if app is not None and app.tick > 0:

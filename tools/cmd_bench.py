@@ -21,15 +21,18 @@ Where a goal is missed the output says by how much.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import io
 import json
+import os
 import pstats
 import resource
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +46,7 @@ from abs_bench.orchestrate import BusSpec, run_over_bus
 from abs_bench.replay import split_recording
 from abs_bench.runner import run_inprocess
 from abs_dbc import Frame, default_codec, names
+from abs_dbc.rawcan import FAST_PATH_ENV
 from abs_plant.scenario import Scenario
 
 RTF_GOAL = 200.0
@@ -81,7 +85,39 @@ def measure_inprocess(end_time_s: float) -> dict[str, Any]:
     profiler.disable()
     ticks = int(result.summary["ticks"])
     return {"sim_s": sim, "wall_s": wall, "ticks": ticks, "rtf": sim / wall,
-            "us_per_tick": wall / ticks * 1e6, "profile": _profile_top(profiler)}
+            "us_per_tick": wall / ticks * 1e6, "profile": _profile_top(profiler),
+            "breakdown": _breakdown(profiler, wall / ticks * 1e6, ticks)}
+
+
+#: Components of an in-process tick: (label, file name ending, function name).
+_COMPONENTS = (
+    ("plant RK4 step (10 sub-steps, actuator)", "quarter_car.py", "step"),
+    ("ECU core step (firmware)", "core.py", "step"),
+    ("codec encode", "codec.py", "encode"),
+    ("codec decode", "codec.py", "decode"),
+    ("trace recording", "trace.py", "record"),
+)
+
+
+def _breakdown(profiler: cProfile.Profile, us_per_tick: float, ticks: int) -> list[str]:
+    """Per-tick µs of each component: cProfile's cumulative shares, scaled to the run unprofiled."""
+    stats = pstats.Stats(profiler)
+    raw: dict[tuple[str, int, str], Any] = stats.stats  # type: ignore[attr-defined]
+    total = stats.total_tt  # type: ignore[attr-defined]
+    scale = us_per_tick / (total / ticks * 1e6)
+    lines: list[str] = []
+    accounted = 0.0
+    for label, filename, function in _COMPONENTS:
+        entries = [v for (f, _l, name), v in raw.items()
+                   if f.endswith("/" + filename) and name == function]
+        cum_s = sum(v[3] for v in entries)
+        calls = sum(v[1] for v in entries)
+        us = cum_s / ticks * 1e6 * scale
+        accounted += us
+        lines.append(f"{label}: {us:.1f} µs ({calls / ticks:.1f} calls per tick)")
+    lines.append(f"the rest (tick loop, frame dispatch, signal dicts, Frame and sample objects, "
+                 f"measure()): {us_per_tick - accounted:.1f} µs")
+    return lines
 
 
 def measure_ecu_step(repeats: int = 3) -> dict[str, float]:
@@ -136,33 +172,90 @@ def measure_ecu_step(repeats: int = 3) -> dict[str, float]:
             "app_on_frame_p99_us": float(np.percentile(app_us, 99))}
 
 
-def measure_bus(bus: BusSpec, work: Path, end_time_s: float) -> dict[str, Any]:
-    """Ping-pong floor and lockstep tick time on ``bus`` (both here, one after the other)."""
-    from abs_bench.measure_bus import measure_round_trip
+#: The lockstep runs the bench makes on the bus: (key, logger, nodes on the direct path).
+LOCKSTEP_VARIANTS = (
+    ("main", "batched", True),        # what ``abs-bench run`` does
+    ("no_logger", "none", True),      # the same without a third receiver on the bus
+    ("python_can", "python-can", False),  # nodes and logger all through python-can
+)
+_VARIANT_TEXT = {
+    "main": "direct socket path, batched logger (as abs-bench run)",
+    "no_logger": "direct socket path, no logger on the bus",
+    "python_can": "python-can recv/send in the nodes, Notifier logger (the previous path)",
+}
 
-    floor = measure_round_trip(2000, 100, bus.interface, bus.channel)
-    spec = ecu_spec(CONTROLLER)
-    scenario = Scenario(end_time_s=end_time_s)
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    outcome = run_over_bus(scenario, spec, bus, work, work / "bus.log")
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    ws_id = default_codec().frame_id(names.WheelSpeed.MESSAGE)
+
+@contextlib.contextmanager
+def _node_path(fast: bool) -> Iterator[None]:
+    """The nodes (children) use the direct socket path or python-can's recv/send."""
+    before = os.environ.get(FAST_PATH_ENV)
+    os.environ[FAST_PATH_ENV] = "1" if fast else "0"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(FAST_PATH_ENV, None)
+        else:
+            os.environ[FAST_PATH_ENV] = before
+
+
+def _same_trace(a: Any, b: Any) -> bool:
+    if a.shape != b.shape or a.dtype.names != b.dtype.names:
+        return False
+    return all(np.array_equal(a[name], b[name], equal_nan=True) for name in a.dtype.names)
+
+
+def _stats_us(samples_s: Any) -> dict[str, float]:
+    values = np.asarray(samples_s) * 1e6
+    return {"p50_us": float(np.median(values)), "p99_us": float(np.percentile(values, 99)),
+            "mean_us": float(np.mean(values)), "count": int(values.size)}
+
+
+def measure_bus(bus: BusSpec, work: Path, end_time_s: float) -> dict[str, Any]:
+    """Ping-pong floors and lockstep tick times on ``bus``, one after the other, here.
+
+    Lockstep tick: p50/p99 of the gaps between consecutive WheelSpeed frames as the logger's
+    socket stamped them (kernel receive time, so logging adds no clock read to the nodes), and
+    the mean, the plant's own loop wall time over its ticks (the only figure a run without a
+    logger has). Every variant's trace is compared with the in-process run's.
+    """
+    from abs_bench.bench_bus import round_trips
     from abs_bench.logs import read_log
 
-    logged = list(read_log(work / "bus.log"))
-    stamps = [t for t, f in logged if f.arbitration_id == ws_id]
-    gaps_us = np.diff(stamps) * 1e6
-    ticks = len(stamps)
-    return {
-        "ping_p50_us": floor.p50_us, "ping_p99_us": floor.p99_us,
-        "tick_p50_us": float(np.median(gaps_us)), "tick_p99_us": float(np.percentile(gaps_us, 99)),
-        "tick_mean_us": float(np.mean(gaps_us)), "ticks": ticks,
-        "node_cpu_s": (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime),
-        "node_minflt_per_tick": (after.ru_minflt - before.ru_minflt) / max(1, ticks),
-        "frames_per_tick": len(logged) / max(1, ticks),
-        "missed_commands": outcome.summary.get("missed_commands"),
-        "inside_sandbox": sandbox.inside_sandbox(),
-    }
+    figures: dict[str, Any] = {"inside_sandbox": sandbox.inside_sandbox()}
+    for kind in ("python-can", "raw"):
+        key = "ping" if kind == "python-can" else "raw_ping"
+        figures[key] = _stats_us(round_trips(kind, 2000, 100, bus.interface, bus.channel))
+    spec = ecu_spec(CONTROLLER)
+    scenario = Scenario(end_time_s=end_time_s)
+    reference = run_inprocess(scenario, make_ecu_app(CONTROLLER, scenario.control_tick_s))
+    ws_id = default_codec().frame_id(names.WheelSpeed.MESSAGE)
+    for key, logger, fast in LOCKSTEP_VARIANTS:
+        run_dir = work / key
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        with _node_path(fast):
+            outcome = run_over_bus(scenario, spec, bus, run_dir, run_dir / "bus.log",
+                                   logger=logger)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        summary = outcome.summary
+        ticks = int(summary["lockstep_ticks"])
+        result: dict[str, Any] = {
+            "ticks": ticks,
+            "mean_us": float(summary["lockstep_wall_s"]) / max(1, ticks) * 1e6,
+            "fast_path": bool(summary["fast_path"]),
+            "missed_commands": summary.get("missed_commands"),
+            "identical": _same_trace(outcome.trace, reference.trace),
+            "node_cpu_s": (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime),
+            "warnings": outcome.warnings,
+        }
+        if logger != "none":
+            logged = list(read_log(run_dir / "bus.log"))
+            stamps = [t for t, f in logged if f.arbitration_id == ws_id]
+            gaps = _stats_us(np.diff(stamps))
+            result.update(p50_us=gaps["p50_us"], p99_us=gaps["p99_us"],
+                          frames_per_tick=len(logged) / max(1, len(stamps)))
+        figures[key] = result
+    return figures
 
 
 def _bus_part(args: argparse.Namespace) -> dict[str, Any] | None:
@@ -189,20 +282,44 @@ def _bus_part(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def _print_bus(figures: dict[str, Any]) -> None:
-    ratio = figures["tick_p50_us"] / figures["ping_p50_us"]
+    ping, raw = figures["ping"], figures["raw_ping"]
+    main = figures["main"]
     where = "inside the UML sandbox" if figures.get("inside_sandbox", True) else "on the host"
-    print(f"lockstep over the bus ({where}): {figures['tick_p50_us']:.0f} µs per tick p50 "
-          f"(p99 {figures['tick_p99_us']:.0f}, mean {figures['tick_mean_us']:.0f}) over "
-          f"{figures['ticks']} ticks; plain python-can ping-pong p50 "
-          f"{figures['ping_p50_us']:.0f} µs (p99 {figures['ping_p99_us']:.0f})")
-    print(f"  ratio {ratio:.2f} (goal ≤ {LOCKSTEP_GOAL:g}): "
-          f"{_goal_line(ratio, LOCKSTEP_GOAL, at_least=False)}")
-    cpu_us = figures["node_cpu_s"] / max(1, figures["ticks"]) * 1e6
-    print(f"  where the time goes: a tick carries {figures['frames_per_tick']:.2f} frames (the "
-          "ping-pong 2), each received by the peer node and by the bench's logger on the same "
-          f"CPU; the two nodes used {cpu_us:.0f} µs of CPU per tick including their start-up "
-          f"(imports), with {figures['node_minflt_per_tick']:.0f} minor page faults per tick; "
-          "the in-process profile above is the nodes' own per-tick work")
+    ratio = main["p50_us"] / ping["p50_us"]
+    print(f"lockstep over the bus ({where}), {main['ticks']} ticks, "
+          f"{main['frames_per_tick']:.2f} frames per tick:")
+    print(f"  floor: plain python-can ping-pong p50 {ping['p50_us']:.0f} µs (p99 "
+          f"{ping['p99_us']:.0f}, mean {ping['mean_us']:.0f}; {ping['count']} round trips after "
+          f"100 warm-up); raw-socket ping-pong p50 {raw['p50_us']:.0f} µs (mean "
+          f"{raw['mean_us']:.0f})")
+    print(f"  lockstep tick p50 {main['p50_us']:.0f} µs (p99 {main['p99_us']:.0f}, mean "
+          f"{main['mean_us']:.0f}): ratio to the python-can ping-pong, p50/p50, {ratio:.2f} "
+          f"(goal ≤ {LOCKSTEP_GOAL:g}): {_goal_line(ratio, LOCKSTEP_GOAL, at_least=False)}; "
+          f"mean/mean {main['mean_us'] / ping['mean_us']:.2f}; to the raw ping-pong, p50/p50, "
+          f"{main['p50_us'] / raw['p50_us']:.2f}")
+    print("  variants (p50 from the logger's kernel stamps; mean = plant loop wall / ticks):")
+    for key, _logger, _fast in LOCKSTEP_VARIANTS:
+        v = figures[key]
+        if "p50_us" in v:
+            p50, ratio_text = f"p50 {v['p50_us']:4.0f} µs, ", f"{v['p50_us'] / ping['p50_us']:.2f}"
+        else:
+            p50, ratio_text = "", f"{v['mean_us'] / ping['mean_us']:.2f} (mean/mean)"
+        print(f"    {_VARIANT_TEXT[key]}: {p50}mean {v['mean_us']:4.0f} µs, ratio {ratio_text}"
+              f"; trace {'identical to' if v['identical'] else 'DIFFERS from'} in-process, "
+              f"{v['missed_commands']} missed")
+        for warning in v.get("warnings", []):
+            print(f"      warning: {warning}")
+    logger_us = main["mean_us"] - figures["no_logger"]["mean_us"]
+    node_us = figures["no_logger"]["mean_us"] - raw["mean_us"]
+    print(f"  where a tick's time goes (means): the raw round trip {raw['mean_us']:.0f} µs "
+          f"(two context switches, one send and one recv system call each way, ~7 µs each in "
+          f"UML); the nodes' own work over it {node_us:.0f} µs (plant RK4 + ECU core + 4 codec "
+          f"operations + frame handling, see the in-process breakdown); the batched logger "
+          f"{logger_us:.0f} µs (one recvmsg per frame, ~15 µs in UML, drained every 10 ms: those "
+          f"bursts are the p99); python-can's path "
+          f"instead costs {figures['python_can']['mean_us'] - main['mean_us']:.0f} µs more "
+          "per tick (three system calls per frame each way, a can.Message per frame, and a "
+          "logger woken for every frame)")
 
 
 def _do_bench(args: argparse.Namespace) -> int:
@@ -224,8 +341,13 @@ def _do_bench(args: argparse.Namespace) -> int:
           f"in {inproc['wall_s']:.3f} s wall ({inproc['ticks']} ticks, "
           f"{inproc['us_per_tick']:.0f} µs per tick): real-time factor {inproc['rtf']:.1f} "
           f"(goal ≥ {RTF_GOAL:g}): {_goal_line(inproc['rtf'], RTF_GOAL, at_least=True)}")
-    print(f"  to meet it a tick must take {1e6 / (1000 * RTF_GOAL):.0f} µs; where the time "
-          "goes (cProfile, top functions by own time):")
+    print(f"  to meet it a tick must take {1e6 / (1000 * RTF_GOAL):.0f} µs; where a tick's "
+          f"{inproc['us_per_tick']:.0f} µs go (cProfile's cumulative shares scaled to the "
+          "unprofiled run; cProfile inflates code made of many small calls, such as the core: "
+          "see the direct EcuCore.step figure below):")
+    for line in inproc["breakdown"]:
+        print(f"    {line}")
+    print("  top functions by own time (cProfile):")
     print(inproc["profile"])
     step = measure_ecu_step()
     print(f"ECU step: EcuApp.on_frame(WheelSpeed) {step['app_on_frame_us']:.1f} µs median "

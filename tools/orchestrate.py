@@ -1,8 +1,9 @@
 """One braking run, in-process or as two node processes on a CAN bus, with its bus log.
 
 :func:`run_over_bus` is what ``abs-bench run`` does on a real bus: it opens the bus itself and
-logs every frame on it through python-can's :class:`can.Notifier` and :class:`can.Logger`,
-starts ``abs-ecu`` (unless the run is open loop) and ``abs-plant`` as separate processes under a
+logs every frame on it (:class:`~abs_bench.buslogger.BusLogger`: batched socket reads on
+SocketCAN, python-can's :class:`can.Notifier` and :class:`can.Logger` elsewhere), starts
+``abs-ecu`` (unless the run is open loop) and ``abs-plant`` as separate processes under a
 :class:`~abs_bench.supervise.Supervisor`, waits for the plant to finish its scenario, then stops
 the ECU and closes the log. The scenario goes to the plant as a JSON file written from the very
 :class:`~abs_plant.scenario.Scenario` object the caller holds, so both paths run the same
@@ -16,20 +17,20 @@ log too.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench.buslogger import BusLogger
 from abs_bench.errors import BenchError
 from abs_bench.logs import FrameLogWriter
 from abs_bench.runner import EcuLike, run_inprocess
@@ -167,22 +168,6 @@ def run_inprocess_logged(
                       time.perf_counter() - start)
 
 
-class _TickCounter(can.Listener):
-    """Counts WheelSpeed frames (one per tick) and notes when the bus last carried a frame."""
-
-    def __init__(self) -> None:
-        self.ticks = 0
-        self.last_frame_s = time.monotonic()
-        self._wheel_speed_id = default_codec().frame_id(names.WheelSpeed.MESSAGE)
-        self._lock = threading.Lock()
-
-    def on_message_received(self, msg: can.Message) -> None:
-        with self._lock:
-            self.last_frame_s = time.monotonic()
-            if msg.arbitration_id == self._wheel_speed_id:
-                self.ticks += 1
-
-
 def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
     """Wall-clock deadline for the plant process: generous, yet a hang is caught."""
     ticks = scenario.end_tick
@@ -203,6 +188,7 @@ def run_over_bus(
     open_loop_torque_nm: float | None = None,
     progress: Progress | None = None,
     ecu_extra: list[str] | None = None,
+    logger: str = "batched",
 ) -> RunOutcome:
     """Run ``scenario`` with ``abs-ecu`` and ``abs-plant`` as processes on ``bus``.
 
@@ -222,6 +208,10 @@ def run_over_bus(
     progress : callable, optional
     ecu_extra : list of str, optional
         More ``abs-ecu`` options.
+    logger : {"batched", "python-can", "none"}
+        How ``bus.log`` is written: :class:`~abs_bench.buslogger.BusLogger` (batched socket
+        reads on SocketCAN, python-can's Notifier elsewhere; the default), python-can's Notifier
+        and Logger always, or not at all (``abs-bench bench`` measures the logger's cost so).
 
     Raises
     ------
@@ -255,47 +245,58 @@ def run_over_bus(
         # nothing; the ECU's 20 ms wheel-speed watchdog must not mistake a slow tick for a lost
         # stream (a realtime run keeps it: there a late frame *is* a fault).
         ecu_extra = ["--watchdog-ms", "10000", *(ecu_extra or [])]
+    if logger not in ("batched", "python-can", "none"):
+        raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
     warnings: list[str] = []
-    counter = _TickCounter()
     start = time.perf_counter()
-    with open_bus(bus.interface, bus.channel) as log_bus, FrameLogWriter(
-        log_path, channel=bus.channel
-    ) as writer:
-        notifier = can.Notifier(log_bus, [writer, counter], timeout=0.05)
-        try:
-            with Supervisor(out_dir) as supervisor:
-                watch: list[str] = []
-                if ecu is not None:
-                    program, *rest = ecu.node_command
-                    if "/" not in program:
-                        program = _console_script(program)
-                    supervisor.start("abs-ecu", [
-                        program, *rest, "--tick-ms", tick_ms, *bus.node_arguments(),
-                        *(ecu_extra or []),
-                    ])
-                    watch.append("abs-ecu")
-                supervisor.start("abs-plant", plant_argv)
-                supervisor.wait_exit(
-                    "abs-plant", _plant_timeout_s(scenario, mode), watch=watch,
-                    tick=None if progress is None else (lambda: progress(counter.ticks)),
-                )
-                wall_s = time.perf_counter() - start
-                # Let the last replies reach the log before the ECU goes.
-                deadline = time.monotonic() + _QUIET_MAX_S
-                while (time.monotonic() - counter.last_frame_s < _QUIET_S
-                       and time.monotonic() < deadline):
-                    time.sleep(0.02)
-                if ecu is not None:
-                    code = supervisor.stop("abs-ecu")
-                    if code not in (0, 130, -15):
-                        warnings.append(
-                            f"{supervisor.children['abs-ecu'].describe_exit()} when stopped"
-                        )
-        finally:
-            notifier.stop()
-        frames = writer.count
-    if progress is not None:
-        progress(counter.ticks)
+    with contextlib.ExitStack() as stack:
+        log: BusLogger | None = None
+        if logger != "none":
+            log_bus = stack.enter_context(open_bus(bus.interface, bus.channel))
+            log = stack.enter_context(BusLogger(
+                log_bus, log_path, channel=bus.channel,
+                wheel_speed_id=default_codec().frame_id(names.WheelSpeed.MESSAGE),
+                batched=logger == "batched"))
+        with Supervisor(out_dir) as supervisor:
+            watch: list[str] = []
+            if ecu is not None:
+                program, *rest = ecu.node_command
+                if "/" not in program:
+                    program = _console_script(program)
+                supervisor.start("abs-ecu", [
+                    program, *rest, "--tick-ms", tick_ms, *bus.node_arguments(),
+                    *(ecu_extra or []),
+                ])
+                watch.append("abs-ecu")
+            supervisor.start("abs-plant", plant_argv)
+            supervisor.wait_exit(
+                "abs-plant", _plant_timeout_s(scenario, mode), watch=watch,
+                tick=None if progress is None or log is None
+                else (lambda: progress(log.ticks)),
+            )
+            wall_s = time.perf_counter() - start
+            # Let the last replies reach the log before the ECU goes.
+            deadline = time.monotonic() + _QUIET_MAX_S
+            while (log is not None and time.monotonic() - log.last_frame_s < _QUIET_S
+                   and time.monotonic() < deadline):
+                time.sleep(0.02)
+            if ecu is not None:
+                code = supervisor.stop("abs-ecu")
+                if code not in (0, 130, -15):
+                    warnings.append(
+                        f"{supervisor.children['abs-ecu'].describe_exit()} when stopped"
+                    )
+        if log is not None:
+            log.stop()
+            frames = log.count
+            ticks = log.ticks
+            if log.dropped:
+                warnings.append(f"the logger's receive buffer overflowed: {log.dropped} frames "
+                                "are missing from the bus log")
+        else:
+            frames = ticks = 0
+    if progress is not None and logger != "none":
+        progress(ticks)
     if not trace_path.is_file() or not summary_path.is_file():
         raise ProcessFailedError(f"abs-plant exited without writing {trace_path.name} and "
                                  f"{summary_path.name} into {out_dir}")

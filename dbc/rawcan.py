@@ -1,0 +1,188 @@
+"""Frames in and out of a python-can bus, with a direct socket path when the bus is SocketCAN.
+
+The nodes open their bus through python-can's conventions (:func:`abs_dbc.bus.open_bus`) and
+then move :class:`~abs_dbc.frame.Frame` values through a :class:`FrameIO` around it. For any
+interface, :class:`FrameIO` calls ``bus.recv`` / ``bus.send`` with :class:`can.Message` objects.
+When the bus is a :class:`can.interfaces.socketcan.SocketcanBus` bound to one channel (and has
+no software filters), it reads and writes ``bus.socket`` itself instead, because inside the UML
+sandbox every system call costs 6.5–8 µs and python-can spends three per frame each way:
+
+* python-can's ``recv(timeout)`` is ``time()`` + ``select()`` + ``recvmsg()`` (+ a
+  ``can.Message``); here it is one blocking ``recvmsg()`` whose timeout is the socket's
+  ``SO_RCVTIMEO``, set only when the timeout asked for changes. The receive time stamp the kernel
+  puts on every frame (``SO_TIMESTAMPNS``, which python-can enables) comes back with it, so a
+  caller needs no clock read per frame.
+* python-can's ``send()`` is ``time()`` + ``select()`` + ``send()``; here it is one
+  non-blocking ``send()`` of the same ``struct can_frame`` bytes python-can builds. A full
+  transmit queue raises :class:`can.CanOperationError` ("Transmit buffer full"), as python-can's
+  ``send()`` without timeout does.
+
+Both paths hand the application the same ``Frame(arbitration_id, data)``, which is what keeps a
+lockstep run over the bus bit-identical to the in-process run. Set ``ABS_CAN_FAST_PATH=0`` in the
+environment to force the python-can path on SocketCAN too (tests run both).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import struct
+import time
+
+import can
+
+from abs_dbc.frame import Frame
+
+#: Environment switch: ``0`` forces the python-can path on every interface.
+FAST_PATH_ENV = "ABS_CAN_FAST_PATH"
+
+# struct can_frame / canfd_frame header (<linux/can.h>), the layout python-can packs.
+_HEADER = struct.Struct("=IBB1xB")
+_CAN_MTU = 16
+_CANFD_MTU = 72
+_CAN_EFF_FLAG = 0x80000000
+_CAN_RTR_FLAG = 0x40000000
+_CAN_ERR_FLAG = 0x20000000
+_SPECIAL_FLAGS = _CAN_EFF_FLAG | _CAN_RTR_FLAG | _CAN_ERR_FLAG
+_TIMESPEC = struct.Struct("@ll")
+_TIMEVAL = struct.Struct("@ll")
+_ANCILLARY_SIZE = socket.CMSG_SPACE(_TIMESPEC.size)
+_PADDING = bytes(8)
+
+
+def socketcan_socket(bus: can.BusABC) -> socket.socket | None:
+    """The raw socket behind ``bus`` when the direct path can serve it, else None.
+
+    The direct path needs a python-can SocketCAN bus bound to one channel whose filters (if any)
+    the kernel applies; ``ABS_CAN_FAST_PATH=0`` turns it off.
+    """
+    if os.environ.get(FAST_PATH_ENV, "1") == "0":
+        return None
+    try:
+        from can.interfaces.socketcan import SocketcanBus
+    except ImportError:  # pragma: no cover - python-can always ships it
+        return None
+    if not isinstance(bus, SocketcanBus) or not bus.channel:
+        return None
+    if bus.filters and not getattr(bus, "_is_filtered", False):
+        return None  # python-can filters in software here: keep its recv
+    sock = getattr(bus, "socket", None)
+    return sock if isinstance(sock, socket.socket) else None
+
+
+def pack_frame(frame: Frame) -> bytes:
+    """A classic frame as ``struct can_frame`` bytes, exactly as python-can builds them."""
+    data = frame.data
+    size = len(data)
+    return _HEADER.pack(frame.arbitration_id, size, 0, size) + data + _PADDING[size:]
+
+
+class FrameIO:
+    """Send and receive :class:`Frame` values on a python-can bus (see the module docstring).
+
+    After :meth:`recv` returned a frame, :attr:`timestamp` is its receive time (seconds on the
+    :func:`time.time` scale: the kernel's receive stamp on the direct path, else a clock read
+    when the message came back, since not every interface stamps on that scale; only when
+    ``timestamps`` was asked for) and :attr:`special` says whether it was an error, remote or
+    extended-identifier frame, which the bench's nodes do not act on.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        An open python-can bus; this object does not close it.
+    timestamps : bool
+        Whether :attr:`timestamp` is wanted (the ECU's watchdog); the plant does without.
+    """
+
+    def __init__(self, bus: can.BusABC, *, timestamps: bool = False) -> None:
+        self.bus = bus
+        self.timestamp = 0.0
+        self.special = False
+        self._timestamps = timestamps
+        self._sock = socketcan_socket(bus)
+        self._rcvtimeo: float | None = None
+
+    @property
+    def fast(self) -> bool:
+        """Whether the direct socket path is in use."""
+        return self._sock is not None
+
+    # -- sending -----------------------------------------------------------------------------
+
+    def send(self, frame: Frame) -> None:
+        """Send one frame; :class:`can.CanError` if it cannot be sent (as python-can does)."""
+        sock = self._sock
+        if sock is None:
+            self.bus.send(frame.to_message())
+            return
+        try:
+            sock.send(pack_frame(frame), socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            raise can.CanOperationError("Transmit buffer full") from None
+        except OSError as error:
+            raise can.CanOperationError(
+                f"Failed to transmit: {error.strerror}", error.errno
+            ) from error
+
+    # -- receiving ---------------------------------------------------------------------------
+
+    def _set_rcvtimeo(self, sock: socket.socket, timeout: float) -> None:
+        # SO_RCVTIMEO of zero means "block for ever": a timeout this short is a poll instead.
+        usec = max(1, round(timeout * 1e6))
+        timeval = _TIMEVAL.pack(usec // 1_000_000, usec % 1_000_000)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, timeval)
+        self._rcvtimeo = timeout
+
+    def recv(self, timeout: float) -> Frame | None:
+        """The next frame, or None when none came within ``timeout`` [s] (≤ 0: do not wait)."""
+        sock = self._sock
+        if sock is None:
+            return self._recv_python_can(timeout)
+        try:
+            flags = 0
+            if timeout <= 0:
+                flags = socket.MSG_DONTWAIT
+            else:
+                if timeout != self._rcvtimeo:
+                    self._set_rcvtimeo(sock, timeout)
+            if self._timestamps:
+                raw, ancillary, _flags, _addr = sock.recvmsg(_CANFD_MTU, _ANCILLARY_SIZE, flags)
+                if ancillary:
+                    seconds, nanoseconds = _TIMESPEC.unpack_from(ancillary[0][2])
+                    self.timestamp = seconds + nanoseconds * 1e-9
+                else:  # pragma: no cover - python-can always enables SO_TIMESTAMPNS
+                    self.timestamp = time.time()
+            else:
+                raw = sock.recv(_CANFD_MTU, flags)
+        except BlockingIOError:  # EAGAIN: the timeout expired
+            return None
+        except OSError as error:
+            raise can.CanOperationError(
+                f"Failed to receive: {error.strerror}", error.errno
+            ) from error
+        can_id, size, _fd_flags, _len8_dlc = _HEADER.unpack_from(raw)
+        if can_id & _SPECIAL_FLAGS:
+            self.special = True
+            arbitration_id = can_id & (0x1FFFFFFF if can_id & _CAN_EFF_FLAG else 0x7FF)
+        else:
+            self.special = False
+            arbitration_id = can_id & 0x7FF
+        if len(raw) == _CAN_MTU and size > 8:
+            size = 8
+        return Frame(arbitration_id, raw[8:8 + size])
+
+    def _recv_python_can(self, timeout: float) -> Frame | None:
+        message = self.bus.recv(timeout=max(0.0, timeout))
+        if message is None:
+            return None
+        self.special = bool(
+            message.is_error_frame or message.is_remote_frame or message.is_extended_id
+        )
+        if self._timestamps:
+            # Not every interface stamps on the time.time() scale: the clock is the one truth.
+            self.timestamp = time.time()
+        return Frame.from_message(message)
+
+    def clock(self) -> float:
+        """Now, on the scale of :attr:`timestamp` (:func:`time.time`)."""
+        return time.time()
