@@ -209,5 +209,7 @@ def write_bar_figure(
     if title:
         ax.set_title(title)
     ax.grid(True, axis="y", lw=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    # Below the axes: inside, the legend would hide bars of whichever group it lands on.
+    ax.legend(fontsize=7, ncol=min(4, len(series) + 1), loc="upper center",
+              bbox_to_anchor=(0.5, -0.08), frameon=False)
     return _save(fig, Path(path))
