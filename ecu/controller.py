@@ -7,9 +7,9 @@ on integers only. The bench selects a variant by name (:data:`CONTROLLERS`, ``ab
 
 FLC-VZLC, signal path per tick (formats in brackets)::
 
-    λ [Q15] ─▶ E = λ_d − λ [Q15] ─┬─▶ ×K_e ─▶ e_n [Q15, sat] ─┐
-                                  └─▶ CE = E − E₋₁ ─▶ ×K_ce ─▶ ce_n [Q15, sat] ─┤
-                                              fuzzy table (bilinear) ◀──────────┘
+    λ [Q15] ─▶ E = λ_d − λ ─▶ LPF τ₁ ─▶ E_f [Q15+8] ─┬─▶ ×K_e ─▶ e_n [Q15, sat] ─┐
+                                                     └─▶ ΔE_f ─▶ LPF τ₂ ─▶ CE_f ─▶ ×K_ce ─▶ ce_n ─┤
+                                              fuzzy table (bilinear) ◀──────────────────────────┘
                                                        │ ΔU [Q15]
                     ×K_u·clamp(v, v_min, v_ref)/v_ref  ▼   [0.1 N·m per tick]
              integrator I += Δu, held in [0, min(T_max, demand)·(1 − z_p)/(1 − z_0)]
@@ -30,6 +30,12 @@ kept because it is the paper's, and because it makes z_0 also a loop-gain schedu
 z_0 falls), which is what the friction schedule is calibrated on. The zero changes bumplessly
 (:func:`abs_ecu.lag.lag_set_zero_q15`).
 
+The input low-passes (:meth:`FuzzyPi.filter_inputs_q23`) keep the sensor noise, which the slip
+carries divided by v, out of the one-tick CE. The gains K_e, K_ce, K_u are scheduled from the
+friction estimate μ̂ (:func:`scheduled_gains`, calibrated by ``abs-bench calibrate``), starting
+each ABS cycle from the hand-set conservative set until μ̂ is valid; the change is bumpless
+because the fuzzy PI is in velocity form.
+
 The torque gain is scaled by vehicle speed: the slip's response to torque is r/(J·v), 27 times
 larger at the 1.11 m/s cut-out than at 30 m/s, so a fixed gain tuned at speed would chatter at
 the end of every stop.
@@ -37,6 +43,7 @@ the end of every stop.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
@@ -58,6 +65,19 @@ DU_GAIN_FRAC_BITS = 8
 """Fraction bits of the per-tick torque gain K_u (0.1 N·m per tick, Q8)."""
 INTEGRATOR_FRAC_BITS = 8
 """Fraction bits of the integrator (0.1 N·m, Q8): the same as K_u's, so Δu adds directly."""
+FILTER_GUARD_BITS = 8
+"""Guard bits the input low-passes keep below the Q15 LSB (so a slow E still moves them)."""
+
+
+def lpf_shift_for(tau_us: int, tick_us: int) -> int:
+    """Shift n of a first-order low-pass y += (x − y)·2^−n with time constant ≈ τ.
+
+    α = 2^−n gives τ ≈ 2ⁿ ticks; n = ⌊log₂(τ / tick)⌋ (the nearest power of two at or below,
+    so the filter is never slower than stated), 0 (no filtering) for τ ≤ one tick, at most 8.
+    """
+    if tau_us <= tick_us:
+        return 0
+    return min(8, (tau_us // tick_us).bit_length() - 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,12 +95,68 @@ class ControlInputs:
     z0_q15 : int, Q15
         The zero scheduled from the friction estimate (variants without a scheduled zero
         ignore it).
+    mu_q14 : int >= 0, Q14
+        The friction estimate μ̂, 0 while it is not valid (the FLC variants schedule their
+        gains from it; others ignore it).
     """
 
     slip_q15: int
     v_mm_s: int
     limit_dnm: int
     z0_q15: int
+    mu_q14: int = 0
+
+
+FUZZY_PI_C_SIZE_BYTES = 3 * 4 + 1 + 2 + 4 + 4
+"""Bytes of :class:`FuzzyPi`'s state as an MCU holds it (filters, primed flag, gains)."""
+
+Gains = tuple[int, int, int]
+"""(K_e Q8, K_ce Q8 per ms, K_u 0.1 N·m per ms): the fuzzy PI's gains in calibration units."""
+
+
+def scheduled_gains(mu_q14: int, calibration: Calibration) -> Gains:
+    """The fuzzy PI's gains for a friction estimate: piecewise linear over μ̂, flat at the ends.
+
+    Parameters
+    ----------
+    mu_q14 : int >= 0, Q14
+        μ̂; 0 means "no valid estimate yet" and gives the calibration's own hand-set gains
+        (K_e 10, K_ce 1000, K_u 5 N·m/ms), as does an empty ``gain_schedule``.
+    calibration : Calibration
+        ``gain_schedule``: (mu_q14, e_gain_q8, ce_gain_q8, du_gain_dnm_per_ms) breakpoints,
+        μ strictly increasing.
+
+    Why schedule the gains and not only z_0: the fuzzy PI acts like a PI with its zero at
+    K_e/K_ce and a gain ∝ K_u. A tyre far from its peak at λ_d (dry, cobblestone) tolerates a
+    faster zero and more gain, and needs them to bring the slip up in the paper's ~0.1 s; on
+    snow (peak below λ_d) or wet (a small torque margin below its peak) the same gains
+    overshoot or limit-cycle. Until the estimate is valid the ECU does not know which, so it
+    starts with the hand-set set, which is stable on all four (it was the only set before the
+    schedule): measured, a slower start (K_u 3 N·m/ms) would cut snow's overshoot only from
+    9.0 % to 8.0 % but delay dry's rise from 0.45 s to 0.62 s, because on dry the estimate
+    becomes valid only once the slip passes λ_d/2, late in the torque build-up.
+
+    Notes
+    -----
+    Scaling and overflow: per gain, Δgain (|·| < 2²⁰) × Δμ (Q14, < 2¹⁵) < 2³⁵ in int64, one
+    division by the segment's Δμ (> 0), rounded half away from zero; the result lies between
+    the segment's ends. Run only when the estimate changes (once per friction window).
+    """
+    schedule = calibration.gain_schedule
+    if mu_q14 <= 0 or not schedule:
+        return (calibration.e_gain_q8, calibration.ce_gain_q8, calibration.du_gain_dnm_per_ms)
+    if mu_q14 <= schedule[0][0]:
+        return schedule[0][1], schedule[0][2], schedule[0][3]
+    for lo, hi in itertools.pairwise(schedule):
+        if mu_q14 <= hi[0]:
+            span = hi[0] - lo[0]
+            out = []
+            for i in (1, 2, 3):
+                num = (hi[i] - lo[i]) * (mu_q14 - lo[0])
+                step = (abs(num) + span // 2) // span
+                out.append(lo[i] + (step if num >= 0 else -step))
+            return out[0], out[1], out[2]
+    return schedule[-1][1], schedule[-1][2], schedule[-1][3]
 
 
 class SlipController(Protocol):
@@ -119,29 +195,100 @@ class FuzzyPi:
     ) -> None:
         cal = calibration
         self.calibration = cal
+        self.tick_us = tick_us
         self.table = table if table is not None else default_fuzzy_table()
-        # Derived once (as arm_pid_init_q15 does): per-tick gains from the per-ms calibration.
-        #: K_ce for this tick: the change of E over a longer tick is larger, so the gain falls.
-        self.ce_gain_q8 = max(1, div_round(cal.ce_gain_q8 * 1000, tick_us))
-        #: K_u in 0.1 N·m per tick at full table output, Q8.
-        self.du_gain_q8 = max(1, div_round(cal.du_gain_dnm_per_ms * tick_us << DU_GAIN_FRAC_BITS,
-                                           1000))
-        self.e_prev_q15 = 0
+        self.e_gain_q8 = cal.e_gain_q8
+        self.ce_gain_q8 = 1
+        self.du_gain_q8 = 1
+        self.set_gains(cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)
+        #: Shifts of the two input low-passes (α = 2^−n), from their time constants.
+        self.slip_lpf_shift = lpf_shift_for(cal.slip_lpf_tau_us, tick_us)
+        self.ce_lpf_shift = lpf_shift_for(cal.ce_lpf_tau_us, tick_us)
+        #: Low-passed E, Q15 with FILTER_GUARD_BITS guard bits (int32).
+        self.e_lpf_q23 = 0
+        #: Low-passed E on the previous tick, the same format (int32).
+        self.e_prev_q23 = 0
+        #: Low-passed CE = ΔE_lpf per tick, the same format (int32).
+        self.ce_lpf_q23 = 0
         self.primed = False
 
+    def set_gains(self, e_gain_q8: int, ce_gain_q8: int, du_gain_dnm_per_ms: int) -> None:
+        """Take new gains (calibration units), derived once per change into per-tick gains.
+
+        Bumpless by construction: the fuzzy PI is in velocity form (the table gives Δu and
+        the integrator sums it), so a gain change alters only the increments from this tick
+        on; the integrator, the lag and the filters keep their state and the torque does not
+        jump.
+
+        Notes
+        -----
+        As arm_pid_init_q15 does: K_ce per tick = K_ce per ms · 1 ms / tick (the change of E
+        over a longer tick is larger, so the gain falls); K_u per tick in 0.1 N·m Q8 =
+        K_u per ms · tick / 1 ms · 2⁸ (< 2¹⁵ · 2¹⁰ · 2⁸ for ticks ≤ 1 s: int32).
+        """
+        self.e_gain_q8 = e_gain_q8
+        self.ce_gain_q8 = max(1, div_round(ce_gain_q8 * 1000, self.tick_us))
+        self.du_gain_q8 = max(1, div_round(du_gain_dnm_per_ms * self.tick_us
+                                           << DU_GAIN_FRAC_BITS, 1000))
+
     def reset(self) -> None:
-        self.e_prev_q15 = 0
+        self.e_lpf_q23 = 0
+        self.e_prev_q23 = 0
+        self.ce_lpf_q23 = 0
         self.primed = False
+
+    def filter_inputs_q23(self, slip_q15: int) -> tuple[int, int]:
+        """E and CE of this tick, low-passed: (E_lpf, CE_lpf) in Q15 with 8 guard bits.
+
+        Why: the measured slip carries the wheel-speed and vehicle-speed sensor noise divided
+        by v (σ_λ ≈ √((r·σ_ω)² + σ_v²)/v: 0.0006 at 30 m/s, 0.006 at 3 m/s for the bench's
+        0.05 rad/s / 0.01 m/s sensors). CE as a raw one-tick difference, times K_ce = 1000,
+        turns that into a CE of σ ≈ 1.4·σ_λ·K_ce ≈ 1 (the table's full scale) at 20 m/s: the
+        fuzzy PI then integrates noise, and the slip wanders by ±0.007 around λ_d. So:
+
+        * E is low-passed once, E_f += (E − E_f)·2^−n₁ (τ₁ = slip_lpf_tau_us): the proportional
+          path sees σ reduced by √(α/(2 − α)) (0.58 at α = 1/2), for a lag of τ₁, small beside
+          the brake actuator's 28.6 ms delay.
+        * CE is the one-tick difference of E_f, low-passed again, CE_f += (ΔE_f − CE_f)·2^−n₂
+          (τ₂ = ce_lpf_tau_us). The difference of a first-order low-pass already scales white
+          noise by ≈ α₁; the second stage by √(α₂/(2 − α₂)). A windowed difference over N
+          ticks would do similarly but costs N samples of state; two IIRs cost two words.
+
+        Neither filter changes a slowly varying E or CE (unit DC gain), so the noise-free
+        response changes only by the filters' lag (measured in tests/test_ecu_closed_loop.py).
+
+        Notes
+        -----
+        Scaling and overflow: E (1.15, |·| ≤ 2¹⁵) << 8 guard bits < 2²⁴ in int32; the update
+        (x − y) is < 2²⁵ and is rounded right by n (round-to-nearest, ties up), so y stays
+        between its old value and x: no saturation possible. ΔE_f < 2²⁵, CE_f likewise.
+        The rounding leaves y within 2^(n−1) guard LSB of a constant x (≤ 2/256 of a Q15 LSB
+        for n = 2): the reason for the guard bits.
+        The first tick after a reset seeds E_f with E and CE_f with 0 (no history).
+        """
+        cal = self.calibration
+        e_q23 = ssat16(cal.slip_target_q15 - slip_q15) << FILTER_GUARD_BITS
+        if not self.primed:
+            self.e_lpf_q23 = e_q23
+            self.e_prev_q23 = e_q23
+            self.ce_lpf_q23 = 0
+            self.primed = True
+        else:
+            self.e_lpf_q23 += rshift_round(e_q23 - self.e_lpf_q23, self.slip_lpf_shift)
+            ce_q23 = self.e_lpf_q23 - self.e_prev_q23
+            self.e_prev_q23 = self.e_lpf_q23
+            self.ce_lpf_q23 += rshift_round(ce_q23 - self.ce_lpf_q23, self.ce_lpf_shift)
+        return self.e_lpf_q23, self.ce_lpf_q23
 
     def increment_q8(self, slip_q15: int, v_mm_s: int) -> int:
         """Δu for this tick in 0.1 N·m with 8 fraction bits: the table's output, scaled.
 
         Notes
         -----
-        Scaling and overflow: E = λ_d − λ, 1.15 − 1.15 saturated to 1.15. e_n = E·K_e (Q8):
-        1.15 × 8.8 → .23, |·| < 2³⁰ (K_e ≤ 2¹⁵) in int32, rounded right by 8, saturated to
-        1.15 (|E| beyond the table's scale reads its edge). CE likewise with K_ce ≤ 2²⁰: the
-        product needs 36 bits, int64 (``SMULL``). ΔU (1.15) × K_u (Q8, < 2²³) × v_s
+        Scaling and overflow: E_f and CE_f come from :meth:`filter_inputs_q23` (Q15 with 8
+        guard bits, < 2²⁵). e_n = E_f·K_e (Q8): < 2²⁵ × 2¹⁵ = 2⁴⁰ in int64 (``SMULL``),
+        rounded right by 8 + 8, saturated to 1.15 (|E| beyond the table's scale reads its
+        edge). CE likewise with K_ce ≤ 2²⁰: < 2⁴⁵, int64. ΔU (1.15) × K_u (Q8, < 2²³) × v_s
         (≤ 10⁵ < 2¹⁷) < 2⁵⁵: int64, divided by v_ref·2¹⁵ with rounding → 0.1 N·m in Q8. The
         8 fraction bits matter: near the target a tick's increment is a small fraction of
         0.1 N·m, and rounding it to whole units would leave a dead band of several 10⁻³ in
@@ -149,12 +296,10 @@ class FuzzyPi:
         The first tick after a reset has CE = 0 (no previous error).
         """
         cal = self.calibration
-        e_q15 = ssat16(cal.slip_target_q15 - slip_q15)
-        ce_q15 = ssat16(e_q15 - self.e_prev_q15) if self.primed else 0
-        self.e_prev_q15 = e_q15
-        self.primed = True
-        e_n = ssat16(rshift_round(e_q15 * cal.e_gain_q8, 8))
-        ce_n = ssat16(rshift_round(ce_q15 * self.ce_gain_q8, 8))
+        e_q23, ce_q23 = self.filter_inputs_q23(slip_q15)
+        shift = 8 + FILTER_GUARD_BITS
+        e_n = ssat16(rshift_round(e_q23 * self.e_gain_q8, shift))
+        ce_n = ssat16(rshift_round(ce_q23 * self.ce_gain_q8, shift))
         du_q15 = fuzzy_lookup_q15(e_n, ce_n, self.table)
         v_s = sat_range(v_mm_s, cal.du_speed_min_mm_s, cal.du_speed_ref_mm_s)
         return div_round(du_q15 * self.du_gain_q8 * v_s, cal.du_speed_ref_mm_s << Q15_FRAC_BITS)
@@ -192,6 +337,8 @@ class FlcVzlcController:
         self.integrator_q8 = 0
         #: Last output [0.1 N·m] (uint16), for the bumpless zero change.
         self.output_dnm = 0
+        #: The fuzzy PI's gains in force (scheduled from μ̂ unless the zero is fixed).
+        self.gains: Gains = scheduled_gains(0, calibration)
 
     def reset(self, limit_dnm: int = 0) -> None:
         """Start a new ABS cycle from the calibrated pre-fill torque (bounded by the window).
@@ -200,6 +347,7 @@ class FlcVzlcController:
         DC gain times the integrator), so the first output is the pre-fill, without a transient.
         """
         self.fuzzy.reset()
+        self._set_gains(scheduled_gains(0, self.calibration))
         z0 = self.calibration.z0_default_q15 if self.z0_fixed_q15 is None else self.z0_fixed_q15
         self.dc_gain_q12 = lag_dc_gain_q12(z0, Z_P_Q15)
         preset = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
@@ -219,9 +367,11 @@ class FlcVzlcController:
 
     @property
     def state_c_size_bytes(self) -> int:
-        # e_prev int16, primed uint8, integrator int32, lag (int32 + 2 × int16), DC gain uint16,
-        # last output uint16.
-        return 2 + 1 + 4 + 8 + 2 + 2
+        # Fuzzy PI: E_lpf, E_lpf₋₁, CE_lpf int32, primed uint8, per-tick gains (K_e uint16,
+        # K_ce int32, K_u int32); integrator int32, lag (int32 + 2 × int16), DC gain uint16,
+        # last output uint16. The scheduled gains in calibration units are not kept: they are
+        # recomputed from μ̂ and compared with the per-tick ones' source in flash.
+        return FUZZY_PI_C_SIZE_BYTES + 4 + 8 + 2 + 2
 
     def integrator_limit_q8(self, limit_dnm: int) -> int:
         """The integrator's top: limit / G in 0.1 N·m Q8, so the lag's output stays in the window.
@@ -245,8 +395,10 @@ class FlcVzlcController:
         :func:`abs_ecu.lag.lag_step_clamped_q15` (int64 accumulator, output clamped to the
         window and the clamped value fed back).
         """
-        if self.z0_fixed_q15 is None and inputs.z0_q15 != self.lag.z0_q15:
-            self._change_zero(inputs.z0_q15)
+        if self.z0_fixed_q15 is None:
+            if inputs.z0_q15 != self.lag.z0_q15:
+                self._change_zero(inputs.z0_q15)
+            self._set_gains(scheduled_gains(inputs.mu_q14, self.calibration))
         limit = sat_range(inputs.limit_dnm, 0, self.calibration.torque_max_dnm)
         du_q8 = self.fuzzy.increment_q8(inputs.slip_q15, inputs.v_mm_s)
         self.integrator_q8 = sat_range(
@@ -254,6 +406,12 @@ class FlcVzlcController:
         )
         self.output_dnm = lag_step_clamped_q15(self.lag, self.integrator_dnm, 0, limit)
         return self.output_dnm
+
+    def _set_gains(self, gains: Gains) -> None:
+        """Take scheduled gains (bumpless: see :meth:`FuzzyPi.set_gains`)."""
+        if gains != self.gains:
+            self.gains = gains
+            self.fuzzy.set_gains(*gains)
 
     def _change_zero(self, z0_q15: int) -> None:
         """Schedule a new zero with bumpless gain transfer.
@@ -320,7 +478,7 @@ class FlcController:
 
     @property
     def state_c_size_bytes(self) -> int:
-        return 2 + 1 + 4
+        return FUZZY_PI_C_SIZE_BYTES + 4
 
     def step(self, inputs: ControlInputs) -> int:
         """One tick → the integrator, held in [0, limit], rounded to 0.1 N·m, is the torque.

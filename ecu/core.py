@@ -172,7 +172,8 @@ class EcuCore:
             self.friction.step(v, lam)
             torque = self.controller.step(
                 ControlInputs(slip_q15=lam, v_mm_s=v, limit_dnm=limit,
-                              z0_q15=self.friction.state.z0_q15)
+                              z0_q15=self.friction.state.z0_q15,
+                              mu_q14=self.friction.mu_q14 if self.friction.valid else 0)
             )
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)

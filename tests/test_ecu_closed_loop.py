@@ -74,11 +74,13 @@ def test_slip_tracks_the_target_on_every_surface(surface: str) -> None:
     rise = metrics.rise_time_s(t, slip)
     settle = metrics.settling_time_s(t, slip)
     overshoot = metrics.overshoot_pct(slip)
-    assert rise is not None and rise < 0.6
-    assert settle is not None and settle < 1.0  # ±2 % of λ_d from then to the end of the run
+    # Measured (scheduled gains and zero, filtered E/CE): rise ≤ 0.453 s (dry), settling
+    # ≤ 0.570 s (dry), overshoot ≤ 9.0 % (snow), |λ − 0.1| ≤ 0.0005 after 1 s.
+    assert rise is not None and rise < 0.5
+    assert settle is not None and settle < 0.65  # ±2 % of λ_d from then to the end of the run
     assert overshoot < 10.0
     late = slip[t >= 1.0]
-    assert np.all(np.abs(late - 0.1) <= 0.002)
+    assert np.all(np.abs(late - 0.1) <= 0.001)
     assert not np.any(trace["wheel_locked"])
     cmd = trace["torque_cmd_nm"][:-1]  # the final record has no command (NaN)
     assert np.all(cmd <= trace["pedal_demand_nm"][:-1] + 1e-9)
@@ -97,6 +99,35 @@ def test_friction_estimate_settles_on_the_right_surface(surface: str) -> None:
     mu_bus = rec.status[-1][1][n.AbsStatus.FRICTION_ESTIMATE] * 0.01
     mu_true = float(np.mean(result.trace["friction"][-200:]))
     assert abs(mu_bus - mu_true) < 0.05
+
+
+NOISY = {"wheel_speed_noise_rad_s": 0.05, "vehicle_speed_noise_m_s": 0.01}
+
+
+@pytest.mark.parametrize("surface", list(SURFACES))
+def test_slip_holds_a_tight_band_with_sensor_noise(surface: str) -> None:
+    """Sensor noise (0.05 rad/s on ω, 0.01 m/s on v, white) must not spread the slip.
+
+    Measured, seeds 0–3: |λ − 0.1| after 1 s ≤ 0.0015 (wet; dry 0.0012, cobblestone 0.0007,
+    snow 0.0007), slip std ≤ 0.0004, torque std while ABS is active after 1 s ≤ 1.5 N·m,
+    overshoot ≤ 10.8 % (snow), settling ≤ 0.69 s. Without the E/CE low-passes (raw one-tick
+    CE) the same runs reached 0.0062 … 0.0103 and never settled on three surfaces.
+    """
+    sc = Scenario(road=SurfaceProfile.uniform(surface), noise_seed=0, **NOISY)
+    result = run_inprocess(sc, EcuApp(EcuCore(controller="flc-vzlc")))
+    trace = result.trace
+    t, slip = trace["t_s"], trace["slip"]
+    late = t >= 1.0
+    assert np.all(np.abs(slip[late] - 0.1) <= 0.002)
+    assert float(np.std(slip[late])) <= 0.0008
+    settle = metrics.settling_time_s(t, slip)
+    assert settle is not None and settle < 0.8
+    assert metrics.overshoot_pct(slip) < 15.0
+    active = late[:-1] & (trace["vehicle_speed_m_s"][:-1] > 1.2)
+    assert float(np.std(trace["torque_cmd_nm"][:-1][active])) <= 5.0
+    cmd = trace["torque_cmd_nm"][:-1]
+    assert np.all(cmd <= trace["pedal_demand_nm"][:-1] + 1e-9)
+    assert not np.any(trace["wheel_locked"])
 
 
 def test_fixed_zero_and_flc_variants_also_stop_the_car() -> None:

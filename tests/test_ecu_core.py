@@ -325,3 +325,76 @@ def test_controller_output_within_window_over_arbitrary_slip_and_demand(steps: l
         out = core.step(WheelSpeedSample(RxCode.OK, counter, omega, v))
         counter = (counter + 1) % 16
         assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.pedal_demand_dnm)
+
+
+# -- input filters and gain schedule of the fuzzy PI ---------------------------------------
+
+
+def test_lpf_shift_is_the_power_of_two_at_or_below_the_time_constant() -> None:
+    from abs_ecu.controller import lpf_shift_for
+
+    assert lpf_shift_for(0, 1000) == 0
+    assert lpf_shift_for(1000, 1000) == 0
+    assert lpf_shift_for(2000, 1000) == 1
+    assert lpf_shift_for(4000, 1000) == 2
+    assert lpf_shift_for(7999, 1000) == 2
+    assert lpf_shift_for(4000, 2000) == 1
+    assert lpf_shift_for(10**9, 1000) == 8
+
+
+@given(st.integers(0, 32767))
+@settings(max_examples=60, deadline=None)
+def test_filters_have_unit_dc_gain(slip: int) -> None:
+    """A constant slip: E_lpf converges to E and CE_lpf to 0, within the rounding's dead band.
+
+    Round-to-nearest leaves y within 2^(n−1) guard LSB of a constant x (the update rounds to
+    0 there): at most 2/256 of a Q15 LSB for n = 2, which the guard bits make negligible.
+    """
+    from abs_ecu.controller import FILTER_GUARD_BITS, FuzzyPi
+
+    cal = default_calibration()
+    pi = FuzzyPi(cal, 1000)
+    pi.filter_inputs_q23(cal.slip_target_q15)
+    for _ in range(400):
+        e, ce = pi.filter_inputs_q23(slip)
+    expected = max(-32768, min(32767, cal.slip_target_q15 - slip)) << FILTER_GUARD_BITS
+    assert abs(e - expected) <= (1 << pi.slip_lpf_shift) >> 1
+    assert abs(ce) <= (1 << pi.ce_lpf_shift) >> 1
+
+
+def test_scheduled_gains_are_conservative_until_valid_and_interpolate_between() -> None:
+    from abs_ecu.controller import scheduled_gains
+
+    cal = default_calibration().replace(
+        e_gain_q8=2560, ce_gain_q8=256000, du_gain_dnm_per_ms=50,
+        gain_schedule=((4000, 2560, 256000, 30), (8000, 3584, 179200, 50)),
+    )
+    assert scheduled_gains(0, cal) == (2560, 256000, 50)  # no valid estimate
+    assert scheduled_gains(1000, cal) == (2560, 256000, 30)  # flat below the first point
+    assert scheduled_gains(6000, cal) == (3072, 217600, 40)  # half-way
+    assert scheduled_gains(20000, cal) == (3584, 179200, 50)  # flat above the last
+    assert scheduled_gains(5000, cal.replace(gain_schedule=())) == (2560, 256000, 50)
+
+
+def test_gain_change_is_bumpless() -> None:
+    """Velocity form: a new gain set changes the increments, not the integrator or the output."""
+    from abs_ecu.controller import ControlInputs, FlcVzlcController
+
+    cal = default_calibration().replace(
+        gain_schedule=((4000, 3584, 179200, 80), (8000, 3584, 179200, 80)),
+    )
+    ctl = FlcVzlcController(cal, 1000)
+    ctl.reset(40_000)
+    z0 = ctl.z0_in_use_q15
+    for _ in range(50):
+        ctl.step(ControlInputs(cal.slip_target_q15 - 300, 30_000, 40_000, z0, 0))
+    integrator, output = ctl.integrator_q8, ctl.output_dnm
+    # The same slip once more, on the old gains and on new ones: the step from the previous
+    # state is one increment either way, and the integrator never restarts.
+    ctl.step(ControlInputs(cal.slip_target_q15, 30_000, 40_000, z0, 6000))
+    assert ctl.gains == (3584, 179200, 80)
+    assert abs(ctl.integrator_q8 - integrator) <= ctl.fuzzy.du_gain_q8
+    assert abs(ctl.output_dnm - output) <= 2 * (ctl.fuzzy.du_gain_q8 >> 8) + 2
+    # A reset (new ABS cycle) goes back to the conservative gains.
+    ctl.reset(40_000)
+    assert ctl.gains == (cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)

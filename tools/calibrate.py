@@ -20,6 +20,14 @@ What it generates (the "values" of ``ecu/calibration.json``, all integers):
   between them and holds the ends. The zero used before the estimate is valid is chosen in a
   second pass: the scheduled firmware (``flc-vzlc``) is run on all four surfaces for each
   surface's best zero as the default, and the default with the lowest summed J wins.
+* ``gain_schedule``: the fuzzy PI's gains (K_e, K_ce, K_u) over μ̂, third pass. For each
+  surface the scheduled firmware (that zero schedule and default zero; the hand-set
+  conservative gains of :class:`abs_ecu.calibration.Calibration` until μ̂ is valid) runs once
+  per gain set of :data:`GAIN_GRID`, the set being its only gain breakpoint, i.e. what that
+  surface runs once its estimate is valid. The set of least J (the same cost) becomes the
+  surface's breakpoint at its μ(λ_d), with the same plateaus as the zero's schedule. The cost
+  is what makes snow pick the smaller K_u: its overshoot counts 1/50 s per %, so 18.5 % with
+  settling at 0.73 s loses to 9.0 % at 0.51 s.
 
 Everything that went into the file (grid, cost, the sweep's table, plant parameters, the
 firmware's gains, the fuzzy table's hash) is written beside the values, and ``--check``
@@ -64,6 +72,12 @@ PREFILL_SHARE = 0.9
 #: Half-width of the flat zone around each surface's μ, as a share of the gap to the next.
 PLATEAU_SHARE = 0.35
 TICK_US = 1000
+#: Fuzzy-PI gain sets swept per surface, (e_gain_q8, ce_gain_q8, du_gain_dnm_per_ms): the
+#: hand-set conservative gains (K_e 10, K_ce 1000, K_u 5 N·m/ms: zero at 10 rad/s), a faster
+#: zero with the same increment gain (K_e 14, K_ce 700: zero at 20 rad/s), and the
+#: conservative zero with a smaller increment gain (K_u 3 N·m/ms) for a tyre whose peak lies
+#: below λ_d. Larger gains (K_u 8, K_e 20) limit-cycled on every surface in trials.
+GAIN_GRID = ((2560, 256000, 50), (3584, 179200, 50), (2560, 256000, 30))
 
 COST_DESCRIPTION = (
     "J = settling_time_s (run end if never settled in +-2 %) + overshoot_pct / 50 "
@@ -220,8 +234,42 @@ def calibrate(
         for z in candidates
     }
     default = min(candidates, key=lambda z: (round(totals[z], 3), -z))
+    base = base.replace(z0_default_q15=default)
+    say(f"sweeping {len(GAIN_GRID)} gain sets × {len(SURFACE_ORDER)} surfaces (flc-vzlc)")
+    # The scheduled firmware (zero schedule above, default zero) with the candidate as the
+    # only gain breakpoint: what that surface will run once its estimate is valid.
+    gain_jobs = [
+        (base.replace(gain_schedule=((1, *g),)), s, "flc-vzlc", default)
+        for s in SURFACE_ORDER for g in GAIN_GRID
+    ]
+    gain_scores = _map(gain_jobs, workers)
+    gain_table: dict[str, list[dict[str, Any]]] = {}
+    best_gain: dict[str, int] = {}
+    for si, surface in enumerate(SURFACE_ORDER):
+        own = gain_scores[si * len(GAIN_GRID):(si + 1) * len(GAIN_GRID)]
+        bd = min(s.stopping_distance_m for s in own)
+        costs_g = [s.cost(bd) for s in own]
+        # Ties (within 1 ms of cost) go to the earlier set of GAIN_GRID (the hand-set one first).
+        best_gain[surface] = min(range(len(own)), key=lambda i: (round(costs_g[i], 3), i))
+        gain_table[surface] = [
+            {
+                "gains": list(GAIN_GRID[i]),
+                "rise_time_s": s.rise_time_s,
+                "settling_time_s": s.settling_time_s,
+                "overshoot_pct": round(s.overshoot_pct, 3),
+                "stopping_distance_m": round(s.stopping_distance_m, 3),
+                "cost": round(costs_g[i], 4),
+            }
+            for i, s in enumerate(own)
+        ]
+    gain_points = sorted(
+        (values["surface_mu_q14"][i], best_gain[name]) for i, name in enumerate(SURFACE_ORDER)
+    )
+    gain_schedule = [[mu, *GAIN_GRID[i]] for mu, i in plateau_schedule(gain_points)]
+    base = base.replace(gain_schedule=tuple(tuple(row) for row in gain_schedule))
     values["z0_schedule"] = schedule
     values["z0_default_q15"] = default
+    values["gain_schedule"] = gain_schedule
     provenance = {
         "generator": "abs_bench.calibrate",
         "method": (
@@ -235,6 +283,8 @@ def calibrate(
         "z0_grid": list(grid),
         "surfaces": list(SURFACE_ORDER),
         "sweep": table,
+        "gain_grid": [list(g) for g in GAIN_GRID],
+        "gain_sweep": gain_table,
         "default_candidates": {str(z): round(totals[z], 4) for z in candidates},
         "plant_params": params.to_mapping(),
         "firmware_gains": {
@@ -244,6 +294,8 @@ def calibrate(
             "du_gain_dnm_per_ms": base.du_gain_dnm_per_ms,
             "du_speed_ref_mm_s": base.du_speed_ref_mm_s,
             "du_speed_min_mm_s": base.du_speed_min_mm_s,
+            "slip_lpf_tau_us": base.slip_lpf_tau_us,
+            "ce_lpf_tau_us": base.ce_lpf_tau_us,
         },
         "fuzzy_table_sha256": default_fuzzy_table().sha256,
         "prefill_share": PREFILL_SHARE,
