@@ -32,6 +32,8 @@ from abs_ecu.supervision import PedalSample, WheelSpeedSample
 CONTROL_PATH_MODULES = (
     "core.py", "controller.py", "supervision.py", "state_machine.py", "friction.py",
     "intmath.py", "q15.py", "lag.py", "fuzzy_table.py", "codes.py",
+    # The bench's baseline variants are firmware too, held to the same discipline.
+    "controller_bangbang.py", "controller_pid.py",
 )
 
 
