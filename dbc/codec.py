@@ -14,6 +14,11 @@ firmware, which works on integers only.
 Decoding never raises on bad input from the bus: a wrong length, an unknown ID, a bad CRC or a
 value outside the DBC's range gives an :class:`RxFrame` whose :class:`RxStatus` says so.
 Counter supervision needs memory and lives in :class:`CounterMonitor`.
+
+:meth:`Codec.encode` and :meth:`Codec.decode` speak signal mappings. Nodes that send and receive
+the same few messages every tick use :meth:`Codec.message_codec` instead: one
+:class:`MessageCodec` per message, fetched once, that takes and gives plain tuples in an order
+fixed up front, with the same checks and exactly the same bytes, statuses and values.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from __future__ import annotations
 import enum
 import functools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -295,6 +300,177 @@ def _layout(message: Message, spec: MessageSpec) -> _Layout:
     return _Layout(spec, tuple(fields), payload, frozenset(f.name for f in payload))
 
 
+def _covers_field(field: _Field) -> bool:
+    """Whether the field's raw range is every value its bits can hold."""
+    if field.sign_bit:
+        return field.raw_minimum <= -field.sign_bit and field.raw_maximum >= field.sign_bit - 1
+    return field.raw_minimum <= 0 and field.raw_maximum >= field.mask
+
+
+#: What :meth:`MessageCodec.decode` gives: status, E2E counter (None unless the CRC matched, as
+#: :attr:`RxFrame.counter`) and the values in the codec's order (None unless the status is OK or
+#: OUT_OF_RANGE, where :attr:`RxFrame.signals` is empty).
+RawRx = tuple[RxStatus, int | None, tuple[float | int, ...] | None]
+
+
+class MessageCodec:
+    """One message's encoder and decoder with its values in a fixed order: the per-frame API.
+
+    :meth:`Codec.encode` and :meth:`Codec.decode` take and give mappings, which suits tools and
+    tests but costs a dict, and on decode a read-only view and an :class:`RxFrame`, per frame. A
+    node fetches one of these per message once (:meth:`Codec.message_codec`) and passes tuples in
+    :attr:`signal_names` order instead.
+
+    The results are exactly :class:`Codec`'s (``tests/test_dbc_codec.py`` holds them equal on
+    random values): the same bytes; the same status, counter and values. Encoding makes the same
+    checks: a value the fast path does not take as it is (not of type int or float, or int for
+    raw values; outside its range; NaN) is handed to :meth:`Codec.encode` as a mapping, which
+    encodes it or raises exactly as it always does. Decoding gives no detail text; the frame's
+    :meth:`Codec.decode` has it.
+
+    Attributes
+    ----------
+    name : str
+    frame_id : int
+    spec : MessageSpec
+    scaling : bool
+        Physical values (True) or raw integers (False), as in :meth:`Codec.encode`.
+    signal_names : tuple of str
+        Order of the values: every signal but the CRC.
+    """
+
+    __slots__ = ("_codec", "_data_ids", "_decode_fields", "_encode_fields", "_length",
+                 "_unreturned", "frame_id", "name", "scaling", "signal_names", "spec")
+
+    def __init__(
+        self, codec: Codec, layout: _Layout, scaling: bool, order: Iterable[str] | None = None
+    ) -> None:
+        spec = layout.spec
+        names = tuple(order) if order is not None else tuple(f.name for f in layout.payload_fields)
+        if sorted(names) != sorted(layout.payload_names):
+            raise SignalValueError(
+                f'Expected an order of the signals {", ".join(spec.payload_signals)} of message '
+                f'"{spec.name}", each once, but got {", ".join(names) or "none"}.'
+            )
+        by_name = {f.name: f for f in layout.fields}
+        fields = [by_name[name] for name in names]
+        self._codec = codec
+        self.name = spec.name
+        self.frame_id = spec.frame_id
+        self.spec = spec
+        self.scaling = scaling
+        self.signal_names = names
+        self._length = spec.length
+        self._data_ids = spec.e2e_data_ids
+        self._encode_fields: tuple[tuple[Any, ...], ...]
+        if scaling:
+            self._encode_fields = tuple(
+                (f.shift, f.mask, f.raw_minimum, f.raw_maximum, f.scaled_low, f.scaled_high,
+                 f.to_raw)
+                for f in fields
+            )
+        else:
+            self._encode_fields = tuple(
+                (f.shift, f.mask, f.raw_minimum, f.raw_maximum) for f in fields
+            )
+        self._decode_fields = tuple(
+            (f.shift, f.mask, f.sign_bit, f.raw_minimum, f.raw_maximum, f.to_scaled)
+            for f in fields
+        )
+        # The CRC: range-checked on decode like every field (unless its range is the whole
+        # field, where no value can be out of it), but not one of the values.
+        self._unreturned = tuple(
+            (f.shift, f.mask, f.sign_bit, f.raw_minimum, f.raw_maximum)
+            for f in layout.fields
+            if f.name not in layout.payload_names and not _covers_field(f)
+        )
+
+    def index(self, signal: str) -> int:
+        """Position of ``signal`` in the values."""
+        try:
+            return self.signal_names.index(signal)
+        except ValueError:
+            raise SignalValueError(
+                f'Expected a signal of message "{self.name}" ({", ".join(self.signal_names)}), '
+                f'but got "{signal}".'
+            ) from None
+
+    def encode(self, values: Sequence[float | int]) -> bytes:
+        """The payload for ``values`` (in :attr:`signal_names` order), E2E CRC included.
+
+        Raises
+        ------
+        SignalValueError
+            The wrong number of values, or :meth:`Codec.encode`'s error for a bad one.
+        """
+        fields = self._encode_fields
+        if len(values) != len(fields):
+            raise SignalValueError(
+                f'Expected {len(fields)} values ({", ".join(self.signal_names)}) for message '
+                f'"{self.name}", but got {len(values)}.'
+            )
+        word = 0
+        if self.scaling:
+            checks = zip(fields, values, strict=True)
+            for (shift, mask, raw_min, raw_max, low, high, to_raw), value in checks:
+                kind = type(value)
+                # The comparison is False for NaN: the reference path then raises.
+                if (kind is not float and kind is not int) or not low < value < high:
+                    return self._reference_encode(values)
+                raw = to_raw(value)
+                if not raw_min <= raw <= raw_max:  # float rounding at an end
+                    return self._reference_encode(values)
+                word |= (int(raw) & mask) << shift
+        else:
+            for (shift, mask, raw_min, raw_max), value in zip(fields, values, strict=True):
+                if type(value) is not int or not raw_min <= value <= raw_max:
+                    return self._reference_encode(values)
+                word |= (value & mask) << shift
+        ids = self._data_ids
+        if ids is None:
+            return word.to_bytes(self._length, "little")
+        # Byte 0 becomes the CRC over bytes 1.. and the counter's data ID, as Codec.encode does.
+        crc = profile2_crc(word.to_bytes(self._length, "little"), ids[(word >> 8) & 0x0F])
+        return ((word >> 8 << 8) | crc).to_bytes(self._length, "little")
+
+    def _reference_encode(self, values: Sequence[float | int]) -> bytes:
+        return self._codec.encode(
+            self.name, dict(zip(self.signal_names, values, strict=True)), scaling=self.scaling
+        )
+
+    def decode(self, data: bytes | bytearray) -> RawRx:
+        """Check and decode one payload of this message; never raises for bad bus input.
+
+        The checks are :meth:`Codec.decode`'s, in its order (length, E2E CRC, range).
+        """
+        if len(data) != self._length:
+            return RxStatus.WRONG_LENGTH, None, None
+        counter: int | None = None
+        ids = self._data_ids
+        if ids is not None:
+            counter = data[1] & 0x0F
+            if profile2_crc(data, ids[counter]) != data[0]:
+                return RxStatus.CRC_ERROR, None, None
+        word = int.from_bytes(data, "little")
+        in_range = True
+        for shift, mask, sign_bit, raw_min, raw_max in self._unreturned:  # usually none
+            raw = (word >> shift) & mask
+            if raw & sign_bit:
+                raw -= sign_bit << 1
+            if not raw_min <= raw <= raw_max:
+                in_range = False
+        values: list[float | int] = []
+        scaling = self.scaling
+        for shift, mask, sign_bit, raw_min, raw_max, to_scaled in self._decode_fields:
+            raw = (word >> shift) & mask
+            if raw & sign_bit:
+                raw -= sign_bit << 1
+            if not raw_min <= raw <= raw_max:
+                in_range = False
+            values.append(to_scaled(raw, False) if scaling else raw)
+        return (RxStatus.OK if in_range else RxStatus.OUT_OF_RANGE), counter, tuple(values)
+
+
 class Codec:
     """Encoder and decoder for every message of the DBC.
 
@@ -314,6 +490,7 @@ class Codec:
         self._specs = {m.name: _message_spec(m) for m in self.database.messages}
         self._layouts = {m.name: _layout(m, self._specs[m.name]) for m in self.database.messages}
         self._by_id = {m.frame_id: self._layouts[m.name] for m in self.database.messages}
+        self._message_codecs: dict[tuple[str, bool], MessageCodec] = {}
 
     # -- the contract, derived -------------------------------------------------------------
 
@@ -336,6 +513,35 @@ class Codec:
 
     def frame_id(self, name: str) -> int:
         return self.spec(name).frame_id
+
+    def message_codec(
+        self, name: str, *, scaling: bool = True, order: Iterable[str] | None = None
+    ) -> MessageCodec:
+        """The tuple encoder and decoder of message ``name`` (see :class:`MessageCodec`).
+
+        Parameters
+        ----------
+        name : str
+        scaling : bool
+            Physical values (True) or raw integers (False).
+        order : iterable of str, optional
+            The order of the values: every signal but the CRC, each once. The DBC's by default.
+
+        Raises
+        ------
+        UnknownMessageError
+            No message is called ``name``.
+        SignalValueError
+            ``order`` is not the message's signals.
+        """
+        self.spec(name)  # raises the unknown-message error
+        if order is not None:
+            return MessageCodec(self, self._layouts[name], scaling, order)
+        key = (name, scaling)
+        compiled = self._message_codecs.get(key)
+        if compiled is None:
+            compiled = self._message_codecs[key] = MessageCodec(self, self._layouts[name], scaling)
+        return compiled
 
     # -- encoding --------------------------------------------------------------------------
 

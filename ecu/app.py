@@ -2,7 +2,9 @@
 
 :class:`EcuApp` is what the ``abs-ecu`` process and the in-process runner both drive. It decodes
 every received frame with the DBC codec in raw mode (``scaling=False``), so the core only ever
-sees the integers on the wire, and encodes the core's outputs the same way. Per frame:
+sees the integers on the wire, and encodes the core's outputs the same way (through
+:meth:`Codec.message_codec`'s tuple codecs, fetched once: the same bytes and checks as
+``Codec.encode``/``decode`` without a mapping per frame). Per frame:
 
 * **WheelSpeed** → one control tick → exactly one BrakeTorqueCmd carrying the frame's E2E
   counter (whatever the frame's checks said: the plant matches replies by counter, and a faulty
@@ -22,7 +24,7 @@ never raises on input, and every encoded value is within its DBC range by constr
 
 from __future__ import annotations
 
-from abs_dbc import Codec, Frame, RxFrame, RxStatus, default_codec
+from abs_dbc import Codec, Frame, RxStatus, default_codec
 from abs_dbc import names as n
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import RxCode
@@ -39,14 +41,18 @@ _RX_CODES = {
     RxStatus.OUT_OF_RANGE: RxCode.RANGE,
 }
 
-
-def _raw(rx: RxFrame, signal: str) -> int:
-    """A raw (integer) signal value of a decoded frame; 0 if absent."""
-    value = rx.signals.get(signal, 0)
-    # Raw decoding gives ints; a float here would be a codec bug, not bus input.
-    if not isinstance(value, int):
-        raise EcuError(f'Expected a raw integer for signal "{signal}", but got {value!r}.')
-    return value
+#: The order the app passes each message's values in (see :meth:`Codec.message_codec`).
+_CMD_ORDER = (n.BrakeTorqueCmd.COUNTER, n.BrakeTorqueCmd.ABS_ACTIVE,
+              n.BrakeTorqueCmd.TORQUE_REQUEST)
+_STATUS_ORDER = (n.AbsStatus.ABS_STATE, n.AbsStatus.SURFACE_CLASS, n.AbsStatus.FAULT_CODE,
+                 n.AbsStatus.SLIP_ESTIMATE, n.AbsStatus.Z0_IN_USE,
+                 n.AbsStatus.FRICTION_ESTIMATE, n.AbsStatus.ERROR_COUNT_TOTAL)
+_COUNTERS_ORDER = (n.AbsErrorCounters.WHEEL_SPEED_CRC_ERRORS,
+                   n.AbsErrorCounters.WHEEL_SPEED_COUNTER_ERRORS,
+                   n.AbsErrorCounters.WHEEL_SPEED_LENGTH_ERRORS,
+                   n.AbsErrorCounters.WHEEL_SPEED_TIMEOUTS,
+                   n.AbsErrorCounters.WHEEL_SPEED_IMPLAUSIBLE, n.AbsErrorCounters.PEDAL_ERRORS,
+                   n.AbsErrorCounters.PEDAL_TIMEOUTS, n.AbsErrorCounters.FAULT_ENTRIES)
 
 
 class EcuApp:
@@ -98,6 +104,17 @@ class EcuApp:
         slip = status.signals[n.AbsStatus.SLIP_ESTIMATE]
         self._slip_raw_max = slip.raw_maximum
         self._z0_raw_max = status.signals[n.AbsStatus.Z0_IN_USE].raw_maximum
+        ws = self._ws_rx = c.message_codec(n.WheelSpeed.MESSAGE, scaling=False)
+        self._ws_omega = ws.index(n.WheelSpeed.WHEEL_ANGULAR_SPEED)
+        self._ws_v = ws.index(n.WheelSpeed.VEHICLE_SPEED)
+        pedal = self._pedal_rx = c.message_codec(n.DriverBrakeDemand.MESSAGE, scaling=False)
+        self._pedal_applied = pedal.index(n.DriverBrakeDemand.PEDAL_APPLIED)
+        self._pedal_demand = pedal.index(n.DriverBrakeDemand.PEDAL_TORQUE_DEMAND)
+        self._cmd_tx = c.message_codec(n.BrakeTorqueCmd.MESSAGE, scaling=False, order=_CMD_ORDER)
+        self._status_tx = c.message_codec(n.AbsStatus.MESSAGE, scaling=False, order=_STATUS_ORDER)
+        self._counters_tx = c.message_codec(
+            n.AbsErrorCounters.MESSAGE, scaling=False, order=_COUNTERS_ORDER
+        )
         self._last_reply_counter = 15
         self.ticks = 0
         self.frames_ignored = 0
@@ -106,48 +123,53 @@ class EcuApp:
 
     def on_frame(self, frame: Frame) -> list[Frame]:
         """Handle one received frame; returns the frames to send (possibly none)."""
-        if frame.arbitration_id == self._ws_id:
-            return self._on_wheel_speed(frame)
-        if frame.arbitration_id == self._pedal_id:
-            rx = self.codec.decode(frame.arbitration_id, frame.data, scaling=False)
+        frame_id, data = frame
+        if frame_id == self._ws_id:
+            return self._on_wheel_speed(data)
+        if frame_id == self._pedal_id:
+            status, counter, values = self._pedal_rx.decode(data)
+            # Values exist for OK and OUT_OF_RANGE frames (the core's supervision judges them);
+            # a frame that failed length or CRC carries none.
             self.core.pedal(
                 PedalSample(
-                    rx=_RX_CODES.get(rx.status, RxCode.CRC),
-                    counter=rx.counter if rx.counter is not None else -1,
-                    applied=_raw(rx, n.DriverBrakeDemand.PEDAL_APPLIED),
-                    demand_dnm=_raw(rx, n.DriverBrakeDemand.PEDAL_TORQUE_DEMAND),
+                    rx=_RX_CODES.get(status, RxCode.CRC),
+                    counter=counter if counter is not None else -1,
+                    applied=int(values[self._pedal_applied]) if values is not None else 0,
+                    demand_dnm=int(values[self._pedal_demand]) if values is not None else 0,
                 )
             )
             return []
         self.frames_ignored += 1
         return []
 
-    def _on_wheel_speed(self, frame: Frame) -> list[Frame]:
-        rx = self.codec.decode(frame.arbitration_id, frame.data, scaling=False)
-        code = _RX_CODES.get(rx.status, RxCode.CRC)
-        ok = code is RxCode.OK
+    def _on_wheel_speed(self, data: bytes) -> list[Frame]:
+        status, counter, values = self._ws_rx.decode(data)
+        code = _RX_CODES.get(status, RxCode.CRC)
+        if code is RxCode.OK and values is not None:
+            omega, v = int(values[self._ws_omega]), int(values[self._ws_v])
+        else:
+            omega = v = 0
         outputs = self.core.step(
             WheelSpeedSample(
                 rx=code,
-                counter=rx.counter if rx.counter is not None else -1,
-                omega_mrad_s=_raw(rx, n.WheelSpeed.WHEEL_ANGULAR_SPEED) if ok else 0,
-                v_mm_s=_raw(rx, n.WheelSpeed.VEHICLE_SPEED) if ok else 0,
+                counter=counter if counter is not None else -1,
+                omega_mrad_s=omega,
+                v_mm_s=v,
             )
         )
         # The reply's counter is the frame's nibble even when its CRC failed: the plant matches
         # commands to ticks by it, and a corrupt nibble simply makes the reply "late" there.
-        if rx.counter is not None:
-            counter = rx.counter
-        elif len(frame.data) >= 2:
-            counter = frame.data[1] & 0x0F
-        else:
+        if counter is None and len(data) >= 2:
+            counter = data[1] & 0x0F
+        elif counter is None:
             counter = (self._last_reply_counter + 1) & 0x0F
         self._last_reply_counter = counter
-        replies = [self._command_frame(outputs, counter)]
-        if self.ticks % self.status_every == 0:
-            replies.extend(self.status_frames(outputs))
-        self.ticks += 1
-        return replies
+        reply = self._command_frame(outputs, counter)
+        ticks = self.ticks
+        self.ticks = ticks + 1
+        if ticks % self.status_every == 0:
+            return [reply, *self.status_frames(outputs)]
+        return [reply]
 
     def on_watchdog(self) -> list[Frame]:
         """The node's watchdog expired (no WheelSpeed for its timeout): status frames."""
@@ -160,16 +182,10 @@ class EcuApp:
     # -- frames out ------------------------------------------------------------------------
 
     def _command_frame(self, outputs: CoreOutputs, counter: int) -> Frame:
-        data = self.codec.encode(
-            n.BrakeTorqueCmd.MESSAGE,
-            {
-                n.BrakeTorqueCmd.COUNTER: counter,
-                n.BrakeTorqueCmd.ABS_ACTIVE: outputs.abs_active,
-                n.BrakeTorqueCmd.TORQUE_REQUEST: outputs.torque_dnm,
-            },
-            scaling=False,
+        return Frame(
+            self._cmd_id,
+            self._cmd_tx.encode((counter, outputs.abs_active, outputs.torque_dnm)),
         )
-        return Frame(self._cmd_id, data)
 
     def friction_raw(self, friction_q14: int) -> int:
         """μ̂ (Q14) in the DBC's FrictionEstimate raw unit (0.01), rounded and clamped.
@@ -184,31 +200,23 @@ class EcuApp:
     def status_frames(self, outputs: CoreOutputs) -> list[Frame]:
         """AbsStatus and AbsErrorCounters for the given outputs."""
         c = outputs.counters
-        status = self.codec.encode(
-            n.AbsStatus.MESSAGE,
-            {
-                n.AbsStatus.ABS_STATE: int(outputs.state),
-                n.AbsStatus.SURFACE_CLASS: outputs.surface_class,
-                n.AbsStatus.FAULT_CODE: int(outputs.fault_code),
-                n.AbsStatus.SLIP_ESTIMATE: sat_range(outputs.slip_q15, 0, self._slip_raw_max),
-                n.AbsStatus.Z0_IN_USE: sat_range(outputs.z0_q15, 0, self._z0_raw_max),
-                n.AbsStatus.FRICTION_ESTIMATE: self.friction_raw(outputs.friction_q14),
-                n.AbsStatus.ERROR_COUNT_TOTAL: c.total,
-            },
-            scaling=False,
-        )
-        counters = self.codec.encode(
-            n.AbsErrorCounters.MESSAGE,
-            {
-                n.AbsErrorCounters.WHEEL_SPEED_CRC_ERRORS: c.wheel_speed_crc,
-                n.AbsErrorCounters.WHEEL_SPEED_COUNTER_ERRORS: c.wheel_speed_counter,
-                n.AbsErrorCounters.WHEEL_SPEED_LENGTH_ERRORS: c.wheel_speed_length,
-                n.AbsErrorCounters.WHEEL_SPEED_TIMEOUTS: c.wheel_speed_timeouts,
-                n.AbsErrorCounters.WHEEL_SPEED_IMPLAUSIBLE: c.wheel_speed_implausible,
-                n.AbsErrorCounters.PEDAL_ERRORS: c.pedal_errors,
-                n.AbsErrorCounters.PEDAL_TIMEOUTS: c.pedal_timeouts,
-                n.AbsErrorCounters.FAULT_ENTRIES: c.fault_entries,
-            },
-            scaling=False,
-        )
+        status = self._status_tx.encode((
+            int(outputs.state),
+            outputs.surface_class,
+            int(outputs.fault_code),
+            sat_range(outputs.slip_q15, 0, self._slip_raw_max),
+            sat_range(outputs.z0_q15, 0, self._z0_raw_max),
+            self.friction_raw(outputs.friction_q14),
+            c.total,
+        ))
+        counters = self._counters_tx.encode((
+            c.wheel_speed_crc,
+            c.wheel_speed_counter,
+            c.wheel_speed_length,
+            c.wheel_speed_timeouts,
+            c.wheel_speed_implausible,
+            c.pedal_errors,
+            c.pedal_timeouts,
+            c.fault_entries,
+        ))
         return [Frame(self._status_id, status), Frame(self._counters_id, counters)]

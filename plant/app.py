@@ -20,6 +20,8 @@ holds the last valid command and counts the miss: the world does not stop becaus
 misbehaves.
 
 Cycle times come from the DBC (``GenMsgCycleTime``) and are converted to whole control ticks.
+Frames are encoded and decoded through :meth:`Codec.message_codec`'s tuple codecs, fetched once:
+the same bytes and checks as ``Codec.encode``/``decode`` without a mapping per frame.
 """
 
 from __future__ import annotations
@@ -37,6 +39,15 @@ from abs_plant.quarter_car import EndReason, QuarterCarPlant
 from abs_plant.scenario import Scenario
 from abs_plant.summary import summarize
 from abs_plant.trace import TraceRecorder
+
+#: The order the plant passes each message's values in (see :meth:`Codec.message_codec`).
+_WS_ORDER = (n.WheelSpeed.COUNTER, n.WheelSpeed.WHEEL_ANGULAR_SPEED, n.WheelSpeed.VEHICLE_SPEED)
+_PEDAL_ORDER = (n.DriverBrakeDemand.COUNTER, n.DriverBrakeDemand.PEDAL_APPLIED,
+                n.DriverBrakeDemand.PEDAL_TORQUE_DEMAND)
+_KINEMATICS_ORDER = (n.PlantTruthKinematics.SIM_TIME, n.PlantTruthKinematics.DISTANCE,
+                     n.PlantTruthKinematics.SURFACE, n.PlantTruthKinematics.RUN_STATE)
+_TYRE_ORDER = (n.PlantTruthTyre.TRUE_SLIP, n.PlantTruthTyre.APPLIED_TORQUE,
+               n.PlantTruthTyre.FRICTION, n.PlantTruthTyre.VEHICLE_DECEL)
 
 #: Surface registry names → the DBC's ``Surface`` value table (1-based; 0 is UNKNOWN there).
 _SURFACE_CODES = {"dry_asphalt": 1, "wet_asphalt": 2, "cobblestone": 3, "snow": 4}
@@ -96,7 +107,18 @@ class PlantApp:
         tick_s = scenario.control_tick_s
         self._pedal_every = cycle_in_ticks(self.codec, n.DriverBrakeDemand.MESSAGE, tick_s)
         self._truth_every = cycle_in_ticks(self.codec, n.PlantTruthKinematics.MESSAGE, tick_s)
-        self._cmd_id = self.codec.frame_id(n.BrakeTorqueCmd.MESSAGE)
+        c = self.codec
+        self._cmd_id = c.frame_id(n.BrakeTorqueCmd.MESSAGE)
+        self._cmd_rx = c.message_codec(n.BrakeTorqueCmd.MESSAGE)
+        self._cmd_torque = self._cmd_rx.index(n.BrakeTorqueCmd.TORQUE_REQUEST)
+        self._ws_tx = c.message_codec(n.WheelSpeed.MESSAGE, order=_WS_ORDER)
+        self._pedal_tx = c.message_codec(n.DriverBrakeDemand.MESSAGE, order=_PEDAL_ORDER)
+        self._kinematics_tx = c.message_codec(
+            n.PlantTruthKinematics.MESSAGE, order=_KINEMATICS_ORDER
+        )
+        self._tyre_tx = c.message_codec(n.PlantTruthTyre.MESSAGE, order=_TYRE_ORDER)
+        decel = c.spec(n.PlantTruthTyre.MESSAGE).signals[n.PlantTruthTyre.VEHICLE_DECEL]
+        self._decel_min, self._decel_max = decel.minimum, decel.maximum
         self._ws_counter = 0
         self._pedal_counter = 0
         self._cmd_nm_for_tick: float | None = None
@@ -135,19 +157,18 @@ class PlantApp:
 
     def tick_frames(self) -> list[Frame]:
         """The frames the plant sends at the start of this tick, in sending order."""
-        k = self.plant.tick
-        frames: list[Frame] = []
-        if k % self._pedal_every == 0:
-            frames.append(self._pedal_frame())
-        measurement = self.plant.measure()
+        plant = self.plant
+        k = plant.tick
+        frames = [self._pedal_frame()] if k % self._pedal_every == 0 else []
+        measurement = plant.measure()
+        ws = self._ws_tx
         frames.append(
-            self._encode(
-                n.WheelSpeed.MESSAGE,
-                {
-                    n.WheelSpeed.COUNTER: self._ws_counter,
-                    n.WheelSpeed.WHEEL_ANGULAR_SPEED: measurement.wheel_speed_rad_s,
-                    n.WheelSpeed.VEHICLE_SPEED: measurement.vehicle_speed_m_s,
-                },
+            Frame(
+                ws.frame_id,
+                ws.encode(
+                    (self._ws_counter, measurement.wheel_speed_rad_s,
+                     measurement.vehicle_speed_m_s)
+                ),
             )
         )
         if k % self._truth_every == 0:
@@ -156,13 +177,9 @@ class PlantApp:
 
     def _pedal_frame(self) -> Frame:
         demand = self.plant.pedal_demand_nm()
-        frame = self._encode(
-            n.DriverBrakeDemand.MESSAGE,
-            {
-                n.DriverBrakeDemand.COUNTER: self._pedal_counter,
-                n.DriverBrakeDemand.PEDAL_APPLIED: 1 if demand > 0.0 else 0,
-                n.DriverBrakeDemand.PEDAL_TORQUE_DEMAND: demand,
-            },
+        tx = self._pedal_tx
+        frame = Frame(
+            tx.frame_id, tx.encode((self._pedal_counter, 1 if demand > 0.0 else 0, demand))
         )
         self._pedal_counter = (self._pedal_counter + 1) % 16
         return frame
@@ -175,50 +192,38 @@ class PlantApp:
         decel = 0.0
         if self._previous_v_m_s is not None:
             decel = (self._previous_v_m_s - state.vehicle_speed_m_s) / self.scenario.control_tick_s
-        decel_spec = self.codec.spec(n.PlantTruthTyre.MESSAGE).signals[
-            n.PlantTruthTyre.VEHICLE_DECEL
-        ]
-        decel = min(max(decel, decel_spec.minimum), decel_spec.maximum)
+        decel = min(max(decel, self._decel_min), self._decel_max)
+        kinematics, tyre = self._kinematics_tx, self._tyre_tx
         return [
-            self._encode(
-                n.PlantTruthKinematics.MESSAGE,
-                {
-                    n.PlantTruthKinematics.SIM_TIME: state.t_s,
-                    n.PlantTruthKinematics.DISTANCE: state.distance_m,
-                    n.PlantTruthKinematics.SURFACE: _SURFACE_CODES[state.surface_name],
-                    n.PlantTruthKinematics.RUN_STATE: run_state,
-                },
+            Frame(
+                kinematics.frame_id,
+                kinematics.encode(
+                    (state.t_s, state.distance_m, _SURFACE_CODES[state.surface_name], run_state)
+                ),
             ),
-            self._encode(
-                n.PlantTruthTyre.MESSAGE,
-                {
-                    n.PlantTruthTyre.TRUE_SLIP: state.slip,
-                    n.PlantTruthTyre.APPLIED_TORQUE: state.applied_torque_nm,
-                    n.PlantTruthTyre.FRICTION: state.friction,
-                    n.PlantTruthTyre.VEHICLE_DECEL: decel,
-                },
+            Frame(
+                tyre.frame_id,
+                tyre.encode((state.slip, state.applied_torque_nm, state.friction, decel)),
             ),
         ]
-
-    def _encode(self, message: str, signals: dict[str, float | int]) -> Frame:
-        return Frame(self.codec.frame_id(message), self.codec.encode(message, signals))
 
     # ----- frames in ---------------------------------------------------------------------
 
     def on_frame(self, frame: Frame) -> None:
         """Take one frame from the bus; only BrakeTorqueCmd concerns the physics."""
-        if frame.arbitration_id != self._cmd_id:
+        frame_id, data = frame
+        if frame_id != self._cmd_id:
             return
-        rx = self.codec.decode(frame.arbitration_id, frame.data)
-        if rx.status is not RxStatus.OK:
+        status, counter, values = self._cmd_rx.decode(data)
+        if status is not RxStatus.OK or values is None:
             self.stats.invalid += 1
             return
-        if rx.counter != self._ws_counter or self._cmd_nm_for_tick is not None:
+        if counter != self._ws_counter or self._cmd_nm_for_tick is not None:
             # An answer to an earlier tick, or a second answer to this one.
             self.stats.late += 1
             return
         self.stats.received += 1
-        torque = float(rx.signals[n.BrakeTorqueCmd.TORQUE_REQUEST])
+        torque = float(values[self._cmd_torque])
         self._cmd_nm_for_tick = torque
         self._last_valid_cmd_nm = torque
 

@@ -6,6 +6,7 @@ import math
 
 import cantools
 import crccheck
+import numpy as np
 import pytest
 from cantools.autosar.end_to_end import apply_profile2_crc
 from hypothesis import given, settings
@@ -15,12 +16,14 @@ from abs_dbc import (
     DBC_PATH,
     Codec,
     CounterMonitor,
+    RxFrame,
     RxStatus,
     SignalValueError,
+    UnknownMessageError,
     default_codec,
     names,
 )
-from abs_dbc.codec import load_database
+from abs_dbc.codec import RawRx, load_database
 
 WHEEL_RADIUS_M = 0.32  # Table III; the slip-resolution proof needs it
 
@@ -410,3 +413,129 @@ def test_decoding_equals_cantools(message: str, data: st.DataObject, scaling: bo
     )
     assert frame.status in (RxStatus.OK, RxStatus.OUT_OF_RANGE)
     assert dict(frame.signals) == expected
+
+
+# -- the tuple codecs are Codec.encode/decode, exactly ------------------------------------------
+
+
+@settings(max_examples=400, deadline=None)
+@given(case=_message_and_raw_values(), data=st.data())
+def test_message_codec_raw_encoding_equals_encode(
+    case: tuple[str, dict[str, float | int]], data: st.DataObject
+) -> None:
+    message, raw = case
+    codec = default_codec()
+    order = data.draw(st.permutations(codec.spec(message).payload_signals))
+    fast = codec.message_codec(message, scaling=False, order=order)
+    assert fast.signal_names == tuple(order)
+    expected = codec.encode(message, raw, scaling=False)
+    assert fast.encode(tuple(raw[name] for name in order)) == expected
+    default_order = codec.message_codec(message, scaling=False)
+    assert default_order.signal_names == codec.spec(message).payload_signals
+    assert default_order.encode(tuple(raw[n] for n in default_order.signal_names)) == expected
+
+
+@settings(max_examples=400, deadline=None)
+@given(case=_message_and_physical_values(), data=st.data())
+def test_message_codec_physical_encoding_equals_encode(
+    case: tuple[str, dict[str, float | int]], data: st.DataObject
+) -> None:
+    message, values = case
+    codec = default_codec()
+    spec = codec.spec(message)
+    # Ints are physical values too (counters, value tables): draw some as such.
+    for name in spec.payload_signals:
+        s = spec.signals[name]
+        if data.draw(st.booleans()) and math.ceil(s.minimum) <= math.floor(s.maximum):
+            values[name] = data.draw(st.integers(math.ceil(s.minimum), math.floor(s.maximum)))
+    order = data.draw(st.permutations(spec.payload_signals))
+    fast = codec.message_codec(message, order=order)
+    assert fast.encode([values[name] for name in order]) == codec.encode(message, values)
+
+
+_ODD_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(1 << 24), 1 << 24),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=2),
+    st.floats(-1e6, 1e6).map(np.float64),
+    st.integers(-100, 5000).map(np.int64),
+)
+
+
+@settings(max_examples=600, deadline=None)
+@given(
+    message=st.sampled_from(default_codec().message_names),
+    scaling=st.booleans(),
+    data=st.data(),
+)
+def test_message_codec_accepts_and_rejects_exactly_as_encode(
+    message: str, scaling: bool, data: st.DataObject
+) -> None:
+    codec = default_codec()
+    spec = codec.spec(message)
+    values = mid_values(codec, message, scaling=scaling)
+    for name in data.draw(st.lists(st.sampled_from(spec.payload_signals), max_size=3)):
+        values[name] = data.draw(_ODD_VALUES)
+    order = data.draw(st.permutations(spec.payload_signals))
+    fast = codec.message_codec(message, scaling=scaling, order=order)
+    try:
+        expected: bytes | str = codec.encode(message, values, scaling=scaling)
+    except SignalValueError as err:
+        expected = str(err)
+    try:
+        got: bytes | str = fast.encode(tuple(values[name] for name in order))
+    except SignalValueError as err:
+        got = str(err)
+    assert got == expected
+
+
+def _expected_raw_rx(frame: RxFrame, order: tuple[str, ...]) -> RawRx:
+    values = tuple(frame.signals[n] for n in order) if frame.signals else None
+    return frame.status, frame.counter, values
+
+
+@settings(max_examples=600, deadline=None)
+@given(
+    message=st.sampled_from(default_codec().message_names),
+    scaling=st.booleans(),
+    fix_crc=st.booleans(),
+    data=st.data(),
+)
+def test_message_codec_decoding_equals_decode(
+    message: str, scaling: bool, fix_crc: bool, data: st.DataObject
+) -> None:
+    codec = default_codec()
+    spec = codec.spec(message)
+    length = data.draw(st.sampled_from([spec.length, spec.length, 0, 1, 2, spec.length + 1]))
+    payload = bytearray(data.draw(st.binary(min_size=length, max_size=length)))
+    if fix_crc and spec.e2e_data_ids is not None and length == spec.length:
+        payload[0] = _reference_profile2_crc(bytes(payload), spec.e2e_data_ids[payload[1] & 0xF])
+    order = data.draw(st.permutations(spec.payload_signals))
+    fast = codec.message_codec(message, scaling=scaling, order=order)
+    for raw in (bytes(payload), payload):
+        got = fast.decode(raw)
+        assert got == _expected_raw_rx(codec.decode(spec.frame_id, raw, scaling=scaling), order)
+        assert got[2] is None or all(type(v) is int for v in got[2]) or scaling
+
+
+def test_message_codec_is_built_once_and_checks_its_arguments(codec: Codec) -> None:
+    ws = codec.message_codec(names.WheelSpeed.MESSAGE, scaling=False)
+    assert codec.message_codec(names.WheelSpeed.MESSAGE, scaling=False) is ws
+    assert codec.message_codec(names.WheelSpeed.MESSAGE) is not ws
+    assert ws.frame_id == codec.frame_id(names.WheelSpeed.MESSAGE)
+    assert ws.index(names.WheelSpeed.VEHICLE_SPEED) == 2
+    with pytest.raises(SignalValueError, match=r'of message "WheelSpeed".*but got "Bogus"'):
+        ws.index("Bogus")
+    with pytest.raises(SignalValueError, match=r'Expected 3 values .* "WheelSpeed", but got 2'):
+        ws.encode((1, 2))
+    with pytest.raises(SignalValueError, match="each once, but got WheelSpeed_Counter, Wheel"):
+        codec.message_codec(
+            names.WheelSpeed.MESSAGE,
+            order=(names.WheelSpeed.COUNTER, names.WheelSpeed.WHEEL_ANGULAR_SPEED),
+        )
+    with pytest.raises(SignalValueError, match="each once"):
+        codec.message_codec(names.WheelSpeed.MESSAGE, order=("WheelSpeed_CRC", "a", "b"))
+    with pytest.raises(UnknownMessageError, match='but got "Nope"'):
+        codec.message_codec("Nope")

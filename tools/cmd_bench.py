@@ -93,8 +93,11 @@ def measure_inprocess(end_time_s: float) -> dict[str, Any]:
 _COMPONENTS = (
     ("plant RK4 step (10 sub-steps, actuator)", "quarter_car.py", "step"),
     ("ECU core step (firmware)", "core.py", "step"),
-    ("codec encode", "codec.py", "encode"),
-    ("codec decode", "codec.py", "decode"),
+    ("codec encode (the apps' tuple codecs)", "codec.py", "encode"),
+    ("codec decode (the apps' tuple codecs)", "codec.py", "decode"),
+    ("plant truth snapshot (QuarterCarPlant.state: PlantState, slip, mu)", "quarter_car.py",
+     "state"),
+    ("pedal profile lookup (PedalProfile.demand_nm)", "driver.py", "demand_nm"),
     ("trace recording", "trace.py", "record"),
 )
 
@@ -115,8 +118,8 @@ def _breakdown(profiler: cProfile.Profile, us_per_tick: float, ticks: int) -> li
         us = cum_s / ticks * 1e6 * scale
         accounted += us
         lines.append(f"{label}: {us:.1f} µs ({calls / ticks:.1f} calls per tick)")
-    lines.append(f"the rest (tick loop, frame dispatch, signal dicts, Frame and sample objects, "
-                 f"measure()): {us_per_tick - accounted:.1f} µs")
+    lines.append(f"the rest (tick loop, frame dispatch in the apps, Frame and sample objects): "
+                 f"{us_per_tick - accounted:.1f} µs")
     return lines
 
 

@@ -86,23 +86,33 @@ def run_inprocess(
             def law(_t_s: float) -> float:
                 return constant
 
+    plant = app.plant
+    tick_frames, plant_on_frame, advance = app.tick_frames, app.on_frame, app.advance
+    ecu_on_frame = ecu.on_frame if ecu is not None else None
     frames = 0
-    while app.finished is None:
-        t_s = app.plant.t_s
-        for frame in app.tick_frames():
-            frames += 1
-            if listener is not None:
+    while plant.finished is None:
+        sent = tick_frames()
+        frames += len(sent)
+        if listener is None:
+            if ecu_on_frame is not None:
+                for frame in sent:
+                    replies = ecu_on_frame(frame)
+                    frames += len(replies)
+                    for reply in replies:
+                        plant_on_frame(reply)
+        else:
+            t_s = plant.t_s
+            for frame in sent:
                 listener(t_s, frame, "PLANT")
-            if ecu is None:
-                continue
-            for reply in ecu.on_frame(frame):
-                frames += 1
-                if listener is not None:
+                if ecu_on_frame is None:
+                    continue
+                for reply in ecu_on_frame(frame):
+                    frames += 1
                     listener(t_s, reply, "ECU")
-                app.on_frame(reply)
+                    plant_on_frame(reply)
         if law is not None:
-            app.inject_command(law(t_s))
-        app.advance()
+            app.inject_command(law(plant.t_s))
+        advance()
         if on_tick is not None:
             on_tick(app)
     t_end = app.plant.t_s
