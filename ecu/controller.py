@@ -2,8 +2,9 @@
 
 Every variant maps one tick's :class:`ControlInputs` (slip, vehicle speed, torque window, the
 scheduled zero) to a brake torque in 0.1 N·m inside the window [0, min(T_max, driver demand)],
-on integers only. The bench selects a variant by name (:data:`CONTROLLERS`, ``abs-ecu
---controller``); adding one (bang-bang, PID) is a small class with the same :meth:`step`.
+on integers only. :mod:`abs_ecu.variants` lists every variant by name (``abs-ecu
+--controller``); adding one (as bang-bang and PID are) is a small class with the same
+:meth:`step`, registered there.
 
 FLC-VZLC, signal path per tick (formats in brackets)::
 
@@ -493,30 +494,3 @@ class FlcController:
             self.integrator_q8 + du_q8, 0, limit << INTEGRATOR_FRAC_BITS
         )
         return sat_range(rshift_round(self.integrator_q8, INTEGRATOR_FRAC_BITS), 0, limit)
-
-
-ControllerClass = type[FlcVzlcController] | type[FlcController]
-
-#: Variants by their ``--controller`` name.
-CONTROLLERS: dict[str, ControllerClass] = {
-    FlcVzlcController.name: FlcVzlcController,
-    FlcVzlcFixedController.name: FlcVzlcFixedController,
-    FlcController.name: FlcController,
-}
-
-
-def make_controller(
-    name: str,
-    calibration: Calibration,
-    tick_us: int,
-    z0_fixed_q15: int | None = None,
-    table: FuzzyTableQ15 | None = None,
-) -> SlipController:
-    """Build a variant by name.
-
-    Raises
-    ------
-    KeyError
-        Unknown name (the node turns it into a one-line CLI error).
-    """
-    return CONTROLLERS[name](calibration, tick_us, z0_fixed_q15, table)

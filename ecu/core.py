@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode
-from abs_ecu.controller import ControlInputs, SlipController, make_controller
+from abs_ecu.controller import ControlInputs, SlipController
 from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
 from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
@@ -36,6 +36,7 @@ from abs_ecu.supervision import (
     WheelSpeedSample,
     sat_inc8,
 )
+from abs_ecu.variants import make_controller
 
 
 def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int) -> int:
@@ -116,7 +117,7 @@ class EcuCore:
     tick_us : int > 0 [µs]
         Control tick; must equal the plant's (``abs-ecu --tick-ms``).
     controller : str or SlipController
-        A variant name of :data:`abs_ecu.controller.CONTROLLERS` or a ready instance.
+        A variant name of :data:`abs_ecu.variants.CONTROLLERS` or a ready instance.
     z0_fixed_q15 : int or None, Q15
         Zero of the fixed-zero variant.
     """

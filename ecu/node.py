@@ -36,10 +36,10 @@ from abs_dbc.bus import add_bus_arguments, open_bus_from_args
 from abs_dbc.rawcan import FrameIO
 from abs_ecu.app import EcuApp
 from abs_ecu.calibration import default_calibration, load_calibration
-from abs_ecu.controller import CONTROLLERS
 from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.errors import EcuError
 from abs_ecu.lag import Z0_MAX_Q15, Z0_MIN_Q15
+from abs_ecu.variants import CONTROLLERS
 
 PROG = "abs-ecu"
 DEFAULT_WATCHDOG_MS = 20.0

@@ -24,10 +24,10 @@ import pytest
 
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, RxCode
-from abs_ecu.controller import make_controller
 from abs_ecu.core import EcuCore
 from abs_ecu.fuzzy_table import FuzzyTableQ15, default_fuzzy_table
 from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.variants import make_controller
 
 CONTROL_PATH_MODULES = (
     "core.py", "controller.py", "supervision.py", "state_machine.py", "friction.py",

@@ -1,45 +1,31 @@
 """The controllers the bench can run, by name, each as an ``abs-ecu`` process and in-process.
 
-The firmware's own variants (``flc-vzlc`` with the scheduled zero, ``flc-vzlc-fixed``, ``flc``)
-come from :data:`abs_ecu.controller.CONTROLLERS`; the bench adds the two baselines it compares
-them with, ``bang-bang`` (:mod:`abs_ecu.controller_bangbang`) and ``pid``
-(:mod:`abs_ecu.controller_pid`). All of them run inside the same :class:`abs_ecu.core.EcuCore`
-(supervision, state machine, friction estimate), so a comparison changes only the control law.
+The firmware's variants come from :data:`abs_ecu.variants.CONTROLLERS`: ``flc-vzlc`` with the
+scheduled zero, ``flc-vzlc-fixed``, ``flc``, and the baselines ``bang-bang`` and ``pid``. All of
+them run inside the same :class:`abs_ecu.core.EcuCore` (supervision, state machine, friction
+estimate), so a comparison changes only the control law.
 
 ``none`` is no ECU at all: the plant runs open loop with a constant ``--torque-nm``.
 """
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Callable
-
 from abs_bench.errors import BenchError
 from abs_bench.orchestrate import EcuSpec
 from abs_bench.runner import EcuLike
 from abs_ecu.app import EcuApp
-from abs_ecu.calibration import Calibration, default_calibration
-from abs_ecu.controller import CONTROLLERS as FIRMWARE_CONTROLLERS
-from abs_ecu.controller import SlipController
-from abs_ecu.controller_bangbang import BangBangController
-from abs_ecu.controller_pid import PidController
+from abs_ecu.calibration import default_calibration
 from abs_ecu.core import EcuCore
+from abs_ecu.variants import CONTROLLERS
 
 #: Open loop, no ECU.
 NONE = "none"
 DEFAULT_CONTROLLER = "flc-vzlc"
 
-#: The bench's own variants: name → constructor with the firmware's common signature.
-BENCH_VARIANTS: dict[str, Callable[[Calibration, int], SlipController]] = {
-    BangBangController.name: lambda cal, tick_us: BangBangController(cal, tick_us),
-    PidController.name: lambda cal, tick_us: PidController(cal, tick_us),
-}
-
 
 def controller_names() -> tuple[str, ...]:
     """Every name ``--controller`` takes, ``none`` last."""
-    return (*FIRMWARE_CONTROLLERS, *(n for n in BENCH_VARIANTS if n not in FIRMWARE_CONTROLLERS),
-            NONE)
+    return (*CONTROLLERS, NONE)
 
 
 def tick_us_of(tick_s: float) -> int:
@@ -54,10 +40,8 @@ def make_ecu_app(name: str, tick_s: float) -> EcuApp:
     """A fresh in-process ECU application running controller ``name``."""
     tick_us = tick_us_of(tick_s)
     cal = default_calibration()
-    if name in FIRMWARE_CONTROLLERS:
+    if name in CONTROLLERS:
         return EcuApp(EcuCore(cal, tick_us, controller=name))
-    if name in BENCH_VARIANTS:
-        return EcuApp(EcuCore(cal, tick_us, controller=BENCH_VARIANTS[name](cal, tick_us)))
     raise BenchError(f"Expected a controller among {', '.join(controller_names())}, but got "
                      f"{name!r}.")
 
@@ -69,12 +53,7 @@ def ecu_spec(name: str) -> EcuSpec | None:
     if name not in controller_names():
         raise BenchError(f"Expected a controller among {', '.join(controller_names())}, but got "
                          f"{name!r}.")
-    if name in FIRMWARE_CONTROLLERS:
-        command = ["abs-ecu", "--controller", name]
-    else:
-        # The firmware's registry does not (yet) list the bench's baselines: a launcher adds
-        # them to it and then runs abs-ecu's own main, so the process is the real ECU node.
-        command = [sys.executable, "-m", "abs_bench.ecu_variants", "--controller", name]
+    command = ["abs-ecu", "--controller", name]
 
     def make_app(tick_s: float) -> EcuLike:
         return make_ecu_app(name, tick_s)
