@@ -8,10 +8,14 @@ no software filters), it reads and writes ``bus.socket`` itself instead, because
 sandbox every system call costs 6.5–8 µs and python-can spends three per frame each way:
 
 * python-can's ``recv(timeout)`` is ``time()`` + ``select()`` + ``recvmsg()`` (+ a
-  ``can.Message``); here it is one blocking ``recvmsg()`` whose timeout is the socket's
-  ``SO_RCVTIMEO``, set only when the timeout asked for changes. The receive time stamp the kernel
-  puts on every frame (``SO_TIMESTAMPNS``, which python-can enables) comes back with it, so a
-  caller needs no clock read per frame.
+  ``can.Message``); here, for a long timeout, it is one blocking ``recvmsg()`` whose timeout is
+  the socket's ``SO_RCVTIMEO``, set only when the timeout asked for changes. The kernel rounds
+  ``SO_RCVTIMEO`` up to whole scheduler ticks (measured in the UML sandbox: a 0.5 ms timeout
+  blocks 20 ms), so a timeout below :data:`COARSE_TIMEOUT_S` — the real-time plant's wait for
+  the tick boundary, the ECU's 20 ms watchdog — is a ``select()`` (high-resolution timer,
+  microsecond timeout) followed by a non-blocking ``recvmsg()``: one system call more, and the
+  deadline kept. The receive time stamp the kernel puts on every frame (``SO_TIMESTAMPNS``,
+  which python-can enables) comes back with it, so a caller needs no clock read per frame.
 * python-can's ``send()`` is ``time()`` + ``select()`` + ``send()``; here it is one
   non-blocking ``send()`` of the same ``struct can_frame`` bytes python-can builds. A full
   transmit queue raises :class:`can.CanOperationError` ("Transmit buffer full"), as python-can's
@@ -25,6 +29,7 @@ environment to force the python-can path on SocketCAN too (tests run both).
 from __future__ import annotations
 
 import os
+import select
 import socket
 import struct
 import time
@@ -48,6 +53,10 @@ _TIMESPEC = struct.Struct("@ll")
 _TIMEVAL = struct.Struct("@ll")
 _ANCILLARY_SIZE = socket.CMSG_SPACE(_TIMESPEC.size)
 _PADDING = bytes(8)
+
+#: Timeouts at or above this [s] may use SO_RCVTIMEO, whose rounding to scheduler ticks (up to
+#: 20 ms seen) is then a small fraction of the wait; shorter ones poll.
+COARSE_TIMEOUT_S = 0.1
 
 
 def socketcan_socket(bus: can.BusABC) -> socket.socket | None:
@@ -101,6 +110,7 @@ class FrameIO:
         self._timestamps = timestamps
         self._sock = socketcan_socket(bus)
         self._rcvtimeo: float | None = None
+        self._readable = [self._sock] if self._sock is not None else []
 
     @property
     def fast(self) -> bool:
@@ -141,6 +151,10 @@ class FrameIO:
         try:
             flags = 0
             if timeout <= 0:
+                flags = socket.MSG_DONTWAIT
+            elif timeout < COARSE_TIMEOUT_S:
+                if not select.select(self._readable, [], [], timeout)[0]:
+                    return None
                 flags = socket.MSG_DONTWAIT
             else:
                 if timeout != self._rcvtimeo:

@@ -77,8 +77,11 @@ def test_plant_process_in_realtime_reports_deadlines_and_jitter(tmp_path: Path) 
     summary = json.loads(summary_path.read_text())
     assert summary["ticks"] == 500
     # Every tick is either answered in time or a counted deadline miss; late answers are
-    # counted too, never applied to the wrong tick.
-    assert 0 <= summary["deadline_misses"] < summary["ticks"]
+    # counted too, never applied to the wrong tick. A partner answering within ~0.2 ms leaves
+    # few misses at a 1 ms tick (measured: 5 in 1000; with waits rounded to the kernel's
+    # 20 ms ticks it was 919 in 1000, which this bound catches).
+    assert 0 <= summary["deadline_misses"] <= 0.1 * summary["ticks"]
+    assert summary["tick_jitter_us_p50"] < 1000
     assert summary["missed_commands"] == summary["deadline_misses"]
     assert summary["received_commands"] + summary["deadline_misses"] == summary["ticks"]
     assert 0 <= summary["tick_jitter_us_p50"] <= summary["tick_jitter_us_p99"]

@@ -84,3 +84,20 @@ def test_logger_writes_what_was_sent(batched: bool, tmp_path: Path) -> None:
     assert stamps == sorted(stamps) and abs(stamps[-1] - time.time()) < 5.0
     first = path.read_text(encoding="ascii").splitlines()[0]
     assert first.endswith(" vcan0 100#0001020304050607 T") and first.startswith("(")
+
+
+@pytest.mark.bus
+@pytest.mark.parametrize("timeout_s", [0.0005, 0.002, 0.02])
+def test_short_receive_timeouts_keep_their_deadline(timeout_s: float) -> None:
+    # SO_RCVTIMEO is rounded up to scheduler ticks (20 ms in the sandbox): a real-time tick or a
+    # 20 ms watchdog built on it would overrun by up to a whole tick. Short waits must not.
+    with open_bus("socketcan", "vcan0") as bus:
+        io = FrameIO(bus)
+        assert io.fast
+        waits = []
+        for _ in range(7):
+            start = time.perf_counter()
+            assert io.recv(timeout_s) is None
+            waits.append(time.perf_counter() - start)
+    waits.sort()
+    assert timeout_s <= waits[3] < timeout_s + 0.004, waits

@@ -148,7 +148,9 @@ def run_table_row(label: str, summary: Mapping[str, Any]) -> list[str]:
     eps_cell = "–" if epsilon is None else (
         f"{epsilon:.3f} {'ok' if epsilon >= ADHESION_THRESHOLD else 'LOW'}"
     )
-    misses = (summary.get("missed_commands") or 0) + (summary.get("deadline_misses") or 0)
+    # Ticks that had no command of their own: in real time the plant counts each such tick both
+    # as a missed command and as a deadline miss, so the two are one count, not two.
+    misses = max(summary.get("missed_commands") or 0, summary.get("deadline_misses") or 0)
     return [
         label,
         fmt(summary.get("stopping_distance_m"), 2),
