@@ -20,10 +20,10 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from abs_ecu.datafile import read_data_file
 from abs_ecu.errors import EcuError
 from abs_ecu.lag import Z0_MAX_Q15, Z0_MIN_Q15
 
@@ -357,12 +357,7 @@ def load_calibration(path: Path | None = None) -> Calibration:
         Unreadable or invalid file (see :func:`parse_calibration`).
     """
     try:
-        if path is None:
-            text = resources.files("abs_ecu").joinpath(CALIBRATION_FILENAME).read_text("utf-8")
-            source = CALIBRATION_FILENAME
-        else:
-            text = path.read_text("utf-8")
-            source = str(path)
+        text, source = read_data_file(CALIBRATION_FILENAME, path)
     except OSError as err:
         raise CalibrationError(f"Expected a readable calibration file, but got: {err}") from err
     return parse_calibration(text, source)

@@ -31,10 +31,10 @@ import hashlib
 import json
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from abs_ecu.datafile import read_data_file
 from abs_ecu.errors import FuzzyTableError
 from abs_ecu.q15 import Q15_MAX, Q15_MIN, rshift_round, ssat16
 
@@ -201,12 +201,7 @@ def load_fuzzy_table(path: Path | None = None) -> FuzzyTableQ15:
         If the file cannot be read or fails verification (see :func:`parse_fuzzy_table`).
     """
     try:
-        if path is None:
-            text = resources.files("abs_ecu").joinpath(FUZZY_TABLE_FILENAME).read_text("utf-8")
-            source = FUZZY_TABLE_FILENAME
-        else:
-            text = path.read_text("utf-8")
-            source = str(path)
+        text, source = read_data_file(FUZZY_TABLE_FILENAME, path)
     except OSError as err:
         raise FuzzyTableError(f"Expected a readable fuzzy table file, but got: {err}") from err
     return parse_fuzzy_table(text, source)
