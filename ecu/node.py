@@ -133,6 +133,10 @@ def _send(io: FrameIO, frames: Sequence[Frame], errors: list[int]) -> None:
 
 #: Longest single wait [s], so a stop request is seen soon even with a long watchdog.
 _MAX_WAIT_S = 0.1
+#: Until the first WheelSpeed frame the ECU repeats its start-up status this often [s], as a
+#: real ECU sends its status cyclically: a plant that opens the bus after the first one must
+#: not wait a whole (in lockstep, deliberately long) watchdog period to find the ECU.
+_HELLO_PERIOD_S = 0.1
 #: How much earlier than the watchdog deadline a wait may end without being shortened [s]:
 #: shortening costs a system call (the socket's receive timeout), so small slack is accepted.
 _WAIT_SLACK_S = 0.001
@@ -154,6 +158,7 @@ def run(bus: can.BusABC, app: EcuApp, args: argparse.Namespace, stop: _Stop) -> 
     now = io.clock()
     last_wheel = now
     last_any = now
+    last_hello: float | None = now  # None once the wheel-speed stream has started
     idle_s = args.exit_after_idle_s
     full_wait = min(_MAX_WAIT_S, watchdog_s)
     wait = full_wait
@@ -169,11 +174,15 @@ def run(bus: can.BusABC, app: EcuApp, args: argparse.Namespace, stop: _Stop) -> 
                 replies = app.on_frame(frame)
                 if frame.arbitration_id == ws_id:
                     last_wheel = now
+                    last_hello = None
                 _send(io, replies, send_errors)
                 if log_status and any(r.arbitration_id == status_id for r in replies):
                     _log_status(app.core.outputs)
         else:
             now = io.clock()
+        if last_hello is not None and now - last_hello >= _HELLO_PERIOD_S:
+            _send(io, app.hello(), send_errors)
+            last_hello = now
         # Checked whatever arrived: other traffic must not hide a silent wheel-speed stream.
         if now - last_wheel >= watchdog_s:
             replies = app.on_watchdog()
