@@ -41,17 +41,19 @@ from abs_dbc.frame import Frame
 #: Environment switch: ``0`` forces the python-can path on every interface.
 FAST_PATH_ENV = "ABS_CAN_FAST_PATH"
 
-# struct can_frame / canfd_frame header (<linux/can.h>), the layout python-can packs.
-_HEADER = struct.Struct("=IBB1xB")
+# struct can_frame / canfd_frame header (<linux/can.h>), the layout python-can packs; shared
+# with the bench's raw-socket logger (abs_bench.buslogger).
+CAN_FRAME_HEADER = struct.Struct("=IBB1xB")
 _CAN_MTU = 16
-_CANFD_MTU = 72
-_CAN_EFF_FLAG = 0x80000000
-_CAN_RTR_FLAG = 0x40000000
-_CAN_ERR_FLAG = 0x20000000
-_SPECIAL_FLAGS = _CAN_EFF_FLAG | _CAN_RTR_FLAG | _CAN_ERR_FLAG
-_TIMESPEC = struct.Struct("@ll")
+CANFD_MTU = 72
+CAN_EFF_FLAG = 0x80000000
+CAN_RTR_FLAG = 0x40000000
+CAN_ERR_FLAG = 0x20000000
+_SPECIAL_FLAGS = CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG
+#: struct timespec, the payload of an SO_TIMESTAMPNS control message.
+TIMESPEC = struct.Struct("@ll")
 _TIMEVAL = struct.Struct("@ll")
-_ANCILLARY_SIZE = socket.CMSG_SPACE(_TIMESPEC.size)
+_ANCILLARY_SIZE = socket.CMSG_SPACE(TIMESPEC.size)
 _PADDING = bytes(8)
 
 #: Timeouts at or above this [s] may use SO_RCVTIMEO, whose rounding to scheduler ticks (up to
@@ -83,7 +85,7 @@ def pack_frame(frame: Frame) -> bytes:
     """A classic frame as ``struct can_frame`` bytes, exactly as python-can builds them."""
     data = frame.data
     size = len(data)
-    return _HEADER.pack(frame.arbitration_id, size, 0, size) + data + _PADDING[size:]
+    return CAN_FRAME_HEADER.pack(frame.arbitration_id, size, 0, size) + data + _PADDING[size:]
 
 
 class FrameIO:
@@ -160,24 +162,24 @@ class FrameIO:
                 if timeout != self._rcvtimeo:
                     self._set_rcvtimeo(sock, timeout)
             if self._timestamps:
-                raw, ancillary, _flags, _addr = sock.recvmsg(_CANFD_MTU, _ANCILLARY_SIZE, flags)
+                raw, ancillary, _flags, _addr = sock.recvmsg(CANFD_MTU, _ANCILLARY_SIZE, flags)
                 if ancillary:
-                    seconds, nanoseconds = _TIMESPEC.unpack_from(ancillary[0][2])
+                    seconds, nanoseconds = TIMESPEC.unpack_from(ancillary[0][2])
                     self.timestamp = seconds + nanoseconds * 1e-9
                 else:  # pragma: no cover - python-can always enables SO_TIMESTAMPNS
                     self.timestamp = time.time()
             else:
-                raw = sock.recv(_CANFD_MTU, flags)
+                raw = sock.recv(CANFD_MTU, flags)
         except BlockingIOError:  # EAGAIN: the timeout expired
             return None
         except OSError as error:
             raise can.CanOperationError(
                 f"Failed to receive: {error.strerror}", error.errno
             ) from error
-        can_id, size, _fd_flags, _len8_dlc = _HEADER.unpack_from(raw)
+        can_id, size, _fd_flags, _len8_dlc = CAN_FRAME_HEADER.unpack_from(raw)
         if can_id & _SPECIAL_FLAGS:
             self.special = True
-            arbitration_id = can_id & (0x1FFFFFFF if can_id & _CAN_EFF_FLAG else 0x7FF)
+            arbitration_id = can_id & (0x1FFFFFFF if can_id & CAN_EFF_FLAG else 0x7FF)
         else:
             self.special = False
             arbitration_id = can_id & 0x7FF

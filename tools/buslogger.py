@@ -32,20 +32,22 @@ from typing import TextIO
 import can
 
 from abs_bench.logs import FrameLogWriter
-from abs_dbc.rawcan import socketcan_socket
+from abs_dbc.rawcan import (
+    CAN_EFF_FLAG,
+    CAN_ERR_FLAG,
+    CAN_FRAME_HEADER,
+    CAN_RTR_FLAG,
+    CANFD_MTU,
+    TIMESPEC,
+    socketcan_socket,
+)
 
-_HEADER = struct.Struct("=IBB1xB")
-_TIMESPEC = struct.Struct("@ll")
 _U32 = struct.Struct("@I")
-_CAN_EFF_FLAG = 0x80000000
-_CAN_RTR_FLAG = 0x40000000
-_CAN_ERR_FLAG = 0x20000000
 # python-can writes error frames with CAN_ERR_FLAG | CAN_ERR_BUSERROR as their identifier.
 _ERROR_FRAME_ID = 0x20000080
 _SO_RXQ_OVFL = 40  # <asm-generic/socket.h>; the socket module lacks the name
-_ANCILLARY_SIZE = socket.CMSG_SPACE(_TIMESPEC.size) + socket.CMSG_SPACE(_U32.size)
+_ANCILLARY_SIZE = socket.CMSG_SPACE(TIMESPEC.size) + socket.CMSG_SPACE(_U32.size)
 _SCM_TIMESTAMPNS = 35  # SO_TIMESTAMPNS
-_CANFD_MTU = 72
 
 #: How often the batched logger drains the socket [s].
 DEFAULT_BATCH_S = 0.01
@@ -123,7 +125,7 @@ class BusLogger:
         while True:
             try:
                 raw, ancillary, msg_flags, _addr = recvmsg(
-                    _CANFD_MTU, _ANCILLARY_SIZE, socket.MSG_DONTWAIT
+                    CANFD_MTU, _ANCILLARY_SIZE, socket.MSG_DONTWAIT
                 )
             except (BlockingIOError, InterruptedError):
                 break
@@ -145,16 +147,16 @@ class BusLogger:
             stamp = 0.0
             for level, kind, data in ancillary:
                 if level == socket.SOL_SOCKET and kind == _SCM_TIMESTAMPNS:
-                    seconds, nanoseconds = _TIMESPEC.unpack_from(data)
+                    seconds, nanoseconds = TIMESPEC.unpack_from(data)
                     stamp = seconds + nanoseconds * 1e-9
                 elif level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL:
                     self.dropped = _U32.unpack_from(data)[0]
-            can_id, size, _fd, _dlc = _HEADER.unpack_from(raw)
+            can_id, size, _fd, _dlc = CAN_FRAME_HEADER.unpack_from(raw)
             if self._text is not None:
                 lines.append(_candump_line(stamp, channel, can_id, raw[8:8 + size],
                                            not msg_flags & socket.MSG_DONTROUTE))
             else:
-                self._log_message(stamp, can_id, raw[8:8 + size], len(raw) == _CANFD_MTU,
+                self._log_message(stamp, can_id, raw[8:8 + size], len(raw) == CANFD_MTU,
                                   not msg_flags & socket.MSG_DONTROUTE)
         self._pending.clear()
         if lines:
@@ -168,9 +170,9 @@ class BusLogger:
         assert self._writer is not None
         self._writer.on_message_received(can.Message(
             timestamp=stamp, channel=self._channel, arbitration_id=can_id & 0x1FFFFFFF,
-            is_extended_id=bool(can_id & _CAN_EFF_FLAG),
-            is_remote_frame=bool(can_id & _CAN_RTR_FLAG),
-            is_error_frame=bool(can_id & _CAN_ERR_FLAG), is_fd=is_fd, is_rx=is_rx, data=data,
+            is_extended_id=bool(can_id & CAN_EFF_FLAG),
+            is_remote_frame=bool(can_id & CAN_RTR_FLAG),
+            is_error_frame=bool(can_id & CAN_ERR_FLAG), is_fd=is_fd, is_rx=is_rx, data=data,
         ))
 
     # -- both paths -------------------------------------------------------------------------
@@ -209,10 +211,10 @@ def _candump_line(stamp: float, channel: str, can_id: int, data: bytes, is_rx: b
     every vcan frame is) ends in `` T``, another in `` R``.
     """
     eol = " R\n" if is_rx else " T\n"
-    if can_id & _CAN_ERR_FLAG:
+    if can_id & CAN_ERR_FLAG:
         return f"({stamp:f}) {channel} {_ERROR_FRAME_ID:08X}#{data.hex().upper()}\n"
-    ident = f"{can_id & 0x1FFFFFFF:08X}" if can_id & _CAN_EFF_FLAG else f"{can_id & 0x7FF:03X}"
-    if can_id & _CAN_RTR_FLAG:
+    ident = f"{can_id & 0x1FFFFFFF:08X}" if can_id & CAN_EFF_FLAG else f"{can_id & 0x7FF:03X}"
+    if can_id & CAN_RTR_FLAG:
         return f"({stamp:f}) {channel} {ident}#R{eol}"
     return f"({stamp:f}) {channel} {ident}#{data.hex().upper()}{eol}"
 
