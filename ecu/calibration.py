@@ -112,6 +112,24 @@ class Calibration:
     z0_step_max_q15 : int > 0, Q15 per estimate window
         Rate limit of the scheduled zero (128: the whole range in about 0.7 s).
 
+    Start phase ("not snow" fast first build, :mod:`abs_ecu.friction`, :mod:`abs_ecu.controller`)
+    ------------------------------------------------------------------------------------------
+    fast_build_mu_q14 : int within [1, 32767], Q14
+        The 4-window average of the used friction must reach this to latch "not snow": 4915
+        (0.30), 0.11 above snow's peak μ (0.189). Measured on snow under the bench's sensor
+        noise (0.05 rad/s, 0.01 m/s), seeds 0–63: largest average 0.290 over the whole
+        pre-estimate phase, 0.257 over the averages that end before the slip reaches
+        ``fast_build_exit_slip_q15`` (the only ones whose trigger would add torque).
+    fast_build_windows : int within [1, 8]
+        K, the number of 10 ms friction windows averaged (4: the noise on the average is that
+        of one speed difference over 40 ms, as the windows are contiguous).
+    fast_build_dnm_per_ms : int within [0, 32767] [0.1 N·m per ms]
+        Peak rate of the feed-forward ramp added to the integrator (60: 6 N·m/ms); tapered
+        linearly to 0 at the exit slip. 0 disables the phase.
+    fast_build_exit_slip_q15 : int within [1, λ_d], Q15
+        The ramp ends for the rest of the stop once the slip reaches this (1638: 0.05, half of
+        λ_d, where the fuzzy PI alone takes over).
+
     Input supervision
     -----------------
     omega_accel_max_rad_s2 : int > 0 [rad/s²]
@@ -161,6 +179,10 @@ class Calibration:
     surface_mu_q14: tuple[int, int, int, int] = (17976, 13119, 9179, 3093)
     z0_schedule: tuple[tuple[int, int], ...] = ((3093, 26214), (17976, 26214))
     z0_step_max_q15: int = 128
+    fast_build_mu_q14: int = 4915
+    fast_build_windows: int = 4
+    fast_build_dnm_per_ms: int = 60
+    fast_build_exit_slip_q15: int = 1638
     gain_schedule: tuple[tuple[int, int, int, int], ...] = ()
     omega_accel_max_rad_s2: int = 3000
     omega_noise_mrad_s: int = 2000
@@ -190,13 +212,14 @@ class Calibration:
             "du_speed_min_mm_s", "friction_window_ms", "friction_prime_windows",
             "gravity_mm_s2", "omega_accel_max_rad_s2", "vehicle_accel_max_mm_s2",
             "debounce_increment", "debounce_decrement", "debounce_limit", "pedal_timeout_ms",
-            "z0_step_max_q15",
+            "z0_step_max_q15", "fast_build_mu_q14", "fast_build_windows",
+            "fast_build_exit_slip_q15",
             "recovery_ms",
         ):
             _within(name, getattr(self, name), 1, 1 << 30)
         for name in ("slip_lpf_tau_us", "ce_lpf_tau_us", "drag_q32", "prefill_dnm",
                      "omega_noise_mrad_s", "vehicle_noise_mm_s", "wheel_overspeed_mm_s",
-                     "pedal_implausible_dnm"):
+                     "pedal_implausible_dnm", "fast_build_dnm_per_ms"):
             _within(name, getattr(self, name), 0, 1 << 30)
         # Products in the control path are sized for these bounds (see controller and core).
         _within("wheel_radius_mm", self.wheel_radius_mm, 1, 2047)
@@ -206,6 +229,11 @@ class Calibration:
         _within("du_speed_min_mm_s", self.du_speed_min_mm_s, 1, self.du_speed_ref_mm_s)
         _within("du_speed_ref_mm_s", self.du_speed_ref_mm_s, 1, 100_000)
         _within("friction_lpf_shift", self.friction_lpf_shift, 0, 8)
+        _within("fast_build_mu_q14", self.fast_build_mu_q14, 1, 0x7FFF)
+        _within("fast_build_windows", self.fast_build_windows, 1, 8)
+        _within("fast_build_dnm_per_ms", self.fast_build_dnm_per_ms, 0, 0x7FFF)
+        _within("fast_build_exit_slip_q15", self.fast_build_exit_slip_q15, 1,
+                self.slip_target_q15)
         _within("drag_q32", self.drag_q32, 0, 1 << 20)
         _within("z0_default_q15", self.z0_default_q15, Z0_MIN_Q15, Z0_MAX_Q15)
         if len(self.surface_mu_q14) != SURFACE_CLASS_COUNT:

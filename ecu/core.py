@@ -13,6 +13,9 @@ One control tick (:meth:`EcuCore.step`, driven by a WheelSpeed frame)::
     → slip λ = (v − r·ω)/v → mode transition → in ACTIVE: friction estimate, z_0 schedule,
     controller; otherwise the driver's demand → outputs
 
+The friction estimator's latched "not snow" (its lower bound on the road's peak μ, before μ̂ is
+valid) goes to the controller with μ̂: the FLC-VZLC start phase (:mod:`abs_ecu.controller`).
+
 The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
 ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
 arbitrary input sequences).
@@ -174,7 +177,8 @@ class EcuCore:
             torque = self.controller.step(
                 ControlInputs(slip_q15=lam, v_mm_s=v, limit_dnm=limit,
                               z0_q15=self.friction.state.z0_q15,
-                              mu_q14=self.friction.mu_q14 if self.friction.valid else 0)
+                              mu_q14=self.friction.mu_q14 if self.friction.valid else 0,
+                              not_snow=1 if self.friction.not_snow else 0)
             )
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)

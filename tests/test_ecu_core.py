@@ -6,6 +6,7 @@ no plant), so each test pins one rule of the supervision or the mode machine.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 
 import pytest
@@ -398,3 +399,131 @@ def test_gain_change_is_bumpless() -> None:
     # A reset (new ABS cycle) goes back to the conservative gains.
     ctl.reset(40_000)
     assert ctl.gains == (cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)
+
+
+# -- start phase ("not snow" fast first build) ---------------------------------------------------
+
+
+def test_friction_lower_bound_latches_not_snow_only_at_the_threshold_and_before_valid() -> None:
+    from abs_ecu.friction import FrictionEstimator
+
+    cal = default_calibration()
+    k = cal.fast_build_windows
+    est = FrictionEstimator(cal, 1000)
+    est.reset(V_MM_S)
+    # K windows one LSB below the threshold on average: no latch (the average is truncated).
+    for _ in range(k - 1):
+        est._lower_bound(cal.fast_build_mu_q14)
+    est._lower_bound(cal.fast_build_mu_q14 - 1)
+    assert not est.not_snow
+    for _ in range(k):
+        est._lower_bound(cal.fast_build_mu_q14)  # now K values at the threshold
+    assert est.not_snow
+    est.reset(V_MM_S)
+    assert not est.not_snow
+    # Snow's own friction (its peak μ) never latches, however long it lasts.
+    for _ in range(50):
+        est._lower_bound(cal.surface_mu_q14[3])
+    assert not est.not_snow
+    # Once μ̂ is valid the bound is no longer evaluated: 1 g of deceleration does not latch.
+    est.reset(V_MM_S)
+    est.state.windows = cal.friction_prime_windows
+    v = V_MM_S
+    for _ in range(est.window_ticks * (k + 2)):
+        v -= cal.gravity_mm_s2 // 1000
+        est.step(v, cal.slip_target_q15)
+    assert est.valid and not est.not_snow
+    # The same deceleration before μ̂ is valid latches it.
+    est.reset(V_MM_S)
+    v = V_MM_S
+    for _ in range(est.window_ticks * k):
+        v -= cal.gravity_mm_s2 // 1000
+        est.step(v, 0)  # at any slip: the bound does not need the working point
+    assert not est.valid and est.not_snow
+
+
+def _ramp_inputs(slip: int, mu: int = 0, not_snow: int = 1) -> object:
+    from abs_ecu.controller import ControlInputs
+
+    return ControlInputs(slip, V_MM_S, 40_000, default_calibration().z0_default_q15, mu, not_snow)
+
+
+def test_fast_build_tapers_to_zero_and_ends_for_the_cycle() -> None:
+    from abs_ecu.controller import FlcVzlcController
+
+    cal = default_calibration()
+    ctl = FlcVzlcController(cal, 1000)
+    ctl.reset(40_000)
+    exit_slip = cal.fast_build_exit_slip_q15
+    assert ctl.fast_build_increment_q8(_ramp_inputs(0, not_snow=0)) == 0  # no entry
+    ramp = [ctl.fast_build_increment_q8(_ramp_inputs(s)) for s in range(0, exit_slip, 16)]
+    assert ramp[0] == ctl.fast_build_q8 == cal.fast_build_dnm_per_ms << 8  # 1 ms tick
+    assert all(a >= b >= 0 for a, b in itertools.pairwise(ramp))  # tapers, never negative
+    assert ramp[-1] <= ctl.fast_build_q8 * 16 // exit_slip + 1
+    assert ctl.fast_build_increment_q8(_ramp_inputs(exit_slip)) == 0
+    assert ctl.fast_build_increment_q8(_ramp_inputs(0)) == 0  # latched off for the cycle
+    ctl.reset(40_000)
+    assert ctl.fast_build_increment_q8(_ramp_inputs(0)) > 0
+    assert ctl.fast_build_increment_q8(_ramp_inputs(0, mu=cal.surface_mu_q14[0])) == 0  # μ̂ valid
+    assert ctl.fast_build_increment_q8(_ramp_inputs(0)) == 0
+
+
+def test_fast_build_is_bumpless() -> None:
+    """Slip rising through the exit slip: the output never steps, at the exit or before it."""
+    from abs_ecu.controller import FlcVzlcController
+    from abs_ecu.lag import Z_P_Q15, lag_dc_gain_q12
+
+    cal = default_calibration()
+    ctl = FlcVzlcController(cal, 1000)
+    ctl.reset(40_000)
+    gain_q12 = lag_dc_gain_q12(ctl.z0_in_use_q15, Z_P_Q15)
+    outputs = [ctl.output_dnm]
+    exit_tick = None
+    for tick, slip in enumerate(range(0, 2 * cal.fast_build_exit_slip_q15, 8)):
+        outputs.append(ctl.step(_ramp_inputs(slip)))  # type: ignore[arg-type]
+        if exit_tick is None and ctl.fast_build_done:
+            exit_tick = tick
+    assert exit_tick is not None
+    # One tick's increment at most (ramp + fuzzy PI) through the lag's first sample (gain 1)
+    # and its tail (DC gain G): no step anywhere.
+    per_tick = ((ctl.fast_build_q8 + ctl.fuzzy.du_gain_q8) >> 8) * gain_q12 // 4096 + 2
+    steps = [abs(b - a) for a, b in itertools.pairwise(outputs)]
+    assert max(steps) <= per_tick
+    # At the exit the ramp has tapered out: the step there is no larger than the fuzzy PI's.
+    assert steps[exit_tick] <= ((ctl.fuzzy.du_gain_q8 + ctl.fast_build_q8 // 8) >> 8) \
+        * gain_q12 // 4096 + 2
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),
+                          st.integers(0, 40_000)), min_size=1, max_size=300))
+def test_fast_build_output_within_demand_and_t_max(steps: list) -> None:  # type: ignore[type-arg]
+    """The ramp at its largest calibratable rate, always entered: the window still holds."""
+    from abs_ecu.controller import FlcVzlcController
+
+    cal = default_calibration().replace(fast_build_dnm_per_ms=0x7FFF)
+    ctl = FlcVzlcController(cal, 1000)
+    ctl.reset(40_000)
+    for limit, slip, v in steps:
+        from abs_ecu.controller import ControlInputs
+
+        out = ctl.step(ControlInputs(slip, v, limit, cal.z0_default_q15, 0, 1))
+        assert 0 <= out <= min(limit, cal.torque_max_dnm)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),
+                          st.integers(1200, 40_000)), min_size=1, max_size=400))
+def test_core_command_within_window_with_fast_build_always_entered(steps: list) -> None:  # type: ignore[type-arg]
+    cal: Calibration = default_calibration().replace(
+        omega_noise_mrad_s=1 << 29, vehicle_noise_mm_s=1 << 29, wheel_overspeed_mm_s=1 << 29,
+        fast_build_mu_q14=1, fast_build_windows=1, fast_build_dnm_per_ms=0x7FFF)
+    core = EcuCore(cal, 1000)
+    counter = 0
+    for k, (demand, slip, v) in enumerate(steps):
+        if k % 10 == 0:
+            core.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+        omega = (v * (32768 - slip) >> 15) * 1000 // RADIUS_MM
+        out = core.step(WheelSpeedSample(RxCode.OK, counter, omega, v))
+        counter = (counter + 1) % 16
+        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.pedal_demand_dnm)

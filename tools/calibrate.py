@@ -17,15 +17,18 @@ What it generates (the "values" of ``ecu/calibration.json``, all integers):
 
   (t_settle = the run's end when the slip never settles in the ±2 % band). The zero with the
   lowest J is that surface's breakpoint at its μ(λ_d); the schedule interpolates linearly in μ
-  between them and holds the ends. The zero used before the estimate is valid is chosen in a
-  second pass: the scheduled firmware (``flc-vzlc``) is run on all four surfaces for each
-  surface's best zero as the default, and the default with the lowest summed J wins.
-* ``gain_schedule``: the fuzzy PI's gains (K_e, K_ce, K_u) over μ̂, third pass. For each
-  surface the scheduled firmware (that zero schedule and default zero; the hand-set
+  between them and holds the ends.
+* ``z0_default_q15`` and ``gain_schedule``, chosen together in a second pass. The gains are the
+  fuzzy PI's (K_e, K_ce, K_u) over μ̂. For each candidate default zero (each surface's best
+  zero) and each surface, the scheduled firmware (that zero schedule and default; the hand-set
   conservative gains of :class:`abs_ecu.calibration.Calibration` until μ̂ is valid) runs once
   per gain set of :data:`GAIN_GRID`, the set being its only gain breakpoint, i.e. what that
   surface runs once its estimate is valid. The set of least J (the same cost) becomes the
-  surface's breakpoint at its μ(λ_d), with the same plateaus as the zero's schedule. The cost
+  surface's breakpoint at its μ(λ_d), with the same plateaus as the zero's schedule. Then each
+  candidate runs on all four surfaces with its own gain schedule, the firmware as it would
+  ship, and the default with the lowest summed J wins. (Scoring the default with the hand-set
+  gains only, as before, judged snow by the 18.5 % overshoot its scheduled K_u = 3 removes;
+  with the start phase that moved the default from 0.90 to 0.93, slowing cobblestone.) The cost
   is what makes snow pick the smaller K_u: its overshoot counts 1/50 s per %, so 18.5 % with
   settling at 0.73 s loses to 9.0 % at 0.51 s.
 
@@ -171,6 +174,35 @@ def best_by_cost(scores: Sequence[RunScore]) -> tuple[RunScore, dict[int, float]
     return best, costs
 
 
+def _gain_schedule_from(
+    own_all: Sequence[RunScore], surface_mu_q14: Sequence[int]
+) -> tuple[list[list[int]], dict[str, list[dict[str, Any]]]]:
+    """The gain schedule from one default zero's gain sweep (surfaces × GAIN_GRID, in order)."""
+    gain_table: dict[str, list[dict[str, Any]]] = {}
+    best_gain: dict[str, int] = {}
+    for si, surface in enumerate(SURFACE_ORDER):
+        own = own_all[si * len(GAIN_GRID):(si + 1) * len(GAIN_GRID)]
+        bd = min(s.stopping_distance_m for s in own)
+        costs_g = [s.cost(bd) for s in own]
+        # Ties (within 1 ms of cost) go to the earlier set of GAIN_GRID (the hand-set one first).
+        best_gain[surface] = min(range(len(own)), key=lambda i: (round(costs_g[i], 3), i))
+        gain_table[surface] = [
+            {
+                "gains": list(GAIN_GRID[i]),
+                "rise_time_s": s.rise_time_s,
+                "settling_time_s": s.settling_time_s,
+                "overshoot_pct": round(s.overshoot_pct, 3),
+                "stopping_distance_m": round(s.stopping_distance_m, 3),
+                "cost": round(costs_g[i], 4),
+            }
+            for i, s in enumerate(own)
+        ]
+    gain_points = sorted(
+        (surface_mu_q14[i], best_gain[name]) for i, name in enumerate(SURFACE_ORDER)
+    )
+    return [[mu, *GAIN_GRID[i]] for mu, i in plateau_schedule(gain_points)], gain_table
+
+
 def calibrate(
     base: Calibration,
     params: PlantParams | None = None,
@@ -222,51 +254,42 @@ def calibrate(
     schedule = plateau_schedule(points)
     base = base.replace(z0_schedule=tuple((mu, z0) for mu, z0 in schedule))
     candidates = sorted({best[name].z0_q15 for name in SURFACE_ORDER})
-    say(f"choosing the default zero among {len(candidates)} candidates (flc-vzlc)")
-    jobs = [(base, s, "flc-vzlc", z) for z in candidates for s in SURFACE_ORDER]
-    scheduled = _map(jobs, workers)
     best_distance = {
         name: min(s.stopping_distance_m for s in scores if s.surface == name)
         for name in SURFACE_ORDER
     }
+    say(f"choosing the default zero among {len(candidates)} candidates, each with its own "
+        f"gain schedule ({len(GAIN_GRID)} gain sets × {len(SURFACE_ORDER)} surfaces, flc-vzlc)")
+    # The default zero and the gain schedule are chosen together: for each candidate default,
+    # the gain pass below makes the schedule that default would ship with, and the candidate is
+    # scored on the complete scheduled firmware (that default, those gains) on all surfaces.
+    # Scoring it with the hand-set gains alone judged snow by an overshoot its own scheduled
+    # K_u removes, and let that decide the default for every surface.
+    gain_jobs = [
+        (base.replace(z0_default_q15=z, gain_schedule=((1, *g),)), s, "flc-vzlc", z)
+        for z in candidates for s in SURFACE_ORDER for g in GAIN_GRID
+    ]
+    gain_scores = _map(gain_jobs, workers)
+    per_candidate: dict[int, tuple[list[list[int]], dict[str, list[dict[str, Any]]]]] = {}
+    for ci, z in enumerate(candidates):
+        block = gain_scores[ci * len(SURFACE_ORDER) * len(GAIN_GRID):
+                            (ci + 1) * len(SURFACE_ORDER) * len(GAIN_GRID)]
+        per_candidate[z] = _gain_schedule_from(block, values["surface_mu_q14"])
+    final_jobs = [
+        (base.replace(z0_default_q15=z,
+                      gain_schedule=tuple(tuple(row) for row in per_candidate[z][0])),
+         s, "flc-vzlc", z)
+        for z in candidates for s in SURFACE_ORDER
+    ]
+    scheduled = _map(final_jobs, workers)
     totals = {
         z: sum(s.cost(best_distance[s.surface]) for s in scheduled if s.z0_q15 == z)
         for z in candidates
     }
     default = min(candidates, key=lambda z: (round(totals[z], 3), -z))
-    base = base.replace(z0_default_q15=default)
-    say(f"sweeping {len(GAIN_GRID)} gain sets × {len(SURFACE_ORDER)} surfaces (flc-vzlc)")
-    # The scheduled firmware (zero schedule above, default zero) with the candidate as the
-    # only gain breakpoint: what that surface will run once its estimate is valid.
-    gain_jobs = [
-        (base.replace(gain_schedule=((1, *g),)), s, "flc-vzlc", default)
-        for s in SURFACE_ORDER for g in GAIN_GRID
-    ]
-    gain_scores = _map(gain_jobs, workers)
-    gain_table: dict[str, list[dict[str, Any]]] = {}
-    best_gain: dict[str, int] = {}
-    for si, surface in enumerate(SURFACE_ORDER):
-        own = gain_scores[si * len(GAIN_GRID):(si + 1) * len(GAIN_GRID)]
-        bd = min(s.stopping_distance_m for s in own)
-        costs_g = [s.cost(bd) for s in own]
-        # Ties (within 1 ms of cost) go to the earlier set of GAIN_GRID (the hand-set one first).
-        best_gain[surface] = min(range(len(own)), key=lambda i: (round(costs_g[i], 3), i))
-        gain_table[surface] = [
-            {
-                "gains": list(GAIN_GRID[i]),
-                "rise_time_s": s.rise_time_s,
-                "settling_time_s": s.settling_time_s,
-                "overshoot_pct": round(s.overshoot_pct, 3),
-                "stopping_distance_m": round(s.stopping_distance_m, 3),
-                "cost": round(costs_g[i], 4),
-            }
-            for i, s in enumerate(own)
-        ]
-    gain_points = sorted(
-        (values["surface_mu_q14"][i], best_gain[name]) for i, name in enumerate(SURFACE_ORDER)
-    )
-    gain_schedule = [[mu, *GAIN_GRID[i]] for mu, i in plateau_schedule(gain_points)]
-    base = base.replace(gain_schedule=tuple(tuple(row) for row in gain_schedule))
+    gain_schedule, gain_table = per_candidate[default]
+    base = base.replace(z0_default_q15=default,
+                        gain_schedule=tuple(tuple(row) for row in gain_schedule))
     values["z0_schedule"] = schedule
     values["z0_default_q15"] = default
     values["gain_schedule"] = gain_schedule
@@ -276,8 +299,10 @@ def calibrate(
             "per surface, the fixed-zero firmware closed loop in-process against the plant "
             "(emergency stop from 30 m/s, full pedal, 1 ms tick), one run per zero of the grid; "
             "the zero of least cost becomes the schedule's breakpoint at the surface's "
-            "mu(lambda_d); the default zero is the breakpoint value that gives the scheduled "
-            "firmware the least summed cost over the four surfaces"
+            "mu(lambda_d); for each breakpoint value as the default zero, the gain set of least "
+            "cost per surface (scheduled firmware) makes that default's gain schedule, and the "
+            "default whose scheduled firmware (its own gain schedule) has the least summed cost "
+            "over the four surfaces wins, with its gain schedule"
         ),
         "cost": COST_DESCRIPTION,
         "z0_grid": list(grid),
@@ -296,6 +321,10 @@ def calibrate(
             "du_speed_min_mm_s": base.du_speed_min_mm_s,
             "slip_lpf_tau_us": base.slip_lpf_tau_us,
             "ce_lpf_tau_us": base.ce_lpf_tau_us,
+            "fast_build_mu_q14": base.fast_build_mu_q14,
+            "fast_build_windows": base.fast_build_windows,
+            "fast_build_dnm_per_ms": base.fast_build_dnm_per_ms,
+            "fast_build_exit_slip_q15": base.fast_build_exit_slip_q15,
         },
         "fuzzy_table_sha256": default_fuzzy_table().sha256,
         "prefill_share": PREFILL_SHARE,
