@@ -140,7 +140,14 @@ def read_log(path: str | Path) -> Iterator[tuple[float, Frame]]:
                     continue
                 yield float(message.timestamp), Frame.from_message(message)
     except (OSError, ValueError, can.CanError) as err:
-        raise BenchError(f"Cannot read the bus log {str(log_path)!r}: {err}") from err
+        # python-can's parsers report a malformed line by what failed inside them; say what a
+        # line should look like, so the user can find the bad one.
+        shape = (
+            " (expected candump -L lines such as '(1700000000.000100) vcan0 100#0011')"
+            if log_path.suffix == ".log"
+            else ""
+        )
+        raise BenchError(f"Cannot read the bus log {str(log_path)!r}{shape}: {err}") from err
 
 
 @dataclass
