@@ -270,25 +270,24 @@ class FuzzySurface:
                 f"Expected e and ce of one shape, but got {e_arr.shape} and {ce_arr.shape}."
             )
         # A fresh simulation per call: scikit-fuzzy keys its state on the array shape.
+        du = self._compute(e_arr, ce_arr)
+        return np.asarray(du, dtype=np.float64).reshape(e_arr.shape)
+
+    def compute_one(self, e: float, ce: float) -> float:
+        """ΔU at one point through ``ControlSystemSimulation.compute()`` with scalar inputs."""
+        return float(self._compute(e, ce))
+
+    def _compute(self, e: Any, ce: Any) -> Any:
+        """One fresh ``ControlSystemSimulation.compute()`` on E, CE (scalars or arrays) → ΔU."""
         sim = ctrl.ControlSystemSimulation(self._system, cache=False)
-        sim.input["E"] = e_arr
-        sim.input["CE"] = ce_arr
+        sim.input["E"] = e
+        sim.input["CE"] = ce
         with warnings.catch_warnings():
             # scikit-fuzzy 0.5.0 calls np.maximum(a, b, out) positionally, which numpy 2.4
             # deprecates once per point; the result is unaffected.
             warnings.filterwarnings("ignore", category=DeprecationWarning, module="skfuzzy")
             sim.compute()
-        return np.asarray(sim.output["DU"], dtype=np.float64).reshape(e_arr.shape)
-
-    def compute_one(self, e: float, ce: float) -> float:
-        """ΔU at one point through ``ControlSystemSimulation.compute()`` with scalar inputs."""
-        sim = ctrl.ControlSystemSimulation(self._system, cache=False)
-        sim.input["E"] = e
-        sim.input["CE"] = ce
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", category=DeprecationWarning, module="skfuzzy")
-            sim.compute()
-        return float(sim.output["DU"])
+        return sim.output["DU"]
 
 
 def grid_axis(n: int) -> NDArray[np.float64]:
