@@ -17,7 +17,10 @@ A command answers tick k when its E2E counter equals tick k's WheelSpeed counter
 fails its checks (length, CRC, range) is counted as invalid; one with another counter is late
 (it answers an earlier tick) and counted as such. When tick k's command is missing the plant
 holds the last valid command and counts the miss: the world does not stop because the ECU
-misbehaves.
+misbehaves. A command that no ECU could have sent — a second answer to a tick that already had
+its answer (the ECU answers each WheelSpeed once), or one whose counter stands for a tick before
+the first — is counted as foreign too (besides late): it shows a second sender, or a bus that
+repeats frames, in any mode.
 
 Cycle times come from the DBC (``GenMsgCycleTime``) and are converted to whole control ticks;
 the surface and run-state codes from its value tables. Each message's codec is fetched once.
@@ -71,6 +74,8 @@ class CommandStats:
     invalid: int = 0
     late: int = 0
     missed: int = 0
+    foreign: int = 0
+    """Late commands that cannot be the ECU's (module docstring)."""
 
 
 def cycle_in_ticks(codec: Codec, message: str, control_tick_s: float) -> int:
@@ -200,6 +205,8 @@ class PlantApp:
         self._ws_counter = 0
         self._pedal_counter = 0
         self._cmd_nm_for_tick: float | None = None
+        # Per counter value: the tick that value last answered (-1: none yet).
+        self._answered_tick = [-1] * e2e.COUNTER_MODULO
         self._last_valid_cmd_nm = 0.0
         self._aborted = False
         self._abort_reason = "interrupted"
@@ -283,8 +290,17 @@ class PlantApp:
         if status is not RxStatus.OK or values is None:
             self.stats.invalid += 1
             return
-        if counter != self._ws_counter or self._cmd_nm_for_tick is not None:
-            # An answer to an earlier tick, or a second answer to this one.
+        assert counter is not None  # a frame that passed E2E carries its counter
+        # The latest tick whose WheelSpeed carried this counter is the one it answers.
+        answers = self.plant.tick - (self._ws_counter - counter) % e2e.COUNTER_MODULO
+        if answers < 0 or self._answered_tick[counter] == answers:
+            # A second answer to a tick, or an answer to a tick before the first: not the ECU.
+            self.stats.late += 1
+            self.stats.foreign += 1
+            return
+        self._answered_tick[counter] = answers
+        if counter != self._ws_counter:
+            # A late answer to an earlier tick.
             self.stats.late += 1
             return
         self.stats.received += 1
@@ -355,5 +371,6 @@ class PlantApp:
         if self._aborted:
             summary["end_reason"] = self._abort_reason
         summary["late_commands"] = self.stats.late
+        summary["foreign_commands"] = self.stats.foreign
         summary["received_commands"] = self.stats.received
         return summary

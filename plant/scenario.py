@@ -11,6 +11,7 @@ traces. Files are flat tables; the road and the pedal take the compact strings o
     pedal = "0@0,4000@0.2"                 # or [[0, 0], [0.2, 4000]]
     vehicle_speed_noise_m_s = 0.05
     noise_seed = 7
+    faults = ["drop:WheelSpeed:rate=0.05:from=0.5"]   # optional: faults on the link
     [params]
     mass_kg = 450.0
 
@@ -32,6 +33,7 @@ from typing import Any
 from abs_plant._checks import non_negative, positive, positive_int, within
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
+from abs_plant.fault_spec import FaultSpec, parse_faults
 from abs_plant.params import PlantParams
 from abs_plant.road import SurfaceProfile
 
@@ -71,6 +73,11 @@ class Scenario:
         Seed of the noise generator (numpy PCG64).
     params : PlantParams
         Physical constants (default: Table III).
+    faults : tuple of FaultSpec
+        Faults on the link between the plant and the ECU (:mod:`abs_plant.fault_spec`; none by
+        default). They belong to the link, not to the plant: the in-process run puts them in
+        front of the ECU (:class:`abs_plant.faults.FaultyLink`), a bus run in the gateway
+        between the two interfaces; ``abs-plant`` itself never applies them.
     """
 
     initial_speed_m_s: float = 30.0
@@ -85,6 +92,7 @@ class Scenario:
     vehicle_speed_noise_m_s: float = 0.0
     noise_seed: int = 0
     params: PlantParams = field(default_factory=PlantParams)
+    faults: tuple[FaultSpec, ...] = ()
 
     def __post_init__(self) -> None:
         err = ScenarioError
@@ -122,6 +130,9 @@ class Scenario:
             if not isinstance(getattr(self, name), kind):
                 raise err(f"Expected {name} to be a {kind.__name__}, but got "
                           f"{getattr(self, name)!r}")
+        set_(self, "faults", tuple(self.faults))
+        if not all(isinstance(fault, FaultSpec) for fault in self.faults):
+            raise err(f"Expected faults to be FaultSpec values, but got {self.faults!r}")
 
     @property
     def end_tick(self) -> int:
@@ -138,8 +149,11 @@ class Scenario:
     # ----- files and strings -------------------------------------------------------------
 
     def to_mapping(self) -> dict[str, Any]:
-        """Plain-data form, the inverse of :meth:`from_mapping` (for files and summaries)."""
-        return {
+        """Plain-data form, the inverse of :meth:`from_mapping` (for files and summaries).
+
+        ``faults`` appears only when there are some (a fault-free scenario's form is unchanged).
+        """
+        mapping: dict[str, Any] = {
             "initial_speed_m_s": self.initial_speed_m_s,
             "initial_slip": self.initial_slip,
             "end_time_s": self.end_time_s,
@@ -153,6 +167,9 @@ class Scenario:
             "noise_seed": self.noise_seed,
             "params": self.params.to_mapping(),
         }
+        if self.faults:
+            mapping["faults"] = [fault.text for fault in self.faults]
+        return mapping
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> Scenario:
@@ -165,7 +182,7 @@ class Scenario:
         """
         if not isinstance(mapping, Mapping):
             raise ScenarioError(f"Expected a table of scenario fields, but got {mapping!r}")
-        known = set(_SCALAR_FIELDS) | {"surface", "pedal", "params"}
+        known = set(_SCALAR_FIELDS) | {"surface", "pedal", "params", "faults"}
         unknown = sorted(set(mapping) - known)
         if unknown:
             raise ScenarioError(
@@ -178,6 +195,8 @@ class Scenario:
             kwargs["pedal"] = _field("pedal", mapping["pedal"], _parse_pedal)
         if "params" in mapping:
             kwargs["params"] = _field("params", mapping["params"], _parse_params)
+        if "faults" in mapping:
+            kwargs["faults"] = _parse_fault_list(mapping["faults"])
         return cls(**kwargs)
 
     @classmethod
@@ -276,6 +295,18 @@ def _parse_pedal(value: Any) -> PedalProfile:
         f"Expected pedal as a string like '0@0,4000@0.2', a number, or a list of "
         f"[t_s, torque_nm] pairs, but got {value!r}"
     )
+
+
+def _parse_fault_list(value: Any) -> tuple[FaultSpec, ...]:
+    if not isinstance(value, list) or not all(isinstance(item, str) for item in value):
+        raise ScenarioError(
+            f"Expected faults as a list of fault specs such as "
+            f"['drop:WheelSpeed:rate=0.05:from=0.5'], but got {value!r}"
+        )
+    try:
+        return parse_faults(value)
+    except ScenarioError as err:
+        raise ScenarioError(f"scenario field faults: {err}") from err
 
 
 def _parse_params(value: Any) -> PlantParams:

@@ -306,9 +306,11 @@ class Realtime:
     def report(self, side: TickSide) -> dict[str, Any]:
         if self.latencies_us is not None:
             self.latencies_us.extend(latency * 1e6 for latency in self._latency_s)
+        stats = getattr(side, "stats", None)
         return {
             "contract": realtime_contract(ticks=len(self._jitter_s),
-                                          deadline_misses=self._misses),
+                                          deadline_misses=self._misses,
+                                          foreign_commands=getattr(stats, "foreign", 0)),
             "deadline_misses": self._misses,
             **_percentiles_us(self._jitter_s, "tick_jitter_us"),
             **_percentiles_us(self._latency_s, "command_latency_us"),

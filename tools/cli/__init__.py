@@ -26,6 +26,8 @@ from abs_plant.cli_args import OneLineArgumentParser
 # Order is the order shown in --help.
 _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "run",
+    "faults",
+    "fuzz",
     "decode",
     "replay",
     "paper",

@@ -20,8 +20,17 @@ column says which runs stand, and the ECU's own faults are in it too; ``summary.
 details (``contract``, ``ecu_faults``, ``realtime_trial``, ``environment``: where the run ran
 and what a system call cost there).
 
+``--fault SPEC`` (repeatable; also a scenario file's ``faults`` list) runs on a hostile bus:
+drop, corrupt, delay, duplicate, replay, freeze, babble, silence or down, on a message, in a
+window of simulated time, with a seed (:mod:`abs_plant.fault_spec` has the syntax). In-process
+the fault model sits in front of the ECU; over a bus each node gets an interface of its own
+with the kernel's CAN gateway or the bench's gateway process between
+(:mod:`abs_bench.faults.link`; ``--fault-path`` chooses), and ``bus-ecu.log`` records the ECU's
+side. A faulted run's contract shows what the faults did to the exchange; it does not fail the
+run (the run is still a function of its seeds).
+
 Exit status: 0 every run stands; 2 bad input or a failed node; 3 a run broke its contract
-(not with ``--force``); 4 the bus was lost under a run.
+(not with ``--force``, nor with faults injected); 4 the bus was lost under a run.
 """
 
 from __future__ import annotations
@@ -35,6 +44,7 @@ from tqdm import tqdm
 
 from abs_bench import sandbox
 from abs_bench.errors import BenchError
+from abs_bench.faults.link import PATHS as FAULT_PATHS
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
 from abs_bench.reports.plots import write_run_figures
 from abs_bench.reports.results import (
@@ -64,6 +74,7 @@ from abs_bench.sandbox.hostinfo import run_environment
 from abs_dbc import default_codec
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.fault_spec import parse_faults
 from abs_plant.run_contract import describe_broken, lockstep_contract
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
@@ -89,10 +100,19 @@ def _argv_for_sandbox(args: argparse.Namespace) -> list[str]:
 
 
 def _scenarios(args: argparse.Namespace) -> list[tuple[str, Scenario]]:
-    """(label, scenario) per run: one, or the four surfaces for ``--surface all``."""
+    """(label, scenario) per run: one, or the four surfaces for ``--surface all``.
+
+    ``--fault`` specs come after the scenario file's own ``faults``.
+    """
+    extra = parse_faults(getattr(args, "fault", None) or [])
+
+    def with_faults(scenario: Scenario) -> Scenario:
+        return scenario.replace(faults=(*scenario.faults, *extra)) if extra else scenario
+
     if args.surface == ALL_SURFACES:
-        return [(name, scenario_from_args(args, surface=name)) for name in SURFACES]
-    scenario = scenario_from_args(args)
+        return [(name, with_faults(scenario_from_args(args, surface=name)))
+                for name in SURFACES]
+    scenario = with_faults(scenario_from_args(args))
     return [(scenario.road.to_string(), scenario)]
 
 
@@ -124,6 +144,9 @@ def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str) ->
     """
     for _label, scenario in runs:
         check_scenario_fits_the_wire(scenario)
+        if scenario.faults and controller == NONE:
+            raise BenchError("Expected a controller with --fault (an open-loop run has no link "
+                             "to the ECU to fault).")
     spec = ecu_spec(controller, core)
     if spec is not None:
         for tick_s in {scenario.control_tick_s for _label, scenario in runs}:
@@ -145,15 +168,18 @@ def run_one(
 
     try:
         if choice.kind == "inprocess":
-            outcome = run_inprocess_logged(scenario, spec, log_path,
-                                           open_loop_torque_nm=args.torque_nm, progress=progress)
+            watchdog_ms = getattr(args, "sim_watchdog_ms", None)
+            outcome = run_inprocess_logged(
+                scenario, spec, log_path, open_loop_torque_nm=args.torque_nm,
+                progress=progress, watchdog_s=None if watchdog_ms is None else watchdog_ms / 1e3)
             write_trace_csv(outcome.trace, out / "trace.csv")
             write_json(scenario.to_mapping(), out / "scenario.json")
         else:
             assert choice.bus is not None
             outcome = run_over_bus(scenario, spec, choice.bus, out, log_path, mode=args.mode,
                                    open_loop_torque_nm=args.torque_nm, progress=progress,
-                                   force=getattr(args, "force", False))
+                                   force=getattr(args, "force", False),
+                                   fault_path=getattr(args, "fault_path", "auto"))
     finally:
         bar.close()
     summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
@@ -174,6 +200,12 @@ def run_one(
     summary["mode"] = "inprocess" if choice.bus is None else (
         "open-loop" if args.controller == NONE else args.mode)
     summary["frames_logged"] = outcome.frames_logged
+    if outcome.fault_link:
+        summary["fault_link"] = outcome.fault_link
+        summary.setdefault("faults", outcome.fault_link.get("faults")
+                           or [{"fault": spec.text} for spec in scenario.faults])
+        summary["ecu_frames_logged"] = outcome.ecu_frames_logged
+        summary["frames_lost_by_loggers"] = outcome.logger_dropped
     summary["wall_time_s"] = outcome.wall_s
     summary["scenario"] = scenario.to_mapping()
     write_json(summary, out / "summary.json")
@@ -226,6 +258,10 @@ def _verdict(summaries: dict[str, Any], *, forced: bool) -> int:
             status = EXIT_BUS_LOST
             continue
         broken = describe_broken(summary.get("contract") or {})
+        if broken and summary.get("faults"):
+            _say(f"{label}: {broken}: as the faults injected made it "
+                 f"({', '.join(f['fault'] for f in summary['faults'])})")
+            continue
         if broken:
             _say(f"{label}: {broken}: its figures do not stand"
                  + (" (--force: exit status 0)" if forced else ""))
@@ -266,5 +302,15 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument("--force", action="store_true",
                         help="run in real time even when the trial made first says the bus is "
                              "too slow for the tick, and exit 0 when a run breaks its contract")
+    parser.add_argument("--fault", action="append", metavar="SPEC",
+                        help="a fault on the plant-ECU link, e.g. "
+                             "drop:WheelSpeed:rate=0.05:from=0.5 (repeatable; kinds: drop, "
+                             "corrupt, delay, duplicate, replay, freeze, babble, silence, down)")
+    parser.add_argument("--fault-path", choices=FAULT_PATHS, default="auto",
+                        help="over a bus: the kernel's CAN gateway, the bench's gateway "
+                             "process, or auto (the kernel where it can; default)")
+    parser.add_argument("--sim-watchdog-ms", type=float, metavar="MS",
+                        help="in-process with faults: run the ECU's watchdog in simulated time "
+                             "(abs-ecu's is 20 ms; a lockstep bus run has none)")
     add_scenario_arguments(parser)
     parser.set_defaults(func=_do_run)

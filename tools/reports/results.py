@@ -153,6 +153,8 @@ def run_validity(summary: Mapping[str, Any]) -> str:
         return "BUS LOST"
     contract = summary.get("contract")
     if isinstance(contract, Mapping) and not contract.get("met", True):
+        if summary.get("faults"):
+            return "FAULTED"  # the faults injected broke the exchange, as they were asked to
         return "NO: " + ("real time" if contract.get("mode") == "realtime" else "lockstep")
     return "yes"
 

@@ -8,6 +8,10 @@ lockstep run over vcan0 therefore reproduces this run bit for bit;
 
 A listener, if given, sees every frame with its simulated time stamp, which is how an
 in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench decode`` read.
+
+A scenario with faults (:attr:`~abs_plant.scenario.Scenario.faults`) puts the fault model in
+front of the ECU (:class:`abs_plant.faults.FaultyLink`): the listener then sees the plant's side
+of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_plant.app import PlantApp
+from abs_plant.faults import FaultModel, FaultyLink
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
@@ -40,11 +45,14 @@ class RunResult:
         The plant's summary (see :func:`abs_plant.summary.summarize`).
     frames : int
         Frames exchanged.
+    link : FaultyLink or None
+        The faulty link of a run with faults (its model holds what each fault did).
     """
 
     trace: NDArray[np.void]
     summary: dict[str, Any]
     frames: int
+    link: FaultyLink | None = None
 
 
 def run_inprocess(
@@ -54,6 +62,8 @@ def run_inprocess(
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
     on_tick: Callable[[PlantApp], None] | None = None,
+    ecu_listener: FrameListener | None = None,
+    watchdog_s: float | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
@@ -68,11 +78,22 @@ def run_inprocess(
         Sees every frame with its simulated time.
     on_tick : callable, optional
         Called after every tick (progress bars).
+    ecu_listener : FrameListener, optional
+        With faults: sees the ECU's side of the link.
+    watchdog_s : float > 0 [s], optional
+        With faults: the ECU node's watchdog, in simulated time (:class:`FaultyLink`).
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
     app = PlantApp(scenario)
-    transport = DirectTransport(ecu, listener, lambda: app.plant.t_s)
+    clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
+    link = None
+    if scenario.faults:
+        if ecu is None:
+            raise ValueError("Expected an ECU for a run with faults (they are on its link)")
+        link = FaultyLink(ecu, FaultModel(scenario.faults, scenario.control_tick_s), clock,
+                          ecu_listener, watchdog_s)
+    transport = DirectTransport(ecu if link is None else link, listener, clock)
     pacing: Pacing
     if open_loop_torque_nm is not None:
         law = torque_law(open_loop_torque_nm)
@@ -82,4 +103,10 @@ def run_inprocess(
         pacing = Lockstep(reply_timeout_s=0.0, max_consecutive_misses=sys.maxsize)
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
-    return RunResult(app.trace(), app.summary(), transport.frames)
+    summary = app.summary()
+    if link is not None:
+        summary["faults"] = link.model.summary()
+        summary["fault_link"] = {"sent": dict(link.model.sent),
+                                 "delivered": dict(link.model.delivered),
+                                 "watchdog_expiries": link.watchdog_expiries}
+    return RunResult(app.trace(), summary, transport.frames, link)

@@ -17,6 +17,10 @@ log too. Before that, the bus must be quiet (no other node sending the contract'
 real ``abs-ecu`` and is refused (unless forced) when the tick cannot hold it. What the ECU said
 of itself (faults, final state) is read from the run's frames on both paths
 (:class:`~abs_bench.runs.ecu_status.EcuStatusWatch`).
+
+A scenario with faults runs on a hostile bus: in-process, the fault model sits in front of the
+ECU; over a bus, :class:`~abs_bench.faults.link.FaultBus` puts each node on an interface of its
+own with a gateway between, and a second log (``bus-ecu.log``) records the ECU's side of it.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_bench.errors import BenchError
+from abs_bench.faults.link import FaultBus
 from abs_bench.logs.buslog import FrameLogWriter, read_log
 from abs_bench.runs.bus_checks import RealtimeTrial, check_bus_is_ours, realtime_trial
 from abs_bench.runs.buses import BusSpec
@@ -56,6 +61,10 @@ _QUIET_S = 0.15
 _QUIET_MAX_S = 3.0
 #: ``abs-plant``'s exit status for a run the bus was lost under (its outputs are written).
 PLANT_EXIT_BUS_LOST = 4
+#: ``abs-plant`` options of a run with faults: a tick whose command the gateway held or lost
+#: waits this long (longer than any healthy answer, so the outcome does not depend on the
+#: wall clock), and no number of unanswered ticks ends the run.
+FAULTED_PLANT_OPTIONS = ["--reply-timeout-ms", "100", "--max-consecutive-misses", "1000000000"]
 
 
 class RealtimeRefusedError(BenchError):
@@ -102,6 +111,13 @@ class RunOutcome:
         Things the user should know that did not invalidate the run.
     realtime_trial : RealtimeTrial or None
         The real-time trial a real-time run started with.
+    ecu_log_path : Path or None
+        A run with faults: the log of the ECU's side of the link.
+    ecu_frames_logged : int
+    logger_dropped : int
+        Frames the loggers' receive buffers lost (the kernel says so; 0 in-process).
+    fault_link : dict
+        A run with faults: what carried them and what they did.
     """
 
     trace: NDArray[np.void]
@@ -112,6 +128,21 @@ class RunOutcome:
     ecu_status: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     realtime_trial: RealtimeTrial | None = None
+    ecu_log_path: Path | None = None
+    ecu_frames_logged: int = 0
+    logger_dropped: int = 0
+    fault_link: dict[str, Any] = field(default_factory=dict)
+
+
+#: The ECU side's log of a run with faults, beside ``bus.log``.
+ECU_LOG_STEM = "bus-ecu"
+#: Channel name of the ECU side in an in-process run's ``bus-ecu.log``.
+INPROCESS_ECU_CHANNEL = "vcan1"
+
+
+def ecu_log_path_for(log_path: Path) -> Path:
+    """``bus-ecu.<suffix>`` beside ``log_path``."""
+    return log_path.with_name(f"{ECU_LOG_STEM}{log_path.suffix}")
 
 
 def console_script(name: str) -> str:
@@ -132,8 +163,12 @@ def run_inprocess_logged(
     *,
     open_loop_torque_nm: float | None = None,
     progress: Progress | None = None,
+    watchdog_s: float | None = None,
 ) -> RunOutcome:
     """The fast path, with a bus log written from the exchanged frames (simulated time stamps).
+
+    With faults in the scenario, ``bus.log`` is the plant's side of the link and
+    ``bus-ecu.log`` beside it the ECU's (:func:`ecu_log_path_for`).
 
     Parameters
     ----------
@@ -145,6 +180,8 @@ def run_inprocess_logged(
     open_loop_torque_nm : float [N·m], optional
     progress : callable, optional
         Called with the tick count as the run goes.
+    watchdog_s : float > 0 [s], optional
+        With faults: the ECU's watchdog in simulated time (:class:`abs_plant.faults.FaultyLink`).
     """
     start = time.perf_counter()
     app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
@@ -154,15 +191,28 @@ def run_inprocess_logged(
         writer.write_frame(frame, t_s)
         watch.feed(frame)
 
-    with FrameLogWriter(log_path) as writer:
+    faulted = bool(scenario.faults) and ecu is not None
+    ecu_log = ecu_log_path_for(log_path) if faulted else None
+    with FrameLogWriter(log_path) as writer, contextlib.ExitStack() as stack:
+        ecu_writer = (None if ecu_log is None else stack.enter_context(
+            FrameLogWriter(ecu_log, channel=INPROCESS_ECU_CHANNEL)))
         result = run_inprocess(
             scenario, app, open_loop_torque_nm=open_loop_torque_nm, listener=listen,
             on_tick=None if progress is None else (lambda plant: progress(plant.tick)),
+            ecu_listener=None if ecu_writer is None
+            else (lambda t_s, frame, _s: ecu_writer.write_frame(frame, t_s)),
+            watchdog_s=watchdog_s,
         )
         count = writer.count
+        ecu_count = 0 if ecu_writer is None else ecu_writer.count
+    fault_link: dict[str, Any] = {}
+    if result.link is not None:
+        fault_link = {"via": "inprocess", "watchdog_s": watchdog_s,
+                      **result.summary.get("fault_link", {})}
     return RunOutcome(result.trace, dict(result.summary), log_path, count,
                       time.perf_counter() - start,
-                      ecu_status=watch.summary() if ecu is not None else {})
+                      ecu_status=watch.summary() if ecu is not None else {},
+                      ecu_log_path=ecu_log, ecu_frames_logged=ecu_count, fault_link=fault_link)
 
 
 def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
@@ -187,6 +237,7 @@ def run_over_bus(
     ecu_extra: list[str] | None = None,
     logger: str = "batched",
     force: bool = False,
+    fault_path: str = "auto",
 ) -> RunOutcome:
     """Run ``scenario`` with ``abs-ecu`` and ``abs-plant`` as processes on ``bus``.
 
@@ -212,6 +263,8 @@ def run_over_bus(
         and Logger always, or not at all (``abs-bench bench`` measures the logger's cost so).
     force : bool
         Run in real time even when the real-time trial made first says the tick cannot hold.
+    fault_path : {"auto", "kernel", "process"}
+        A scenario with faults: which gateway carries them (:class:`FaultBus`).
 
     Raises
     ------
@@ -229,17 +282,27 @@ def run_over_bus(
     if logger not in ("batched", "python-can", "none"):
         raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
     out_dir.mkdir(parents=True, exist_ok=True)
+    if scenario.faults and ecu is None:
+        raise BenchError("Expected a controller for a run with faults (an open-loop run has no "
+                         "link to the ECU to fault).")
+    faults = (FaultBus(scenario.faults, scenario.control_tick_s, out_dir, fault_path)
+              if scenario.faults else None)
+    plant_bus = bus if faults is None else faults.plant_bus
+    ecu_bus = bus if faults is None else faults.ecu_bus
     tick_ms = f"{scenario.control_tick_s * 1000.0!r}"
     ecu_argv: list[str] = []
+    ecu_program: list[str] = []
     if ecu is not None:
         program, *rest = ecu.node_command
         if "/" not in program:
             program = console_script(program)
-        ecu_argv = [program, *rest, "--tick-ms", tick_ms, *bus.node_arguments()]
+        ecu_program = [program, *rest, "--tick-ms", tick_ms]
+        ecu_argv = [*ecu_program, *ecu_bus.node_arguments()]
     check_bus_is_ours(bus.interface, bus.channel)
     trial: RealtimeTrial | None = None
     if ecu is not None and mode == "realtime":
-        trial = realtime_trial(bus.interface, bus.channel, [*ecu_argv, *(ecu_extra or [])],
+        trial = realtime_trial(bus.interface, bus.channel,
+                               [*ecu_program, *bus.node_arguments(), *(ecu_extra or [])],
                                scenario, out_dir)
         if not trial.holds and not force:
             raise RealtimeRefusedError(trial.refusal(str(bus)))
@@ -251,12 +314,15 @@ def run_over_bus(
         stale.unlink(missing_ok=True)
     plant_argv = [
         console_script("abs-plant"), "--scenario", str(scenario_path),
-        "--trace", str(trace_path), "--summary", str(summary_path), *bus.node_arguments(),
+        "--trace", str(trace_path), "--summary", str(summary_path),
+        *plant_bus.node_arguments(),
     ]
     if ecu is None:
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
         plant_argv += ["--mode", mode]
+    if faults is not None and mode == "lockstep":
+        plant_argv += FAULTED_PLANT_OPTIONS
     if ecu is not None and mode == "lockstep":
         # In lockstep simulated time waits for the bus, so wall-clock gaps between ticks mean
         # nothing; the ECU's 20 ms wheel-speed watchdog must not mistake a slow tick for a lost
@@ -264,16 +330,28 @@ def run_over_bus(
         ecu_extra = ["--watchdog-ms", "10000", *(ecu_extra or [])]
     warnings: list[str] = []
     start = time.perf_counter()
+    ecu_log_path = None if faults is None else ecu_log_path_for(log_path)
     with contextlib.ExitStack() as stack:
+        if faults is not None:
+            stack.enter_context(faults)
         log: BusLogger | None = None
+        ecu_log: BusLogger | None = None
         if logger != "none":
-            log_bus = stack.enter_context(open_bus(bus.interface, bus.channel))
+            log_bus = stack.enter_context(open_bus(plant_bus.interface, plant_bus.channel))
             log = stack.enter_context(BusLogger(
-                log_bus, log_path, channel=bus.channel,
+                log_bus, log_path, channel=plant_bus.channel,
                 wheel_speed_id=default_codec().frame_id("WheelSpeed"),
                 batched=logger == "batched"))
+            if ecu_log_path is not None:
+                ecu_log_bus = stack.enter_context(open_bus(ecu_bus.interface, ecu_bus.channel))
+                ecu_log = stack.enter_context(BusLogger(
+                    ecu_log_bus, ecu_log_path, channel=ecu_bus.channel,
+                    wheel_speed_id=default_codec().frame_id("WheelSpeed"),
+                    batched=logger == "batched"))
         with Supervisor(out_dir) as supervisor:
             watch: list[str] = []
+            if faults is not None:
+                faults.start(supervisor)
             if ecu is not None:
                 supervisor.start("abs-ecu", [*ecu_argv, *(ecu_extra or [])])
                 watch.append("abs-ecu")
@@ -289,7 +367,8 @@ def run_over_bus(
                 warnings.append(supervisor.children["abs-plant"].describe_exit())
             # Let the last replies reach the log before the ECU goes.
             deadline = time.monotonic() + _QUIET_MAX_S
-            while (log is not None and time.monotonic() - log.last_frame_s < _QUIET_S
+            while (log is not None and time.monotonic() - max(
+                    log.last_frame_s, 0.0 if ecu_log is None else ecu_log.last_frame_s) < _QUIET_S
                    and time.monotonic() < deadline):
                 time.sleep(0.02)
             if ecu is not None:
@@ -298,10 +377,19 @@ def run_over_bus(
                     warnings.append(
                         f"{supervisor.children['abs-ecu'].describe_exit()} when stopped"
                     )
+            if faults is not None:
+                faults.stop(supervisor)
+        ecu_frames = dropped = 0
+        if ecu_log is not None:
+            ecu_log.stop()
+            ecu_frames, dropped = ecu_log.count, ecu_log.dropped
+            if ecu_log.dropped:
+                warnings.append(f"the ECU side's logger lost {ecu_log.dropped} frames")
         if log is not None:
             log.stop()
             frames = log.count
             ticks = log.ticks
+            dropped += log.dropped
             if log.dropped:
                 warnings.append(f"the logger's receive buffer overflowed: {log.dropped} frames "
                                 "are missing from the bus log")
@@ -320,4 +408,7 @@ def run_over_bus(
         watcher = EcuStatusWatch(scenario.control_tick_s)
         ecu_status = watcher.feed_all(frame for _t, frame in read_log(log_path)).summary()
     return RunOutcome(read_trace_csv(trace_path), summary, log_path, frames, wall_s,
-                      ecu_status=ecu_status, warnings=warnings, realtime_trial=trial)
+                      ecu_status=ecu_status, warnings=warnings, realtime_trial=trial,
+                      ecu_log_path=ecu_log_path, ecu_frames_logged=ecu_frames,
+                      logger_dropped=dropped,
+                      fault_link={} if faults is None else faults.summary())

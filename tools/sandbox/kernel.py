@@ -45,6 +45,9 @@ HOST_PROGRAMS: dict[str, str] = {
     "patchelf": "patchelf",
     "candump": "can-utils",
     "cansend": "can-utils",
+    "cangw": "can-utils",
+    "cangen": "can-utils",
+    "tc": "iproute2",
     "taskset": "util-linux",
     "dpkg": "dpkg",
     "apt-get": "apt",
@@ -57,6 +60,15 @@ CAN_MODULES: tuple[str, ...] = (
     "net/can/can-raw.ko",
     "drivers/net/can/dev/can-dev.ko",
     "drivers/net/can/vcan.ko",
+    # The hostile bus (abs_bench.faults.link): vxcan pairs (needs can-dev), the kernel's CAN
+    # gateway (needs can), and the qdiscs and filter that make seeded per-message netem
+    # (no dependencies, modules.dep says).
+    "drivers/net/can/vxcan.ko",
+    "net/can/can-gw.ko",
+    "net/sched/sch_prio.ko",
+    "net/sched/sch_netem.ko",
+    "net/sched/cls_basic.ko",
+    "net/sched/em_canid.ko",
 )
 
 # Bumped whenever the cache layout changes, so an old cache is provisioned again.

@@ -1,0 +1,324 @@
+"""Bus faults as text: ``KIND:TARGET[:key=value]…``, parsed into :class:`FaultSpec`.
+
+A fault says what happens to which frames, when, and with which seed. It is a property of the
+link between the plant and the ECU (:mod:`abs_plant.faults` models it; over a real bus the
+kernel's CAN gateway or the bench's gateway process does it), never a mode of either node.
+The same text is accepted by ``abs-bench run --fault`` (repeatable) and in a scenario file's
+``faults`` list::
+
+    drop:WheelSpeed:rate=0.05:from=0.5           5 % of WheelSpeed frames lost from t = 0.5 s
+    corrupt:BrakeTorqueCmd:xor=00000080:crc=fixed a bit flipped, the E2E CRC made valid again
+    corrupt:WheelSpeed:bits=2:rate=0.1:seed=7    2 random bit flips in 10 % of the frames
+    delay:WheelSpeed:by=5ms:from=1:for=100ms     held back 5 ticks for 100 ms
+    duplicate:DriverBrakeDemand:rate=0.5         every other frame (on average) twice
+    replay:WheelSpeed:age=16ms:from=1            the frame sent 16 ms earlier instead
+    freeze:WheelSpeed:from=1:for=200ms           the value stuck, counter and CRC still alive
+    babble:BrakeTorqueCmd:count=4:data=spoof     4 forged commands a tick (valid E2E)
+    silence:ECU:from=1:for=50ms                  nothing the ECU sends gets through
+    down:from=1:for=20ms                         the ECU's bus segment down, then up again
+
+Keys every kind takes: ``from`` and ``to`` (simulated time [s]; ``ms`` or ``s`` may follow the
+number; the window is ``[from, to)``), or ``for`` instead of ``to`` (a duration), and
+``seed`` (an integer ≥ 0, default 0). What each kind takes besides is in :data:`KEYS`.
+A spec that cannot be used is one :class:`FaultSpecError` line naming the part that is wrong.
+
+Time is the plant's simulated time: a window and a delay are whole control ticks (a window
+edge or a delay is rounded up to the next tick), so a fault hits the same frames whatever the
+wall clock does.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from abs_dbc import Codec, default_codec
+from abs_plant.errors import ScenarioError
+
+#: Every fault kind, in the order ``--help`` and the campaign list them.
+KINDS = ("drop", "corrupt", "delay", "duplicate", "replay", "freeze", "babble", "silence",
+         "down")
+#: Keys every kind takes.
+COMMON_KEYS = ("from", "to", "for", "seed")
+#: Keys each kind takes besides :data:`COMMON_KEYS`.
+KEYS: dict[str, tuple[str, ...]] = {
+    "drop": ("rate",),
+    "corrupt": ("rate", "xor", "bits", "crc"),
+    "delay": ("rate", "by"),
+    "duplicate": ("rate",),
+    "replay": ("rate", "age", "mode"),
+    "freeze": ("hold",),
+    "babble": ("count", "data"),
+    "silence": (),
+    "down": (),
+}
+#: The choices of the keys that take words (the first is the default).
+CHOICES: dict[str, tuple[str, ...]] = {
+    "crc": ("stale", "fixed"),
+    "mode": ("replace", "insert"),
+    "hold": ("value", "frame"),
+    "data": ("random", "copy", "spoof"),
+}
+#: Kinds whose target is a node (``PLANT``/``ECU``), and the one with none (the ECU's segment).
+NODE_KINDS = frozenset({"silence"})
+UNTARGETED_KINDS = frozenset({"down"})
+#: Largest babble per tick: more would only measure Python, not the firmware.
+MAX_BABBLE_COUNT = 1000
+EXAMPLE = "drop:WheelSpeed:rate=0.05:from=0.5"
+
+
+class FaultSpecError(ScenarioError):
+    """A fault spec that cannot be used as given (one line, naming the part)."""
+
+
+@dataclass(frozen=True, slots=True)
+class FaultSpec:
+    """One fault on the plant-ECU link (see the module docstring for the text form).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    target : str or None
+        A DBC message name; a node name for ``silence``; for ``babble`` also an identifier
+        (``0x123``) outside the DBC; None for ``down``.
+    babble_id : int or None
+        ``babble`` on an identifier the DBC does not know: that identifier.
+    rate : float within (0, 1]
+        Probability that a frame in the window is hit (one draw per frame).
+    from_s : float >= 0 [s]
+    to_s : float > from_s [s], or None (to the end of the run)
+    seed : int >= 0
+    xor : bytes or None
+        ``corrupt``: mask XORed onto the frame's data, byte 0 first (as ``cangw -m XOR``).
+    bits : int >= 0
+        ``corrupt``: random bits flipped per frame (0 when ``xor`` is given).
+    crc : {"stale", "fixed"}
+        ``corrupt``: leave the E2E CRC as it was, or recompute it (a valid-CRC wrong value).
+    by_s : float > 0 [s]
+        ``delay``: how long a frame is held back.
+    age_s : float > 0 [s]
+        ``replay``: how old the replayed frame is.
+    mode : {"replace", "insert"}
+        ``replay``: the old frame instead of the new one, or after it.
+    hold : {"value", "frame"}
+        ``freeze``: the signals stuck but counter and CRC alive (a stuck sensor behind a
+        healthy sender), or the whole frame repeated (a stuck sender).
+    count : int >= 1
+        ``babble``: frames added per control tick.
+    data : {"random", "copy", "spoof"}
+        ``babble``: random bytes, a copy of the message's last frame, or a forged frame with
+        valid E2E (the next counter, random in-range values).
+    text : str
+        The spec as given.
+    """
+
+    kind: str
+    target: str | None
+    babble_id: int | None = None
+    rate: float = 1.0
+    from_s: float = 0.0
+    to_s: float | None = None
+    seed: int = 0
+    xor: bytes | None = None
+    bits: int = 0
+    crc: str = "stale"
+    by_s: float = 0.0
+    age_s: float = 0.0
+    mode: str = "replace"
+    hold: str = "value"
+    count: int = 1
+    data: str = "random"
+    text: str = ""
+
+    @property
+    def whole_run(self) -> bool:
+        """Whether the fault is on from the first frame to the last."""
+        return self.from_s == 0.0 and self.to_s is None
+
+    def __str__(self) -> str:
+        return self.text
+
+
+_TIME = re.compile(r"\A([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(ms|s)?\Z")
+_HEX_ID = re.compile(r"\A0[xX][0-9A-Fa-f]{1,3}\Z")
+
+
+def _time_s(key: str, value: str, spec: str) -> float:
+    match = _TIME.match(value)
+    if match is None:
+        raise FaultSpecError(
+            f"Expected {key}= a time such as 0.5, 0.5s or 500ms, but got {value!r} in {spec!r}")
+    number = float(match.group(1)) * (1e-3 if match.group(2) == "ms" else 1.0)
+    if not math.isfinite(number):
+        raise FaultSpecError(f"Expected {key}= a finite time, but got {value!r} in {spec!r}")
+    return number
+
+
+def _rate(value: str, spec: str) -> float:
+    try:
+        rate = float(value)
+    except ValueError:
+        rate = math.nan
+    if not 0.0 < rate <= 1.0:
+        raise FaultSpecError(
+            f"Expected rate= a probability within (0, 1], but got {value!r} in {spec!r}")
+    return rate
+
+
+def _integer(key: str, value: str, low: int, high: int, spec: str) -> int:
+    if not re.fullmatch(r"[0-9]+", value) or not low <= int(value) <= high:
+        raise FaultSpecError(
+            f"Expected {key}= an integer within [{low}, {high}], but got {value!r} in {spec!r}")
+    return int(value)
+
+
+def _xor_mask(value: str, length: int, spec: str) -> bytes:
+    if not re.fullmatch(r"(?:[0-9A-Fa-f]{2})+", value) or len(value) // 2 > length:
+        raise FaultSpecError(
+            f"Expected xor= up to {length} bytes in hex (byte 0 first, e.g. "
+            f"{'00' * (length - 1)}08), but got {value!r} in {spec!r}")
+    mask = bytes.fromhex(value)
+    if not any(mask):
+        raise FaultSpecError(f"Expected xor= a mask with a bit set, but got {value!r} in {spec!r}")
+    return mask
+
+
+def _nodes(codec: Codec) -> tuple[str, ...]:
+    return tuple(sorted({sender for name in codec.message_names
+                         for sender in codec.spec(name).senders}))
+
+
+def _target(kind: str, word: str, codec: Codec, spec: str) -> tuple[str, int | None]:
+    """(target name, babble identifier outside the DBC or None)."""
+    if kind in NODE_KINDS:
+        nodes = _nodes(codec)
+        if word.upper() not in nodes:
+            raise FaultSpecError(
+                f"Expected {kind} of a node among {', '.join(nodes)}, but got {word!r} in "
+                f"{spec!r}")
+        return word.upper(), None
+    names = codec.message_names
+    if word in names:
+        return word, None
+    if kind == "babble" and _HEX_ID.match(word):
+        frame_id = int(word, 16)
+        if frame_id > 0x7FF:
+            raise FaultSpecError(
+                f"Expected a standard identifier 0x000..0x7FF, but got {word!r} in {spec!r}")
+        known = codec.spec_by_id(frame_id)
+        return (known.name, None) if known is not None else (word.lower(), frame_id)
+    raise FaultSpecError(
+        f"Expected {kind} on a message among {', '.join(names)}"
+        + (" (or an identifier such as 0x123)" if kind == "babble" else "")
+        + f", but got {word!r} in {spec!r}")
+
+
+def parse_fault(text: str, codec: Codec | None = None) -> FaultSpec:
+    """Parse one fault spec (module docstring).
+
+    Raises
+    ------
+    FaultSpecError
+        One line naming the part of ``text`` that cannot be used.
+    """
+    c = codec or default_codec()
+    spec = text.strip()
+    if not spec:
+        raise FaultSpecError(f"Expected a fault such as {EXAMPLE}, but got an empty spec")
+    kind, *parts = spec.split(":")
+    if kind not in KINDS:
+        raise FaultSpecError(
+            f"Expected a fault kind among {', '.join(KINDS)} (e.g. {EXAMPLE}), but got "
+            f"{kind!r} in {spec!r}")
+    target: str | None = None
+    babble_id: int | None = None
+    if kind not in UNTARGETED_KINDS:
+        if not parts or "=" in parts[0] or not parts[0]:
+            what = "a node" if kind in NODE_KINDS else "a message"
+            raise FaultSpecError(
+                f"Expected {what} after {kind}: (e.g. {kind}:"
+                f"{'ECU' if kind in NODE_KINDS else 'WheelSpeed'}), but got {spec!r}")
+        target, babble_id = _target(kind, parts[0], c, spec)
+        parts = parts[1:]
+    allowed = (*KEYS[kind], *COMMON_KEYS)
+    values: dict[str, str] = {}
+    for part in parts:
+        key, sep, value = part.partition("=")
+        if not sep or not key or not value:
+            raise FaultSpecError(f"Expected key=value, but got {part!r} in {spec!r}")
+        if key not in allowed:
+            raise FaultSpecError(
+                f"Expected keys among {', '.join(allowed)} for {kind}, but got {key!r} in "
+                f"{spec!r}")
+        if key in values:
+            raise FaultSpecError(f"Expected {key}= once, but got it twice in {spec!r}")
+        choices = CHOICES.get(key)
+        if choices is not None and value not in choices:
+            raise FaultSpecError(
+                f"Expected {key}= one of {', '.join(choices)}, but got {value!r} in {spec!r}")
+        values[key] = value
+    if "to" in values and "for" in values:
+        raise FaultSpecError(f"Expected either to= or for=, not both, in {spec!r}")
+    from_s = _time_s("from", values["from"], spec) if "from" in values else 0.0
+    to_s: float | None = None
+    if "to" in values:
+        to_s = _time_s("to", values["to"], spec)
+    elif "for" in values:
+        duration = _time_s("for", values["for"], spec)
+        if duration <= 0:
+            raise FaultSpecError(f"Expected for= a duration > 0, but got {values['for']!r} in "
+                                 f"{spec!r}")
+        to_s = from_s + duration
+    if to_s is not None and to_s <= from_s:
+        raise FaultSpecError(f"Expected to= after from= ({from_s:g} s), but got {to_s:g} s in "
+                             f"{spec!r}")
+    length = c.spec(target).length if target in c.message_names and target else 8
+    fields: dict[str, object] = {
+        "kind": kind, "target": target, "babble_id": babble_id, "from_s": from_s,
+        "to_s": to_s, "text": spec,
+        "seed": _integer("seed", values["seed"], 0, 2**64 - 1, spec) if "seed" in values else 0,
+    }
+    if "rate" in values:
+        fields["rate"] = _rate(values["rate"], spec)
+    for key in ("crc", "mode", "hold", "data"):
+        if key in values:
+            fields[key] = values[key]
+    if kind == "corrupt":
+        if "xor" in values and "bits" in values:
+            raise FaultSpecError(f"Expected either xor= or bits=, not both, in {spec!r}")
+        if "xor" in values:
+            fields["xor"] = _xor_mask(values["xor"], length, spec)
+        else:
+            fields["bits"] = (_integer("bits", values["bits"], 1, 8 * length, spec)
+                              if "bits" in values else 1)
+    if kind == "delay":
+        if "by" not in values:
+            raise FaultSpecError(f"Expected by= (how long, e.g. by=5ms) for delay in {spec!r}")
+        fields["by_s"] = _time_s("by", values["by"], spec)
+        if fields["by_s"] == 0.0:
+            raise FaultSpecError(f"Expected by= > 0, but got {values['by']!r} in {spec!r}")
+    if kind == "replay":
+        if "age" not in values:
+            raise FaultSpecError(f"Expected age= (how old, e.g. age=16ms) for replay in "
+                                 f"{spec!r}")
+        fields["age_s"] = _time_s("age", values["age"], spec)
+        if fields["age_s"] == 0.0:
+            raise FaultSpecError(f"Expected age= > 0, but got {values['age']!r} in {spec!r}")
+    if kind == "babble" and "count" in values:
+        fields["count"] = _integer("count", values["count"], 1, MAX_BABBLE_COUNT, spec)
+    e2e_target = target in c.message_names and c.spec(str(target)).is_e2e_protected
+    if fields.get("crc") == "fixed" and not e2e_target:
+        raise FaultSpecError(f"Expected crc=fixed only on an E2E-protected message, but "
+                             f"{target} has no E2E CRC, in {spec!r}")
+    if fields.get("data") == "spoof" and not e2e_target:
+        raise FaultSpecError(f"Expected data=spoof only on an E2E-protected message, but "
+                             f"{target} is not, in {spec!r}")
+    return FaultSpec(**fields)  # type: ignore[arg-type]
+
+
+def parse_faults(texts: list[str] | tuple[str, ...], codec: Codec | None = None
+                 ) -> tuple[FaultSpec, ...]:
+    """Parse several specs (each as :func:`parse_fault`), in order."""
+    return tuple(parse_fault(text, codec) for text in texts)

@@ -1,0 +1,139 @@
+"""``abs-bench faults``: the fault campaign — every fault kind on every control message.
+
+Runs each fault kind (drop, corrupt with a stale and with a valid CRC, delay, duplicate,
+replay, freeze, babble; silence of each node; the ECU's segment down) on WheelSpeed,
+DriverBrakeDemand and BrakeTorqueCmd at two levels, on each surface, against a fault-free
+run (:mod:`abs_bench.faults.campaign`), and writes ``faults.md`` (the table), ``faults.json``
+(every run) and ``faults.png`` into ``--out``.
+
+In-process by default (a few minutes; the ECU's watchdog runs in simulated time). ``--bus``
+runs every case over a bus instead, lockstep, each node on an interface of its own with the
+faults in the kernel's CAN gateway or the bench's gateway process; ``--bus auto`` re-runs the
+command inside ``abs-bench sandbox`` where there is no vcan0. ``--quick`` runs the bursts only.
+
+Exit status: 0 the campaign ran and held (no crash, no command above the demand the ECU was
+given, no frame lost from a log); 1 it did not hold (the report says where); 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from abs_bench import sandbox
+from abs_bench.errors import BenchError
+from abs_bench.faults.campaign import (
+    CONTROL_MESSAGES,
+    DEFAULT_WATCHDOG_S,
+    campaign_cases,
+    run_campaign,
+)
+from abs_bench.faults.link import PATHS as FAULT_PATHS
+from abs_bench.faults.report import write_report
+from abs_bench.runs.buses import choose_bus
+from abs_bench.runs.controllers import CORES, DEFAULT_CONTROLLER, DEFAULT_CORE, controller_names
+from abs_plant.road import SurfaceProfile
+
+DEFAULT_SURFACES = "dry_asphalt,snow"
+
+
+def _say(line: str) -> None:
+    print(f"abs-bench faults: {line}", file=sys.stderr, flush=True)
+
+
+def _surfaces(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise BenchError(f"Expected --surfaces as names such as {DEFAULT_SURFACES}, but got "
+                         f"{text!r}.")
+    for name in names:
+        SurfaceProfile.uniform(name)  # an unknown surface is one line naming the known ones
+    return names
+
+
+def _do_faults(args: argparse.Namespace) -> int:
+    if args.controller not in controller_names() or args.controller == "none":
+        raise BenchError(f"Expected --controller among "
+                         f"{', '.join(n for n in controller_names() if n != 'none')}, but got "
+                         f"{args.controller!r}.")
+    surfaces = _surfaces(args.surfaces)
+    messages = tuple(m.strip() for m in args.messages.split(",") if m.strip())
+    unknown = [m for m in messages if m not in CONTROL_MESSAGES]
+    if unknown or not messages:
+        raise BenchError(f"Expected --messages among {', '.join(CONTROL_MESSAGES)}, but got "
+                         f"{args.messages!r}.")
+    if args.watchdog_ms is not None and not args.watchdog_ms > 0:
+        raise BenchError(f"Expected --watchdog-ms > 0, but got {args.watchdog_ms:g}.")
+    if not args.end_time > 0:
+        raise BenchError(f"Expected --end-time > 0, but got {args.end_time:g}.")
+    cases = campaign_cases(messages, quick=args.quick)
+    bus = None
+    if args.bus != "inprocess":
+        choice = choose_bus(args.bus, _say)
+        if choice.kind == "sandbox":
+            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
+                    "socketcan:vcan0"]
+            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+        bus = choice.bus
+    out = Path(args.out)
+
+    def progress(done: int, total: int, label: str) -> None:
+        if not args.quiet:
+            print(f"\r[{done}/{total}] {label[:90]:<90}", end="", file=sys.stderr, flush=True)
+
+    watchdog_s = None if args.no_watchdog else (
+        DEFAULT_WATCHDOG_S if args.watchdog_ms is None else args.watchdog_ms / 1e3)
+    campaign = run_campaign(surfaces, cases=cases, controller=args.controller, core=args.core,
+                            bus=bus, out_dir=out, watchdog_s=watchdog_s,
+                            end_time_s=args.end_time, fault_path=args.fault_path,
+                            progress=progress)
+    if not args.quiet:
+        print(file=sys.stderr)
+    paths = write_report(campaign, out)
+    detected = sum(r.detected == "FAULT" for r in campaign.results)
+    counted = sum(r.detected == "counted" for r in campaign.results)
+    print(f"{len(campaign.results)} faulted runs on {', '.join(surfaces)} "
+          f"({campaign.settings['bus']}, {campaign.wall_s:.0f} s): ECU FAULT in {detected}, "
+          f"counted only in {counted}, not noticed in "
+          f"{len(campaign.results) - detected - counted}; crashes {campaign.crashes}, "
+          f"commands above the demand {campaign.torque_violations}, frames lost from the logs "
+          f"{campaign.frames_lost}")
+    print(f"report {paths['report']}, figure {paths['figure']}, every run in {paths['results']}")
+    held = campaign.crashes == 0 and campaign.torque_violations == 0 and (
+        campaign.frames_lost == 0)
+    if not held:
+        _say("the campaign did not hold: see the crash, cmd/demand and lost columns")
+    return 0 if held else 1
+
+
+def add_subparser(subparsers: Any) -> None:
+    """Register ``faults`` on the ``abs-bench`` parser."""
+    parser = subparsers.add_parser(
+        "faults", description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
+        help="the fault campaign: every fault kind on every control message, with a report")
+    parser.add_argument("--bus", default="inprocess", metavar="BUS",
+                        help="inprocess (default), auto, or <interface>:<channel> (lockstep "
+                             "runs with the faults in a gateway)")
+    parser.add_argument("--surfaces", default=DEFAULT_SURFACES, metavar="LIST",
+                        help=f"comma-separated surfaces (default {DEFAULT_SURFACES})")
+    parser.add_argument("--messages", default=",".join(CONTROL_MESSAGES), metavar="LIST",
+                        help="the messages to fault (default: all three control messages)")
+    parser.add_argument("--quick", action="store_true", help="the burst cases only")
+    parser.add_argument("--controller", default=DEFAULT_CONTROLLER, metavar="NAME")
+    parser.add_argument("--core", choices=CORES, default=DEFAULT_CORE)
+    parser.add_argument("--end-time", type=float, default=5.0, metavar="S",
+                        help="each run's end time [s] (default 5)")
+    parser.add_argument("--watchdog-ms", type=float, metavar="MS",
+                        help="in-process: the ECU's watchdog in simulated time (default 20)")
+    parser.add_argument("--no-watchdog", action="store_true",
+                        help="in-process: no watchdog, as in a lockstep bus run")
+    parser.add_argument("--fault-path", choices=FAULT_PATHS, default="auto",
+                        help="over a bus: which gateway carries the faults (default auto)")
+    parser.add_argument("--out", default="faults-out", metavar="DIR",
+                        help="output directory (default faults-out)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--sandbox-timeout", type=float, default=7200.0, metavar="S",
+                        help="with --bus auto in the sandbox: stop it after S seconds")
+    parser.set_defaults(func=_do_faults)

@@ -1,0 +1,495 @@
+"""The fault campaign: every fault kind on every control message, what the ECU made of it.
+
+A campaign runs one braking stop per (fault, level, surface) and one fault-free stop per
+surface, and measures each faulted run against the fault-free one:
+
+* **detected**: ``FAULT`` when the ECU qualified a fault after the first bad frame, ``counted``
+  when it (or the plant, for the command stream the ECU never reads) counted bad frames
+  without a fault, ``no`` when nothing on either side noticed; the **fault code** the ECU gave;
+* **time to FAULT**: from the first frame a fault hit to the first tick the ECU was in FAULT
+  (in-process the ECU's state each tick; over a bus its AbsStatus frames, every 10 ms);
+* **the torque meanwhile**: the largest command the ECU sent from the first bad frame on, as a
+  share of the demand it had been given — the driver's, or a larger one a fault forged on the
+  bus (a valid-CRC pedal frame). It is asserted ≤ 1: the firmware never commands more than it
+  was asked. What the *plant applied* above the driver's demand is reported beside it: a
+  forged command (valid E2E) is not the firmware's doing, and E2E cannot stop it;
+* the **stopping distance** against the fault-free run on the same surface (the distance at
+  the end time where the car did not stop);
+* **crashes** (an exception in-process, a node exiting badly over a bus: must be 0) and frames
+  **lost from the logs** (every frame each side sent or received must be in its log, read back:
+  must be 0).
+
+The runs are seeded: the campaign gives the same table every time. In-process (the default,
+about a second per run) the ECU's watchdog runs in simulated time (:class:`FaultyLink`); over
+a bus the runs are lockstep, whose ECU has no watchdog (a silence is then seen only when the
+stream resumes), and every lost command costs the plant's reply timeout of wall time.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from abs_bench.logs.buslog import FrameLogWriter, read_log
+from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.controllers import make_ecu_app
+from abs_bench.runs.inprocess import run_inprocess
+from abs_dbc import Frame, RxStatus, default_codec
+from abs_ecu.codes import AbsState, FaultCode
+from abs_plant.driver import PedalProfile
+from abs_plant.fault_spec import parse_fault
+from abs_plant.faults import ECU, PLANT
+from abs_plant.road import SurfaceProfile
+from abs_plant.scenario import Scenario
+
+#: The messages the control loop depends on.
+CONTROL_MESSAGES = ("WheelSpeed", "DriverBrakeDemand", "BrakeTorqueCmd")
+#: Faults start here [s]: ABS is active (the slip has risen) on every surface by then.
+FAULT_START_S = 0.5
+#: The driver's demand [N·m]: below T_max, so a command above it could be seen at all.
+CAMPAIGN_PEDAL_NM = 3000.0
+#: The ECU node's watchdog [s], run in simulated time in-process (``abs-ecu``'s default).
+DEFAULT_WATCHDOG_S = 0.02
+#: A command may exceed its bound by this much (the DBC's 0.1 N·m step, decoded) [N·m].
+_TORQUE_TOLERANCE_NM = 1e-6
+
+#: A bit whose flip moves the message's main value a lot (byte 0 first, as ``xor=``):
+#: ω ± 2.048 rad/s, the pedal ± 409.6 N·m, the command ± 409.6 N·m.
+SIGNIFICANT_BIT = {"WheelSpeed": "0000000800", "DriverBrakeDemand": "00000040",
+                   "BrakeTorqueCmd": "00000040"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One faulted configuration of the campaign (run on each surface)."""
+
+    kind: str
+    target: str
+    level: str
+    spec: str
+
+
+def campaign_cases(messages: Sequence[str] = CONTROL_MESSAGES, *,
+                   quick: bool = False) -> list[Case]:
+    """Every fault kind on every message at two levels: a low rate from 0.5 s to the end of
+    the run, and a burst (every frame for a short window). ``quick`` keeps the burst only."""
+    codec = default_codec()
+    t0 = f"from={FAULT_START_S:g}"
+    cases: list[Case] = []
+    for message in messages:
+        cycle_ms = codec.spec(message).cycle_time_ms or 1
+        alias_ms = 16 * cycle_ms  # a replay this old carries the counter the receiver expects
+        per_message = [
+            ("drop", "5 %", f"drop:{message}:rate=0.05:{t0}:seed=1"),
+            ("drop", "burst 50 ms", f"drop:{message}:{t0}:for=50ms"),
+            ("corrupt, stale CRC", "5 %", f"corrupt:{message}:bits=1:rate=0.05:{t0}:seed=2"),
+            ("corrupt, stale CRC", "burst 50 ms", f"corrupt:{message}:bits=1:{t0}:for=50ms"),
+            ("corrupt, valid CRC", "5 %",
+             f"corrupt:{message}:bits=1:crc=fixed:rate=0.05:{t0}:seed=3"),
+            ("corrupt, valid CRC", "burst 100 ms",
+             f"corrupt:{message}:xor={SIGNIFICANT_BIT[message]}:crc=fixed:{t0}:for=100ms"),
+            ("delay", "10 % by 2 ms", f"delay:{message}:by=2ms:rate=0.1:{t0}:seed=4"),
+            ("delay", "burst 50 ms by 5 ms", f"delay:{message}:by=5ms:{t0}:for=50ms"),
+            ("duplicate", "5 %", f"duplicate:{message}:rate=0.05:{t0}:seed=5"),
+            ("duplicate", "burst 50 ms", f"duplicate:{message}:{t0}:for=50ms"),
+            ("replay", f"5 %, {3 * cycle_ms} ms old",
+             f"replay:{message}:age={3 * cycle_ms}ms:rate=0.05:{t0}:seed=6"),
+            ("replay", f"burst 100 ms, {alias_ms} ms old",
+             f"replay:{message}:age={alias_ms}ms:{t0}:for=100ms"),
+            ("freeze", "100 ms", f"freeze:{message}:{t0}:for=100ms"),
+            ("freeze", "1 s", f"freeze:{message}:{t0}:for=1s"),
+            ("babble", "1 random frame a tick", f"babble:{message}:count=1:{t0}:seed=7"),
+            ("babble", "burst 100 ms, 2 forged a tick",
+             f"babble:{message}:count=2:data=spoof:{t0}:for=100ms:seed=8"),
+        ]
+        cases += [Case(kind, message, level, spec) for kind, level, spec in per_message
+                  if not quick or "burst" in level or level in ("100 ms",)]
+    for node in (PLANT, ECU):
+        for window_ms in ((100,) if quick else (10, 100)):
+            cases.append(Case("silence", node, f"{window_ms} ms",
+                              f"silence:{node}:{t0}:for={window_ms}ms"))
+    for window_ms in ((100,) if quick else (10, 100)):
+        cases.append(Case("down", "ECU segment", f"{window_ms} ms", f"down:{t0}:for={window_ms}ms"))
+    for case in cases:
+        parse_fault(case.spec)  # every spec of the table is one the bench accepts
+    return cases
+
+
+def campaign_scenario(surface: str, end_time_s: float = 5.0) -> Scenario:
+    """The campaign's stop: 30 m/s, the driver at :data:`CAMPAIGN_PEDAL_NM` from t = 0."""
+    return Scenario(end_time_s=end_time_s, pedal=PedalProfile.constant(CAMPAIGN_PEDAL_NM),
+                    road=SurfaceProfile.uniform(surface))
+
+
+# -- one run's events and what they show -------------------------------------------------------
+
+#: One frame on one side of the link: ("plant" | "ecu", frame), in bus order.
+Event = tuple[str, Frame]
+
+
+@dataclass
+class RunFacts:
+    """What the analysis of one run found (see the module docstring)."""
+
+    first_hit_tick: int | None = None
+    fault_tick: int | None = None
+    fault_code: str | None = None
+    ecu_errors: int = 0
+    plant_bad_commands: int = 0
+    max_cmd_share: float = 0.0
+    max_cmd_nm: float = 0.0
+    bound_at_max_nm: float = 0.0
+    torque_violations: int = 0
+    applied_over_driver_nm: float = 0.0
+    distance_m: float = float("nan")
+    hits: int = 0
+
+
+def analyse(events: Iterable[Event], trace: Any, summary: dict[str, Any], tick_s: float,
+            first_hit_tick: int | None,
+            states: Sequence[tuple[int, int, int]] | None = None) -> RunFacts:
+    """The facts of one run from its frames, trace and summary.
+
+    Parameters
+    ----------
+    events : iterable of Event
+        Both sides of the link in bus order (the plant's side: what it sent and received).
+    trace : structured array of TRACE_DTYPE
+    summary : dict
+        The plant's summary (its command counts).
+    tick_s : float > 0 [s]
+    first_hit_tick : int or None
+    states : sequence of (tick, AbsState, FaultCode), optional
+        The ECU's state after each tick (in-process); else read from its AbsStatus frames.
+    """
+    codec = default_codec()
+    ws = codec.message("WheelSpeed")
+    pedal = codec.message("DriverBrakeDemand")
+    cmd = codec.message("BrakeTorqueCmd")
+    status = codec.message("AbsStatus", scaling=False)
+    facts = RunFacts(first_hit_tick=first_hit_tick)
+    ticks_by_counter: dict[int, int] = {}
+    tick = -1
+    ecu_tick = 0
+    driver_nm = 0.0
+    delivered_max_nm = 0.0
+    from_status: list[tuple[int, int, int]] = []
+    start = first_hit_tick if first_hit_tick is not None else 1 << 62
+    for side, frame in events:
+        frame_id, data = frame
+        if side == "plant" and frame_id == ws.frame_id:
+            tick += 1
+            counter = data[1] & 0xF
+            ticks_by_counter[counter] = tick
+        elif side == "plant" and frame_id == pedal.frame_id:
+            rx, _c, values = pedal.decode(data)
+            if rx is RxStatus.OK and values is not None:
+                driver_nm = float(values.PedalTorqueDemand)
+        elif side == "ecu" and frame_id == pedal.frame_id:
+            rx, _c, values = pedal.decode(data)
+            if rx is RxStatus.OK and values is not None:
+                delivered_max_nm = max(delivered_max_nm, float(values.PedalTorqueDemand))
+        elif side == "ecu" and frame_id == cmd.frame_id:
+            rx, cmd_counter, values = cmd.decode(data)
+            if cmd_counter is not None:
+                ecu_tick = ticks_by_counter.get(cmd_counter, ecu_tick)
+            if rx is not RxStatus.OK or values is None:
+                facts.torque_violations += 1  # the ECU itself never sends a bad frame
+                continue
+            torque = float(values.TorqueRequest)
+            bound = max(driver_nm, delivered_max_nm)
+            if torque > bound + _TORQUE_TOLERANCE_NM:
+                facts.torque_violations += 1
+            if ecu_tick >= start and bound > 0 and torque / bound >= facts.max_cmd_share:
+                facts.max_cmd_share = torque / bound
+                facts.max_cmd_nm, facts.bound_at_max_nm = torque, bound
+        elif side == "ecu" and frame_id == status.frame_id and states is None:
+            rx, _c, values = status.decode(data)
+            if rx is RxStatus.OK and values is not None:
+                from_status.append((ecu_tick, values.AbsState, values.FaultCode))
+                facts.ecu_errors = values.ErrorCountTotal
+    for row_tick, state, code in (states if states is not None else from_status):
+        if row_tick >= start and state == AbsState.FAULT:
+            facts.fault_tick, facts.fault_code = row_tick, FaultCode(code).name
+            break
+    rows = trace[trace["tick"] >= start] if first_hit_tick is not None else trace[:0]
+    if len(rows):
+        over = rows["torque_cmd_nm"] - rows["pedal_demand_nm"]
+        facts.applied_over_driver_nm = max(0.0, float(np.max(over)))
+    facts.distance_m = float(trace["distance_m"][-1])
+    facts.plant_bad_commands = sum(int(summary.get(key) or 0) for key in (
+        "invalid_commands", "late_commands", "missed_commands"))
+    return facts
+
+
+# -- running -----------------------------------------------------------------------------------
+
+
+@dataclass
+class CaseResult:
+    """One row of the campaign's table."""
+
+    case: Case
+    surface: str
+    facts: RunFacts | None
+    reference_distance_m: float
+    crash: str | None = None
+    log_lost: int = 0
+    wall_s: float = 0.0
+    tick_ms: float = 1.0
+
+    @property
+    def detected(self) -> str:
+        f = self.facts
+        if f is None:
+            return "crash"
+        if f.fault_tick is not None:
+            return "FAULT"
+        if f.ecu_errors or f.plant_bad_commands:
+            return "counted"
+        return "no"
+
+    @property
+    def time_to_fault_ms(self) -> float | None:
+        f = self.facts
+        if f is None or f.fault_tick is None or f.first_hit_tick is None:
+            return None
+        return (f.fault_tick - f.first_hit_tick) * self.tick_ms
+
+    def to_mapping(self) -> dict[str, Any]:
+        f = self.facts
+        return {
+            "kind": self.case.kind, "target": self.case.target, "level": self.case.level,
+            "fault": self.case.spec, "surface": self.surface, "detected": self.detected,
+            "fault_code": None if f is None else f.fault_code,
+            "time_to_fault_ms": self.time_to_fault_ms,
+            "first_hit_s": None if f is None or f.first_hit_tick is None
+            else f.first_hit_tick * self.tick_ms / 1000.0,
+            "frames_hit": None if f is None else f.hits,
+            "ecu_errors_counted": None if f is None else f.ecu_errors,
+            "plant_bad_commands": None if f is None else f.plant_bad_commands,
+            "max_command_share_of_demand": None if f is None else f.max_cmd_share,
+            "max_command_nm": None if f is None else f.max_cmd_nm,
+            "demand_at_max_nm": None if f is None else f.bound_at_max_nm,
+            "torque_violations": None if f is None else f.torque_violations,
+            "applied_over_driver_nm": None if f is None else f.applied_over_driver_nm,
+            "distance_m": None if f is None else f.distance_m,
+            "reference_distance_m": self.reference_distance_m,
+            "delta_distance_m": None if f is None else f.distance_m - self.reference_distance_m,
+            "crash": self.crash, "frames_lost_from_logs": self.log_lost, "wall_s": self.wall_s,
+        }
+
+
+class _StateProbe:
+    """The ECU application, with its state noted after every tick (in-process only)."""
+
+    def __init__(self, app: Any, tick_of: Callable[[], int]) -> None:
+        self.app = app
+        self._tick_of = tick_of
+        self._ws_id = default_codec().frame_id("WheelSpeed")
+        self.states: list[tuple[int, int, int]] = []
+
+    def on_frame(self, frame: Frame) -> list[Frame]:
+        replies: list[Frame] = self.app.on_frame(frame)
+        if frame.arbitration_id == self._ws_id:
+            out = self.app.core.outputs
+            self.states.append((self._tick_of(), int(out.state), int(out.fault_code)))
+        return replies
+
+    def on_watchdog(self) -> list[Frame]:
+        replies: list[Frame] = self.app.on_watchdog()
+        out = self.app.core.outputs
+        self.states.append((self._tick_of(), int(out.state), int(out.fault_code)))
+        return replies
+
+
+def _logs_lost(events: list[Event], directory: Path) -> int:
+    """Write both sides' logs as the bench does, read them back: frames missing or changed."""
+    lost = 0
+    for side in ("plant", "ecu"):
+        frames = [frame for s, frame in events if s == side]
+        path = directory / f"{side}.log"
+        with FrameLogWriter(path) as writer:
+            for index, frame in enumerate(frames):
+                writer.write_frame(frame, index * 1e-6)
+        back = [frame for _t, frame in read_log(path)]
+        lost += len(frames) - len(back) + sum(a != b for a, b in zip(frames, back, strict=False))
+    return lost
+
+
+def run_case_inprocess(case: Case | None, surface: str, *, controller: str, core: str,
+                       watchdog_s: float | None, end_time_s: float,
+                       log_dir: Path) -> tuple[RunFacts, Any, int]:
+    """One campaign run in this process: (facts, trace, frames lost from its logs)."""
+    scenario = campaign_scenario(surface, end_time_s)
+    if case is not None:
+        scenario = scenario.replace(faults=(parse_fault(case.spec),))
+    app = make_ecu_app(controller, scenario.control_tick_s, core)
+    events: list[Event] = []
+    model_tick = [0]
+    probe = _StateProbe(app, lambda: model_tick[0])
+
+    def plant_side(_t: float, frame: Frame, _sender: str) -> None:
+        events.append(("plant", frame))
+
+    def ecu_side(_t: float, frame: Frame, _sender: str) -> None:
+        events.append(("ecu", frame))
+
+    result = run_inprocess(scenario, probe, listener=plant_side,
+                           ecu_listener=ecu_side if case is not None else None,
+                           watchdog_s=watchdog_s,
+                           on_tick=lambda plant: model_tick.__setitem__(0, plant.tick))
+    if case is None:
+        # Fault-free: the ECU sees what the plant sends, and the plant what the ECU sends.
+        events = [e for s, f in events for e in ((s, f), ("ecu", f))]
+    first_hit = None
+    hits = 0
+    if result.link is not None:
+        first_hit = result.link.model.first_hit_tick
+        hits = sum(c.hit for c in result.link.model.counts())
+    facts = analyse(events, result.trace, result.summary, scenario.control_tick_s, first_hit,
+                    probe.states)
+    facts.hits = hits
+    facts.ecu_errors = app.core.outputs.counters.total
+    return facts, result.trace, _logs_lost(events, log_dir)
+
+
+def run_case_bus(case: Case | None, surface: str, *, controller: str, core: str,
+                 bus: BusSpec, end_time_s: float, out_dir: Path,
+                 fault_path: str) -> tuple[RunFacts, Any, int]:
+    """One campaign run over a bus (lockstep, nodes as processes, faults in a gateway)."""
+    from abs_bench.runs.controllers import ecu_spec
+    from abs_bench.runs.orchestrate import run_over_bus
+
+    scenario = campaign_scenario(surface, end_time_s)
+    if case is not None:
+        scenario = scenario.replace(faults=(parse_fault(case.spec),))
+    spec = ecu_spec(controller, core)
+    assert spec is not None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    outcome = run_over_bus(scenario, spec, bus, out_dir, out_dir / "bus.log",
+                           fault_path=fault_path)
+    plant = [(t, "plant", f) for t, f in read_log(out_dir / "bus.log")]
+    if outcome.ecu_log_path is not None:
+        ecu = [(t, "ecu", f) for t, f in read_log(outcome.ecu_log_path)]
+    else:
+        ecu = [(t, "ecu", f) for t, _s, f in plant]
+    merged = sorted(plant + ecu, key=lambda item: (item[0], item[1] != "plant"))
+    events = [(side, frame) for _t, side, frame in merged]
+    faults = outcome.fault_link.get("faults") or []
+    first = [f["first_hit_s"] for f in faults if f.get("first_hit_s") is not None]
+    tick_s = scenario.control_tick_s
+    first_hit = None if not first else round(min(first) / tick_s)
+    facts = analyse(events, outcome.trace, outcome.summary, tick_s, first_hit)
+    facts.hits = sum(int(f.get("hit") or 0) for f in faults)
+    lost = outcome.logger_dropped
+    gateway = outcome.fault_link.get("gateway") or {}
+    if gateway:
+        # What the gateway took in and gave out must all be in the two logs.
+        plant_frames = len(plant)
+        ecu_frames = len(ecu)
+        lost += max(0, gateway["sent"][PLANT] + gateway["delivered"][PLANT] - plant_frames)
+        lost += max(0, gateway["sent"][ECU] + gateway["delivered"][ECU] - ecu_frames)
+    return facts, outcome.trace, lost
+
+
+@dataclass
+class Campaign:
+    """Every result of one campaign, and how it was run."""
+
+    results: list[CaseResult] = field(default_factory=list)
+    references: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @property
+    def crashes(self) -> int:
+        return sum(r.crash is not None for r in self.results)
+
+    @property
+    def torque_violations(self) -> int:
+        return sum(r.facts.torque_violations for r in self.results if r.facts is not None)
+
+    @property
+    def frames_lost(self) -> int:
+        return sum(r.log_lost for r in self.results)
+
+
+def run_campaign(
+    surfaces: Sequence[str], *, cases: Sequence[Case], controller: str = "flc-vzlc",
+    core: str = "python", bus: BusSpec | None = None, out_dir: Path | None = None,
+    watchdog_s: float | None = DEFAULT_WATCHDOG_S, end_time_s: float = 5.0,
+    fault_path: str = "auto", progress: Callable[[int, int, str], None] | None = None,
+) -> Campaign:
+    """Run ``cases`` on every surface, each against that surface's fault-free run.
+
+    Parameters
+    ----------
+    surfaces : sequence of str
+    cases : sequence of Case
+    controller, core : str
+        The firmware (``abs-bench run``'s choices).
+    bus : BusSpec or None
+        None: in-process; else lockstep over this bus (faults in a gateway).
+    out_dir : Path or None
+        Bus runs leave their files in ``<out_dir>/runs/…``.
+    watchdog_s : float or None [s]
+        In-process: the ECU's watchdog in simulated time.
+    end_time_s : float > 0 [s]
+    fault_path : str
+        Over a bus: which gateway (:class:`~abs_bench.faults.link.FaultBus`).
+    progress : callable (done, total, label), optional
+    """
+    start = time.perf_counter()
+    campaign = Campaign(settings={
+        "surfaces": list(surfaces), "controller": controller, "core": core,
+        "bus": "inprocess" if bus is None else str(bus), "pedal_nm": CAMPAIGN_PEDAL_NM,
+        "fault_start_s": FAULT_START_S, "end_time_s": end_time_s,
+        "watchdog_ms": None if bus is not None or watchdog_s is None else watchdog_s * 1e3,
+        "mode": "inprocess" if bus is None else "lockstep"})
+    total = len(surfaces) * (len(cases) + 1)
+    done = 0
+    tick_ms = campaign_scenario(surfaces[0]).control_tick_s * 1e3 if surfaces else 1.0
+    with tempfile.TemporaryDirectory(prefix="abs-faults-") as scratch:
+        for surface in surfaces:
+            for case in [None, *cases]:
+                label = f"{surface}: {'fault-free' if case is None else case.spec}"
+                if progress is not None:
+                    progress(done, total, label)
+                run_start = time.perf_counter()
+                facts: RunFacts | None = None
+                crash: str | None = None
+                lost = 0
+                try:
+                    if bus is None:
+                        facts, _trace, lost = run_case_inprocess(
+                            case, surface, controller=controller, core=core,
+                            watchdog_s=watchdog_s, end_time_s=end_time_s,
+                            log_dir=Path(scratch))
+                    else:
+                        name = "fault-free" if case is None else f"case{cases.index(case):03d}"
+                        facts, _trace, lost = run_case_bus(
+                            case, surface, controller=controller, core=core, bus=bus,
+                            end_time_s=end_time_s, fault_path=fault_path,
+                            out_dir=(out_dir or Path(scratch)) / "runs" / surface / name)
+                except Exception as err:
+                    crash = f"{type(err).__name__}: {err}"
+                done += 1
+                if case is None:
+                    if facts is None:
+                        raise RuntimeError(f"the fault-free run on {surface} failed: {crash}")
+                    campaign.references[surface] = facts.distance_m
+                    continue
+                campaign.results.append(CaseResult(
+                    case, surface, facts, campaign.references[surface], crash, lost,
+                    time.perf_counter() - run_start, tick_ms))
+    if progress is not None:
+        progress(done, total, "done")
+    campaign.wall_s = time.perf_counter() - start
+    return campaign
