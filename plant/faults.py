@@ -19,7 +19,9 @@ frames are dated by what they carry, not by when they arrive: a BrakeTorqueCmd b
 latest tick whose WheelSpeed had its counter, and the ECU's other frames to the tick of its last
 BrakeTorqueCmd (it sends them after that command). So the two directions can interleave in any
 order at a gateway process without changing what the model does. Held frames (``delay``) and
-babble go out at the start of their tick, before that tick's first frame.
+babble go out at the start of their tick, before that tick's first frame. Before the plant's
+first frame the run has not begun and nothing is faulted (the ECU's start-up frames reach a
+plant that waits for them).
 
 Each fault has its own :class:`~abs_plant.netem_random.NetemRandom`, drawn once per frame it
 looks at (inside its window), so a fault with a rate decides exactly as a netem qdisc with the
@@ -113,8 +115,9 @@ class _Fault:
         """What becomes of one frame inside the window."""
         return [frame]
 
-    def at_tick_start(self, tick: int) -> list[Frame]:
-        """Frames this fault sends at the start of ``tick`` (toward the frames' receiver)."""
+    def at_tick_start(self, tick: int, ws_counter: int) -> list[Frame]:
+        """Frames this fault sends at the start of ``tick`` (toward the frames' receiver);
+        ``ws_counter`` is the counter this tick's WheelSpeed carries."""
         return []
 
     def hits(self) -> bool:
@@ -178,7 +181,7 @@ class _Delay(_Fault):
         self.held.append((tick + self.by_ticks, frame))
         return []
 
-    def at_tick_start(self, tick: int) -> list[Frame]:
+    def at_tick_start(self, tick: int, ws_counter: int) -> list[Frame]:
         released = []
         while self.held and self.held[0][0] <= tick:
             released.append(self.held.popleft()[1])
@@ -245,20 +248,28 @@ class _Babble(_Fault):
     def apply(self, frame: Frame, tick: int) -> list[Frame]:
         return [frame]
 
-    def _spoof(self) -> Frame:
+    def _spoof(self, ws_counter: int) -> Frame:
+        """A forged frame with valid E2E and the counter its receiver accepts next: an ECU
+        message answers this tick's WheelSpeed (its counter); a plant message counts on from
+        the plant's last one. Both come from the plant's own frames, so the counter does not
+        depend on when the ECU's frames reach the link."""
         message = self.raw.spec
-        last_counter = None if self.last is None else e2e.counter_of(self.last.data)
+        if self.sender == ECU:
+            counter = ws_counter
+        else:
+            last = None if self.last is None else e2e.counter_of(self.last.data)
+            counter = 0 if last is None else e2e.next_counter(last)
         values: dict[str, int] = {}
         for name in self.raw.signal_names:
             signal = message.signals[name]
             if name == message.counter_signal:
-                values[name] = 0 if last_counter is None else e2e.next_counter(last_counter)
+                values[name] = counter
             else:
                 span = signal.raw_maximum - signal.raw_minimum + 1
                 values[name] = signal.raw_minimum + self.rng.below(min(span, 1 << 32))
         return Frame(self.raw.frame_id, self.raw.pack(**values))
 
-    def at_tick_start(self, tick: int) -> list[Frame]:
+    def at_tick_start(self, tick: int, ws_counter: int) -> list[Frame]:
         if not self.in_window(tick):
             return []
         assert self.frame_id is not None
@@ -269,7 +280,7 @@ class _Babble(_Fault):
                     break
                 frames.append(self.last)
             elif self.spec.data == "spoof":
-                frames.append(self._spoof())
+                frames.append(self._spoof(ws_counter))
             else:
                 payload = bytes(self.rng.below(256) for _ in range(self.length))
                 frames.append(Frame(self.frame_id, payload))
@@ -334,6 +345,7 @@ class FaultModel:
         self._receiver_of_id = {c.frame_id(name): ECU if PLANT in c.spec(name).senders else PLANT
                                 for name in c.message_names}
         self._ws_seen = 0
+        self._last_ws_counter = e2e.COUNTER_MASK  # the plant's first WheelSpeed counts 0
         self._started = -1
         self.tick = -1
         self.sent = {PLANT: 0, ECU: 0}
@@ -382,6 +394,7 @@ class FaultModel:
             counter = e2e.counter_of(frame.data)
             if counter is not None:
                 self._tick_of_ws_counter[counter] = self._ws_seen - 1
+                self._last_ws_counter = counter
             return self._ws_seen - 1
         if frame_id in self._before_ws:
             return self._ws_seen
@@ -390,12 +403,14 @@ class FaultModel:
     def _receiver(self, sender: str) -> str:
         return ECU if sender == PLANT else PLANT
 
-    def _start_ticks(self, tick: int) -> list[Delivery]:
+    def _start_ticks(self, tick: int, next_ws_counter: int) -> list[Delivery]:
+        """Begin every tick up to ``tick``, whose WheelSpeed carries ``next_ws_counter``."""
         out: list[Delivery] = []
         while self._started < tick:
             self._started += 1
+            ws_counter = (next_ws_counter - (tick - self._started)) & e2e.COUNTER_MASK
             for fault in self._faults:
-                for frame in fault.at_tick_start(self._started):
+                for frame in fault.at_tick_start(self._started, ws_counter):
                     if fault.spec.kind == "babble" and frame.arbitration_id not in (
                             self._receiver_of_id):
                         out += [(ECU, frame), (PLANT, frame)]
@@ -415,10 +430,14 @@ class FaultModel:
         """
         self.sent[sender] += 1
         frame_id = frame.arbitration_id
+        if sender != PLANT and self.tick < 0:
+            self.delivered[PLANT] += 1
+            return [(PLANT, frame)]
+        next_ws_counter = e2e.next_counter(self._last_ws_counter)
         tick = self._tick_of(sender, frame)
         if sender == PLANT:
             self.tick = tick
-        out = self._start_ticks(tick) if sender == PLANT else []
+        out = self._start_ticks(tick, next_ws_counter) if sender == PLANT else []
         frames = [frame]
         for fault in self._faults:
             if not fault.matches(sender, frame_id):

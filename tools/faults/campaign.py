@@ -60,8 +60,9 @@ DEFAULT_WATCHDOG_S = 0.02
 _TORQUE_TOLERANCE_NM = 1e-6
 
 #: A bit whose flip moves the message's main value a lot (byte 0 first, as ``xor=``):
-#: ω ± 2.048 rad/s, the pedal ± 409.6 N·m, the command ± 409.6 N·m.
-SIGNIFICANT_BIT = {"WheelSpeed": "0000000800", "DriverBrakeDemand": "00000040",
+#: ω by 2.048 rad/s; the driver's 3000 N·m up by 204.8 N·m (bit 11 of 0.1 N·m); the command
+#: by 1638.4 N·m (bit 14), up from the ~1600 N·m ABS holds on dry asphalt.
+SIGNIFICANT_BIT = {"WheelSpeed": "0000000800", "DriverBrakeDemand": "00000008",
                    "BrakeTorqueCmd": "00000040"}
 
 
@@ -221,7 +222,8 @@ def analyse(events: Iterable[Event], trace: Any, summary: dict[str, Any], tick_s
     rows = trace[trace["tick"] >= start] if first_hit_tick is not None else trace[:0]
     if len(rows):
         over = rows["torque_cmd_nm"] - rows["pedal_demand_nm"]
-        facts.applied_over_driver_nm = max(0.0, float(np.max(over)))
+        # The row after the last tick has no command (NaN).
+        facts.applied_over_driver_nm = max(0.0, float(np.nanmax(over)))
     facts.distance_m = float(trace["distance_m"][-1])
     facts.plant_bad_commands = sum(int(summary.get(key) or 0) for key in (
         "invalid_commands", "late_commands", "missed_commands"))

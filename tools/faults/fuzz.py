@@ -182,14 +182,18 @@ def _timed(call: Callable[[Frame], Any], frame: Frame, counts: FuzzCounts) -> An
 
 
 def fuzz_ecu_chunk(frames: Sequence[Frame], core: str, counts: FuzzCounts,
-                   controller: str = "flc-vzlc") -> None:
-    """One chunk into a fresh ECU application, every check of the module docstring."""
+                   controller: str = "flc-vzlc",
+                   make_app: Callable[[], Any] | None = None) -> None:
+    """One chunk into a fresh ECU application, every check of the module docstring.
+
+    ``make_app`` builds the application instead of ``core``'s (a test's broken one).
+    """
     codec = default_codec()
     ws, pedal, cmd = (codec.message(n) for n in ("WheelSpeed", "DriverBrakeDemand",
                                                  "BrakeTorqueCmd"))
     torque_max = cmd.spec.signals["TorqueRequest"].maximum
     target = f"ecu-{core}"
-    app = make_ecu_app(controller, 0.001, core)
+    app = make_ecu_app(controller, 0.001, core) if make_app is None else make_app()
     expected = {"wheel_speed_crc": 0, "wheel_speed_length": 0, "wheel_speed_implausible": 0,
                 "pedal_errors": 0}
     ignored = bad = 0

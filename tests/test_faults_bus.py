@@ -1,0 +1,217 @@
+"""The hostile bus is real: the kernel's CAN gateway and netem, and the bench's gateway process,
+do to the frames what the fault model says, so a faulted lockstep run over the bus is the
+in-process run bit for bit; a real-time run with a second sender is reported; fuzzing on the
+bus leaves the nodes alive, answering and counting.
+
+These run inside the sandbox (root, a CAN kernel, the modules the sandbox loads). What is
+asserted is behaviour and accounting, never speed.
+"""
+
+from __future__ import annotations
+
+import json
+import select
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from abs_bench.faults.fuzz_bus import fuzz_on_bus
+from abs_bench.faults.kernel import install_netem, kernel_plan
+from abs_bench.faults.link import FaultBus
+from abs_bench.logs.buslog import read_log
+from abs_dbc import Frame, default_codec
+from abs_dbc.rawcan import pack_frame
+from abs_plant.fault_spec import parse_faults
+from abs_plant.faults import PLANT, FaultModel
+from abs_plant.netem_random import NetemRandom, probability_u32
+
+CODEC = default_codec()
+WS = CODEC.message("WheelSpeed")
+BENCH = [sys.executable, "-m", "abs_bench.cli"]
+pytestmark = pytest.mark.bus
+
+
+def _raw(interface: str) -> socket.socket:
+    sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    sock.bind((interface,))
+    return sock
+
+
+def _receive_all(sock: socket.socket, quiet_s: float = 0.3) -> list[Frame]:
+    frames = []
+    while select.select([sock], [], [], quiet_s)[0]:
+        raw = sock.recv(16)
+        frames.append(Frame(int.from_bytes(raw[:4], "little"), raw[8:8 + raw[4]]))
+    return frames
+
+
+@pytest.fixture
+def vxcan_pair() -> Iterator[tuple[str, str]]:
+    """A fresh vxcan pair, up; removed afterwards."""
+    names = (f"fxt{time.monotonic_ns() % 10000}a", f"fxt{time.monotonic_ns() % 10000}b")
+    subprocess.run(["ip", "link", "add", names[0], "type", "vxcan", "peer", "name", names[1]],
+                   check=True)
+    for name in names:
+        subprocess.run(["ip", "link", "set", name, "up"], check=True)
+    try:
+        yield names
+    finally:
+        subprocess.run(["ip", "link", "del", names[0]], check=False)
+
+
+@pytest.mark.parametrize(("loss", "duplicate", "seed"), [(0.1, 0.0, 42), (0.0, 0.2, 7)])
+def test_seeded_netem_decides_every_frame_as_the_model_does(
+        vxcan_pair: tuple[str, str], loss: float, duplicate: float, seed: int) -> None:
+    a, b = vxcan_pair
+    plan = kernel_plan(parse_faults([f"{'drop' if loss else 'duplicate'}:WheelSpeed:"
+                                     f"rate={loss or duplicate}:seed={seed}"]))
+    assert not isinstance(plan, str)
+    (band,) = plan.netem["ECU"]
+    install_netem(a, [band])
+    tx, rx = _raw(a), _raw(b)
+    frames = [WS.frame(WheelSpeed_Counter=k % 16, WheelAngularSpeed=k * 0.5, VehicleSpeed=30.0)
+              for k in range(1000)]
+    received: list[Frame] = []
+    for frame in frames:
+        tx.send(pack_frame(frame))
+        received += _receive_all(rx, 0.002)
+    received += _receive_all(rx)
+    model = FaultModel(parse_faults([f"{'drop' if loss else 'duplicate'}:WheelSpeed:"
+                                     f"rate={loss or duplicate}:seed={seed}"]), 0.001)
+    expected = [f for frame in frames for _n, f in model.on_frame(PLANT, frame)]
+    assert received == expected
+    assert len(received) != len(frames)  # the fault did something
+    # The model is netem's own generator: the same decisions from the seed alone.
+    rng = NetemRandom(seed)
+    threshold = probability_u32(loss or duplicate)
+    decisions = [rng.event(threshold) for _ in frames]
+    assert len(received) == len(frames) + (-1 if loss else 1) * sum(decisions)
+
+
+def test_the_kernel_gateway_recomputes_the_e2e_crc_as_the_model_does(tmp_path: Path) -> None:
+    specs = parse_faults(["corrupt:WheelSpeed:xor=0000000800:crc=fixed",
+                          "duplicate:DriverBrakeDemand"])
+    with FaultBus(specs, 0.001, tmp_path) as bus:
+        assert bus.via == "kernel"
+        names = bus.summary()["interfaces"]
+        tx, rx = _raw(names["p"]), _raw(names["e"])
+        model = FaultModel(specs, 0.001)
+        pedal = CODEC.message("DriverBrakeDemand")
+        expected: list[Frame] = []
+        for k in range(64):
+            frames = [WS.frame(WheelSpeed_Counter=k % 16, WheelAngularSpeed=90.0 - k * 0.01,
+                               VehicleSpeed=30.0 - k * 0.003)]
+            if k % 8 == 0:
+                frames.insert(0, pedal.frame(DriverBrakeDemand_Counter=k // 8, PedalApplied=1,
+                                             PedalTorqueDemand=3000.0))
+            for frame in frames:
+                tx.send(pack_frame(frame))
+                expected += [f for _n, f in model.on_frame(PLANT, frame)]
+            time.sleep(0.001)
+        assert _receive_all(rx) == expected
+
+
+def _run(tmp_path: Path, name: str, bus: str, *faults: str, path: str = "auto"
+         ) -> tuple[bytes, dict]:
+    out = tmp_path / name
+    argv = [*BENCH, "run", "--bus", bus, "--end-time", "1", "--no-plots", "--quiet",
+            "--out", str(out), "--fault-path", path]
+    for fault in faults:
+        argv += ["--fault", fault]
+    done = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=900)
+    assert done.returncode == 0, done.stderr
+    return (out / "trace.csv").read_bytes(), json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize(("faults", "via"), [
+    (("corrupt:WheelSpeed:xor=0000000800:crc=fixed", "drop:BrakeTorqueCmd:rate=0.02:seed=3"),
+     "kernel"),
+    (("drop:WheelSpeed:rate=0.05:from=0.4:for=0.2s:seed=5",
+      "replay:DriverBrakeDemand:age=30ms:from=0.6:for=100ms",
+      "babble:BrakeTorqueCmd:count=1:data=spoof:from=0.7:for=20ms:seed=1",
+      "down:from=0.8:for=15ms"), "process"),
+])
+def test_a_faulted_lockstep_run_over_the_bus_is_the_in_process_run(
+        tmp_path: Path, faults: tuple[str, ...], via: str) -> None:
+    inprocess, in_summary = _run(tmp_path, "inprocess", "inprocess", *faults)
+    over_bus, bus_summary = _run(tmp_path, "bus", "socketcan:vcan0", *faults)
+    assert bus_summary["fault_link"]["via"] == via
+    assert over_bus == inprocess
+    for key in ("missed_commands", "late_commands", "invalid_commands", "foreign_commands"):
+        assert bus_summary[key] == in_summary[key], key
+    if via == "process":
+        # The gateway process ran the very model: the same hits, the same first hit.
+        assert bus_summary["faults"] == in_summary["faults"]
+        gateway = bus_summary["fault_link"]["gateway"]
+        assert gateway["link_changes"] == [{"tick": 800, "state": "down"},
+                                           {"tick": 815, "state": "up"}]
+        # Both logs hold every frame the gateway took in and gave out.
+        plant_log = list(read_log(tmp_path / "bus" / "bus.log"))
+        ecu_log = list(read_log(tmp_path / "bus" / "bus-ecu.log"))
+        assert len(plant_log) == gateway["sent"]["PLANT"] + gateway["delivered"]["PLANT"]
+        assert len(ecu_log) == gateway["sent"]["ECU"] + gateway["delivered"]["ECU"]
+        assert bus_summary["frames_lost_by_loggers"] == 0
+
+
+def test_the_same_faults_through_the_kernel_and_the_process_give_one_run(
+        tmp_path: Path) -> None:
+    faults = ("corrupt:BrakeTorqueCmd:xor=00000040:crc=fixed", "duplicate:WheelSpeed:rate=0.05")
+    kernel, kernel_summary = _run(tmp_path, "kernel", "socketcan:vcan0", *faults, path="kernel")
+    process, process_summary = _run(tmp_path, "process", "socketcan:vcan0", *faults,
+                                    path="process")
+    assert kernel_summary["fault_link"]["via"] == "kernel"
+    assert process_summary["fault_link"]["via"] == "process"
+    assert kernel == process
+
+
+def test_a_realtime_run_with_a_second_sender_says_so(tmp_path: Path) -> None:
+    """The hostile tester's attack: valid E2E commands from another sender, in real time."""
+    out = tmp_path / "rt"
+    run = subprocess.Popen(
+        [*BENCH, "run", "--bus", "socketcan:vcan0", "--mode", "realtime", "--force",
+         "--end-time", "3", "--no-plots", "--quiet", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = CODEC.message("BrakeTorqueCmd")
+    ws_id = CODEC.frame_id("WheelSpeed")
+    sock = _raw("vcan0")
+    injected = 0
+    last_batch = 0.0
+    # A batch every half second while a plant ticks: some land in the real-time trial the run
+    # starts with, the others in the run itself.
+    while run.poll() is None:
+        if not select.select([sock], [], [], 0.5)[0]:
+            continue
+        raw = sock.recv(16)
+        if int.from_bytes(raw[:4], "little") != ws_id or time.monotonic() - last_batch < 0.5:
+            continue
+        last_batch = time.monotonic()
+        # One command for every counter value, as the tester sent with cansend.
+        for counter in range(16):
+            sock.send(pack_frame(cmd.frame(BrakeTorqueCmd_Counter=counter, AbsActive=0,
+                                           TorqueRequest=123.4)))
+            injected += 1
+    _stdout, stderr = run.communicate(timeout=600)
+    assert injected > 16
+    summary = json.loads((out / "summary.json").read_text())
+    contract = summary["contract"]
+    assert contract["mode"] == "realtime" and contract["met"] is False
+    assert summary["foreign_commands"] == contract["foreign_commands"] > 0
+    assert "foreign commands" in stderr and "another sender" in stderr
+    # --force: the run exits 0, but it says its figures do not stand.
+    assert run.returncode == 0 and "do not stand" in stderr
+
+
+def test_fuzzing_on_the_bus_leaves_the_nodes_alive_answering_and_counting(
+        tmp_path: Path) -> None:
+    result = fuzz_on_bus(3000, tmp_path)
+    assert result.failures == []
+    assert result.wheel_speed_frames > 0 and result.commands == result.wheel_speed_frames
+    assert result.plant_command_frames > 0
+    assert result.plant_counted == result.plant_command_frames
+    assert result.total_sent >= 3000

@@ -1,0 +1,186 @@
+"""Faulted runs in-process: reproducible, logged on both sides, judged; the campaign; foreign
+commands counted in every mode."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from abs_bench.faults.campaign import Case, campaign_cases, run_campaign
+from abs_bench.faults.report import FIGURE_NAME, REPORT_NAME, write_report
+from abs_bench.logs.buslog import read_log
+from abs_bench.runs.controllers import make_ecu_app
+from abs_bench.runs.inprocess import run_inprocess
+from abs_dbc import default_codec
+from abs_plant.app import PlantApp
+from abs_plant.fault_spec import parse_faults
+from abs_plant.run_contract import describe_broken, realtime_contract
+from abs_plant.scenario import Scenario
+
+CODEC = default_codec()
+CMD = CODEC.message("BrakeTorqueCmd")
+BENCH = [sys.executable, "-m", "abs_bench.cli"]
+
+
+def faulted_run(specs: list[str], end_time_s: float = 1.0) -> tuple[np.ndarray, dict]:
+    scenario = Scenario(end_time_s=end_time_s, faults=parse_faults(specs))
+    result = run_inprocess(scenario, make_ecu_app("flc-vzlc", 0.001))
+    return result.trace, result.summary
+
+
+def test_a_seeded_fault_run_is_reproducible_and_its_seed_matters() -> None:
+    spec = "corrupt:WheelSpeed:bits=1:rate=0.2:from=0.3:seed={}"
+    first, summary = faulted_run([spec.format(1)])
+    again, _ = faulted_run([spec.format(1)])
+    other, _ = faulted_run([spec.format(2)])
+    assert first.tobytes() == again.tobytes()
+    assert first.tobytes() != other.tobytes()
+    assert summary["faults"][0]["hit"] > 0 and summary["faults"][0]["first_hit_s"] >= 0.3
+
+
+def test_a_burst_of_stale_crcs_faults_the_ecu_within_its_debounce() -> None:
+    tick_s = 0.001
+    scenario = Scenario(end_time_s=1.0, faults=parse_faults(
+        ["corrupt:WheelSpeed:bits=1:from=0.5:for=50ms"]))
+    app = make_ecu_app("flc-vzlc", tick_s)
+    states = []
+
+    def note(_plant: PlantApp) -> None:
+        states.append(app.core.outputs.state.name)
+
+    run_inprocess(scenario, app, on_tick=note)
+    first_fault = states.index("FAULT")
+    assert 500 <= first_fault <= 502  # the 3rd bad frame qualifies (supervision's table)
+    assert app.core.outputs.counters.wheel_speed_crc == 50
+
+
+def test_faults_on_the_command_stream_are_counted_by_the_plant() -> None:
+    _, summary = faulted_run(["duplicate:BrakeTorqueCmd:from=0.2:for=100ms"])
+    assert summary["foreign_commands"] == 100 == summary["late_commands"]
+    _, summary = faulted_run(["corrupt:BrakeTorqueCmd:bits=1:from=0.2:for=100ms"])
+    assert summary["invalid_commands"] + summary["late_commands"] >= 100
+    _, summary = faulted_run(["drop:BrakeTorqueCmd:from=0.2:for=10ms"])
+    assert summary["missed_commands"] == 10
+
+
+def test_a_second_sender_is_foreign_in_any_mode_and_breaks_a_realtime_contract() -> None:
+    app = PlantApp(Scenario())
+    for _tick in range(20):
+        counter = app.wheel_speed_counter
+        app.tick_frames()
+        forged = CMD.frame(BrakeTorqueCmd_Counter=counter, AbsActive=0, TorqueRequest=123.4)
+        app.on_frame(forged)              # the attacker's, first: applied
+        app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=counter, AbsActive=1,
+                               TorqueRequest=1000.0))  # the ECU's: a second answer
+        for other in range(16):           # one for every counter value, as the tester did
+            if other != counter:
+                app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=other, AbsActive=0,
+                                       TorqueRequest=4000.0))
+        assert app.command_for_tick() == pytest.approx(123.4)
+        app.advance()
+    stats = app.stats
+    assert stats.received == 20 and stats.foreign == 20 * 16 and stats.late == 20 * 16
+    contract = realtime_contract(ticks=20, deadline_misses=0, foreign_commands=stats.foreign)
+    assert contract["met"] is False
+    assert "320 foreign commands" in describe_broken(contract)
+    assert realtime_contract(ticks=20, deadline_misses=0)["met"] is True
+
+
+def test_a_late_answer_of_a_slow_ecu_is_late_but_not_foreign() -> None:
+    app = PlantApp(Scenario())
+    previous = None
+    for _tick in range(10):
+        counter = app.wheel_speed_counter
+        app.tick_frames()
+        if previous is not None:  # the answer to the previous tick, one tick late
+            app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=previous, AbsActive=1,
+                                   TorqueRequest=500.0))
+        previous = counter
+        app.advance()
+    assert app.stats.late == 9 and app.stats.foreign == 0 and app.stats.missed == 10
+
+
+def test_run_with_faults_logs_both_sides_of_the_link_and_says_what_happened(
+        tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    done = subprocess.run(
+        [*BENCH, "run", "--bus", "inprocess", "--end-time", "1", "--no-plots", "--quiet",
+         "--fault", "drop:WheelSpeed:rate=0.1:from=0.5:seed=3", "--fault",
+         "babble:0x7A5:count=2:from=0.8", "--out", str(out)],
+        capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "FAULTED" in done.stdout and "as the faults injected made it" in done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    link = summary["fault_link"]
+    assert link["via"] == "inprocess" and [f["fault"] for f in summary["faults"]] == [
+        "drop:WheelSpeed:rate=0.1:from=0.5:seed=3", "babble:0x7A5:count=2:from=0.8"]
+    plant_side = list(read_log(out / "bus.log"))
+    ecu_side = list(read_log(out / "bus-ecu.log"))
+    # Every frame each node sent, and every one the link delivered, is in its side's log.
+    assert len(plant_side) == link["sent"]["PLANT"] + link["delivered"]["PLANT"]
+    assert len(ecu_side) == link["sent"]["ECU"] + link["delivered"]["ECU"]
+    ws_id = CODEC.frame_id("WheelSpeed")
+    dropped = summary["faults"][0]["hit"]
+    assert (sum(f.arbitration_id == ws_id for _t, f in plant_side)
+            - sum(f.arbitration_id == ws_id for _t, f in ecu_side)) == dropped > 0
+    # Babble on an identifier outside the DBC reaches both sides.
+    babbled = summary["faults"][1]["hit"]
+    assert babbled == 2 * 200  # two a tick from 0.8 s to the end at 1.0 s
+    for side in (plant_side, ecu_side):
+        assert sum(f.arbitration_id == 0x7A5 for _t, f in side) == babbled
+
+
+def test_an_open_loop_run_has_no_link_to_fault(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [*BENCH, "run", "--bus", "inprocess", "--controller", "none", "--torque-nm", "100",
+         "--fault", "drop:WheelSpeed", "--out", str(tmp_path / "x")],
+        capture_output=True, text=True, check=False)
+    assert done.returncode == 2 and "open-loop run has no link" in done.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_campaign_covers_every_kind_and_holds_on_a_sample(tmp_path: Path) -> None:
+    cases = campaign_cases()
+    kinds = {case.kind.split(",")[0] for case in cases}
+    assert kinds == {"drop", "corrupt", "delay", "duplicate", "replay", "freeze", "babble",
+                     "silence", "down"}
+    assert {case.target for case in cases} >= {"WheelSpeed", "DriverBrakeDemand",
+                                                "BrakeTorqueCmd"}
+    sample = [
+        Case("corrupt, stale CRC", "WheelSpeed", "burst",
+             "corrupt:WheelSpeed:bits=1:from=0.5:for=50ms"),
+        Case("corrupt, valid CRC", "DriverBrakeDemand", "burst",
+             "corrupt:DriverBrakeDemand:xor=00000040:crc=fixed:from=0.5:for=100ms"),
+        Case("babble", "BrakeTorqueCmd", "burst",
+             "babble:BrakeTorqueCmd:count=2:data=spoof:from=0.5:for=100ms"),
+        Case("silence", "PLANT", "100 ms", "silence:PLANT:from=0.5:for=100ms"),
+    ]
+    campaign = run_campaign(["dry_asphalt"], cases=sample, end_time_s=1.5)
+    assert campaign.crashes == 0 and campaign.torque_violations == 0
+    assert campaign.frames_lost == 0
+    by_spec = {r.case.spec: r for r in campaign.results}
+    crc = by_spec[sample[0].spec]
+    assert crc.detected == "FAULT" and crc.facts is not None
+    assert crc.facts.fault_code == "WHEEL_SPEED_CRC" and crc.time_to_fault_ms == 2.0
+    # A forged pedal frame (valid CRC) raises the demand the ECU may follow: the bound moves.
+    forged = by_spec[sample[1].spec].facts
+    assert forged is not None and forged.max_cmd_share <= 1.0
+    # Forged commands with valid E2E reach the plant; only the counts show them.
+    spoofed = by_spec[sample[2].spec]
+    assert spoofed.detected == "counted" and spoofed.facts is not None
+    assert spoofed.facts.plant_bad_commands > 0
+    silence = by_spec[sample[3].spec]
+    assert silence.facts is not None and silence.facts.fault_code == "WHEEL_SPEED_TIMEOUT"
+    # The watchdog, in simulated time: 20 ms after the last frame that came, 19 after the first
+    # one that did not.
+    assert silence.time_to_fault_ms == 19.0
+    paths = write_report(campaign, tmp_path)
+    report = (tmp_path / REPORT_NAME).read_text()
+    assert report.count("\n| ") == len(sample) + 1  # header and one row per case
+    assert "FAULT WHEEL_SPEED_CRC +2 ms" in report
+    assert (tmp_path / FIGURE_NAME).stat().st_size > 0 and paths["results"].is_file()
