@@ -9,7 +9,10 @@
   (the plant: :class:`~abs_plant.errors.BusLostError`, which ends the run with what was recorded).
 
 Both carry the very same bytes, which is why a lockstep run over a bus reproduces the
-in-process run bit for bit.
+in-process run bit for bit. Faults on the link are not a transport of their own: the direct
+transport hands its frames to :class:`abs_plant.faults.FaultyLink`, an :class:`EcuLike` that
+puts the fault model in front of the ECU; over a bus the gateway between two interfaces does
+the same (``abs_bench.faults``).
 """
 
 from __future__ import annotations

@@ -130,8 +130,12 @@ def write_figure(campaign: Campaign, path: Path) -> None:
                 continue
             delta = result.facts.distance_m - result.reference_distance_m
             y = row + (index - (len(surfaces) - 1) / 2) * bar
-            ax.barh(y, delta, height=bar * 0.9, color=_COLOURS[result.detected],
+            colour = _COLOURS[result.detected]
+            ax.barh(y, delta, height=bar * 0.9, color=colour,
                     hatch="" if index == 0 else "//", edgecolor="white")
+            # A marker at the bar's end: a fault that cost nothing still shows what saw it.
+            ax.plot([delta], [y], marker="o" if index == 0 else "s", markersize=3.5,
+                    color=colour)
     ax.set_yticks(range(len(groups)), labels, fontsize=7)
     ax.invert_yaxis()
     ax.axvline(0.0, color="grey", linewidth=0.8)

@@ -327,7 +327,13 @@ def run_over_bus(
         # In lockstep simulated time waits for the bus, so wall-clock gaps between ticks mean
         # nothing; the ECU's 20 ms wheel-speed watchdog must not mistake a slow tick for a lost
         # stream (a realtime run keeps it: there a late frame *is* a fault).
-        ecu_extra = ["--watchdog-ms", "10000", *(ecu_extra or [])]
+        # With faults, a silence of many ticks costs each the plant's reply timeout of wall
+        # time: neither the watchdog nor the partner timeout may take it for a lost plant (the
+        # supervisor stops the ECU with the run).
+        watchdog_ms = "10000" if faults is None else "3600000"
+        ecu_extra = ["--watchdog-ms", watchdog_ms, *(ecu_extra or [])]
+    if faults is not None:
+        ecu_extra = [*(ecu_extra or []), "--partner-timeout-s", "0"]
     warnings: list[str] = []
     start = time.perf_counter()
     ecu_log_path = None if faults is None else ecu_log_path_for(log_path)
