@@ -23,6 +23,13 @@ babble go out at the start of their tick, before that tick's first frame. Before
 first frame the run has not begun and nothing is faulted (the ECU's start-up frames reach a
 plant that waits for them).
 
+With SecOC on (``--secoc on``), WheelSpeed and BrakeTorqueCmd travel inside their secured
+frames (``WheelSpeedSecured``, ``BrakeTorqueCmdSecured``, which carry the plain PDU unchanged in
+their first bytes): a fault on the plain message hits the secured frame that carries it, the
+ticks are dated from the secured frames alike, and ``crc=fixed`` recomputes the E2E CRC of the
+carried PDU only — the MAC it cannot forge, so such a frame is rejected by the receiver's
+SecOC layer. A babbled ``spoof`` is a plain frame, which a SecOC receiver rejects unheard.
+
 Each fault has its own :class:`~abs_plant.netem_random.NetemRandom`, drawn once per frame it
 looks at (inside its window), so a fault with a rate decides exactly as a netem qdisc with the
 same seed would, and faults do not disturb each other's patterns. Faults apply in the order
@@ -38,6 +45,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from abs_dbc import Codec, Frame, default_codec, e2e
+from abs_dbc.secoc import secured_pdu_spec
 from abs_plant.fault_spec import FaultSpec
 from abs_plant.netem_random import NetemRandom, probability_u32
 
@@ -45,9 +53,21 @@ PLANT = "PLANT"
 ECU = "ECU"
 #: Messages the plant sends before the WheelSpeed frame of the same tick.
 SENT_BEFORE_WHEEL_SPEED = ("DriverBrakeDemand",)
+#: The DBC's secured messages (SecOC), each carrying a plain message in its first bytes.
+SECURED_MESSAGES = ("WheelSpeedSecured", "BrakeTorqueCmdSecured")
 
 #: (receiving node, frame).
 Delivery = tuple[str, Frame]
+
+
+def carrier_ids(codec: Codec) -> dict[int, int]:
+    """The identifier of the secured frame that carries each plain message's identifier."""
+    carriers: dict[int, int] = {}
+    for name in SECURED_MESSAGES:
+        if name in codec.message_names:
+            secured = secured_pdu_spec(codec, name)
+            carriers[secured.authentic_id] = secured.frame_id
+    return carriers
 
 
 def ticks_of(time_s: float, tick_s: float) -> int:
@@ -91,14 +111,23 @@ class _Fault:
         self.counts = FaultCounts()
         self.codec = codec
         self.frame_id: int | None = None
+        #: The identifiers this fault hits: the message's, and its SecOC carrier's.
+        self.frame_ids: frozenset[int] = frozenset()
         self.sender: str | None = None
         self.data_ids: bytes | None = None
+        #: The E2E-protected PDU's length [bytes] (the first bytes of a secured carrier).
+        self.pdu_length = 8
         if spec.babble_id is not None:
             self.frame_id = spec.babble_id
+            self.frame_ids = frozenset({spec.babble_id})
         elif spec.target in codec.message_names:
             message = codec.spec(str(spec.target))
             self.frame_id = message.frame_id
+            carrier = carrier_ids(codec).get(message.frame_id)
+            self.frame_ids = frozenset({message.frame_id} if carrier is None
+                                       else {message.frame_id, carrier})
             self.sender = message.senders[0] if message.senders else None
+            self.pdu_length = message.length
             if message.e2e_data_ids is not None:
                 self.data_ids = e2e.data_id_list(message.e2e_data_ids)
 
@@ -106,7 +135,7 @@ class _Fault:
         return tick >= self.from_tick and (self.to_tick is None or tick < self.to_tick)
 
     def matches(self, sender: str, frame_id: int) -> bool:
-        return frame_id == self.frame_id and sender == self.sender
+        return frame_id in self.frame_ids and sender == self.sender
 
     def observe(self, frame: Frame, tick: int) -> None:
         """Every matching frame, in the window or not, before any fault has touched it."""
@@ -126,8 +155,11 @@ class _Fault:
         return self.rng.event(self.probability)
 
     def fix_crc(self, data: bytearray) -> None:
+        """A valid E2E CRC again, over the message's PDU (a secured frame's MAC stays)."""
         if self.data_ids is not None and len(data) >= 2:
-            e2e.protect(data, self.data_ids)
+            pdu = data[: self.pdu_length]
+            e2e.protect(pdu, self.data_ids)
+            data[: len(pdu)] = pdu
 
 
 class _Drop(_Fault):
@@ -240,7 +272,7 @@ class _Babble(_Fault):
             self.raw = codec.message(spec.target, scaling=False)
 
     def matches(self, sender: str, frame_id: int) -> bool:
-        return frame_id == self.frame_id
+        return frame_id in self.frame_ids
 
     def observe(self, frame: Frame, tick: int) -> None:
         self.last = frame
@@ -337,8 +369,10 @@ class FaultModel:
         self.specs = tuple(specs)
         self.tick_s = tick_s
         self._faults = [_KINDS[spec.kind](spec, tick_s, c) for spec in self.specs]
-        self._ws_id = c.frame_id("WheelSpeed")
-        self._cmd_id = c.frame_id("BrakeTorqueCmd")
+        carriers = carrier_ids(c)
+        ws_id, cmd_id = c.frame_id("WheelSpeed"), c.frame_id("BrakeTorqueCmd")
+        self._ws_ids = frozenset({ws_id, carriers.get(ws_id, ws_id)})
+        self._cmd_ids = frozenset({cmd_id, carriers.get(cmd_id, cmd_id)})
         self._tick_of_ws_counter: dict[int, int] = {}
         self._ecu_tick = 0
         self._before_ws = c.frame_ids(SENT_BEFORE_WHEEL_SPEED)
@@ -384,12 +418,12 @@ class FaultModel:
     def _tick_of(self, sender: str, frame: Frame) -> int:
         frame_id = frame.arbitration_id
         if sender != PLANT:
-            if frame_id == self._cmd_id:
+            if frame_id in self._cmd_ids:
                 counter = e2e.counter_of(frame.data)
                 if counter is not None:
                     self._ecu_tick = self._tick_of_ws_counter.get(counter, self._ecu_tick)
             return self._ecu_tick
-        if frame_id == self._ws_id:
+        if frame_id in self._ws_ids:
             self._ws_seen += 1
             counter = e2e.counter_of(frame.data)
             if counter is not None:
@@ -433,6 +467,11 @@ class FaultModel:
         if sender != PLANT and self.tick < 0:
             self.delivered[PLANT] += 1
             return [(PLANT, frame)]
+        if (sender == PLANT and self._ws_seen == 0 and frame_id not in self._ws_ids
+                and frame_id not in self._before_ws):
+            # Before the plant's first tick (its SecOC synchronisation answer): not begun.
+            self.delivered[ECU] += 1
+            return [(ECU, frame)]
         next_ws_counter = e2e.next_counter(self._last_ws_counter)
         tick = self._tick_of(sender, frame)
         if sender == PLANT:
@@ -496,14 +535,16 @@ class FaultyLink:
     watchdog_expiries: int = 0
     _last_ws_tick: int | None = field(default=None, init=False)
     _watchdog_ticks: int = field(default=0, init=False)
-    _ws_id: int = field(default=0, init=False)
+    _ws_ids: frozenset[int] = field(default=frozenset(), init=False)
 
     def __post_init__(self) -> None:
         if self.ecu_listener is not None and self.clock is None:
             raise ValueError("Expected a clock for the ECU-side listener's time stamps")
         if self.watchdog_s is not None:
             self._watchdog_ticks = max(1, ticks_of(self.watchdog_s, self.model.tick_s))
-        self._ws_id = default_codec().frame_id("WheelSpeed")
+        codec = default_codec()
+        ws_id = codec.frame_id("WheelSpeed")
+        self._ws_ids = frozenset({ws_id, carrier_ids(codec).get(ws_id, ws_id)})
 
     def _now(self) -> float:
         return self.clock() if self.clock is not None else 0.0
@@ -518,7 +559,7 @@ class FaultyLink:
     def _to_ecu(self, frame: Frame, to_plant: list[Frame]) -> None:
         if self.ecu_listener is not None:
             self.ecu_listener(self._now(), frame, PLANT)
-        if frame.arbitration_id == self._ws_id:
+        if frame.arbitration_id in self._ws_ids:
             self._last_ws_tick = self.model.tick
         self._from_ecu(self.ecu.on_frame(frame), to_plant)
 
@@ -539,6 +580,17 @@ class FaultyLink:
             self.watchdog_expiries += 1
             self._from_ecu(on_watchdog(), to_plant)
         self._last_ws_tick = last
+
+    def hello(self) -> list[Frame]:
+        """The ECU's start-up frames (its SecOC synchronisation request), through the link;
+        returns what reaches the plant (the model faults nothing before the run begins)."""
+        hello: Callable[[], list[Frame]] | None = getattr(self.ecu, "hello", None)
+        if hello is None:
+            raise ValueError("Expected an ECU application that says hello() for a run with "
+                             "SecOC")
+        to_plant: list[Frame] = []
+        self._from_ecu(hello(), to_plant)
+        return to_plant
 
     def on_frame(self, frame: Frame) -> list[Frame]:
         """A frame from the plant; returns the frames that reach the plant meanwhile."""

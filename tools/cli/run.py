@@ -29,6 +29,12 @@ with the kernel's CAN gateway or the bench's gateway process between
 side. A faulted run's contract shows what the faults did to the exchange; it does not fail the
 run (the run is still a function of its seeds).
 
+``--secoc on`` runs both nodes with SecOC-style authenticated WheelSpeed and BrakeTorqueCmd
+(:mod:`abs_dbc.secoc_nodes`; the key of ``--secoc-key`` or ``ABS_BENCH_SECOC_KEY``, made by
+``scripts/setup``), in-process and on a bus alike; the control is the same, and
+``summary.json`` adds what each side rejected (``secoc``, ``ecu_secoc``). Faults and SecOC
+compose: a fault on WheelSpeed or BrakeTorqueCmd hits the secured frame that carries it.
+
 Exit status: 0 every run stands; 2 bad input or a failed node; 3 a run broke its contract
 (not with ``--force``, nor with faults injected); 4 the bus was lost under a run.
 """
@@ -72,6 +78,7 @@ from abs_bench.runs.orchestrate import (
 from abs_bench.runs.run_dir import prepare_run_dir
 from abs_bench.sandbox.hostinfo import run_environment
 from abs_dbc import default_codec
+from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
 from abs_plant.fault_spec import parse_faults
@@ -135,6 +142,15 @@ def _check_args(args: argparse.Namespace) -> None:
                          "keep up with).")
 
 
+def _secoc_key(args: argparse.Namespace) -> Path | None:
+    """The SecOC key file of ``--secoc on`` (checked: it loads), or None for off."""
+    if getattr(args, "secoc", "off") != "on":
+        return None
+    path = key_path(args.secoc_key).absolute()
+    load_key(path)  # a missing or bad key is one line now, not a failed node later
+    return path
+
+
 def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str) -> None:
     """Everything a run would refuse once started, refused before --out is touched.
 
@@ -157,7 +173,8 @@ def run_one(
     label: str, scenario: Scenario, choice: BusChoice, args: argparse.Namespace, out: Path
 ) -> tuple[RunOutcome, dict[str, Any]]:
     """One run into ``out``: outputs written, summary completed with the metrics."""
-    spec = ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE))
+    secoc_key = _secoc_key(args)
+    spec = ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), secoc_key=secoc_key)
     log_path = out / f"{Path(DEFAULT_LOG_NAME).stem}.{args.log_format}"
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=scenario.end_tick, desc=label, unit="tick", delay=1.0, leave=False,
@@ -171,7 +188,8 @@ def run_one(
             watchdog_ms = getattr(args, "sim_watchdog_ms", None)
             outcome = run_inprocess_logged(
                 scenario, spec, log_path, open_loop_torque_nm=args.torque_nm,
-                progress=progress, watchdog_s=None if watchdog_ms is None else watchdog_ms / 1e3)
+                progress=progress, watchdog_s=None if watchdog_ms is None else watchdog_ms / 1e3,
+                secoc_key=secoc_key)
             write_trace_csv(outcome.trace, out / "trace.csv")
             write_json(scenario.to_mapping(), out / "scenario.json")
         else:
@@ -179,7 +197,8 @@ def run_one(
             outcome = run_over_bus(scenario, spec, choice.bus, out, log_path, mode=args.mode,
                                    open_loop_torque_nm=args.torque_nm, progress=progress,
                                    force=getattr(args, "force", False),
-                                   fault_path=getattr(args, "fault_path", "auto"))
+                                   fault_path=getattr(args, "fault_path", "auto"),
+                                   secoc_key=secoc_key)
     finally:
         bar.close()
     summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
@@ -219,6 +238,7 @@ def run_one(
 
 def _do_run(args: argparse.Namespace) -> int:
     _check_args(args)
+    _secoc_key(args)
     runs = _scenarios(args)  # validates the scenario options before anything starts
     _check_runs(runs, args.controller, args.core)
     out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
@@ -312,5 +332,6 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument("--sim-watchdog-ms", type=float, metavar="MS",
                         help="in-process with faults: run the ECU's watchdog in simulated time "
                              "(abs-ecu's is 20 ms; a lockstep bus run has none)")
+    add_secoc_arguments(parser)
     add_scenario_arguments(parser)
     parser.set_defaults(func=_do_run)

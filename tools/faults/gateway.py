@@ -11,6 +11,7 @@ drop patterns in a window, replay, freeze, babble, delays in ticks, random bit f
 down (``ip link set … down``: the ECU's socket reports ENETDOWN, as at a bus-off) and at its
 last tick up again; in between the model passes nothing either way.
 
+Both sockets take CAN FD frames too (SecOC's WheelSpeedSecured is one), forwarded as they came.
 Frames go through one at a time, the ECU's side first when both are waiting (its frames answer
 the plant's earlier ones). Error, remote and extended-identifier frames are not part of the
 contract: they are counted and not forwarded. The process writes ``--ready`` once both
@@ -35,14 +36,14 @@ from types import FrameType
 from typing import Any
 
 from abs_dbc import Frame
-from abs_dbc.rawcan import CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, pack_frame
+from abs_dbc.rawcan import CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, CANFD_MTU, pack_frame
 from abs_plant.cli_args import OneLineArgumentParser
 from abs_plant.errors import PlantError
 from abs_plant.fault_spec import parse_faults
 from abs_plant.faults import ECU, PLANT, FaultModel
 
 PROG = "abs-bench-gateway"
-_CAN_MTU = 16
+_CANFD_MAX_BYTES = 64
 _SPECIAL = CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG
 _HEADER = struct.Struct("=IB3x")
 _RECEIVE_BUFFER_BYTES = 8 * 1024 * 1024
@@ -62,6 +63,7 @@ def open_raw(interface: str) -> socket.socket:
     """A raw CAN socket bound to ``interface``, non-blocking, with a large receive buffer."""
     sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RECEIVE_BUFFER_BYTES)
+    sock.setsockopt(socket.SOL_CAN_RAW, socket.CAN_RAW_FD_FRAMES, 1)
     sock.bind((interface,))
     sock.setblocking(False)
     return sock
@@ -117,9 +119,10 @@ class Gateway:
         self.link_changes.append({"tick": tick, "state": "down" if down else "up"})
 
     def handle(self, sender: str, raw: bytes) -> None:
-        """One received ``struct can_frame`` from ``sender``'s side."""
+        """One received ``struct can_frame`` (or ``canfd_frame``) from ``sender``'s side."""
         can_id, length = _HEADER.unpack_from(raw)
-        if can_id & _SPECIAL or length > 8:
+        longest = _CANFD_MAX_BYTES if len(raw) == CANFD_MTU else 8
+        if can_id & _SPECIAL or length > longest:
             self.special_frames += 1
             return
         frame = Frame(can_id, bytes(raw[8:8 + length]))
@@ -139,7 +142,7 @@ class Gateway:
                 if sock not in readable:
                     continue
                 try:
-                    raw = sock.recv(_CAN_MTU)
+                    raw = sock.recv(CANFD_MTU)
                 except BlockingIOError:
                     continue
                 except OSError:

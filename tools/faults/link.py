@@ -71,6 +71,9 @@ class FaultBus:
         Receives the gateway process's output and counts.
     path : {"auto", "kernel", "process"}
         ``auto``: the kernel when it can, else the process.
+    secoc : bool
+        SecOC is on: the faults hit secured frames (CAN FD), which the kernel plan does not
+        rule, so the process carries the run.
 
     Attributes
     ----------
@@ -86,6 +89,7 @@ class FaultBus:
     tick_s: float
     out_dir: Path
     path: str = "auto"
+    secoc: bool = False
     plant_bus: BusSpec = field(init=False)
     ecu_bus: BusSpec = field(init=False)
     via: str = field(init=False)
@@ -99,7 +103,9 @@ class FaultBus:
         if self.path not in PATHS:
             raise BenchError(f"Expected --fault-path among {', '.join(PATHS)}, but got "
                              f"{self.path!r}.")
-        plan = kernel_plan(self.faults)
+        plan: KernelPlan | str = ("SecOC is on (the kernel plan rules the plain messages, "
+                                  "not their secured CAN FD frames)" if self.secoc
+                                  else kernel_plan(self.faults))
         if self.path == "kernel" and isinstance(plan, str):
             raise BenchError(f"Expected faults the kernel's gateway can do with "
                              f"--fault-path kernel, but {plan}.")

@@ -12,6 +12,11 @@ in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench
 A scenario with faults (:attr:`~abs_plant.scenario.Scenario.faults`) puts the fault model in
 front of the ECU (:class:`abs_plant.faults.FaultyLink`): the listener then sees the plant's side
 of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side.
+
+With SecOC (a :class:`~abs_dbc.secoc_nodes.PlantSecOC` for the plant, the ECU app built with
+its own layer) the run starts as on a bus: the ECU's hello, with its freshness
+synchronisation request, goes to the plant, and the plant's answer to the ECU, before tick 0
+(through the fault model, which faults nothing before the run begins).
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_dbc import Frame
+from abs_dbc.secoc_nodes import PlantSecOC
 from abs_plant.app import PlantApp
 from abs_plant.faults import FaultModel, FaultyLink
 from abs_plant.open_loop import torque_law
@@ -64,6 +71,7 @@ def run_inprocess(
     on_tick: Callable[[PlantApp], None] | None = None,
     ecu_listener: FrameListener | None = None,
     watchdog_s: float | None = None,
+    secoc: PlantSecOC | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
@@ -82,10 +90,12 @@ def run_inprocess(
         With faults: sees the ECU's side of the link.
     watchdog_s : float > 0 [s], optional
         With faults: the ECU node's watchdog, in simulated time (:class:`FaultyLink`).
+    secoc : PlantSecOC, optional
+        The plant's SecOC layer (the ECU app must have its own).
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
-    app = PlantApp(scenario)
+    app = PlantApp(scenario, secoc=secoc)
     clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
     link = None
     if scenario.faults:
@@ -94,6 +104,8 @@ def run_inprocess(
         link = FaultyLink(ecu, FaultModel(scenario.faults, scenario.control_tick_s), clock,
                           ecu_listener, watchdog_s)
     transport = DirectTransport(ecu if link is None else link, listener, clock)
+    if secoc is not None and ecu is not None:
+        _introduce(app, ecu if link is None else link, secoc, transport, listener)
     pacing: Pacing
     if open_loop_torque_nm is not None:
         law = torque_law(open_loop_torque_nm)
@@ -110,3 +122,16 @@ def run_inprocess(
                                  "delivered": dict(link.model.delivered),
                                  "watchdog_expiries": link.watchdog_expiries}
     return RunResult(app.trace(), summary, transport.frames, link)
+
+
+def _introduce(app: PlantApp, ecu: EcuLike, secoc: PlantSecOC, transport: DirectTransport,
+               listener: FrameListener | None) -> None:
+    """Before tick 0, as on a bus: the ECU's hello to the plant, the plant's answer back."""
+    hello: Callable[[], list[Frame]] | None = getattr(ecu, "hello", None)
+    if hello is None:
+        raise ValueError("Expected an ECU application that says hello() for a run with SecOC")
+    for frame in hello():
+        if listener is not None:
+            listener(app.plant.t_s, frame, "ECU")
+        app.on_frame(frame)
+    transport.send(secoc.take_pending())

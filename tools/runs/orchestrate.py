@@ -21,6 +21,14 @@ of itself (faults, final state) is read from the run's frames on both paths
 A scenario with faults runs on a hostile bus: in-process, the fault model sits in front of the
 ECU; over a bus, :class:`~abs_bench.faults.link.FaultBus` puts each node on an interface of its
 own with a gateway between, and a second log (``bus-ecu.log``) records the ECU's side of it.
+
+With a SecOC key (``secoc_key``; the ECU's :class:`EcuSpec` must carry the same) both nodes run
+their SecOC layers (:mod:`abs_dbc.secoc_nodes`): in-process the plant's layer is built here, on
+a bus both processes get ``--secoc on --secoc-key`` and the logger opens the bus for CAN FD. The
+ECU's SecOC counters (its last ``AbsSecOCStatus`` frame) go into ``ecu_status`` as
+``ecu_secoc``. Faults compose with SecOC: a fault on WheelSpeed or BrakeTorqueCmd hits the
+secured frame that carries it, and on a bus the gateway process carries such a run (the
+secured WheelSpeed is a CAN FD frame).
 """
 
 from __future__ import annotations
@@ -49,6 +57,7 @@ from abs_bench.runs.inprocess import EcuLike, run_inprocess
 from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
+from abs_dbc.secoc_nodes import ECU_STATUS, WHEEL_SPEED_SECURED, PlantSecOC, ecu_status_summary
 from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import read_trace_csv
@@ -85,11 +94,14 @@ class EcuSpec:
         console commands, found next to this Python.
     make_app : callable
         Builds a fresh in-process ECU application for a control tick [s].
+    secoc_key : Path or None
+        The SecOC key file both the command and the application use; None: SecOC off.
     """
 
     name: str
     node_command: list[str]
     make_app: Callable[[float], EcuLike]
+    secoc_key: Path | None = None
 
 
 @dataclass
@@ -156,6 +168,19 @@ def console_script(name: str) -> str:
     return found
 
 
+def _check_secoc(ecu: EcuSpec | None, secoc_key: Path | None) -> None:
+    if ecu is not None and ecu.secoc_key != secoc_key:
+        raise BenchError(f"Expected the ECU and the plant to run with the same SecOC setting, "
+                         f"but the ECU has {ecu.secoc_key} and the plant {secoc_key}.")
+
+
+def _plant_secoc(scenario: Scenario, secoc_key: Path | None) -> PlantSecOC | None:
+    """The in-process plant's SecOC layer: one freshness value per tick of the run."""
+    if secoc_key is None:
+        return None
+    return PlantSecOC.from_key_file(secoc_key, scenario.end_tick + 1)
+
+
 def run_inprocess_logged(
     scenario: Scenario,
     ecu: EcuSpec | None,
@@ -164,6 +189,7 @@ def run_inprocess_logged(
     open_loop_torque_nm: float | None = None,
     progress: Progress | None = None,
     watchdog_s: float | None = None,
+    secoc_key: Path | None = None,
 ) -> RunOutcome:
     """The fast path, with a bus log written from the exchanged frames (simulated time stamps).
 
@@ -182,14 +208,22 @@ def run_inprocess_logged(
         Called with the tick count as the run goes.
     watchdog_s : float > 0 [s], optional
         With faults: the ECU's watchdog in simulated time (:class:`abs_plant.faults.FaultyLink`).
+    secoc_key : Path, optional
+        SecOC on with this key file (module docstring).
     """
+    _check_secoc(ecu, secoc_key)
     start = time.perf_counter()
+    plant_secoc = _plant_secoc(scenario, secoc_key)
     app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
     watch = EcuStatusWatch(scenario.control_tick_s)
+    secoc_status_id = default_codec().frame_id(ECU_STATUS)
+    secoc_status: list[Frame] = []
 
     def listen(t_s: float, frame: Frame, _sender: str) -> None:
         writer.write_frame(frame, t_s)
         watch.feed(frame)
+        if frame.arbitration_id == secoc_status_id:
+            secoc_status[:] = [frame]
 
     faulted = bool(scenario.faults) and ecu is not None
     ecu_log = ecu_log_path_for(log_path) if faulted else None
@@ -202,6 +236,7 @@ def run_inprocess_logged(
             ecu_listener=None if ecu_writer is None
             else (lambda t_s, frame, _s: ecu_writer.write_frame(frame, t_s)),
             watchdog_s=watchdog_s,
+            secoc=plant_secoc,
         )
         count = writer.count
         ecu_count = 0 if ecu_writer is None else ecu_writer.count
@@ -209,9 +244,11 @@ def run_inprocess_logged(
     if result.link is not None:
         fault_link = {"via": "inprocess", "watchdog_s": watchdog_s,
                       **result.summary.get("fault_link", {})}
+    ecu_status = watch.summary() if ecu is not None else {}
+    if ecu is not None and secoc_key is not None:
+        ecu_status["ecu_secoc"] = ecu_status_summary(secoc_status)
     return RunOutcome(result.trace, dict(result.summary), log_path, count,
-                      time.perf_counter() - start,
-                      ecu_status=watch.summary() if ecu is not None else {},
+                      time.perf_counter() - start, ecu_status=ecu_status,
                       ecu_log_path=ecu_log, ecu_frames_logged=ecu_count, fault_link=fault_link)
 
 
@@ -238,6 +275,7 @@ def run_over_bus(
     logger: str = "batched",
     force: bool = False,
     fault_path: str = "auto",
+    secoc_key: Path | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` with ``abs-ecu`` and ``abs-plant`` as processes on ``bus``.
 
@@ -265,6 +303,8 @@ def run_over_bus(
         Run in real time even when the real-time trial made first says the tick cannot hold.
     fault_path : {"auto", "kernel", "process"}
         A scenario with faults: which gateway carries them (:class:`FaultBus`).
+    secoc_key : Path, optional
+        SecOC on with this key file (module docstring).
 
     Raises
     ------
@@ -281,11 +321,16 @@ def run_over_bus(
         raise BenchError("Expected either a controller or an open-loop torque, not both.")
     if logger not in ("batched", "python-can", "none"):
         raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
+    _check_secoc(ecu, secoc_key)
+    secoc_argv = [] if secoc_key is None else ["--secoc", "on", "--secoc-key", str(secoc_key)]
+    # WheelSpeedSecured is a CAN FD frame: a socket sees it only when opened for FD.
+    fd: dict[str, Any] = {} if secoc_key is None else {"fd": True}
     out_dir.mkdir(parents=True, exist_ok=True)
     if scenario.faults and ecu is None:
         raise BenchError("Expected a controller for a run with faults (an open-loop run has no "
                          "link to the ECU to fault).")
-    faults = (FaultBus(scenario.faults, scenario.control_tick_s, out_dir, fault_path)
+    faults = (FaultBus(scenario.faults, scenario.control_tick_s, out_dir, fault_path,
+                       secoc=secoc_key is not None)
               if scenario.faults else None)
     plant_bus = bus if faults is None else faults.plant_bus
     ecu_bus = bus if faults is None else faults.ecu_bus
@@ -303,7 +348,7 @@ def run_over_bus(
     if ecu is not None and mode == "realtime":
         trial = realtime_trial(bus.interface, bus.channel,
                                [*ecu_program, *bus.node_arguments(), *(ecu_extra or [])],
-                               scenario, out_dir)
+                               scenario, out_dir, secoc_key=secoc_key)
         if not trial.holds and not force:
             raise RealtimeRefusedError(trial.refusal(str(bus)))
     scenario_path = out_dir / "scenario.json"
@@ -315,7 +360,7 @@ def run_over_bus(
     plant_argv = [
         console_script("abs-plant"), "--scenario", str(scenario_path),
         "--trace", str(trace_path), "--summary", str(summary_path),
-        *plant_bus.node_arguments(),
+        *plant_bus.node_arguments(), *secoc_argv,
     ]
     if ecu is None:
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
@@ -343,17 +388,18 @@ def run_over_bus(
         log: BusLogger | None = None
         ecu_log: BusLogger | None = None
         if logger != "none":
-            log_bus = stack.enter_context(open_bus(plant_bus.interface, plant_bus.channel))
+            wheel_speed_id = default_codec().frame_id(
+                "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED)
+            log_bus = stack.enter_context(open_bus(plant_bus.interface, plant_bus.channel, **fd))
             log = stack.enter_context(BusLogger(
-                log_bus, log_path, channel=plant_bus.channel,
-                wheel_speed_id=default_codec().frame_id("WheelSpeed"),
+                log_bus, log_path, channel=plant_bus.channel, wheel_speed_id=wheel_speed_id,
                 batched=logger == "batched"))
             if ecu_log_path is not None:
-                ecu_log_bus = stack.enter_context(open_bus(ecu_bus.interface, ecu_bus.channel))
+                ecu_log_bus = stack.enter_context(
+                    open_bus(ecu_bus.interface, ecu_bus.channel, **fd))
                 ecu_log = stack.enter_context(BusLogger(
                     ecu_log_bus, ecu_log_path, channel=ecu_bus.channel,
-                    wheel_speed_id=default_codec().frame_id("WheelSpeed"),
-                    batched=logger == "batched"))
+                    wheel_speed_id=wheel_speed_id, batched=logger == "batched"))
         with Supervisor(out_dir) as supervisor:
             watch: list[str] = []
             if faults is not None:
@@ -413,6 +459,9 @@ def run_over_bus(
     if ecu is not None and logger != "none":
         watcher = EcuStatusWatch(scenario.control_tick_s)
         ecu_status = watcher.feed_all(frame for _t, frame in read_log(log_path)).summary()
+        if secoc_key is not None:
+            ecu_status["ecu_secoc"] = ecu_status_summary(
+                frame for _t, frame in read_log(log_path))
     return RunOutcome(read_trace_csv(trace_path), summary, log_path, frames, wall_s,
                       ecu_status=ecu_status, warnings=warnings, realtime_trial=trial,
                       ecu_log_path=ecu_log_path, ecu_frames_logged=ecu_frames,
