@@ -26,6 +26,7 @@ from abs_bench.faults.link import FaultBus
 from abs_bench.logs.buslog import read_log
 from abs_dbc import Frame, default_codec
 from abs_dbc.rawcan import pack_frame
+from abs_dbc.secoc_keys import generate_key
 from abs_plant.fault_spec import parse_faults
 from abs_plant.faults import PLANT, FaultModel
 from abs_plant.netem_random import NetemRandom, probability_u32
@@ -117,11 +118,13 @@ def test_the_kernel_gateway_recomputes_the_e2e_crc_as_the_model_does(tmp_path: P
         assert _receive_all(rx) == expected
 
 
-def _run(tmp_path: Path, name: str, bus: str, *faults: str, path: str = "auto"
-         ) -> tuple[bytes, dict]:
+def _run(tmp_path: Path, name: str, bus: str, *faults: str, path: str = "auto",
+         secoc_key: Path | None = None) -> tuple[bytes, dict]:
     out = tmp_path / name
     argv = [*BENCH, "run", "--bus", bus, "--end-time", "1", "--no-plots", "--quiet",
             "--out", str(out), "--fault-path", path]
+    if secoc_key is not None:
+        argv += ["--secoc", "on", "--secoc-key", str(secoc_key)]
     for fault in faults:
         argv += ["--fault", fault]
     done = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=900)
@@ -129,22 +132,45 @@ def _run(tmp_path: Path, name: str, bus: str, *faults: str, path: str = "auto"
     return (out / "trace.csv").read_bytes(), json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.parametrize(("faults", "via"), [
+@pytest.mark.parametrize(("faults", "via", "secoc"), [
     (("corrupt:WheelSpeed:xor=0000000800:crc=fixed", "drop:BrakeTorqueCmd:rate=0.02:seed=3"),
-     "kernel"),
+     "kernel", False),
     (("drop:WheelSpeed:rate=0.05:from=0.4:for=0.2s:seed=5",
       "replay:DriverBrakeDemand:age=30ms:from=0.6:for=100ms",
       "babble:BrakeTorqueCmd:count=1:data=spoof:from=0.7:for=20ms:seed=1",
-      "down:from=0.8:for=15ms"), "process"),
+      "down:from=0.8:for=15ms"), "process", False),
+    # SecOC on: the spoofs are rejected unheard, the re-signed E2E CRC fails the MAC.
+    (("babble:BrakeTorqueCmd:count=2:data=spoof:from=0.5:for=50ms:seed=2",
+      "corrupt:WheelSpeed:xor=0000000800:crc=fixed:from=0.7:for=5ms"), "process", True),
 ])
 def test_a_faulted_lockstep_run_over_the_bus_is_the_in_process_run(
-        tmp_path: Path, faults: tuple[str, ...], via: str) -> None:
-    inprocess, in_summary = _run(tmp_path, "inprocess", "inprocess", *faults)
-    over_bus, bus_summary = _run(tmp_path, "bus", "socketcan:vcan0", *faults)
+        tmp_path: Path, faults: tuple[str, ...], via: str, secoc: bool) -> None:
+    key = None
+    if secoc:
+        key = tmp_path / "secoc.key"
+        generate_key(key)
+    inprocess, in_summary = _run(tmp_path, "inprocess", "inprocess", *faults, secoc_key=key)
+    over_bus, bus_summary = _run(tmp_path, "bus", "socketcan:vcan0", *faults, secoc_key=key)
     assert bus_summary["fault_link"]["via"] == via
     assert over_bus == inprocess
-    for key in ("missed_commands", "late_commands", "invalid_commands", "foreign_commands"):
-        assert bus_summary[key] == in_summary[key], key
+    for key_name in ("missed_commands", "late_commands", "invalid_commands",
+                     "foreign_commands"):
+        assert bus_summary[key_name] == in_summary[key_name], key_name
+    if secoc:
+        assert "SecOC is on" in bus_summary["fault_link"]["why_process"]
+        # What each side accepted and rejected is the same (the ECU's start-up requests are
+        # not: on a bus it repeats its hello until the plant is there).
+        for side, names in (("secoc", ("commands_authentic", "commands_unauthenticated",
+                                       "commands_mac_failed", "commands_replayed")),
+                            ("ecu_secoc", ("SecOCMacFailures", "SecOCReplays",
+                                           "SecOCUnauthenticated", "SecOCNotSynchronised",
+                                           "SecOCSyncs"))):
+            for name in names:
+                assert bus_summary[side][name] == in_summary[side][name], name
+        assert bus_summary["secoc"]["commands_unauthenticated"] == 100
+        assert bus_summary["ecu_secoc"]["SecOCMacFailures"] == 5
+        assert bus_summary["faults"] == in_summary["faults"]
+        return
     if via == "process":
         # The gateway process ran the very model: the same hits, the same first hit.
         assert bus_summary["faults"] == in_summary["faults"]
