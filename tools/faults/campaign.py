@@ -78,8 +78,9 @@ class Case:
 
 def campaign_cases(messages: Sequence[str] = CONTROL_MESSAGES, *,
                    quick: bool = False) -> list[Case]:
-    """Every fault kind on every message at two levels: a low rate from 0.5 s to the end of
-    the run, and a burst (every frame for a short window). ``quick`` keeps the burst only."""
+    """Every fault kind on every message at two levels or more: a low rate from 0.5 s to the
+    end of the run (drop, stale-CRC corruption and duplication also at a high one), and a burst
+    (every frame for a short window). ``quick`` keeps the burst only."""
     codec = default_codec()
     t0 = f"from={FAULT_START_S:g}"
     cases: list[Case] = []
@@ -88,8 +89,10 @@ def campaign_cases(messages: Sequence[str] = CONTROL_MESSAGES, *,
         alias_ms = 16 * cycle_ms  # a replay this old carries the counter the receiver expects
         per_message = [
             ("drop", "5 %", f"drop:{message}:rate=0.05:{t0}:seed=1"),
+            ("drop", "20 %", f"drop:{message}:rate=0.2:{t0}:seed=11"),
             ("drop", "burst 50 ms", f"drop:{message}:{t0}:for=50ms"),
             ("corrupt, stale CRC", "5 %", f"corrupt:{message}:bits=1:rate=0.05:{t0}:seed=2"),
+            ("corrupt, stale CRC", "20 %", f"corrupt:{message}:bits=1:rate=0.2:{t0}:seed=12"),
             ("corrupt, stale CRC", "burst 50 ms", f"corrupt:{message}:bits=1:{t0}:for=50ms"),
             ("corrupt, valid CRC", "5 %",
              f"corrupt:{message}:bits=1:crc=fixed:rate=0.05:{t0}:seed=3"),
@@ -98,6 +101,7 @@ def campaign_cases(messages: Sequence[str] = CONTROL_MESSAGES, *,
             ("delay", "10 % by 2 ms", f"delay:{message}:by=2ms:rate=0.1:{t0}:seed=4"),
             ("delay", "burst 50 ms by 5 ms", f"delay:{message}:by=5ms:{t0}:for=50ms"),
             ("duplicate", "5 %", f"duplicate:{message}:rate=0.05:{t0}:seed=5"),
+            ("duplicate", "20 %", f"duplicate:{message}:rate=0.2:{t0}:seed=15"),
             ("duplicate", "burst 50 ms", f"duplicate:{message}:{t0}:for=50ms"),
             ("replay", f"5 %, {3 * cycle_ms} ms old",
              f"replay:{message}:age={3 * cycle_ms}ms:rate=0.05:{t0}:seed=6"),
