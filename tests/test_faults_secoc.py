@@ -83,3 +83,14 @@ def test_a_re_signed_e2e_crc_fails_the_mac_and_a_replay_is_a_replay(key_file: Pa
     # Commands: a copy of the ECU's last secured command is a replay at the plant.
     copied = _run(tmp_path, "copied", ["babble:BrakeTorqueCmd:data=copy" + window], key_file)
     assert copied.summary["secoc"]["commands_replayed"] == 5
+
+
+def test_over_a_bus_secoc_faults_go_through_the_gateway_process(tmp_path: Path) -> None:
+    from abs_bench.errors import BenchError
+    from abs_bench.faults.link import FaultBus
+
+    # A whole-run XOR the kernel could do on the plain frame; with SecOC the frames are the
+    # secured ones, which the kernel plan does not rule: asking for the kernel is one line.
+    faults = parse_faults(["corrupt:WheelSpeed:xor=0000000800:crc=fixed"])
+    with pytest.raises(BenchError, match="SecOC is on"):
+        FaultBus(faults, 0.001, tmp_path, "kernel", secoc=True)
