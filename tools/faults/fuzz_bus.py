@@ -14,7 +14,7 @@ frame. Two phases:
   answered every standard WheelSpeed data frame in the log with exactly one BrakeTorqueCmd
   (counted in the log: it is the only sender), every command passes its checks and stays at or
   below the largest valid pedal demand the log shows before it, and the logger lost nothing.
-* **the plant**: a lockstep run (``abs-ecu`` and ``abs-plant``) while ``cangen`` floods
+* **the plant**: a lockstep run on snow (``abs-ecu`` and ``abs-plant``) while ``cangen`` floods
   BrakeTorqueCmd's identifier with random payloads, and random identifiers besides, for the
   first half of the run (a lockstep tick reads every frame that came before its command, so
   the second half leaves nothing unread). Checks: both nodes exit 0 without a traceback, and
@@ -43,6 +43,7 @@ from abs_bench.runs.supervise import Supervisor
 from abs_dbc import Frame, RxStatus, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import pack_frame
+from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
 
@@ -232,7 +233,9 @@ def fuzz_plant_on_bus(interface: str, frames: int, out_dir: Path,
     result = BusFuzzResult()
     out_dir = out_dir / "plant"
     out_dir.mkdir(parents=True, exist_ok=True)
-    scenario = Scenario()
+    # A long stop (snow: about 7.7 s of its 10): the fuzzers stop at half the end time, well
+    # before the car does, however late the logger sees the ticks.
+    scenario = Scenario(end_time_s=10.0, road=SurfaceProfile.uniform("snow"))
     scenario_path = out_dir / "scenario.json"
     write_summary_json(scenario.to_mapping(), scenario_path)
     summary_path = out_dir / "summary.json"
@@ -256,11 +259,14 @@ def fuzz_plant_on_bus(interface: str, frames: int, out_dir: Path,
         for name, options in fuzzers.items():
             supervisor.start(name, ["cangen", interface, "-g", "1", "-p", "10", "-n",
                                     str(half), "-v", *options])
-        # The first half of the run only: the second half leaves nothing unread.
+        # The first half of the run only: the second half leaves nothing unread. A plant that
+        # ends first is no crash here (its exit status is judged below); frames it could not
+        # read then show as uncounted.
         supervisor.wait_until(
             lambda: logger.ticks >= scenario.end_tick // 2 or all(
-                supervisor.children[n].returncode is not None for n in fuzzers),
-            600.0, "the first half of the run", watch=["abs-plant", "abs-ecu"])
+                supervisor.children[n].returncode is not None for n in fuzzers)
+            or supervisor.children["abs-plant"].returncode is not None,
+            600.0, "the first half of the run", watch=["abs-ecu"])
         for name in fuzzers:
             supervisor.stop(name)
         code = supervisor.wait_exit("abs-plant", 600.0, watch=["abs-ecu"])
