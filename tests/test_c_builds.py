@@ -105,11 +105,10 @@ def test_control_path_coverage_is_reported_and_held(capsys: pytest.CaptureFixtur
     with capsys.disabled():
         print("\n" + ccoverage.format_report(figures))
     control = sum(c.control_branches for c in figures.values())
-    taken = sum(c.control_branches_taken for c in figures.values())
     assert control > 200
-    # Measured 88 %: the rest are saturation guards that need > 65535 ticks of one condition
-    # and range checks that cannot fail (a CRC or counter field covers its whole range).
-    assert taken / control >= 0.85
+    # Every control-path branch taken by the differential workload (random and targeted
+    # streams), or on the reviewed allow-list of unreachable ones; and no listed one taken.
+    assert ccoverage.verdict(figures) == []
 
 
 pil_missing = pil.pil_unavailable_reason()

@@ -140,6 +140,10 @@ static uint32_t on_wheel_speed(abs_app_t *app, const uint8_t *data, uint32_t len
     if (r.rx == ABS_RX_OK) {
         struct abs_dbc_wheel_speed_t ws;
         (void)abs_dbc_wheel_speed_unpack(&ws, data, length);
+        /* Every signal's generated range check, as the codec checks every signal.  The CRC's
+         * and the counter's cannot fail: their DBC ranges cover their fields (8 bits 0..255,
+         * 4 bits 0..15), so those two "out of range" branches are unreachable (listed in
+         * tools/firmware/ccoverage.py UNREACHABLE). */
         if (abs_dbc_wheel_speed_wheel_speed_crc_is_in_range(ws.wheel_speed_crc)
             && abs_dbc_wheel_speed_wheel_speed_counter_is_in_range(ws.wheel_speed_counter)
             && abs_dbc_wheel_speed_wheel_angular_speed_is_in_range(ws.wheel_angular_speed)
@@ -183,6 +187,9 @@ static void on_pedal(abs_app_t *app, const uint8_t *data, uint32_t length)
         (void)abs_dbc_driver_brake_demand_unpack(&pedal, data, length);
         sample.applied = pedal.pedal_applied;
         sample.demand_dnm = pedal.pedal_torque_demand;
+        /* As for WheelSpeed: the CRC's, the counter's and PedalApplied's checks cannot fail
+         * (DBC ranges 0..255, 0..15 and 0..1 cover their 8-, 4- and 1-bit fields); only
+         * PedalTorqueDemand (16 bits, 0..40000) can be out of range (ccoverage UNREACHABLE). */
         if (!(abs_dbc_driver_brake_demand_driver_brake_demand_crc_is_in_range(
                   pedal.driver_brake_demand_crc)
               && abs_dbc_driver_brake_demand_driver_brake_demand_counter_is_in_range(

@@ -108,6 +108,11 @@ void abs_fuzzy_pi_gains(abs_fuzzy_pi_gains_t *gains, int32_t tick_us, int32_t e_
         abs_lsl_i64((int64_t)du_gain_dnm_per_ms * tick_us, ABS_DU_GAIN_FRAC_BITS), 1000);
     gains->e_gain_q8 = e_gain_q8;
     gains->ce_gain_q8 = (int32_t)(ce < 1 ? 1 : ce);
+    /* du < 1 cannot happen in the core's domain: du_gain >= 1 (the calibration's check, in the
+     * hand-set set and every schedule point; abs_scheduled_gains interpolates between points)
+     * and tick >= 4 us (a friction window of >= 1 ms is at most 255 ticks, abs_friction_init),
+     * so du >= round(1 * 4 * 2^8 / 1000) = 1.  Kept as the Python's max(1, .) (ccoverage
+     * UNREACHABLE). */
     gains->du_gain_q8 = (int32_t)(du < 1 ? 1 : du);
 }
 

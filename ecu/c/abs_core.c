@@ -210,6 +210,9 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
     abs_core_state_t *s = &core->state;
     abs_core_config_t *cfg = &core->config;
     abs_supervisor_state_t *sup = &s->supervisor;
+    /* The demand test cannot fail once PedalApplied is 1: the supervisor stores a pedal sample
+     * only if it is consistent, and (applied 1, demand 0) is not (abs_supervisor_pedal_sample;
+     * the state starts at (0, 0)).  Kept as the Python's expression (ccoverage UNREACHABLE). */
     int braking = sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0;
     int fault = abs_supervisor_qualified_fault(sup, &cfg->supervisor, cfg->cal);
     int before = abs_mode_update(&s->mode, fault, braking, v_mm_s, sup->good_ticks,

@@ -47,6 +47,9 @@ int abs_mode_update(abs_mode_state_t *mode, int qualified_fault, int braking, in
             mode->state = ABS_STATE_LOW_SPEED_OFF;
         }
     } else if (before == ABS_STATE_LOW_SPEED_OFF && !braking) {
+        /* The state test cannot fail here: mode->state only ever holds the four ABS_STATE_*
+         * values (set in abs_mode_init and above), and the other three took the branches
+         * before.  Kept as the Python's elif (ccoverage UNREACHABLE). */
         mode->state = ABS_STATE_STANDBY;
     }
     return before;

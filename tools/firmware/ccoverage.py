@@ -3,9 +3,17 @@ abs_bench.firmware.ccoverage``).
 
 Builds the ``coverage`` variant of the host library (``--coverage``), runs the differential
 workload (:func:`workload`: closed loops on the four surfaces with and without noise, every
-variant, fault streams, random frame streams, the calibrations the ECU tests use) in a fresh
-process, so that the counters are written when it exits, and reads ``gcov -b -c`` per source
-file: lines executed and branches taken. Every figure is measured.
+variant, fault streams, random frame streams, the calibrations the ECU tests use, and every
+targeted stream of :mod:`abs_bench.firmware.cbranches`) in a fresh process, so that the
+counters are written when it exits, and reads ``gcov -b -c`` per source file: lines executed
+and branches taken. Every figure is measured.
+
+The rule for the control path (:data:`CONTROL_PATH`, less :data:`NOT_CONTROL_PATH`): every
+branch is taken, or it is on :data:`UNREACHABLE`, the reviewed list of branches no input can
+take, each with the reason. :func:`verdict` holds the figures to it both ways: a branch not
+taken and not listed fails, and so does a listed branch that was taken (or that no longer
+exists where the list says), so the list cannot outlive its reasons. The command prints the
+report and the verdict and exits 1 if the verdict names a problem.
 """
 
 from __future__ import annotations
@@ -15,8 +23,10 @@ import random
 import re
 import subprocess
 import sys
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from abs_ecu import c_build
 
@@ -28,7 +38,7 @@ CONTROL_PATH = ("abs_app.c", "abs_core.c", "abs_supervision.c", "abs_state_machi
 
 def workload() -> int:
     """The differential drivers over the coverage build; returns the number of mismatches."""
-    from abs_bench.firmware import cdiff
+    from abs_bench.firmware import cbranches, cdiff
     from abs_ecu.app import EcuApp
     from abs_ecu.c_core import CEcuApp
     from abs_ecu.calibration import default_calibration
@@ -70,6 +80,9 @@ def workload() -> int:
             v, slip = rng.randrange(0, 40_000), rng.randrange(32768)
             twin.step(WheelSpeedSample(RxCode.OK, k % 16,
                                        (v * (32768 - slip) >> 15) * 1000 // cdiff.RADIUS_MM, v))
+    for stream, setup in cbranches.plan():
+        outcome = cbranches.run(stream, setup, build="coverage", snapshots=False)
+        mismatches += outcome.mismatch is not None
     return mismatches
 
 
@@ -79,17 +92,108 @@ NOT_CONTROL_PATH = re.compile(r"(_init(_q15)?|^check_domain|^controller_init|^ab
                               r"|^abs_lag_step_q15|^abs_crc8_autosar)$")
 
 
+@dataclass(frozen=True)
+class Branch:
+    """One branch as gcov reports it: the source line and its index among the line's branches.
+
+    ``index`` is the position in ``gcov -j``'s list of the line's branches (0-based): for a
+    condition ``a && b`` on one line, 0/1 are a's true/false exits, 2/3 b's.
+    """
+
+    file: str
+    line: int
+    index: int
+    function: str
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line} branch {self.index} ({self.function})"
+
+
+@dataclass(frozen=True)
+class Unreachable:
+    """A control-path branch no input can take, and why (a reviewed allow-list entry).
+
+    ``code`` is text the source line holds: :func:`verdict` checks it, so an entry whose line
+    moved fails instead of silently excusing another branch.
+    """
+
+    file: str
+    line: int
+    index: int
+    code: str
+    reason: str
+
+
+_DBC_FIELD = ("the DBC range of {signal} ({range}) covers its {bits}-bit field, so the generated "
+              "range check returns true for every value the frame can carry")
+
+#: The reviewed allow-list. Line and branch index are gcov's (see :class:`Branch`); each reason
+#: is the argument the comment at the branch in the C makes.
+UNREACHABLE: tuple[Unreachable, ...] = (
+    Unreachable("abs_app.c", 147, 1, "wheel_speed_crc_is_in_range",
+                _DBC_FIELD.format(signal="WheelSpeed_CRC", range="0..255", bits=8)),
+    Unreachable("abs_app.c", 148, 1, "wheel_speed_counter_is_in_range",
+                _DBC_FIELD.format(signal="WheelSpeed_Counter", range="0..15", bits=4)),
+    Unreachable("abs_app.c", 193, 1, "driver_brake_demand_crc_is_in_range",
+                _DBC_FIELD.format(signal="DriverBrakeDemand_CRC", range="0..255", bits=8)),
+    Unreachable("abs_app.c", 195, 1, "driver_brake_demand_counter_is_in_range",
+                _DBC_FIELD.format(signal="DriverBrakeDemand_Counter", range="0..15", bits=4)),
+    Unreachable("abs_app.c", 197, 1, "pedal_applied_is_in_range",
+                _DBC_FIELD.format(signal="PedalApplied", range="0..1", bits=1)),
+    Unreachable("abs_core.c", 216, 3, "sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0",
+                "PedalApplied 1 with a zero demand is never stored: the supervisor keeps a pedal "
+                "sample only if it is consistent, and (1, 0) is implausible; the state starts "
+                "at (0, 0)"),
+    Unreachable("abs_state_machine.c", 49, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
+                "the mode state only holds the four ABS_STATE_* values and the other three took "
+                "the earlier branches, so the state test of the last else-if is always true"),
+    Unreachable("abs_controller_flc.c", 116, 1, "du < 1 ? 1 : du",
+                "du_gain >= 1 (calibration check, hand-set and every schedule point; the "
+                "schedule interpolates between points) and tick >= 4 us (a friction window of "
+                ">= 1 ms must be <= 255 ticks) give du >= round(4 * 2^8 / 1000) = 1"),
+)
+
+
 @dataclass
 class Coverage:
-    """gcov figures of one source file."""
+    """gcov figures of one source file (``control``: each control-path branch's count)."""
 
-    lines: int
-    lines_executed: int
-    branches: int
-    branches_taken: int
-    control_branches: int
-    control_branches_taken: int
-    untaken: list[str]
+    lines: int = 0
+    lines_executed: int = 0
+    branches: int = 0
+    branches_taken: int = 0
+    control: dict[Branch, int] = field(default_factory=dict)
+
+    @property
+    def control_branches(self) -> int:
+        return len(self.control)
+
+    @property
+    def control_branches_taken(self) -> int:
+        return sum(count > 0 for count in self.control.values())
+
+    @property
+    def untaken(self) -> list[Branch]:
+        return [b for b, count in self.control.items() if count == 0]
+
+
+def read_gcov(name: str, doc: dict[str, Any]) -> Coverage:
+    """The figures of source file ``name`` from ``gcov -j``'s document of its object."""
+    cov = Coverage()
+    for record in doc["files"]:
+        if Path(record["file"]).name != name:
+            continue  # the inline helpers of abs_q15.h are reported with their callers
+        for line in record["lines"]:
+            cov.lines += 1
+            cov.lines_executed += line["count"] > 0
+            function = line.get("function_name", "?")
+            control = NOT_CONTROL_PATH.search(function) is None
+            for i, branch in enumerate(line["branches"]):
+                cov.branches += 1
+                cov.branches_taken += branch["count"] > 0
+                if control:
+                    cov.control[Branch(name, line["line_number"], i, function)] = branch["count"]
+    return cov
 
 
 def measure() -> dict[str, Coverage]:
@@ -107,59 +211,93 @@ def measure() -> dict[str, Coverage]:
         obj = build.directory / (Path(name).stem + ".o")
         out = subprocess.run(["gcov", "-b", "-c", "-j", "-t", "-o", str(obj), str(src / name)],
                              capture_output=True, text=True, check=False, cwd=build.directory)
-        doc = json.loads(out.stdout)
-        for record in doc["files"]:
-            if Path(record["file"]).name != name:
-                continue  # the inline helpers of abs_q15.h are reported with their callers
-            cov = Coverage(0, 0, 0, 0, 0, 0, [])
-            for line in record["lines"]:
-                cov.lines += 1
-                cov.lines_executed += line["count"] > 0
-                control = NOT_CONTROL_PATH.search(line.get("function_name", "")) is None
-                for i, branch in enumerate(line["branches"]):
-                    cov.branches += 1
-                    cov.branches_taken += branch["count"] > 0
-                    if control:
-                        cov.control_branches += 1
-                        cov.control_branches_taken += branch["count"] > 0
-                        if branch["count"] == 0:
-                            cov.untaken.append(f"{name}:{line['line_number']} branch {i} "
-                                               f"({line.get('function_name', '?')})")
-            figures[name] = cov
+        figures[name] = read_gcov(name, json.loads(out.stdout))
     return figures
+
+
+def verdict(figures: Mapping[str, Coverage], source_dir: Path | None = None,
+            allowed: Sequence[Unreachable] = UNREACHABLE) -> list[str]:
+    """What breaks the rule (module docstring), one line each; empty when it holds.
+
+    Parameters
+    ----------
+    figures : mapping of file name to Coverage
+    source_dir : Path or None
+        Where the C sources are, to check each entry's ``code`` (the firmware's by default).
+    allowed : sequence of Unreachable
+    """
+    src = c_build.source_dir() if source_dir is None else source_dir
+    problems: list[str] = []
+    listed: set[tuple[str, int, int]] = set()
+    for entry in allowed:
+        where = f"{entry.file}:{entry.line} branch {entry.index}"
+        listed.add((entry.file, entry.line, entry.index))
+        lines = (src / entry.file).read_text(encoding="utf-8").splitlines()
+        text = lines[entry.line - 1] if 0 < entry.line <= len(lines) else ""
+        if entry.code not in text:
+            problems.append(f"allow-list entry {where}: expected the line to hold "
+                            f"{entry.code!r}, but it reads {text.strip()!r}")
+            continue
+        cov = figures.get(entry.file)
+        counts = {} if cov is None else {(b.line, b.index): n for b, n in cov.control.items()}
+        count = counts.get((entry.line, entry.index))
+        if count is None:
+            problems.append(f"allow-list entry {where}: no such control-path branch")
+        elif count > 0:
+            problems.append(f"allow-list entry {where} was taken {count} times: it is reachable "
+                            f"(remove it from UNREACHABLE and the comment in the C)")
+    for cov in figures.values():
+        for branch in cov.untaken:
+            if (branch.file, branch.line, branch.index) not in listed:
+                problems.append(f"not taken and not on the allow-list: {branch}")
+    return problems
 
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if args == ["--workload"]:
         return 1 if workload() else 0
+    if args:
+        print(f"Expected no arguments, but got {' '.join(args)}.", file=sys.stderr)
+        return 2
     figures = measure()
     print(format_report(figures))
-    return 0
+    problems = verdict(figures)
+    print("\n".join(f"  problem: {p}" for p in problems) if problems else
+          "verdict: every control-path branch taken or on the allow-list")
+    return 1 if problems else 0
 
 
 def _pct(part: int, whole: int) -> str:
     return f"{100.0 * part / whole:6.2f} %" if whole else "   n/a  "
 
 
-def format_report(figures: dict[str, Coverage]) -> str:
-    """One line per file and a total: lines, all branches, control-path branches."""
+def format_report(figures: Mapping[str, Coverage]) -> str:
+    """One line per file and a total: lines, all branches, control-path branches; then the
+    branches not taken (marked when on the allow-list)."""
     rows = [f"{'file':<28} {'lines':>18} {'branches (all)':>20} {'control-path branches':>24}"]
-    totals = Coverage(0, 0, 0, 0, 0, 0, [])
+    totals = Coverage()
     for name, c in figures.items():
         rows.append(f"{name:<28} {_pct(c.lines_executed, c.lines)} of {c.lines:4d} "
                     f"{_pct(c.branches_taken, c.branches)} of {c.branches:4d} "
                     f"{_pct(c.control_branches_taken, c.control_branches)} of "
                     f"{c.control_branches:4d}")
-        for field in ("lines", "lines_executed", "branches", "branches_taken",
-                      "control_branches", "control_branches_taken"):
-            setattr(totals, field, getattr(totals, field) + getattr(c, field))
-        totals.untaken.extend(c.untaken)
+        totals.lines += c.lines
+        totals.lines_executed += c.lines_executed
+        totals.branches += c.branches
+        totals.branches_taken += c.branches_taken
+        totals.control.update(c.control)
     control = _pct(totals.control_branches_taken, totals.control_branches)
     rows.append(f"{'total':<28} {_pct(totals.lines_executed, totals.lines)} of "
                 f"{totals.lines:4d} {_pct(totals.branches_taken, totals.branches)} of "
                 f"{totals.branches:4d} {control} of {totals.control_branches:4d}")
-    rows.extend(f"  not taken: {u}" for u in totals.untaken)
+    listed = {(e.file, e.line, e.index) for e in UNREACHABLE}
+    untaken = totals.untaken
+    rows.append(f"control-path branches not taken: {len(untaken)}, of them on the allow-list "
+                f"(unreachable): {sum((b.file, b.line, b.index) in listed for b in untaken)}")
+    rows.extend(f"  not taken: {b}"
+                f"{' [allow-list: unreachable]' if (b.file, b.line, b.index) in listed else ''}"
+                for b in untaken)
     return "\n".join(rows)
 
 

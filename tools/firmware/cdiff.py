@@ -23,7 +23,7 @@ The tests (``tests/test_c_*.py``) and the coverage measurement
 from __future__ import annotations
 
 import random
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from abs_bench.runs.inprocess import run_inprocess
@@ -65,8 +65,13 @@ def _snapshot_difference(a: dict[str, int], b: dict[str, int]) -> tuple[str, obj
 
 
 def compare_apps(events: Iterable[Event], python: EcuApp, c: CEcuApp,
-                 snapshots: bool = True) -> tuple[int, int, Mismatch | None]:
-    """Feed both apps; returns (events, WheelSpeed ticks, first mismatch or None)."""
+                 snapshots: bool = True, observe: Callable[[EcuApp], None] | None = None
+                 ) -> tuple[int, int, Mismatch | None]:
+    """Feed both apps; returns (events, WheelSpeed ticks, first mismatch or None).
+
+    ``observe(python)`` is called after each event that compared equal (the targeted streams
+    of :mod:`abs_bench.firmware.cbranches` record what the Python side went through).
+    """
     ws_id = default_codec().frame_id("WheelSpeed")
     count = ticks = 0
     for index, event in enumerate(events):
@@ -86,6 +91,8 @@ def compare_apps(events: Iterable[Event], python: EcuApp, c: CEcuApp,
             if sa != sb:
                 what, va, vb = _snapshot_difference(sa, sb)
                 return count, ticks, Mismatch(index, event, what, va, vb)
+        if observe is not None:
+            observe(python)
     return count, ticks, None
 
 
