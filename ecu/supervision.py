@@ -10,8 +10,10 @@ Two input streams are supervised, each with its own qualification counter:
   braking). A bad sample is not used: the last accepted one is held for the tick.
   A missing stream is the node's watchdog (wall clock, :meth:`InputSupervisor.wheel_timeout`),
   which faults at once: the node has already waited the watchdog time.
-* **Pedal** (DriverBrakeDemand, every 10 ms): stateless checks, alive counter, plausibility of
-  PedalApplied against PedalTorqueDemand, and a timeout counted in control ticks.
+* **Pedal** (DriverBrakeDemand, every 10 ms): stateless checks, alive counter (a frame that
+  failed the stateless checks still advances the expected counter, so one corrupt frame is one
+  error, not two), plausibility of PedalApplied against PedalTorqueDemand, and a timeout
+  counted in control ticks.
 
 Qualification (an up/down counter per stream, as AUTOSAR's debounce counters): +increment on a
 bad sample, −decrement on a good one (not below 0), fault at ≥ limit. With the default 4/1/12 a
@@ -340,6 +342,11 @@ class InputSupervisor:
         cal = self.calibration
         if sample.rx is not RxCode.OK:
             self._pedal_bad(_PEDAL_RX_FAULT[sample.rx])
+            # The frame came but its counter is not used: take it as the next one, so that the
+            # good frame after it is not judged a lost frame as well (counted once, as for the
+            # wheel speed's frames without a usable counter).
+            if s.pedal_last_counter >= 0:
+                s.pedal_last_counter = (s.pedal_last_counter + 1) % COUNTER_MODULO
             return False
         last, s.pedal_last_counter = s.pedal_last_counter, sample.counter
         if last >= 0 and (sample.counter - last) % COUNTER_MODULO != 1:

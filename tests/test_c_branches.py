@@ -84,9 +84,9 @@ def _(o: cbranches.Outcome) -> None:
 
 @reaches("pedal-demand-beyond-dbc-range")
 def _(o: cbranches.Outcome) -> None:
-    # Four demands beyond the range, and a counter jump at the good frame after each run (a
-    # rejected pedal frame's counter is not kept).
-    assert o.outputs[-1].counters.pedal_errors == 6
+    # Four demands beyond the range, each counted once (the good frame after a run of them is
+    # not a counter jump too).
+    assert o.outputs[-1].counters.pedal_errors == 4
     assert (AbsState.FAULT, FaultCode.PEDAL_IMPLAUSIBLE) in o.states
 
 
@@ -166,6 +166,13 @@ def _(o: cbranches.Outcome) -> None:
 def _(o: cbranches.Outcome) -> None:
     assert o.peaks["pedal_debounce"] == 255
     assert o.outputs[-1].counters.pedal_errors >= 70
+
+
+@reaches("isolated-pedal-errors")
+def _(o: cbranches.Outcome) -> None:
+    assert o.outputs[-1].counters.pedal_errors == 1 + cbranches.ISOLATED_PEDAL_CYCLES
+    assert all(out.state is not AbsState.FAULT for out in o.outputs)
+    assert o.outputs[-1].state is AbsState.ACTIVE
 
 
 @reaches("no-accepted-sample-nor-pedal-past-u16")

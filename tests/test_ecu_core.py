@@ -193,6 +193,19 @@ def test_isolated_errors_one_in_five_never_fault() -> None:
     assert core.outputs.counters.wheel_speed_crc == 255  # 400 errors, saturated at 8 bits
 
 
+@pytest.mark.parametrize("rx", [RxCode.CRC, RxCode.LENGTH, RxCode.RANGE],
+                         ids=["crc", "length", "range"])
+def test_isolated_pedal_errors_one_in_five_never_fault(rx: RxCode) -> None:
+    """A bad pedal frame is one error: the good frame after it is not a counter jump too."""
+    core, drv = active_core()
+    for k in range(2000):
+        if k % 10 == 0:
+            drv.pedal(rx=rx if k % 50 == 0 else RxCode.OK)
+        out = drv.tick(pedal=False)
+        assert out.state is AbsState.ACTIVE
+    assert core.outputs.counters.pedal_errors == 40  # every 5th of 200 pedal frames, once each
+
+
 def test_watchdog_faults_at_once_but_not_before_the_first_frame() -> None:
     core = EcuCore(default_calibration(), 1000)
     assert core.watchdog().state is AbsState.STANDBY  # nothing seen yet: not a fault

@@ -261,8 +261,9 @@ static void pedal_bad(abs_supervisor_state_t *state, const abs_calibration_t *ca
  * Check one DriverBrakeDemand frame; returns whether its values were accepted
  * (InputSupervisor.pedal_sample).
  *
- * Scaling and overflow: the counter difference goes through abs_mod16 (Python's ``%``); the
- * demand is uint16 against an int32 threshold.
+ * Scaling and overflow: the counter difference and the advance past a rejected frame go
+ * through abs_mod16 (Python's ``%``) on values within [-15, 16]; the demand is uint16 against
+ * an int32 threshold.
  */
 int abs_supervisor_pedal_sample(abs_supervisor_state_t *state, const abs_calibration_t *cal,
                                 const abs_pedal_sample_t *sample)
@@ -275,6 +276,11 @@ int abs_supervisor_pedal_sample(abs_supervisor_state_t *state, const abs_calibra
                  : sample->rx == ABS_RX_LENGTH ? ABS_FAULT_PEDAL_LENGTH
                  : ABS_FAULT_PEDAL_IMPLAUSIBLE;
         pedal_bad(state, cal, kind);
+        /* The frame came but its counter is not used: take it as the next one, so that the
+         * good frame after it is not judged a lost frame as well (supervision.py). */
+        if (state->pedal_last_counter >= 0) {
+            state->pedal_last_counter = (int8_t)abs_mod16((int32_t)state->pedal_last_counter + 1);
+        }
         return 0;
     }
     last = state->pedal_last_counter;

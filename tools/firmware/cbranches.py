@@ -430,6 +430,26 @@ def _bad_pedal_frames_past_top(w: StreamWriter) -> None:
     w.ticks(30)
 
 
+ISOLATED_PEDAL_CYCLES = 60
+"""Cycles of five pedal frames, the first of each bad, in :func:`_isolated_pedal_errors`."""
+
+
+def _isolated_pedal_errors(w: StreamWriter) -> None:
+    demand = default_codec().spec("DriverBrakeDemand").signals["PedalTorqueDemand"]
+
+    def cycle(frame: Frame) -> None:
+        w.pedal(frame)
+        w.ticks(w.pedal_every, pedal=False)
+
+    cycle(corrupted(w.pedal_frame()))  # before any good pedal frame: no counter to go on from
+    for k in range(ISOLATED_PEDAL_CYCLES):
+        good = w.pedal_frame()
+        cycle((corrupted(good), Frame(good.arbitration_id, good.data[:-1]),
+               w.pedal_frame(demand_dnm=demand.mask))[k % 3])
+        for _ in range(4):
+            cycle(w.pedal_frame())
+
+
 def _no_accepted_sample_nor_pedal(w: StreamWriter) -> None:
     _braking(w)
     w.ticks(U16_TOP + 10, pedal=False, make=corrupt_wheel_frame)
@@ -526,6 +546,9 @@ STREAMS: tuple[Stream, ...] = (
     Stream("bad-pedal-frames-past-top",
            "70 corrupt pedal frames: the pedal debounce counter stops at 255",
            _bad_pedal_frames_past_top),
+    Stream("isolated-pedal-errors",
+           "one bad pedal frame in five (CRC, length, range in turn): each counted once, "
+           "never a fault", _isolated_pedal_errors),
     Stream("no-accepted-sample-nor-pedal-past-u16",
            "65545 ticks of corrupt WheelSpeed frames and no pedal frame: the ticks since the "
            "last accepted sample and since the last pedal frame stop at 65535, then the "
