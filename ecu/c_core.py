@@ -52,7 +52,7 @@ VARIANT_IDS = {"flc-vzlc": 0, "flc-vzlc-fixed": 1, "flc": 2, "bang-bang": 3, "pi
 _INIT_ERRORS = {
     1: "a control tick within [1, 10000] µs",
     2: "a calibration inside the C core's domain (torque_max_dnm <= 65535, debounce_limit "
-       "<= 255, at most 8 schedule points, fast_build_windows <= 8, schedule switches 0 or 1)",
+       "<= 255, at most 8 schedule points, first_build_rate_shift <= 8, schedule switches 0 or 1)",
     3: "per-tick rate limits that fit an int32",
     4: "a friction window of at most 255 ticks",
     5: "a zero within [22643, 31038] (0.691 … 0.9472)",

@@ -129,23 +129,30 @@ class Calibration:
     z0_step_max_q15 : int > 0, Q15 per estimate window
         Rate limit of the scheduled zero (128: the whole range in about 0.7 s).
 
-    Start phase ("not snow" fast first build, :mod:`abs_ecu.friction`, :mod:`abs_ecu.controller`)
-    ------------------------------------------------------------------------------------------
-    fast_build_mu_q14 : int within [1, 32767], Q14
-        The 4-window average of the used friction must reach this to latch "not snow": 4915
-        (0.30), 0.11 above snow's peak μ (0.189). Measured on snow under the bench's sensor
-        noise (0.05 rad/s, 0.01 m/s), seeds 0–63: largest average 0.290 over the whole
-        pre-estimate phase, 0.257 over the averages that end before the slip reaches
-        ``fast_build_exit_slip_q15`` (the only ones whose trigger would add torque).
-    fast_build_windows : int within [1, 8]
-        K, the number of 10 ms friction windows averaged (4: the noise on the average is that
-        of one speed difference over 40 ms, as the windows are contiguous).
-    fast_build_dnm_per_ms : int within [0, 32767] [0.1 N·m per ms]
-        Peak rate of the feed-forward ramp added to the integrator (60: 6 N·m/ms); tapered
-        linearly to 0 at the exit slip. 0 disables the phase.
-    fast_build_exit_slip_q15 : int within [1, λ_d], Q15
-        The ramp ends for the rest of the stop once the slip reaches this (1638: 0.05, half of
-        λ_d, where the fuzzy PI alone takes over).
+    First build (:mod:`abs_ecu.first_build`)
+    ----------------------------------------
+    first_build_max_ms : int >= 0 [ms]
+        Longest first build; the regulator takes over at the latest then. 0 switches the phase
+        off (the regulator starts from the pre-fill, as before the phase existed).
+    first_build_approach_ms : int > 0 [ms]
+        T_h, the time constant with which the predicted end slip approaches λ_d. Generated
+        (``abs-bench calibrate``).
+    first_build_secant_share_q8 : int within [0, 1023], Q8
+        s, the share of the measured tyre secant T_eq/λ taken as the extra torque per unit of
+        missing slip. Generated.
+    first_build_secant_min_slip_q15 : int within [1, λ_d], Q15
+        Below this slip the secant is not used (ill-conditioned): 655 (0.02).
+    first_build_rate_shift : int within [0, 8]
+        Low-pass of the slip rate, α = 2^−shift (1: the measured noise, 0.05 rad/s and
+        0.01 m/s, then moves λ_end by about ±0.003).
+    first_build_exit_band_q15 : int within [1, λ_d], Q15
+        The phase ends once |λ − λ_d| and |λ_end − λ_d| are both within this: 66 (2 % of λ_d,
+        the settling band).
+    brake_dead_time_us, brake_time_constant_us : int >= 0 [µs]
+        The brake's dead time and lag as the ECU's model of its own actuator knows them
+        (vehicle data, the paper's (10): 14.3 ms each).
+    wheel_inertia_g_m2 : int within [1, 65535] [g·m²]
+        The wheel's inertia J (Table III: 1.6 kg·m²), for the wheel's torque balance.
 
     Input supervision
     -----------------
@@ -202,11 +209,16 @@ class Calibration:
     surface_mu_q14: tuple[int, int, int, int] = (17976, 13119, 9179, 3093)
     z0_schedule: tuple[tuple[int, int], ...] = ((3093, 26214), (17976, 26214))
     z0_step_max_q15: int = 128
-    fast_build_mu_q14: int = 4915
-    fast_build_windows: int = 4
-    fast_build_dnm_per_ms: int = 60
-    fast_build_exit_slip_q15: int = 1638
     gain_schedule: tuple[tuple[int, int, int, int], ...] = ()
+    first_build_max_ms: int = 300
+    first_build_approach_ms: int = 25
+    first_build_secant_share_q8: int = 80
+    first_build_secant_min_slip_q15: int = 655
+    first_build_rate_shift: int = 1
+    first_build_exit_band_q15: int = 66
+    brake_dead_time_us: int = 14300
+    brake_time_constant_us: int = 14300
+    wheel_inertia_g_m2: int = 1600
     omega_accel_max_rad_s2: int = 3000
     omega_noise_mrad_s: int = 2000
     vehicle_accel_max_mm_s2: int = 19620
@@ -236,14 +248,12 @@ class Calibration:
             "du_speed_min_mm_s", "friction_window_ms", "friction_prime_windows",
             "gravity_mm_s2", "omega_accel_max_rad_s2", "vehicle_accel_max_mm_s2",
             "debounce_increment", "debounce_decrement", "debounce_limit", "pedal_timeout_ms",
-            "z0_step_max_q15", "fast_build_mu_q14", "fast_build_windows",
-            "fast_build_exit_slip_q15",
-            "recovery_ms",
+            "z0_step_max_q15", "recovery_ms",
         ):
             _within(name, getattr(self, name), 1, 1 << 30)
         for name in ("slip_lpf_tau_us", "ce_lpf_tau_us", "drag_q32", "prefill_dnm",
                      "omega_noise_mrad_s", "vehicle_noise_mm_s", "wheel_overspeed_mm_s",
-                     "pedal_implausible_dnm", "fast_build_dnm_per_ms"):
+                     "pedal_implausible_dnm"):
             _within(name, getattr(self, name), 0, 1 << 30)
         # Products in the control path are sized for these bounds (see controller and core).
         _within("wheel_radius_mm", self.wheel_radius_mm, 1, 2047)
@@ -253,12 +263,18 @@ class Calibration:
         _within("du_speed_min_mm_s", self.du_speed_min_mm_s, 1, self.du_speed_ref_mm_s)
         _within("du_speed_ref_mm_s", self.du_speed_ref_mm_s, 1, 100_000)
         _within("friction_lpf_shift", self.friction_lpf_shift, 0, 8)
-        _within("fast_build_mu_q14", self.fast_build_mu_q14, 1, 0x7FFF)
-        _within("fast_build_windows", self.fast_build_windows, 1, 8)
-        _within("fast_build_dnm_per_ms", self.fast_build_dnm_per_ms, 0, 0x7FFF)
-        _within("fast_build_exit_slip_q15", self.fast_build_exit_slip_q15, 1,
-                self.slip_target_q15)
         _within("drag_q32", self.drag_q32, 0, 1 << 20)
+        _within("first_build_max_ms", self.first_build_max_ms, 0, 10_000)
+        _within("first_build_approach_ms", self.first_build_approach_ms, 1, 1000)
+        _within("first_build_secant_share_q8", self.first_build_secant_share_q8, 0, 1023)
+        _within("first_build_secant_min_slip_q15", self.first_build_secant_min_slip_q15, 1,
+                self.slip_target_q15)
+        _within("first_build_rate_shift", self.first_build_rate_shift, 0, 8)
+        _within("first_build_exit_band_q15", self.first_build_exit_band_q15, 1,
+                self.slip_target_q15)
+        _within("brake_dead_time_us", self.brake_dead_time_us, 0, 100_000)
+        _within("brake_time_constant_us", self.brake_time_constant_us, 0, 100_000)
+        _within("wheel_inertia_g_m2", self.wheel_inertia_g_m2, 1, 0xFFFF)
         _within("z0_default_q15", self.z0_default_q15, Z0_MIN_Q15, Z0_MAX_Q15)
         if len(self.surface_mu_q14) != SURFACE_CLASS_COUNT:
             raise CalibrationError(
@@ -354,7 +370,7 @@ def _within(name: str, value: int, lo: int, hi: int) -> None:
 
 #: Keys of calibration.json's "values" object that the generator owns.
 GENERATED_KEYS = ("drag_q32", "surface_mu_q14", "prefill_dnm", "z0_schedule", "z0_default_q15",
-                  "gain_schedule")
+                  "gain_schedule", "first_build_approach_ms", "first_build_secant_share_q8")
 
 
 def canonical_values_bytes(values: dict[str, Any]) -> bytes:

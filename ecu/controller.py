@@ -39,17 +39,9 @@ because the fuzzy PI is in velocity form. The zero's schedule and the gains' are
 separately (``--z0-schedule``, ``--gain-schedule``): ``flc-vzlc`` runs both by default,
 ``flc-vzlc-fixed`` neither, its zero fixed (``--z0``).
 
-Start phase ("not snow" fast first build, :meth:`FlcVzlcController.fast_build_increment_q8`):
-the pre-fill is sized for snow, so on a grippy road the hand-set gains take 0.3–0.45 s to
-build the torque. Entry: the friction estimator has latched ``not_snow`` (its lower bound on the
-road's peak μ reached 0.30, :mod:`abs_ecu.friction`; evaluated only before μ̂ is valid, after
-which the phase has ended anyway). While in the phase a feed-forward ramp of
-``fast_build_dnm_per_ms`` (6 N·m/ms) · (λ_x − λ)/λ_x is added to the integrator's increment,
-λ_x = ``fast_build_exit_slip_q15`` (0.05). Exit, for the rest of the ABS cycle: λ ≥ λ_x or μ̂
-valid (``mu_q14 > 0``). Bumpless by construction: the ramp feeds the integrator (a rate, never
-a step), tapers to 0 at λ_x, and the integrator and output stay inside their bounds
-[0, limit/G] and [0, min(T_max, demand)] exactly as without it. On cobblestone the flag
-latches only near λ_x (so the ramp adds nothing), on snow never.
+Start: each variant begins an ABS cycle after the first build (:mod:`abs_ecu.first_build`)
+from the torque it ended on (:meth:`FlcVzlcBase.start_from`), or from the pre-fill when the
+calibration switches the first build off.
 
 The torque gain is scaled by vehicle speed: the slip's response to torque is r/(J·v), 27 times
 larger at the 1.11 m/s cut-out than at 30 m/s, so a fixed gain tuned at speed would chatter at
@@ -363,11 +355,6 @@ class FlcVzlcBase(SlipController[_FS]):
         self.output_dnm = 0
         #: The fuzzy PI's gains in force (the hand-set ones unless scheduled).
         self.gains: Gains = scheduled_gains(0, calibration)
-        #: The fast build-up has ended for this ABS cycle (uint8, latched until reset).
-        self.fast_build_done = 0
-        #: Fast build-up rate per tick, 0.1 N·m Q8 (int32).
-        self.fast_build_q8 = div_round(calibration.fast_build_dnm_per_ms * tick_us
-                                       << INTEGRATOR_FRAC_BITS, 1000)
 
     @abstractmethod
     def _schedules(self) -> tuple[bool, bool]:
@@ -392,7 +379,17 @@ class FlcVzlcBase(SlipController[_FS]):
         self.integrator_q8 = u0 << INTEGRATOR_FRAC_BITS
         self.output_dnm = (u0 * self.dc_gain_q12) >> 12
         self.lag = lag_init_q15(z0, Z_P_Q15, u0, self.output_dnm)
-        self.fast_build_done = 0
+
+    def start_from(self, limit_dnm: int, torque_dnm: int) -> None:
+        """Take over from the first build at ``torque_dnm``: integrator = torque / G, the lag as
+        if settled there (its output is the torque, so the next command differs by one
+        increment)."""
+        self.reset(limit_dnm)
+        torque = sat_range(torque_dnm, 0, sat_range(limit_dnm, 0, self.calibration.torque_max_dnm))
+        u0 = (torque << 12) // self.dc_gain_q12
+        self.integrator_q8 = u0 << INTEGRATOR_FRAC_BITS
+        self.output_dnm = torque
+        self.lag = lag_init_q15(self.lag.z0_q15, Z_P_Q15, u0, torque)
 
     @property
     def z0_in_use_q15(self) -> int:
@@ -407,10 +404,9 @@ class FlcVzlcBase(SlipController[_FS]):
     def state_c_size_bytes(self) -> int:
         # Fuzzy PI: E_lpf, E_lpf₋₁, CE_lpf int32, primed uint8, per-tick gains (K_e uint16,
         # K_ce int32, K_u int32); integrator int32, lag (int32 + 2 × int16), DC gain uint16,
-        # last output uint16, start phase: per-tick ramp rate int32 and done flag uint8. The
-        # scheduled gains in calibration units are not kept: they are recomputed from μ̂ and
-        # compared with the per-tick ones' source in flash.
-        return FUZZY_PI_C_SIZE_BYTES + 4 + 8 + 2 + 2 + 4 + 1
+        # last output uint16. The scheduled gains in calibration units are not kept: they are
+        # recomputed from μ̂ and compared with the per-tick ones' source in flash.
+        return FUZZY_PI_C_SIZE_BYTES + 4 + 8 + 2 + 2
 
     def integrator_limit_q8(self, limit_dnm: int) -> int:
         """The integrator's top: limit / G in 0.1 N·m Q8, so the lag's output stays in the window.
@@ -441,31 +437,11 @@ class FlcVzlcBase(SlipController[_FS]):
             self._set_gains(scheduled_gains(friction.mu_q14, self.calibration))
         limit = sat_range(inputs.limit_dnm, 0, self.calibration.torque_max_dnm)
         du_q8 = self.fuzzy.increment_q8(inputs.slip_q15, inputs.v_mm_s)
-        du_q8 += self.fast_build_increment_q8(inputs)
         self.integrator_q8 = sat_range(
             self.integrator_q8 + du_q8, 0, self.integrator_limit_q8(limit)
         )
         self.output_dnm = lag_step_clamped_q15(self.lag, self.integrator_dnm, 0, limit)
         return self.output_dnm
-
-    def fast_build_increment_q8(self, inputs: ControlInputs) -> int:
-        """Feed-forward torque ramp while the road is proven not snow and the slip is still low.
-
-        Returns 0.1 N·m Q8 per tick: rate·(λ_x − λ)/λ_x in [0, rate] while the friction
-        estimate says ``not_snow`` and λ < λ_x and μ̂ is not valid; 0 otherwise, and latched 0
-        (``fast_build_done``) from the first tick with λ ≥ λ_x or μ̂ valid to the next
-        :meth:`reset`. Scaling: rate ≤
-        32767·2⁸ per ms, times λ_x − λ < 2¹⁵, fits int64 (``SMULL``); rounded division.
-        """
-        cal = self.calibration
-        friction = inputs.friction
-        if self.fast_build_done or not friction.not_snow:
-            return 0
-        exit_slip = cal.fast_build_exit_slip_q15
-        if inputs.slip_q15 >= exit_slip or friction.mu_q14 > 0:
-            self.fast_build_done = 1
-            return 0
-        return div_round(self.fast_build_q8 * (exit_slip - inputs.slip_q15), exit_slip)
 
     def _set_gains(self, gains: Gains) -> None:
         """Take scheduled gains (bumpless: see :meth:`FuzzyPi.set_gains`)."""
@@ -552,6 +528,12 @@ class FlcController(SlipController[NoSettings]):
         self.fuzzy.reset()
         preset = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
         self.integrator_q8 = preset << INTEGRATOR_FRAC_BITS
+
+    def start_from(self, limit_dnm: int, torque_dnm: int) -> None:
+        """Take over from the first build: the integrator (the torque itself) at ``torque_dnm``."""
+        self.fuzzy.reset()
+        limit = sat_range(limit_dnm, 0, self.calibration.torque_max_dnm)
+        self.integrator_q8 = sat_range(torque_dnm, 0, limit) << INTEGRATOR_FRAC_BITS
 
     @property
     def state_c_size_bytes(self) -> int:

@@ -79,6 +79,11 @@ class BangBangController(SlipController[BangBangSettings]):
         """
         self.torque_dnm = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
 
+    def start_from(self, limit_dnm: int, torque_dnm: int) -> None:
+        """Take over from the first build: the torque state at ``torque_dnm``."""
+        limit = sat_range(limit_dnm, 0, self.calibration.torque_max_dnm)
+        self.torque_dnm = sat_range(torque_dnm, 0, limit)
+
     @property
     def state_c_size_bytes(self) -> int:
         # The torque state as int32; the per-tick step is a constant in flash.

@@ -7,7 +7,7 @@ one tick's :class:`ControlInputs` to a brake torque in 0.1 N·m inside the windo
 [0, min(T_max, driver demand)], on integers only. The inputs are what every law needs — slip,
 vehicle speed, the torque window — and the friction estimator's published estimate
 (:class:`~abs_ecu.friction.FrictionEstimate`), which a law may read or ignore: the FLC-VZLC
-variants take their zero, μ̂ and the start-phase flag from it, PID and bang-bang nothing.
+variants take their zero and μ̂ from it, PID and bang-bang nothing.
 """
 
 from __future__ import annotations
@@ -87,6 +87,15 @@ class SlipController(ABC, Generic[S]):
     @abstractmethod
     def reset(self, limit_dnm: int = 0) -> None:
         """Forget all state (entry into ACTIVE); start from the pre-fill within the window."""
+
+    @abstractmethod
+    def start_from(self, limit_dnm: int, torque_dnm: int) -> None:
+        """Begin regulating from ``torque_dnm`` (the first build's last command), bumplessly.
+
+        A fresh ABS cycle (as :meth:`reset`), except that the law's state is set as if it had
+        been holding ``torque_dnm`` (clamped to [0, min(T_max, limit_dnm)]): its next output
+        differs from it only by one tick's increment.
+        """
 
     @abstractmethod
     def step(self, inputs: ControlInputs) -> int:

@@ -131,6 +131,12 @@ class PidController(SlipController[PidSettings]):
         self.primed = False
         self.torque_dnm = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
 
+    def start_from(self, limit_dnm: int, torque_dnm: int) -> None:
+        """Take over from the first build: the output state at ``torque_dnm``, no past errors."""
+        self.reset(limit_dnm)
+        limit = sat_range(limit_dnm, 0, self.calibration.torque_max_dnm)
+        self.torque_dnm = sat_range(torque_dnm, 0, limit)
+
     @property
     def state_c_size_bytes(self) -> int:
         # Two int16 past errors, the primed flag (uint8) and the int32 output.

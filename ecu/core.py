@@ -11,7 +11,11 @@ One control tick (:meth:`EcuCore.step`, driven by a WheelSpeed frame)::
 
     supervise the sample (hold the last accepted one if bad) → pedal timeout book-keeping
     → slip λ = (v − r·ω)/v → mode transition → in ACTIVE: friction estimate, z_0 schedule,
-    controller; otherwise the driver's demand → outputs
+    the first build (:mod:`abs_ecu.first_build`) until it hands over, then the controller;
+    otherwise the driver's demand → outputs
+
+Every variant gets the same first build: it ends by starting the variant from its last torque
+(:meth:`~abs_ecu.controller_interface.SlipController.start_from`), so the command has no step.
 
 Every variant gets the same :class:`~abs_ecu.controller_interface.ControlInputs`: slip, speed,
 the torque window and the friction estimator's published estimate
@@ -33,6 +37,7 @@ from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode
 from abs_ecu.controller_interface import ControlInputs, SlipController
 from abs_ecu.errors import ConfigurationError
+from abs_ecu.first_build import FirstBuild, FirstBuildState
 from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
 from abs_ecu.settings import ControllerSettings
@@ -159,6 +164,7 @@ class EcuCore:
         self.supervisor = InputSupervisor(cal, tick_us)
         self.modes = AbsModeMachine(cal.low_speed_off_mm_s, self.supervisor.recovery_ticks)
         self.friction = FrictionEstimator(cal, tick_us)
+        self.first_build = FirstBuild(cal, tick_us)
         self.controller: SlipController[Any] = (
             make_controller(controller, cal, tick_us, settings)
             if isinstance(controller, str)
@@ -193,7 +199,13 @@ class EcuCore:
         limit = sat_range(demand, 0, cal.torque_max_dnm)
         if self.modes.state is AbsState.ACTIVE:
             self.friction.step(v, lam)
-            torque = self.controller.step(ControlInputs(lam, v, limit, self.friction.estimate))
+            if self.first_build.running():
+                torque = self.first_build.step(lam, v, limit)
+                if not self.first_build.running():
+                    self.controller.start_from(limit, torque)
+            else:
+                torque = self.controller.step(ControlInputs(lam, v, limit,
+                                                            self.friction.estimate))
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)
             active = 1
@@ -241,6 +253,7 @@ class EcuCore:
             limit = sat_range(sup.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
             self.controller.reset(limit)
             self.friction.reset(v_mm_s)
+            self.first_build.reset()
 
     def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
         c = self.supervisor.counters
@@ -280,6 +293,7 @@ class EcuCore:
         return {
             "controller": self.controller.state_c_size_bytes,
             "friction_estimate": FrictionEstimatorState.C_SIZE_BYTES,
+            "first_build": FirstBuildState.C_SIZE_BYTES,
             "supervision": SupervisorState.C_SIZE_BYTES,
             "mode": ModeState.C_SIZE_BYTES,
         }

@@ -6,7 +6,7 @@ the tyre is using, μ̂ = (a − k·v²)/g, without knowing the surface. While A
 λ_d that is μ(λ_d) of the road, which separates the four surfaces of Table I well
 (1.10 / 0.80 / 0.56 / 0.19). The estimate drives two things: the surface class reported on the
 bus, and the lag compensator's zero z_0, scheduled from μ̂ by a calibrated piecewise-linear table.
-The estimator publishes both, with μ̂ and the start phase's "not snow", as one record,
+The estimator publishes both, with μ̂, as one record,
 :class:`FrictionEstimate`, which the core hands every controller variant each tick.
 
 Signal path (all integer)::
@@ -27,23 +27,11 @@ the tyre near its working point, so that the friction it uses is the road's μ(�
 whatever a gentle pedal asks for.
 
 μ̂ is Q14 (1 = 16384, range [0, 2)): friction on dry asphalt exceeds 1, which Q15 cannot hold.
-
-"Not snow" (the start phase's entry, :meth:`FrictionEstimator.not_snow`): until μ̂ is valid,
-every window's μ_w (taken at any slip, not only above λ_d/2) goes into a box average of the last
-K = ``fast_build_windows`` windows; once that average reaches ``fast_build_mu_q14`` (0.30) the
-flag latches until the next ABS cycle. The friction a tyre uses can never exceed the road's peak
-friction, so (a − k·v²)/g is a lower bound on the road's μ_peak while the brake is still building:
-an average of 0.30 proves the road is not snow (peak 0.189) without knowing the surface. The
-average is truncated (rounded down) and the windows' own rounding is below 0.001 on it, small
-against the 0.11 margin. What can break the bound: sensor noise on v (measured: see
-``Calibration.fast_build_mu_q14``), an uphill grade (g·sin θ reads as friction; the margin covers
-about 10 % without noise) and more drag than the calibrated k·v² (a headwind). After μ̂ is valid
-the average is no longer updated and the flag is not used.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from abs_ecu.calibration import Calibration
 from abs_ecu.intmath import pwl_interpolate
@@ -55,9 +43,6 @@ MU_Q14_MAX = 0x7FFF
 """Largest μ̂, just under 2.0."""
 MU_GUARD_BITS = 8
 """Fraction bits the low-pass keeps below the Q14 LSB."""
-
-FAST_BUILD_WINDOWS_MAX = 8
-"""Largest box of windows the friction lower bound averages (its ring's size)."""
 
 SURFACE_UNKNOWN = 0
 """SurfaceClass value-table entry for "no valid estimate"."""
@@ -134,15 +119,12 @@ class FrictionEstimate:
     z0_q15 : int, Q15
         The lag compensator's zero scheduled from μ̂ (rate-limited; the calibration's default
         until valid).
-    not_snow : int in {0, 1}
-        The lower bound on the road's peak μ has proved it is not snow (latched until reset).
     """
 
     valid: int = 0
     mu_q14: int = 0
     surface_class: int = SURFACE_UNKNOWN
     z0_q15: int = 0
-    not_snow: int = 0
 
 
 @dataclass(slots=True)
@@ -171,13 +153,9 @@ class FrictionEstimatorState:
     windows: int = 0
     surface_class: int = SURFACE_UNKNOWN
     z0_q15: int = 0
-    lb_ring_q14: list[int] = field(default_factory=lambda: [0] * FAST_BUILD_WINDOWS_MAX)
-    lb_index: int = 0
-    lb_count: int = 0
-    not_snow: int = 0
 
-    C_SIZE_BYTES = 4 + 1 + 4 + 1 + 1 + 2 + 2 * 8 + 1 + 1 + 1
-    """Bytes as a C struct of the widths above, without padding (32)."""
+    C_SIZE_BYTES = 4 + 1 + 4 + 1 + 1 + 2
+    """Bytes as a C struct of the widths above, without padding (13)."""
 
 
 class FrictionEstimator:
@@ -219,11 +197,6 @@ class FrictionEstimator:
         s.windows = 0
         s.surface_class = SURFACE_UNKNOWN
         s.z0_q15 = self.calibration.z0_default_q15
-        for i in range(FAST_BUILD_WINDOWS_MAX):
-            s.lb_ring_q14[i] = 0
-        s.lb_index = 0
-        s.lb_count = 0
-        s.not_snow = 0
         self._publish()
 
     def _publish(self) -> None:
@@ -235,38 +208,6 @@ class FrictionEstimator:
         e.mu_q14 = self.mu_q14 if valid else 0
         e.surface_class = s.surface_class
         e.z0_q15 = s.z0_q15
-        e.not_snow = s.not_snow
-
-    @property
-    def not_snow(self) -> bool:
-        """True once the friction lower bound proved the road grippier than the slipperiest one."""
-        return self.state.not_snow != 0
-
-    def _lower_bound(self, mu_w: int) -> None:
-        """Box average of the last K windows' used friction; latch ``not_snow`` above threshold.
-
-        Called only before μ̂ is valid (module docstring: why the average is a lower bound on
-        the road's peak friction, and what can break it).
-
-        Notes
-        -----
-        Scaling and overflow: K ≤ 8 values ≤ MU_Q14_MAX sum to < 2¹⁸ (int32); the average is
-        truncated (rounded down: a lower bound stays one).
-        """
-        s = self.state
-        cal = self.calibration
-        k = cal.fast_build_windows
-        s.lb_ring_q14[s.lb_index] = mu_w
-        s.lb_index = 0 if s.lb_index + 1 >= k else s.lb_index + 1
-        if s.lb_count < k:
-            s.lb_count += 1
-        if s.lb_count < k:
-            return
-        total = 0
-        for i in range(k):
-            total += s.lb_ring_q14[i]
-        if total // k >= cal.fast_build_mu_q14:
-            s.not_snow = 1
 
     def window_mu_q14(self, v_start_mm_s: int, v_end_mm_s: int) -> int:
         """Friction over one window from its start and end speeds.
@@ -327,13 +268,11 @@ class FrictionEstimator:
         self._publish()
 
     def _end_window(self, v_mm_s: int, slip_q15: int) -> None:
-        """A window has ended at ``v_mm_s``: the lower bound, μ̂, its class and z_0."""
+        """A window has ended at ``v_mm_s``: μ̂, its class and z_0."""
         s = self.state
         mu_w = self.window_mu_q14(s.v_window_start_mm_s, v_mm_s)
         s.v_window_start_mm_s = v_mm_s
         s.window_tick = 0
-        if not self.valid:
-            self._lower_bound(mu_w)
         if slip_q15 < (self.calibration.slip_target_q15 >> 1):
             return
         target = mu_w << MU_GUARD_BITS

@@ -7,7 +7,8 @@ below ``abs_core_state_t``/``abs_app_t``, e.g. ``supervisor.counters.total``,
 C core field by field (:meth:`abs_ecu.c_core.CEcuCore.snapshot` walks the C structs).
 
 What the C keeps elsewhere, and so is not here: constants derived once (the PID's A0..A2, the
-bang-bang step, the fast build-up rate, the hand-set per-tick gains: the C's configuration),
+bang-bang step, the first build's model coefficients, the hand-set per-tick gains: the C's
+configuration),
 the fuzzy PI's per-tick gains of the scheduled variant (a function of the tick's μ̂, derived when
 used), the gain set in calibration units (likewise), and ``EcuCore.ticks`` (no output depends
 on it). ``last.*`` is the part of ``EcuCore.outputs`` that is not read from the live state.
@@ -70,7 +71,6 @@ def controller_snapshot(controller: object) -> dict[str, int]:
             p + "integrator_q8": controller.integrator_q8,
             p + "dc_gain_q12": controller.dc_gain_q12,
             p + "output_dnm": controller.output_dnm,
-            p + "fast_build_done": controller.fast_build_done,
         }
     if isinstance(controller, FlcController):
         return {**_fuzzy("controller.flc.fuzzy.", controller.fuzzy),
@@ -92,6 +92,7 @@ def core_snapshot(core: EcuCore) -> dict[str, int]:
         **_fields("supervisor.", sup, skip=("counters",)),
         **_fields("supervisor.counters.", sup.counters),
         **_fields("friction.", core.friction.state),
+        **_fields("first_build.", core.first_build.state),
         **controller_snapshot(core.controller),
         **_fields("mode.", core.modes.mode),
     }

@@ -246,13 +246,17 @@ def test_random_frame_streams(variant: str, seed: int, mix: cdiff.StreamMix) -> 
 
 WIDE: Calibration = default_calibration().replace(
     omega_noise_mrad_s=1 << 29, vehicle_noise_mm_s=1 << 29, wheel_overspeed_mm_s=1 << 29)
-FAST_BUILD = WIDE.replace(fast_build_mu_q14=1, fast_build_windows=1,
-                          fast_build_dnm_per_ms=0x7FFF)
-NO_SCHEDULE = default_calibration().replace(gain_schedule=(), prefill_dnm=0)
+#: The first build at its extremes: it runs for the whole sequence (10 s, a band of 1 LSB), with
+#: the fastest approach, the largest secant share and no slip-rate filter.
+FIRST_BUILD = WIDE.replace(first_build_max_ms=10_000, first_build_exit_band_q15=1,
+                           first_build_approach_ms=1, first_build_secant_share_q8=1023,
+                           first_build_rate_shift=0)
+NO_SCHEDULE = default_calibration().replace(gain_schedule=(), prefill_dnm=0,
+                                            first_build_max_ms=0)
 
 
-@pytest.mark.parametrize("calibration", [WIDE, FAST_BUILD, NO_SCHEDULE],
-                         ids=["wide", "fast-build", "no-schedule"])
+@pytest.mark.parametrize("calibration", [WIDE, FIRST_BUILD, NO_SCHEDULE],
+                         ids=["wide", "first-build", "no-schedule-no-first-build"])
 @pytest.mark.parametrize("variant", VARIANTS)
 @settings(max_examples=15, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),

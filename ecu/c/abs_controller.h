@@ -29,7 +29,6 @@ typedef struct {
     int32_t limit_dnm;
     int32_t z0_q15;
     int32_t mu_q14;
-    int32_t not_snow;
 } abs_control_inputs_t;
 
 /* The fuzzy PI's filter state, shared by the FLC variants (controller.py FuzzyPi). */
@@ -56,7 +55,6 @@ typedef struct {
 typedef struct {
     abs_fuzzy_pi_gains_t hand_set;  /* from the calibration's e/ce/du gains */
     int32_t tick_us;
-    int32_t fast_build_q8;          /* FlcVzlcController.fast_build_q8, a constant */
     uint8_t slip_lpf_shift;
     uint8_t ce_lpf_shift;
 } abs_fuzzy_pi_config_t;
@@ -68,7 +66,6 @@ typedef struct {
     int32_t integrator_q8;
     uint16_t dc_gain_q12;
     uint16_t output_dnm;
-    uint8_t fast_build_done;
 } abs_flc_vzlc_t;
 
 /* The fuzzy PI alone (controller.py FlcController). */
@@ -94,17 +91,17 @@ int32_t abs_fuzzy_pi_increment_q8(abs_fuzzy_pi_t *pi, const abs_fuzzy_pi_config_
 int abs_flc_vzlc_init(abs_flc_vzlc_t *ctl, int32_t z0_q15);
 void abs_flc_vzlc_reset(abs_flc_vzlc_t *ctl, const abs_calibration_t *cal, int32_t z0_q15,
                         int32_t limit_dnm);
+void abs_flc_vzlc_start_from(abs_flc_vzlc_t *ctl, const abs_calibration_t *cal, int32_t z0_q15,
+                             int32_t limit_dnm, int32_t torque_dnm);
 int32_t abs_flc_vzlc_step(abs_flc_vzlc_t *ctl, const abs_fuzzy_pi_config_t *config,
                           const abs_calibration_t *cal, const abs_fuzzy_table_q15_t *table,
                           int z0_scheduled, int gains_scheduled,
                           const abs_control_inputs_t *inputs);
-int32_t abs_flc_vzlc_fast_build_increment_q8(abs_flc_vzlc_t *ctl,
-                                             const abs_fuzzy_pi_config_t *config,
-                                             const abs_calibration_t *cal,
-                                             const abs_control_inputs_t *inputs);
 
 void abs_flc_init(abs_flc_t *ctl);
 void abs_flc_reset(abs_flc_t *ctl, const abs_calibration_t *cal, int32_t limit_dnm);
+void abs_flc_start_from(abs_flc_t *ctl, const abs_calibration_t *cal, int32_t limit_dnm,
+                        int32_t torque_dnm);
 int32_t abs_flc_step(abs_flc_t *ctl, const abs_fuzzy_pi_config_t *config,
                      const abs_calibration_t *cal, const abs_fuzzy_table_q15_t *table,
                      const abs_control_inputs_t *inputs);

@@ -32,6 +32,14 @@ void abs_bangbang_reset(abs_bangbang_t *bb, const abs_calibration_t *cal, int32_
     bb->torque_dnm = abs_sat_range_i32(cal->prefill_dnm, 0, limit_dnm > 0 ? limit_dnm : 0);
 }
 
+/* Take over from the first build (BangBangController.start_from). */
+void abs_bangbang_start_from(abs_bangbang_t *bb, const abs_calibration_t *cal, int32_t limit_dnm,
+                             int32_t torque_dnm)
+{
+    bb->torque_dnm = abs_sat_range_i32(torque_dnm, 0,
+                                       abs_sat_range_i32(limit_dnm, 0, cal->torque_max_dnm));
+}
+
 /*
  * One tick -> torque within [0, min(T_max, limit)] (BangBangController.step).
  *

@@ -22,6 +22,8 @@ typedef struct {
 int abs_bangbang_init(abs_bangbang_config_t *config, abs_bangbang_t *bb,
                       const abs_calibration_t *cal, int32_t tick_us);
 void abs_bangbang_reset(abs_bangbang_t *bb, const abs_calibration_t *cal, int32_t limit_dnm);
+void abs_bangbang_start_from(abs_bangbang_t *bb, const abs_calibration_t *cal, int32_t limit_dnm,
+                             int32_t torque_dnm);
 int32_t abs_bangbang_step(abs_bangbang_t *bb, const abs_bangbang_config_t *config,
                           const abs_calibration_t *cal, const abs_control_inputs_t *inputs);
 

@@ -87,9 +87,6 @@ void abs_fuzzy_pi_config(abs_fuzzy_pi_config_t *config, const abs_calibration_t 
     config->ce_lpf_shift = (uint8_t)abs_lpf_shift_for(cal->ce_lpf_tau_us, tick_us);
     abs_fuzzy_pi_gains(&config->hand_set, tick_us, cal->e_gain_q8, cal->ce_gain_q8,
                        cal->du_gain_dnm_per_ms);
-    config->fast_build_q8 = (int32_t)abs_div_round_i64(
-        abs_lsl_i64((int64_t)cal->fast_build_dnm_per_ms * tick_us, ABS_INTEGRATOR_FRAC_BITS),
-        1000);
 }
 
 /*
@@ -222,7 +219,26 @@ void abs_flc_vzlc_reset(abs_flc_vzlc_t *ctl, const abs_calibration_t *cal, int32
     ctl->integrator_q8 = u0 * (1 << ABS_INTEGRATOR_FRAC_BITS);
     ctl->output_dnm = (uint16_t)((u0 * (int32_t)ctl->dc_gain_q12) >> 12);
     (void)abs_lag_init_q15(&ctl->lag, z0_q15, ABS_Z_P_Q15, u0, ctl->output_dnm);
-    ctl->fast_build_done = 0;
+}
+
+/*
+ * Take over from the first build at torque_dnm: integrator = torque / G, the lag as if settled
+ * there (FlcVzlcBase.start_from).
+ *
+ * Scaling and overflow: torque (<= 2^16) * 2^12 < 2^28 over G (>= 4326), non-negative.
+ */
+void abs_flc_vzlc_start_from(abs_flc_vzlc_t *ctl, const abs_calibration_t *cal, int32_t z0_q15,
+                             int32_t limit_dnm, int32_t torque_dnm)
+{
+    int32_t limit = abs_sat_range_i32(limit_dnm, 0, cal->torque_max_dnm);
+    int32_t torque;
+    int32_t u0;
+    abs_flc_vzlc_reset(ctl, cal, z0_q15, limit_dnm);
+    torque = abs_sat_range_i32(torque_dnm, 0, limit);
+    u0 = (torque * (1 << 12)) / ctl->dc_gain_q12;
+    ctl->integrator_q8 = u0 * (1 << ABS_INTEGRATOR_FRAC_BITS);
+    ctl->output_dnm = (uint16_t)torque;
+    (void)abs_lag_init_q15(&ctl->lag, ctl->lag.z0_q15, ABS_Z_P_Q15, u0, torque);
 }
 
 /*
@@ -235,31 +251,6 @@ static int32_t integrator_limit_q8(const abs_flc_vzlc_t *ctl, int32_t limit_dnm)
 {
     int64_t limit = limit_dnm > 0 ? limit_dnm : 0;
     return (int32_t)(abs_lsl_i64(limit, 12 + ABS_INTEGRATOR_FRAC_BITS) / ctl->dc_gain_q12);
-}
-
-/*
- * Feed-forward torque ramp while the road is proven not snow and the slip is still low
- * (FlcVzlcController.fast_build_increment_q8): 0.1 N*m Q8 per tick, latched off for the rest
- * of the cycle from the first tick with slip >= exit slip or a valid mu.
- *
- * Scaling and overflow: rate (< 2^27) x (exit - slip) (< 2^15) < 2^42: int64, rounded
- * division by the exit slip (> 0).
- */
-int32_t abs_flc_vzlc_fast_build_increment_q8(abs_flc_vzlc_t *ctl,
-                                             const abs_fuzzy_pi_config_t *config,
-                                             const abs_calibration_t *cal,
-                                             const abs_control_inputs_t *inputs)
-{
-    int32_t exit_slip = cal->fast_build_exit_slip_q15;
-    if (ctl->fast_build_done || !inputs->not_snow) {
-        return 0;
-    }
-    if (inputs->slip_q15 >= exit_slip || inputs->mu_q14 > 0) {
-        ctl->fast_build_done = 1;
-        return 0;
-    }
-    return (int32_t)abs_div_round_i64(
-        (int64_t)config->fast_build_q8 * (exit_slip - inputs->slip_q15), exit_slip);
 }
 
 /*
@@ -311,7 +302,6 @@ int32_t abs_flc_vzlc_step(abs_flc_vzlc_t *ctl, const abs_fuzzy_pi_config_t *conf
     limit = abs_sat_range_i32(inputs->limit_dnm, 0, cal->torque_max_dnm);
     du_q8 = abs_fuzzy_pi_increment_q8(&ctl->fuzzy, config, gains, cal, table, inputs->slip_q15,
                                       inputs->v_mm_s);
-    du_q8 += abs_flc_vzlc_fast_build_increment_q8(ctl, config, cal, inputs);
     ctl->integrator_q8 = (int32_t)abs_sat_range_i64(ctl->integrator_q8 + du_q8, 0,
                                                     integrator_limit_q8(ctl, limit));
     ctl->output_dnm = (uint16_t)abs_lag_step_clamped_q15(&ctl->lag, integrator_dnm(ctl), 0,
@@ -336,6 +326,15 @@ void abs_flc_reset(abs_flc_t *ctl, const abs_calibration_t *cal, int32_t limit_d
     int32_t preset = abs_sat_range_i32(cal->prefill_dnm, 0, limit_dnm > 0 ? limit_dnm : 0);
     abs_fuzzy_pi_reset(&ctl->fuzzy);
     ctl->integrator_q8 = preset * (1 << ABS_INTEGRATOR_FRAC_BITS);
+}
+
+/* Take over from the first build: the integrator at torque_dnm (FlcController.start_from). */
+void abs_flc_start_from(abs_flc_t *ctl, const abs_calibration_t *cal, int32_t limit_dnm,
+                        int32_t torque_dnm)
+{
+    int32_t limit = abs_sat_range_i32(limit_dnm, 0, cal->torque_max_dnm);
+    abs_fuzzy_pi_reset(&ctl->fuzzy);
+    ctl->integrator_q8 = abs_sat_range_i32(torque_dnm, 0, limit) * (1 << ABS_INTEGRATOR_FRAC_BITS);
 }
 
 /*

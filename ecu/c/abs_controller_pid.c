@@ -55,6 +55,15 @@ void abs_pid_reset(abs_pid_t *pid, const abs_calibration_t *cal, int32_t limit_d
     pid->torque_dnm = abs_sat_range_i32(cal->prefill_dnm, 0, limit_dnm > 0 ? limit_dnm : 0);
 }
 
+/* Take over from the first build: the output at torque_dnm (PidController.start_from). */
+void abs_pid_start_from(abs_pid_t *pid, const abs_calibration_t *cal, int32_t limit_dnm,
+                        int32_t torque_dnm)
+{
+    abs_pid_reset(pid, cal, limit_dnm);
+    pid->torque_dnm = abs_sat_range_i32(torque_dnm, 0,
+                                        abs_sat_range_i32(limit_dnm, 0, cal->torque_max_dnm));
+}
+
 /*
  * One tick -> torque [0.1 N*m] within [0, min(T_max, limit)] (PidController.step).
  *

@@ -31,6 +31,8 @@ typedef struct {
 int abs_pid_init(abs_pid_config_t *config, abs_pid_t *pid, const abs_calibration_t *cal,
                  int32_t tick_us);
 void abs_pid_reset(abs_pid_t *pid, const abs_calibration_t *cal, int32_t limit_dnm);
+void abs_pid_start_from(abs_pid_t *pid, const abs_calibration_t *cal, int32_t limit_dnm,
+                        int32_t torque_dnm);
 int32_t abs_pid_step(abs_pid_t *pid, const abs_pid_config_t *config,
                      const abs_calibration_t *cal, const abs_control_inputs_t *inputs);
 

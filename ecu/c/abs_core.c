@@ -42,8 +42,8 @@ static int check_domain(const abs_calibration_t *cal, int32_t tick_us)
         || cal->debounce_limit < 1 || cal->debounce_limit > 0xFF
         || cal->z0_schedule_count < 1 || cal->z0_schedule_count > ABS_Z0_SCHEDULE_MAX
         || cal->gain_schedule_count < 0 || cal->gain_schedule_count > ABS_GAIN_SCHEDULE_MAX
-        || cal->fast_build_windows < 1 || cal->fast_build_windows > ABS_FAST_BUILD_WINDOWS_MAX
         || cal->friction_lpf_shift < 0 || cal->friction_lpf_shift > 8
+        || cal->first_build_rate_shift < 0 || cal->first_build_rate_shift > 8
         || (cal->flc_vzlc_z0_schedule & ~1) != 0 || (cal->flc_vzlc_gain_schedule & ~1) != 0
         || (cal->flc_vzlc_fixed_gain_schedule & ~1) != 0) {
         return ABS_INIT_CALIBRATION;
@@ -90,6 +90,28 @@ static void controller_reset(abs_core_t *core, int32_t limit_dnm)
         break;
     default: /* ABS_VARIANT_PID: abs_core_init admits no other */
         abs_pid_reset(&ctl->pid, cfg->cal, limit_dnm);
+        break;
+    }
+}
+
+/* Start the variant from the first build's last torque (SlipController.start_from). */
+static void controller_start_from(abs_core_t *core, int32_t limit_dnm, int32_t torque_dnm)
+{
+    abs_core_config_t *cfg = &core->config;
+    abs_controller_state_t *ctl = &core->state.controller;
+    switch (cfg->variant) {
+    case ABS_VARIANT_FLC_VZLC:
+    case ABS_VARIANT_FLC_VZLC_FIXED:
+        abs_flc_vzlc_start_from(&ctl->flc_vzlc, cfg->cal, cfg->z0_q15, limit_dnm, torque_dnm);
+        break;
+    case ABS_VARIANT_FLC:
+        abs_flc_start_from(&ctl->flc, cfg->cal, limit_dnm, torque_dnm);
+        break;
+    case ABS_VARIANT_BANGBANG:
+        abs_bangbang_start_from(&ctl->bangbang, cfg->cal, limit_dnm, torque_dnm);
+        break;
+    default:
+        abs_pid_start_from(&ctl->pid, cfg->cal, limit_dnm, torque_dnm);
         break;
     }
 }
@@ -190,6 +212,8 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
         return ABS_INIT_FRICTION;
     }
     abs_fuzzy_pi_config(&cfg->fuzzy, cal, tick_us);
+    abs_first_build_config(&cfg->first_build, cal, tick_us);
+    core->state.first_build.ticks = ABS_FIRST_BUILD_DONE;  /* FirstBuildState(): not active */
     status = controller_init(core);
     if (status != ABS_INIT_OK) {
         return status;
@@ -227,6 +251,7 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
         int32_t limit = abs_sat_range_i32(sup->pedal_demand_dnm, 0, cfg->cal->torque_max_dnm);
         controller_reset(core, limit);
         abs_friction_reset(&s->friction, cfg->cal, (uint32_t)v_mm_s);
+        abs_first_build_reset(&s->first_build, &cfg->first_build);
     }
 }
 
@@ -264,8 +289,14 @@ void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
         inputs.limit_dnm = limit;
         inputs.z0_q15 = s->friction.z0_q15;
         inputs.mu_q14 = valid ? abs_friction_mu_q14(&s->friction) : 0;
-        inputs.not_snow = s->friction.not_snow != 0;
-        torque = controller_step(core, &inputs);
+        if (s->first_build.ticks != ABS_FIRST_BUILD_DONE) {
+            torque = abs_first_build_step(&s->first_build, &cfg->first_build, cal, lam, v, limit);
+            if (s->first_build.ticks == ABS_FIRST_BUILD_DONE) {
+                controller_start_from(core, limit, torque);
+            }
+        } else {
+            torque = controller_step(core, &inputs);
+        }
         /* Belt and braces: whatever a variant does, the window holds. */
         torque = abs_sat_range_i32(torque, 0, limit);
         active = 1;

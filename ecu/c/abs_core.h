@@ -22,6 +22,7 @@
 #include "abs_controller.h"
 #include "abs_controller_bangbang.h"
 #include "abs_controller_pid.h"
+#include "abs_first_build.h"
 #include "abs_friction.h"
 #include "abs_fuzzy_table.h"
 #include "abs_state_machine.h"
@@ -92,6 +93,7 @@ typedef union {
 typedef struct {
     abs_supervisor_state_t supervisor;
     abs_friction_state_t friction;
+    abs_first_build_state_t first_build;
     abs_controller_state_t controller;
     abs_core_last_t last;
     abs_mode_state_t mode;
@@ -103,6 +105,7 @@ typedef struct {
     const abs_fuzzy_table_q15_t *table;
     abs_supervisor_config_t supervisor;
     abs_friction_config_t friction;
+    abs_first_build_config_t first_build;
     abs_fuzzy_pi_config_t fuzzy;
     abs_controller_config_t controller;
     int32_t tick_us;

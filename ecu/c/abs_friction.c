@@ -99,33 +99,6 @@ int abs_friction_valid(const abs_friction_state_t *state, const abs_calibration_
 }
 
 /*
- * Box average of the last K windows' used friction; latch not_snow above the threshold
- * (FrictionEstimator._lower_bound).
- *
- * Scaling and overflow: K <= 8 values <= ABS_MU_Q14_MAX sum to < 2^18 (int32); the average is
- * truncated, on a non-negative sum (C's ``/`` equals Python's ``//``).
- */
-static void lower_bound(abs_friction_state_t *state, const abs_calibration_t *cal, int32_t mu_w)
-{
-    int32_t k = cal->fast_build_windows;
-    int32_t total = 0;
-    state->lb_ring_q14[state->lb_index] = (int16_t)mu_w;
-    state->lb_index = (uint8_t)((int32_t)state->lb_index + 1 >= k ? 0 : state->lb_index + 1);
-    if ((int32_t)state->lb_count < k) {
-        state->lb_count++;
-    }
-    if ((int32_t)state->lb_count < k) {
-        return;
-    }
-    for (int32_t i = 0; i < k; i++) {
-        total += state->lb_ring_q14[i];
-    }
-    if (total / k >= cal->fast_build_mu_q14) {
-        state->not_snow = 1;
-    }
-}
-
-/*
  * Friction over one window from its start and end speeds: (a - k*v_mid^2)/g in Q14, clamped
  * to [0, ABS_MU_Q14_MAX] (an accelerating car reads 0).
  *
@@ -178,9 +151,6 @@ void abs_friction_step(abs_friction_state_t *state, const abs_friction_config_t 
                                       (int32_t)v_mm_s);
     state->v_window_start_mm_s = v_mm_s;
     state->window_tick = 0;
-    if (!abs_friction_valid(state, cal)) {
-        lower_bound(state, cal, mu_w);
-    }
     if (slip_q15 < (cal->slip_target_q15 >> 1)) {
         return;
     }

@@ -13,20 +13,15 @@
 #define ABS_MU_Q14_ONE 16384
 #define ABS_MU_Q14_MAX 32767
 #define ABS_MU_GUARD_BITS 8
-#define ABS_FAST_BUILD_WINDOWS_MAX 8
 
 /* State of the friction estimate (friction.py FrictionEstimatorState). */
 typedef struct {
     uint32_t v_window_start_mm_s;
     int32_t mu_lpf_q22;
     int16_t z0_q15;
-    int16_t lb_ring_q14[ABS_FAST_BUILD_WINDOWS_MAX];
     uint8_t window_tick;
     uint8_t windows;
     uint8_t surface_class;
-    uint8_t lb_index;
-    uint8_t lb_count;
-    uint8_t not_snow;
 } abs_friction_state_t;
 
 typedef struct {

@@ -59,7 +59,7 @@ def workload() -> int:
             mismatches += mismatch is not None
         wide = default_calibration().replace(
             omega_noise_mrad_s=1 << 29, vehicle_noise_mm_s=1 << 29, wheel_overspeed_mm_s=1 << 29,
-            fast_build_mu_q14=1, fast_build_windows=1, fast_build_dnm_per_ms=0x7FFF,
+            first_build_max_ms=10_000, first_build_approach_ms=1, first_build_secant_share_q8=1023,
             gain_schedule=())
         twin = cdiff.TwinCore(wide, variant, variant="coverage")
         rng = random.Random(3)

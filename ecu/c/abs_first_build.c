@@ -1,0 +1,141 @@
+/*
+ * abs_first_build.c - the first torque build (mirror of ecu/first_build.py, function by
+ * function, same names).
+ */
+#include "abs_first_build.h"
+
+#include "abs_q15.h"
+
+/*
+ * Coefficient of a backward-Euler first-order stage, tick / (tau + tick) in Q15, rounded
+ * (first_build.py model_alpha_q15).
+ *
+ * Scaling and overflow: tick (<= 10^4) * 2^15 < 2^29 plus tau (<= 10^5): int32; non-negative,
+ * so C's / equals Python's //.
+ */
+int32_t abs_first_build_alpha_q15(int32_t tau_us, int32_t tick_us)
+{
+    return ((tick_us << 15) + (tau_us + tick_us) / 2) / (tau_us + tick_us);
+}
+
+/* The model's stages and the time-out (FirstBuild.__init__). */
+void abs_first_build_config(abs_first_build_config_t *config, const abs_calibration_t *cal,
+                            int32_t tick_us)
+{
+    int32_t half_dead_us = cal->brake_dead_time_us / 2;
+    config->stage_tau_us[0] = half_dead_us;
+    config->stage_tau_us[1] = cal->brake_dead_time_us - half_dead_us;
+    config->stage_tau_us[2] = cal->brake_time_constant_us;
+    for (int32_t i = 0; i < ABS_FIRST_BUILD_STAGES; i++) {
+        config->stage_alpha_q15[i] = abs_first_build_alpha_q15(config->stage_tau_us[i], tick_us);
+    }
+    config->pipeline_ticks_q4 = ((config->stage_tau_us[0] + config->stage_tau_us[1]
+                                  + config->stage_tau_us[2]) << 4) / tick_us;
+    config->max_ticks = cal->first_build_max_ms > 0
+        ? (int32_t)abs_sat_range_i64(
+            abs_calibration_ticks((int64_t)cal->first_build_max_ms * 1000, tick_us), 1,
+            ABS_FIRST_BUILD_DONE - 1)
+        : 0;
+    config->tick_us = tick_us;
+}
+
+/* Entry into ACTIVE (FirstBuild.reset): the brake taken as released. */
+void abs_first_build_reset(abs_first_build_state_t *state, const abs_first_build_config_t *config)
+{
+    state->ticks = (uint16_t)(config->max_ticks > 0 ? 0 : ABS_FIRST_BUILD_DONE);
+    for (int32_t i = 0; i < ABS_FIRST_BUILD_STAGES; i++) {
+        state->model_dnm[i] = 0;
+    }
+    state->slip_prev_q15 = 0;
+    state->slip_rate_q19 = 0;
+}
+
+/*
+ * K = J * v / r in 0.1 N*m*s per unit slip, at least 1 (FirstBuild.inertia_dnm_s).
+ *
+ * Scaling and overflow: J (<= 2^16) * v (<= 10^5) < 2^33 in int64, non-negative, over 100 * r.
+ */
+static int64_t inertia_dnm_s(const abs_calibration_t *cal, int32_t v_mm_s)
+{
+    int64_t k = ((int64_t)cal->wheel_inertia_g_m2 * (v_mm_s > 0 ? v_mm_s : 0))
+        / (100 * (int64_t)cal->wheel_radius_mm);
+    return k < 1 ? 1 : k;
+}
+
+/* One tick of the brake model with this tick's command (FirstBuild._model_step). */
+static void model_step(abs_first_build_state_t *state, const abs_first_build_config_t *config,
+                       int32_t torque_dnm)
+{
+    int32_t x = torque_dnm;
+    for (int32_t i = 0; i < ABS_FIRST_BUILD_STAGES; i++) {
+        int32_t y = state->model_dnm[i];
+        y += (int32_t)abs_rshift_round_i64((int64_t)(x - y) * config->stage_alpha_q15[i], 15);
+        state->model_dnm[i] = (uint16_t)y;
+        x = y;
+    }
+}
+
+/*
+ * One tick of the phase -> torque [0.1 N*m] within [0, min(T_max, limit)]; sets ticks to
+ * ABS_FIRST_BUILD_DONE when it ends (FirstBuild.step).
+ *
+ * Scaling and overflow: as the Python's: every product in int64, every signed division through
+ * abs_div_round_i64 (rounded, ties away from zero), the slip terms saturated to int16.
+ */
+int32_t abs_first_build_step(abs_first_build_state_t *state,
+                             const abs_first_build_config_t *config,
+                             const abs_calibration_t *cal, int32_t slip_q15, int32_t v_mm_s,
+                             int32_t limit_dnm)
+{
+    int32_t limit = abs_sat_range_i32(limit_dnm, 0, cal->torque_max_dnm);
+    int32_t lam = slip_q15;
+    int32_t target = cal->slip_target_q15;
+    int32_t raw_q19 = state->ticks == 0
+        ? 0 : (int32_t)abs_lsl_i64(lam - state->slip_prev_q15, ABS_FIRST_BUILD_RATE_GUARD_BITS);
+    int32_t rate;
+    int64_t k_dnm_s = inertia_dnm_s(cal, v_mm_s);
+    int64_t m_a = state->model_dnm[0];
+    int64_t m_b = state->model_dnm[1];
+    int64_t m_c = state->model_dnm[2];
+    int64_t spin_dnm;
+    int64_t hold_dnm;
+    int64_t pending_q15;
+    int32_t end_q15;
+    int64_t approach_dnm;
+    int64_t secant_dnm = 0;
+    int32_t torque;
+    int32_t band = cal->first_build_exit_band_q15;
+    int32_t ticks;
+    state->slip_prev_q15 = (int16_t)lam;
+    state->slip_rate_q19 = (int16_t)abs_ssat16(state->slip_rate_q19 + abs_rshift_round_i64(
+        (int64_t)raw_q19 - state->slip_rate_q19, (unsigned)cal->first_build_rate_shift));
+    rate = state->slip_rate_q19;
+    spin_dnm = abs_div_round_i64(k_dnm_s * rate * 1000000,
+                                 abs_lsl_i64(config->tick_us,
+                                             15 + ABS_FIRST_BUILD_RATE_GUARD_BITS));
+    hold_dnm = m_c - spin_dnm;
+    pending_q15 = abs_div_round_i64(
+        abs_lsl_i64(config->stage_tau_us[0] * (m_a - m_c) + config->stage_tau_us[1] * (m_b - m_c),
+                    15),
+        k_dnm_s * 1000000);
+    end_q15 = abs_ssat16(lam + abs_rshift_round_i64((int64_t)config->pipeline_ticks_q4 * rate,
+                                                    4 + ABS_FIRST_BUILD_RATE_GUARD_BITS)
+                         + pending_q15);
+    approach_dnm = abs_div_round_i64(k_dnm_s * (target - end_q15) * 1000000,
+                                     abs_lsl_i64((int64_t)cal->first_build_approach_ms * 1000,
+                                                 15));
+    if (cal->first_build_secant_min_slip_q15 <= lam && lam < target && hold_dnm > 0) {
+        secant_dnm = abs_div_round_i64(
+            (int64_t)cal->first_build_secant_share_q8 * hold_dnm * (target - lam),
+            abs_lsl_i64(lam, 8));
+    }
+    torque = (int32_t)abs_sat_range_i64(hold_dnm + secant_dnm + approach_dnm, 0, limit);
+    model_step(state, config, torque);
+    ticks = state->ticks + 1;
+    if ((abs_abs_i64(lam - target) <= band && abs_abs_i64(end_q15 - target) <= band)
+        || ticks >= config->max_ticks) {
+        ticks = ABS_FIRST_BUILD_DONE;
+    }
+    state->ticks = (uint16_t)ticks;
+    return torque;
+}
