@@ -132,8 +132,10 @@ class Calibration:
     First build (:mod:`abs_ecu.first_build`)
     ----------------------------------------
     first_build_max_ms : int >= 0 [ms]
-        Longest first build; the regulator takes over at the latest then. 0 switches the phase
-        off (the regulator starts from the pre-fill, as before the phase existed).
+        Longest first build; the regulator takes over at the latest then (400: measured, a
+        200 ms limit cut the phase on dry asphalt and snow before it had settled, and the
+        hand-over in mid-approach overshot by 50 %). 0 switches the phase off (the regulator
+        starts from the pre-fill, as before the phase existed).
     first_build_approach_ms : int > 0 [ms]
         T_h, the time constant with which the predicted end slip approaches λ_d. Generated
         (``abs-bench calibrate``).
@@ -141,13 +143,14 @@ class Calibration:
         s, the share of the measured tyre secant T_eq/λ taken as the extra torque per unit of
         missing slip. Generated.
     first_build_secant_min_slip_q15 : int within [1, λ_d], Q15
-        Below this slip the secant is not used (ill-conditioned): 655 (0.02).
+        Below this slip the secant is not used (ill-conditioned): 164 (0.005). Measured: 0.01
+        or 0.02 start it 5–10 ms later on dry asphalt, which costs 0.3–0.6 % of distance.
     first_build_rate_shift : int within [0, 8]
-        Low-pass of the slip rate, α = 2^−shift (1: the measured noise, 0.05 rad/s and
-        0.01 m/s, then moves λ_end by about ±0.003).
+        Low-pass of the slip rate, α = 2^−shift. 2: with the bench's sensor noise (0.05 rad/s,
+        0.01 m/s) 1 let snow overshoot by 6–7 %, 3 delays the estimate enough to ring on snow.
     first_build_exit_band_q15 : int within [1, λ_d], Q15
-        The phase ends once |λ − λ_d| and |λ_end − λ_d| are both within this: 66 (2 % of λ_d,
-        the settling band).
+        The phase ends once |λ − λ_d| and |λ_end − λ_d| are both within this: 16 (0.5 % of
+        λ_d), so that the regulator starts inside the ±2 % settling band with margin.
     brake_dead_time_us, brake_time_constant_us : int >= 0 [µs]
         The brake's dead time and lag as the ECU's model of its own actuator knows them
         (vehicle data, the paper's (10): 14.3 ms each).
@@ -210,12 +213,12 @@ class Calibration:
     z0_schedule: tuple[tuple[int, int], ...] = ((3093, 26214), (17976, 26214))
     z0_step_max_q15: int = 128
     gain_schedule: tuple[tuple[int, int, int, int], ...] = ()
-    first_build_max_ms: int = 300
-    first_build_approach_ms: int = 25
-    first_build_secant_share_q8: int = 80
-    first_build_secant_min_slip_q15: int = 655
-    first_build_rate_shift: int = 1
-    first_build_exit_band_q15: int = 66
+    first_build_max_ms: int = 400
+    first_build_approach_ms: int = 16
+    first_build_secant_share_q8: int = 70
+    first_build_secant_min_slip_q15: int = 164
+    first_build_rate_shift: int = 2
+    first_build_exit_band_q15: int = 16
     brake_dead_time_us: int = 14300
     brake_time_constant_us: int = 14300
     wheel_inertia_g_m2: int = 1600

@@ -12,19 +12,22 @@ So the first build predicts where the slip would end if the torque were held fro
 value that keeps the slip where it is, and commands what brings that end point to λ_d. It uses
 only what the ECU measures or knows of its own vehicle, never the surface:
 
-* **The brake's pipeline** from the ECU's own commands: a model of dead time (two first-order
-  stages of D/2 each) and lag (one stage of τ), :data:`MODEL_STAGES` states. A first-order
+* **The brake's pipeline** from the ECU's own commands: a model of dead time (four first-order
+  stages of D/4 each: fewer put the predicted slip's timing off enough to make the approach
+  ring on snow and wet asphalt) and lag (one stage of τ), :data:`MODEL_STAGES` states. A first-order
   stage preserves area: held at a final value u, its output's integral above u is
   τ·(state − u). So the torque still to come above any level is known exactly in area, and
   only roughly in timing.
 * **The wheel's torque balance**: the torque beyond what holds the slip goes into spinning the
   wheel down relative to the car, E = (J·v/r)·dλ/dt (wheel inertia J, radius r: vehicle data).
   With the modelled applied torque T_a, the *hold torque* at this slip is T_eq = T_a − E, on
-  any surface, without knowing its friction.
+  any surface, without knowing its friction. It is floored at the calibration's pre-fill
+  (90 % of what the slipperiest road takes at λ_d): until the brake's dead time has passed the
+  wheel says nothing, and the floor is what the ECU knows every road holds.
 * **The end slip**: held at T_eq from now on, the pending torque area above T_eq turns into
   slip at (r/(J·v)) per N·m·s (exact for a flat tyre, conservative for a rising one)::
 
-      λ_end = λ + (τ_a + τ_b + τ_c)·dλ/dt + (τ_a·(m_a − m_c) + τ_b·(m_b − m_c))·r/(J·v)
+      λ_end = λ + (Σ τ_i)·dλ/dt + Σ_{dead-time stages} τ_i·(m_i − m_lag)·r/(J·v)
 
 * **The command** u = T_eq + S + (J·v/r)·(λ_d − λ_end)/T_h, where T_h
   (``first_build_approach_ms``) sets how fast the end point approaches λ_d (for the model and a
@@ -39,7 +42,7 @@ within ``first_build_exit_band_q15`` of λ_d, or after ``first_build_max_ms``; t
 then starts from the torque of the last tick (:meth:`SlipController.start_from`), so the
 command has no step. ``first_build_max_ms = 0`` switches the phase off.
 
-State (:attr:`FirstBuildState.C_SIZE_BYTES`): the tick count, three uint16 model stages, the
+State (:attr:`FirstBuildState.C_SIZE_BYTES`): the tick count, five uint16 model stages, the
 previous slip and the filtered slip rate.
 """
 
@@ -51,8 +54,10 @@ from abs_ecu.calibration import Calibration
 from abs_ecu.intmath import div_round
 from abs_ecu.q15 import Q15_FRAC_BITS, rshift_round, sat_range, ssat16
 
-MODEL_STAGES = 3
-"""Stages of the brake model: dead time as two of D/2, then the lag τ."""
+DEAD_TIME_STAGES = 4
+"""First-order stages the brake model's dead time is split into (D/n each)."""
+MODEL_STAGES = DEAD_TIME_STAGES + 1
+"""Stages of the brake model: the dead time's, then the lag τ."""
 RATE_GUARD_BITS = 4
 """Fraction bits the slip rate keeps below the Q15 LSB per tick."""
 FIRST_BUILD_DONE = 0xFFFF
@@ -76,8 +81,8 @@ class FirstBuildState:
     ----------
     ticks : uint16
         Ticks in the phase; :data:`FIRST_BUILD_DONE` once it has handed over.
-    model_dnm : list of 3 uint16 [0.1 N·m]
-        The brake model's stages (dead time D/2, D/2, lag τ); the last is the modelled
+    model_dnm : list of MODEL_STAGES uint16 [0.1 N·m]
+        The brake model's stages (dead time D/4 × 4, lag τ); the last is the modelled
         applied torque.
     slip_prev_q15 : int16, Q15
         Slip of the previous tick.
@@ -91,7 +96,7 @@ class FirstBuildState:
     slip_rate_q19: int = 0
 
     C_SIZE_BYTES = 2 + 2 * MODEL_STAGES + 2 + 2
-    """Bytes as a C struct of the widths above (12)."""
+    """Bytes as a C struct of the widths above (16)."""
 
 
 class FirstBuild:
@@ -109,9 +114,10 @@ class FirstBuild:
         cal = calibration
         self.calibration = cal
         self.tick_us = tick_us
-        half_dead_us = cal.brake_dead_time_us // 2
+        part_us = cal.brake_dead_time_us // DEAD_TIME_STAGES
+        last_us = cal.brake_dead_time_us - part_us * (DEAD_TIME_STAGES - 1)
         #: Time constants of the model's stages [µs] and their coefficients (Q15).
-        self.stage_tau_us = (half_dead_us, cal.brake_dead_time_us - half_dead_us,
+        self.stage_tau_us = (*([part_us] * (DEAD_TIME_STAGES - 1)), last_us,
                              cal.brake_time_constant_us)
         self.stage_alpha_q15 = tuple(model_alpha_q15(t, tick_us) for t in self.stage_tau_us)
         #: The whole pipeline's time constant in ticks ×2^4 (the slip-rate term of λ_end).
@@ -162,7 +168,7 @@ class FirstBuild:
         -----
         Scaling and overflow: slip rate: a one-tick difference (|·| < 2¹⁵) << 4, low-passed by
         rshift_round, saturated to int16. K·rate·10⁶: 2²⁴ × 2¹⁵ × 2²⁰ < 2⁵⁹ in int64, over
-        tick·2¹⁹. The pending area τ (< 2¹⁷ µs) × Δm (< 2¹⁶) × 2 stages × 2¹⁵ < 2⁴⁹ in int64,
+        tick·2¹⁹. The pending area τ (< 2¹⁷ µs) × Δm (< 2¹⁶) × 4 stages × 2¹⁵ < 2⁵⁰ in int64,
         over K·10⁶. λ_end and the errors are saturated to int16. The approach term
         K·Δλ·10⁶ < 2²⁴·2¹⁵·2²⁰ in int64 over T_h·2¹⁵; the secant term share (< 2¹⁰) × T_eq
         (< 2¹⁷) × Δλ (< 2¹⁵) < 2⁴² over λ·2⁸. The sum is clamped to the window before it is
@@ -178,14 +184,17 @@ class FirstBuild:
             raw_q19 - s.slip_rate_q19, cal.first_build_rate_shift))
         rate = s.slip_rate_q19
         k_dnm_s = self.inertia_dnm_s(v_mm_s)
-        m_a, m_b, m_c = s.model_dnm
+        m_c = s.model_dnm[MODEL_STAGES - 1]
         # Torque going into the wheel's spin-down, and the torque that would hold this slip.
         spin_dnm = div_round(k_dnm_s * rate * 1_000_000,
                              self.tick_us << (Q15_FRAC_BITS + RATE_GUARD_BITS))
-        hold_dnm = m_c - spin_dnm
-        tau_a, tau_b, _ = self.stage_tau_us
-        pending_q15 = div_round((tau_a * (m_a - m_c) + tau_b * (m_b - m_c)) << Q15_FRAC_BITS,
-                                k_dnm_s * 1_000_000)
+        # Floored at the pre-fill: by its calibration a torque every road takes at λ_d (90 % of
+        # the slipperiest's), known before the wheel has said anything.
+        hold_dnm = max(m_c - spin_dnm, cal.prefill_dnm)
+        area = 0
+        for i in range(DEAD_TIME_STAGES):
+            area += self.stage_tau_us[i] * (s.model_dnm[i] - m_c)
+        pending_q15 = div_round(area << Q15_FRAC_BITS, k_dnm_s * 1_000_000)
         end_q15 = ssat16(lam + rshift_round(self.pipeline_ticks_q4 * rate,
                                             4 + RATE_GUARD_BITS) + pending_q15)
         target = cal.slip_target_q15

@@ -22,15 +22,19 @@ int32_t abs_first_build_alpha_q15(int32_t tau_us, int32_t tick_us)
 void abs_first_build_config(abs_first_build_config_t *config, const abs_calibration_t *cal,
                             int32_t tick_us)
 {
-    int32_t half_dead_us = cal->brake_dead_time_us / 2;
-    config->stage_tau_us[0] = half_dead_us;
-    config->stage_tau_us[1] = cal->brake_dead_time_us - half_dead_us;
-    config->stage_tau_us[2] = cal->brake_time_constant_us;
+    int32_t part_us = cal->brake_dead_time_us / ABS_FIRST_BUILD_DEAD_TIME_STAGES;
+    int32_t sum_us = 0;
+    for (int32_t i = 0; i + 1 < ABS_FIRST_BUILD_DEAD_TIME_STAGES; i++) {
+        config->stage_tau_us[i] = part_us;
+    }
+    config->stage_tau_us[ABS_FIRST_BUILD_DEAD_TIME_STAGES - 1] =
+        cal->brake_dead_time_us - part_us * (ABS_FIRST_BUILD_DEAD_TIME_STAGES - 1);
+    config->stage_tau_us[ABS_FIRST_BUILD_DEAD_TIME_STAGES] = cal->brake_time_constant_us;
     for (int32_t i = 0; i < ABS_FIRST_BUILD_STAGES; i++) {
+        sum_us += config->stage_tau_us[i];
         config->stage_alpha_q15[i] = abs_first_build_alpha_q15(config->stage_tau_us[i], tick_us);
     }
-    config->pipeline_ticks_q4 = ((config->stage_tau_us[0] + config->stage_tau_us[1]
-                                  + config->stage_tau_us[2]) << 4) / tick_us;
+    config->pipeline_ticks_q4 = (sum_us << 4) / tick_us;
     config->max_ticks = cal->first_build_max_ms > 0
         ? (int32_t)abs_sat_range_i64(
             abs_calibration_ticks((int64_t)cal->first_build_max_ms * 1000, tick_us), 1,
@@ -94,9 +98,8 @@ int32_t abs_first_build_step(abs_first_build_state_t *state,
         ? 0 : (int32_t)abs_lsl_i64(lam - state->slip_prev_q15, ABS_FIRST_BUILD_RATE_GUARD_BITS);
     int32_t rate;
     int64_t k_dnm_s = inertia_dnm_s(cal, v_mm_s);
-    int64_t m_a = state->model_dnm[0];
-    int64_t m_b = state->model_dnm[1];
-    int64_t m_c = state->model_dnm[2];
+    int64_t m_c = state->model_dnm[ABS_FIRST_BUILD_STAGES - 1];
+    int64_t area = 0;
     int64_t spin_dnm;
     int64_t hold_dnm;
     int64_t pending_q15;
@@ -114,10 +117,13 @@ int32_t abs_first_build_step(abs_first_build_state_t *state,
                                  abs_lsl_i64(config->tick_us,
                                              15 + ABS_FIRST_BUILD_RATE_GUARD_BITS));
     hold_dnm = m_c - spin_dnm;
-    pending_q15 = abs_div_round_i64(
-        abs_lsl_i64(config->stage_tau_us[0] * (m_a - m_c) + config->stage_tau_us[1] * (m_b - m_c),
-                    15),
-        k_dnm_s * 1000000);
+    if (hold_dnm < cal->prefill_dnm) {
+        hold_dnm = cal->prefill_dnm; /* the pre-fill: what every road takes at lambda_d */
+    }
+    for (int32_t i = 0; i < ABS_FIRST_BUILD_DEAD_TIME_STAGES; i++) {
+        area += config->stage_tau_us[i] * (state->model_dnm[i] - m_c);
+    }
+    pending_q15 = abs_div_round_i64(abs_lsl_i64(area, 15), k_dnm_s * 1000000);
     end_q15 = abs_ssat16(lam + abs_rshift_round_i64((int64_t)config->pipeline_ticks_q4 * rate,
                                                     4 + ABS_FIRST_BUILD_RATE_GUARD_BITS)
                          + pending_q15);

@@ -42,7 +42,9 @@ def _do_calibrate(args: argparse.Namespace) -> int:
                          for mu, z0 in values["z0_schedule"])
     print(f"wrote {target} in {time.perf_counter() - start:.1f} s: schedule {schedule}; "
           f"default z0 {values['z0_default_q15'] / 32768:.4f}; "
-          f"prefill {values['prefill_dnm'] / 10:.1f} N·m")
+          f"prefill {values['prefill_dnm'] / 10:.1f} N·m; first build: approach "
+          f"{values['first_build_approach_ms']} ms, secant share "
+          f"{values['first_build_secant_share_q8'] / 256:.3f}")
     return 0
 
 

@@ -29,6 +29,14 @@ What it generates (the "values" of ``ecu/calibration.json``, all integers):
   ship, and the default with the lowest summed J wins: a default scored with the hand-set
   gains alone would be judged on snow by an overshoot that its own scheduled K_u removes. The
   cost is what makes snow pick the smaller K_u: its overshoot counts 1/50 s per %.
+* ``first_build_approach_ms`` and ``first_build_secant_share_q8``, the first build's two
+  shaping parameters (:mod:`abs_ecu.first_build`), last: the complete scheduled firmware (the
+  zero and gain schedules just chosen) runs on all four surfaces once per pair of
+  :data:`FIRST_BUILD_GRID`, and the pair with the least summed J (the same cost, each surface's
+  distance term against the best of this grid) wins. The same cost, because it already weighs
+  what the first build is for: settling time, overshoot, and the distance lost on the way.
+  The zero and gain sweeps before it run with the first build's hand-set defaults in place,
+  so they tune the regulator for the hand-over it really gets.
 
 Everything that went into the file (grid, cost, the sweep's table, plant parameters, the
 firmware's gains, the fuzzy table's hash) is written beside the values, and ``--check``
@@ -80,6 +88,11 @@ TICK_US = 1000
 #: conservative zero with a smaller increment gain (K_u 3 N·m/ms) for a tyre whose peak lies
 #: below λ_d. Larger gains (K_u 8, K_e 20) limit-cycled on every surface in trials.
 GAIN_GRID = ((2560, 256000, 50), (3584, 179200, 50), (2560, 256000, 30))
+#: First-build pairs swept (first_build_approach_ms, first_build_secant_share_q8): approach time
+#: constants around the brake's 28.6 ms pipeline, secant shares around the 0.3 that dry and wet
+#: asphalt's curves need from λ = 0.03 to 0.1. In trials, approaches below 12 ms rang on
+#: cobblestone and snow, and shares above 0.4 overshot by 5–15 % on wet asphalt and snow.
+FIRST_BUILD_GRID = tuple((approach, share) for approach in (16, 20, 24) for share in (80, 90, 100))
 
 COST_DESCRIPTION = (
     "J = settling_time_s (run end if never settled in +-2 %) + overshoot_pct / 50 "
@@ -288,6 +301,41 @@ def calibrate(
     values["z0_schedule"] = schedule
     values["z0_default_q15"] = default
     values["gain_schedule"] = gain_schedule
+    say(f"choosing the first build among {len(FIRST_BUILD_GRID)} pairs × {len(SURFACE_ORDER)} "
+        "surfaces (flc-vzlc, as scheduled)")
+    build_jobs = [
+        (base.replace(first_build_approach_ms=approach, first_build_secant_share_q8=share),
+         s, "flc-vzlc", default)
+        for approach, share in FIRST_BUILD_GRID for s in SURFACE_ORDER
+    ]
+    build_scores = _map(build_jobs, workers)
+    build_best_distance = {
+        name: min(s.stopping_distance_m for s in build_scores if s.surface == name)
+        for name in SURFACE_ORDER
+    }
+    build_table: list[dict[str, Any]] = []
+    for gi, (approach, share) in enumerate(FIRST_BUILD_GRID):
+        own = build_scores[gi * len(SURFACE_ORDER):(gi + 1) * len(SURFACE_ORDER)]
+        build_table.append({
+            "first_build_approach_ms": approach,
+            "first_build_secant_share_q8": share,
+            "runs": {
+                s.surface: {
+                    "rise_time_s": s.rise_time_s,
+                    "settling_time_s": s.settling_time_s,
+                    "overshoot_pct": round(s.overshoot_pct, 3),
+                    "stopping_distance_m": round(s.stopping_distance_m, 3),
+                }
+                for s in own
+            },
+            "cost": round(sum(s.cost(build_best_distance[s.surface]) for s in own), 4),
+        })
+    # Ties (within 1 ms of cost) go to the slower approach and the smaller share: the gentler.
+    chosen = min(build_table, key=lambda row: (round(row["cost"], 3),
+                                               -row["first_build_approach_ms"],
+                                               row["first_build_secant_share_q8"]))
+    values["first_build_approach_ms"] = chosen["first_build_approach_ms"]
+    values["first_build_secant_share_q8"] = chosen["first_build_secant_share_q8"]
     provenance = {
         "generator": "abs_bench.generators.calibrate",
         "method": (
@@ -297,7 +345,8 @@ def calibrate(
             "mu(lambda_d); for each breakpoint value as the default zero, the gain set of least "
             "cost per surface (scheduled firmware) makes that default's gain schedule, and the "
             "default whose scheduled firmware (its own gain schedule) has the least summed cost "
-            "over the four surfaces wins, with its gain schedule"
+            "over the four surfaces wins, with its gain schedule; then the first build's pair "
+            "(approach time, secant share) of least summed cost on that scheduled firmware"
         ),
         "cost": COST_DESCRIPTION,
         "z0_grid": list(grid),
@@ -306,6 +355,8 @@ def calibrate(
         "gain_grid": [list(g) for g in GAIN_GRID],
         "gain_sweep": gain_table,
         "default_candidates": {str(z): round(totals[z], 4) for z in candidates},
+        "first_build_grid": [list(pair) for pair in FIRST_BUILD_GRID],
+        "first_build_sweep": build_table,
         "plant_params": params.to_mapping(),
         "firmware_gains": {
             "slip_target_q15": base.slip_target_q15,
