@@ -151,6 +151,11 @@ class Calibration:
     first_build_exit_band_q15 : int within [1, λ_d], Q15
         The phase ends once |λ − λ_d| and |λ_end − λ_d| are both within this: 16 (0.5 % of
         λ_d), so that the regulator starts inside the ±2 % settling band with margin.
+    first_build_rearm_slip_q15 : int within [λ_d, 32767], Q15
+        A slip beyond this in the regulated phase runs the first build again (a μ drop under
+        the wheel): 4915 (0.15), 1.5 λ_d. The regulated slip stays within 1.05 λ_d on every
+        surface; a dry-to-snow jump passes 0.15 within 10 ms and locks the wheel 90 ms later
+        if the regulator is left to dump the torque alone.
     brake_dead_time_us, brake_time_constant_us : int >= 0 [µs]
         The brake's dead time and lag as the ECU's model of its own actuator knows them
         (vehicle data, the paper's (10): 14.3 ms each).
@@ -215,10 +220,11 @@ class Calibration:
     gain_schedule: tuple[tuple[int, int, int, int], ...] = ()
     first_build_max_ms: int = 400
     first_build_approach_ms: int = 16
-    first_build_secant_share_q8: int = 70
+    first_build_secant_share_q8: int = 100
     first_build_secant_min_slip_q15: int = 164
     first_build_rate_shift: int = 2
     first_build_exit_band_q15: int = 16
+    first_build_rearm_slip_q15: int = 4915
     brake_dead_time_us: int = 14300
     brake_time_constant_us: int = 14300
     wheel_inertia_g_m2: int = 1600
@@ -275,6 +281,8 @@ class Calibration:
         _within("first_build_rate_shift", self.first_build_rate_shift, 0, 8)
         _within("first_build_exit_band_q15", self.first_build_exit_band_q15, 1,
                 self.slip_target_q15)
+        _within("first_build_rearm_slip_q15", self.first_build_rearm_slip_q15,
+                self.slip_target_q15, 0x7FFF)
         _within("brake_dead_time_us", self.brake_dead_time_us, 0, 100_000)
         _within("brake_time_constant_us", self.brake_time_constant_us, 0, 100_000)
         _within("wheel_inertia_g_m2", self.wheel_inertia_g_m2, 1, 0xFFFF)

@@ -63,6 +63,10 @@ class BangBangController(SlipController[BangBangSettings]):
 
     name: ClassVar[str] = "bang-bang"
     settings_type: ClassVar[type[ControllerSettings]] = BangBangSettings
+    #: No first build: the baseline is the textbook law on its own, and it does not settle
+    #: (a limit cycle of ±one slew step) but chatters, so a hand-over inside the settling band
+    #: buys it nothing; measured, its dry stop then locks the wheel at 2.6 s (low speed).
+    uses_first_build: ClassVar[bool] = False
 
     def __init__(
         self, calibration: Calibration, tick_us: int, settings: BangBangSettings | None = None

@@ -69,6 +69,9 @@ class SlipController(ABC, Generic[S]):
     name: ClassVar[str]
     #: The variant's settings type.
     settings_type: ClassVar[type[ControllerSettings]]
+    #: The core runs the first build (:mod:`abs_ecu.first_build`) before this law and starts
+    #: it with :meth:`start_from`; False: the law builds the torque itself from the pre-fill.
+    uses_first_build: ClassVar[bool] = True
 
     def __init__(self, calibration: Calibration, tick_us: int, settings: S | None = None) -> None:
         if tick_us <= 0:

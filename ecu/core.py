@@ -14,7 +14,8 @@ One control tick (:meth:`EcuCore.step`, driven by a WheelSpeed frame)::
     the first build (:mod:`abs_ecu.first_build`) until it hands over, then the controller;
     otherwise the driver's demand → outputs
 
-Every variant gets the same first build: it ends by starting the variant from its last torque
+Every variant that declares ``uses_first_build`` (all but bang-bang) gets the same first build:
+it ends by starting the variant from its last torque
 (:meth:`~abs_ecu.controller_interface.SlipController.start_from`), so the command has no step.
 
 Every variant gets the same :class:`~abs_ecu.controller_interface.ControlInputs`: slip, speed,
@@ -199,13 +200,17 @@ class EcuCore:
         limit = sat_range(demand, 0, cal.torque_max_dnm)
         if self.modes.state is AbsState.ACTIVE:
             self.friction.step(v, lam)
-            if self.first_build.running():
+            if self.first_build.running() and self.controller.uses_first_build:
                 torque = self.first_build.step(lam, v, limit)
                 if not self.first_build.running():
                     self.controller.start_from(limit, torque)
             else:
-                torque = self.controller.step(ControlInputs(lam, v, limit,
-                                                            self.friction.estimate))
+                torque = sat_range(self.controller.step(ControlInputs(
+                    lam, v, limit, self.friction.estimate)), 0, limit)
+                if self.controller.uses_first_build:
+                    self.first_build.track(lam, torque)
+                    if lam >= cal.first_build_rearm_slip_q15:
+                        self.first_build.rearm()
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)
             active = 1

@@ -37,10 +37,14 @@ only what the ECU measures or knows of its own vehicle, never the surface:
   still missing, guessed from the secant of the tyre curve measured so far. S vanishes at λ_d,
   so on a flat tyre (snow) it only speeds the approach.
 
-The phase ends (for the rest of the ABS cycle) when the slip and its predicted end both lie
-within ``first_build_exit_band_q15`` of λ_d, or after ``first_build_max_ms``; the regulator
-then starts from the torque of the last tick (:meth:`SlipController.start_from`), so the
-command has no step. ``first_build_max_ms = 0`` switches the phase off.
+The phase ends when the slip and its predicted end both lie within
+``first_build_exit_band_q15`` of λ_d, or after ``first_build_max_ms``; the regulator then
+starts from the torque of the last tick (:meth:`SlipController.start_from`), so the command has
+no step. While the regulator runs, the model and the slip rate keep tracking
+(:meth:`FirstBuild.track`), and a slip beyond ``first_build_rearm_slip_q15`` (the road's
+friction dropped under the wheel: the regulators, tuned to hold, dump far too slowly to save
+it) runs the phase again (:meth:`FirstBuild.rearm`): Bosch's dump, by the same law.
+``first_build_max_ms = 0`` switches the phase off.
 
 State (:attr:`FirstBuildState.C_SIZE_BYTES`): the tick count, five uint16 model stages, the
 previous slip and the filtered slip rate.
@@ -178,10 +182,7 @@ class FirstBuild:
         s = self.state
         limit = sat_range(limit_dnm, 0, cal.torque_max_dnm)
         lam = slip_q15
-        raw_q19 = 0 if s.ticks == 0 else (lam - s.slip_prev_q15) << RATE_GUARD_BITS
-        s.slip_prev_q15 = lam
-        s.slip_rate_q19 = ssat16(s.slip_rate_q19 + rshift_round(
-            raw_q19 - s.slip_rate_q19, cal.first_build_rate_shift))
+        self._rate_step(lam, first=s.ticks == 0)
         rate = s.slip_rate_q19
         k_dnm_s = self.inertia_dnm_s(v_mm_s)
         m_c = s.model_dnm[MODEL_STAGES - 1]
@@ -212,6 +213,36 @@ class FirstBuild:
                 or s.ticks >= self.max_ticks:
             s.ticks = FIRST_BUILD_DONE
         return torque
+
+    def track(self, slip_q15: int, torque_dnm: int) -> None:
+        """A tick of the regulated phase: keep the slip rate and the brake model current.
+
+        So that a re-entry (:meth:`rearm`) predicts from the brake's real state, the model
+        follows the regulator's commands (``torque_dnm``, already inside the window) and the
+        slip-rate filter the slip, as during the phase.
+        """
+        self._rate_step(slip_q15, first=False)
+        self._model_step(torque_dnm)
+
+    def rearm(self) -> None:
+        """Run the phase again from the next tick (the regulated slip ran away: a μ drop).
+
+        Bosch's cycle dumps pressure once the slip passes a threshold; here the phase's own
+        law does it: with the slip beyond λ_d its end slip lies beyond λ_d too, so it commands
+        the hold torque less the approach term, down to 0, and then builds to the new road's
+        hold torque and hands over again. The model and the slip rate carry on (``ticks`` = 1:
+        the rate's history is valid). No effect when the phase is switched off.
+        """
+        if self.enabled:
+            self.state.ticks = 1
+
+    def _rate_step(self, slip_q15: int, first: bool) -> None:
+        """Low-pass the one-tick slip difference (0 on the first tick of an ABS cycle)."""
+        s = self.state
+        raw_q19 = 0 if first else (slip_q15 - s.slip_prev_q15) << RATE_GUARD_BITS
+        s.slip_prev_q15 = slip_q15
+        s.slip_rate_q19 = ssat16(s.slip_rate_q19 + rshift_round(
+            raw_q19 - s.slip_rate_q19, self.calibration.first_build_rate_shift))
 
     def _model_step(self, torque_dnm: int) -> None:
         """Advance the brake model by one tick with this tick's command.

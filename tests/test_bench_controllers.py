@@ -26,7 +26,7 @@ inputs_strategy = st.builds(
     v_mm_s=st.integers(0, 100_000),
     limit_dnm=st.integers(-5, 50_000),  # also beyond the window's legal ends
     friction=st.builds(FrictionEstimate, valid=st.integers(0, 1), mu_q14=st.integers(0, 32767),
-                       z0_q15=st.integers(0, 32767), not_snow=st.integers(0, 1)),
+                       z0_q15=st.integers(0, 32767)),
 )
 
 

@@ -314,13 +314,18 @@ def test_fixed_zero_variants() -> None:
     ("bang-bang", {"rate_dnm_per_ms": 120}),
 ])
 def test_variant_settings_reach_the_c_core(controller: str, values: dict[str, int]) -> None:
-    """Each declared setting changes the C core as it changes the Python one, closed loop."""
+    """Each declared setting changes the C core as it changes the Python one, closed loop.
+
+    On a zero schedule that moves with μ̂ (the packaged one may hold one zero throughout,
+    which would make the zero-schedule switch change nothing).
+    """
+    cal = default_calibration().replace(z0_schedule=((5000, 29491), (16000, 26214)))
     scenario = Scenario(road=SurfaceProfile.uniform("wet_asphalt"))
-    python_run = run_inprocess(scenario, EcuApp(EcuCore(controller=controller,
+    python_run = run_inprocess(scenario, EcuApp(EcuCore(cal, controller=controller,
                                                         settings=values)))
-    c_run = run_inprocess(scenario, CEcuApp(controller=controller, settings=values))
+    c_run = run_inprocess(scenario, CEcuApp(cal, controller=controller, settings=values))
     assert python_run.trace.tobytes() == c_run.trace.tobytes()
-    default_run = run_inprocess(scenario, EcuApp(EcuCore(controller=controller)))
+    default_run = run_inprocess(scenario, EcuApp(EcuCore(cal, controller=controller)))
     assert python_run.trace.tobytes() != default_run.trace.tobytes()  # the setting mattered
     drv = Driver(cdiff.TwinCore(controller=controller, settings=values))
     for _ in range(300):

@@ -405,128 +405,151 @@ def test_gain_change_is_bumpless() -> None:
     assert ctl.gains == (cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)
 
 
-# -- start phase ("not snow" fast first build) ---------------------------------------------------
+# -- first build (ecu/first_build.py) -----------------------------------------------------------
 
 
-def test_friction_lower_bound_latches_not_snow_only_at_the_threshold_and_before_valid() -> None:
-    from abs_ecu.friction import FrictionEstimator
+def test_first_build_model_stage_holds_the_area_its_time_constant_says() -> None:
+    """A held step through one stage leaves τ·step of area above the output (the prediction's
+    basis), within the rounding of the integer stage."""
+    from abs_ecu.first_build import model_alpha_q15
+    from abs_ecu.q15 import rshift_round
+
+    for tau_us, tick_us in ((3575, 1000), (14300, 1000), (7150, 500)):
+        alpha = model_alpha_q15(tau_us, tick_us)
+        y, area = 0, 0
+        for _ in range(40 * tau_us // tick_us):
+            y += rshift_round((40_000 - y) * alpha, 15)
+            area += (40_000 - y) * tick_us
+        # Each tick's rounding leaves y at most half an LSB of α·Δ from the exact stage: the
+        # area differs by well under 1 % at these τ.
+        assert abs(area - tau_us * 40_000) <= 0.01 * tau_us * 40_000
+    assert model_alpha_q15(0, 1000) == 1 << 15  # τ = 0: no lag
+
+
+def _first_build(**changes: int) -> object:
+    from abs_ecu.first_build import FirstBuild
+
+    build = FirstBuild(default_calibration().replace(**changes), 1000)
+    build.reset()
+    return build
+
+
+def test_first_build_end_slip_counts_the_pipeline_and_the_slip_rate() -> None:
+    """At rest with an empty pipeline the command is the pre-fill floor plus the approach term
+    K·λ_d/T_h; a pipeline full of torque (dead-time stages above the applied) lowers it."""
+    from abs_ecu.first_build import FirstBuild
 
     cal = default_calibration()
-    k = cal.fast_build_windows
-    est = FrictionEstimator(cal, 1000)
-    est.reset(V_MM_S)
-    # K windows one LSB below the threshold on average: no latch (the average is truncated).
-    for _ in range(k - 1):
-        est._lower_bound(cal.fast_build_mu_q14)
-    est._lower_bound(cal.fast_build_mu_q14 - 1)
-    assert not est.not_snow
-    for _ in range(k):
-        est._lower_bound(cal.fast_build_mu_q14)  # now K values at the threshold
-    assert est.not_snow
-    est.reset(V_MM_S)
-    assert not est.not_snow
-    # Snow's own friction (its peak μ) never latches, however long it lasts.
-    for _ in range(50):
-        est._lower_bound(cal.surface_mu_q14[3])
-    assert not est.not_snow
-    # Once μ̂ is valid the bound is no longer evaluated: 1 g of deceleration does not latch.
-    est.reset(V_MM_S)
-    est.state.windows = cal.friction_prime_windows
-    v = V_MM_S
-    for _ in range(est.window_ticks * (k + 2)):
-        v -= cal.gravity_mm_s2 // 1000
-        est.step(v, cal.slip_target_q15)
-    assert est.valid and not est.not_snow
-    # The same deceleration before μ̂ is valid latches it.
-    est.reset(V_MM_S)
-    v = V_MM_S
-    for _ in range(est.window_ticks * k):
-        v -= cal.gravity_mm_s2 // 1000
-        est.step(v, 0)  # at any slip: the bound does not need the working point
-    assert not est.valid and est.not_snow
+    build = _first_build()
+    assert isinstance(build, FirstBuild)
+    k = build.inertia_dnm_s(V_MM_S)
+    assert k == cal.wheel_inertia_g_m2 * V_MM_S // (100 * cal.wheel_radius_mm)  # 150 N·m·s
+    first = build.step(0, V_MM_S, 40_000)
+    approach = k * cal.slip_target_q15 * 1_000_000 // (cal.first_build_approach_ms * 1000 << 15)
+    assert abs(first - (cal.prefill_dnm + approach)) <= 1
+    # Torque the applied torque has not seen yet: its area is worth slip τ·ΔT/K, which the
+    # command subtracts at the approach's rate K/T_h.
+    full = _first_build()
+    assert isinstance(full, FirstBuild)
+    for i in range(3):
+        full.state.model_dnm[i] = 10_000
+    cmd = full.step(0, V_MM_S, 40_000)
+    # Stages 1–3 hold 1000 N·m, stage 4 and the lag nothing: the area above the applied torque
+    # is (τ₁ + τ₂ + τ₃)·1000 N·m, the slip to come that over K.
+    pending = sum(full.stage_tau_us[:3]) * 10_000 / (k * 1e6)
+    expected = cal.prefill_dnm + approach - k * pending * 1e6 / (cal.first_build_approach_ms
+                                                                   * 1000)
+    assert cmd < first
+    assert abs(cmd - max(0.0, expected)) <= 2
 
 
-def _ramp_inputs(slip: int, mu: int = 0, not_snow: int = 1) -> object:
+def test_first_build_hands_over_once_inside_the_band_or_at_the_time_out() -> None:
+    from abs_ecu.first_build import FirstBuild
+
+    cal = default_calibration()
+    target = cal.slip_target_q15
+    build = _first_build()
+    assert isinstance(build, FirstBuild)
+    # Slip at the target, at rest, nothing pending: the phase ends on this very tick.
+    build.state.model_dnm[:] = [cal.prefill_dnm] * len(build.state.model_dnm)
+    build.step(target, V_MM_S, 40_000)
+    assert not build.running()
+    # Far from the target it runs until the time-out, then stops for the cycle.
+    build = _first_build(first_build_max_ms=5)
+    assert isinstance(build, FirstBuild)
+    for tick in range(5):
+        assert build.running()
+        build.step(0, V_MM_S, 40_000)
+    assert not build.running()
+    build.reset()
+    assert build.running()
+    # first_build_max_ms = 0 switches the phase off.
+    off = _first_build(first_build_max_ms=0)
+    assert isinstance(off, FirstBuild) and not off.enabled and not off.running()
+
+
+def test_without_first_build_the_core_starts_from_the_prefill() -> None:
+    cal = default_calibration().replace(first_build_max_ms=0)
+    core = EcuCore(cal, 1000)
+    core.pedal(PedalSample(RxCode.OK, 0, 1, 40_000))
+    omega = V_MM_S * 1000 // RADIUS_MM
+    out = core.step(WheelSpeedSample(RxCode.OK, 0, omega, V_MM_S))
+    assert out.state is AbsState.ACTIVE
+    assert not core.first_build.running()
+    assert abs(out.torque_dnm - cal.prefill_dnm) <= 60  # the pre-fill plus one increment
+
+
+@pytest.mark.parametrize("variant", ["flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid"])
+def test_start_from_is_bumpless_for_every_variant(variant: str) -> None:
+    """After start_from(T) at the target slip the next output is T within one increment."""
     from abs_ecu.controller_interface import ControlInputs
     from abs_ecu.friction import FrictionEstimate
-
-    estimate = FrictionEstimate(valid=1 if mu else 0, mu_q14=mu,
-                                z0_q15=default_calibration().z0_default_q15, not_snow=not_snow)
-    return ControlInputs(slip, V_MM_S, 40_000, estimate)
-
-
-def test_fast_build_tapers_to_zero_and_ends_for_the_cycle() -> None:
-    from abs_ecu.controller import FlcVzlcController
+    from abs_ecu.variants import make_controller
 
     cal = default_calibration()
-    ctl = FlcVzlcController(cal, 1000)
-    ctl.reset(40_000)
-    exit_slip = cal.fast_build_exit_slip_q15
-    assert ctl.fast_build_increment_q8(_ramp_inputs(0, not_snow=0)) == 0  # no entry
-    ramp = [ctl.fast_build_increment_q8(_ramp_inputs(s)) for s in range(0, exit_slip, 16)]
-    assert ramp[0] == ctl.fast_build_q8 == cal.fast_build_dnm_per_ms << 8  # 1 ms tick
-    assert all(a >= b >= 0 for a, b in itertools.pairwise(ramp))  # tapers, never negative
-    assert ramp[-1] <= ctl.fast_build_q8 * 16 // exit_slip + 1
-    assert ctl.fast_build_increment_q8(_ramp_inputs(exit_slip)) == 0
-    assert ctl.fast_build_increment_q8(_ramp_inputs(0)) == 0  # latched off for the cycle
-    ctl.reset(40_000)
-    assert ctl.fast_build_increment_q8(_ramp_inputs(0)) > 0
-    assert ctl.fast_build_increment_q8(_ramp_inputs(0, mu=cal.surface_mu_q14[0])) == 0  # μ̂ valid
-    assert ctl.fast_build_increment_q8(_ramp_inputs(0)) == 0
-
-
-def test_fast_build_is_bumpless() -> None:
-    """Slip rising through the exit slip: the output never steps, at the exit or before it."""
-    from abs_ecu.controller import FlcVzlcController
-    from abs_ecu.lag import Z_P_Q15, lag_dc_gain_q12
-
-    cal = default_calibration()
-    ctl = FlcVzlcController(cal, 1000)
-    ctl.reset(40_000)
-    gain_q12 = lag_dc_gain_q12(ctl.z0_in_use_q15, Z_P_Q15)
-    outputs = [ctl.output_dnm]
-    exit_tick = None
-    for tick, slip in enumerate(range(0, 2 * cal.fast_build_exit_slip_q15, 8)):
-        outputs.append(ctl.step(_ramp_inputs(slip)))  # type: ignore[arg-type]
-        if exit_tick is None and ctl.fast_build_done:
-            exit_tick = tick
-    assert exit_tick is not None
-    # One tick's increment at most (ramp + fuzzy PI) through the lag's first sample (gain 1)
-    # and its tail (DC gain G): no step anywhere.
-    per_tick = ((ctl.fast_build_q8 + ctl.fuzzy.du_gain_q8) >> 8) * gain_q12 // 4096 + 2
-    steps = [abs(b - a) for a, b in itertools.pairwise(outputs)]
-    assert max(steps) <= per_tick
-    # At the exit the ramp has tapered out: the step there is no larger than the fuzzy PI's.
-    assert steps[exit_tick] <= ((ctl.fuzzy.du_gain_q8 + ctl.fast_build_q8 // 8) >> 8) \
-        * gain_q12 // 4096 + 2
+    ctl = make_controller(variant, cal, 1000)
+    for torque in (2400, 15_000, 39_000):
+        ctl.reset(40_000)
+        ctl.start_from(40_000, torque)
+        estimate = FrictionEstimate(z0_q15=cal.z0_default_q15)
+        out = ctl.step(ControlInputs(cal.slip_target_q15, V_MM_S, 40_000, estimate))
+        # One tick's increment: bang-bang's fixed step; the PI's and the PID's rounding (at
+        # E = 0 they add nothing but the lag's and the integrator's rounding).
+        bound = max(20, getattr(ctl, "step_dnm", 0))
+        assert abs(out - torque) <= bound, (variant, torque, out)
+    # The window holds even if the torque handed over does not fit it.
+    ctl.start_from(10_000, 39_000)
+    out = ctl.step(ControlInputs(cal.slip_target_q15, V_MM_S, 10_000,
+                                 FrictionEstimate(z0_q15=cal.z0_default_q15)))
+    assert 0 <= out <= 10_000
 
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),
-                          st.integers(0, 40_000)), min_size=1, max_size=300))
-def test_fast_build_output_within_demand_and_t_max(steps: list) -> None:  # type: ignore[type-arg]
-    """The ramp at its largest calibratable rate, always entered: the window still holds."""
-    from abs_ecu.controller import FlcVzlcController
+                          st.integers(0, 100_000)), min_size=1, max_size=300))
+def test_first_build_output_within_demand_and_t_max(steps: list) -> None:  # type: ignore[type-arg]
+    """The first build at its most aggressive calibration, fed arbitrary slip and speed."""
+    from abs_ecu.first_build import FirstBuild
 
-    cal = default_calibration().replace(fast_build_dnm_per_ms=0x7FFF)
-    ctl = FlcVzlcController(cal, 1000)
-    ctl.reset(40_000)
+    cal = default_calibration().replace(first_build_max_ms=10_000, first_build_approach_ms=1,
+                                        first_build_secant_share_q8=1023,
+                                        first_build_rate_shift=0, first_build_exit_band_q15=1)
+    build = FirstBuild(cal, 1000)
+    build.reset()
     for limit, slip, v in steps:
-        from abs_ecu.controller_interface import ControlInputs
-        from abs_ecu.friction import FrictionEstimate
-
-        out = ctl.step(ControlInputs(slip, v, limit,
-                                     FrictionEstimate(z0_q15=cal.z0_default_q15, not_snow=1)))
+        out = build.step(slip, v, limit)
         assert 0 <= out <= min(limit, cal.torque_max_dnm)
+        assert all(0 <= m <= cal.torque_max_dnm for m in build.state.model_dnm)
+        assert -32768 <= build.state.slip_rate_q19 <= 32767
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),
                           st.integers(1200, 40_000)), min_size=1, max_size=400))
-def test_core_command_within_window_with_fast_build_always_entered(steps: list) -> None:  # type: ignore[type-arg]
+def test_core_command_within_window_with_the_first_build_throughout(steps: list) -> None:  # type: ignore[type-arg]
     cal: Calibration = default_calibration().replace(
         omega_noise_mrad_s=1 << 29, vehicle_noise_mm_s=1 << 29, wheel_overspeed_mm_s=1 << 29,
-        fast_build_mu_q14=1, fast_build_windows=1, fast_build_dnm_per_ms=0x7FFF)
+        first_build_max_ms=10_000, first_build_exit_band_q15=1, first_build_approach_ms=1)
     core = EcuCore(cal, 1000)
     counter = 0
     for k, (demand, slip, v) in enumerate(steps):

@@ -291,11 +291,17 @@ def _dry_stop(core: EcuCore, ticks: int = 1500) -> list[Any]:
     return out
 
 
+#: A zero schedule that moves over μ̂ (the packaged one may hold one zero everywhere, which
+#: would make a scheduled zero indistinguishable from a fixed one).
+MOVING_ZERO = CAL.replace(z0_schedule=((5000, 29491), (16000, 26214)))
+
+
 def test_the_zero_and_the_gain_schedule_switch_separately() -> None:
     runs = {}
+    cal = MOVING_ZERO
     for values in ({}, {"z0_schedule": 0}, {"gain_schedule": 0},
                    {"z0_schedule": 0, "gain_schedule": 0}):
-        core = EcuCore(CAL, 1000, "flc-vzlc", values)
+        core = EcuCore(cal, 1000, "flc-vzlc", values)
         gains_seen = set()
         outputs = []
         for out in _dry_stop(core):
@@ -304,12 +310,12 @@ def test_the_zero_and_the_gain_schedule_switch_separately() -> None:
         assert any(o.state is AbsState.ACTIVE and o.friction_q14 for o in outputs)
         zeros = {o.z0_q15 for o in outputs if o.state is AbsState.ACTIVE}
         runs[tuple(sorted(values.items()))] = outputs
-        hand_set = (CAL.e_gain_q8, CAL.ce_gain_q8, CAL.du_gain_dnm_per_ms)
-        assert (zeros == {CAL.z0_default_q15}) == (values.get("z0_schedule") == 0)
+        hand_set = (cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)
+        assert (zeros == {cal.z0_default_q15}) == (values.get("z0_schedule") == 0)
         assert (gains_seen == {hand_set}) == (values.get("gain_schedule") == 0)
     # Both off is the fixed-zero variant at the calibration's zero, tick for tick.
-    fixed = _dry_stop(EcuCore(CAL, 1000, "flc-vzlc-fixed"))
+    fixed = _dry_stop(EcuCore(cal, 1000, "flc-vzlc-fixed"))
     assert runs[(("gain_schedule", 0), ("z0_schedule", 0))] == fixed
     # The fixed variant with its gains scheduled is flc-vzlc with only the zero held.
-    assert _dry_stop(EcuCore(CAL, 1000, "flc-vzlc-fixed", {"gain_schedule": 1})) == \
+    assert _dry_stop(EcuCore(cal, 1000, "flc-vzlc-fixed", {"gain_schedule": 1})) == \
         runs[(("z0_schedule", 0),)]

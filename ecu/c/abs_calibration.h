@@ -71,6 +71,7 @@ typedef struct {
     int32_t first_build_secant_min_slip_q15;
     int32_t first_build_rate_shift;
     int32_t first_build_exit_band_q15;
+    int32_t first_build_rearm_slip_q15;
     int32_t brake_dead_time_us;
     int32_t brake_time_constant_us;
     int32_t wheel_inertia_g_m2;

@@ -25,11 +25,12 @@ const abs_calibration_t abs_calibration_default = {
     .drag_q32 = 6428,
     .z0_step_max_q15 = 128,
     .first_build_max_ms = 400,
-    .first_build_approach_ms = 24,
-    .first_build_secant_share_q8 = 80,
+    .first_build_approach_ms = 16,
+    .first_build_secant_share_q8 = 100,
     .first_build_secant_min_slip_q15 = 164,
     .first_build_rate_shift = 2,
     .first_build_exit_band_q15 = 16,
+    .first_build_rearm_slip_q15 = 4915,
     .brake_dead_time_us = 14300,
     .brake_time_constant_us = 14300,
     .wheel_inertia_g_m2 = 1600,
@@ -59,8 +60,8 @@ const abs_calibration_t abs_calibration_default = {
         {.mu_q14 = 5223, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 50},
         {.mu_q14 = 7049, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 50},
         {.mu_q14 = 10557, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 50},
-        {.mu_q14 = 11739, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 30},
-        {.mu_q14 = 14818, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 30},
+        {.mu_q14 = 11739, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 50},
+        {.mu_q14 = 14818, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 50},
         {.mu_q14 = 16277, .e_gain_q8 = 2560, .ce_gain_q8 = 256000, .du_gain_dnm_per_ms = 50},
     },
     .pid_kp_dnm = 60000,
@@ -75,4 +76,4 @@ const abs_calibration_t abs_calibration_default = {
 };
 
 /* sha256 of calibration.json's generated values (its stated "sha256"). */
-const char abs_calibration_sha256[] = "a6314251e1c54e338ab33537ee807097656e49192b76b270d79b0194ff8a87f3";
+const char abs_calibration_sha256[] = "bc8923d44430c7bf530945283a5c39c957d6a9e6f3ea03c5eae26b635a96b2a8";

@@ -289,13 +289,20 @@ void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
         inputs.limit_dnm = limit;
         inputs.z0_q15 = s->friction.z0_q15;
         inputs.mu_q14 = valid ? abs_friction_mu_q14(&s->friction) : 0;
-        if (s->first_build.ticks != ABS_FIRST_BUILD_DONE) {
+        /* bang-bang builds the torque itself (BangBangController.uses_first_build) */
+        if (s->first_build.ticks != ABS_FIRST_BUILD_DONE && cfg->variant != ABS_VARIANT_BANGBANG) {
             torque = abs_first_build_step(&s->first_build, &cfg->first_build, cal, lam, v, limit);
             if (s->first_build.ticks == ABS_FIRST_BUILD_DONE) {
                 controller_start_from(core, limit, torque);
             }
         } else {
-            torque = controller_step(core, &inputs);
+            torque = abs_sat_range_i32(controller_step(core, &inputs), 0, limit);
+            if (cfg->variant != ABS_VARIANT_BANGBANG) {
+                abs_first_build_track(&s->first_build, &cfg->first_build, cal, lam, torque);
+                if (lam >= cal->first_build_rearm_slip_q15) {
+                    abs_first_build_rearm(&s->first_build, &cfg->first_build);
+                }
+            }
         }
         /* Belt and braces: whatever a variant does, the window holds. */
         torque = abs_sat_range_i32(torque, 0, limit);

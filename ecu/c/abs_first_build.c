@@ -6,6 +6,10 @@
 
 #include "abs_q15.h"
 
+#if ABS_FIRST_BUILD_STAGES != ABS_FIRST_BUILD_DEAD_TIME_STAGES + 1
+#error "the model is the dead time's stages and one lag stage"
+#endif
+
 /*
  * Coefficient of a backward-Euler first-order stage, tick / (tau + tick) in Q15, rounded
  * (first_build.py model_alpha_q15).
@@ -79,6 +83,35 @@ static void model_step(abs_first_build_state_t *state, const abs_first_build_con
     }
 }
 
+/* Low-pass the one-tick slip difference, 0 on the first tick (FirstBuild._rate_step). */
+static void rate_step(abs_first_build_state_t *state, const abs_calibration_t *cal,
+                      int32_t slip_q15, int first)
+{
+    int32_t raw_q19 = first
+        ? 0 : (int32_t)abs_lsl_i64(slip_q15 - state->slip_prev_q15,
+                                   ABS_FIRST_BUILD_RATE_GUARD_BITS);
+    state->slip_prev_q15 = (int16_t)slip_q15;
+    state->slip_rate_q19 = (int16_t)abs_ssat16(state->slip_rate_q19 + abs_rshift_round_i64(
+        (int64_t)raw_q19 - state->slip_rate_q19, (unsigned)cal->first_build_rate_shift));
+}
+
+/* A tick of the regulated phase: slip rate and brake model stay current (FirstBuild.track). */
+void abs_first_build_track(abs_first_build_state_t *state,
+                           const abs_first_build_config_t *config,
+                           const abs_calibration_t *cal, int32_t slip_q15, int32_t torque_dnm)
+{
+    rate_step(state, cal, slip_q15, 0);
+    model_step(state, config, torque_dnm);
+}
+
+/* Run the phase again from the next tick (FirstBuild.rearm). */
+void abs_first_build_rearm(abs_first_build_state_t *state, const abs_first_build_config_t *config)
+{
+    if (config->max_ticks > 0) {
+        state->ticks = 1;
+    }
+}
+
 /*
  * One tick of the phase -> torque [0.1 N*m] within [0, min(T_max, limit)]; sets ticks to
  * ABS_FIRST_BUILD_DONE when it ends (FirstBuild.step).
@@ -94,8 +127,6 @@ int32_t abs_first_build_step(abs_first_build_state_t *state,
     int32_t limit = abs_sat_range_i32(limit_dnm, 0, cal->torque_max_dnm);
     int32_t lam = slip_q15;
     int32_t target = cal->slip_target_q15;
-    int32_t raw_q19 = state->ticks == 0
-        ? 0 : (int32_t)abs_lsl_i64(lam - state->slip_prev_q15, ABS_FIRST_BUILD_RATE_GUARD_BITS);
     int32_t rate;
     int64_t k_dnm_s = inertia_dnm_s(cal, v_mm_s);
     int64_t m_c = state->model_dnm[ABS_FIRST_BUILD_STAGES - 1];
@@ -109,9 +140,7 @@ int32_t abs_first_build_step(abs_first_build_state_t *state,
     int32_t torque;
     int32_t band = cal->first_build_exit_band_q15;
     int32_t ticks;
-    state->slip_prev_q15 = (int16_t)lam;
-    state->slip_rate_q19 = (int16_t)abs_ssat16(state->slip_rate_q19 + abs_rshift_round_i64(
-        (int64_t)raw_q19 - state->slip_rate_q19, (unsigned)cal->first_build_rate_shift));
+    rate_step(state, cal, lam, state->ticks == 0);
     rate = state->slip_rate_q19;
     spin_dnm = abs_div_round_i64(k_dnm_s * rate * 1000000,
                                  abs_lsl_i64(config->tick_us,

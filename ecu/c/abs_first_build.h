@@ -11,7 +11,7 @@
 
 /* cffi:begin */
 #define ABS_FIRST_BUILD_DEAD_TIME_STAGES 4
-#define ABS_FIRST_BUILD_STAGES (ABS_FIRST_BUILD_DEAD_TIME_STAGES + 1)
+#define ABS_FIRST_BUILD_STAGES 5 /* the dead time's stages and the lag */
 #define ABS_FIRST_BUILD_RATE_GUARD_BITS 4
 #define ABS_FIRST_BUILD_DONE 0xFFFF
 
@@ -36,6 +36,11 @@ int32_t abs_first_build_alpha_q15(int32_t tau_us, int32_t tick_us);
 void abs_first_build_config(abs_first_build_config_t *config, const abs_calibration_t *cal,
                             int32_t tick_us);
 void abs_first_build_reset(abs_first_build_state_t *state,
+                           const abs_first_build_config_t *config);
+void abs_first_build_track(abs_first_build_state_t *state,
+                           const abs_first_build_config_t *config,
+                           const abs_calibration_t *cal, int32_t slip_q15, int32_t torque_dnm);
+void abs_first_build_rearm(abs_first_build_state_t *state,
                            const abs_first_build_config_t *config);
 int32_t abs_first_build_step(abs_first_build_state_t *state,
                              const abs_first_build_config_t *config,

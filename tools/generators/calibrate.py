@@ -32,11 +32,14 @@ What it generates (the "values" of ``ecu/calibration.json``, all integers):
 * ``first_build_approach_ms`` and ``first_build_secant_share_q8``, the first build's two
   shaping parameters (:mod:`abs_ecu.first_build`), last: the complete scheduled firmware (the
   zero and gain schedules just chosen) runs on all four surfaces once per pair of
-  :data:`FIRST_BUILD_GRID`, and the pair with the least summed J (the same cost, each surface's
-  distance term against the best of this grid) wins. The same cost, because it already weighs
-  what the first build is for: settling time, overshoot, and the distance lost on the way.
-  The zero and gain sweeps before it run with the first build's hand-set defaults in place,
-  so they tune the regulator for the hand-over it really gets.
+  :data:`FIRST_BUILD_GRID`, and the pair that misses the first build's targets least wins
+  (:meth:`RunScore.target_excess`: rise ≤ 0.10 s, settling ≤ 0.20 s, overshoot ≤ 5 %, distance
+  ≤ 1.03 × the bound held at λ_d, final speed ≤ 1.01 × on snow, each miss in shares of its
+  allowance), ties by J. Not J alone: J weighs settling time above everything and picked the
+  slowest approach of the grid, which misses the rise and distance targets on dry asphalt and
+  cobblestone by more than the faster pairs miss anything. The zero and gain sweeps before it
+  run with the first build's hand-set defaults in place, so they tune the regulator for the
+  hand-over it really gets.
 
 Everything that went into the file (grid, cost, the sweep's table, plant parameters, the
 firmware's gains, the fuzzy table's hash) is written beside the values, and ``--check``
@@ -57,6 +60,7 @@ from typing import Any
 
 from abs_bench.errors import BenchError
 from abs_bench.reports import metrics
+from abs_bench.reports.paper import surface_bounds
 from abs_bench.runs.inprocess import run_inprocess
 from abs_ecu.app import EcuApp
 from abs_ecu.calibration import (
@@ -92,7 +96,21 @@ GAIN_GRID = ((2560, 256000, 50), (3584, 179200, 50), (2560, 256000, 30))
 #: constants around the brake's 28.6 ms pipeline, secant shares around the 0.3 that dry and wet
 #: asphalt's curves need from λ = 0.03 to 0.1. In trials, approaches below 12 ms rang on
 #: cobblestone and snow, and shares above 0.4 overshot by 5–15 % on wet asphalt and snow.
-FIRST_BUILD_GRID = tuple((approach, share) for approach in (16, 20, 24) for share in (80, 90, 100))
+FIRST_BUILD_GRID = tuple((approach, share) for approach in (12, 16, 20, 24)
+                         for share in (80, 90, 100, 110))
+
+#: The first build's targets (issue 14): rise, settling, overshoot, and the distance (final speed
+#: on snow) over the bound held at λ_d from t = 0.
+RISE_TARGET_S = 0.10
+SETTLE_TARGET_S = 0.20
+OVERSHOOT_TARGET_PCT = 5.0
+DISTANCE_SHARE = 0.03
+FINAL_SPEED_SHARE = 0.01
+FIRST_BUILD_COST_DESCRIPTION = (
+    "first build: sum over the surfaces of max(0, rise_s/0.10 - 1) + max(0, settling_s/0.20 - 1)"
+    " + max(0, overshoot_pct/5 - 1) + max(0, distance/bound - 1.03)/0.03 (snow: final speed/"
+    "bound - 1.01, over 0.01); ties within 0.001 broken by the zero sweep's J"
+)
 
 COST_DESCRIPTION = (
     "J = settling_time_s (run end if never settled in +-2 %) + overshoot_pct / 50 "
@@ -133,10 +151,34 @@ class RunScore:
     overshoot_pct: float
     stopping_distance_m: float
     end_time_s: float
+    final_speed_m_s: float = math.nan
 
     def cost(self, best_distance_m: float) -> float:
         settle = self.end_time_s if self.settling_time_s is None else self.settling_time_s
         return settle + self.overshoot_pct / 50 + (self.stopping_distance_m - best_distance_m) / 10
+
+    def target_excess(self) -> float:
+        """How far the run misses the first build's targets, in shares of each allowance.
+
+        Rise ≤ 0.10 s, settling ≤ 0.20 s, overshoot ≤ 5 %, and the distance within 3 % of the
+        bound held at λ_d from t = 0 (snow, still moving after 5 s: the final speed within
+        1 %), as :mod:`abs_bench.reports.paper` computes the bound. Each miss counts as its
+        excess over the target divided by the target's allowance (0.10 s, 0.20 s, 5 %, 3 % or
+        1 %), so a run that meets them all scores 0.
+        """
+        bound = surface_bounds(self.surface)
+        rise = self.end_time_s if self.rise_time_s is None else self.rise_time_s
+        settle = self.end_time_s if self.settling_time_s is None else self.settling_time_s
+        if bound.target_stop_time_s is None:
+            ratio = self.final_speed_m_s / bound.target_final_speed_m_s
+            over_distance = max(0.0, ratio - 1 - FINAL_SPEED_SHARE) / FINAL_SPEED_SHARE
+        else:
+            ratio = self.stopping_distance_m / bound.target_distance_m
+            over_distance = max(0.0, ratio - 1 - DISTANCE_SHARE) / DISTANCE_SHARE
+        return (max(0.0, rise - RISE_TARGET_S) / RISE_TARGET_S
+                + max(0.0, settle - SETTLE_TARGET_S) / SETTLE_TARGET_S
+                + max(0.0, self.overshoot_pct - OVERSHOOT_TARGET_PCT) / OVERSHOOT_TARGET_PCT
+                + over_distance)
 
 
 def score_run(
@@ -159,6 +201,7 @@ def score_run(
         overshoot_pct=float(metrics.overshoot_pct(slip)),
         stopping_distance_m=float(result.summary["stopping_distance_m"]),
         end_time_s=float(t[-1]),
+        final_speed_m_s=float(result.summary["final_vehicle_speed_m_s"]),
     )
 
 
@@ -328,10 +371,13 @@ def calibrate(
                 }
                 for s in own
             },
+            "target_excess": round(sum(s.target_excess() for s in own), 4),
             "cost": round(sum(s.cost(build_best_distance[s.surface]) for s in own), 4),
         })
-    # Ties (within 1 ms of cost) go to the slower approach and the smaller share: the gentler.
-    chosen = min(build_table, key=lambda row: (round(row["cost"], 3),
+    # Least target excess; ties (within 0.001) by J, then the slower approach and the smaller
+    # share: the gentler.
+    chosen = min(build_table, key=lambda row: (round(row["target_excess"], 3),
+                                               round(row["cost"], 3),
                                                -row["first_build_approach_ms"],
                                                row["first_build_secant_share_q8"]))
     values["first_build_approach_ms"] = chosen["first_build_approach_ms"]
@@ -356,6 +402,7 @@ def calibrate(
         "gain_sweep": gain_table,
         "default_candidates": {str(z): round(totals[z], 4) for z in candidates},
         "first_build_grid": [list(pair) for pair in FIRST_BUILD_GRID],
+        "first_build_cost": FIRST_BUILD_COST_DESCRIPTION,
         "first_build_sweep": build_table,
         "plant_params": params.to_mapping(),
         "firmware_gains": {
@@ -371,6 +418,7 @@ def calibrate(
             "first_build_secant_min_slip_q15": base.first_build_secant_min_slip_q15,
             "first_build_rate_shift": base.first_build_rate_shift,
             "first_build_exit_band_q15": base.first_build_exit_band_q15,
+            "first_build_rearm_slip_q15": base.first_build_rearm_slip_q15,
             "brake_dead_time_us": base.brake_dead_time_us,
             "brake_time_constant_us": base.brake_time_constant_us,
             "wheel_inertia_g_m2": base.wheel_inertia_g_m2,
