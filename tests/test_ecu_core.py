@@ -6,7 +6,6 @@ no plant), so each test pins one rule of the supervision or the mode machine.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Iterator
 
 import pytest
@@ -477,7 +476,7 @@ def test_first_build_hands_over_once_inside_the_band_or_at_the_time_out() -> Non
     # Far from the target it runs until the time-out, then stops for the cycle.
     build = _first_build(first_build_max_ms=5)
     assert isinstance(build, FirstBuild)
-    for tick in range(5):
+    for _ in range(5):
         assert build.running()
         build.step(0, V_MM_S, 40_000)
     assert not build.running()

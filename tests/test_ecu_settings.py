@@ -291,9 +291,11 @@ def _dry_stop(core: EcuCore, ticks: int = 1500) -> list[Any]:
     return out
 
 
-#: A zero schedule that moves over μ̂ (the packaged one may hold one zero everywhere, which
-#: would make a scheduled zero indistinguishable from a fixed one).
-MOVING_ZERO = CAL.replace(z0_schedule=((5000, 29491), (16000, 26214)))
+#: Zero and gain schedules that move over μ̂ (the packaged ones may hold one zero, or the
+#: hand-set gains, where this synthetic stop's μ̂ lies, which would make a scheduled value
+#: indistinguishable from a fixed one).
+MOVING_ZERO = CAL.replace(z0_schedule=((5000, 29491), (16000, 26214)),
+                          gain_schedule=((5000, 2560, 256000, 30), (16000, 3584, 179200, 50)))
 
 
 def test_the_zero_and_the_gain_schedule_switch_separately() -> None:
