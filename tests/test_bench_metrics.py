@@ -161,3 +161,27 @@ def test_the_run_table_marks_a_sensitive_settling_time_and_says_why() -> None:
     assert "0.447*" in edgy and "0.400" in calm
     assert "sensitive" in run_table(RUN_TABLE_HEADERS, [calm, edgy]).splitlines()[-1]
     assert "sensitive" not in run_table(RUN_TABLE_HEADERS, [calm])
+
+
+def test_target_check_judges_distance_or_final_speed_against_the_held_bound() -> None:
+    """The first build's targets beside Table VI: a stop judged on its distance, a run still
+    moving after 5 s (snow) on its final speed; margins are the room left, negative if missed."""
+    from abs_bench.reports import paper as pp
+
+    dry = pp.surface_bounds("dry_asphalt")
+    at_limit = {"rise_time_s": 0.1, "settling_time_s": 0.2, "overshoot_pct": 5.0,
+                "stopping_distance_m": dry.target_distance_m * 1.03,
+                "final_vehicle_speed_m_s": 1.11}
+    check = pp.target_check("dry_asphalt", at_limit)
+    assert check.measure == "distance" and check.met
+    assert check.margins["ratio"] == pytest.approx(0.0, abs=1e-12)
+    late = pp.target_check("dry_asphalt", {**at_limit, "rise_time_s": 0.12})
+    assert not late.met and late.margins["rise_s"] == pytest.approx(-0.02)
+    snow = pp.surface_bounds("snow")
+    slow = pp.target_check("snow", {**at_limit, "stopping_distance_m": 200.0,
+                                    "final_vehicle_speed_m_s": snow.target_final_speed_m_s * 1.02})
+    assert slow.measure == "final speed" and not slow.met
+    assert slow.margins["ratio"] == pytest.approx(-0.01)
+    never = pp.target_check("snow", {**at_limit, "settling_time_s": None,
+                                     "final_vehicle_speed_m_s": snow.target_final_speed_m_s})
+    assert never.margins["settling_s"] is None and not never.met

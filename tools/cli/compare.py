@@ -8,7 +8,9 @@ Rows, all on the paper's emergency stop (30 m/s, full pedal from t = 0, 5 s or d
 * **bang-bang** on slip (as in MathWorks' ABS example), **pid** (fixed-point, incremental),
   **flc** (fuzzy PI without compensator), **flc-vzlc-fixed** (fixed z_0) and **flc-vzlc**
   (z_0 scheduled from the on-line friction estimate): firmware variants in ``ecu/``, all inside
-  the same ECU core.
+  the same ECU core. Every variant that declares ``uses_first_build`` (all but bang-bang,
+  whose class says why) starts after the same first build (``ecu/first_build.py``); the
+  table's note lists which did.
 
 Each row gives stopping distance, stop time, steady slip and ECE R13 Annex 13's adhesion
 utilisation ε = z_AL / k_M against its 0.75 threshold. Writes ``compare.md``, ``compare.json``
@@ -39,6 +41,7 @@ from abs_bench.reports.results import (
 )
 from abs_bench.runs.controllers import CORES, DEFAULT_CORE, controller_names, make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
+from abs_ecu.variants import CONTROLLERS
 from abs_plant.output_paths import writable_directory
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -129,6 +132,13 @@ def _do_compare(args: argparse.Namespace) -> int:
         "(abs_bench.reports.metrics); on cobblestone λ_d = 0.1 sits far below the friction peak at "
         "λ* = 0.35, which caps every slip-tracking controller near μ(0.1)/μ_peak = 0.62.\n"
     )
+    with_build = [c.controller for c in CONTENDERS
+                  if c.controller in CONTROLLERS and CONTROLLERS[c.controller].uses_first_build]
+    without = [c.controller for c in CONTENDERS
+               if c.controller in CONTROLLERS and not CONTROLLERS[c.controller].uses_first_build]
+    note += (f"\nThe same first build (`ecu/first_build.py`) runs before {', '.join(with_build)}"
+             f"; {', '.join(without) or 'none'} build the torque by their own law (the variant "
+             "declares it: `uses_first_build`). The open-loop rows have no ECU.\n")
     md = ["# Controllers compared on all four surfaces\n",
           f"Produced by `abs-bench compare` (in-process, {args.tick_ms:g} ms tick).\n",
           markdown_table(headers, rows, "llrrrr") + "\n", note,

@@ -144,6 +144,31 @@ def build_report(
             f"utilisation ε = {fmt(ours.get('adhesion_utilisation'), 3)}.\n")
 
     add("## Table VI — time-domain performance of FLC-VZLC\n")
+    add("The paper's figures beside ours, and ours against the first build's targets (rise "
+        f"≤ {pp.RISE_TARGET_S:g} s, settling ≤ {pp.SETTLE_TARGET_S:g} s, overshoot ≤ "
+        f"{pp.OVERSHOOT_TARGET_PCT:g} %, stopping distance ≤ {1 + pp.DISTANCE_SHARE:g} × held at "
+        f"λ_d from t = 0, or the final speed ≤ {1 + pp.FINAL_SPEED_SHARE:g} × for a run still "
+        "moving after 5 s). Margin: the room left to each target, negative where missed.\n")
+    headers = ["surface", "rise s paper / ours", "settling s paper / ours",
+               "overshoot % paper / ours", "ours vs held at λ_d", "margins (rise, settling, "
+               "overshoot, ratio)", "targets"]
+    rows = []
+    for name in pp.SURFACE_ORDER:
+        paper, ours = pp.TABLE_V_VI[name], runs[f"assisted/{name}"]
+        check = pp.target_check(name, ours)
+        m = check.margins
+        unit = "m" if check.measure == "distance" else "m/s"
+        rows.append([
+            pp.SURFACE_TITLES[name],
+            f"{fmt(paper.rise_time_s, 3)} / {fmt(check.rise_time_s, 3)}",
+            f"{fmt(paper.settling_time_s, 3)} / {fmt(check.settling_time_s, 3)}",
+            f"{fmt(paper.overshoot_pct, 1)} / {check.overshoot_pct:.1f}",
+            f"{check.measure} {check.ours:.2f} / {check.bound:.2f} {unit} = {check.ratio:.4f}",
+            f"{fmt(m['rise_s'], 3)} s, {fmt(m['settling_s'], 3)} s, "
+            f"{m['overshoot_pct']:.1f} %, {m['ratio']:+.4f}",
+            "met" if check.met else "**missed**",
+        ])
+    add(markdown_table(headers, rows, "lrrrrll") + "\n")
     add("Rise time 10→90 % of λ_d = 0.1, settling time into ±2 % of λ_d (±0.002) for good, "
         "overshoot over λ_d, as MATLAB's `stepinfo` defines them (`abs_bench.reports.metrics`).\n")
     for name in pp.SURFACE_ORDER:

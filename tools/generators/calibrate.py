@@ -60,7 +60,14 @@ from typing import Any
 
 from abs_bench.errors import BenchError
 from abs_bench.reports import metrics
-from abs_bench.reports.paper import surface_bounds
+from abs_bench.reports.paper import (
+    DISTANCE_SHARE,
+    FINAL_SPEED_SHARE,
+    OVERSHOOT_TARGET_PCT,
+    RISE_TARGET_S,
+    SETTLE_TARGET_S,
+    surface_bounds,
+)
 from abs_bench.runs.inprocess import run_inprocess
 from abs_ecu.app import EcuApp
 from abs_ecu.calibration import (
@@ -99,13 +106,6 @@ GAIN_GRID = ((2560, 256000, 50), (3584, 179200, 50), (2560, 256000, 30))
 FIRST_BUILD_GRID = tuple((approach, share) for approach in (12, 16, 20, 24)
                          for share in (80, 90, 100, 110))
 
-#: The first build's targets (issue 14): rise, settling, overshoot, and the distance (final speed
-#: on snow) over the bound held at λ_d from t = 0.
-RISE_TARGET_S = 0.10
-SETTLE_TARGET_S = 0.20
-OVERSHOOT_TARGET_PCT = 5.0
-DISTANCE_SHARE = 0.03
-FINAL_SPEED_SHARE = 0.01
 FIRST_BUILD_COST_DESCRIPTION = (
     "first build: sum over the surfaces of max(0, rise_s/0.10 - 1) + max(0, settling_s/0.20 - 1)"
     " + max(0, overshoot_pct/5 - 1) + max(0, distance/bound - 1.03)/0.03 (snow: final speed/"

@@ -258,6 +258,76 @@ def judge_improvement(name: str) -> Verdict:
                        f"{printed:g} %")
 
 
+#: The first build's targets (issue 14), judged on our assisted runs beside Table VI.
+RISE_TARGET_S = 0.10
+SETTLE_TARGET_S = 0.20
+OVERSHOOT_TARGET_PCT = 5.0
+#: Stopping distance at most this share above the bound held at λ_d from t = 0 …
+DISTANCE_SHARE = 0.03
+#: … or, for a run still moving after 5 s (snow), the final speed at most this share above it.
+FINAL_SPEED_SHARE = 0.01
+
+
+@dataclass(frozen=True)
+class TargetCheck:
+    """One run's figures against the first build's targets and the held-at-λ_d bound.
+
+    Attributes
+    ----------
+    rise_time_s, settling_time_s : float or None [s]
+    overshoot_pct : float [%]
+    measure : str
+        "distance" (the run stopped) or "final speed" (still moving after 5 s).
+    ours, bound : float [m] or [m/s]
+        Our stopping distance or final speed, and the same held at λ_d from t = 0.
+    limit_share : float
+        The allowance above the bound (0.03 or 0.01).
+    """
+
+    rise_time_s: float | None
+    settling_time_s: float | None
+    overshoot_pct: float
+    measure: str
+    ours: float
+    bound: float
+    limit_share: float
+
+    @property
+    def ratio(self) -> float:
+        """Ours over the bound."""
+        return self.ours / self.bound
+
+    @property
+    def margins(self) -> dict[str, float | None]:
+        """Room left to each target (negative: missed), in the target's own unit."""
+        return {
+            "rise_s": None if self.rise_time_s is None else RISE_TARGET_S - self.rise_time_s,
+            "settling_s": (None if self.settling_time_s is None
+                           else SETTLE_TARGET_S - self.settling_time_s),
+            "overshoot_pct": OVERSHOOT_TARGET_PCT - self.overshoot_pct,
+            "ratio": 1 + self.limit_share - self.ratio,
+        }
+
+    @property
+    def met(self) -> bool:
+        """Every target met."""
+        return all(m is not None and m >= 0 for m in self.margins.values())
+
+
+def target_check(name: str, run: Mapping[str, Any], params: PlantParams = PAPER_PARAMS
+                 ) -> TargetCheck:
+    """Our assisted run of surface ``name`` (a completed summary) against the targets."""
+    bounds = surface_bounds(name, params)
+    if bounds.target_stop_time_s is None:
+        measure, ours, bound, share = ("final speed", float(run["final_vehicle_speed_m_s"]),
+                                       bounds.target_final_speed_m_s, FINAL_SPEED_SHARE)
+    else:
+        measure, ours, bound, share = ("distance", float(run["stopping_distance_m"]),
+                                       bounds.target_distance_m, DISTANCE_SHARE)
+    return TargetCheck(run.get("rise_time_s"), run.get("settling_time_s"),
+                       float(run.get("overshoot_pct") or 0.0), measure, ours, bound, share)
+
+
 def summary_of(run: Mapping[str, Any], key: str) -> Any:
     """A key of one of our run summaries (None if absent)."""
     return run.get(key)
