@@ -316,10 +316,12 @@ def test_fixed_zero_variants() -> None:
 def test_variant_settings_reach_the_c_core(controller: str, values: dict[str, int]) -> None:
     """Each declared setting changes the C core as it changes the Python one, closed loop.
 
-    On a zero schedule that moves with μ̂ (the packaged one may hold one zero throughout,
-    which would make the zero-schedule switch change nothing).
+    On zero and gain schedules that move with μ̂ (the packaged ones may hold one zero and the
+    hand-set gains throughout, which would make their switches change nothing).
     """
-    cal = default_calibration().replace(z0_schedule=((5000, 29491), (16000, 26214)))
+    cal = default_calibration().replace(
+        z0_schedule=((5000, 29491), (16000, 26214)),
+        gain_schedule=((5000, 2560, 256000, 30), (16000, 3584, 179200, 50)))
     scenario = Scenario(road=SurfaceProfile.uniform("wet_asphalt"))
     python_run = run_inprocess(scenario, EcuApp(EcuCore(cal, controller=controller,
                                                         settings=values)))
