@@ -63,6 +63,10 @@ class BangBangController(SlipController[BangBangSettings]):
 
     name: ClassVar[str] = "bang-bang"
     settings_type: ClassVar[type[ControllerSettings]] = BangBangSettings
+    #: No first build: the baseline is the textbook law on its own, and it does not settle
+    #: (a limit cycle of ±one slew step) but chatters, so a hand-over inside the settling band
+    #: buys it nothing; measured, its dry stop then locks the wheel at 2.6 s (low speed).
+    uses_first_build: ClassVar[bool] = False
 
     def __init__(
         self, calibration: Calibration, tick_us: int, settings: BangBangSettings | None = None
@@ -78,6 +82,11 @@ class BangBangController(SlipController[BangBangSettings]):
         The same start as the firmware's FLC variants, so a comparison differs only in the law.
         """
         self.torque_dnm = sat_range(self.calibration.prefill_dnm, 0, max(0, limit_dnm))
+
+    def start_from(self, limit_dnm: int, torque_dnm: int) -> None:
+        """Take over from the first build: the torque state at ``torque_dnm``."""
+        limit = sat_range(limit_dnm, 0, self.calibration.torque_max_dnm)
+        self.torque_dnm = sat_range(torque_dnm, 0, limit)
 
     @property
     def state_c_size_bytes(self) -> int:

@@ -246,13 +246,17 @@ def test_random_frame_streams(variant: str, seed: int, mix: cdiff.StreamMix) -> 
 
 WIDE: Calibration = default_calibration().replace(
     omega_noise_mrad_s=1 << 29, vehicle_noise_mm_s=1 << 29, wheel_overspeed_mm_s=1 << 29)
-FAST_BUILD = WIDE.replace(fast_build_mu_q14=1, fast_build_windows=1,
-                          fast_build_dnm_per_ms=0x7FFF)
-NO_SCHEDULE = default_calibration().replace(gain_schedule=(), prefill_dnm=0)
+#: The first build at its extremes: it runs for the whole sequence (10 s, a band of 1 LSB), with
+#: the fastest approach, the largest secant share and no slip-rate filter.
+FIRST_BUILD = WIDE.replace(first_build_max_ms=10_000, first_build_exit_band_q15=1,
+                           first_build_approach_ms=1, first_build_secant_share_q8=1023,
+                           first_build_rate_shift=0)
+NO_SCHEDULE = default_calibration().replace(gain_schedule=(), prefill_dnm=0,
+                                            first_build_max_ms=0)
 
 
-@pytest.mark.parametrize("calibration", [WIDE, FAST_BUILD, NO_SCHEDULE],
-                         ids=["wide", "fast-build", "no-schedule"])
+@pytest.mark.parametrize("calibration", [WIDE, FIRST_BUILD, NO_SCHEDULE],
+                         ids=["wide", "first-build", "no-schedule-no-first-build"])
 @pytest.mark.parametrize("variant", VARIANTS)
 @settings(max_examples=15, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(st.integers(0, 40_000), st.integers(0, 32767),
@@ -310,13 +314,20 @@ def test_fixed_zero_variants() -> None:
     ("bang-bang", {"rate_dnm_per_ms": 120}),
 ])
 def test_variant_settings_reach_the_c_core(controller: str, values: dict[str, int]) -> None:
-    """Each declared setting changes the C core as it changes the Python one, closed loop."""
+    """Each declared setting changes the C core as it changes the Python one, closed loop.
+
+    On zero and gain schedules that move with μ̂ (the packaged ones may hold one zero and the
+    hand-set gains throughout, which would make their switches change nothing).
+    """
+    cal = default_calibration().replace(
+        z0_schedule=((5000, 29491), (16000, 26214)),
+        gain_schedule=((5000, 2560, 256000, 30), (16000, 3584, 179200, 50)))
     scenario = Scenario(road=SurfaceProfile.uniform("wet_asphalt"))
-    python_run = run_inprocess(scenario, EcuApp(EcuCore(controller=controller,
+    python_run = run_inprocess(scenario, EcuApp(EcuCore(cal, controller=controller,
                                                         settings=values)))
-    c_run = run_inprocess(scenario, CEcuApp(controller=controller, settings=values))
+    c_run = run_inprocess(scenario, CEcuApp(cal, controller=controller, settings=values))
     assert python_run.trace.tobytes() == c_run.trace.tobytes()
-    default_run = run_inprocess(scenario, EcuApp(EcuCore(controller=controller)))
+    default_run = run_inprocess(scenario, EcuApp(EcuCore(cal, controller=controller)))
     assert python_run.trace.tobytes() != default_run.trace.tobytes()  # the setting mattered
     drv = Driver(cdiff.TwinCore(controller=controller, settings=values))
     for _ in range(300):
