@@ -152,14 +152,16 @@ def test_an_e2e_valid_command_without_a_valid_mac_is_rejected_and_counted() -> N
     invalid = pair.plant.stats.invalid
     counter = pair.plant.wheel_speed_counter
     pair.to_ecu(pair.plant.tick_frames())  # the ECU answers this tick ...
-    # ... and before and after its answer the attacker's frames come, E2E-correct for the tick:
-    # the plain message, and the secured one with a made-up MAC (all 2^24 of them but one fail).
-    spoofed = _valid_e2e_command(counter, 0.0)
+    own_nm = pair.plant.command_for_tick()
+    # ... and after its answer the attacker's frames come, E2E-correct for the tick, asking for
+    # another torque: the plain message, and the secured one with a made-up MAC (all 2^24 of
+    # them but one fail).
+    spoofed = _valid_e2e_command(counter, 0.0 if own_nm > 0.0 else 4000.0)
     for frame in (Frame(IDS["BrakeTorqueCmd"], spoofed),
                   Frame(IDS["BrakeTorqueCmdSecured"], spoofed + bytes([0, 0, 0, 0])),
                   Frame(IDS["BrakeTorqueCmdSecured"], spoofed[:3])):
         pair.plant.on_frame(frame)
-    assert pair.plant.command_for_tick() > 0.0  # still the ECU's own command
+    assert pair.plant.command_for_tick() == own_nm  # still the ECU's own command
     counters = pair.plant_layer.counters
     assert (counters.commands_unauthenticated, counters.commands_mac_failed) == (1, 2)
     assert pair.plant.stats.invalid == invalid + 3 and pair.plant.stats.late == 0
