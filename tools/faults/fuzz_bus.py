@@ -47,8 +47,11 @@ from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
 
-#: Frames per cangen batch (well inside a node's 8 MiB receive buffer).
-BATCH_FRAMES = 2000
+#: Frames per cangen batch. Batches of 2000 (``cangen -g 0``) left some WheelSpeed frames
+#: unanswered in the sandbox under load (647 of 29254 in one 10^5 run, none in the logger's
+#: log lost): the kernel dropped them at abs-ecu's socket, which counts no receive overflow.
+#: At 500 a batch, every one was answered.
+BATCH_FRAMES = 500
 _QUIET_S = 0.3
 _LINE = re.compile(r"^\(\S+\) \S+ ([0-9A-F]{3}|[0-9A-F]{8})#(R|[0-9A-F]*)")
 #: A frame as ``cangen -v`` prints it: ``  vcan0  123#11.22.33`` (remote: ``123#R3``).
