@@ -12,6 +12,7 @@ once) take most of the file's time.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from itertools import pairwise
 from pathlib import Path
@@ -24,11 +25,15 @@ from abs_bench.firmware import cbranches, ccoverage, cdiff
 from abs_dbc import Frame, default_codec
 from abs_dbc.rx import RxStatus
 from abs_ecu import c_build
+from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CCoreError, CEcuCore
 from abs_ecu.calibration import default_calibration
 from abs_ecu.codes import AbsState, FaultCode, RxCode
 from abs_ecu.controller import FuzzyPi
+from abs_ecu.core import EcuCore
+from abs_ecu.first_build import FIRST_BUILD_DONE
 from abs_ecu.intmath import div_round
+from abs_ecu.lag import lag_step_q15
 from abs_ecu.supervision import InputSupervisor, PedalSample
 
 Check = Callable[[cbranches.Outcome], None]
@@ -203,12 +208,91 @@ def _(o: cbranches.Outcome) -> None:
     assert o.outputs[-1].friction_q14 > 0  # the scheduled gains were in force too
 
 
-@reaches("fast-build-until-mu-valid")
+def _active(o: cbranches.Outcome) -> list[int]:
+    """Indices of the events after which the Python core was ACTIVE."""
+    return [i for i, out in enumerate(o.outputs) if out.state is AbsState.ACTIVE]
+
+
+@reaches("stop-with-first-build-off")
 def _(o: cbranches.Outcome) -> None:
-    ended = o.probes.index(1)
-    exit_slip = cbranches.FAST_BUILD_EXIT_AT_TARGET.fast_build_exit_slip_q15
-    assert o.probes[ended - 1] == 0
-    assert o.outputs[ended].slip_q15 < exit_slip and o.outputs[ended].friction_q14 > 0
+    cal = o.python.core.calibration
+    assert cal.first_build_max_ms == 0 and not o.python.core.first_build.enabled
+    active = _active(o)
+    assert active and active[0] == 1 and active[-1] == len(o.outputs) - 1
+    # The slip went past the re-entry slip while regulating (rearm was called) and the phase
+    # never ran: its tick count stayed at the DONE marker throughout.
+    assert any(o.outputs[i].slip_q15 >= cal.first_build_rearm_slip_q15 for i in active)
+    assert set(o.probes) == {FIRST_BUILD_DONE}
+
+
+@reaches("stop-without-prefill")
+def _(o: cbranches.Outcome) -> None:
+    cal = o.python.core.calibration
+    assert cal.prefill_dnm == 0
+    entry = _active(o)[0]
+    # The phase's first tick: the brake model and the slip rate at 0 (reset, first tick), so
+    # the hold torque max(m_c - spin, pre-fill) is 0, with the slip in the secant's range.
+    assert o.probes[entry - 1] == FIRST_BUILD_DONE and o.probes[entry] == 1
+    assert cal.first_build_secant_min_slip_q15 <= o.outputs[entry].slip_q15 \
+        < cal.slip_target_q15
+
+
+@reaches("stop-with-empty-gain-schedule")
+def _(o: cbranches.Outcome) -> None:
+    cal = o.python.core.calibration
+    controller = o.python.core.controller
+    assert cal.gain_schedule == () and controller.gains_scheduled  # type: ignore[attr-defined]
+    assert any(o.outputs[i].friction_q14 > 0 for i in _active(o))  # a valid estimate
+    assert controller.gains == (  # type: ignore[attr-defined]
+        cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)
+
+
+@reaches("stop-with-moving-zero")
+def _(o: cbranches.Outcome) -> None:
+    assert o.python.core.controller.z0_scheduled  # type: ignore[attr-defined]
+    active = _active(o)
+    # The zero changed between two ticks of one ABS cycle (ACTIVE throughout).
+    assert active == list(range(active[0], len(o.outputs)))
+    assert any(o.probes[i] != o.probes[i + 1] for i in active[:-1])
+
+
+@reaches("pedal-drop-while-regulating")
+def _(o: cbranches.Outcome) -> None:
+    clamped = 0
+    for i in _active(o)[1:]:
+        before, after = o.probes[i - 1], o.probes[i]
+        assert isinstance(before, cbranches.LagSnapshot)
+        assert isinstance(after, cbranches.LagSnapshot)
+        event = o.inputs[i]
+        if before.first_build_running or after.first_build_running \
+                or not isinstance(event, Frame) or event.arbitration_id != WS_ID:
+            continue
+        # The tick's lag step re-run unclamped from the state before it: a different output
+        # means the clamp to the window acted.
+        unclamped = lag_step_q15(copy.copy(before.lag), after.integrator_dnm)
+        if unclamped != after.output_dnm:
+            clamped += 1
+            assert after.output_dnm == cbranches.PEDAL_EASED_DNM < unclamped
+    assert clamped >= 1
+    assert o.outputs[-1].state is AbsState.ACTIVE
+
+
+def test_bang_bang_never_hands_over_from_a_first_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    """abs_core.c controller_start_from: its bang-bang case is not taken (allow-list entry)."""
+    app = EcuApp(EcuCore(controller="bang-bang"))
+    calls: list[tuple[int, int]] = []
+    monkeypatch.setattr(app.core.controller, "start_from",
+                        lambda limit, torque: calls.append((limit, torque)))
+    writer = cbranches.StreamWriter()
+    for k in range(1000):
+        phase = k % 200  # the slip swept 0.02 ... 0.32 and back every 200 ms
+        writer.slip_q15 = 655 + min(phase, 200 - phase) * 100
+        writer.ticks(1)
+    for event in writer.events:
+        assert isinstance(event, Frame)
+        app.on_frame(event)
+    assert not type(app.core.controller).uses_first_build
+    assert app.core.outputs.state is AbsState.ACTIVE and calls == []
 
 
 def _plan_id(stream: cbranches.Stream, setup: cbranches.Setup) -> str:

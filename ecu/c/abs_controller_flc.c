@@ -73,11 +73,9 @@ void abs_scheduled_gains(int32_t mu_q14, const abs_calibration_t *cal, int32_t g
 
 /*
  * The constants of the FLC variants, derived once (FuzzyPi.__init__ and
- * FlcVzlcController.__init__): the low-pass shifts, the hand-set gains per tick and the fast
- * build-up rate per tick.
+ * FlcVzlcController.__init__): the low-pass shifts and the hand-set gains per tick.
  *
- * Scaling and overflow: fast build-up rate per tick = rate * tick * 2^8 / 1000: < 2^15 *
- * 10^4 * 2^8 < 2^37 in int64, quotient < 2^27 (int32).
+ * Scaling and overflow: see abs_fuzzy_pi_gains.
  */
 void abs_fuzzy_pi_config(abs_fuzzy_pi_config_t *config, const abs_calibration_t *cal,
                          int32_t tick_us)

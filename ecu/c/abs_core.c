@@ -99,6 +99,10 @@ static void controller_start_from(abs_core_t *core, int32_t limit_dnm, int32_t t
 {
     abs_core_config_t *cfg = &core->config;
     abs_controller_state_t *ctl = &core->state.controller;
+    /* The bang-bang case cannot be taken: abs_core_step calls this only at the first build's
+     * hand-over, and the first build never runs for bang-bang, which builds the torque itself
+     * (cfg->variant != ABS_VARIANT_BANGBANG there; BangBangController.uses_first_build).  Kept
+     * so that every variant has its start_from, as in the Python (ccoverage UNREACHABLE). */
     switch (cfg->variant) {
     case ABS_VARIANT_FLC_VZLC:
     case ABS_VARIANT_FLC_VZLC_FIXED:

@@ -20,6 +20,7 @@ with the reason, in its allow-list.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -30,7 +31,9 @@ from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode
+from abs_ecu.controller import FlcVzlcBase
 from abs_ecu.core import CoreOutputs, EcuCore
+from abs_ecu.lag import Z0_MAX_Q15, Z0_MIN_Q15, LagStateQ15
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_ONE
 
 U16_TOP = 0xFFFF
@@ -480,19 +483,62 @@ def _stop_two_seconds(w: StreamWriter) -> None:
     _stop(w, 2_000_000 // w.tick_us)
 
 
-def _fast_build_until_mu(w: StreamWriter) -> None:
-    # Slip held between λ_d/2 (windows count towards a valid estimate from there) and the exit
-    # slip of FAST_BUILD_EXIT_AT_TARGET, for the windows the estimate needs to become valid.
-    cal = FAST_BUILD_EXIT_AT_TARGET
-    band_q15 = ((cal.slip_target_q15 >> 1) + cal.fast_build_exit_slip_q15) // 2
-    _stop(w, 3 * cal.friction_prime_windows * cal.friction_window_ms * 1000 // w.tick_us,
-          slip_q15=band_q15)
-    _stop(w, 1_000_000 // w.tick_us)
+def _stop_half_second(w: StreamWriter) -> None:
+    _stop(w, 500_000 // w.tick_us)
 
 
-def _fast_build_done(app: EcuApp) -> object:
-    """The FLC-VZLC's fast-build latch (None for a variant without one)."""
-    return getattr(app.core.controller, "fast_build_done", None)
+def _pedal_drop_while_regulating(w: StreamWriter) -> None:
+    # The slip held at λ_d through the first build and past its time-out, so the fuzzy PI
+    # regulates with the full demand's window; then the driver eases off to a demand far below
+    # the torque applied: the window's top falls below what the lag compensator puts out.
+    cal = default_calibration()
+    _stop(w, (cal.first_build_max_ms + 100) * 1000 // w.tick_us, slip_q15=cal.slip_target_q15)
+    w.set_pedal(PEDAL_EASED_DNM)
+    _stop(w, 100_000 // w.tick_us, slip_q15=cal.slip_target_q15)
+
+
+PEDAL_EASED_DNM = 100
+"""The eased pedal's demand in :func:`_pedal_drop_while_regulating` [0.1 N·m]: 10 N·m."""
+
+
+def _first_build_ticks(app: EcuApp) -> object:
+    """The first build's tick count (FIRST_BUILD_DONE once it has handed over)."""
+    return app.core.first_build.state.ticks
+
+
+@dataclass(frozen=True)
+class LagSnapshot:
+    """The FLC-VZLC after an event: enough to re-run a tick's lag step unclamped and see whether
+    the clamp to the torque window acted.
+
+    Attributes
+    ----------
+    first_build_running : bool
+    lag : LagStateQ15
+        A copy of the compensator's state.
+    integrator_dnm : int [0.1 N·m]
+        The lag's input of the tick.
+    output_dnm : int [0.1 N·m]
+        The applied (clamped) output of the tick.
+    """
+
+    first_build_running: bool
+    lag: LagStateQ15
+    integrator_dnm: int
+    output_dnm: int
+
+
+def _lag_snapshot(app: EcuApp) -> object:
+    ctl = app.core.controller
+    assert isinstance(ctl, FlcVzlcBase), "the lag probe is for the FLC-VZLC variants"
+    return LagSnapshot(app.core.first_build.running(), copy.copy(ctl.lag), ctl.integrator_dnm,
+                       ctl.output_dnm)
+
+
+def _zero_in_use(app: EcuApp) -> object:
+    """The lag compensator's zero now in force, Q15 (None for a variant without one)."""
+    lag = getattr(app.core.controller, "lag", None)
+    return None if lag is None else lag.z0_q15
 
 
 _DEFAULT = default_calibration()
@@ -503,11 +549,17 @@ CE_GAIN_ONE = _DEFAULT.replace(ce_gain_q8=1, gain_schedule=tuple(
 """The smallest CE gain, in the hand-set set and all over the schedule: at a 10 ms tick its
 per-tick value rounds to 0 and is held at 1."""
 TICK_10_MS = 10_000
-FAST_BUILD_EXIT_AT_TARGET = _DEFAULT.replace(fast_build_exit_slip_q15=_DEFAULT.slip_target_q15)
-"""The fast build's exit slip at its largest (λ_d): the friction estimate, which counts windows
-from λ_d/2 on, can become valid while the slip is still below the exit slip. (With the default
-λ_x = λ_d/2 it cannot: the first counted window's slip already ends the fast build.)"""
-
+FIRST_BUILD_OFF = _DEFAULT.replace(first_build_max_ms=0)
+"""The first build switched off (``first_build_max_ms = 0``): the regulator starts at once."""
+NO_PREFILL = _DEFAULT.replace(prefill_dnm=0)
+"""No pre-fill: the first build's hold torque floor is 0, so on the phase's first tick (model
+and slip rate at 0) the hold torque is 0 and the secant term is skipped."""
+NO_GAIN_SCHEDULE = _DEFAULT.replace(gain_schedule=())
+"""An empty gain schedule with the FLC-VZLC's gain scheduling on: a valid friction estimate
+still gives the hand-set gains."""
+MOVING_ZERO = _DEFAULT.replace(z0_schedule=((1, Z0_MIN_Q15), (0x7FFF, Z0_MAX_Q15)))
+"""A zero schedule over the whole μ range, from the paper's smallest zero to its largest: any
+friction estimate moves the zero (the calibrated schedule is flat)."""
 STREAMS: tuple[Stream, ...] = (
     Stream("wheel-speed-beyond-dbc-range",
            "WheelAngularSpeed and VehicleSpeed above their DBC maxima, CRC intact: a range "
@@ -565,12 +617,27 @@ STREAMS: tuple[Stream, ...] = (
            "scheduled): its per-tick value held at 1",
            _stop_two_seconds, (Setup("flc-vzlc", CE_GAIN_ONE, TICK_10_MS),
                                Setup("flc", CE_GAIN_ONE, TICK_10_MS))),
-    Stream("fast-build-until-mu-valid",
-           "slip held below the fast build's exit slip while the friction estimate becomes "
-           "valid: the fast build ends on the valid estimate", _fast_build_until_mu,
-           (Setup("flc-vzlc", FAST_BUILD_EXIT_AT_TARGET),
-            Setup("flc-vzlc-fixed", FAST_BUILD_EXIT_AT_TARGET)),
-           probe=_fast_build_done),
+    Stream("stop-with-first-build-off",
+           "a two-second stop with the first build switched off: the regulator from the first "
+           "tick, the slip past the re-entry slip without re-arming the phase",
+           _stop_two_seconds, (Setup("flc-vzlc", FIRST_BUILD_OFF), Setup("flc", FIRST_BUILD_OFF),
+                               Setup("pid", FIRST_BUILD_OFF)), probe=_first_build_ticks),
+    Stream("stop-without-prefill",
+           "a stop with no pre-fill: the first build's first tick has a hold torque of 0 with "
+           "the slip in the secant's range", _stop_half_second,
+           (Setup("flc-vzlc", NO_PREFILL),), probe=_first_build_ticks),
+    Stream("stop-with-empty-gain-schedule",
+           "a two-second stop with gain scheduling on and an empty schedule: the valid "
+           "friction estimate gives the hand-set gains", _stop_two_seconds,
+           (Setup("flc-vzlc", NO_GAIN_SCHEDULE),)),
+    Stream("stop-with-moving-zero",
+           "a two-second stop with a zero schedule over the whole mu range: the FLC-VZLC "
+           "changes its zero while regulating", _stop_two_seconds,
+           (Setup("flc-vzlc", MOVING_ZERO),), probe=_zero_in_use),
+    Stream("pedal-drop-while-regulating",
+           "the demand eased far below the applied torque while the FLC-VZLC regulates: the "
+           "lag compensator's output clamped to the new window", _pedal_drop_while_regulating,
+           (Setup("flc-vzlc"), Setup("flc-vzlc-fixed")), probe=_lag_snapshot),
 )
 
 _BY_NAME = {s.name: s for s in STREAMS}

@@ -33,7 +33,8 @@ from abs_ecu import c_build
 #: The control path: every branch here must be reached by the differential tests.
 CONTROL_PATH = ("abs_app.c", "abs_core.c", "abs_supervision.c", "abs_state_machine.c",
                 "abs_friction.c", "abs_controller_flc.c", "abs_controller_pid.c",
-                "abs_controller_bangbang.c", "abs_lag.c", "abs_fuzzy_table.c", "abs_e2e.c")
+                "abs_controller_bangbang.c", "abs_lag.c", "abs_fuzzy_table.c", "abs_e2e.c",
+                "abs_first_build.c")
 
 
 def workload() -> int:
@@ -140,14 +141,19 @@ UNREACHABLE: tuple[Unreachable, ...] = (
                 _DBC_FIELD.format(signal="DriverBrakeDemand_Counter", range="0..15", bits=4)),
     Unreachable("abs_app.c", 197, 1, "pedal_applied_is_in_range",
                 _DBC_FIELD.format(signal="PedalApplied", range="0..1", bits=1)),
-    Unreachable("abs_core.c", 216, 3, "sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0",
+    Unreachable("abs_core.c", 106, 2, "switch (cfg->variant) {",
+                "the bang-bang case of controller_start_from: the core calls it only at the first "
+                "build's hand-over, and the first build never runs for bang-bang (the call sits "
+                "under cfg->variant != ABS_VARIANT_BANGBANG; BangBangController.uses_first_build "
+                "is False), the variant is fixed at init"),
+    Unreachable("abs_core.c", 244, 3, "sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0",
                 "PedalApplied 1 with a zero demand is never stored: the supervisor keeps a pedal "
                 "sample only if it is consistent, and (1, 0) is implausible; the state starts "
                 "at (0, 0)"),
     Unreachable("abs_state_machine.c", 49, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
                 "the mode state only holds the four ABS_STATE_* values and the other three took "
                 "the earlier branches, so the state test of the last else-if is always true"),
-    Unreachable("abs_controller_flc.c", 116, 1, "du < 1 ? 1 : du",
+    Unreachable("abs_controller_flc.c", 111, 1, "du < 1 ? 1 : du",
                 "du_gain >= 1 (calibration check, hand-set and every schedule point; the "
                 "schedule interpolates between points) and tick >= 4 us (a friction window of "
                 ">= 1 ms must be <= 255 ticks) give du >= round(4 * 2^8 / 1000) = 1"),
