@@ -137,8 +137,9 @@ def _do_compare(args: argparse.Namespace) -> int:
     without = [c.controller for c in CONTENDERS
                if c.controller in CONTROLLERS and not CONTROLLERS[c.controller].uses_first_build]
     note += (f"\nThe same first build (`ecu/first_build.py`) runs before {', '.join(with_build)}"
-             f"; {', '.join(without) or 'none'} build the torque by their own law (the variant "
-             "declares it: `uses_first_build`). The open-loop rows have no ECU.\n")
+             f"; {', '.join(without) or 'none'} {'builds' if len(without) == 1 else 'build'} the "
+             "torque by its own law (each variant declares it: `uses_first_build`). The "
+             "open-loop rows have no ECU.\n")
     md = ["# Controllers compared on all four surfaces\n",
           f"Produced by `abs-bench compare` (in-process, {args.tick_ms:g} ms tick).\n",
           markdown_table(headers, rows, "llrrrr") + "\n", note,
