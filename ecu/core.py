@@ -269,7 +269,7 @@ class EcuCore:
 
     @property
     def fault_code(self) -> FaultCode:
-        return self.modes.fault_code
+        return FaultCode(self.modes.fault_code)
 
     def snapshot(self) -> dict[str, int]:
         """Every state field as an int, named as the C firmware's (:mod:`abs_ecu.snapshot`)."""

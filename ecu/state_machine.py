@@ -40,7 +40,9 @@ stop to the driver it does not take them back if the speed estimate wobbles arou
 
 from __future__ import annotations
 
+from collections.abc import Set
 from dataclasses import dataclass
+from typing import Any
 
 from abs_ecu.codes import LATCHED_FAULTS, AbsState, FaultCode
 
@@ -50,7 +52,8 @@ class ModeState:
     """The state machine's memory (3 bytes as uint8 fields)."""
 
     state: AbsState = AbsState.STANDBY
-    fault_code: FaultCode = FaultCode.NONE
+    #: A FaultCode, or the four-wheel firmware's FaultCode4W (same integers 0–10, NONE = 0).
+    fault_code: Any = FaultCode.NONE
     latched: bool = False
 
     C_SIZE_BYTES = 3
@@ -62,8 +65,8 @@ class ModeInputs:
 
     Attributes
     ----------
-    qualified_fault : FaultCode
-        The supervisor's qualified fault, NONE if none.
+    qualified_fault : FaultCode or FaultCode4W
+        The supervisor's qualified fault, NONE (0) if none.
     braking : bool
         PedalApplied = 1 and demand > 0 in the last valid pedal frame.
     v_mm_s : int [mm/s]
@@ -72,7 +75,7 @@ class ModeInputs:
         Consecutive ticks with every input valid.
     """
 
-    qualified_fault: FaultCode
+    qualified_fault: Any
     braking: bool
     v_mm_s: int
     inputs_valid_ticks: int
@@ -87,11 +90,16 @@ class AbsModeMachine:
         Cut-out speed (1110).
     recovery_ticks : int > 0
         Valid-input streak needed to heal a communication fault.
+    latched_faults : set of fault codes
+        The faults only a power cycle clears (the quarter car's by default; the four-wheel
+        firmware passes its own, whose codes include the inertial sensor's).
     """
 
-    def __init__(self, low_speed_off_mm_s: int, recovery_ticks: int) -> None:
+    def __init__(self, low_speed_off_mm_s: int, recovery_ticks: int,
+                 latched_faults: Set[Any] = LATCHED_FAULTS) -> None:
         self.low_speed_off_mm_s = low_speed_off_mm_s
         self.recovery_ticks = recovery_ticks
+        self.latched_faults = latched_faults
         self.mode = ModeState()
 
     @property
@@ -99,7 +107,7 @@ class AbsModeMachine:
         return self.mode.state
 
     @property
-    def fault_code(self) -> FaultCode:
+    def fault_code(self) -> Any:
         return self.mode.fault_code
 
     def update(self, inputs: ModeInputs) -> tuple[AbsState, AbsState]:
@@ -114,11 +122,12 @@ class AbsModeMachine:
         m = self.mode
         before = m.state
         fault = inputs.qualified_fault
-        if fault is not FaultCode.NONE:
+        # By value: NONE is 0 in both firmwares' fault enums.
+        if fault != FaultCode.NONE:
             m.fault_code = fault
-            if fault in LATCHED_FAULTS:
+            if fault in self.latched_faults:
                 m.latched = True
-        if before is not AbsState.FAULT and fault is not FaultCode.NONE:
+        if before is not AbsState.FAULT and fault != FaultCode.NONE:
             m.state = AbsState.FAULT
         elif before is AbsState.FAULT:
             if (
@@ -127,7 +136,7 @@ class AbsModeMachine:
                 and not inputs.braking
             ):
                 m.state = AbsState.STANDBY
-                m.fault_code = FaultCode.NONE
+                m.fault_code = type(m.fault_code)(0)
         elif before is AbsState.STANDBY:
             if inputs.braking:
                 low = inputs.v_mm_s <= self.low_speed_off_mm_s

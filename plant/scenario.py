@@ -190,43 +190,56 @@ class Scenario:
             Unreadable file, unknown extension, syntax error, or a bad field.
         """
         path = Path(path)
-        suffix = path.suffix.lower()
-        if suffix not in (".json", ".toml"):
-            raise ScenarioError(
-                f"Expected a scenario file ending in .json or .toml, but got {str(path)!r}"
-            )
-        try:
-            with path.open("rb") as handle:
-                raw = handle.read(MAX_SCENARIO_FILE_BYTES + 1)
-        except OSError as err:
-            raise ScenarioError(
-                f"Expected a readable scenario file, but got {str(path)!r}: {err.strerror or err}"
-            ) from err
-        if len(raw) > MAX_SCENARIO_FILE_BYTES:
-            raise ScenarioError(
-                f"Expected a scenario file of at most {MAX_SCENARIO_FILE_BYTES} bytes, but "
-                f"{str(path)!r} holds more"
-            )
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as err:
-            raise ScenarioError(
-                f"Expected UTF-8 text in the scenario file {str(path)!r}, but byte "
-                f"0x{raw[err.start]:02X} at offset {err.start} is not (a binary file?)"
-            ) from err
-        try:
-            data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
-        except (ValueError, RecursionError) as err:
-            # ValueError: the decoders' own errors, and an integer beyond Python's digit limit;
-            # RecursionError: nesting deeper than the parser's stack.
-            raise ScenarioError(
-                f"Expected valid {suffix[1:].upper()} in {str(path)!r}, but got: "
-                f"{err if str(err) else type(err).__name__}"
-            ) from err
+        data = read_scenario_file(path)
         try:
             return cls.from_mapping(data)
         except ScenarioError as err:
             raise ScenarioError(f"{path}: {err}") from err
+
+
+def read_scenario_file(path: str | Path) -> Any:
+    """The parsed table of a ``.json`` or ``.toml`` scenario file (any vehicle's).
+
+    Raises
+    ------
+    ScenarioError
+        Unreadable file, unknown extension, too large, not UTF-8, or a syntax error.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".toml"):
+        raise ScenarioError(
+            f"Expected a scenario file ending in .json or .toml, but got {str(path)!r}"
+        )
+    try:
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_SCENARIO_FILE_BYTES + 1)
+    except OSError as err:
+        raise ScenarioError(
+            f"Expected a readable scenario file, but got {str(path)!r}: {err.strerror or err}"
+        ) from err
+    if len(raw) > MAX_SCENARIO_FILE_BYTES:
+        raise ScenarioError(
+            f"Expected a scenario file of at most {MAX_SCENARIO_FILE_BYTES} bytes, but "
+            f"{str(path)!r} holds more"
+        )
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            f"Expected UTF-8 text in the scenario file {str(path)!r}, but byte "
+            f"0x{raw[err.start]:02X} at offset {err.start} is not (a binary file?)"
+        ) from err
+    try:
+        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+    except (ValueError, RecursionError) as err:
+        # ValueError: the decoders' own errors, and an integer beyond Python's digit limit;
+        # RecursionError: nesting deeper than the parser's stack.
+        raise ScenarioError(
+            f"Expected valid {suffix[1:].upper()} in {str(path)!r}, but got: "
+            f"{err if str(err) else type(err).__name__}"
+        ) from err
+    return data
 
 
 #: Largest scenario file read [bytes]: a scenario is a few hundred bytes; this refuses a log or

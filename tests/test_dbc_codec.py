@@ -215,10 +215,13 @@ def test_e2e_known_answer_frame(codec: Codec) -> None:
     assert payload.hex() == "3d03834cc1330700"
 
 
-def test_e2e_messages_are_exactly_the_three_protected_ones(codec: Codec) -> None:
+def test_e2e_messages_are_exactly_the_control_frames(codec: Codec) -> None:
     protected = {n for n in codec.message_names if codec.spec(n).is_e2e_protected}
-    assert protected == {"WheelSpeed", "DriverBrakeDemand", "BrakeTorqueCmd"}
-    assert len({codec.spec(n).e2e_data_ids for n in protected}) == 3  # distinct data IDs
+    assert protected == {"WheelSpeed", "DriverBrakeDemand", "BrakeTorqueCmd",
+                         # the four-wheel car's control frames
+                         "WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W",
+                         "BrakeTorqueCmd4W"}
+    assert len({codec.spec(n).e2e_data_ids for n in protected}) == 7  # distinct data IDs
 
 
 def test_every_single_bit_flip_is_caught(codec: Codec) -> None:

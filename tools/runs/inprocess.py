@@ -21,6 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_plant.app import PlantApp
+from abs_plant.four_wheel_app import FourWheelPlantApp
+from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
@@ -48,18 +50,19 @@ class RunResult:
 
 
 def run_inprocess(
-    scenario: Scenario,
+    scenario: Scenario | FourWheelScenario,
     ecu: EcuLike | None,
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
-    on_tick: Callable[[PlantApp], None] | None = None,
+    on_tick: Callable[[Any], None] | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
+        The quarter car's, or the four-wheel car's (then its plant application and frames).
     ecu : EcuLike or None
         The ECU application; None for an open-loop run.
     open_loop_torque_nm : float [N·m] or callable t_s -> float, optional
@@ -71,7 +74,9 @@ def run_inprocess(
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
-    app = PlantApp(scenario)
+    app: PlantApp | FourWheelPlantApp = (
+        FourWheelPlantApp(scenario) if isinstance(scenario, FourWheelScenario)
+        else PlantApp(scenario))
     transport = DirectTransport(ecu, listener, lambda: app.plant.t_s)
     pacing: Pacing
     if open_loop_torque_nm is not None:

@@ -1,0 +1,225 @@
+"""The vehicle's reference speed from four wheel speeds and the accelerometer, on integers.
+
+No production ABS sees the vehicle speed; it estimates it while it is deliberately making the
+wheels slip. This estimator is a complementary filter with two modes:
+
+* **wheels free** (no brake for ``ref_free_delay_ms``): the wheels roll at the car's speed, so
+  they are the measurement. A second-order observer integrates the accelerometer and corrects
+  toward the wheels, learning the accelerometer's bias on the way::
+
+      v̂ ← v̂ + (a − b̂)·dt + K₁·dt·(v_w − v̂),      b̂ ← b̂ − K₂·dt·(v_w − v̂)
+
+  with v_w the mean of the two middle wheel speeds (one odd wheel cannot pull it), K₁ = 2ζω,
+  K₂ = ω² (ω = 5 rad/s, ζ = 0.7).
+* **braking**: every braked wheel is slower than the car and the controllers hold all four at a
+  slip on purpose, so no wheel measures the speed. The estimate then follows the accelerometer
+  alone, with its learned bias removed and the deceleration **limited** to what a car can do
+  (``ref_decel_max_mm_s2``) — deceleration-limited extrapolation with accelerometer fusion —
+  and it is bounded from below by the fastest wheel: a wheel faster than the estimate proves it
+  too low, and pulls it up (2^−shift of the gap per tick). A wheel within ``ref_confirm_mm_s``
+  of the estimate confirms it; the time since the last confirmation is the estimate's age.
+
+Each wheel's speed is first moved to the centre of gravity with the yaw rate (a left wheel runs
+ψ̇·t/2 slower than the car's centre, a right one faster), so a yawing car does not read as
+slipping. What is published with the speed is its plausibility (:class:`RefSpeedState`):
+INVALID before the first wheel speeds, WHEELS while free, FUSED while braking and confirmed
+within ``ref_age_max_ms``, EXTRAPOLATED beyond that.
+
+Units: wheel speeds arrive in the DBC's 1/64 rad/s, the accelerometer in mm/s², the yaw rate in
+0.0001 rad/s; the estimate is kept in mm/s with 8 fraction bits (Q8), the bias in mm/s² Q8.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from abs_ecu.four_wheel_calibration import FourWheelCalibration
+from abs_ecu.four_wheel_codes import RefSpeedState
+from abs_ecu.q15 import rshift_round, sat_range
+
+#: Fraction bits of the speed and bias states.
+REF_FRAC_BITS = 8
+#: Fraction bits of the per-tick gains derived at init.
+GAIN_FRAC_BITS = 16
+#: Largest speed the estimate holds [mm/s] (the wheel-speed frame's range at r ≤ 2047 mm).
+REF_SPEED_MAX_MM_S = 1 << 18
+_U16_MAX = 0xFFFF
+
+
+def wheel_speed_mm_s(raw: int, radius_mm: int) -> int:
+    """A wheel's circumferential speed r·ω [mm/s] from the DBC's raw 1/64 rad/s.
+
+    Notes
+    -----
+    Scaling and overflow: raw ≤ 8191 (13 bits) × r ≤ 2047 < 2²⁴ (int32), rounded right by 6.
+    """
+    return (raw * radius_mm + 32) >> 6
+
+
+def yaw_share_mm_s(yaw_raw: int, half_track_mm: int) -> int:
+    """ψ̇·t/2 [mm/s] from the yaw rate in 0.0001 rad/s.
+
+    Notes
+    -----
+    Scaling and overflow: |yaw| ≤ 32768 × t/2 ≤ 2¹⁰·… < 2²⁶ (int32), divided by 10⁴ with
+    rounding half away from zero.
+    """
+    product = yaw_raw * half_track_mm
+    if product >= 0:
+        return (product + 5000) // 10000
+    return -((-product + 5000) // 10000)
+
+
+@dataclass(slots=True)
+class ReferenceSpeedState:
+    """The estimator's state, as the MCU holds it.
+
+    Attributes
+    ----------
+    v_q8 : int32 [mm/s, Q8]
+    bias_q8 : int32 [mm/s², Q8]
+        The accelerometer's bias estimate.
+    accel_eff_mm_s2 : int32 [mm/s²]
+        The acceleration the estimate followed last tick (bias removed, limited).
+    age_ticks : uint16
+        Ticks since a wheel last confirmed the estimate (saturating).
+    free_ticks : uint16
+        Ticks since the brake was last applied (saturating).
+    state : uint8
+        RefSpeedState.
+    """
+
+    v_q8: int = 0
+    bias_q8: int = 0
+    accel_eff_mm_s2: int = 0
+    age_ticks: int = 0
+    free_ticks: int = 0
+    state: int = RefSpeedState.INVALID
+
+    C_SIZE_BYTES = 4 + 4 + 4 + 2 + 2 + 1
+
+
+class ReferenceSpeedEstimator:
+    """Reference speed from the wheels and the accelerometer (module docstring).
+
+    Parameters
+    ----------
+    calibration : FourWheelCalibration
+    tick_us : int > 0 [µs]
+    """
+
+    def __init__(self, calibration: FourWheelCalibration, tick_us: int) -> None:
+        cal = calibration
+        self.calibration = cal
+        self.tick_us = tick_us
+        # Per-tick constants, derived once (arm_pid_init style): gains × dt in Q16, the
+        # acceleration's per-tick speed step factor dt·2⁸ in Q16, tick counts.
+        self.wheel_gain_q16 = (cal.ref_wheel_gain_1_s * tick_us << GAIN_FRAC_BITS) // 1_000_000
+        self.bias_gain_q16 = (cal.ref_bias_gain_1_s2 * tick_us << GAIN_FRAC_BITS) // 1_000_000
+        self.dt_q24 = (tick_us << 24) // 1_000_000
+        self.age_max_ticks = cal.ticks(cal.ref_age_max_ms * 1000, tick_us)
+        self.free_delay_ticks = cal.ticks(cal.ref_free_delay_ms * 1000, tick_us)
+        self.state = ReferenceSpeedState()
+
+    # -- results ---------------------------------------------------------------------------
+
+    @property
+    def v_mm_s(self) -> int:
+        """The estimate [mm/s], rounded."""
+        return rshift_round(self.state.v_q8, REF_FRAC_BITS)
+
+    @property
+    def decel_mm_s2(self) -> int:
+        """The deceleration the estimate follows [mm/s², ≥ 0]."""
+        return max(0, -self.state.accel_eff_mm_s2)
+
+    @property
+    def ref_state(self) -> RefSpeedState:
+        return RefSpeedState(self.state.state)
+
+    # -- the tick --------------------------------------------------------------------------
+
+    def step(self, wheels_raw: tuple[int, int, int, int] | None, accel_mm_s2: int,
+             yaw_raw: int, braking: bool) -> int:
+        """One control tick; returns the estimate [mm/s].
+
+        Parameters
+        ----------
+        wheels_raw : 4 int within [0, 8191] [1/64 rad/s], or None
+            This tick's accepted wheel speeds (FL, FR, RL, RR); None when the frame was
+            rejected (the estimate then only extrapolates).
+        accel_mm_s2 : int [mm/s²]
+            The latest accepted longitudinal acceleration (0 before any).
+        yaw_raw : int [0.0001 rad/s]
+            The latest accepted yaw rate.
+        braking : bool
+            The pedal is applied (the wheels do not measure the speed).
+
+        Notes
+        -----
+        Scaling and overflow: v_q8 ≤ 2¹⁸·2⁸ = 2²⁶ (int32). The acceleration step a·dt_q24
+        (|a| ≤ 2¹⁵ × dt_q24 ≤ 2²⁴·10⁻² for a 10 ms tick < 2³⁸) needs int64, rounded right by
+        16 into mm/s Q8. The corrections e·gain_q16 (|e| < 2²⁶ × gain < 2¹⁶) are int64, rounded
+        right by 16. The bias is held within ±ref_bias_max·2⁸ (< 2²⁸).
+        """
+        cal = self.calibration
+        s = self.state
+        s.free_ticks = 0 if braking else min(_U16_MAX, s.free_ticks + 1)
+        speeds: list[int] = []
+        if wheels_raw is not None:
+            share = yaw_share_mm_s(yaw_raw, cal.half_track_mm)
+            for i, raw in enumerate(wheels_raw):
+                # Left wheels (FL, RL) run ψ̇·t/2 slower than the centre, right ones faster.
+                centre = wheel_speed_mm_s(raw, cal.wheel_radius_mm) + (
+                    share if i % 2 == 0 else -share)
+                speeds.append(max(0, centre))
+        if s.state == RefSpeedState.INVALID:
+            if not speeds:
+                return 0
+            s.v_q8 = _middle_mean(speeds) << REF_FRAC_BITS
+            s.bias_q8 = 0
+            s.age_ticks = 0
+            s.state = RefSpeedState.WHEELS
+            return self.v_mm_s
+        accel = accel_mm_s2 - rshift_round(s.bias_q8, REF_FRAC_BITS)
+        accel = sat_range(accel, -cal.ref_decel_max_mm_s2, cal.ref_accel_max_mm_s2)
+        s.accel_eff_mm_s2 = accel
+        predicted = s.v_q8 + rshift_round(accel * self.dt_q24, 24 - REF_FRAC_BITS)
+        free = s.free_ticks >= self.free_delay_ticks
+        if free and speeds:
+            error = (_middle_mean(speeds) << REF_FRAC_BITS) - predicted
+            predicted += rshift_round(error * self.wheel_gain_q16, GAIN_FRAC_BITS)
+            bias_max = cal.ref_bias_max_mm_s2 << REF_FRAC_BITS
+            s.bias_q8 = sat_range(
+                s.bias_q8 - rshift_round(error * self.bias_gain_q16, GAIN_FRAC_BITS),
+                -bias_max, bias_max)
+            s.age_ticks = 0
+            s.state = RefSpeedState.WHEELS
+        else:
+            if speeds:
+                fastest = max(speeds) << REF_FRAC_BITS
+                if fastest > predicted:
+                    predicted += rshift_round(fastest - predicted, cal.ref_pullup_shift)
+                if fastest >= predicted - (cal.ref_confirm_mm_s << REF_FRAC_BITS):
+                    s.age_ticks = 0
+                else:
+                    s.age_ticks = min(_U16_MAX, s.age_ticks + 1)
+            else:
+                s.age_ticks = min(_U16_MAX, s.age_ticks + 1)
+            s.state = (RefSpeedState.FUSED if s.age_ticks < self.age_max_ticks
+                       else RefSpeedState.EXTRAPOLATED)
+        s.v_q8 = sat_range(predicted, 0, REF_SPEED_MAX_MM_S << REF_FRAC_BITS)
+        return self.v_mm_s
+
+
+def _middle_mean(speeds: list[int]) -> int:
+    """The mean of the two middle values of four (the mean of what there is, otherwise).
+
+    Notes
+    -----
+    Scaling and overflow: sums of two speeds < 2¹⁹ (int32); truncating division by 2.
+    """
+    ordered = sorted(speeds)
+    if len(ordered) == 4:
+        return (ordered[1] + ordered[2]) >> 1
+    return sum(ordered) // len(ordered)

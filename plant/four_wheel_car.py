@@ -1,0 +1,325 @@
+"""The four-wheel car on its road, with its four brake channels and its driver, tick by tick.
+
+:class:`FourWheelPlant` is the four-wheel counterpart of
+:class:`~abs_plant.quarter_car.QuarterCarPlant`, with the same protocol per control tick::
+
+    m = plant.measure()              # four wheel speeds, accelerometer, yaw rate at t_k
+    plant.step((T_FL, T_FR, T_RL, T_RR))   # commands held over [t_k, t_k+1)
+    if plant.finished: ...
+
+Per tick: the driver steers on what he saw (:mod:`abs_plant.four_wheel_driver`), each channel's
+actuator (:class:`~abs_plant.actuator.HydraulicActuator`, the paper's (10), one per wheel)
+turns its command into the applied torque over the tick's sub-steps, and RK4
+(:func:`abs_plant.integrator.rk4_step`) integrates :func:`abs_plant.four_wheel_dynamics.derivatives`
+over each sub-step. Between sub-steps, as the quarter car does for its one wheel: a wheel that
+reached ω ≤ 0 is stopped at exactly 0 and held if its brake can hold it against the road
+(:func:`~abs_plant.four_wheel_dynamics.road_torque_nm`), a held wheel is released once its
+brake torque falls below that, the speed is kept ≥ 0, and each wheel's surface is looked up at
+its own position on its side's profile.
+
+With ``channels = 3`` the rear axle has one channel: both rear actuators are given the lower of
+the two rear commands, so the two apply the same torque (one valve, one pressure).
+
+Sensors: each wheel's speed (white noise, clipped at 0), the longitudinal accelerometer (the
+body's a_x = ΣF_x/m with its bias and noise) and the yaw-rate sensor (bias and noise). The
+noise is drawn once per tick in a fixed order (FL, FR, RL, RR, accelerometer, yaw rate) whether
+or not anything reads it. There is no vehicle-speed sensor: the truth has the speed, the ECU
+must estimate it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from abs_plant.actuator import HydraulicActuator, checked_command_nm
+from abs_plant.errors import CommandError, RunFinishedError
+from abs_plant.four_wheel_driver import LaneKeepingDriver
+from abs_plant.four_wheel_dynamics import (
+    OMEGA0,
+    CarConstants,
+    FourWheelParams,
+    WheelForces,
+    derivatives,
+    evaluate,
+    road_torque_nm,
+)
+from abs_plant.four_wheel_scenario import FourWheelScenario
+from abs_plant.integrator import rk4_step
+from abs_plant.quarter_car import EndReason
+from abs_plant.road import SurfaceProfile
+from abs_plant.tyre import Surface
+
+Quad = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class FourWheelMeasurement:
+    """What the sensors send the ECU at one tick.
+
+    Attributes
+    ----------
+    wheel_speeds_rad_s : 4 float >= 0 [rad/s]
+        FL, FR, RL, RR.
+    accel_x_m_s2 : float [m/s²]
+        Longitudinal acceleration (negative while braking), bias and noise included.
+    yaw_rate_rad_s : float [rad/s]
+        Positive to the left, bias and noise included.
+    """
+
+    wheel_speeds_rad_s: Quad
+    accel_x_m_s2: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class FourWheelState:
+    """The noise-free truth at one tick boundary (per-wheel tuples in FL, FR, RL, RR order).
+
+    Attributes
+    ----------
+    tick : int
+    t_s : float [s]
+    speed_m_s : float >= 0 [m/s]
+        Longitudinal speed u of the centre of gravity: the reference speed the ECU estimates.
+    lateral_speed_m_s, yaw_rate_rad_s, heading_rad : float
+    distance_m, lateral_offset_m : float [m]
+        Position X along the lane and Y to the left of its centre.
+    accel_x_m_s2 : float [m/s²]
+        The body's longitudinal acceleration.
+    wheel_speed_rad_s, slip, friction, normal_load_n, applied_torque_nm : 4 float
+    wheel_locked : 4 bool
+    surface_index : 4 int
+        Segment of each wheel's side profile under it.
+    surface_name : 4 str
+    steering_wheel_deg : float [°]
+        The driver's steering-wheel angle over this tick's past (positive to the left).
+    """
+
+    tick: int
+    t_s: float
+    speed_m_s: float
+    lateral_speed_m_s: float
+    yaw_rate_rad_s: float
+    heading_rad: float
+    distance_m: float
+    lateral_offset_m: float
+    accel_x_m_s2: float
+    wheel_speed_rad_s: Quad
+    slip: Quad
+    friction: Quad
+    normal_load_n: Quad
+    applied_torque_nm: Quad
+    wheel_locked: tuple[bool, bool, bool, bool]
+    surface_index: tuple[int, int, int, int]
+    surface_name: tuple[str, str, str, str]
+    steering_wheel_deg: float
+
+
+class FourWheelPlant:
+    """The four-wheel car on the scenario's road, its brakes, sensors and driver.
+
+    Parameters
+    ----------
+    scenario : FourWheelScenario
+    """
+
+    def __init__(self, scenario: FourWheelScenario) -> None:
+        self.scenario = scenario
+        p = scenario.params
+        self.params = p
+        self.car = CarConstants.from_params(p)
+        self._dt = scenario.control_tick_s
+        self._end_tick = scenario.end_tick
+        self._stop_speed = scenario.stop_speed_m_s
+        self._roads: tuple[SurfaceProfile, ...] = (
+            scenario.road_left, scenario.road_right, scenario.road_left, scenario.road_right)
+        self._tick = 0
+        v0 = scenario.initial_speed_m_s
+        omega0 = v0 / p.wheel_radius_m
+        self._x: list[float] = [v0, 0.0, 0.0, 0.0, 0.0, 0.0, omega0, omega0, omega0, omega0]
+        self._locked = [False, False, False, False]
+        actuator_params = p.actuator_params()
+        self.actuators = [HydraulicActuator(actuator_params, scenario.control_tick_s,
+                                            scenario.substeps) for _ in range(4)]
+        self.driver = LaneKeepingDriver(p, scenario.control_tick_s, scenario.driver_steers)
+        self._steer = (1.0, 0.0)
+        self._surface_index = [0, 0, 0, 0]
+        self._next_switch_m = [math.inf] * 4
+        self._surfaces: list[Surface] = [road.segments[0][1] for road in self._roads]
+        for i in range(4):
+            self._set_surface(i, self._roads[i].index_at(self._wheel_position_m(i)))
+        self._end_reason: EndReason | None = None
+        self._state_cache: FourWheelState | None = None
+        self._pedal_tick = -1
+        self._pedal_demand_nm = 0.0
+        noisy = (scenario.wheel_speed_noise_rad_s > 0 or scenario.accel_noise_m_s2 > 0
+                 or scenario.yaw_rate_noise_rad_s > 0)
+        self._rng = np.random.default_rng(scenario.noise_seed) if noisy else None
+        self._measurement = self._sense()
+
+    # ----- what the node reads -----------------------------------------------------------
+
+    @property
+    def tick(self) -> int:
+        return self._tick
+
+    @property
+    def t_s(self) -> float:
+        return self._tick * self._dt
+
+    @property
+    def finished(self) -> EndReason | None:
+        return self._end_reason
+
+    def measure(self) -> FourWheelMeasurement:
+        """Sensor values at the current tick (noisy if configured)."""
+        return self._measurement
+
+    def pedal_demand_nm(self) -> float:
+        """The driver's pedal demand at the current tick [N·m]."""
+        if self._pedal_tick != self._tick:
+            self._pedal_demand_nm = self.scenario.pedal.demand_nm(self.t_s)
+            self._pedal_tick = self._tick
+        return self._pedal_demand_nm
+
+    def axle_demands_nm(self) -> tuple[float, float]:
+        """Per-wheel demand on the front and on the rear axle [N·m] (the car's proportioning)."""
+        demand = self.pedal_demand_nm()
+        return demand * self.params.pedal_front_share, demand * self.params.pedal_rear_share
+
+    @property
+    def state(self) -> FourWheelState:
+        """The noise-free truth at the current tick."""
+        if self._state_cache is None:
+            x = self._x
+            forces = self._forces()
+            self._state_cache = FourWheelState(
+                tick=self._tick, t_s=self.t_s, speed_m_s=x[0], lateral_speed_m_s=x[1],
+                yaw_rate_rad_s=x[2], heading_rad=x[3], distance_m=x[4], lateral_offset_m=x[5],
+                accel_x_m_s2=forces.accel_x_m_s2,
+                wheel_speed_rad_s=(x[6], x[7], x[8], x[9]),
+                slip=_quad(forces.slip), friction=_quad(forces.friction_x),
+                normal_load_n=_quad(forces.normal_load_n),
+                applied_torque_nm=_quad([a.applied_torque_nm for a in self.actuators]),
+                wheel_locked=(self._locked[0], self._locked[1], self._locked[2],
+                              self._locked[3]),
+                surface_index=(self._surface_index[0], self._surface_index[1],
+                               self._surface_index[2], self._surface_index[3]),
+                surface_name=(self._surfaces[0].name, self._surfaces[1].name,
+                              self._surfaces[2].name, self._surfaces[3].name),
+                steering_wheel_deg=self.driver.steering_wheel_deg,
+            )
+        return self._state_cache
+
+    # ----- advancing ---------------------------------------------------------------------
+
+    def step(self, torque_cmd_nm: tuple[float, float, float, float]) -> None:
+        """Advance one control tick with the four commands held over it.
+
+        Parameters
+        ----------
+        torque_cmd_nm : 4 finite float [N·m]
+            FL, FR, RL, RR; each saturated to [0, T_max] by its actuator.
+
+        Raises
+        ------
+        CommandError
+            A command is not finite, or not four of them (the state is left unchanged).
+        RunFinishedError
+            The run has already ended.
+        """
+        if self._end_reason is not None:
+            raise RunFinishedError(
+                f"Expected step() while the run goes on, but it ended: {self._end_reason.value}")
+        if len(torque_cmd_nm) != 4:
+            raise CommandError(f"Expected four torque commands, but got {len(torque_cmd_nm)}")
+        commands = [checked_command_nm(c) for c in torque_cmd_nm]
+        if self.scenario.channels == 3:
+            rear = min(commands[2], commands[3])
+            commands[2] = commands[3] = rear
+        x = self._x
+        delta = self.driver.tick(x[5], x[3], x[0])
+        self._steer = (math.cos(delta), math.sin(delta))
+        profiles = [actuator.advance_tick(command)
+                    for actuator, command in zip(self.actuators, commands, strict=True)]
+        self._substeps(profiles)
+        self._tick += 1
+        self._state_cache = None
+        if self._x[0] <= self._stop_speed:
+            self._end_reason = EndReason.STOPPED
+        elif self._tick >= self._end_tick:
+            self._end_reason = EndReason.END_TIME
+        self._measurement = self._sense()
+
+    # ----- internals ---------------------------------------------------------------------
+
+    def _params(self) -> FourWheelParams:
+        s = self._surfaces
+        lk = self._locked
+        return FourWheelParams(self.car, self._steer[0], self._steer[1], (s[0], s[1], s[2], s[3]),
+                               (lk[0], lk[1], lk[2], lk[3]))
+
+    def _forces(self) -> WheelForces:
+        return evaluate(self._x, self._params())
+
+    def _substeps(self, profiles: list[tuple[list[float], list[float]]]) -> None:
+        """The tick's sub-steps: lock bookkeeping, RK4, speed ≥ 0, surfaces (module docstring)."""
+        n = self.scenario.substeps
+        h = self._dt / n
+        t0 = self._tick * self._dt
+        decay_half = self.actuators[0].decay_half_substep
+        decay_full = self.actuators[0].decay_substep
+        x = self._x
+        for j in range(n):
+            starts = [profiles[i][0][j] for i in range(4)]
+            targets = [profiles[i][1][j] for i in range(4)]
+            for i in range(4):
+                if self._locked[i] and starts[i] < road_torque_nm(x, self._params(), i):
+                    self._locked[i] = False  # the road now turns the wheel against the brake
+            mids = [targets[i] + (starts[i] - targets[i]) * decay_half for i in range(4)]
+            ends = [targets[i] + (starts[i] - targets[i]) * decay_full for i in range(4)]
+            x = rk4_step(derivatives, t0 + j * h, x, h, starts, mids, ends, self._params())
+            if x[0] < 0.0:
+                x[0] = 0.0
+            for i in range(4):
+                if not self._locked[i] and x[OMEGA0 + i] <= 0.0:
+                    x[OMEGA0 + i] = 0.0
+                    self._locked[i] = ends[i] >= road_torque_nm(x, self._params(), i)
+            for i in range(4):
+                if self._wheel_position_m(i, x) >= self._next_switch_m[i]:
+                    self._set_surface(i, self._roads[i].index_at(self._wheel_position_m(i, x)))
+        self._x = x
+
+    def _wheel_position_m(self, wheel: int, x: list[float] | None = None) -> float:
+        """Where along the road wheel ``wheel`` is [m]."""
+        state = self._x if x is None else x
+        heading = state[3]
+        return (state[4] + self.car.wheel_x_m[wheel] * math.cos(heading)
+                - self.car.wheel_y_m[wheel] * math.sin(heading))
+
+    def _set_surface(self, wheel: int, index: int) -> None:
+        self._surface_index[wheel] = index
+        self._surfaces[wheel] = self._roads[wheel].segments[index][1]
+        self._next_switch_m[wheel] = self._roads[wheel].next_start_m(index)
+
+    def _sense(self) -> FourWheelMeasurement:
+        x = self._x
+        sc = self.scenario
+        accel = self._forces().accel_x_m_s2 + sc.accel_bias_m_s2
+        yaw = x[2] + sc.yaw_rate_bias_rad_s
+        omegas = [x[6], x[7], x[8], x[9]]
+        if self._rng is not None:
+            noise = self._rng.standard_normal(6)
+            omegas = [max(0.0, w + sc.wheel_speed_noise_rad_s * float(n))
+                      for w, n in zip(omegas, noise[:4], strict=True)]
+            accel += sc.accel_noise_m_s2 * float(noise[4])
+            yaw += sc.yaw_rate_noise_rad_s * float(noise[5])
+        return FourWheelMeasurement(_quad(omegas), accel, yaw)
+
+
+def _quad(values: Sequence[float]) -> Quad:
+    return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))

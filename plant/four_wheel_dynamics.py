@@ -1,0 +1,267 @@
+"""The four-wheel car's right-hand side f(t, x, u, params): four wheels, load transfer, yaw.
+
+State ``x = (u, v, r, ψ, X, Y, ω_FL, ω_FR, ω_RL, ω_RR)``: longitudinal and lateral speed of the
+centre of gravity in the car's frame [m/s], yaw rate [rad/s], heading [rad], position on the
+road (X along the lane, Y to the left of its centre) [m], and the wheels' angular speeds
+[rad/s]. Input ``u``: the four applied brake torques [N·m] at the stage time. The params
+(:class:`FourWheelParams`) hold the car's constants and what is constant over a sub-step: the
+road-wheel steering angle, the surface under each wheel and which wheels the brake holds.
+
+Each wheel is the quarter car's pieces (:mod:`abs_plant.wheel`): its regularised slip from the
+speed of its own centre (the car's speed plus the yaw's share at the wheel, in the steered
+wheel's frame), the paper's (8) for ω with the wheel's own normal load folded in, and the
+stick–slip lock. The tyre is Burckhardt's curve on the combined slip
+(:mod:`abs_plant.four_wheel_tyre`). The body, with k = m·h/(2L) and F_s the static wheel loads::
+
+    F_z,front = F_s,front − k·a_x,   F_z,rear = F_s,rear + k·a_x       (per wheel)
+    m·a_x = Σ F_x,i − ½ρAC_d·u²,     m·a_y = Σ F_y,i,    I_z·ṙ = Σ (x_i·F_y,i − y_i·F_x,i)
+    u̇ = a_x + v·r,   v̇ = a_y − u·r,   ψ̇ = r,   Ẋ = u·cos ψ − v·sin ψ,   Ẏ = u·sin ψ + v·cos ψ
+
+The tyre forces are their coefficients times the loads, and the loads depend on a_x: the two
+first lines are one linear equation in a_x, solved in closed form (:func:`evaluate`), so there
+is no algebraic loop and no lag. Lateral load transfer, pitch and roll are left out: the tests
+brake in a straight line, where they are small. Left wheels sit at y = +t/2, so more braking on
+the left yaws the car to the left (r > 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from abs_plant.four_wheel_params import VehicleParams
+from abs_plant.four_wheel_tyre import combined_friction
+from abs_plant.tyre import Surface
+from abs_plant.wheel import locked_slip, slip_ratio, wheel_angular_acceleration
+
+#: Wheel order everywhere in the four-wheel car (state, inputs, frames, traces).
+WHEELS = ("FL", "FR", "RL", "RR")
+#: Index of the first state component that is a wheel speed.
+OMEGA0 = 6
+STATE_SIZE = 10
+
+
+@dataclass(frozen=True, slots=True)
+class CarConstants:
+    """What the right-hand side needs of :class:`VehicleParams`, folded once.
+
+    Attributes
+    ----------
+    wheel_x_m, wheel_y_m : tuple of 4 float [m]
+        Each wheel's position from the centre of gravity (forward, to the left).
+    static_load_n : tuple of 4 float [N]
+    transfer_kg : float [kg]
+        k = m·h/(2L).
+    mass_kg, inverse_mass_1_kg, inverse_yaw_inertia : float
+    drag_factor_kg_m : float [kg/m]
+    wheel_radius_m, slip_speed_floor_m_s, lateral_slip_weight : float
+    radius_per_inertia : float [1/(kg·m)]
+        r/J: the wheel's angular acceleration per newton of normal load and unit μ.
+    viscous_rate_1_s, inverse_inertia_1_kg_m2 : float
+        f_w/J and 1/J.
+    """
+
+    wheel_x_m: tuple[float, float, float, float]
+    wheel_y_m: tuple[float, float, float, float]
+    static_load_n: tuple[float, float, float, float]
+    transfer_kg: float
+    mass_kg: float
+    inverse_mass_1_kg: float
+    inverse_yaw_inertia: float
+    drag_factor_kg_m: float
+    wheel_radius_m: float
+    slip_speed_floor_m_s: float
+    lateral_slip_weight: float
+    radius_per_inertia: float
+    viscous_rate_1_s: float
+    inverse_inertia_1_kg_m2: float
+
+    @classmethod
+    def from_params(cls, p: VehicleParams) -> CarConstants:
+        half = 0.5 * p.track_width_m
+        front, rear = p.static_front_wheel_load_n, p.static_rear_wheel_load_n
+        return cls(
+            wheel_x_m=(p.cog_to_front_axle_m, p.cog_to_front_axle_m,
+                       -p.cog_to_rear_axle_m, -p.cog_to_rear_axle_m),
+            wheel_y_m=(half, -half, half, -half),
+            static_load_n=(front, front, rear, rear),
+            transfer_kg=p.load_transfer_kg,
+            mass_kg=p.mass_kg,
+            inverse_mass_1_kg=1.0 / p.mass_kg,
+            inverse_yaw_inertia=1.0 / p.yaw_inertia_kg_m2,
+            drag_factor_kg_m=p.drag_factor_kg_m,
+            wheel_radius_m=p.wheel_radius_m,
+            slip_speed_floor_m_s=p.slip_speed_floor_m_s,
+            lateral_slip_weight=p.lateral_slip_weight,
+            radius_per_inertia=p.wheel_radius_m / p.wheel_inertia_kg_m2,
+            viscous_rate_1_s=p.wheel_viscous_friction_nm_s_rad / p.wheel_inertia_kg_m2,
+            inverse_inertia_1_kg_m2=1.0 / p.wheel_inertia_kg_m2,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class FourWheelParams:
+    """The params of :func:`derivatives`: the car, and what holds over one sub-step.
+
+    Attributes
+    ----------
+    car : CarConstants
+    cos_steer, sin_steer : float [1]
+        cos δ and sin δ of the front wheels' steering angle δ (computed once per tick).
+    surfaces : tuple of 4 Surface
+        The road under each wheel.
+    locked : tuple of 4 bool
+        Which wheels the brake holds at ω = 0 (their ω is not integrated).
+    """
+
+    car: CarConstants
+    cos_steer: float
+    sin_steer: float
+    surfaces: tuple[Surface, Surface, Surface, Surface]
+    locked: tuple[bool, bool, bool, bool]
+
+
+@dataclass(frozen=True, slots=True)
+class WheelForces:
+    """Everything :func:`evaluate` finds at one state: per wheel (in :data:`WHEELS` order) and
+    for the body.
+
+    Attributes
+    ----------
+    slip : tuple of 4 float [1]
+        λ of each wheel.
+    friction_x : tuple of 4 float [1]
+        μ_x, the braking force over the normal load.
+    normal_load_n : tuple of 4 float [N]
+    accel_x_m_s2, accel_y_m_s2 : float [m/s²]
+        The body's acceleration in its own frame (what an accelerometer measures).
+    yaw_moment_nm : float [N·m]
+    """
+
+    slip: tuple[float, ...]
+    friction_x: tuple[float, ...]
+    normal_load_n: tuple[float, ...]
+    accel_x_m_s2: float
+    accel_y_m_s2: float
+    yaw_moment_nm: float
+
+
+def evaluate(x: Sequence[float], params: FourWheelParams) -> WheelForces:
+    """Slips, tyre forces, loads and the body's accelerations at state ``x``.
+
+    Parameters
+    ----------
+    x : sequence of 10 float
+        The state (module docstring).
+    params : FourWheelParams
+    """
+    car = params.car
+    u, v, r = x[0], x[1], x[2]
+    cos_d, sin_d = params.cos_steer, params.sin_steer
+    floor, radius, weight = car.slip_speed_floor_m_s, car.wheel_radius_m, car.lateral_slip_weight
+    slips = []
+    mu_x = []
+    gx = []
+    gy = []
+    for i in range(4):
+        # The wheel centre's velocity in the car's frame, then in the (steered) wheel's frame.
+        vx = u - r * car.wheel_y_m[i]
+        vy = v + r * car.wheel_x_m[i]
+        if i < 2:
+            wheel_u = vx * cos_d + vy * sin_d
+            wheel_v = vy * cos_d - vx * sin_d
+        else:
+            wheel_u, wheel_v = vx, vy
+        if params.locked[i]:
+            lam = locked_slip(wheel_u, floor)
+        else:
+            lam = slip_ratio(wheel_u, x[OMEGA0 + i], radius, floor)
+        tan_alpha = wheel_v / (wheel_u if wheel_u > floor else floor)
+        surface = params.surfaces[i]
+        fx, fy = combined_friction(lam, tan_alpha, weight, surface.a, surface.b, surface.c)
+        slips.append(lam)
+        mu_x.append(fx)
+        # Force coefficients on the wheel (−μ: against the slip), turned into the car's frame.
+        if i < 2:
+            gx.append(-fx * cos_d + fy * sin_d)
+            gy.append(-fx * sin_d - fy * cos_d)
+        else:
+            gx.append(-fx)
+            gy.append(-fy)
+    drag = car.drag_factor_kg_m * u * u
+    k = car.transfer_kg
+    front_sum = gx[0] + gx[1]
+    rear_sum = gx[2] + gx[3]
+    static = car.static_load_n
+    accel_x = ((front_sum * static[0] + rear_sum * static[2] - drag)
+               / (car.mass_kg + k * (front_sum - rear_sum)))
+    front_load = static[0] - k * accel_x
+    rear_load = static[2] + k * accel_x
+    front_load = front_load if front_load > 0.0 else 0.0
+    rear_load = rear_load if rear_load > 0.0 else 0.0
+    loads = (front_load, front_load, rear_load, rear_load)
+    force_y = 0.0
+    moment = 0.0
+    for i in range(4):
+        fx_body = gx[i] * loads[i]
+        fy_body = gy[i] * loads[i]
+        force_y += fy_body
+        moment += car.wheel_x_m[i] * fy_body - car.wheel_y_m[i] * fx_body
+    return WheelForces(tuple(slips), tuple(mu_x), loads, accel_x,
+                       force_y * car.inverse_mass_1_kg, moment)
+
+
+def derivatives(
+    t_s: float, x: Sequence[float], u: Sequence[float], params: FourWheelParams
+) -> list[float]:
+    """dx/dt of the four-wheel car (module docstring).
+
+    Parameters
+    ----------
+    t_s : float [s]
+        Unused: the car is time-invariant (the inputs carry the time).
+    x : sequence of 10 float
+    u : sequence of 4 float within [0, T_max] [N·m]
+        Applied brake torques (FL, FR, RL, RR).
+    params : FourWheelParams
+
+    Returns
+    -------
+    list of 10 float
+    """
+    car = params.car
+    forces = evaluate(x, params)
+    speed_u, speed_v, yaw_rate, heading = x[0], x[1], x[2], x[3]
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    out = [
+        forces.accel_x_m_s2 + speed_v * yaw_rate,
+        forces.accel_y_m_s2 - speed_u * yaw_rate,
+        forces.yaw_moment_nm * car.inverse_yaw_inertia,
+        yaw_rate,
+        speed_u * cos_h - speed_v * sin_h,
+        speed_u * sin_h + speed_v * cos_h,
+    ]
+    for i in range(4):
+        if params.locked[i]:
+            out.append(0.0)
+        else:
+            out.append(wheel_angular_acceleration(
+                forces.friction_x[i], x[OMEGA0 + i], u[i],
+                car.radius_per_inertia * forces.normal_load_n[i], car.viscous_rate_1_s,
+                car.inverse_inertia_1_kg_m2))
+    return out
+
+
+def road_torque_nm(x: Sequence[float], params: FourWheelParams, wheel: int) -> float:
+    """r·μ_x·F_z of a wheel held at ω = 0: the torque with which the road would turn it.
+
+    The stick–slip test of :func:`abs_plant.wheel.brake_holds_wheel`, with this car's combined
+    tyre and load transfer: the brake holds the wheel while its torque is at least this.
+    The state's speed must be ≥ 0 (the plant clamps it between sub-steps).
+    """
+    locked = tuple(True if i == wheel else params.locked[i] for i in range(4))
+    held = FourWheelParams(params.car, params.cos_steer, params.sin_steer, params.surfaces,
+                           locked)  # type: ignore[arg-type]
+    forces = evaluate(x, held)
+    return params.car.wheel_radius_m * forces.friction_x[wheel] * forces.normal_load_n[wheel]

@@ -1,0 +1,276 @@
+"""A braking run of the four-wheel car, fully described: :class:`FourWheelScenario`.
+
+The four-wheel counterpart of :class:`abs_plant.scenario.Scenario`, with what only a car with
+two sides has: a road per side (μ-split, μ-jumps along the distance, per side), the inertial
+sensor's noise and bias, the brake's channel layout and whether the driver steers. Its plain
+form is a flat table with ``vehicle = "four-wheel"``, so a scenario file says which car it is
+for; the road is one profile string for both sides or ``LEFT/RIGHT``::
+
+    vehicle = "four-wheel"
+    initial_speed_m_s = 13.89
+    surface = "dry_asphalt/snow"          # μ-split: left dry, right snow
+    # surface = "dry_asphalt,snow@20"     # μ-jump on both sides 20 m after the start
+    accel_noise_m_s2 = 0.05
+    [params]
+    mass_kg = 1573.0
+
+The pedal profile is the driver's demand in N·m, as for the quarter car; the car's brake
+proportioning (:class:`~abs_plant.four_wheel_params.VehicleParams`) turns it into per-wheel
+demands per axle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from abs_plant._checks import non_negative, positive, positive_int
+from abs_plant.driver import PedalProfile
+from abs_plant.errors import ParameterError, ScenarioError
+from abs_plant.four_wheel_params import VehicleParams
+from abs_plant.road import SurfaceProfile
+from abs_plant.scenario import read_scenario_file
+
+#: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
+FOUR_WHEEL = "four-wheel"
+#: The quarter car's name on the command line.
+QUARTER_CAR = "quarter-car"
+VEHICLES = (QUARTER_CAR, FOUR_WHEEL)
+#: Brake channel layouts: one per wheel, or the rear axle on one channel.
+CHANNEL_LAYOUTS = (4, 3)
+#: Separates the left and the right side's profile in a road string.
+SIDE_SEPARATOR = "/"
+
+
+def _dry() -> SurfaceProfile:
+    return SurfaceProfile.uniform("dry_asphalt")
+
+
+def parse_sides(text: str) -> tuple[SurfaceProfile, SurfaceProfile]:
+    """``"PROFILE"`` (both sides) or ``"LEFT/RIGHT"`` → the two sides' profiles.
+
+    Raises
+    ------
+    ParameterError
+        More than one ``/``, or a bad profile on either side.
+    """
+    parts = text.split(SIDE_SEPARATOR)
+    if len(parts) > 2:
+        raise ParameterError(f"Expected a road as PROFILE or LEFT/RIGHT, but got {text!r}")
+    left = SurfaceProfile.parse(parts[0])
+    right = SurfaceProfile.parse(parts[1]) if len(parts) == 2 else left
+    return left, right
+
+
+def sides_to_string(left: SurfaceProfile, right: SurfaceProfile) -> str:
+    """The inverse of :func:`parse_sides` (one profile when both sides are the same)."""
+    a, b = left.to_string(), right.to_string()
+    return a if a == b else f"{a}{SIDE_SEPARATOR}{b}"
+
+
+@dataclass(frozen=True, slots=True)
+class FourWheelScenario:
+    """Everything that defines one braking run of the four-wheel car.
+
+    Parameters
+    ----------
+    initial_speed_m_s : float > 0 [m/s]
+        Longitudinal speed at t = 0, all wheels rolling freely, straight ahead.
+    end_time_s : float > 0 [s]
+    stop_speed_m_s : float >= 0 [m/s], < initial_speed_m_s
+        The run ends at the first tick with the car's speed at or below this.
+    road_left, road_right : SurfaceProfile
+        Surface along the distance under the left and the right wheels (each wheel looks it up
+        at its own position, so the front axle meets a μ-jump before the rear).
+    pedal : PedalProfile
+        The driver's demand over time [N·m]; per wheel it is the car's pedal share of it.
+    control_tick_s : float > 0 [s]
+    substeps : int >= 1
+        RK4 sub-steps per control tick.
+    wheel_speed_noise_rad_s : float >= 0 [rad/s]
+        White noise on each measured wheel speed (standard deviation).
+    accel_noise_m_s2, accel_bias_m_s2 : float [m/s²]
+        White noise (≥ 0, standard deviation) and constant bias of the longitudinal
+        accelerometer.
+    yaw_rate_noise_rad_s, yaw_rate_bias_rad_s : float [rad/s]
+        The same for the yaw-rate sensor.
+    noise_seed : int >= 0
+    channels : int in {4, 3}
+        4: one hydraulic channel per wheel; 3: the rear axle shares one, which applies the
+        lower of the two rear commands to both rear wheels.
+    driver_steers : bool
+        The driver model holds the lane; False: the steering wheel stays straight.
+    params : VehicleParams
+    """
+
+    initial_speed_m_s: float = 30.0
+    end_time_s: float = 5.0
+    stop_speed_m_s: float = 1.11
+    road_left: SurfaceProfile = field(default_factory=_dry)
+    road_right: SurfaceProfile = field(default_factory=_dry)
+    pedal: PedalProfile = field(default_factory=PedalProfile)
+    control_tick_s: float = 0.001
+    substeps: int = 10
+    wheel_speed_noise_rad_s: float = 0.0
+    accel_noise_m_s2: float = 0.0
+    accel_bias_m_s2: float = 0.0
+    yaw_rate_noise_rad_s: float = 0.0
+    yaw_rate_bias_rad_s: float = 0.0
+    noise_seed: int = 0
+    channels: int = 4
+    driver_steers: bool = True
+    params: VehicleParams = field(default_factory=VehicleParams)
+
+    def __post_init__(self) -> None:
+        err = ScenarioError
+        set_ = object.__setattr__
+        set_(self, "initial_speed_m_s",
+             positive("initial_speed_m_s", self.initial_speed_m_s, err, "m/s"))
+        set_(self, "end_time_s", positive("end_time_s", self.end_time_s, err, "s"))
+        stop = non_negative("stop_speed_m_s", self.stop_speed_m_s, err, "m/s")
+        if stop >= self.initial_speed_m_s:
+            raise err(f"Expected stop_speed_m_s < initial_speed_m_s = "
+                      f"{self.initial_speed_m_s!r}, but got {self.stop_speed_m_s!r}")
+        set_(self, "stop_speed_m_s", stop)
+        set_(self, "control_tick_s", positive("control_tick_s", self.control_tick_s, err, "s"))
+        if not math.isfinite(self.end_time_s / self.control_tick_s):
+            raise err(f"Expected end_time_s / control_tick_s to be a finite number of ticks, "
+                      f"but got {self.end_time_s!r} / {self.control_tick_s!r}")
+        set_(self, "substeps", positive_int("substeps", self.substeps, err))
+        for name, unit in (("wheel_speed_noise_rad_s", "rad/s"), ("accel_noise_m_s2", "m/s²"),
+                           ("yaw_rate_noise_rad_s", "rad/s")):
+            set_(self, name, non_negative(name, getattr(self, name), err, unit))
+        for name in ("accel_bias_m_s2", "yaw_rate_bias_rad_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
+                    value):
+                raise err(f"Expected {name} to be a finite number, but got {value!r}")
+            set_(self, name, float(value))
+        seed = self.noise_seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise err(f"Expected noise_seed to be an integer >= 0, but got {seed!r}")
+        if self.channels not in CHANNEL_LAYOUTS or isinstance(self.channels, bool):
+            raise err(f"Expected channels 4 or 3, but got {self.channels!r}")
+        if not isinstance(self.driver_steers, bool):
+            raise err(f"Expected driver_steers true or false, but got {self.driver_steers!r}")
+        for name, kind in (("road_left", SurfaceProfile), ("road_right", SurfaceProfile),
+                           ("pedal", PedalProfile), ("params", VehicleParams)):
+            if not isinstance(getattr(self, name), kind):
+                raise err(f"Expected {name} to be a {kind.__name__}, but got "
+                          f"{getattr(self, name)!r}")
+
+    @property
+    def end_tick(self) -> int:
+        """Index of the first tick at or after ``end_time_s``."""
+        ticks = self.end_time_s / self.control_tick_s
+        nearest = round(ticks)
+        return nearest if abs(ticks - nearest) < 1e-9 * max(1.0, ticks) else int(ticks) + 1
+
+    @property
+    def road_string(self) -> str:
+        return sides_to_string(self.road_left, self.road_right)
+
+    def replace(self, **changes: Any) -> FourWheelScenario:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # -- plain data ----------------------------------------------------------------------------
+
+    def to_mapping(self) -> dict[str, Any]:
+        """Plain-data form (files, summaries), the inverse of :meth:`from_mapping`."""
+        return {
+            "vehicle": FOUR_WHEEL,
+            "initial_speed_m_s": self.initial_speed_m_s,
+            "end_time_s": self.end_time_s,
+            "stop_speed_m_s": self.stop_speed_m_s,
+            "surface": self.road_string,
+            "pedal": self.pedal.to_string(),
+            "control_tick_s": self.control_tick_s,
+            "substeps": self.substeps,
+            "wheel_speed_noise_rad_s": self.wheel_speed_noise_rad_s,
+            "accel_noise_m_s2": self.accel_noise_m_s2,
+            "accel_bias_m_s2": self.accel_bias_m_s2,
+            "yaw_rate_noise_rad_s": self.yaw_rate_noise_rad_s,
+            "yaw_rate_bias_rad_s": self.yaw_rate_bias_rad_s,
+            "noise_seed": self.noise_seed,
+            "channels": self.channels,
+            "driver_steers": self.driver_steers,
+            "params": self.params.to_mapping(),
+        }
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> FourWheelScenario:
+        """Build from plain data; ``vehicle`` must be ``"four-wheel"`` if given.
+
+        Raises
+        ------
+        ScenarioError
+            Unknown field, wrong type or value; the message names the field.
+        """
+        if not isinstance(mapping, Mapping):
+            raise ScenarioError(f"Expected a table of scenario fields, but got {mapping!r}")
+        vehicle = mapping.get("vehicle", FOUR_WHEEL)
+        if vehicle != FOUR_WHEEL:
+            raise ScenarioError(f"Expected vehicle {FOUR_WHEEL!r} in a four-wheel scenario, "
+                                f"but got {vehicle!r}")
+        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params"}
+        unknown = sorted(set(mapping) - known)
+        if unknown:
+            raise ScenarioError(f"Expected four-wheel scenario fields among {sorted(known)}, "
+                                f"but got unknown {unknown}")
+        kwargs: dict[str, Any] = {k: mapping[k] for k in _SCALAR_FIELDS if k in mapping}
+        try:
+            if "surface" in mapping:
+                if not isinstance(mapping["surface"], str):
+                    raise ScenarioError(f"Expected surface as a string like 'dry_asphalt' or "
+                                        f"'dry_asphalt/snow', but got {mapping['surface']!r}")
+                kwargs["road_left"], kwargs["road_right"] = parse_sides(mapping["surface"])
+            if "pedal" in mapping:
+                pedal = mapping["pedal"]
+                kwargs["pedal"] = (PedalProfile.parse(pedal) if isinstance(pedal, str)
+                                   else PedalProfile.constant(pedal))
+            if "params" in mapping:
+                if not isinstance(mapping["params"], Mapping):
+                    raise ScenarioError(f"Expected params as a table of vehicle parameters, "
+                                        f"but got {mapping['params']!r}")
+                kwargs["params"] = VehicleParams.from_mapping(mapping["params"])
+        except (ParameterError, TypeError, ValueError) as err:
+            if isinstance(err, ScenarioError):
+                raise
+            raise ScenarioError(f"four-wheel scenario: {err}") from err
+        return cls(**kwargs)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> FourWheelScenario:
+        """Load a ``.json`` or ``.toml`` four-wheel scenario file.
+
+        Raises
+        ------
+        ScenarioError
+        """
+        data = read_scenario_file(path)
+        try:
+            return cls.from_mapping(data)
+        except ScenarioError as err:
+            raise ScenarioError(f"{path}: {err}") from err
+
+
+_SCALAR_FIELDS = (
+    "initial_speed_m_s",
+    "end_time_s",
+    "stop_speed_m_s",
+    "control_tick_s",
+    "substeps",
+    "wheel_speed_noise_rad_s",
+    "accel_noise_m_s2",
+    "accel_bias_m_s2",
+    "yaw_rate_noise_rad_s",
+    "yaw_rate_bias_rad_s",
+    "noise_seed",
+    "channels",
+    "driver_steers",
+)

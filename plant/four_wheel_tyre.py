@@ -1,0 +1,57 @@
+"""One tyre's longitudinal and lateral force coefficients: Burckhardt's curve on the combined slip.
+
+The quarter car's tyre only slips longitudinally: μ(λ) of (11). A tyre of the four-wheel car
+also slips sideways when the car yaws or the driver steers, and the same friction is shared
+between the two directions. The simplest model that keeps the paper's law is Burckhardt's own
+combined-slip form (as Kiencke and Nielsen use it): the resultant slip
+
+    s = √(λ² + (κ·tan α)²)
+
+takes μ from the same curve, μ(s) = a·(1 − e^{−b·s} − c·s), and the force points against the
+slip vector::
+
+    μ_x = μ(s)·λ/s          (braking, along the wheel)
+    μ_y = μ(s)·κ·tan α/s    (across the wheel, against its sideways sliding)
+
+For α = 0 this is exactly the quarter car's μ(λ), so each wheel's (8) is the paper's. κ weights
+the lateral slip (:attr:`VehicleParams.lateral_slip_weight`): the cornering stiffness per unit
+load is κ·a·(b − c). A wheel near its longitudinal peak has little lateral grip left, and a
+locked wheel (λ = 1) almost none: what makes a locked front axle unsteerable.
+"""
+
+from __future__ import annotations
+
+import math
+
+from abs_plant.tyre import burckhardt_friction
+
+
+def combined_friction(
+    slip: float, tan_slip_angle: float, lateral_weight: float, a: float, b: float, c: float
+) -> tuple[float, float]:
+    """(μ_x, μ_y) of one tyre from its longitudinal slip and its slip angle (module docstring).
+
+    Parameters
+    ----------
+    slip : float within [0, 1] [1]
+        Longitudinal slip λ (a locked wheel's, possibly below 0 in an RK4 stage, is allowed).
+    tan_slip_angle : float [1]
+        tan α = sideways over forward speed of the contact point (positive: sliding to the
+        wheel's left).
+    lateral_weight : float > 0 [1]
+        κ.
+    a, b, c : float [1]
+        The surface's Burckhardt coefficients.
+
+    Returns
+    -------
+    (float, float) [1]
+        μ_x (≥ 0 for λ ≥ 0: a braking force) and μ_y (same sign as tan α; the force on the
+        wheel is −μ_y·F_z across it). Both 0 when the tyre does not slip at all.
+    """
+    lateral = lateral_weight * tan_slip_angle
+    resultant = math.sqrt(slip * slip + lateral * lateral)
+    if resultant == 0.0:
+        return 0.0, 0.0
+    per_slip = burckhardt_friction(resultant, a, b, c) / resultant
+    return per_slip * slip, per_slip * lateral
