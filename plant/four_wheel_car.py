@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from abs_plant.actuator import HydraulicActuator, checked_command_nm
+from abs_plant.c_stepper import CompiledActuator, load, resolve_stepper
 from abs_plant.errors import CommandError, RunFinishedError
 from abs_plant.four_wheel_driver import LaneKeepingDriver
 from abs_plant.four_wheel_dynamics import (
@@ -125,9 +126,15 @@ class FourWheelPlant:
     Parameters
     ----------
     scenario : FourWheelScenario
+    stepper : {"c", "python"}, optional
+        Which implementation runs the tick's sub-steps: the compiled one
+        (``plant/c/plant_four_wheel.c``, with the actuators compiled too) or this module's
+        Python, the reference; both give the same bits. Default as
+        :class:`~abs_plant.quarter_car.QuarterCarPlant`'s (``ABS_PLANT_STEPPER``, else ``c``
+        where it builds).
     """
 
-    def __init__(self, scenario: FourWheelScenario) -> None:
+    def __init__(self, scenario: FourWheelScenario, *, stepper: str | None = None) -> None:
         self.scenario = scenario
         p = scenario.params
         self.params = p
@@ -143,8 +150,15 @@ class FourWheelPlant:
         self._x: list[float] = [v0, 0.0, 0.0, 0.0, 0.0, 0.0, omega0, omega0, omega0, omega0]
         self._locked = [False, False, False, False]
         actuator_params = p.actuator_params()
-        self.actuators = [HydraulicActuator(actuator_params, scenario.control_tick_s,
-                                            scenario.substeps) for _ in range(4)]
+        #: Which implementation advances a tick: "c" or "python" (same results).
+        self.stepper = resolve_stepper(stepper)
+        self.actuators: list[HydraulicActuator] | list[CompiledActuator]
+        if self.stepper == "c":
+            self.actuators = [CompiledActuator(actuator_params, scenario.control_tick_s,
+                                               scenario.substeps) for _ in range(4)]
+        else:
+            self.actuators = [HydraulicActuator(actuator_params, scenario.control_tick_s,
+                                                scenario.substeps) for _ in range(4)]
         self.driver = LaneKeepingDriver(p, scenario.control_tick_s, scenario.driver_steers)
         self._steer = (1.0, 0.0)
         self._surface_index = [0, 0, 0, 0]
@@ -159,6 +173,8 @@ class FourWheelPlant:
         noisy = (scenario.wheel_speed_noise_rad_s > 0 or scenario.accel_noise_m_s2 > 0
                  or scenario.yaw_rate_noise_rad_s > 0)
         self._rng = np.random.default_rng(scenario.noise_seed) if noisy else None
+        self._compiled = _CompiledFourWheel(self.car, scenario.substeps) \
+            if self.stepper == "c" else None
         self._measurement = self._sense()
 
     # ----- what the node reads -----------------------------------------------------------
@@ -246,7 +262,10 @@ class FourWheelPlant:
         self._steer = (math.cos(delta), math.sin(delta))
         profiles = [actuator.advance_tick(command)
                     for actuator, command in zip(self.actuators, commands, strict=True)]
-        self._substeps(profiles)
+        if self._compiled is None:
+            self._substeps(profiles)
+        else:
+            self._substeps_compiled(profiles, self._compiled)
         self._tick += 1
         self._state_cache = None
         if self._x[0] <= self._stop_speed:
@@ -294,6 +313,27 @@ class FourWheelPlant:
                     self._set_surface(i, self._roads[i].index_at(self._wheel_position_m(i, x)))
         self._x = x
 
+    def _substeps_compiled(self, profiles: list[tuple[list[float], list[float]]],
+                           compiled: _CompiledFourWheel) -> None:
+        """The tick's sub-steps in C; it returns to switch surfaces on the way."""
+        n = self.scenario.substeps
+        h = self._dt / n
+        t0 = self._tick * self._dt
+        compiled.load(self._x, self._locked, self._steer, self._surfaces, profiles,
+                      self._next_switch_m)
+        decay_half = self.actuators[0].decay_half_substep
+        decay_full = self.actuators[0].decay_substep
+        j = 0
+        while j < n:
+            j = compiled.run(j, t0, h, decay_half, decay_full)
+            x = compiled.state_list()
+            for i in range(4):
+                if self._wheel_position_m(i, x) >= self._next_switch_m[i]:
+                    self._set_surface(i, self._roads[i].index_at(self._wheel_position_m(i, x)))
+                    compiled.set_surface(i, self._surfaces[i], self._next_switch_m[i])
+        self._x = compiled.state_list()
+        self._locked = compiled.locked_list()
+
     def _wheel_position_m(self, wheel: int, x: list[float] | None = None) -> float:
         """Where along the road wheel ``wheel`` is [m]."""
         state = self._x if x is None else x
@@ -323,3 +363,59 @@ class FourWheelPlant:
 
 def _quad(values: Sequence[float]) -> Quad:
     return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
+
+
+class _CompiledFourWheel:
+    """The C structs of one four-wheel car (``plant/c/plant_four_wheel.h``), loaded per tick."""
+
+    def __init__(self, car: CarConstants, substeps: int) -> None:
+        ffi, lib = load()
+        self._ffi = ffi
+        self._run = lib.plant_four_wheel_substeps
+        self.params = ffi.new("plant_four_wheel_params_t *")
+        c = self.params.car
+        c.wheel_x_m = list(car.wheel_x_m)
+        c.wheel_y_m = list(car.wheel_y_m)
+        c.static_load_n = list(car.static_load_n)
+        for name in ("transfer_kg", "mass_kg", "inverse_mass_1_kg", "inverse_yaw_inertia",
+                     "drag_factor_kg_m", "wheel_radius_m", "slip_speed_floor_m_s",
+                     "lateral_slip_weight", "radius_per_inertia", "viscous_rate_1_s",
+                     "inverse_inertia_1_kg_m2"):
+            setattr(c, name, getattr(car, name))
+        self.state = ffi.new("plant_four_wheel_state_t *")
+        self.substeps = substeps
+        self.starts = ffi.new("double[]", 4 * substeps)
+        self.targets = ffi.new("double[]", 4 * substeps)
+        self.next_switch = ffi.new("double[4]")
+
+    def load(self, x: list[float], locked: list[bool], steer: tuple[float, float],
+             surfaces: list[Surface], profiles: list[tuple[list[float], list[float]]],
+             next_switch_m: list[float]) -> None:
+        p = self.params
+        self.state.x = x
+        p.locked = locked
+        p.cos_steer, p.sin_steer = steer
+        n = self.substeps
+        for i in range(4):
+            surface = p.surfaces[i]
+            surface.a, surface.b, surface.c = surfaces[i].a, surfaces[i].b, surfaces[i].c
+            self.starts[i * n:(i + 1) * n] = profiles[i][0]
+            self.targets[i * n:(i + 1) * n] = profiles[i][1]
+            self.next_switch[i] = next_switch_m[i]
+
+    def run(self, first: int, tick_start_s: float, substep_s: float, decay_half: float,
+            decay_full: float) -> int:
+        return int(self._run(self.state, self.params, self.starts, self.targets, first,
+                             self.substeps, tick_start_s, substep_s, decay_half, decay_full,
+                             self.next_switch))
+
+    def set_surface(self, wheel: int, surface: Surface, next_switch_m: float) -> None:
+        target = self.params.surfaces[wheel]
+        target.a, target.b, target.c = surface.a, surface.b, surface.c
+        self.next_switch[wheel] = next_switch_m
+
+    def state_list(self) -> list[float]:
+        return list(self._ffi.unpack(self.state.x, 10))
+
+    def locked_list(self) -> list[bool]:
+        return [bool(flag) for flag in self.params.locked]

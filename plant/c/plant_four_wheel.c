@@ -1,0 +1,205 @@
+/* The four-wheel car, compiled; abs_plant.four_wheel_dynamics, abs_plant.four_wheel_tyre and
+ * FourWheelPlant._substeps (abs_plant.four_wheel_car) are the reference (their docstrings
+ * explain the model). */
+#include "plant_four_wheel.h"
+
+#include <math.h>
+
+#include "plant_rk4.h"
+#include "plant_wheel.h"
+
+void plant_combined_friction(double slip, double tan_slip_angle, double lateral_weight,
+                             double a, double b, double c, double *mu_x, double *mu_y)
+{
+    double lateral = lateral_weight * tan_slip_angle;
+    double resultant = sqrt(slip * slip + lateral * lateral);
+    double per_slip;
+
+    if (resultant == 0.0) {
+        *mu_x = 0.0;
+        *mu_y = 0.0;
+        return;
+    }
+    per_slip = plant_burckhardt_friction(resultant, a, b, c) / resultant;
+    *mu_x = per_slip * slip;
+    *mu_y = per_slip * lateral;
+}
+
+/* evaluate(): slips, mu_x, loads and the body's accelerations; outputs may be NULL. */
+static void evaluate(const double *x, const plant_four_wheel_params_t *params, double *mu_x,
+                     double *loads, double *accel_x_out, double *accel_y_out,
+                     double *moment_out)
+{
+    const plant_four_wheel_car_t *car = &params->car;
+    double u = x[0];
+    double v = x[1];
+    double r = x[2];
+    double cos_d = params->cos_steer;
+    double sin_d = params->sin_steer;
+    double floor_m_s = car->slip_speed_floor_m_s;
+    double gx[4], gy[4];
+    double drag, k, front_sum, rear_sum, accel_x, front_load, rear_load, force_y, moment;
+    int i;
+
+    for (i = 0; i < 4; i++) {
+        double vx = u - r * car->wheel_y_m[i];
+        double vy = v + r * car->wheel_x_m[i];
+        double wheel_u, wheel_v, lam, tan_alpha, fx, fy;
+        const plant_surface_t *surface = &params->surfaces[i];
+
+        if (i < 2) {
+            wheel_u = vx * cos_d + vy * sin_d;
+            wheel_v = vy * cos_d - vx * sin_d;
+        } else {
+            wheel_u = vx;
+            wheel_v = vy;
+        }
+        if (params->locked[i]) {
+            lam = plant_locked_slip(wheel_u, floor_m_s);
+        } else {
+            lam = plant_slip_ratio(wheel_u, x[6 + i], car->wheel_radius_m, floor_m_s);
+        }
+        tan_alpha = wheel_v / (wheel_u > floor_m_s ? wheel_u : floor_m_s);
+        plant_combined_friction(lam, tan_alpha, car->lateral_slip_weight, surface->a,
+                                surface->b, surface->c, &fx, &fy);
+        mu_x[i] = fx;
+        if (i < 2) {
+            gx[i] = -fx * cos_d + fy * sin_d;
+            gy[i] = -fx * sin_d - fy * cos_d;
+        } else {
+            gx[i] = -fx;
+            gy[i] = -fy;
+        }
+    }
+    drag = car->drag_factor_kg_m * u * u;
+    k = car->transfer_kg;
+    front_sum = gx[0] + gx[1];
+    rear_sum = gx[2] + gx[3];
+    accel_x = ((front_sum * car->static_load_n[0] + rear_sum * car->static_load_n[2] - drag)
+               / (car->mass_kg + k * (front_sum - rear_sum)));
+    front_load = car->static_load_n[0] - k * accel_x;
+    rear_load = car->static_load_n[2] + k * accel_x;
+    front_load = front_load > 0.0 ? front_load : 0.0;
+    rear_load = rear_load > 0.0 ? rear_load : 0.0;
+    loads[0] = front_load;
+    loads[1] = front_load;
+    loads[2] = rear_load;
+    loads[3] = rear_load;
+    force_y = 0.0;
+    moment = 0.0;
+    for (i = 0; i < 4; i++) {
+        double fx_body = gx[i] * loads[i];
+        double fy_body = gy[i] * loads[i];
+        force_y += fy_body;
+        moment += car->wheel_x_m[i] * fy_body - car->wheel_y_m[i] * fx_body;
+    }
+    *accel_x_out = accel_x;
+    *accel_y_out = force_y * car->inverse_mass_1_kg;
+    *moment_out = moment;
+}
+
+void plant_four_wheel_derivatives(double t_s, const double *x, const double *u,
+                                  const void *params, double *dx_dt)
+{
+    const plant_four_wheel_params_t *p = params;
+    const plant_four_wheel_car_t *car = &p->car;
+    double mu_x[4], loads[4], accel_x, accel_y, moment;
+    double speed_u = x[0], speed_v = x[1], yaw_rate = x[2], heading = x[3];
+    double cos_h, sin_h;
+    int i;
+
+    (void)t_s;
+    evaluate(x, p, mu_x, loads, &accel_x, &accel_y, &moment);
+    cos_h = cos(heading);
+    sin_h = sin(heading);
+    dx_dt[0] = accel_x + speed_v * yaw_rate;
+    dx_dt[1] = accel_y - speed_u * yaw_rate;
+    dx_dt[2] = moment * car->inverse_yaw_inertia;
+    dx_dt[3] = yaw_rate;
+    dx_dt[4] = speed_u * cos_h - speed_v * sin_h;
+    dx_dt[5] = speed_u * sin_h + speed_v * cos_h;
+    for (i = 0; i < 4; i++) {
+        if (p->locked[i]) {
+            dx_dt[6 + i] = 0.0;
+        } else {
+            dx_dt[6 + i] = plant_wheel_angular_acceleration(
+                mu_x[i], x[6 + i], u[i], car->radius_per_inertia * loads[i],
+                car->viscous_rate_1_s, car->inverse_inertia_1_kg_m2);
+        }
+    }
+}
+
+/* road_torque_nm: r*mu_x*F_z of wheel `wheel` held at w = 0. */
+static double road_torque_nm(const double *x, const plant_four_wheel_params_t *params,
+                             int wheel)
+{
+    plant_four_wheel_params_t held = *params;
+    double mu_x[4], loads[4], accel_x, accel_y, moment;
+
+    held.locked[wheel] = true;
+    evaluate(x, &held, mu_x, loads, &accel_x, &accel_y, &moment);
+    return params->car.wheel_radius_m * mu_x[wheel] * loads[wheel];
+}
+
+static double wheel_position_m(const double *x, const plant_four_wheel_car_t *car, int wheel)
+{
+    double heading = x[3];
+    return x[4] + car->wheel_x_m[wheel] * cos(heading) - car->wheel_y_m[wheel] * sin(heading);
+}
+
+int plant_four_wheel_substeps(plant_four_wheel_state_t *state, plant_four_wheel_params_t *params,
+                              const double *starts_nm, const double *targets_nm, int first,
+                              int count, double tick_start_s, double substep_s,
+                              double decay_half_substep, double decay_substep,
+                              const double *next_switch_m)
+{
+    double *x = state->x;
+    int j, i;
+
+    if (first < 0 || count < first || count > PLANT_FOUR_WHEEL_SUBSTEPS_MAX) {
+        return -1;
+    }
+    for (j = first; j < count; j++) {
+        double starts[4], mids[4], ends[4];
+        bool switched = false;
+
+        for (i = 0; i < 4; i++) {
+            starts[i] = starts_nm[i * count + j];
+        }
+        for (i = 0; i < 4; i++) {
+            if (params->locked[i] && starts[i] < road_torque_nm(x, params, i)) {
+                params->locked[i] = false; /* the road now turns the wheel against the brake */
+            }
+        }
+        for (i = 0; i < 4; i++) {
+            double target = targets_nm[i * count + j];
+            mids[i] = target + (starts[i] - target) * decay_half_substep;
+        }
+        for (i = 0; i < 4; i++) {
+            double target = targets_nm[i * count + j];
+            ends[i] = target + (starts[i] - target) * decay_substep;
+        }
+        (void)plant_rk4_step(plant_four_wheel_derivatives, PLANT_FOUR_WHEEL_STATES,
+                             tick_start_s + (double)j * substep_s, x, substep_s, starts, mids,
+                             ends, params, x);
+        if (x[0] < 0.0) {
+            x[0] = 0.0;
+        }
+        for (i = 0; i < 4; i++) {
+            if (!params->locked[i] && x[6 + i] <= 0.0) {
+                x[6 + i] = 0.0;
+                params->locked[i] = ends[i] >= road_torque_nm(x, params, i);
+            }
+        }
+        for (i = 0; i < 4; i++) {
+            if (wheel_position_m(x, &params->car, i) >= next_switch_m[i]) {
+                switched = true;
+            }
+        }
+        if (switched) {
+            j++;
+            break;
+        }
+    }
+    return j;
+}
