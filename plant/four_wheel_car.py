@@ -152,7 +152,7 @@ class FourWheelPlant:
         actuator_params = p.actuator_params()
         #: Which implementation advances a tick: "c" or "python" (same results).
         self.stepper = resolve_stepper(stepper)
-        self.actuators: list[HydraulicActuator] | list[CompiledActuator]
+        self.actuators: list[HydraulicActuator | CompiledActuator]
         if self.stepper == "c":
             self.actuators = [CompiledActuator(actuator_params, scenario.control_tick_s,
                                                scenario.substeps) for _ in range(4)]
