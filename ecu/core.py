@@ -18,6 +18,13 @@ the torque window and the friction estimator's published estimate
 (:class:`~abs_ecu.friction.FrictionEstimate`: μ̂, its class, the scheduled zero, "not snow"),
 from which each law reads what it needs.
 
+Slip target (``slip_target``): ``fixed`` (the default) is the calibration's λ_d = 0.1 and the
+core as it always was. ``adaptive`` chooses λ_d from the friction estimate at the slip it was
+used at (:mod:`abs_ecu.slip_target`, with the surface classes of the four-wheel calibration,
+the same tyre curves): each friction window that ends with a valid μ̂ votes for a class, λ_d
+ramps to that class's target, and the controller and the friction estimate are handed the slip
+relative to it (:func:`~abs_ecu.slip_target.shift_slip_q15`).
+
 The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
 ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
 arbitrary input sequences).
@@ -36,6 +43,13 @@ from abs_ecu.errors import ConfigurationError
 from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
 from abs_ecu.settings import ControllerSettings
+from abs_ecu.slip_target import (
+    ADAPTIVE,
+    FIXED,
+    SLIP_TARGET_MODES,
+    SlipTargetSelector,
+    shift_slip_q15,
+)
 from abs_ecu.snapshot import core_snapshot
 from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
 from abs_ecu.supervision import (
@@ -132,11 +146,14 @@ class EcuCore:
         With a variant name: its settings, or overrides of the calibration's section for it
         (:func:`abs_ecu.variants.controller_settings`), e.g. ``{"z0_q15": 29491}`` for
         ``flc-vzlc-fixed``.
+    slip_target : {"fixed", "adaptive"}
+        The calibration's λ_d (default), or λ_d chosen from the road (module docstring).
 
     Raises
     ------
     ConfigurationError
-        ``tick_us <= 0``, or settings given with a ready controller instance.
+        ``tick_us <= 0``, settings given with a ready controller instance, or an unknown
+        slip-target mode.
     UnknownControllerError, SettingsError
         From :func:`abs_ecu.variants.make_controller`.
     """
@@ -147,8 +164,12 @@ class EcuCore:
         tick_us: int = 1000,
         controller: str | SlipController[Any] = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
+        slip_target: str = FIXED,
     ) -> None:
         cal = calibration if calibration is not None else default_calibration()
+        if slip_target not in SLIP_TARGET_MODES:
+            raise ConfigurationError(f"Expected a slip target among "
+                                     f"{', '.join(SLIP_TARGET_MODES)}, but got {slip_target!r}.")
         if tick_us <= 0:
             raise ConfigurationError(f"Expected tick_us > 0, but got {tick_us}.")
         if settings is not None and not isinstance(controller, str):
@@ -164,6 +185,18 @@ class EcuCore:
             if isinstance(controller, str)
             else controller
         )
+        #: The adaptive slip target's selector (None: the calibration's λ_d, fixed).
+        self.slip_target: SlipTargetSelector | None = None
+        if slip_target == ADAPTIVE:
+            # Imported here: the four-wheel calibration holds the surface classes' curves, and
+            # the fixed core (the paper's) never needs it.
+            from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
+
+            fw = default_four_wheel_calibration()
+            self.slip_target = SlipTargetSelector(
+                fw.surface_classes(), cal.slip_target_q15,
+                max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000), fw.slip_target_votes,
+                adaptive=True)
         self.ticks = 0
         self._outputs = self._make_outputs(0, 0, 0)
 
@@ -192,8 +225,19 @@ class EcuCore:
         demand = sup.pedal_demand_dnm
         limit = sat_range(demand, 0, cal.torque_max_dnm)
         if self.modes.state is AbsState.ACTIVE:
-            self.friction.step(v, lam)
-            torque = self.controller.step(ControlInputs(lam, v, limit, self.friction.estimate))
+            selector = self.slip_target
+            if selector is None:
+                self.friction.step(v, lam)
+                torque = self.controller.step(ControlInputs(lam, v, limit,
+                                                            self.friction.estimate))
+            else:
+                target = selector.step()
+                fed = shift_slip_q15(lam, target, cal.slip_target_q15)
+                self.friction.step(v, fed)
+                estimate = self.friction.estimate
+                if self.friction.state.window_tick == 0 and estimate.valid:
+                    selector.observe(estimate.mu_q14, target)
+                torque = self.controller.step(ControlInputs(fed, v, limit, estimate))
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)
             active = 1
@@ -241,6 +285,8 @@ class EcuCore:
             limit = sat_range(sup.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
             self.controller.reset(limit)
             self.friction.reset(v_mm_s)
+            if self.slip_target is not None:
+                self.slip_target.reset()
 
     def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
         c = self.supervisor.counters

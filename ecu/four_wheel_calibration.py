@@ -140,6 +140,10 @@ class FourWheelCalibration:
         from its present command and with its slip target back at the default, so that its
         next entry classifies the road again (the controllers' integrators build too slowly for
         a μ-jump from snow to asphalt).
+    rebuild_share_q15 : int within [1, 32767], Q15
+        A channel that goes back to the pass-through after it has been under control ramps at
+        this share of the first cycle's rate (0.25): it rebuilds toward a road it has already
+        met, where the full rate's overshoot (the dead time's pipeline) would lock the wheel.
     exit_min_speed_mm_s : int >= 0 [mm/s]
         Not below this speed (5000): there the slip answers the torque so fast (its gain goes
         with 1/v) that a new first cycle would lock the wheel.
@@ -208,6 +212,7 @@ class FourWheelCalibration:
     exit_slip_share_q15: int = 8192
     exit_ms: int = 30
     exit_min_speed_mm_s: int = 5000
+    rebuild_share_q15: int = 8192
     rear_select_low: int = 1
     rear_gain_share_q15: int = 8192
     gma_base_dnm: int = 1000
@@ -253,6 +258,7 @@ class FourWheelCalibration:
         _within("reentry_hold_ms", self.reentry_hold_ms, 1, 255)
         _within("exit_slip_share_q15", self.exit_slip_share_q15, 0, 32767)
         _within("exit_ms", self.exit_ms, 1, 255)
+        _within("rebuild_share_q15", self.rebuild_share_q15, 1, 32767)
         _within("rear_gain_share_q15", self.rear_gain_share_q15, 1, 32768)
         _within("hydraulic_dead_time_us", self.hydraulic_dead_time_us, 0, 100_000)
         if len(self.surface_curves) != 4 or len(self.surface_targets_q15) != 4:

@@ -156,8 +156,9 @@ class ChannelState:
     hold_off: int = 0  # uint8: ticks before another start may happen
     low_ticks: int = 0  # uint8: ticks the slip has stayed far below its target
     last_slip_q15: int = 0  # int16: the channel's slip the tick before
+    entered: int = 0  # uint8: has been under control in this ABS cycle
 
-    C_SIZE_BYTES = 1 + 2 + 1 + 2 + 1 + 1 + 2
+    C_SIZE_BYTES = 1 + 2 + 1 + 2 + 1 + 1 + 2 + 1
 
 
 class FourWheelCore:
@@ -323,16 +324,16 @@ class FourWheelCore:
         fed = [shift_slip_q15(slips[i], targets[i], cal.slip_target_q15) for i in range(4)]
         self.friction.step(v, (fed[0] + fed[1] + fed[2] + fed[3]) >> 2)
         estimate = self.friction.estimate
-        if self.channels[FL].phase == CONTROL or self.channels[FR].phase == CONTROL:
+        if self.channels[FL].entered or self.channels[FR].entered:
             # The allowance grows from when the first front wheel found its road's limit.
             self.gma_allowance_dnm = min(cal.torque_max_dnm,
                                          self.gma_allowance_dnm + self.gma_rate_per_tick)
         limits = list(demand)
         channels = self.channels
         for i, other in ((FL, FR), (FR, FL)):
-            # Only a wheel that has found its road's limit sets the other's: while both pass
-            # the driver's demand through, their commands are the same anyway.
-            if channels[other].phase == CONTROL:
+            # Only a wheel that has found its road's limit sets the other's: before either has,
+            # both pass the driver's demand through and their commands are the same anyway.
+            if channels[other].entered:
                 limits[i] = min(limits[i], channels[other].command_dnm + self.gma_allowance_dnm)
         # The channels: (controller index, the wheels it drives, its slip, its target).
         plan: tuple[tuple[int, tuple[int, ...], int, int], ...]
@@ -349,8 +350,10 @@ class FourWheelCore:
             channel = channels[index]
             limit = limits[index]
             if channel.phase == PASS_THROUGH:
-                channel.ramp_dnm = min(cal.torque_max_dnm,
-                                       channel.ramp_dnm + self.pass_rate_per_tick[index >> 1])
+                rate = self.pass_rate_per_tick[index >> 1]
+                if channel.entered:
+                    rate = max(1, (rate * fw.rebuild_share_q15) >> Q15_FRAC_BITS)
+                channel.ramp_dnm = min(cal.torque_max_dnm, channel.ramp_dnm + rate)
                 if (slip << Q15_FRAC_BITS) >= target * fw.entry_slip_share_q15:
                     channel.phase = CONTROL
                     target = self._enter(index, wheels, omega, limit)
@@ -441,6 +444,7 @@ class FourWheelCore:
         channel = self.channels[index]
         channel.hold_off = self.reentry_hold_ticks
         channel.low_ticks = 0
+        channel.entered = 1
         return target
 
     def _dump(self, index: int, wheels: tuple[int, ...], limit: int) -> int:
@@ -506,6 +510,7 @@ class FourWheelCore:
                 channel.hold_off = 0
                 channel.low_ticks = 0
                 channel.last_slip_q15 = 0
+                channel.entered = 0
                 self.targets[i].reset()
                 self.wheel_friction[i].reset(omega[i])
 

@@ -52,7 +52,10 @@ from abs_ecu.c_core import CEcuApp
 from abs_ecu.calibration import default_calibration, load_calibration
 from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.errors import EcuError, SettingsError
+from abs_ecu.four_wheel_app import FourWheelEcuApp
+from abs_ecu.four_wheel_core import REAR_AXLE_MODES, FourWheelCore, FourWheelOutputs
 from abs_ecu.settings_cli import SettingsOptions
+from abs_ecu.slip_target import ADAPTIVE, FIXED, SLIP_TARGET_MODES
 from abs_ecu.variants import CONTROLLERS, settings_types
 
 PROG = "abs-ecu"
@@ -120,6 +123,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="calibration JSON file (default: the packaged ecu/calibration.json)",
     )
     parser.add_argument(
+        "--vehicle", choices=("quarter-car", "four-wheel"), default="quarter-car",
+        help="the car whose frames the ECU speaks: the paper's quarter car (default) or the "
+        "four-wheel car (four wheel speeds, inertial sensor, no vehicle speed)",
+    )
+    parser.add_argument(
+        "--slip-target", choices=SLIP_TARGET_MODES, default=None,
+        help="fixed: the calibration's 0.1 (the quarter car's default); adaptive: chosen per "
+        "wheel from the friction the ECU observes (the four-wheel car's default)",
+    )
+    parser.add_argument(
+        "--rear-axle", choices=REAR_AXLE_MODES, default=None,
+        help="four-wheel: the rear axle select-low (default, the calibration's) or each rear "
+        "wheel individually",
+    )
+    parser.add_argument(
         "--log-status", action="store_true",
         help="print every status cycle (state, fault, slip, z0, friction) to stderr",
     )
@@ -138,6 +156,14 @@ def _log_status(outputs: CoreOutputs) -> None:
     )
 
 
+def _log_status_4w(outputs: FourWheelOutputs) -> None:
+    torques = " ".join(f"{t / 10:.0f}" for t in outputs.torque_dnm)
+    print(f"{PROG}: state={outputs.state.name} fault={outputs.fault_code.name} "
+          f"torque={torques}Nm ref={outputs.ref_speed_mm_s / 1000:.3f}m/s "
+          f"({outputs.ref_state.name}) mu_split={outputs.mu_split} "
+          f"errors={outputs.counters.total}", file=sys.stderr)
+
+
 def _send(io: FrameIO, frames: Sequence[Frame], errors: list[int]) -> None:
     for frame in frames:
         try:
@@ -145,6 +171,13 @@ def _send(io: FrameIO, frames: Sequence[Frame], errors: list[int]) -> None:
         except can.CanError:
             # A full transmit queue must not end the ECU; count it and go on.
             errors[0] += 1
+
+
+def _log_any(app: AnyEcuApp) -> None:
+    if isinstance(app, FourWheelEcuApp):
+        _log_status_4w(app.core.outputs)
+    else:
+        _log_status(app.core.outputs)
 
 
 #: Longest single wait [s], so a stop request is seen soon even with a long watchdog.
@@ -158,7 +191,10 @@ _HELLO_PERIOD_S = 0.1
 _WAIT_SLACK_S = 0.001
 
 
-def run(bus: can.BusABC, app: EcuApp | CEcuApp, args: argparse.Namespace, stop: _Stop) -> int:
+AnyEcuApp = EcuApp | CEcuApp | FourWheelEcuApp
+
+
+def run(bus: can.BusABC, app: AnyEcuApp, args: argparse.Namespace, stop: _Stop) -> int:
     """The receive loop; returns when stopped or idle.
 
     The watchdog is timed by the frames' receive time stamps (:attr:`FrameIO.timestamp`: the
@@ -166,8 +202,9 @@ def run(bus: can.BusABC, app: EcuApp | CEcuApp, args: argparse.Namespace, stop: 
     without a frame. A wait never runs past the watchdog deadline by more than ``_WAIT_SLACK_S``.
     """
     watchdog_s = args.watchdog_ms / 1000.0
-    ws_id = default_codec().frame_id("WheelSpeed")
-    status_id = default_codec().frame_id("AbsStatus")
+    four_wheel = isinstance(app, FourWheelEcuApp)
+    ws_id = default_codec().frame_id("WheelSpeeds4W" if four_wheel else "WheelSpeed")
+    status_id = default_codec().frame_id("AbsStatus4W" if four_wheel else "AbsStatus")
     io = FrameIO(bus, timestamps=True)
     send_errors = [0]
     _send(io, app.hello(), send_errors)
@@ -211,7 +248,7 @@ def run(bus: can.BusABC, app: EcuApp | CEcuApp, args: argparse.Namespace, stop: 
                     stream_started = True
                 _send(io, replies, send_errors)
                 if log_status and any(r.arbitration_id == status_id for r in replies):
-                    _log_status(app.core.outputs)
+                    _log_any(app)
         else:
             now = io.clock()
         if last_hello is not None and now - last_hello >= _HELLO_PERIOD_S:
@@ -223,7 +260,7 @@ def run(bus: can.BusABC, app: EcuApp | CEcuApp, args: argparse.Namespace, stop: 
             last_wheel = now  # the next watchdog one period later: a 1/watchdog status cycle
             _send(io, replies, send_errors)
             if log_status:
-                _log_status(app.core.outputs)
+                _log_any(app)
         if idle_s is not None and now - last_any >= idle_s:
             break
         if partner_s is not None and stream_started and now - last_stream >= partner_s:
@@ -272,12 +309,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         cal = default_calibration() if args.calibration is None else load_calibration(
             args.calibration
         )
-        app: EcuApp | CEcuApp
-        if args.core == "c":
+        app: AnyEcuApp
+        if args.vehicle == "four-wheel":
+            if args.core == "c":
+                parser.error("expected --core python with --vehicle four-wheel in this build")
+            app = FourWheelEcuApp(FourWheelCore(
+                calibration=cal, tick_us=tick_us, controller=args.controller, settings=settings,
+                slip_target=args.slip_target or ADAPTIVE, rear_axle=args.rear_axle))
+        elif args.rear_axle is not None:
+            parser.error("expected --rear-axle only with --vehicle four-wheel")
+        elif args.core == "c":
             app = CEcuApp(None if args.calibration is None else cal, tick_us, args.controller,
                           settings)
         else:
-            app = EcuApp(EcuCore(cal, tick_us, args.controller, settings))
+            app = EcuApp(EcuCore(cal, tick_us, args.controller, settings,
+                                 slip_target=args.slip_target or FIXED))
         with open_bus_from_args(args) as bus:
             return run(bus, app, args, stop)
     except (EcuError, AbsDbcError) as err:

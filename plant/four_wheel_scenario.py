@@ -274,3 +274,80 @@ _SCALAR_FIELDS = (
     "channels",
     "driver_steers",
 )
+
+
+# -- command line ------------------------------------------------------------------------------
+
+#: Option dest → field, for the options shared with the quarter car's scenario.
+_SHARED_OPTIONS: tuple[tuple[str, str, float], ...] = (
+    ("speed", "initial_speed_m_s", 1.0),
+    ("end_time", "end_time_s", 1.0),
+    ("stop_speed", "stop_speed_m_s", 1.0),
+    ("tick_ms", "control_tick_s", 1e-3),
+    ("wheel_noise", "wheel_speed_noise_rad_s", 1.0),
+)
+_FOUR_WHEEL_OPTIONS: tuple[tuple[str, str], ...] = (
+    ("accel_noise", "accel_noise_m_s2"),
+    ("accel_bias", "accel_bias_m_s2"),
+    ("yaw_noise", "yaw_rate_noise_rad_s"),
+    ("yaw_bias", "yaw_rate_bias_rad_s"),
+    ("channels", "channels"),
+)
+
+
+def add_four_wheel_arguments(parser: Any) -> None:
+    """Add ``--vehicle`` and the four-wheel car's own scenario options to ``parser``."""
+    group = parser.add_argument_group(
+        "four-wheel car", "with --vehicle four-wheel, --surface takes a profile for both sides or "
+        "LEFT/RIGHT (e.g. dry_asphalt/snow, a μ-split); --vehicle-noise does not apply (the car "
+        "has no speed sensor)")
+    group.add_argument("--vehicle", choices=VEHICLES, default=QUARTER_CAR,
+                       help="the paper's quarter car (default) or the four-wheel car")
+    group.add_argument("--accel-noise", type=float, metavar="M_S2",
+                       help="accelerometer noise, std [m/s²] (0)")
+    group.add_argument("--accel-bias", type=float, metavar="M_S2",
+                       help="accelerometer bias [m/s²] (0)")
+    group.add_argument("--yaw-noise", type=float, metavar="RAD_S",
+                       help="yaw-rate sensor noise, std [rad/s] (0)")
+    group.add_argument("--yaw-bias", type=float, metavar="RAD_S",
+                       help="yaw-rate sensor bias [rad/s] (0)")
+    group.add_argument("--channels", type=int, choices=CHANNEL_LAYOUTS,
+                       help="brake channels: 4 (one per wheel, default) or 3 (rear axle shared)")
+    group.add_argument("--no-driver", action="store_true",
+                       help="the steering wheel stays straight (no lane-keeping driver)")
+
+
+def four_wheel_scenario_from_args(args: Any, *, surface: str | None = None) -> FourWheelScenario:
+    """The four-wheel scenario the options describe (a ``--scenario`` file, then the options).
+
+    Raises
+    ------
+    ScenarioError
+        A bad file or value, or an option the four-wheel car does not take.
+    """
+    if getattr(args, "vehicle_noise", None) is not None:
+        raise ScenarioError("Expected no --vehicle-noise with --vehicle four-wheel: the car has "
+                            "no vehicle-speed sensor (see --accel-noise, --wheel-noise)")
+    path = getattr(args, "scenario", None)
+    base = FourWheelScenario.from_file(path) if path else FourWheelScenario()
+    mapping = base.to_mapping()
+    for dest, name, factor in _SHARED_OPTIONS:
+        value = getattr(args, dest, None)
+        if value is not None:
+            mapping[name] = value * factor if factor != 1.0 else value
+    for dest, name in _FOUR_WHEEL_OPTIONS:
+        value = getattr(args, dest, None)
+        if value is not None:
+            mapping[name] = value
+    if getattr(args, "substeps", None) is not None:
+        mapping["substeps"] = args.substeps
+    if getattr(args, "seed", None) is not None:
+        mapping["noise_seed"] = args.seed
+    if getattr(args, "pedal", None) is not None:
+        mapping["pedal"] = args.pedal
+    if getattr(args, "no_driver", False):
+        mapping["driver_steers"] = False
+    chosen = surface if surface is not None else getattr(args, "surface", None)
+    if chosen is not None:
+        mapping["surface"] = chosen
+    return FourWheelScenario.from_mapping(mapping)

@@ -45,6 +45,12 @@ from abs_plant.app import PlantApp
 from abs_plant.cli_args import OneLineArgumentParser, add_scenario_arguments, scenario_from_args
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import PlantError
+from abs_plant.four_wheel_app import FourWheelPlantApp
+from abs_plant.four_wheel_scenario import (
+    FOUR_WHEEL,
+    add_four_wheel_arguments,
+    four_wheel_scenario_from_args,
+)
 from abs_plant.output_paths import writable_file
 from abs_plant.run_contract import bus_lost_contract, describe_broken
 from abs_plant.summary import write_summary_json
@@ -114,12 +120,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--trace", type=Path, metavar="PATH", help="trace file (.csv or .npz)")
     parser.add_argument("--summary", type=Path, metavar="PATH", help="summary JSON file")
     add_scenario_arguments(parser)
+    add_four_wheel_arguments(parser)
     add_bus_arguments(parser)
     return parser
 
 
+#: Either car's plant application.
+AnyPlantApp = PlantApp | FourWheelPlantApp
+
+
 def _wait_for_ecu(
-    transport: BusTransport, app: PlantApp, wait_s: float, stop: StopRequest
+    transport: BusTransport, app: AnyPlantApp, wait_s: float, stop: StopRequest
 ) -> None:
     """Block until the ECU shows up on the bus, so tick 0 is not sent into the void."""
     if wait_s <= 0:
@@ -138,7 +149,7 @@ def _wait_for_ecu(
             return
 
 
-def bus_transport(bus: can.BusABC, app: PlantApp) -> BusTransport:
+def bus_transport(bus: can.BusABC, app: AnyPlantApp) -> BusTransport:
     """The tick protocol's transport on ``bus``; a lost link ends the run with what it has."""
 
     def lost(what: str, err: can.CanError) -> BusLostError:
@@ -151,7 +162,7 @@ def bus_transport(bus: can.BusABC, app: PlantApp) -> BusTransport:
 
 
 def run_on_bus(
-    bus: can.BusABC, app: PlantApp, pacing: Pacing, stop: StopRequest
+    bus: can.BusABC, app: AnyPlantApp, pacing: Pacing, stop: StopRequest
 ) -> dict[str, Any]:
     """The run's ticks on ``bus`` (:func:`abs_plant.ticks.run_ticks`), for the summary."""
     transport = bus_transport(bus, app)
@@ -161,7 +172,7 @@ def run_on_bus(
     return report
 
 
-def _write_outputs(app: PlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
+def _write_outputs(app: AnyPlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
     summary = app.summary()
     summary.update(extra)
     summary["mode"] = args.mode
@@ -201,10 +212,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = StopRequest()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    app: PlantApp | None = None
+    app: AnyPlantApp | None = None
     extra: dict[str, Any] = {}
+    if args.vehicle == FOUR_WHEEL and args.mode == "realtime":
+        parser.error("expected --mode lockstep or open-loop with --vehicle four-wheel (real "
+                     "time is the quarter car's only)")
     try:
-        app = PlantApp(scenario_from_args(args))  # every scenario check, the DBC's ranges too
+        # Every scenario check, the DBC's ranges too.
+        app = (FourWheelPlantApp(four_wheel_scenario_from_args(args)) if args.vehicle == FOUR_WHEEL
+               else PlantApp(scenario_from_args(args)))
         # Before the run, not after it: a path that cannot be written is one line at once.
         for path, option in ((args.trace, "--trace"), (args.summary, "--summary")):
             if path is not None:

@@ -12,6 +12,14 @@ overshoot, steady slip, adhesion utilisation, deadline misses), ``scenario.json`
 figures. ``--surface all`` runs the four surfaces into ``<out>/<surface>/`` and draws each
 figure with all four in ``<out>``.
 
+``--vehicle four-wheel`` runs the four-wheel car and its ECU instead (four wheel speeds and an
+inertial sensor on the bus, no vehicle speed): ``--surface`` then takes a profile for both
+sides or ``LEFT/RIGHT`` (``dry_asphalt/snow`` is a μ-split), the table shows the braking figures
+against the μ_peak bound, locks, steering and the reference speed's error, and the figure is
+the run's wheel speeds, slips, torques, yaw and steering (``four_wheel.png``). ``--slip-target
+fixed|adaptive`` chooses the ECU's slip target (the quarter car's default is fixed, the paper's
+0.1; the four-wheel car's adaptive).
+
 A run's numbers stand only if the run kept its contract (:mod:`abs_plant.run_contract`): a
 lockstep run answered tick by tick by one ECU, a real-time run with few enough deadline misses.
 A real-time run first makes a short real-time trial on the same bus against a real ``abs-ecu``
@@ -36,12 +44,19 @@ from tqdm import tqdm
 from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
+from abs_bench.reports.four_wheel import (
+    FOUR_WHEEL_TABLE_HEADERS,
+    complete_four_wheel_summary,
+    four_wheel_table_row,
+)
+from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
 from abs_bench.reports.plots import write_run_figures
 from abs_bench.reports.results import (
     RUN_TABLE_HEADERS,
     complete_summary,
     run_table,
     run_table_row,
+    run_validity,
     segment_peaks,
     write_json,
 )
@@ -52,6 +67,7 @@ from abs_bench.runs.controllers import (
     DEFAULT_CORE,
     NONE,
     controller_names,
+    default_slip_target,
     ecu_spec,
 )
 from abs_bench.runs.orchestrate import (
@@ -62,8 +78,17 @@ from abs_bench.runs.orchestrate import (
 from abs_bench.runs.run_dir import prepare_run_dir
 from abs_bench.sandbox.hostinfo import run_environment
 from abs_dbc import default_codec
+from abs_ecu.four_wheel_core import REAR_AXLE_MODES
+from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.four_wheel_app import check_four_wheel_scenario_fits_the_wire
+from abs_plant.four_wheel_scenario import (
+    FOUR_WHEEL,
+    FourWheelScenario,
+    add_four_wheel_arguments,
+    four_wheel_scenario_from_args,
+)
 from abs_plant.run_contract import describe_broken, lockstep_contract
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
@@ -88,12 +113,29 @@ def _argv_for_sandbox(args: argparse.Namespace) -> list[str]:
             "socketcan:vcan0"]
 
 
-def _scenarios(args: argparse.Namespace) -> list[tuple[str, Scenario]]:
+AnyScenario = Scenario | FourWheelScenario
+
+
+def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
     """(label, scenario) per run: one, or the four surfaces for ``--surface all``."""
+    if getattr(args, "vehicle", None) == FOUR_WHEEL:
+        if args.surface == ALL_SURFACES:
+            return [(name, four_wheel_scenario_from_args(args, surface=name))
+                    for name in SURFACES]
+        four = four_wheel_scenario_from_args(args)
+        return [(four.road_string.replace("/", "|"), four)]
     if args.surface == ALL_SURFACES:
         return [(name, scenario_from_args(args, surface=name)) for name in SURFACES]
     scenario = scenario_from_args(args)
     return [(scenario.road.to_string(), scenario)]
+
+
+def _spec(args: argparse.Namespace) -> Any:
+    """The run's ECU (:func:`~abs_bench.runs.controllers.ecu_spec`) from the options."""
+    return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE),
+                    vehicle=getattr(args, "vehicle", "quarter-car"),
+                    slip_target=getattr(args, "slip_target", None),
+                    rear_axle=getattr(args, "rear_axle", None))
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -115,7 +157,7 @@ def _check_args(args: argparse.Namespace) -> None:
                          "keep up with).")
 
 
-def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str) -> None:
+def _check_runs(runs: list[tuple[str, AnyScenario]], args: argparse.Namespace) -> None:
     """Everything a run would refuse once started, refused before --out is touched.
 
     The plant's side: every value the scenario makes the plant send fits the DBC's range
@@ -123,18 +165,21 @@ def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str) ->
     control tick (building the in-process ECU makes the checks ``abs-ecu`` makes).
     """
     for _label, scenario in runs:
-        check_scenario_fits_the_wire(scenario)
-    spec = ecu_spec(controller, core)
+        if isinstance(scenario, FourWheelScenario):
+            check_four_wheel_scenario_fits_the_wire(scenario)
+        else:
+            check_scenario_fits_the_wire(scenario)
+    spec = _spec(args)
     if spec is not None:
         for tick_s in {scenario.control_tick_s for _label, scenario in runs}:
             spec.make_app(tick_s)
 
 
 def run_one(
-    label: str, scenario: Scenario, choice: BusChoice, args: argparse.Namespace, out: Path
+    label: str, scenario: AnyScenario, choice: BusChoice, args: argparse.Namespace, out: Path
 ) -> tuple[RunOutcome, dict[str, Any]]:
     """One run into ``out``: outputs written, summary completed with the metrics."""
-    spec = ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE))
+    spec = _spec(args)
     log_path = out / f"{Path(DEFAULT_LOG_NAME).stem}.{args.log_format}"
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=scenario.end_tick, desc=label, unit="tick", delay=1.0, leave=False,
@@ -156,7 +201,10 @@ def run_one(
                                    force=getattr(args, "force", False))
     finally:
         bar.close()
-    summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
+    if isinstance(scenario, FourWheelScenario):
+        summary = complete_four_wheel_summary(outcome.summary, outcome.trace, scenario)
+    else:
+        summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
     summary.update(outcome.ecu_status)
     if "contract" not in summary:
         # In-process: frames handed over directly; the same accounting, which holds by design.
@@ -170,6 +218,9 @@ def run_one(
     summary["environment"] = run_environment(on_bus=choice.bus is not None).to_mapping()
     summary["controller"] = args.controller
     summary["core"] = getattr(args, "core", DEFAULT_CORE)
+    summary["vehicle"] = getattr(args, "vehicle", "quarter-car")
+    summary["slip_target"] = getattr(args, "slip_target", None) or default_slip_target(
+        summary["vehicle"])
     summary["bus"] = "inprocess" if choice.bus is None else str(choice.bus)
     summary["mode"] = "inprocess" if choice.bus is None else (
         "open-loop" if args.controller == NONE else args.mode)
@@ -178,8 +229,12 @@ def run_one(
     summary["scenario"] = scenario.to_mapping()
     write_json(summary, out / "summary.json")
     if not args.no_plots:
-        write_run_figures({label: outcome.trace}, out,
-                          title=f"{label}, {args.controller}, {summary['bus']}")
+        title = f"{label}, {args.controller}, {summary['bus']}"
+        if isinstance(scenario, FourWheelScenario):
+            write_four_wheel_figure(outcome.trace, out / "four_wheel.png", title,
+                                    scenario.params.wheel_radius_m)
+        else:
+            write_run_figures({label: outcome.trace}, out, title=title)
     for warning in outcome.warnings:
         _say(f"warning: {warning}")
     return outcome, summary
@@ -188,7 +243,8 @@ def run_one(
 def _do_run(args: argparse.Namespace) -> int:
     _check_args(args)
     runs = _scenarios(args)  # validates the scenario options before anything starts
-    _check_runs(runs, args.controller, args.core)
+    _check_runs(runs, args)
+    four_wheel = isinstance(runs[0][1], FourWheelScenario)
     out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
     choice = choose_bus(args.bus, _say)
     if choice.kind == "sandbox":
@@ -203,15 +259,16 @@ def _do_run(args: argparse.Namespace) -> int:
         outcome, summary = run_one(label, scenario, choice, args, run_dir)
         traces[label] = outcome.trace
         summaries[label] = summary
-        rows.append(run_table_row(label, summary))
+        rows.append(four_wheel_table_row(label, summary, run_validity(summary)) if four_wheel
+                    else run_table_row(label, summary))
     if len(runs) > 1:
         write_json(summaries, out / "summary.json")
-        if not args.no_plots:
+        if not args.no_plots and not four_wheel:
             write_run_figures(traces, out, title=f"all surfaces, {args.controller}")
     where = "in-process (no CAN)" if choice.bus is None else f"on {choice.bus}"
     print(f"{args.controller} {where}, {runs[0][1].initial_speed_m_s:g} m/s, "
           f"tick {runs[0][1].control_tick_s * 1000:g} ms")
-    print(run_table(RUN_TABLE_HEADERS, rows))
+    print(run_table(FOUR_WHEEL_TABLE_HEADERS if four_wheel else RUN_TABLE_HEADERS, rows))
     print(f"bus log, trace, summary.json and plots in {out.absolute()}")
     return _verdict(summaries, forced=args.force)
 
@@ -266,5 +323,12 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument("--force", action="store_true",
                         help="run in real time even when the trial made first says the bus is "
                              "too slow for the tick, and exit 0 when a run breaks its contract")
+    parser.add_argument("--slip-target", choices=SLIP_TARGET_MODES, default=None,
+                        help="the ECU's slip target: fixed (the calibration's 0.1; the quarter "
+                             "car's default) or adaptive (per wheel from the road the ECU sees; "
+                             "the four-wheel car's default)")
+    parser.add_argument("--rear-axle", choices=REAR_AXLE_MODES, default=None,
+                        help="four-wheel: the rear axle select-low (default) or individual")
     add_scenario_arguments(parser)
+    add_four_wheel_arguments(parser)
     parser.set_defaults(func=_do_run)

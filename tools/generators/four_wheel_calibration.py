@@ -40,7 +40,7 @@ CLASS_ORDER = ("dry_asphalt", "wet_asphalt", "cobblestone", "snow")
 CURVE_STEP = 1.0 / 32.0
 CURVE_POINTS = 17
 #: The slip target reaches this share of the surface's peak friction.
-PEAK_SHARE = 0.99
+PEAK_SHARE = 0.995
 
 
 def slip_target(surface: Surface, share: float = PEAK_SHARE) -> float:

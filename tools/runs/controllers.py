@@ -24,7 +24,10 @@ from abs_ecu.c_core import CEcuApp
 from abs_ecu.calibration import default_calibration
 from abs_ecu.core import EcuCore
 from abs_ecu.errors import EcuError
+from abs_ecu.four_wheel_app import FourWheelEcuApp
+from abs_ecu.four_wheel_core import FourWheelCore
 from abs_ecu.settings_cli import SettingsOptions
+from abs_ecu.slip_target import ADAPTIVE, FIXED
 from abs_ecu.variants import CONTROLLERS, settings_types
 
 _SETTINGS_OPTIONS = SettingsOptions(settings_types())
@@ -52,32 +55,70 @@ CORES = ("python", "c")
 DEFAULT_CORE = "python"
 
 
+#: The cars ``--vehicle`` names.
+QUARTER_CAR = "quarter-car"
+FOUR_WHEEL = "four-wheel"
+
+
+def default_slip_target(vehicle: str) -> str:
+    """The slip-target mode a car's ECU runs by default: fixed (the paper's) or adaptive."""
+    return ADAPTIVE if vehicle == FOUR_WHEEL else FIXED
+
+
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
-                 settings: Mapping[str, int] | None = None) -> EcuApp | CEcuApp:
+                 settings: Mapping[str, int] | None = None, *, vehicle: str = QUARTER_CAR,
+                 slip_target: str | None = None,
+                 rear_axle: str | None = None) -> EcuApp | CEcuApp | FourWheelEcuApp:
     """A fresh in-process ECU application running controller ``name`` on ``core``.
+
+    Parameters
+    ----------
+    vehicle : {"quarter-car", "four-wheel"}
+    slip_target : {"fixed", "adaptive"} or None
+        None: the car's default (:func:`default_slip_target`).
+    rear_axle : {"select-low", "individual"} or None
+        Four-wheel only; None: the calibration's.
 
     Raises
     ------
     BenchError
-        Unknown controller or core, or settings the variant refuses.
+        Unknown controller or core, settings the variant refuses, or a combination this build
+        does not offer.
     """
     tick_us = tick_us_of(tick_s)
     if core not in CORES:
         raise BenchError(f"Expected a core among {', '.join(CORES)}, but got {core!r}.")
-    if name in CONTROLLERS:
-        try:
+    if name not in CONTROLLERS:
+        raise BenchError(f"Expected a controller among {', '.join(controller_names())}, but got "
+                         f"{name!r}.")
+    mode = slip_target or default_slip_target(vehicle)
+    try:
+        if vehicle == FOUR_WHEEL:
             if core == "c":
-                return CEcuApp(None, tick_us, name, settings)
-            return EcuApp(EcuCore(default_calibration(), tick_us, name, settings))
-        except EcuError as err:
-            raise BenchError(str(err)) from err
-    raise BenchError(f"Expected a controller among {', '.join(controller_names())}, but got "
-                     f"{name!r}.")
+                raise BenchError("Expected --core python with --vehicle four-wheel in this "
+                                 "build.")
+            return FourWheelEcuApp(FourWheelCore(
+                calibration=default_calibration(), tick_us=tick_us, controller=name,
+                settings=settings, slip_target=mode, rear_axle=rear_axle))
+        if rear_axle is not None:
+            raise BenchError("Expected --rear-axle only with --vehicle four-wheel.")
+        if core == "c":
+            if mode != FIXED:
+                raise BenchError("Expected --slip-target fixed with --core c in this build.")
+            return CEcuApp(None, tick_us, name, settings)
+        return EcuApp(EcuCore(default_calibration(), tick_us, name, settings, slip_target=mode))
+    except EcuError as err:
+        raise BenchError(str(err)) from err
 
 
 def ecu_spec(name: str, core: str = DEFAULT_CORE,
-             settings: Mapping[str, int] | None = None) -> EcuSpec | None:
-    """How to run ``name`` on ``core`` (with ``settings``); None for ``none`` (open loop)."""
+             settings: Mapping[str, int] | None = None, *, vehicle: str = QUARTER_CAR,
+             slip_target: str | None = None, rear_axle: str | None = None) -> EcuSpec | None:
+    """How to run ``name`` on ``core`` (with ``settings``); None for ``none`` (open loop).
+
+    ``vehicle``, ``slip_target`` and ``rear_axle`` as :func:`make_ecu_app`; the ``abs-ecu``
+    command carries them as its options.
+    """
     if name == NONE:
         return None
     if name not in controller_names():
@@ -86,6 +127,12 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
     if core not in CORES:
         raise BenchError(f"Expected a core among {', '.join(CORES)}, but got {core!r}.")
     command = ["abs-ecu", "--controller", name, "--core", core]
+    if vehicle != QUARTER_CAR:
+        command += ["--vehicle", vehicle]
+    if slip_target is not None:
+        command += ["--slip-target", slip_target]
+    if rear_axle is not None:
+        command += ["--rear-axle", rear_axle]
     if settings:
         try:
             command += _SETTINGS_OPTIONS.arguments(name, settings)
@@ -93,6 +140,7 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
             raise BenchError(str(err)) from err
 
     def make_app(tick_s: float) -> EcuLike:
-        return make_ecu_app(name, tick_s, core, settings)
+        return make_ecu_app(name, tick_s, core, settings, vehicle=vehicle,
+                            slip_target=slip_target, rear_axle=rear_axle)
 
     return EcuSpec(name=name, node_command=command, make_app=make_app)

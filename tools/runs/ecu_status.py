@@ -32,19 +32,28 @@ class EcuStatusWatch:
     tick_s : float > 0 [s]
         The control tick, to date a status frame by the WheelSpeed frames before it.
     codec : Codec, optional
+    four_wheel : bool
+        Follow the four-wheel car's frames (AbsStatus4W, WheelSpeeds4W, PlantTruthMotion).
     """
 
-    def __init__(self, tick_s: float, codec: Codec | None = None) -> None:
+    def __init__(self, tick_s: float, codec: Codec | None = None, *,
+                 four_wheel: bool = False) -> None:
         c = codec or default_codec()
+        status, state, fault, ws, truth, run_state = (
+            ("AbsStatus4W", "AbsState4W", "FaultCode4W", "WheelSpeeds4W", "PlantTruthMotion",
+             "RunState4W") if four_wheel else
+            ("AbsStatus", "AbsState", "FaultCode", "WheelSpeed", "PlantTruthKinematics",
+             "RunState"))
         self._tick_s = tick_s
-        self._status = c.message("AbsStatus", scaling=False)
-        self._kinematics = c.message("PlantTruthKinematics", scaling=False)
-        self._ws_id = c.frame_id("WheelSpeed")
+        self._names = (run_state, state, fault)
+        self._status = c.message(status, scaling=False)
+        self._kinematics = c.message(truth, scaling=False)
+        self._ws_id = c.frame_id(ws)
         self._status_id = self._status.frame_id
         self._kinematics_id = self._kinematics.frame_id
-        self._running = c.value_of("PlantTruthKinematics", "RunState", "RUNNING")
-        self._states = c.value_table("AbsStatus", "AbsState")
-        self._faults = c.value_table("AbsStatus", "FaultCode")
+        self._running = c.value_of(truth, run_state, "RUNNING")
+        self._states = c.value_table(status, state)
+        self._faults = c.value_table(status, fault)
         self._fault_state = next(k for k, v in self._states.items() if v == "FAULT")
         self._ticks_seen = 0
         self._ended = False
@@ -62,14 +71,14 @@ class EcuStatusWatch:
             self._ticks_seen += 1
         elif frame_id == self._kinematics_id:
             _status, _counter, values = self._kinematics.decode(data)
-            if values is not None and values.RunState != self._running:
+            if values is not None and getattr(values, self._names[0]) != self._running:
                 self._ended = True
         elif frame_id == self._status_id:
             status, _counter, values = self._status.decode(data)
             if values is None or status is not RxStatus.OK:
                 return
             self.status_frames += 1
-            state, fault = values.AbsState, values.FaultCode
+            state, fault = getattr(values, self._names[1]), getattr(values, self._names[2])
             entering = state == self._fault_state and (
                 self._last is None or self._last[0] != self._fault_state
                 or self._last[1] != fault)

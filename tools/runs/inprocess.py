@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,7 +51,7 @@ class RunResult:
 
 def run_inprocess(
     scenario: Scenario | FourWheelScenario,
-    ecu: EcuLike | None,
+    ecu: EcuLike | Callable[[Any], EcuLike] | None,
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
@@ -63,8 +63,10 @@ def run_inprocess(
     ----------
     scenario : Scenario or FourWheelScenario
         The quarter car's, or the four-wheel car's (then its plant application and frames).
-    ecu : EcuLike or None
-        The ECU application; None for an open-loop run.
+    ecu : EcuLike, callable or None
+        The ECU application; or a factory that builds it from the plant application (a bench
+        harness that is handed the plant's truth, :mod:`abs_bench.runs.oracles`); None for an
+        open-loop run.
     open_loop_torque_nm : float [N·m] or callable t_s -> float, optional
         The command when ``ecu`` is None.
     listener : FrameListener, optional
@@ -77,7 +79,9 @@ def run_inprocess(
     app: PlantApp | FourWheelPlantApp = (
         FourWheelPlantApp(scenario) if isinstance(scenario, FourWheelScenario)
         else PlantApp(scenario))
-    transport = DirectTransport(ecu, listener, lambda: app.plant.t_s)
+    # A factory is called with the plant application; an application is used as it is.
+    node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
+    transport = DirectTransport(node, listener, lambda: app.plant.t_s)
     pacing: Pacing
     if open_loop_torque_nm is not None:
         law = torque_law(open_loop_torque_nm)

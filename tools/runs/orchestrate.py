@@ -44,9 +44,14 @@ from abs_bench.runs.inprocess import EcuLike, run_inprocess
 from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
+from abs_plant.four_wheel_scenario import FourWheelScenario
+from abs_plant.four_wheel_trace import read_four_wheel_trace_csv
 from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import read_trace_csv
+
+#: Either car's scenario.
+AnyScenario = Scenario | FourWheelScenario
 
 #: Called with the number of control ticks done so far (drives a progress bar).
 Progress = Callable[[int], None]
@@ -126,7 +131,7 @@ def console_script(name: str) -> str:
 
 
 def run_inprocess_logged(
-    scenario: Scenario,
+    scenario: AnyScenario,
     ecu: EcuSpec | None,
     log_path: Path,
     *,
@@ -137,7 +142,7 @@ def run_inprocess_logged(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
     ecu : EcuSpec or None
         None for an open-loop run with ``open_loop_torque_nm``.
     log_path : Path
@@ -148,7 +153,8 @@ def run_inprocess_logged(
     """
     start = time.perf_counter()
     app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
-    watch = EcuStatusWatch(scenario.control_tick_s)
+    watch = EcuStatusWatch(scenario.control_tick_s,
+                           four_wheel=isinstance(scenario, FourWheelScenario))
 
     def listen(t_s: float, frame: Frame, _sender: str) -> None:
         writer.write_frame(frame, t_s)
@@ -165,7 +171,7 @@ def run_inprocess_logged(
                       ecu_status=watch.summary() if ecu is not None else {})
 
 
-def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
+def _plant_timeout_s(scenario: AnyScenario, mode: str) -> float:
     """Wall-clock deadline for the plant process: generous, yet a hang is caught."""
     ticks = scenario.end_tick
     if mode == "realtime":
@@ -175,7 +181,7 @@ def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
 
 
 def run_over_bus(
-    scenario: Scenario,
+    scenario: AnyScenario,
     ecu: EcuSpec | None,
     bus: BusSpec,
     out_dir: Path,
@@ -192,7 +198,9 @@ def run_over_bus(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
+        The quarter car's, or the four-wheel car's (``abs-plant --vehicle four-wheel``; lockstep
+        or open loop only).
     ecu : EcuSpec or None
         None: open loop (``abs-plant --mode open-loop --torque-nm``), no ECU process.
     bus : BusSpec
@@ -228,6 +236,10 @@ def run_over_bus(
         raise BenchError("Expected either a controller or an open-loop torque, not both.")
     if logger not in ("batched", "python-can", "none"):
         raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
+    four_wheel = isinstance(scenario, FourWheelScenario)
+    if four_wheel and mode != "lockstep":
+        raise BenchError("Expected --mode lockstep with --vehicle four-wheel (real time is the "
+                         "quarter car's only).")
     out_dir.mkdir(parents=True, exist_ok=True)
     tick_ms = f"{scenario.control_tick_s * 1000.0!r}"
     ecu_argv: list[str] = []
@@ -238,7 +250,7 @@ def run_over_bus(
         ecu_argv = [program, *rest, "--tick-ms", tick_ms, *bus.node_arguments()]
     check_bus_is_ours(bus.interface, bus.channel)
     trial: RealtimeTrial | None = None
-    if ecu is not None and mode == "realtime":
+    if ecu is not None and mode == "realtime" and isinstance(scenario, Scenario):
         trial = realtime_trial(bus.interface, bus.channel, [*ecu_argv, *(ecu_extra or [])],
                                scenario, out_dir)
         if not trial.holds and not force:
@@ -253,6 +265,8 @@ def run_over_bus(
         console_script("abs-plant"), "--scenario", str(scenario_path),
         "--trace", str(trace_path), "--summary", str(summary_path), *bus.node_arguments(),
     ]
+    if four_wheel:
+        plant_argv += ["--vehicle", "four-wheel"]
     if ecu is None:
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
@@ -270,7 +284,8 @@ def run_over_bus(
             log_bus = stack.enter_context(open_bus(bus.interface, bus.channel))
             log = stack.enter_context(BusLogger(
                 log_bus, log_path, channel=bus.channel,
-                wheel_speed_id=default_codec().frame_id("WheelSpeed"),
+                wheel_speed_id=default_codec().frame_id(
+                    "WheelSpeeds4W" if four_wheel else "WheelSpeed"),
                 batched=logger == "batched"))
         with Supervisor(out_dir) as supervisor:
             watch: list[str] = []
@@ -317,7 +332,8 @@ def run_over_bus(
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     ecu_status: dict[str, Any] = {}
     if ecu is not None and logger != "none":
-        watcher = EcuStatusWatch(scenario.control_tick_s)
+        watcher = EcuStatusWatch(scenario.control_tick_s, four_wheel=four_wheel)
         ecu_status = watcher.feed_all(frame for _t, frame in read_log(log_path)).summary()
-    return RunOutcome(read_trace_csv(trace_path), summary, log_path, frames, wall_s,
+    trace = read_four_wheel_trace_csv(trace_path) if four_wheel else read_trace_csv(trace_path)
+    return RunOutcome(trace, summary, log_path, frames, wall_s,
                       ecu_status=ecu_status, warnings=warnings, realtime_trial=trial)

@@ -1,0 +1,234 @@
+"""Regulation-style braking tests on the four-wheel car, modelled on UN R13-H Annex 6.
+
+Each test is a :class:`FourWheelScenario` and a verdict over the run's figures
+(:mod:`abs_bench.reports.four_wheel`). Where the figures come from:
+
+* **from R13-H Annex 6** (as this bench reads the regulation; no copy of its text ships with the
+  project): the adhesion utilisation ε = z_AL/k_M ≥ 0.75 with z_AL = 0.566/t_m timed from 40 to
+  20 km/h in a stop from 50 km/h (§5.2, Appendix 2); the full sudden application at 40 km/h and
+  at 0.8·v_max ≤ 120 km/h on a high- and a low-adhesion surface with no directly controlled
+  wheel locking (§5.3.1), wheel locking allowed below 15 km/h; the passage from a high to a low
+  adhesion surface without locking, at a high and a low speed (§5.3.2); from low to high, the
+  deceleration rising to the high value "within a reasonable time" (§5.3.3); on split adhesion
+  (k_H ≥ 0.5, k_H/k_L ≥ 2) from 50 km/h no locking (§5.3.4) and a braking rate
+  z ≥ 0.75·(4·k_L + k_H)/5 and z ≥ k_L (§5.3.5), with a steering correction of at most 120°
+  within the first 2 s and 240° in all;
+* **the bench's own** (the regulation states none, or the bench cannot measure it as a test
+  track does): a lock is a wheel held at ω = 0 above 15 km/h and one shorter than 0.1 s is
+  "brief" (counted and reported, not failed); the recovery on the low-to-high passage must
+  bring the car's deceleration to 0.75·k_H·g within :data:`RECOVERY_BOUND_S` of the front
+  axle's crossing; k is the surface's peak friction (the regulation measures it with the
+  anti-lock disconnected); z on split adhesion is the mean braking rate from the brake's
+  application to the stop; the road surfaces are Table I's (high: dry asphalt, k = 1.17; low:
+  snow, k = 0.19); a brake application is a step of the full pedal 1 s into the run (the
+  reference speed's estimator learns the accelerometer's bias while the car rolls); every run
+  has sensor noise and bias (:data:`SENSORS`).
+
+Every test runs with three ECUs on the same car: the **four-wheel ECU** (estimating the speed),
+the **four-wheel ECU handed the true speed** (so the difference is the cost of estimation alone)
+and **the quarter car's ECU, once per wheel, handed the true speed**
+(:mod:`abs_bench.runs.oracles`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abs_bench.reports.four_wheel import BRIEF_LOCK_S, crossing_time_s
+from abs_bench.reports.results import fmt
+from abs_plant.driver import PedalProfile
+from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
+from abs_plant.four_wheel_summary import brake_start_index
+from abs_plant.tyre import SURFACES
+
+#: ε's threshold (Annex 6 §5.2).
+ADHESION_BAR = 0.75
+#: Steering-correction bounds on split adhesion (Annex 6): first 2 s, and in all [°].
+STEER_BOUND_2S_DEG = 120.0
+STEER_BOUND_DEG = 240.0
+#: The bench's bound on the low-to-high recovery [s] (the regulation: "a reasonable time").
+RECOVERY_BOUND_S = 0.5
+#: The full pedal applied as a step at this time [s]: the car rolls at the test speed before
+#: it, as it approaches the test section (the ECU's estimator learns the accelerometer's bias).
+BRAKE_AT_S = 1.0
+#: The sensors of every test run (a bench choice: a MEMS inertial cluster after its factory
+#: calibration, and wheel-speed sensors of a few LSB of noise): noise σ and bias.
+SENSORS = {"wheel_speed_noise_rad_s": 0.02, "accel_noise_m_s2": 0.05, "accel_bias_m_s2": 0.1,
+           "yaw_rate_noise_rad_s": 0.002, "yaw_rate_bias_rad_s": 0.005}
+HIGH, LOW = "dry_asphalt", "snow"
+#: The three ECUs, by report column.
+ECU_FOUR_WHEEL = "four-wheel ECU"
+ECU_FOUR_WHEEL_TRUE = "four-wheel ECU, true speed"
+ECU_QUARTER_TRUE = "quarter-car ECU ×4, true speed"
+ECUS = (ECU_FOUR_WHEEL, ECU_FOUR_WHEEL_TRUE, ECU_QUARTER_TRUE)
+
+
+def kmh(speed_km_h: float) -> float:
+    return speed_km_h / 3.6
+
+
+def scenario(road: str, speed_km_h: float, end_time_s: float) -> FourWheelScenario:
+    """A test run: the road, the initial speed, the full pedal stepped in at 0.3 s."""
+    left, right = parse_sides(road)
+    return FourWheelScenario(
+        initial_speed_m_s=kmh(speed_km_h), road_left=left, road_right=right,
+        pedal=PedalProfile.parse(f"0@0,0@{BRAKE_AT_S!r},4000@{BRAKE_AT_S!r}"),
+        end_time_s=end_time_s + BRAKE_AT_S, **SENSORS)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A test's outcome for one ECU: passed, and the figures behind it (one line)."""
+
+    passed: bool
+    figures: str
+
+
+@dataclass(frozen=True)
+class R13Test:
+    """One test: its key, what it is, where its bar comes from, its run and its judge."""
+
+    key: str
+    title: str
+    clause: str
+    scenario: FourWheelScenario
+    judge: Callable[[Mapping[str, Any], NDArray[np.void], FourWheelScenario], Verdict]
+    notes: tuple[str, ...] = field(default=())
+
+
+def _locks(summary: Mapping[str, Any]) -> tuple[bool, str]:
+    """No lock of 0.1 s or more above 15 km/h; the figures of the locks."""
+    longest = float(summary.get("longest_lock_s") or 0.0)
+    count = sum((summary.get("lock_episodes") or {}).values())
+    brief = sum((summary.get("brief_lock_episodes") or {}).values())
+    text = f"locks >15 km/h {count} ({brief} brief), longest {longest:.3f} s"
+    return longest < BRIEF_LOCK_S, text
+
+
+def judge_locks(summary: Mapping[str, Any], _trace: NDArray[np.void],
+                _scenario: FourWheelScenario) -> Verdict:
+    ok, text = _locks(summary)
+    return Verdict(ok, text)
+
+
+def judge_adhesion(summary: Mapping[str, Any], _trace: NDArray[np.void],
+                   _scenario: FourWheelScenario) -> Verdict:
+    epsilon = summary.get("adhesion_utilisation_r13")
+    _ok, locks = _locks(summary)
+    passed = epsilon is not None and epsilon >= ADHESION_BAR
+    return Verdict(passed, f"ε = {fmt(epsilon, 3)} (z_AL {fmt(summary.get('z_al'), 3)}, "
+                           f"k_M {fmt(summary.get('k_m'), 3)}); {locks}")
+
+
+def recovery_time_s(trace: NDArray[np.void], scenario: FourWheelScenario) -> float | None:
+    """Low → high: from the front axle's crossing of the jump to a deceleration of
+    0.75·k_H·g; None if it never gets there."""
+    start_m = scenario.road_left.segments[1][0]
+    k_high = scenario.road_left.segments[1][1].peak_friction
+    front_m = trace["distance_m"] + scenario.params.cog_to_front_axle_m
+    crossing = crossing_time_s(trace["t_s"], -front_m, -start_m)
+    if crossing is None:
+        return None
+    after = trace[trace["t_s"] >= crossing]
+    level = -ADHESION_BAR * k_high * scenario.params.gravity_m_s2
+    reached = np.flatnonzero(after["accel_x_m_s2"] <= level)
+    return float(after["t_s"][reached[0]] - crossing) if reached.size else None
+
+
+def judge_low_high(summary: Mapping[str, Any], trace: NDArray[np.void],
+                   scenario: FourWheelScenario) -> Verdict:
+    ok, locks = _locks(summary)
+    recovery = recovery_time_s(trace, scenario)
+    passed = ok and recovery is not None and recovery <= RECOVERY_BOUND_S
+    return Verdict(passed, f"deceleration at 0.75·k_H·g {fmt(recovery, 3)} s after the front "
+                           f"axle's crossing (≤ {RECOVERY_BOUND_S:g} s); {locks}")
+
+
+def split_bar(k_low: float, k_high: float) -> float:
+    """max(0.75·(4·k_L + k_H)/5, k_L): the braking rate split adhesion asks for."""
+    return max(0.75 * (4.0 * k_low + k_high) / 5.0, k_low)
+
+
+def judge_split(summary: Mapping[str, Any], _trace: NDArray[np.void],
+                scenario: FourWheelScenario) -> Verdict:
+    ok, locks = _locks(summary)
+    k = sorted(s.peak_friction for road in (scenario.road_left, scenario.road_right)
+               for _, s in road.segments)
+    bar = split_bar(k[0], k[-1])
+    z = summary.get("mean_braking_rate")
+    steer2 = float(summary.get("steering_correction_2s_deg") or 0.0)
+    steer = float(summary.get("steering_correction_deg") or 0.0)
+    passed = (ok and z is not None and z >= bar and steer2 <= STEER_BOUND_2S_DEG
+              and steer <= STEER_BOUND_DEG)
+    return Verdict(passed, f"z = {fmt(z, 3)} (≥ {bar:.3f}); steering {steer2:.0f}° in 2 s "
+                           f"(≤ {STEER_BOUND_2S_DEG:.0f}), {steer:.0f}° in all "
+                           f"(≤ {STEER_BOUND_DEG:.0f}); lateral offset "
+                           f"{fmt(summary.get('max_lateral_offset_m'), 2)} m; {locks}")
+
+
+def jump_at(speed_km_h: float, after_brake_m: float) -> float:
+    """Where a μ-jump starts [m]: ``after_brake_m`` past where the brake is applied."""
+    return round(kmh(speed_km_h) * BRAKE_AT_S + after_brake_m, 1)
+
+
+def tests() -> tuple[R13Test, ...]:
+    """The suite, in report order."""
+    out: list[R13Test] = []
+    for name in ("dry_asphalt", "wet_asphalt", "cobblestone", "snow"):
+        out.append(R13Test(
+            f"adhesion-{name}", f"Adhesion utilisation, {name.replace('_', ' ')}",
+            "§5.2, App. 2: ε = z_AL/k_M ≥ 0.75, z_AL = 0.566/t_m (40 → 20 km/h) from 50 km/h",
+            scenario(name, 50.0, 12.0), judge_adhesion))
+    for name, label in ((HIGH, "high"), (LOW, "low")):
+        for speed in (40.0, 120.0):
+            out.append(R13Test(
+                f"sudden-{label}-{speed:.0f}",
+                f"Full sudden application at {speed:.0f} km/h, {label} adhesion ({name})",
+                "§5.3.1: no directly controlled wheel locks (allowed below 15 km/h)",
+                scenario(name, speed, 25.0), judge_locks))
+    out.append(R13Test(
+        "jump-high-low-fast", "μ-jump high → low at high speed (dry → snow 17 m after the "
+        "brake's application, from 100 km/h)", "§5.3.2: no directly controlled wheel locks",
+        scenario(f"{HIGH},{LOW}@{jump_at(100.0, 17.0)!r}", 100.0, 25.0), judge_locks))
+    out.append(R13Test(
+        "jump-high-low-slow", "μ-jump high → low at low speed (dry → snow 4 m after the "
+        "brake's application, from 50 km/h)", "§5.3.2: no directly controlled wheel locks",
+        scenario(f"{HIGH},{LOW}@{jump_at(50.0, 4.0)!r}", 50.0, 15.0), judge_locks))
+    out.append(R13Test(
+        "jump-low-high", "μ-jump low → high (snow → dry 23 m after the brake's application, "
+        "from 60 km/h)",
+        f"§5.3.3: deceleration rises to the high value in a reasonable time (bench: "
+        f"0.75·k_H·g within {RECOVERY_BOUND_S:g} s); no lock",
+        scenario(f"{LOW},{HIGH}@{jump_at(60.0, 23.0)!r}", 60.0, 15.0), judge_low_high))
+    out.append(R13Test(
+        "split-50", "μ-split at 50 km/h (left dry, right snow)",
+        "§5.3.4–5.3.5: no lock; z ≥ 0.75·(4k_L + k_H)/5 and z ≥ k_L; steering ≤ 120° in 2 s, "
+        "≤ 240° in all",
+        scenario(f"{HIGH}/{LOW}", 50.0, 12.0), judge_split))
+    return tuple(out)
+
+
+#: Stopping distances against the μ_peak bound: the paper's 30 m/s on each surface.
+DISTANCE_SPEED_M_S = 30.0
+
+
+def distance_scenarios() -> dict[str, FourWheelScenario]:
+    """The four surfaces from 30 m/s (snow to the stop: 25 s)."""
+    return {name: FourWheelScenario(
+        initial_speed_m_s=DISTANCE_SPEED_M_S, road_left=parse_sides(name)[0],
+        road_right=parse_sides(name)[1],
+        pedal=PedalProfile.parse(f"0@0,0@{BRAKE_AT_S!r},4000@{BRAKE_AT_S!r}"), end_time_s=25.0,
+        **SENSORS) for name in SURFACES}
+
+
+def brake_time_index(trace: NDArray[np.void]) -> int:
+    return brake_start_index(trace)
+
+
+def markdown_row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(cells) + " |"

@@ -1,0 +1,130 @@
+"""ECUs on the four-wheel car that are handed the true vehicle speed: the yardsticks of estimation.
+
+A production ECU never sees the vehicle speed; ``abs-bench r13`` shows what estimating it costs
+by running each test also with ECUs that are given it. These are bench harnesses, in-process
+only (they read the plant's truth every tick, which no bus carries to an ECU); they speak the
+four-wheel frames on the plant's side, so the plant cannot tell them from the real ECU:
+
+* :class:`QuarterCarEcus` — the paper's quarter-car firmware, unchanged, four times: one
+  :class:`~abs_ecu.app.EcuApp` per wheel, each fed its wheel's speed and the true vehicle speed
+  as the quarter car's WheelSpeed frame and its axle's demand as DriverBrakeDemand, its
+  BrakeTorqueCmd going to its wheel. No select-low, no yaw-moment delay, no first cycle: what
+  the quarter car's ECU is.
+* :func:`four_wheel_ecu_with_true_speed` — the four-wheel ECU with its reference-speed estimator
+  replaced by the truth (:class:`TrueReference`): everything else the same, so the difference
+  to the real four-wheel ECU is the estimation alone.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from abs_dbc import Codec, Frame, RxStatus, default_codec, e2e
+from abs_ecu.app import EcuApp
+from abs_ecu.calibration import default_calibration
+from abs_ecu.core import EcuCore
+from abs_ecu.four_wheel_app import FourWheelEcuApp
+from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
+from abs_ecu.four_wheel_codes import RefSpeedState
+from abs_ecu.four_wheel_core import FourWheelCore
+from abs_ecu.reference_speed import REF_FRAC_BITS, ReferenceSpeedEstimator
+from abs_plant.four_wheel_app import FourWheelPlantApp
+
+
+class QuarterCarEcus:
+    """Four quarter-car ECUs handed the true speed (module docstring).
+
+    Parameters
+    ----------
+    plant : FourWheelPlantApp
+        Read for the true vehicle speed at each tick.
+    tick_us : int > 0 [µs]
+    controller : str
+    slip_target : {"fixed", "adaptive"}
+    codec : Codec, optional
+    """
+
+    def __init__(self, plant: FourWheelPlantApp, tick_us: int, controller: str = "flc-vzlc",
+                 slip_target: str = "fixed", codec: Codec | None = None) -> None:
+        c = codec or default_codec()
+        self.plant = plant
+        fw = default_four_wheel_calibration()
+        # The quarter car's packaged calibration, for this car's wheel radius and drag (its
+        # slip is r·ω against v, and its friction estimate removes the drag).
+        cal = default_calibration().replace(wheel_radius_mm=fw.wheel_radius_mm,
+                                            drag_q32=fw.drag_q32,
+                                            source="quarter-car calibration (four-wheel car)")
+        self.apps = [EcuApp(EcuCore(cal, tick_us, controller, slip_target=slip_target), c)
+                     for _ in range(4)]
+        self._ws_rx = c.message("WheelSpeeds4W")
+        self._pedal_rx = c.message("DriverBrakeDemand4W")
+        self._ws_tx = c.message("WheelSpeed")
+        self._pedal_tx = c.message("DriverBrakeDemand")
+        self._cmd_rx = c.message("BrakeTorqueCmd")
+        self._cmd_tx = c.message("BrakeTorqueCmd4W")
+        self._pedal_counter = 0
+        self._v_max = self._ws_tx.spec.signals["VehicleSpeed"].maximum
+
+    def on_frame(self, frame: Frame) -> list[Frame]:
+        frame_id, data = frame
+        if frame_id == self._pedal_rx.frame_id:
+            status, _counter, values = self._pedal_rx.decode(data)
+            if status is RxStatus.OK and values is not None:
+                for i, app in enumerate(self.apps):
+                    demand = values.FrontTorqueDemand if i < 2 else values.RearTorqueDemand
+                    app.on_frame(self._pedal_tx.frame(
+                        DriverBrakeDemand_Counter=self._pedal_counter,
+                        PedalApplied=values.PedalApplied4W, PedalTorqueDemand=demand))
+                self._pedal_counter = e2e.next_counter(self._pedal_counter)
+            return []
+        if frame_id != self._ws_rx.frame_id:
+            return []
+        status, counter, values = self._ws_rx.decode(data)
+        if status is not RxStatus.OK or values is None or counter is None:
+            return []
+        speed = min(self.plant.plant.state.speed_m_s, self._v_max)
+        torques: list[float] = []
+        mask = 0
+        omegas = (values.WheelSpeedFL, values.WheelSpeedFR, values.WheelSpeedRL,
+                  values.WheelSpeedRR)
+        for i, (app, omega) in enumerate(zip(self.apps, omegas, strict=True)):
+            replies = app.on_frame(self._ws_tx.frame(
+                WheelSpeed_Counter=counter, WheelAngularSpeed=omega, VehicleSpeed=speed))
+            _s, _c, cmd = self._cmd_rx.decode(replies[0].data)
+            torques.append(float(int(cmd.TorqueRequest)))  # whole N·m, never above the demand
+            mask |= int(cmd.AbsActive) << i
+        return [self._cmd_tx.frame(BrakeTorqueCmd4W_Counter=counter, AbsActiveMask=mask,
+                                   TorqueFL=torques[0], TorqueFR=torques[1],
+                                   TorqueRL=torques[2], TorqueRR=torques[3])]
+
+
+class TrueReference(ReferenceSpeedEstimator):
+    """The reference-speed estimator's interface over the plant's true speed and deceleration.
+
+    Parameters
+    ----------
+    plant : FourWheelPlantApp
+    tick_us : int > 0 [µs]
+    """
+
+    def __init__(self, plant: FourWheelPlantApp, tick_us: int) -> None:
+        super().__init__(default_four_wheel_calibration(), tick_us)
+        self.plant = plant
+
+    def step(self, wheels_raw: tuple[int, int, int, int] | None, accel_mm_s2: int,
+             yaw_raw: int, braking: bool) -> int:
+        truth = self.plant.plant.state
+        s = self.state
+        s.v_q8 = round(truth.speed_m_s * 1000.0 * (1 << REF_FRAC_BITS))
+        s.accel_eff_mm_s2 = round(truth.accel_x_m_s2 * 1000.0)
+        s.age_ticks = 0
+        s.state = RefSpeedState.FUSED if braking else RefSpeedState.WHEELS
+        return self.v_mm_s
+
+
+def four_wheel_ecu_with_true_speed(plant: FourWheelPlantApp, tick_us: int,
+                                   **core_options: Any) -> FourWheelEcuApp:
+    """The four-wheel ECU with the truth for its reference speed (module docstring)."""
+    core = FourWheelCore(tick_us=tick_us, **core_options)
+    core.reference = TrueReference(plant, tick_us)
+    return FourWheelEcuApp(core)
