@@ -58,8 +58,9 @@ RECOVERY_BOUND_S = 0.5
 BRAKE_AT_S = 1.0
 #: The sensors of every test run (a bench choice: a MEMS inertial cluster after its factory
 #: calibration, and wheel-speed sensors of a few LSB of noise): noise σ and bias.
-SENSORS = {"wheel_speed_noise_rad_s": 0.02, "accel_noise_m_s2": 0.05, "accel_bias_m_s2": 0.1,
-           "yaw_rate_noise_rad_s": 0.002, "yaw_rate_bias_rad_s": 0.005}
+SENSORS: dict[str, Any] = {"wheel_speed_noise_rad_s": 0.02, "accel_noise_m_s2": 0.05,
+                           "accel_bias_m_s2": 0.1, "yaw_rate_noise_rad_s": 0.002,
+                           "yaw_rate_bias_rad_s": 0.005}
 HIGH, LOW = "dry_asphalt", "snow"
 #: The three ECUs, by report column.
 ECU_FOUR_WHEEL = "four-wheel ECU"
