@@ -44,6 +44,7 @@ import sysconfig
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from abs_dbc import default_codec
 from abs_dbc.codec import DBC_PATH
@@ -69,6 +70,13 @@ FIRMWARE_SOURCES = (
     "abs_supervision.c",
     "abs_calibration_gen.c",
     "abs_fuzzy_table_gen.c",
+    # the four-wheel firmware
+    "abs_slip_target.c",
+    "abs_reference_speed.c",
+    "abs_wheel_friction.c",
+    "abs_fw_supervision.c",
+    "abs_fw_core.c",
+    "abs_fw_app.c",
 )
 #: Host-only helpers for the unit tests (not in the image).
 TEST_SOURCES = ("abs_testing.c",)
@@ -88,6 +96,13 @@ CDEF_HEADERS = (
     "abs_core.h",
     "abs_e2e.h",
     "abs_app.h",
+    "abs_fw_calibration.h",
+    "abs_slip_target.h",
+    "abs_reference_speed.h",
+    "abs_wheel_friction.h",
+    "abs_fw_supervision.h",
+    "abs_fw_core.h",
+    "abs_fw_app.h",
     "abs_testing.h",
 )
 #: Warnings every build uses; the test builds add -Werror.
@@ -169,10 +184,61 @@ def contract_header() -> str:
         f"#define ABS_DBC_FRICTION_ESTIMATE_PER_UNIT {round(1.0 / friction.scale)}",
         f"#define ABS_DBC_ABS_STATUS_CYCLE_US {cycle_ms * 1000}",
         "",
+        *four_wheel_contract_lines(codec),
         "#endif",
         "",
     ]
     return "\n".join(lines)
+
+
+def four_wheel_contract_lines(codec: Any) -> list[str]:
+    """The four-wheel firmware's part of ``abs_dbc_contract_gen.h``: data IDs, scales, maxima.
+
+    Every figure is the DBC's, turned into the integer the C divides or multiplies by (the
+    Python app, :class:`abs_ecu.four_wheel_app.FourWheelEcuApp`, derives the same at start-up).
+    """
+    def ids(message: str) -> str:
+        data_ids = codec.spec(message).e2e_data_ids
+        if data_ids is None:
+            raise CBuildError(f"Expected {message} to be E2E protected in the DBC.")
+        return ", ".join(f"0x{i:02X}u" for i in data_ids)
+
+    torque = codec.spec("BrakeTorqueCmd4W").signals["TorqueFL"]
+    status = codec.spec("AbsStatus4W")
+    sig = status.signals
+    wheel = codec.spec("AbsWheelStatus4W").signals
+    friction = codec.spec("AbsEstimates4W").signals["FrictionFL"]
+    lines = ["/* The four-wheel car's messages. */"]
+    for message in ("WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W", "BrakeTorqueCmd4W"):
+        lines.append(f"static const uint8_t abs_dbc_{_snake(message)}_data_ids[16] = "
+                     f"{{{ids(message)}}};")
+    lines += [
+        f"#define ABS_DBC_FW_TORQUE_RAW_MAX {torque.raw_maximum}",
+        f"#define ABS_DBC_FW_TORQUE_DNM_PER_RAW {round(torque.scale * 10)}",
+        f"#define ABS_DBC_FW_STATUS_CYCLE_US {(status.cycle_time_ms or 10) * 1000}",
+        f"#define ABS_DBC_FW_SPEED_MM_PER_RAW {round(sig['RefSpeed'].scale * 1000)}",
+        f"#define ABS_DBC_FW_SPEED_RAW_MAX {sig['RefSpeed'].raw_maximum}",
+        f"#define ABS_DBC_FW_AGE_US_PER_RAW {round(sig['RefSpeedAge'].scale * 1_000_000)}",
+        f"#define ABS_DBC_FW_AGE_RAW_MAX {sig['RefSpeedAge'].raw_maximum}",
+        f"#define ABS_DBC_FW_DECEL_MM_PER_RAW {round(sig['RefDecel'].scale * 1000)}",
+        f"#define ABS_DBC_FW_DECEL_RAW_MAX {sig['RefDecel'].raw_maximum}",
+        f"#define ABS_DBC_FW_SLIP_PER_UNIT {round(1.0 / wheel['SlipFL'].scale)}",
+        f"#define ABS_DBC_FW_SLIP_RAW_MAX {wheel['SlipFL'].raw_maximum}",
+        f"#define ABS_DBC_FW_TARGET_PER_UNIT {round(1.0 / wheel['SlipTargetFL'].scale)}",
+        f"#define ABS_DBC_FW_TARGET_RAW_MAX {wheel['SlipTargetFL'].raw_maximum}",
+        f"#define ABS_DBC_FW_FRICTION_PER_UNIT {round(1.0 / friction.scale)}",
+        f"#define ABS_DBC_FW_FRICTION_RAW_MAX {friction.raw_maximum}",
+        "",
+    ]
+    return lines
+
+
+def _snake(message: str) -> str:
+    """cantools' C name of a message: ``WheelSpeeds4W`` → ``wheel_speeds4_w``."""
+    from cantools.database.can.c_source import camel_to_snake_case
+
+    name: str = camel_to_snake_case(message)
+    return name
 
 
 def generate_dbc_sources(out_dir: Path) -> None:

@@ -251,9 +251,9 @@ class FourWheelCore:
         self.reentry_hold_ticks = min(255, fw.ticks(fw.reentry_hold_ms * 1000, tick_us))
         self.exit_ticks = min(255, fw.ticks(fw.exit_ms * 1000, tick_us))
         self.ticks = 0
-        self._slips = (0, 0, 0, 0)
-        self._span_ago = [0, 0, 0, 0]
-        self._span_torque_sum = [0, 0, 0, 0]
+        self.slips = (0, 0, 0, 0)
+        self.span_ago = [0, 0, 0, 0]
+        self.span_torque_sum = [0, 0, 0, 0]
         self._outputs = self._make_outputs((0, 0, 0, 0), 0, (0, 0, 0, 0), 0)
 
     # -- inputs between ticks --------------------------------------------------------------
@@ -291,13 +291,13 @@ class FourWheelCore:
             slip_q15(omega_mrad_s(omega[i]), max(0, v - share if i % 2 == 0 else v + share),
                      fw.wheel_radius_mm, cal.slip_min_speed_mm_s)
             for i in range(4))
-        self._slips = (slips[0], slips[1], slips[2], slips[3])
+        self.slips = (slips[0], slips[1], slips[2], slips[3])
         self._transition(v, omega)
         index = self.omega_history_index
-        self._span_ago = [self.omega_history[i][index] for i in range(4)]
+        self.span_ago = [self.omega_history[i][index] for i in range(4)]
         # The torques that acted over the span the speeds changed in: the model's at the end
         # of each of the last ENTRY_SPAN_TICKS ticks (Σ ≤ 4·65535, int32).
-        self._span_torque_sum = [sum(self.torque_history[i]) for i in range(4)]
+        self.span_torque_sum = [sum(self.torque_history[i]) for i in range(4)]
         for i in range(4):
             self.omega_history[i][index] = omega[i]
         front, rear = self._limits()
@@ -311,7 +311,7 @@ class FourWheelCore:
             self.channels[i].command_dnm = torques[i]
             self.torque_history[i][index] = self.actuators[i].step(torques[i])
         self.omega_history_index = 0 if index + 1 >= ENTRY_SPAN_TICKS else index + 1
-        self._outputs = self._make_outputs(torques, mask, self._slips, mu_split)
+        self._outputs = self._make_outputs(torques, mask, self.slips, mu_split)
         return self._outputs
 
     def _control(self, v: int, omega: tuple[int, int, int, int],
@@ -319,7 +319,7 @@ class FourWheelCore:
         """The ACTIVE tick: targets, the yaw window, each channel's phase and controller."""
         fw = self.four_wheel
         cal = self.calibration
-        slips = self._slips
+        slips = self.slips
         targets = [selector.step() for selector in self.targets]
         fed = [shift_slip_q15(slips[i], targets[i], cal.slip_target_q15) for i in range(4)]
         self.friction.step(v, (fed[0] + fed[1] + fed[2] + fed[3]) >> 2)
@@ -419,12 +419,12 @@ class FourWheelCore:
         wheel's load. Returns the channel's slip target.
         """
         fw = self.four_wheel
-        slips = self._slips
+        slips = self.slips
         wheel = wheels[0] if len(wheels) == 1 or slips[wheels[0]] >= slips[wheels[1]] else wheels[1]
         estimator = self.wheel_friction[wheel]
         span_us = ENTRY_SPAN_TICKS * self.tick_us
-        roads = [road_torque_dnm(fw, self._span_torque_sum[i] // ENTRY_SPAN_TICKS,
-                                 omega[i] - self._span_ago[i], span_us) for i in range(4)]
+        roads = [road_torque_dnm(fw, self.span_torque_sum[i] // ENTRY_SPAN_TICKS,
+                                 omega[i] - self.span_ago[i], span_us) for i in range(4)]
         # The load now follows from the deceleration the four wheels make now (the
         # accelerometer's frame lags the brake's build-up by up to a cycle).
         accel_now = braking_accel_mm_s2(fw, roads[0] + roads[1] + roads[2] + roads[3],
@@ -480,7 +480,7 @@ class FourWheelCore:
             self._transition(self.reference.v_mm_s,
                              (s.omega_raw[0], s.omega_raw[1], s.omega_raw[2], s.omega_raw[3]))
         front, rear = self._limits()
-        self._outputs = self._make_outputs((front, front, rear, rear), 0, self._slips, 0)
+        self._outputs = self._make_outputs((front, front, rear, rear), 0, self.slips, 0)
         return self._outputs
 
     # -- internals -------------------------------------------------------------------------

@@ -40,7 +40,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import can
 
@@ -49,6 +49,7 @@ from abs_dbc.bus import add_bus_arguments, open_bus_from_args
 from abs_dbc.rawcan import LINK_DOWN_ERRNOS, FrameIO
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
+from abs_ecu.c_four_wheel import CFourWheelEcuApp
 from abs_ecu.calibration import default_calibration, load_calibration
 from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.errors import EcuError, SettingsError
@@ -176,7 +177,7 @@ def _send(io: FrameIO, frames: Sequence[Frame], errors: list[int]) -> None:
 def _log_any(app: AnyEcuApp) -> None:
     if isinstance(app, FourWheelEcuApp):
         _log_status_4w(app.core.outputs)
-    else:
+    elif not isinstance(app, CFourWheelEcuApp):  # the C four-wheel core logs nothing here
         _log_status(app.core.outputs)
 
 
@@ -191,7 +192,7 @@ _HELLO_PERIOD_S = 0.1
 _WAIT_SLACK_S = 0.001
 
 
-AnyEcuApp = EcuApp | CEcuApp | FourWheelEcuApp
+AnyEcuApp = EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp
 
 
 def run(bus: can.BusABC, app: AnyEcuApp, args: argparse.Namespace, stop: _Stop) -> int:
@@ -202,7 +203,7 @@ def run(bus: can.BusABC, app: AnyEcuApp, args: argparse.Namespace, stop: _Stop) 
     without a frame. A wait never runs past the watchdog deadline by more than ``_WAIT_SLACK_S``.
     """
     watchdog_s = args.watchdog_ms / 1000.0
-    four_wheel = isinstance(app, FourWheelEcuApp)
+    four_wheel = isinstance(app, FourWheelEcuApp | CFourWheelEcuApp)
     ws_id = default_codec().frame_id("WheelSpeeds4W" if four_wheel else "WheelSpeed")
     status_id = default_codec().frame_id("AbsStatus4W" if four_wheel else "AbsStatus")
     io = FrameIO(bus, timestamps=True)
@@ -311,11 +312,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         app: AnyEcuApp
         if args.vehicle == "four-wheel":
-            if args.core == "c":
-                parser.error("expected --core python with --vehicle four-wheel in this build")
-            app = FourWheelEcuApp(FourWheelCore(
-                calibration=cal, tick_us=tick_us, controller=args.controller, settings=settings,
-                slip_target=args.slip_target or ADAPTIVE, rear_axle=args.rear_axle))
+            four_wheel_options: dict[str, Any] = {
+                "calibration": cal, "tick_us": tick_us, "controller": args.controller,
+                "settings": settings, "slip_target": args.slip_target or ADAPTIVE,
+                "rear_axle": args.rear_axle}
+            app = (CFourWheelEcuApp(**four_wheel_options) if args.core == "c"
+                   else FourWheelEcuApp(FourWheelCore(**four_wheel_options)))
         elif args.rear_axle is not None:
             parser.error("expected --rear-axle only with --vehicle four-wheel")
         elif args.core == "c":

@@ -19,6 +19,9 @@ void abs_mode_init(abs_mode_state_t *mode);
 int abs_mode_update(abs_mode_state_t *mode, int qualified_fault, int braking, int32_t v_mm_s,
                     int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
                     int32_t recovery_ticks);
+int abs_mode_update_with(abs_mode_state_t *mode, int qualified_fault, int latched, int braking,
+                         int32_t v_mm_s, int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
+                         int32_t recovery_ticks);
 
 /* cffi:end */
 

@@ -15,12 +15,14 @@ and the ``abs-ecu`` command line carries them as the options the variant declare
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any, Literal, overload
 
 from abs_bench.errors import BenchError
 from abs_bench.runs.inprocess import EcuLike
 from abs_bench.runs.orchestrate import EcuSpec
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
+from abs_ecu.c_four_wheel import CFourWheelEcuApp
 from abs_ecu.calibration import default_calibration
 from abs_ecu.core import EcuCore
 from abs_ecu.errors import EcuError
@@ -65,10 +67,25 @@ def default_slip_target(vehicle: str) -> str:
     return ADAPTIVE if vehicle == FOUR_WHEEL else FIXED
 
 
+@overload
+def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
+                 settings: Mapping[str, int] | None = None, *,
+                 vehicle: Literal["quarter-car"] = ..., slip_target: str | None = None,
+                 rear_axle: None = None) -> EcuApp | CEcuApp: ...
+
+
+@overload
+def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
+                 settings: Mapping[str, int] | None = None, *, vehicle: str,
+                 slip_target: str | None = None, rear_axle: str | None = None
+                 ) -> EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp: ...
+
+
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
                  settings: Mapping[str, int] | None = None, *, vehicle: str = QUARTER_CAR,
                  slip_target: str | None = None,
-                 rear_axle: str | None = None) -> EcuApp | CEcuApp | FourWheelEcuApp:
+                 rear_axle: str | None = None
+                 ) -> EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp:
     """A fresh in-process ECU application running controller ``name`` on ``core``.
 
     Parameters
@@ -94,12 +111,12 @@ def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
     mode = slip_target or default_slip_target(vehicle)
     try:
         if vehicle == FOUR_WHEEL:
+            options: dict[str, Any] = {
+                "calibration": default_calibration(), "tick_us": tick_us, "controller": name,
+                "settings": settings, "slip_target": mode, "rear_axle": rear_axle}
             if core == "c":
-                raise BenchError("Expected --core python with --vehicle four-wheel in this "
-                                 "build.")
-            return FourWheelEcuApp(FourWheelCore(
-                calibration=default_calibration(), tick_us=tick_us, controller=name,
-                settings=settings, slip_target=mode, rear_axle=rear_axle))
+                return CFourWheelEcuApp(**options)
+            return FourWheelEcuApp(FourWheelCore(**options))
         if rear_axle is not None:
             raise BenchError("Expected --rear-axle only with --vehicle four-wheel.")
         if core == "c":

@@ -1,0 +1,51 @@
+/*
+ * abs_reference_speed.h - the vehicle's reference speed from four wheel speeds and the
+ * accelerometer (mirror of ecu/reference_speed.py; its module docstring explains the filter).
+ */
+#ifndef ABS_REFERENCE_SPEED_H
+#define ABS_REFERENCE_SPEED_H
+
+#include <stdint.h>
+
+#include "abs_fw_calibration.h"
+
+/* cffi:begin */
+#define ABS_REF_FRAC_BITS 8
+#define ABS_REF_STATE_INVALID 0
+#define ABS_REF_STATE_WHEELS 1
+#define ABS_REF_STATE_FUSED 2
+#define ABS_REF_STATE_EXTRAPOLATED 3
+
+/* ReferenceSpeedState, 17 bytes. */
+typedef struct {
+    int32_t v_q8;
+    int32_t bias_q8;
+    int32_t accel_eff_mm_s2;
+    uint16_t age_ticks;
+    uint16_t free_ticks;
+    uint8_t state;
+} abs_reference_speed_state_t;
+
+/* The estimator's per-tick constants, derived once. */
+typedef struct {
+    int32_t wheel_gain_q16;
+    int32_t bias_gain_q16;
+    int32_t dt_q24;
+    int32_t age_max_ticks;
+    int32_t free_delay_ticks;
+} abs_reference_speed_config_t;
+
+int32_t abs_wheel_speed_mm_s(int32_t raw, int32_t radius_mm);
+int32_t abs_yaw_share_mm_s(int32_t yaw_raw, int32_t half_track_mm);
+void abs_reference_speed_init(abs_reference_speed_config_t *config,
+                              abs_reference_speed_state_t *state,
+                              const abs_fw_calibration_t *cal, int32_t tick_us);
+int32_t abs_reference_speed_mm_s(const abs_reference_speed_state_t *state);
+/* wheels_raw NULL: this tick's frame was rejected (the estimate only extrapolates). */
+int32_t abs_reference_speed_step(abs_reference_speed_state_t *state,
+                                 const abs_reference_speed_config_t *config,
+                                 const abs_fw_calibration_t *cal, const uint16_t *wheels_raw,
+                                 int32_t accel_mm_s2, int32_t yaw_raw, int braking);
+/* cffi:end */
+
+#endif /* ABS_REFERENCE_SPEED_H */

@@ -1,0 +1,42 @@
+/*
+ * abs_slip_target.h - the adaptive slip target: lambda_d per wheel from the road the firmware
+ * sees (mirror of ecu/slip_target.py; its module docstring explains it).
+ */
+#ifndef ABS_SLIP_TARGET_H
+#define ABS_SLIP_TARGET_H
+
+#include <stdint.h>
+
+#include "abs_fw_calibration.h"
+
+/* cffi:begin */
+/* SlipTargetState, 5 bytes. */
+typedef struct {
+    int16_t target_q15;
+    uint8_t surface_class;
+    uint8_t candidate;
+    uint8_t votes;
+} abs_slip_target_state_t;
+
+/* SlipTargetSelector's constants. */
+typedef struct {
+    const abs_fw_surface_class_t *classes;  /* ABS_FW_CLASSES of them */
+    int32_t default_q15;
+    int32_t rate_q15_per_tick;
+    int32_t votes_needed;
+    int32_t adaptive;
+} abs_slip_target_config_t;
+
+int32_t abs_shift_slip_q15(int32_t slip_q15, int32_t target_q15, int32_t calibrated_q15);
+int32_t abs_class_mu_q14(const abs_fw_surface_class_t *surface, int32_t slip_q15);
+int32_t abs_nearest_class(int32_t mu_q14, int32_t slip_q15,
+                          const abs_fw_surface_class_t classes[]);
+void abs_slip_target_reset(abs_slip_target_state_t *s, const abs_slip_target_config_t *c);
+void abs_slip_target_force_class(abs_slip_target_state_t *s, const abs_slip_target_config_t *c,
+                                 int32_t surface_class);
+void abs_slip_target_observe(abs_slip_target_state_t *s, const abs_slip_target_config_t *c,
+                             int32_t mu_q14, int32_t slip_q15);
+int32_t abs_slip_target_step(abs_slip_target_state_t *s, const abs_slip_target_config_t *c);
+/* cffi:end */
+
+#endif /* ABS_SLIP_TARGET_H */
