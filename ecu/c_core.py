@@ -188,6 +188,24 @@ def _check_init(status: int, what: str) -> None:
                          f"(code {status}).")
 
 
+def set_slip_target(ffi: Any, lib: Any, core: Any, slip_target: str, tick_us: int) -> Any:
+    """Switch a C core to the adaptive slip target (fixed: leave it); returns the classes'
+    struct, which must live as long as the core (it is kept by pointer)."""
+    if slip_target == "fixed":
+        return None
+    if slip_target != "adaptive":
+        raise CCoreError(f"Expected a slip target fixed or adaptive, but got {slip_target!r}.")
+    from abs_ecu.c_four_wheel import four_wheel_struct
+    from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
+
+    fw = default_four_wheel_calibration()
+    block = four_wheel_struct(ffi, fw)
+    lib.abs_core_set_adaptive(core, block.classes,
+                              max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000),
+                              fw.slip_target_votes)
+    return block
+
+
 class CEcuCore:
     """The C core with :class:`~abs_ecu.core.EcuCore`'s interface (module docstring).
 
@@ -202,6 +220,9 @@ class CEcuCore:
         The variant's settings, or overrides of the calibration's (as
         :class:`~abs_ecu.core.EcuCore` takes them); they reach the C through the calibration
         struct and, for ``flc-vzlc-fixed``'s zero, ``abs_core_init``'s argument.
+    slip_target : {"fixed", "adaptive"}
+        As :class:`~abs_ecu.core.EcuCore`'s (``abs_core_set_adaptive``, with the four-wheel
+        calibration's surface classes).
     variant : str
         The SIL build variant (:data:`abs_ecu.c_build.VARIANTS`).
     core_pointer : cdata or None
@@ -215,6 +236,7 @@ class CEcuCore:
         controller: str = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
         *,
+        slip_target: str = "fixed",
         variant: str = "release",
         core_pointer: Any = None,
         keepalive: tuple[Any, ...] = (),
@@ -234,6 +256,8 @@ class CEcuCore:
             _check_init(self.lib.abs_core_init(self._core, self._cal,
                                                self.ffi.addressof(self.lib.abs_fuzzy_table_default),
                                                tick_us, variant_id, z0), "core")
+            self._classes = set_slip_target(self.ffi, self.lib, self._core, slip_target,
+                                            tick_us)
         self._ws = self.ffi.new("abs_wheel_speed_sample_t *")
         self._pedal = self.ffi.new("abs_pedal_sample_t *")
         self._out = self.ffi.new("abs_core_outputs_t *")
@@ -288,6 +312,7 @@ class CEcuApp:
         controller: str = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
         *,
+        slip_target: str = "fixed",
         variant: str = "release",
     ) -> None:
         ffi, lib = self.ffi, self.lib = load_sil(variant)
@@ -297,9 +322,10 @@ class CEcuApp:
         _check_init(lib.abs_app_init(self._app, cal_pointer,
                                      ffi.addressof(lib.abs_fuzzy_table_default), tick_us,
                                      variant_id, z0), "app")
+        classes = set_slip_target(ffi, lib, ffi.addressof(self._app.core), slip_target, tick_us)
         self.core = CEcuCore(calibration, tick_us, controller, chosen, variant=variant,
                              core_pointer=ffi.addressof(self._app.core),
-                             keepalive=(cal_pointer, self._app))
+                             keepalive=(cal_pointer, self._app, classes))
         self._cal_pointer = cal_pointer
         self._out = ffi.new("abs_frame_t[3]")
         self._buffer = ffi.buffer

@@ -322,7 +322,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error("expected --rear-axle only with --vehicle four-wheel")
         elif args.core == "c":
             app = CEcuApp(None if args.calibration is None else cal, tick_us, args.controller,
-                          settings)
+                          settings, slip_target=args.slip_target or FIXED)
         else:
             app = EcuApp(EcuCore(cal, tick_us, args.controller, settings,
                                  slip_target=args.slip_target or FIXED))

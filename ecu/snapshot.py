@@ -95,6 +95,14 @@ def core_snapshot(core: EcuCore) -> dict[str, int]:
         **controller_snapshot(core.controller),
         **_fields("mode.", core.modes.mode),
     }
+    # The adaptive slip target's selector; with the fixed target the C keeps it at the default.
+    selector = core.slip_target
+    if selector is None:
+        out.update({"slip_target.target_q15": core.calibration.slip_target_q15,
+                    "slip_target.surface_class": 0, "slip_target.candidate": 0,
+                    "slip_target.votes": 0})
+    else:
+        out.update(_fields("slip_target.", selector.state))
     outputs = core.outputs
     out["last.torque_dnm"] = outputs.torque_dnm
     out["last.slip_q15"] = outputs.slip_q15

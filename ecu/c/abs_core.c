@@ -194,8 +194,24 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
     if (status != ABS_INIT_OK) {
         return status;
     }
+    cfg->slip_target.default_q15 = cal->slip_target_q15;
+    cfg->slip_target.rate_q15_per_tick = 1;
+    cfg->slip_target.votes_needed = 1;
+    abs_slip_target_reset(&core->state.slip_target, &cfg->slip_target);
     make_outputs(core, 0, 0, 0);
     return ABS_INIT_OK;
+}
+
+void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
+                           int32_t rate_q15_per_tick, int32_t votes_needed)
+{
+    abs_slip_target_config_t *c = &core->config.slip_target;
+    c->classes = classes;
+    c->rate_q15_per_tick = rate_q15_per_tick;
+    c->votes_needed = votes_needed;
+    c->adaptive = 1;
+    core->config.adaptive = 1;
+    abs_slip_target_reset(&core->state.slip_target, c);
 }
 
 /* Take a DriverBrakeDemand frame (between ticks; it acts from the next tick). */
@@ -227,6 +243,9 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
         int32_t limit = abs_sat_range_i32(sup->pedal_demand_dnm, 0, cfg->cal->torque_max_dnm);
         controller_reset(core, limit);
         abs_friction_reset(&s->friction, cfg->cal, (uint32_t)v_mm_s);
+        if (cfg->adaptive) {
+            abs_slip_target_reset(&s->slip_target, &cfg->slip_target);
+        }
     }
 }
 
@@ -257,9 +276,20 @@ void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
     if (s->mode.state == ABS_STATE_ACTIVE) {
         abs_control_inputs_t inputs;
         int valid;
-        abs_friction_step(&s->friction, &cfg->friction, cal, (uint32_t)v, lam);
+        int32_t fed = lam;
+        int32_t target = 0;
+        if (cfg->adaptive) {
+            /* EcuCore's adaptive slip target: the slip relative to lambda_d (slip_target.py) */
+            target = abs_slip_target_step(&s->slip_target, &cfg->slip_target);
+            fed = abs_shift_slip_q15(lam, target, cal->slip_target_q15);
+        }
+        abs_friction_step(&s->friction, &cfg->friction, cal, (uint32_t)v, fed);
         valid = abs_friction_valid(&s->friction, cal);
-        inputs.slip_q15 = lam;
+        if (cfg->adaptive && s->friction.window_tick == 0 && valid) {
+            abs_slip_target_observe(&s->slip_target, &cfg->slip_target,
+                                    abs_friction_mu_q14(&s->friction), target);
+        }
+        inputs.slip_q15 = fed;
         inputs.v_mm_s = v;
         inputs.limit_dnm = limit;
         inputs.z0_q15 = s->friction.z0_q15;

@@ -24,6 +24,7 @@
 #include "abs_controller_pid.h"
 #include "abs_friction.h"
 #include "abs_fuzzy_table.h"
+#include "abs_slip_target.h"
 #include "abs_state_machine.h"
 #include "abs_supervision.h"
 
@@ -95,6 +96,7 @@ typedef struct {
     abs_controller_state_t controller;
     abs_core_last_t last;
     abs_mode_state_t mode;
+    abs_slip_target_state_t slip_target;  /* the adaptive slip target (fixed: at the default) */
 } abs_core_state_t;
 
 /* Everything derived once by abs_core_init. */
@@ -110,6 +112,8 @@ typedef struct {
     uint8_t variant;
     uint8_t z0_scheduled;     /* FLC-VZLC: the zero follows the friction estimate */
     uint8_t gains_scheduled;  /* FLC-VZLC: the fuzzy PI's gains are scheduled from mu */
+    uint8_t adaptive;         /* the slip target is adaptive (abs_core_set_adaptive) */
+    abs_slip_target_config_t slip_target;
 } abs_core_config_t;
 
 typedef struct {
@@ -120,6 +124,10 @@ typedef struct {
 int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
                   const abs_fuzzy_table_q15_t *table, int32_t tick_us, int32_t variant,
                   int32_t z0_fixed_q15);
+/* Switch to the adaptive slip target (EcuCore's slip_target="adaptive"), right after init:
+ * classes[ABS_FW_CLASSES] are kept by pointer. */
+void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
+                           int32_t rate_q15_per_tick, int32_t votes_needed);
 void abs_core_pedal(abs_core_t *core, const abs_pedal_sample_t *sample);
 void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
                    abs_core_outputs_t *outputs);

@@ -120,9 +120,7 @@ def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
         if rear_axle is not None:
             raise BenchError("Expected --rear-axle only with --vehicle four-wheel.")
         if core == "c":
-            if mode != FIXED:
-                raise BenchError("Expected --slip-target fixed with --core c in this build.")
-            return CEcuApp(None, tick_us, name, settings)
+            return CEcuApp(None, tick_us, name, settings, slip_target=mode)
         return EcuApp(EcuCore(default_calibration(), tick_us, name, settings, slip_target=mode))
     except EcuError as err:
         raise BenchError(str(err)) from err
