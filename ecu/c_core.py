@@ -202,7 +202,7 @@ def set_slip_target(ffi: Any, lib: Any, core: Any, slip_target: str, tick_us: in
     block = four_wheel_struct(ffi, fw)
     lib.abs_core_set_adaptive(core, block.classes,
                               max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000),
-                              fw.slip_target_votes)
+                              fw.slip_target_votes, fw.wheel_friction_band_q15)
     return block
 
 

@@ -21,9 +21,10 @@ from which each law reads what it needs.
 Slip target (``slip_target``): ``fixed`` (the default) is the calibration's λ_d = 0.1 and the
 core as it always was. ``adaptive`` chooses λ_d from the friction estimate at the slip it was
 used at (:mod:`abs_ecu.slip_target`, with the surface classes of the four-wheel calibration,
-the same tyre curves): each friction window that ends with a valid μ̂ votes for a class, λ_d
-ramps to that class's target, and the controller and the friction estimate are handed the slip
-relative to it (:func:`~abs_ecu.slip_target.shift_slip_q15`).
+the same tyre curves): each friction window that ends with a valid μ̂ and the slip within
+``wheel_friction_band_q15`` of λ_d votes for a class, λ_d ramps to that class's target, and
+the controller and the friction estimate are handed the slip relative to it
+(:func:`~abs_ecu.slip_target.shift_slip_q15`).
 
 The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
 ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
@@ -197,6 +198,7 @@ class EcuCore:
                 fw.surface_classes(), cal.slip_target_q15,
                 max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000), fw.slip_target_votes,
                 adaptive=True)
+            self._slip_target_band_q15 = fw.wheel_friction_band_q15
         self.ticks = 0
         self._outputs = self._make_outputs(0, 0, 0)
 
@@ -235,7 +237,10 @@ class EcuCore:
                 fed = shift_slip_q15(lam, target, cal.slip_target_q15)
                 self.friction.step(v, fed)
                 estimate = self.friction.estimate
-                if self.friction.state.window_tick == 0 and estimate.valid:
+                # A window votes only with the tyre at its working point (as the four-wheel
+                # car's torque balance does): in a transient μ̂ lags the slip.
+                if (self.friction.state.window_tick == 0 and estimate.valid
+                        and abs(lam - target) <= self._slip_target_band_q15):
                     selector.observe(estimate.mu_q14, target)
                 torque = self.controller.step(ControlInputs(fed, v, limit, estimate))
             # Belt and braces: whatever a variant does, the window holds.

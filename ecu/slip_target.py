@@ -13,7 +13,9 @@ over λ) and the target λ_d of each class (near its peak). So:
   (:func:`abs_ecu.intmath.pwl_interpolate`). At λ = 0.1 the classes lie 0.24–0.37 apart in μ;
   near the targets still 0.07 (wet against cobblestone at 0.135) or more.
 * **debounce**: a new class is taken only when ``votes`` windows in a row voted for it (the first
-  class of a stop is taken at once: there is none to defend);
+  class of a stop is taken at once: there is none to defend); while λ_d is still ramping to its
+  class's target a window votes nothing (the slip then sweeps along the curve, through where two
+  classes' curves cross);
 * **move**: λ_d moves to the class's target at most ``rate`` per tick, so the controller sees a
   ramp, not a step (a step in λ_d is a step in the slip error); before any class, and always in
   the ``fixed`` mode, λ_d is the calibration's default (0.1).
@@ -190,6 +192,11 @@ class SlipTargetSelector:
     def observe(self, mu_q14: int, slip_q15: int) -> None:
         """A friction window ended with μ̂ used at ``slip_q15``: vote for its class."""
         s = self.state
+        if (self.adaptive and s.surface_class != CLASS_UNKNOWN
+                and s.target_q15 != self.classes[s.surface_class - 1].target_q15):
+            # Still ramping to the class's target: the slip moves along the curve, through where
+            # two classes' curves cross (wet and cobblestone near λ = 0.2), so it votes nothing.
+            return
         voted = nearest_class(mu_q14, slip_q15, self.classes)
         if s.surface_class == CLASS_UNKNOWN:
             s.surface_class = voted

@@ -203,9 +203,10 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
 }
 
 void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
-                           int32_t rate_q15_per_tick, int32_t votes_needed)
+                           int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15)
 {
     abs_slip_target_config_t *c = &core->config.slip_target;
+    core->config.slip_target_band_q15 = band_q15;
     c->classes = classes;
     c->rate_q15_per_tick = rate_q15_per_tick;
     c->votes_needed = votes_needed;
@@ -285,7 +286,8 @@ void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
         }
         abs_friction_step(&s->friction, &cfg->friction, cal, (uint32_t)v, fed);
         valid = abs_friction_valid(&s->friction, cal);
-        if (cfg->adaptive && s->friction.window_tick == 0 && valid) {
+        if (cfg->adaptive && s->friction.window_tick == 0 && valid
+            && (lam - target < 0 ? target - lam : lam - target) <= cfg->slip_target_band_q15) {
             abs_slip_target_observe(&s->slip_target, &cfg->slip_target,
                                     abs_friction_mu_q14(&s->friction), target);
         }

@@ -113,6 +113,7 @@ typedef struct {
     uint8_t z0_scheduled;     /* FLC-VZLC: the zero follows the friction estimate */
     uint8_t gains_scheduled;  /* FLC-VZLC: the fuzzy PI's gains are scheduled from mu */
     uint8_t adaptive;         /* the slip target is adaptive (abs_core_set_adaptive) */
+    int32_t slip_target_band_q15;  /* a window votes only with the slip this near lambda_d */
     abs_slip_target_config_t slip_target;
 } abs_core_config_t;
 
@@ -127,7 +128,7 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
 /* Switch to the adaptive slip target (EcuCore's slip_target="adaptive"), right after init:
  * classes[ABS_FW_CLASSES] are kept by pointer. */
 void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
-                           int32_t rate_q15_per_tick, int32_t votes_needed);
+                           int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15);
 void abs_core_pedal(abs_core_t *core, const abs_pedal_sample_t *sample);
 void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
                    abs_core_outputs_t *outputs);

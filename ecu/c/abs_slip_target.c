@@ -82,7 +82,12 @@ void abs_slip_target_force_class(abs_slip_target_state_t *s, const abs_slip_targ
 void abs_slip_target_observe(abs_slip_target_state_t *s, const abs_slip_target_config_t *c,
                              int32_t mu_q14, int32_t slip_q15)
 {
-    int32_t voted = abs_nearest_class(mu_q14, slip_q15, c->classes);
+    int32_t voted;
+    if (c->adaptive && s->surface_class != 0
+        && s->target_q15 != c->classes[s->surface_class - 1].target_q15) {
+        return; /* still ramping to the class's target: no vote */
+    }
+    voted = abs_nearest_class(mu_q14, slip_q15, c->classes);
     if (s->surface_class == 0) {
         s->surface_class = (uint8_t)voted;
         s->votes = 0;
