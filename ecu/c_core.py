@@ -35,6 +35,7 @@ from functools import cache
 from typing import Any
 
 from abs_dbc import Frame
+from abs_dbc.secoc_nodes import EcuSecOC
 from abs_ecu import c_build
 from abs_ecu.c_calibration import c_calibration_values
 from abs_ecu.calibration import Calibration, default_calibration
@@ -52,7 +53,7 @@ VARIANT_IDS = {"flc-vzlc": 0, "flc-vzlc-fixed": 1, "flc": 2, "bang-bang": 3, "pi
 _INIT_ERRORS = {
     1: "a control tick within [1, 10000] µs",
     2: "a calibration inside the C core's domain (torque_max_dnm <= 65535, debounce_limit "
-       "<= 255, at most 8 schedule points, fast_build_windows <= 8, schedule switches 0 or 1)",
+       "<= 255, at most 8 schedule points, first_build_rate_shift <= 8, schedule switches 0 or 1)",
     3: "per-tick rate limits that fit an int32",
     4: "a friction window of at most 255 ticks",
     5: "a zero within [22643, 31038] (0.691 … 0.9472)",
@@ -302,7 +303,11 @@ class CEcuCore:
 class CEcuApp:
     """The C app with :class:`~abs_ecu.app.EcuApp`'s interface (module docstring).
 
-    Parameters are :class:`CEcuCore`'s.
+    Parameters are :class:`CEcuCore`'s, and ``secoc``: the SecOC layer
+    (:class:`abs_dbc.secoc_nodes.EcuSecOC`) or None, as :class:`~abs_ecu.app.EcuApp` takes it.
+    The layer lives in this Python binding, around the C app: the C firmware itself does not
+    know SecOC (it sees the plain frames an authentic secured frame carries), so SIL runs with
+    SecOC on and off drive the very same C code.
     """
 
     def __init__(
@@ -314,7 +319,9 @@ class CEcuApp:
         *,
         slip_target: str = "fixed",
         variant: str = "release",
+        secoc: EcuSecOC | None = None,
     ) -> None:
+        self.secoc = secoc
         ffi, lib = self.ffi, self.lib = load_sil(variant)
         variant_id, z0, chosen, packaged = _variant_config(controller, calibration, settings)
         cal_pointer = _calibration_pointer(ffi, lib, controller, calibration, chosen, packaged)
@@ -352,6 +359,11 @@ class CEcuApp:
 
     def on_frame(self, frame: Frame) -> list[Frame]:
         """Handle one received frame; returns the frames to send (possibly none)."""
+        if self.secoc is not None:
+            return self.secoc.around(frame, self._on_plain_frame)
+        return self._on_plain_frame(frame)
+
+    def _on_plain_frame(self, frame: Frame) -> list[Frame]:
         frame_id, data = frame
         count = self._on_frame(self._app, frame_id, data, len(data), self._out)
         if count:
@@ -363,11 +375,13 @@ class CEcuApp:
 
     def on_watchdog(self) -> list[Frame]:
         """The node's watchdog expired: status frames."""
-        return self._frames(self.lib.abs_app_on_watchdog(self._app, self._out))
+        frames = self._frames(self.lib.abs_app_on_watchdog(self._app, self._out))
+        return frames if self.secoc is None else self.secoc.idle(frames)
 
     def hello(self) -> list[Frame]:
         """Status frames for start-up."""
-        return self._frames(self.lib.abs_app_hello(self._app, self._out))
+        frames = self._frames(self.lib.abs_app_hello(self._app, self._out))
+        return frames if self.secoc is None else self.secoc.idle(frames)
 
     def status_frames(self, outputs: CoreOutputs) -> list[Frame]:
         """AbsStatus and AbsErrorCounters for the given outputs."""

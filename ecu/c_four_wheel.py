@@ -126,6 +126,8 @@ class CFourWheelEcuApp:
         self._on_frame = lib.abs_fw_app_on_frame
         self.ticks = 0
         self._ws_id = 0x120
+        #: SecOC covers the quarter car's frames only (the node reads this to report it).
+        self.secoc: None = None
         self.core = _CoreView(self)
 
     @property

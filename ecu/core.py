@@ -11,7 +11,12 @@ One control tick (:meth:`EcuCore.step`, driven by a WheelSpeed frame)::
 
     supervise the sample (hold the last accepted one if bad) → pedal timeout book-keeping
     → slip λ = (v − r·ω)/v → mode transition → in ACTIVE: friction estimate, z_0 schedule,
-    controller; otherwise the driver's demand → outputs
+    the first build (:mod:`abs_ecu.first_build`) until it hands over, then the controller;
+    otherwise the driver's demand → outputs
+
+Every variant that declares ``uses_first_build`` (all but bang-bang) gets the same first build:
+it ends by starting the variant from its last torque
+(:meth:`~abs_ecu.controller_interface.SlipController.start_from`), so the command has no step.
 
 Every variant gets the same :class:`~abs_ecu.controller_interface.ControlInputs`: slip, speed,
 the torque window and the friction estimator's published estimate
@@ -41,6 +46,7 @@ from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode
 from abs_ecu.controller_interface import ControlInputs, SlipController
 from abs_ecu.errors import ConfigurationError
+from abs_ecu.first_build import FirstBuild, FirstBuildState
 from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
 from abs_ecu.settings import ControllerSettings
@@ -181,6 +187,7 @@ class EcuCore:
         self.supervisor = InputSupervisor(cal, tick_us)
         self.modes = AbsModeMachine(cal.low_speed_off_mm_s, self.supervisor.recovery_ticks)
         self.friction = FrictionEstimator(cal, tick_us)
+        self.first_build = FirstBuild(cal, tick_us)
         self.controller: SlipController[Any] = (
             make_controller(controller, cal, tick_us, settings)
             if isinstance(controller, str)
@@ -228,10 +235,9 @@ class EcuCore:
         limit = sat_range(demand, 0, cal.torque_max_dnm)
         if self.modes.state is AbsState.ACTIVE:
             selector = self.slip_target
+            fed = lam
             if selector is None:
                 self.friction.step(v, lam)
-                torque = self.controller.step(ControlInputs(lam, v, limit,
-                                                            self.friction.estimate))
             else:
                 target = selector.step()
                 fed = shift_slip_q15(lam, target, cal.slip_target_q15)
@@ -242,7 +248,19 @@ class EcuCore:
                 if (self.friction.state.window_tick == 0 and estimate.valid
                         and abs(lam - target) <= self._slip_target_band_q15):
                     selector.observe(estimate.mu_q14, target)
-                torque = self.controller.step(ControlInputs(fed, v, limit, estimate))
+            # The first build and the regulator see the slip relative to λ_d (``fed``: the
+            # slip itself with the fixed target).
+            if self.first_build.running() and self.controller.uses_first_build:
+                torque = self.first_build.step(fed, v, limit)
+                if not self.first_build.running():
+                    self.controller.start_from(limit, torque)
+            else:
+                torque = sat_range(self.controller.step(ControlInputs(
+                    fed, v, limit, self.friction.estimate)), 0, limit)
+                if self.controller.uses_first_build:
+                    self.first_build.track(fed, torque)
+                    if fed >= cal.first_build_rearm_slip_q15:
+                        self.first_build.rearm()
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)
             active = 1
@@ -292,6 +310,7 @@ class EcuCore:
             self.friction.reset(v_mm_s)
             if self.slip_target is not None:
                 self.slip_target.reset()
+            self.first_build.reset()
 
     def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
         c = self.supervisor.counters
@@ -331,6 +350,7 @@ class EcuCore:
         return {
             "controller": self.controller.state_c_size_bytes,
             "friction_estimate": FrictionEstimatorState.C_SIZE_BYTES,
+            "first_build": FirstBuildState.C_SIZE_BYTES,
             "supervision": SupervisorState.C_SIZE_BYTES,
             "mode": ModeState.C_SIZE_BYTES,
         }

@@ -96,6 +96,8 @@ class FourWheelEcuApp:
         self._last_reply_counter = 15
         self.ticks = 0
         self.frames_ignored = 0
+        #: SecOC covers the quarter car's frames only (the node reads this to report it).
+        self.secoc: None = None
 
     # -- frames in -------------------------------------------------------------------------
 

@@ -155,7 +155,7 @@ class FourWheelCalibration:
         last command by this at first (100 N·m) …
     rear_gain_share_q15 : int within [1, 32768], Q15
         The rear wheels' controllers run with this share of the torque gains (the fuzzy PI's
-        K_u, the gain schedule's K_u column and the fast build rate): a rear wheel carries a
+        K_u and the gain schedule's K_u column): a rear wheel carries a
         quarter to two thirds of a front wheel's load under braking, so the same torque step
         moves its slip further from where the tyre holds it.
     gma_rate_dnm_per_ms : int >= 0 [0.1 N·m per ms]
@@ -314,7 +314,6 @@ class FourWheelCalibration:
                 return max(1, (gain * share + (1 << 14)) >> 15)
 
             changes["du_gain_dnm_per_ms"] = scaled(cal.du_gain_dnm_per_ms)
-            changes["fast_build_dnm_per_ms"] = (cal.fast_build_dnm_per_ms * share + (1 << 14)) >> 15
             changes["gain_schedule"] = tuple((mu, e, ce, scaled(du))
                                              for mu, e, ce, du in cal.gain_schedule)
         where = "rear wheels" if rear else "front wheels"

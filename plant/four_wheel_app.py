@@ -119,6 +119,8 @@ class FourWheelPlantApp:
         self.recorder = FourWheelTraceRecorder()
         self.stats = CommandStats()
         self.ecu_view = EcuView()
+        #: SecOC covers the quarter car's frames only (the node's wait for the ECU reads this).
+        self.secoc: None = None
         tick_s = scenario.control_tick_s
         self._pedal_every = cycle_in_ticks(c, "DriverBrakeDemand4W", tick_s)
         self._inertial_every = cycle_in_ticks(c, "InertialSensor", tick_s)

@@ -103,9 +103,7 @@ int abs_fw_core_init(abs_fw_core_t *core, const abs_fw_calibration_t *fw,
         return ABS_INIT_VARIANT;
     }
     if (front_cal->debounce_limit < 1 || front_cal->debounce_limit > 0xFF
-        || front_cal->torque_max_dnm < 1 || front_cal->torque_max_dnm > 0xFFFF
-        || front_cal->fast_build_windows < 1
-        || front_cal->fast_build_windows > ABS_FAST_BUILD_WINDOWS_MAX) {
+        || front_cal->torque_max_dnm < 1 || front_cal->torque_max_dnm > 0xFFFF) {
         return ABS_INIT_CALIBRATION;
     }
     for (i = 0; i < ABS_FW_CLASSES; i++) {
@@ -346,7 +344,6 @@ static void control(abs_fw_core_t *core, int32_t v, const uint16_t omega[4],
     valid = abs_friction_valid(&s->friction, cal);
     inputs.z0_q15 = s->friction.z0_q15;
     inputs.mu_q14 = valid ? abs_friction_mu_q14(&s->friction) : 0;
-    inputs.not_snow = s->friction.not_snow != 0;
     if (s->channels[FL].entered || s->channels[FR].entered) {
         int32_t grown = s->gma_allowance_dnm + cfg->gma_rate_per_tick;
         s->gma_allowance_dnm = (uint16_t)(grown < cal->torque_max_dnm ? grown

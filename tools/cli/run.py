@@ -28,6 +28,11 @@ column says which runs stand, and the ECU's own faults are in it too; ``summary.
 details (``contract``, ``ecu_faults``, ``realtime_trial``, ``environment``: where the run ran
 and what a system call cost there).
 
+``--secoc on`` runs both nodes with SecOC-style authenticated WheelSpeed and BrakeTorqueCmd
+(:mod:`abs_dbc.secoc_nodes`; the key of ``--secoc-key`` or ``ABS_BENCH_SECOC_KEY``, made by
+``scripts/setup``), in-process and on a bus alike; the control is the same, and
+``summary.json`` adds what each side rejected (``secoc``, ``ecu_secoc``).
+
 Exit status: 0 every run stands; 2 bad input or a failed node; 3 a run broke its contract
 (not with ``--force``); 4 the bus was lost under a run.
 """
@@ -78,6 +83,7 @@ from abs_bench.runs.orchestrate import (
 from abs_bench.runs.run_dir import prepare_run_dir
 from abs_bench.sandbox.hostinfo import run_environment
 from abs_dbc import default_codec
+from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
 from abs_ecu.four_wheel_core import REAR_AXLE_MODES
 from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_plant.app import check_scenario_fits_the_wire
@@ -130,9 +136,9 @@ def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
     return [(scenario.road.to_string(), scenario)]
 
 
-def _spec(args: argparse.Namespace) -> Any:
+def _spec(args: argparse.Namespace, secoc_key: Path | None = None) -> Any:
     """The run's ECU (:func:`~abs_bench.runs.controllers.ecu_spec`) from the options."""
-    return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE),
+    return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), secoc_key=secoc_key,
                     vehicle=getattr(args, "vehicle", "quarter-car"),
                     slip_target=getattr(args, "slip_target", None),
                     rear_axle=getattr(args, "rear_axle", None))
@@ -157,6 +163,15 @@ def _check_args(args: argparse.Namespace) -> None:
                          "keep up with).")
 
 
+def _secoc_key(args: argparse.Namespace) -> Path | None:
+    """The SecOC key file of ``--secoc on`` (checked: it loads), or None for off."""
+    if getattr(args, "secoc", "off") != "on":
+        return None
+    path = key_path(args.secoc_key).absolute()
+    load_key(path)  # a missing or bad key is one line now, not a failed node later
+    return path
+
+
 def _check_runs(runs: list[tuple[str, AnyScenario]], args: argparse.Namespace) -> None:
     """Everything a run would refuse once started, refused before --out is touched.
 
@@ -179,7 +194,8 @@ def run_one(
     label: str, scenario: AnyScenario, choice: BusChoice, args: argparse.Namespace, out: Path
 ) -> tuple[RunOutcome, dict[str, Any]]:
     """One run into ``out``: outputs written, summary completed with the metrics."""
-    spec = _spec(args)
+    secoc_key = _secoc_key(args)
+    spec = _spec(args, secoc_key)
     log_path = out / f"{Path(DEFAULT_LOG_NAME).stem}.{args.log_format}"
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=scenario.end_tick, desc=label, unit="tick", delay=1.0, leave=False,
@@ -191,14 +207,15 @@ def run_one(
     try:
         if choice.kind == "inprocess":
             outcome = run_inprocess_logged(scenario, spec, log_path,
-                                           open_loop_torque_nm=args.torque_nm, progress=progress)
+                                           open_loop_torque_nm=args.torque_nm, progress=progress,
+                                           secoc_key=secoc_key)
             write_trace_csv(outcome.trace, out / "trace.csv")
             write_json(scenario.to_mapping(), out / "scenario.json")
         else:
             assert choice.bus is not None
             outcome = run_over_bus(scenario, spec, choice.bus, out, log_path, mode=args.mode,
                                    open_loop_torque_nm=args.torque_nm, progress=progress,
-                                   force=getattr(args, "force", False))
+                                   force=getattr(args, "force", False), secoc_key=secoc_key)
     finally:
         bar.close()
     if isinstance(scenario, FourWheelScenario):
@@ -242,6 +259,7 @@ def run_one(
 
 def _do_run(args: argparse.Namespace) -> int:
     _check_args(args)
+    _secoc_key(args)
     runs = _scenarios(args)  # validates the scenario options before anything starts
     _check_runs(runs, args)
     four_wheel = isinstance(runs[0][1], FourWheelScenario)
@@ -329,6 +347,7 @@ def add_subparser(subparsers: Any) -> None:
                              "the four-wheel car's default)")
     parser.add_argument("--rear-axle", choices=REAR_AXLE_MODES, default=None,
                         help="four-wheel: the rear axle select-low (default) or individual")
+    add_secoc_arguments(parser)
     add_scenario_arguments(parser)
     add_four_wheel_arguments(parser)
     parser.set_defaults(func=_do_run)

@@ -7,6 +7,9 @@ estimate), so a comparison changes only the control law.
 
 ``none`` is no ECU at all: the plant runs open loop with a constant ``--torque-nm``.
 
+With a SecOC key (``secoc_key``) the ECU runs with its SecOC layer, in-process
+(:class:`abs_dbc.secoc_nodes.EcuSecOC`) and as ``abs-ecu --secoc on --secoc-key``.
+
 A variant's settings (:mod:`abs_ecu.settings`) can be given as a mapping of its setting names to
 firmware integers, e.g. ``{"kp_dnm": 50000}`` for ``pid``: the in-process app is built with them
 and the ``abs-ecu`` command line carries them as the options the variant declares.
@@ -15,11 +18,13 @@ and the ``abs-ecu`` command line carries them as the options the variant declare
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, Literal, overload
 
 from abs_bench.errors import BenchError
 from abs_bench.runs.inprocess import EcuLike
 from abs_bench.runs.orchestrate import EcuSpec
+from abs_dbc.secoc_nodes import EcuSecOC
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
 from abs_ecu.c_four_wheel import CFourWheelEcuApp
@@ -69,24 +74,28 @@ def default_slip_target(vehicle: str) -> str:
 
 @overload
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
-                 settings: Mapping[str, int] | None = None, *,
+                 settings: Mapping[str, int] | None = None,
+                 secoc: EcuSecOC | None = None, *,
                  vehicle: Literal["quarter-car"] = ..., slip_target: str | None = None,
                  rear_axle: None = None) -> EcuApp | CEcuApp: ...
 
 
 @overload
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
-                 settings: Mapping[str, int] | None = None, *, vehicle: str,
+                 settings: Mapping[str, int] | None = None,
+                 secoc: EcuSecOC | None = None, *, vehicle: str,
                  slip_target: str | None = None, rear_axle: str | None = None
                  ) -> EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp: ...
 
 
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
-                 settings: Mapping[str, int] | None = None, *, vehicle: str = QUARTER_CAR,
+                 settings: Mapping[str, int] | None = None,
+                 secoc: EcuSecOC | None = None, *, vehicle: str = QUARTER_CAR,
                  slip_target: str | None = None,
                  rear_axle: str | None = None
                  ) -> EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp:
-    """A fresh in-process ECU application running controller ``name`` on ``core``.
+    """A fresh in-process ECU application running controller ``name`` on ``core`` (with the
+    SecOC layer ``secoc``, if given: the quarter car only).
 
     Parameters
     ----------
@@ -111,6 +120,9 @@ def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
     mode = slip_target or default_slip_target(vehicle)
     try:
         if vehicle == FOUR_WHEEL:
+            if secoc is not None:
+                raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers "
+                                 "the quarter car's frames).")
             options: dict[str, Any] = {
                 "calibration": default_calibration(), "tick_us": tick_us, "controller": name,
                 "settings": settings, "slip_target": mode, "rear_axle": rear_axle}
@@ -120,16 +132,19 @@ def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
         if rear_axle is not None:
             raise BenchError("Expected --rear-axle only with --vehicle four-wheel.")
         if core == "c":
-            return CEcuApp(None, tick_us, name, settings, slip_target=mode)
-        return EcuApp(EcuCore(default_calibration(), tick_us, name, settings, slip_target=mode))
+            return CEcuApp(None, tick_us, name, settings, slip_target=mode, secoc=secoc)
+        return EcuApp(EcuCore(default_calibration(), tick_us, name, settings, slip_target=mode),
+                      secoc=secoc)
     except EcuError as err:
         raise BenchError(str(err)) from err
 
 
 def ecu_spec(name: str, core: str = DEFAULT_CORE,
-             settings: Mapping[str, int] | None = None, *, vehicle: str = QUARTER_CAR,
+             settings: Mapping[str, int] | None = None,
+             secoc_key: Path | None = None, *, vehicle: str = QUARTER_CAR,
              slip_target: str | None = None, rear_axle: str | None = None) -> EcuSpec | None:
-    """How to run ``name`` on ``core`` (with ``settings``); None for ``none`` (open loop).
+    """How to run ``name`` on ``core`` (with ``settings``, and SecOC with the key file
+    ``secoc_key`` if given); None for ``none`` (open loop).
 
     ``vehicle``, ``slip_target`` and ``rear_axle`` as :func:`make_ecu_app`; the ``abs-ecu``
     command carries them as its options.
@@ -141,6 +156,9 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
                          f"{name!r}.")
     if core not in CORES:
         raise BenchError(f"Expected a core among {', '.join(CORES)}, but got {core!r}.")
+    if secoc_key is not None and vehicle != QUARTER_CAR:
+        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
+                         "quarter car's frames).")
     command = ["abs-ecu", "--controller", name, "--core", core]
     if vehicle != QUARTER_CAR:
         command += ["--vehicle", vehicle]
@@ -153,9 +171,12 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
             command += _SETTINGS_OPTIONS.arguments(name, settings)
         except EcuError as err:
             raise BenchError(str(err)) from err
+    if secoc_key is not None:
+        command += ["--secoc", "on", "--secoc-key", str(secoc_key)]
 
     def make_app(tick_s: float) -> EcuLike:
-        return make_ecu_app(name, tick_s, core, settings, vehicle=vehicle,
+        layer = None if secoc_key is None else EcuSecOC.from_key_file(secoc_key)
+        return make_ecu_app(name, tick_s, core, settings, layer, vehicle=vehicle,
                             slip_target=slip_target, rear_axle=rear_axle)
 
-    return EcuSpec(name=name, node_command=command, make_app=make_app)
+    return EcuSpec(name=name, node_command=command, make_app=make_app, secoc_key=secoc_key)

@@ -48,7 +48,9 @@ class EcuStatusWatch:
         self._names = (run_state, state, fault)
         self._status = c.message(status, scaling=False)
         self._kinematics = c.message(truth, scaling=False)
-        self._ws_id = c.frame_id(ws)
+        # A tick is a wheel-speed frame: the four-wheel car's, or the quarter car's, plain or
+        # (with SecOC) secured.
+        self._ws_ids = c.frame_ids((ws,) if four_wheel else ("WheelSpeed", "WheelSpeedSecured"))
         self._status_id = self._status.frame_id
         self._kinematics_id = self._kinematics.frame_id
         self._running = c.value_of(truth, run_state, "RUNNING")
@@ -67,7 +69,7 @@ class EcuStatusWatch:
         if self._ended:
             return
         frame_id, data = frame
-        if frame_id == self._ws_id:
+        if frame_id in self._ws_ids:
             self._ticks_seen += 1
         elif frame_id == self._kinematics_id:
             _status, _counter, values = self._kinematics.decode(data)
