@@ -541,7 +541,11 @@ class FourWheelCore:
         return self._outputs
 
     def state_c_size_bytes(self) -> dict[str, int]:
-        """Bytes of each part's state as an MCU holds it (C struct widths, no padding)."""
+        """Bytes of each part's state as an MCU holds it (C struct widths, no padding).
+
+        ``tests/test_four_wheel_ecu.py`` holds every part but the controllers' (the quarter
+        car's statement, :attr:`SlipController.state_c_size_bytes`) to the C struct's fields.
+        """
         from abs_ecu.friction import FrictionEstimatorState
         from abs_ecu.reference_speed import ReferenceSpeedState
         from abs_ecu.slip_target import SlipTargetState
@@ -557,6 +561,12 @@ class FourWheelCore:
             "channels (4) + yaw allowance": 4 * ChannelState.C_SIZE_BYTES + 2,
             "supervision": self.supervisor.state_c_size_bytes,
             "mode": ModeState.C_SIZE_BYTES,
+            # uint16 ω and torque rings per wheel, int32 span torque sums, int16 slips, uint16
+            # span ages, the rings' uint8 index.
+            "entry histories (4)": 2 * 4 * ENTRY_SPAN_TICKS * 2 + 4 * 4 + 4 * 2 + 4 * 2 + 1,
+            # The latest outputs' own results: uint16 torques, uint8 mask and split flag, int16
+            # slips, the error counters.
+            "latest outputs": 4 * 2 + 1 + 1 + 4 * 2 + ErrorCounters4W.C_SIZE_BYTES,
         }
 
 

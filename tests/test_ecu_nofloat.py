@@ -26,6 +26,9 @@ from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, RxCode
 from abs_ecu.controller import FlcController, FlcVzlcController, FlcVzlcFixedController
 from abs_ecu.core import EcuCore
+from abs_ecu.four_wheel_calibration import FourWheelCalibration, default_four_wheel_calibration
+from abs_ecu.four_wheel_core import FourWheelCore
+from abs_ecu.four_wheel_supervision import AxlePedalSample, InertialSample, WheelSpeedsSample
 from abs_ecu.fuzzy_table import FuzzyTableQ15, default_fuzzy_table
 from abs_ecu.supervision import PedalSample, WheelSpeedSample
 
@@ -36,6 +39,10 @@ CONTROL_PATH_MODULES = (
     "controller_bangbang.py", "controller_pid.py",
     # The interface every variant implements, their settings and the registry.
     "controller_interface.py", "settings.py", "variants.py",
+    # The four-wheel firmware (issue 12): its core, supervision, reference speed, per-wheel
+    # friction and actuator model, adaptive slip target, codes and calibration record.
+    "four_wheel_core.py", "four_wheel_supervision.py", "four_wheel_codes.py",
+    "four_wheel_calibration.py", "reference_speed.py", "wheel_friction.py", "slip_target.py",
 )
 
 #: The FLC variants, the ones that take the (tainted) fuzzy table.
@@ -151,6 +158,48 @@ def test_core_runs_a_braking_sequence_on_tainted_integers(controller: str) -> No
     if controller == "flc-vzlc":
         assert any(o.friction_q14 != 0 for o in outputs)  # the estimator ran, tainted
         assert isinstance(outputs[-1].z0_q15, StrictInt)
+
+
+def tainted_four_wheel_calibration() -> FourWheelCalibration:
+    fw = default_four_wheel_calibration()
+    return fw.replace(**{f.name: _taint(getattr(fw, f.name)) for f in dataclasses.fields(fw)
+                         if f.name != "source"})
+
+
+@pytest.mark.parametrize("controller", ["flc-vzlc", "pid"])
+@pytest.mark.parametrize("slip_target", ["adaptive", "fixed"])
+def test_four_wheel_core_runs_a_stop_on_tainted_integers(controller: str,
+                                                         slip_target: str) -> None:
+    core = FourWheelCore(tainted_four_wheel_calibration(), tainted_calibration(),
+                         StrictInt(1000), controller, slip_target=slip_target)
+    # A synthetic stop: v falls at 9 m/s², each wheel's slip a triangle of its own phase, the
+    # accelerometer and the yaw-rate sensor reading along, a few corrupt frames: supervision,
+    # reference speed, friction estimates, slip targets, channels and controllers all run.
+    v, states, outputs = 25_000, set(), []
+    for k in range(1500):
+        if k % 10 == 0:
+            core.pedal(AxlePedalSample(RxCode.OK, StrictInt((k // 10) % 16), StrictInt(1),
+                                       StrictInt(40_000), StrictInt(20_000)))
+        if k % 10 == 5:
+            core.inertial(InertialSample(RxCode.OK, StrictInt((k // 10) % 16),
+                                         StrictInt(-9000 + (k % 7) * 10), StrictInt(k % 5 - 2)))
+        omega = tuple(StrictInt(v * (32768 - abs((k * 7 + 2500 * i) % 18000 - 9000)) // 32768
+                                * 64 // 320) for i in range(4))
+        rx = RxCode.CRC if k % 97 == 50 else RxCode.OK
+        out = core.step(WheelSpeedsSample(rx, StrictInt(k % 16),
+                                          (omega[0], omega[1], omega[2], omega[3])))
+        outputs.append(out)
+        states.add(out.state)
+        v -= 9
+    assert AbsState.ACTIVE in states
+    active = [o for o in outputs if o.state is AbsState.ACTIVE]
+    torques = [t for o in active for t in o.torque_dnm]
+    assert all(isinstance(t, StrictInt) or t == 0 for t in torques)
+    assert sum(isinstance(t, StrictInt) for t in torques) > len(torques) // 2
+    assert all(isinstance(o.ref_speed_mm_s, StrictInt) for o in outputs[10:])
+    assert all(isinstance(x, StrictInt) for o in outputs[10:] for x in o.slip_q15)
+    assert any(x != 0 for o in outputs for x in o.wheel_mu_q14)  # the estimates ran, tainted
+    assert all(isinstance(x, StrictInt) for x in outputs[-1].slip_target_q15)
 
 
 #: The firmware's float → integer conversions (command line, generators): never imported by the
