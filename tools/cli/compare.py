@@ -12,6 +12,11 @@ Rows, all on the paper's emergency stop (30 m/s, full pedal from t = 0, 5 s or d
   whose class says why) starts after the same first build (``ecu/first_build.py``); the
   table's note lists which did.
 
+A second table sets **pid** and **flc-vzlc** with the paper's fixed λ_d = 0.1 beside the same
+controller with the adaptive slip target (``--slip-target adaptive``: λ_d chosen from the friction
+the ECU observes, :mod:`abs_ecu.slip_target`), each distance also against the bound of a car
+braking at μ_peak from t = 0 (:func:`abs_bench.reports.kinematics.peak_friction_run`).
+
 Each row gives stopping distance, stop time, steady slip and ECE R13 Annex 13's adhesion
 utilisation ε = z_AL / k_M against its 0.75 threshold. Writes ``compare.md``, ``compare.json``
 and ``compare.png`` into ``--out``.
@@ -28,6 +33,7 @@ from typing import Any
 from tqdm import tqdm
 
 from abs_bench.errors import BenchError
+from abs_bench.reports.kinematics import peak_friction_run
 from abs_bench.reports.metrics import ADHESION_THRESHOLD
 from abs_bench.reports.paper import SURFACE_ORDER, SURFACE_TITLES
 from abs_bench.reports.plots import write_bar_figure
@@ -45,6 +51,7 @@ from abs_ecu.variants import CONTROLLERS
 from abs_plant.output_paths import writable_directory
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
+from abs_plant.tyre import surface_by_name
 
 
 @dataclass(frozen=True)
@@ -54,6 +61,7 @@ class Contender:
     label: str
     controller: str | None = None
     torque_nm: float | None = None
+    slip_target: str = "fixed"
 
 
 CONTENDERS: tuple[Contender, ...] = (
@@ -66,6 +74,13 @@ CONTENDERS: tuple[Contender, ...] = (
     Contender("flc-vzlc", controller="flc-vzlc"),
 )
 
+#: The second table: each with its fixed-target twin of :data:`CONTENDERS` beside it.
+ADAPTIVE_CONTENDERS: tuple[tuple[Contender, Contender], ...] = (
+    (Contender("pid, adaptive λ_d", controller="pid", slip_target="adaptive"), CONTENDERS[3]),
+    (Contender("flc-vzlc, adaptive λ_d", controller="flc-vzlc", slip_target="adaptive"),
+     CONTENDERS[6]),
+)
+
 
 def run_contender(
     contender: Contender, surface: str, tick_s: float, core: str = DEFAULT_CORE
@@ -73,9 +88,29 @@ def run_contender(
     """One contender on one surface, in-process, on ``core``; the completed summary."""
     scenario = Scenario(road=SurfaceProfile.uniform(surface), control_tick_s=tick_s)
     ecu = (None if contender.controller is None
-           else make_ecu_app(contender.controller, tick_s, core))
+           else make_ecu_app(contender.controller, tick_s, core,
+                             slip_target=contender.slip_target))
     result = run_inprocess(scenario, ecu, open_loop_torque_nm=contender.torque_nm)
     return complete_summary(result.summary, result.trace, segment_peaks(scenario.road))
+
+
+def _slip_target_table(results: dict[str, dict[str, dict[str, Any]]]
+                       ) -> tuple[list[str], list[list[str]]]:
+    """Fixed against adaptive λ_d, per controller and surface, with the μ_peak bound."""
+    bounds = {surface: peak_friction_run(surface_by_name(surface)).distance_m
+              for surface in SURFACE_ORDER}
+    headers = ["controller", "λ_d", "surface", "distance m", "/μ_peak", "steady λ",
+               f"ε (threshold {ADHESION_THRESHOLD:g})"]
+    rows = []
+    for adaptive, fixed in ADAPTIVE_CONTENDERS:
+        for surface in SURFACE_ORDER:
+            for contender in (fixed, adaptive):
+                s = results[contender.label][surface]
+                rows.append([str(contender.controller), contender.slip_target,
+                             SURFACE_TITLES[surface], fmt(s["stopping_distance_m"], 2),
+                             fmt(s["stopping_distance_m"] / bounds[surface], 3),
+                             fmt(s["steady_slip"], 4), _epsilon_cell(s)])
+    return headers, rows
 
 
 def _epsilon_cell(summary: dict[str, Any]) -> str:
@@ -93,8 +128,10 @@ def _do_compare(args: argparse.Namespace) -> int:
                          "but the firmware does not offer them.")
     tick_s = args.tick_ms / 1000.0
     out = writable_directory(args.out)
-    results: dict[str, dict[str, dict[str, Any]]] = {c.label: {} for c in CONTENDERS}
-    jobs = [(c, s) for c in CONTENDERS for s in SURFACE_ORDER]
+    adaptive = [a for a, _fixed in ADAPTIVE_CONTENDERS]
+    results: dict[str, dict[str, dict[str, Any]]] = {c.label: {} for c in (*CONTENDERS,
+                                                                            *adaptive)}
+    jobs = [(c, s) for c in (*CONTENDERS, *adaptive) for s in SURFACE_ORDER]
     for contender, surface in tqdm(jobs, desc="compare", unit="run", delay=1.0,
                                    file=sys.stderr, leave=False, disable=None):
         results[contender.label][surface] = run_contender(contender, surface, tick_s, args.core)
@@ -144,6 +181,15 @@ def _do_compare(args: argparse.Namespace) -> int:
           markdown_table(headers, rows, "llrrrr") + "\n", note,
           f"![adhesion utilisation]({figure.name})\n",
           f"![stopping distance]({distance_figure.name})\n"]
+    adaptive_headers, adaptive_rows = _slip_target_table(results)
+    print()
+    print(text_table(adaptive_headers, adaptive_rows))
+    md += ["## The slip target: fixed (the paper's 0.1) and adaptive\n",
+           markdown_table(adaptive_headers, adaptive_rows, "lllrrrr") + "\n",
+           "\"/μ_peak\" is the distance over the bound of a car braking at μ_peak from t = 0 "
+           "with the paper's drag (`abs_bench.reports.kinematics`), to 1.11 m/s or 5 s; on snow "
+           "both end at 5 s, so the ratio compares the distances then. The aim is within 5 % "
+           "(≤ 1.050).\n"]
     (out / "compare.md").write_text("\n".join(md), encoding="utf-8")
     write_json(results, out / "compare.json")
     print(f"table, figures and JSON in {out.absolute()}")

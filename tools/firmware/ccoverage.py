@@ -45,6 +45,7 @@ def workload() -> int:
     from abs_ecu.codes import RxCode
     from abs_ecu.core import EcuCore
     from abs_ecu.supervision import PedalSample, WheelSpeedSample
+    from abs_plant.driver import PedalProfile
     from abs_plant.road import SurfaceProfile
     from abs_plant.scenario import Scenario
 
@@ -60,6 +61,13 @@ def workload() -> int:
                 _e, _t, mismatch, _same = cdiff.closed_loop(scenario, variant, "coverage",
                                                             snapshots=False)
                 mismatches += mismatch is not None
+        # The adaptive slip target (issue 12): λ_d moves, votes and resets between stops.
+        for surface in ("cobblestone", "wet_asphalt,snow@20", "snow,dry_asphalt@30"):
+            scenario = Scenario(road=SurfaceProfile.parse(surface),
+                                pedal=PedalProfile.parse("4000@0,0@2,4000@2.3"))
+            _e, _t, mismatch, _same = cdiff.closed_loop(scenario, variant, "coverage",
+                                                        snapshots=False, slip_target="adaptive")
+            mismatches += mismatch is not None
         for seed in range(8):
             mix = cdiff.StreamMix() if seed % 2 else cdiff.StreamMix(implausible=0.0)
             events = cdiff.random_events(seed, 3000, mix)
@@ -140,11 +148,11 @@ UNREACHABLE: tuple[Unreachable, ...] = (
                 _DBC_FIELD.format(signal="DriverBrakeDemand_Counter", range="0..15", bits=4)),
     Unreachable("abs_app.c", 197, 1, "pedal_applied_is_in_range",
                 _DBC_FIELD.format(signal="PedalApplied", range="0..1", bits=1)),
-    Unreachable("abs_core.c", 216, 3, "sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0",
+    Unreachable("abs_core.c", 257, 3, "sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0",
                 "PedalApplied 1 with a zero demand is never stored: the supervisor keeps a pedal "
                 "sample only if it is consistent, and (1, 0) is implausible; the state starts "
                 "at (0, 0)"),
-    Unreachable("abs_state_machine.c", 49, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
+    Unreachable("abs_state_machine.c", 62, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
                 "the mode state only holds the four ABS_STATE_* values and the other three took "
                 "the earlier branches, so the state test of the last else-if is always true"),
     Unreachable("abs_controller_flc.c", 116, 1, "du < 1 ? 1 : du",

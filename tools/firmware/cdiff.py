@@ -146,18 +146,20 @@ class _Tap:
 
 
 def closed_loop(scenario: Scenario, controller: str, variant: str = "release",
-                snapshots: bool = True) -> tuple[int, int, Mismatch | None, bool]:
+                snapshots: bool = True, slip_target: str = "fixed"
+                ) -> tuple[int, int, Mismatch | None, bool]:
     """Python app closed around the plant, the C app fed the same frames and compared.
 
     Returns (events, ticks, first mismatch, whether a closed loop with the C app gives a
-    byte-identical trace).
+    byte-identical trace). ``slip_target``: the cores' (``fixed`` or ``adaptive``).
     """
-    tap = _Tap(EcuApp(EcuCore(controller=controller)))
+    tap = _Tap(EcuApp(EcuCore(controller=controller, slip_target=slip_target)))
     python_run = run_inprocess(scenario, tap)
     count, ticks, mismatch = compare_apps(
-        tap.inputs, EcuApp(EcuCore(controller=controller)),
-        CEcuApp(controller=controller, variant=variant), snapshots)
-    c_run = run_inprocess(scenario, CEcuApp(controller=controller, variant=variant))
+        tap.inputs, EcuApp(EcuCore(controller=controller, slip_target=slip_target)),
+        CEcuApp(controller=controller, variant=variant, slip_target=slip_target), snapshots)
+    c_run = run_inprocess(scenario, CEcuApp(controller=controller, variant=variant,
+                                            slip_target=slip_target))
     same_trace = python_run.trace.tobytes() == c_run.trace.tobytes()
     return count, ticks, mismatch, same_trace
 
