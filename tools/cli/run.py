@@ -161,6 +161,9 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.controller == NONE and args.mode == "realtime":
         raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
                          "keep up with).")
+    if getattr(args, "vehicle", None) == FOUR_WHEEL and getattr(args, "secoc", "off") == "on":
+        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
+                         "quarter car's frames).")
 
 
 def _secoc_key(args: argparse.Namespace) -> Path | None:
