@@ -197,13 +197,19 @@ def set_slip_target(ffi: Any, lib: Any, core: Any, slip_target: str, tick_us: in
     if slip_target != "adaptive":
         raise CCoreError(f"Expected a slip target fixed or adaptive, but got {slip_target!r}.")
     from abs_ecu.c_four_wheel import four_wheel_struct
+    from abs_ecu.core import (
+        QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS,
+        QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS,
+        QUARTER_CAR_SLIP_TARGET_VOTES,
+    )
     from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
 
     fw = default_four_wheel_calibration()
     block = four_wheel_struct(ffi, fw)
     lib.abs_core_set_adaptive(core, block.classes,
-                              max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000),
-                              fw.slip_target_votes, fw.wheel_friction_band_q15)
+                              max(1, QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS * tick_us // 1000),
+                              QUARTER_CAR_SLIP_TARGET_VOTES, fw.wheel_friction_band_q15,
+                              QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS)
     return block
 
 

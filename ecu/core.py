@@ -27,9 +27,11 @@ Slip target (``slip_target``): ``fixed`` (the default) is the calibration's λ_d
 core as it always was. ``adaptive`` chooses λ_d from the friction estimate at the slip it was
 used at (:mod:`abs_ecu.slip_target`, with the surface classes of the four-wheel calibration,
 the same tyre curves): each friction window that ends with a valid μ̂ and the slip within
-``wheel_friction_band_q15`` of λ_d votes for a class, λ_d ramps to that class's target, and
-the controller and the friction estimate are handed the slip relative to it
-(:func:`~abs_ecu.slip_target.shift_slip_q15`).
+``wheel_friction_band_q15`` of λ_d votes for the class whose curve at that slip is nearest μ̂
+(:data:`QUARTER_CAR_SLIP_TARGET_VOTES` in a row change it, none in the
+:data:`QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS` after λ_d reached its target), λ_d ramps to that
+class's target, and the controller, the first build and the friction estimate are handed the
+slip relative to it (:func:`~abs_ecu.slip_target.shift_slip_q15`).
 
 The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
 ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
@@ -101,6 +103,18 @@ def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int
     diff = sat_range(v_mm_s - rw_mm_s, 0, v_mm_s)
     lam = (diff << Q15_FRAC_BITS) // v_mm_s
     return Q15_MAX if lam > Q15_MAX else lam
+
+
+#: The quarter car's adaptive slip target (``slip_target="adaptive"``): the votes a change of
+#: class takes, and the friction windows that vote nothing once λ_d has reached its class's
+#: target. Its friction estimate (:mod:`abs_ecu.friction`) is low-passed, so right after λ_d
+#: moved it still reads the old working point and, on cobblestone, points to wet asphalt
+#: (the four-wheel car votes with its per-wheel torque-balance estimate and its own calibration).
+QUARTER_CAR_SLIP_TARGET_VOTES = 3
+QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS = 10
+#: The quarter car's largest move of λ_d [Q15 per ms]: 0.1 → 0.31 (cobblestone) in 70 ms. With
+#: the settle windows a faster ramp costs no wrong vote; twice this, the regulators lag it.
+QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS = 100
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,8 +217,9 @@ class EcuCore:
             fw = default_four_wheel_calibration()
             self.slip_target = SlipTargetSelector(
                 fw.surface_classes(), cal.slip_target_q15,
-                max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000), fw.slip_target_votes,
-                adaptive=True)
+                max(1, QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS * tick_us // 1000),
+                QUARTER_CAR_SLIP_TARGET_VOTES, adaptive=True,
+                settle_windows=QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS)
             self._slip_target_band_q15 = fw.wheel_friction_band_q15
         self.ticks = 0
         self._outputs = self._make_outputs(0, 0, 0)
@@ -247,7 +262,7 @@ class EcuCore:
                 # car's torque balance does): in a transient μ̂ lags the slip.
                 if (self.friction.state.window_tick == 0 and estimate.valid
                         and abs(lam - target) <= self._slip_target_band_q15):
-                    selector.observe(estimate.mu_q14, target)
+                    selector.observe(estimate.mu_q14, lam)
             # The first build and the regulator see the slip relative to λ_d (``fed``: the
             # slip itself with the fixed target).
             if self.first_build.running() and self.controller.uses_first_build:

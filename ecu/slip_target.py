@@ -113,14 +113,17 @@ class SlipTargetState:
         Consecutive windows the candidate won.
     target_q15 : int16, Q15
         λ_d in use.
+    settle : uint8
+        Windows still to pass, after λ_d reached its class's target, before one votes.
     """
 
     surface_class: int = CLASS_UNKNOWN
     candidate: int = CLASS_UNKNOWN
     votes: int = 0
     target_q15: int = 0
+    settle: int = 0
 
-    C_SIZE_BYTES = 1 + 1 + 1 + 2
+    C_SIZE_BYTES = 1 + 1 + 1 + 2 + 1
 
 
 class SlipTargetSelector:
@@ -137,6 +140,9 @@ class SlipTargetSelector:
     votes_needed : int >= 1
     adaptive : bool
         False: λ_d stays at the default (the class is still tracked and published).
+    settle_windows : int within [0, 255]
+        Windows that vote nothing once λ_d has reached its class's target (0: none): a friction
+        estimate behind a low-pass is still catching up with the new working point then.
 
     Raises
     ------
@@ -145,18 +151,23 @@ class SlipTargetSelector:
     """
 
     def __init__(self, classes: Sequence[SurfaceCurve], default_q15: int,
-                 rate_q15_per_tick: int, votes_needed: int, adaptive: bool) -> None:
+                 rate_q15_per_tick: int, votes_needed: int, adaptive: bool,
+                 settle_windows: int = 0) -> None:
         if not classes:
             raise ConfigurationError("Expected at least one surface class, but got none.")
         if not 1 <= default_q15 <= Q15_MAX or rate_q15_per_tick < 1 or votes_needed < 1:
             raise ConfigurationError(
                 f"Expected a default slip target within [1, {Q15_MAX}], a rate >= 1 and votes "
                 f">= 1, but got {default_q15}, {rate_q15_per_tick}, {votes_needed}.")
+        if not 0 <= settle_windows <= 0xFF:
+            raise ConfigurationError(f"Expected settle windows within [0, 255], but got "
+                                     f"{settle_windows}.")
         self.classes = tuple(classes)
         self.default_q15 = default_q15
         self.rate_q15_per_tick = rate_q15_per_tick
         self.votes_needed = votes_needed
         self.adaptive = adaptive
+        self.settle_windows = settle_windows
         self.state = SlipTargetState(target_q15=default_q15)
 
     @property
@@ -175,6 +186,7 @@ class SlipTargetSelector:
         s.candidate = CLASS_UNKNOWN
         s.votes = 0
         s.target_q15 = self.default_q15
+        s.settle = 0
 
     def force_class(self, surface_class: int) -> None:
         """Take ``surface_class`` at once, and (adaptive) its target without the ramp.
@@ -186,6 +198,7 @@ class SlipTargetSelector:
         s.surface_class = surface_class
         s.candidate = CLASS_UNKNOWN
         s.votes = 0
+        s.settle = 0
         if self.adaptive:
             s.target_q15 = self.classes[surface_class - 1].target_q15
 
@@ -195,7 +208,12 @@ class SlipTargetSelector:
         if (self.adaptive and s.surface_class != CLASS_UNKNOWN
                 and s.target_q15 != self.classes[s.surface_class - 1].target_q15):
             # Still ramping to the class's target: the slip moves along the curve, through where
-            # two classes' curves cross (wet and cobblestone near λ = 0.2), so it votes nothing.
+            # two classes' curves cross (wet and cobblestone near λ = 0.2), so it votes nothing;
+            # nor do the settle windows after it.
+            s.settle = self.settle_windows
+            return
+        if s.settle > 0:
+            s.settle -= 1
             return
         voted = nearest_class(mu_q14, slip_q15, self.classes)
         if s.surface_class == CLASS_UNKNOWN:

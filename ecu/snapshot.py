@@ -101,7 +101,7 @@ def core_snapshot(core: EcuCore) -> dict[str, int]:
     if selector is None:
         out.update({"slip_target.target_q15": core.calibration.slip_target_q15,
                     "slip_target.surface_class": 0, "slip_target.candidate": 0,
-                    "slip_target.votes": 0})
+                    "slip_target.votes": 0, "slip_target.settle": 0})
     else:
         out.update(_fields("slip_target.", selector.state))
     outputs = core.outputs

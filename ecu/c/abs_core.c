@@ -227,13 +227,15 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
 }
 
 void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
-                           int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15)
+                           int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15,
+                           int32_t settle_windows)
 {
     abs_slip_target_config_t *c = &core->config.slip_target;
     core->config.slip_target_band_q15 = band_q15;
     c->classes = classes;
     c->rate_q15_per_tick = rate_q15_per_tick;
     c->votes_needed = votes_needed;
+    c->settle_windows = settle_windows;
     c->adaptive = 1;
     core->config.adaptive = 1;
     abs_slip_target_reset(&core->state.slip_target, c);
@@ -317,7 +319,7 @@ void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
         if (cfg->adaptive && s->friction.window_tick == 0 && valid
             && (lam - target < 0 ? target - lam : lam - target) <= cfg->slip_target_band_q15) {
             abs_slip_target_observe(&s->slip_target, &cfg->slip_target,
-                                    abs_friction_mu_q14(&s->friction), target);
+                                    abs_friction_mu_q14(&s->friction), lam);
         }
         inputs.slip_q15 = fed;
         inputs.v_mm_s = v;

@@ -151,6 +151,7 @@ int abs_fw_core_init(abs_fw_core_t *core, const abs_fw_calibration_t *fw,
     }
     cfg->targets.votes_needed = fw->slip_target_votes;
     cfg->targets.adaptive = adaptive != 0;
+    cfg->targets.settle_windows = 0; /* SlipTargetSelector's default: no settle windows */
     for (i = 0; i < 4; i++) {
         abs_slip_target_reset(&s->targets[i], &cfg->targets);
         if (abs_wheel_friction_init(&cfg->wheel_friction[i], &s->wheel_friction[i], fw, tick_us,

@@ -66,6 +66,7 @@ void abs_slip_target_reset(abs_slip_target_state_t *s, const abs_slip_target_con
     s->candidate = 0;
     s->votes = 0;
     s->target_q15 = (int16_t)c->default_q15;
+    s->settle = 0;
 }
 
 void abs_slip_target_force_class(abs_slip_target_state_t *s, const abs_slip_target_config_t *c,
@@ -74,6 +75,7 @@ void abs_slip_target_force_class(abs_slip_target_state_t *s, const abs_slip_targ
     s->surface_class = (uint8_t)surface_class;
     s->candidate = 0;
     s->votes = 0;
+    s->settle = 0;
     if (c->adaptive) {
         s->target_q15 = (int16_t)c->classes[surface_class - 1].target_q15;
     }
@@ -85,7 +87,12 @@ void abs_slip_target_observe(abs_slip_target_state_t *s, const abs_slip_target_c
     int32_t voted;
     if (c->adaptive && s->surface_class != 0
         && s->target_q15 != c->classes[s->surface_class - 1].target_q15) {
-        return; /* still ramping to the class's target: no vote */
+        s->settle = (uint8_t)c->settle_windows;
+        return; /* still ramping to the class's target: no vote, nor in the settle windows */
+    }
+    if (s->settle > 0) {
+        s->settle--;
+        return;
     }
     voted = abs_nearest_class(mu_q14, slip_q15, c->classes);
     if (s->surface_class == 0) {

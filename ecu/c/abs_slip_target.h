@@ -10,12 +10,13 @@
 #include "abs_fw_calibration.h"
 
 /* cffi:begin */
-/* SlipTargetState, 5 bytes. */
+/* SlipTargetState, 6 bytes. */
 typedef struct {
     int16_t target_q15;
     uint8_t surface_class;
     uint8_t candidate;
     uint8_t votes;
+    uint8_t settle;  /* windows still voting nothing after lambda_d reached its target */
 } abs_slip_target_state_t;
 
 /* SlipTargetSelector's constants. */
@@ -25,6 +26,7 @@ typedef struct {
     int32_t rate_q15_per_tick;
     int32_t votes_needed;
     int32_t adaptive;
+    int32_t settle_windows;  /* 0..255; 0: none (the four-wheel car's) */
 } abs_slip_target_config_t;
 
 int32_t abs_shift_slip_q15(int32_t slip_q15, int32_t target_q15, int32_t calibrated_q15);
