@@ -23,6 +23,16 @@ the torque window and the friction estimator's published estimate
 (:class:`~abs_ecu.friction.FrictionEstimate`: μ̂, its class, the scheduled zero, "not snow"),
 from which each law reads what it needs.
 
+Slip target (``slip_target``): ``fixed`` (the default) is the calibration's λ_d = 0.1 and the
+core as it always was. ``adaptive`` chooses λ_d from the friction estimate at the slip it was
+used at (:mod:`abs_ecu.slip_target`, with the surface classes of the four-wheel calibration,
+the same tyre curves): each friction window that ends with a valid μ̂ and the slip within
+``wheel_friction_band_q15`` of λ_d votes for the class whose curve at that slip is nearest μ̂
+(:data:`QUARTER_CAR_SLIP_TARGET_VOTES` in a row change it, none in the
+:data:`QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS` after λ_d reached its target), λ_d ramps to that
+class's target, and the controller, the first build and the friction estimate are handed the
+slip relative to it (:func:`~abs_ecu.slip_target.shift_slip_q15`).
+
 The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
 ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
 arbitrary input sequences).
@@ -42,6 +52,13 @@ from abs_ecu.first_build import FirstBuild, FirstBuildState
 from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
 from abs_ecu.settings import ControllerSettings
+from abs_ecu.slip_target import (
+    ADAPTIVE,
+    FIXED,
+    SLIP_TARGET_MODES,
+    SlipTargetSelector,
+    shift_slip_q15,
+)
 from abs_ecu.snapshot import core_snapshot
 from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
 from abs_ecu.supervision import (
@@ -86,6 +103,18 @@ def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int
     diff = sat_range(v_mm_s - rw_mm_s, 0, v_mm_s)
     lam = (diff << Q15_FRAC_BITS) // v_mm_s
     return Q15_MAX if lam > Q15_MAX else lam
+
+
+#: The quarter car's adaptive slip target (``slip_target="adaptive"``): the votes a change of
+#: class takes, and the friction windows that vote nothing once λ_d has reached its class's
+#: target. Its friction estimate (:mod:`abs_ecu.friction`) is low-passed, so right after λ_d
+#: moved it still reads the old working point and, on cobblestone, points to wet asphalt
+#: (the four-wheel car votes with its per-wheel torque-balance estimate and its own calibration).
+QUARTER_CAR_SLIP_TARGET_VOTES = 3
+QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS = 10
+#: The quarter car's largest move of λ_d [Q15 per ms]: 0.1 → 0.31 (cobblestone) in 70 ms. With
+#: the settle windows a faster ramp costs no wrong vote; twice this, the regulators lag it.
+QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS = 100
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,11 +167,14 @@ class EcuCore:
         With a variant name: its settings, or overrides of the calibration's section for it
         (:func:`abs_ecu.variants.controller_settings`), e.g. ``{"z0_q15": 29491}`` for
         ``flc-vzlc-fixed``.
+    slip_target : {"fixed", "adaptive"}
+        The calibration's λ_d (default), or λ_d chosen from the road (module docstring).
 
     Raises
     ------
     ConfigurationError
-        ``tick_us <= 0``, or settings given with a ready controller instance.
+        ``tick_us <= 0``, settings given with a ready controller instance, or an unknown
+        slip-target mode.
     UnknownControllerError, SettingsError
         From :func:`abs_ecu.variants.make_controller`.
     """
@@ -153,8 +185,12 @@ class EcuCore:
         tick_us: int = 1000,
         controller: str | SlipController[Any] = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
+        slip_target: str = FIXED,
     ) -> None:
         cal = calibration if calibration is not None else default_calibration()
+        if slip_target not in SLIP_TARGET_MODES:
+            raise ConfigurationError(f"Expected a slip target among "
+                                     f"{', '.join(SLIP_TARGET_MODES)}, but got {slip_target!r}.")
         if tick_us <= 0:
             raise ConfigurationError(f"Expected tick_us > 0, but got {tick_us}.")
         if settings is not None and not isinstance(controller, str):
@@ -171,6 +207,20 @@ class EcuCore:
             if isinstance(controller, str)
             else controller
         )
+        #: The adaptive slip target's selector (None: the calibration's λ_d, fixed).
+        self.slip_target: SlipTargetSelector | None = None
+        if slip_target == ADAPTIVE:
+            # Imported here: the four-wheel calibration holds the surface classes' curves, and
+            # the fixed core (the paper's) never needs it.
+            from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
+
+            fw = default_four_wheel_calibration()
+            self.slip_target = SlipTargetSelector(
+                fw.surface_classes(), cal.slip_target_q15,
+                max(1, QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS * tick_us // 1000),
+                QUARTER_CAR_SLIP_TARGET_VOTES, adaptive=True,
+                settle_windows=QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS)
+            self._slip_target_band_q15 = fw.wheel_friction_band_q15
         self.ticks = 0
         self._outputs = self._make_outputs(0, 0, 0)
 
@@ -199,17 +249,32 @@ class EcuCore:
         demand = sup.pedal_demand_dnm
         limit = sat_range(demand, 0, cal.torque_max_dnm)
         if self.modes.state is AbsState.ACTIVE:
-            self.friction.step(v, lam)
+            selector = self.slip_target
+            fed = lam
+            if selector is None:
+                self.friction.step(v, lam)
+            else:
+                target = selector.step()
+                fed = shift_slip_q15(lam, target, cal.slip_target_q15)
+                self.friction.step(v, fed)
+                estimate = self.friction.estimate
+                # A window votes only with the tyre at its working point (as the four-wheel
+                # car's torque balance does): in a transient μ̂ lags the slip.
+                if (self.friction.state.window_tick == 0 and estimate.valid
+                        and abs(lam - target) <= self._slip_target_band_q15):
+                    selector.observe(estimate.mu_q14, lam)
+            # The first build and the regulator see the slip relative to λ_d (``fed``: the
+            # slip itself with the fixed target).
             if self.first_build.running() and self.controller.uses_first_build:
-                torque = self.first_build.step(lam, v, limit)
+                torque = self.first_build.step(fed, v, limit)
                 if not self.first_build.running():
                     self.controller.start_from(limit, torque)
             else:
                 torque = sat_range(self.controller.step(ControlInputs(
-                    lam, v, limit, self.friction.estimate)), 0, limit)
+                    fed, v, limit, self.friction.estimate)), 0, limit)
                 if self.controller.uses_first_build:
-                    self.first_build.track(lam, torque)
-                    if lam >= cal.first_build_rearm_slip_q15:
+                    self.first_build.track(fed, torque)
+                    if fed >= cal.first_build_rearm_slip_q15:
                         self.first_build.rearm()
             # Belt and braces: whatever a variant does, the window holds.
             torque = sat_range(torque, 0, limit)
@@ -258,6 +323,8 @@ class EcuCore:
             limit = sat_range(sup.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
             self.controller.reset(limit)
             self.friction.reset(v_mm_s)
+            if self.slip_target is not None:
+                self.slip_target.reset()
             self.first_build.reset()
 
     def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
@@ -287,7 +354,7 @@ class EcuCore:
 
     @property
     def fault_code(self) -> FaultCode:
-        return self.modes.fault_code
+        return FaultCode(self.modes.fault_code)
 
     def snapshot(self) -> dict[str, int]:
         """Every state field as an int, named as the C firmware's (:mod:`abs_ecu.snapshot`)."""
