@@ -133,3 +133,20 @@ def test_pil_random_streams_equal_python(variant: str) -> None:
     events = harness_events(cdiff.random_events(99, 3000))
     result = pil.run_image(pil.build_image(), pil.encode_events(events, variant, 1000))
     assert result.frames == python_frames(events, variant)
+
+
+@pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
+def test_pil_flash_counts_only_what_the_image_links() -> None:
+    """The link map lists what --gc-sections dropped before the memory map; only the memory map
+    counts. The quarter car's harness calls no four-wheel function, so those objects are 0 and
+    none of their functions is in the ELF, while the quarter car's own modules are counted."""
+    import subprocess
+
+    image = pil.build_image()
+    flash = pil.flash_bytes(image)
+    symbols = subprocess.run(["arm-none-eabi-nm", str(image.elf)],
+                             capture_output=True, text=True, check=True).stdout
+    assert flash["abs_fw_core"] == 0 and flash["abs_fw_app"] == 0
+    assert not re.search(r"\babs_fw_\w+", symbols)
+    assert flash["abs_core"] > 0 and flash["abs_controller_flc"] > 0
+    assert re.search(r"\babs_core_step\b", symbols)

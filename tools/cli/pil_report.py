@@ -63,7 +63,11 @@ def _do_pil_report(args: argparse.Namespace) -> int:
           f": all {len(python_frames)} frames equal the Python firmware's")
     print("flash (.text + .rodata in the linked image), bytes:")
     for name, size in sorted(flash.items(), key=lambda item: -item[1]):
-        print(f"  {name:<26} {size:6d}")
+        if size:
+            print(f"  {name:<26} {size:6d}")
+    unused = sorted(name for name, size in flash.items() if not size)
+    if unused:  # the four-wheel modules: the quarter car's harness calls none of them
+        print(f"  (not linked into this image: {', '.join(unused)})")
     print(f"  {'total':<26} {total_flash:6d}  ({_ok(total_flash, GOAL_FLASH_BYTES)} the "
           f"{GOAL_FLASH_BYTES} goal; runtime helpers from libgcc/picolibc not included)")
     print(f"RAM: state (abs_core_state_t) {result.state_bytes} bytes "

@@ -248,7 +248,14 @@ def flash_bytes(image: Image) -> dict[str, int]:
     wanted = {p.name: p.stem for p in image.firmware_objects}
     sizes: dict[str, int] = dict.fromkeys(wanted.values(), 0)
     section: str | None = None
-    for line in image.map_file.read_text(encoding="utf-8", errors="replace").splitlines():
+    lines = image.map_file.read_text(encoding="utf-8", errors="replace").splitlines()
+    # The map lists the sections --gc-sections dropped first ("Discarded input sections"): only
+    # what follows "Linker script and memory map" is in the image.
+    start = next((i for i, line in enumerate(lines)
+                  if line.startswith("Linker script and memory map")), None)
+    if start is None:
+        raise BenchError(f"{image.map_file}: the link map has no memory map")
+    for line in lines[start + 1:]:
         stripped = line.strip()
         if stripped.startswith((".text", ".rodata")) and " " not in stripped:
             section = stripped  # the name alone on its line; address, size, object follow
