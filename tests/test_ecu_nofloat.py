@@ -39,6 +39,8 @@ CONTROL_PATH_MODULES = (
     "controller_bangbang.py", "controller_pid.py",
     # The interface every variant implements, their settings and the registry.
     "controller_interface.py", "settings.py", "variants.py",
+    # The first torque build (issue 14): a phase of every variant's ABS cycle.
+    "first_build.py",
     # The four-wheel firmware (issue 12): its core, supervision, reference speed, per-wheel
     # friction and actuator model, adaptive slip target, codes and calibration record.
     "four_wheel_core.py", "four_wheel_supervision.py", "four_wheel_codes.py",
