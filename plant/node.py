@@ -53,6 +53,12 @@ from abs_plant.app import PlantApp
 from abs_plant.cli_args import OneLineArgumentParser, add_scenario_arguments, scenario_from_args
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import PlantError
+from abs_plant.four_wheel_app import FourWheelPlantApp
+from abs_plant.four_wheel_scenario import (
+    FOUR_WHEEL,
+    add_four_wheel_arguments,
+    four_wheel_scenario_from_args,
+)
 from abs_plant.output_paths import writable_file
 from abs_plant.run_contract import bus_lost_contract, describe_broken
 from abs_plant.summary import write_summary_json
@@ -123,12 +129,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--summary", type=Path, metavar="PATH", help="summary JSON file")
     add_secoc_arguments(parser)
     add_scenario_arguments(parser)
+    add_four_wheel_arguments(parser)
     add_bus_arguments(parser)
     return parser
 
 
+#: Either car's plant application.
+AnyPlantApp = PlantApp | FourWheelPlantApp
+
+
 def wait_for_ecu(
-    transport: BusTransport, app: PlantApp, wait_s: float, stop: StopRequest
+    transport: BusTransport, app: AnyPlantApp, wait_s: float, stop: StopRequest
 ) -> None:
     """Block until the ECU shows up on the bus, so tick 0 is not sent into the void.
 
@@ -165,7 +176,7 @@ def wait_for_ecu(
             return
 
 
-def bus_transport(bus: can.BusABC, app: PlantApp) -> BusTransport:
+def bus_transport(bus: can.BusABC, app: AnyPlantApp) -> BusTransport:
     """The tick protocol's transport on ``bus``; a lost link ends the run with what it has."""
 
     def lost(what: str, err: can.CanError) -> BusLostError:
@@ -178,7 +189,7 @@ def bus_transport(bus: can.BusABC, app: PlantApp) -> BusTransport:
 
 
 def run_on_bus(
-    bus: can.BusABC, app: PlantApp, pacing: Pacing, stop: StopRequest
+    bus: can.BusABC, app: AnyPlantApp, pacing: Pacing, stop: StopRequest
 ) -> dict[str, Any]:
     """The run's ticks on ``bus`` (:func:`abs_plant.ticks.run_ticks`), for the summary."""
     transport = bus_transport(bus, app)
@@ -188,7 +199,7 @@ def run_on_bus(
     return report
 
 
-def _write_outputs(app: PlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
+def _write_outputs(app: AnyPlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
     summary = app.summary()
     summary.update(extra)
     summary["mode"] = args.mode
@@ -228,16 +239,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = StopRequest()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    app: PlantApp | None = None
+    app: AnyPlantApp | None = None
     extra: dict[str, Any] = {}
+    if args.vehicle == FOUR_WHEEL and args.mode == "realtime":
+        parser.error("expected --mode lockstep or open-loop with --vehicle four-wheel (real "
+                     "time is the quarter car's only)")
     try:
-        scenario = scenario_from_args(args)  # every scenario check, the DBC's ranges too
-        secoc = None
-        if args.secoc == "on":
-            # One freshness value per WheelSpeed frame: at most one per tick of the run.
-            secoc = PlantSecOC.from_key_file(args.secoc_key, scenario.end_tick + 1)
-            args.fd = True  # WheelSpeedSecured is a CAN FD frame
-        app = PlantApp(scenario, secoc=secoc)
+        if args.vehicle == FOUR_WHEEL:
+            if args.secoc == "on":
+                parser.error("expected --secoc off with --vehicle four-wheel (SecOC covers the "
+                             "quarter car's WheelSpeed and BrakeTorqueCmd)")
+            # Every scenario check, the DBC's ranges too.
+            app = FourWheelPlantApp(four_wheel_scenario_from_args(args))
+        else:
+            scenario = scenario_from_args(args)  # every scenario check, the DBC's ranges too
+            secoc = None
+            if args.secoc == "on":
+                # One freshness value per WheelSpeed frame: at most one per tick of the run.
+                secoc = PlantSecOC.from_key_file(args.secoc_key, scenario.end_tick + 1)
+                args.fd = True  # WheelSpeedSecured is a CAN FD frame
+            app = PlantApp(scenario, secoc=secoc)
         # Before the run, not after it: a path that cannot be written is one line at once.
         for path, option in ((args.trace, "--trace"), (args.summary, "--summary")):
             if path is not None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +33,8 @@ from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
 from abs_plant.app import PlantApp
 from abs_plant.faults import FaultModel, FaultyLink
+from abs_plant.four_wheel_app import FourWheelPlantApp
+from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
@@ -63,12 +65,12 @@ class RunResult:
 
 
 def run_inprocess(
-    scenario: Scenario,
-    ecu: EcuLike | None,
+    scenario: Scenario | FourWheelScenario,
+    ecu: EcuLike | Callable[[Any], EcuLike] | None,
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
-    on_tick: Callable[[PlantApp], None] | None = None,
+    on_tick: Callable[[Any], None] | None = None,
     ecu_listener: FrameListener | None = None,
     watchdog_s: float | None = None,
     secoc: PlantSecOC | None = None,
@@ -77,9 +79,12 @@ def run_inprocess(
 
     Parameters
     ----------
-    scenario : Scenario
-    ecu : EcuLike or None
-        The ECU application; None for an open-loop run.
+    scenario : Scenario or FourWheelScenario
+        The quarter car's, or the four-wheel car's (then its plant application and frames).
+    ecu : EcuLike, callable or None
+        The ECU application; or a factory that builds it from the plant application (a bench
+        harness that is handed the plant's truth, :mod:`abs_bench.runs.oracles`); None for an
+        open-loop run.
     open_loop_torque_nm : float [N·m] or callable t_s -> float, optional
         The command when ``ecu`` is None.
     listener : FrameListener, optional
@@ -95,17 +100,27 @@ def run_inprocess(
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
-    app = PlantApp(scenario, secoc=secoc)
+    app: PlantApp | FourWheelPlantApp
+    if isinstance(scenario, FourWheelScenario):
+        if secoc is not None:
+            raise ValueError("Expected no SecOC layer on the four-wheel car (it covers the "
+                             "quarter car's frames)")
+        app = FourWheelPlantApp(scenario)
+    else:
+        app = PlantApp(scenario, secoc=secoc)
+    # A factory is called with the plant application; an application is used as it is.
+    node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
     clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
     link = None
-    if scenario.faults:
-        if ecu is None:
+    faults = getattr(scenario, "faults", ())  # the four-wheel car has none
+    if faults:
+        if node is None:
             raise ValueError("Expected an ECU for a run with faults (they are on its link)")
-        link = FaultyLink(ecu, FaultModel(scenario.faults, scenario.control_tick_s), clock,
+        link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s), clock,
                           ecu_listener, watchdog_s)
-    transport = DirectTransport(ecu if link is None else link, listener, clock)
-    if secoc is not None and ecu is not None:
-        _introduce(app, ecu if link is None else link, secoc, transport, listener)
+    transport = DirectTransport(node if link is None else link, listener, clock)
+    if secoc is not None and node is not None and isinstance(app, PlantApp):
+        _introduce(app, node if link is None else link, secoc, transport, listener)
     pacing: Pacing
     if open_loop_torque_nm is not None:
         law = torque_law(open_loop_torque_nm)

@@ -58,9 +58,15 @@ from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.secoc_nodes import ECU_STATUS, WHEEL_SPEED_SECURED, PlantSecOC, ecu_status_summary
+from abs_plant.fault_spec import FaultSpec
+from abs_plant.four_wheel_scenario import FourWheelScenario
+from abs_plant.four_wheel_trace import read_four_wheel_trace_csv
 from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import read_trace_csv
+
+#: Either car's scenario.
+AnyScenario = Scenario | FourWheelScenario
 
 #: Called with the number of control ticks done so far (drives a progress bar).
 Progress = Callable[[int], None]
@@ -174,7 +180,7 @@ def _check_secoc(ecu: EcuSpec | None, secoc_key: Path | None) -> None:
                          f"but the ECU has {ecu.secoc_key} and the plant {secoc_key}.")
 
 
-def _plant_secoc(scenario: Scenario, secoc_key: Path | None) -> PlantSecOC | None:
+def _plant_secoc(scenario: AnyScenario, secoc_key: Path | None) -> PlantSecOC | None:
     """The in-process plant's SecOC layer: one freshness value per tick of the run."""
     if secoc_key is None:
         return None
@@ -182,7 +188,7 @@ def _plant_secoc(scenario: Scenario, secoc_key: Path | None) -> PlantSecOC | Non
 
 
 def run_inprocess_logged(
-    scenario: Scenario,
+    scenario: AnyScenario,
     ecu: EcuSpec | None,
     log_path: Path,
     *,
@@ -198,7 +204,7 @@ def run_inprocess_logged(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
     ecu : EcuSpec or None
         None for an open-loop run with ``open_loop_torque_nm``.
     log_path : Path
@@ -215,7 +221,8 @@ def run_inprocess_logged(
     start = time.perf_counter()
     plant_secoc = _plant_secoc(scenario, secoc_key)
     app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
-    watch = EcuStatusWatch(scenario.control_tick_s)
+    watch = EcuStatusWatch(scenario.control_tick_s,
+                           four_wheel=isinstance(scenario, FourWheelScenario))
     secoc_status_id = default_codec().frame_id(ECU_STATUS)
     secoc_status: list[Frame] = []
 
@@ -225,7 +232,7 @@ def run_inprocess_logged(
         if frame.arbitration_id == secoc_status_id:
             secoc_status[:] = [frame]
 
-    faulted = bool(scenario.faults) and ecu is not None
+    faulted = bool(getattr(scenario, "faults", ())) and ecu is not None
     ecu_log = ecu_log_path_for(log_path) if faulted else None
     with FrameLogWriter(log_path) as writer, contextlib.ExitStack() as stack:
         ecu_writer = (None if ecu_log is None else stack.enter_context(
@@ -252,7 +259,7 @@ def run_inprocess_logged(
                       ecu_log_path=ecu_log, ecu_frames_logged=ecu_count, fault_link=fault_link)
 
 
-def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
+def _plant_timeout_s(scenario: AnyScenario, mode: str) -> float:
     """Wall-clock deadline for the plant process: generous, yet a hang is caught."""
     ticks = scenario.end_tick
     if mode == "realtime":
@@ -262,7 +269,7 @@ def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
 
 
 def run_over_bus(
-    scenario: Scenario,
+    scenario: AnyScenario,
     ecu: EcuSpec | None,
     bus: BusSpec,
     out_dir: Path,
@@ -281,7 +288,9 @@ def run_over_bus(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
+        The quarter car's, or the four-wheel car's (``abs-plant --vehicle four-wheel``; lockstep
+        or open loop only).
     ecu : EcuSpec or None
         None: open loop (``abs-plant --mode open-loop --torque-nm``), no ECU process.
     bus : BusSpec
@@ -321,17 +330,24 @@ def run_over_bus(
         raise BenchError("Expected either a controller or an open-loop torque, not both.")
     if logger not in ("batched", "python-can", "none"):
         raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
+    four_wheel = isinstance(scenario, FourWheelScenario)
+    if four_wheel and mode != "lockstep":
+        raise BenchError("Expected --mode lockstep with --vehicle four-wheel (real time is the "
+                         "quarter car's only).")
+    if four_wheel and secoc_key is not None:
+        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
+                         "quarter car's frames).")
     _check_secoc(ecu, secoc_key)
     secoc_argv = [] if secoc_key is None else ["--secoc", "on", "--secoc-key", str(secoc_key)]
     # WheelSpeedSecured is a CAN FD frame: a socket sees it only when opened for FD.
     fd: dict[str, Any] = {} if secoc_key is None else {"fd": True}
     out_dir.mkdir(parents=True, exist_ok=True)
-    if scenario.faults and ecu is None:
+    specs: tuple[FaultSpec, ...] = getattr(scenario, "faults", ())  # the four-wheel car: none
+    if specs and ecu is None:
         raise BenchError("Expected a controller for a run with faults (an open-loop run has no "
                          "link to the ECU to fault).")
-    faults = (FaultBus(scenario.faults, scenario.control_tick_s, out_dir, fault_path,
-                       secoc=secoc_key is not None)
-              if scenario.faults else None)
+    faults = (FaultBus(specs, scenario.control_tick_s, out_dir, fault_path,
+                       secoc=secoc_key is not None) if specs else None)
     plant_bus = bus if faults is None else faults.plant_bus
     ecu_bus = bus if faults is None else faults.ecu_bus
     tick_ms = f"{scenario.control_tick_s * 1000.0!r}"
@@ -345,7 +361,7 @@ def run_over_bus(
         ecu_argv = [*ecu_program, *ecu_bus.node_arguments()]
     check_bus_is_ours(bus.interface, bus.channel)
     trial: RealtimeTrial | None = None
-    if ecu is not None and mode == "realtime":
+    if ecu is not None and mode == "realtime" and isinstance(scenario, Scenario):
         trial = realtime_trial(bus.interface, bus.channel,
                                [*ecu_program, *bus.node_arguments(), *(ecu_extra or [])],
                                scenario, out_dir, secoc_key=secoc_key)
@@ -362,6 +378,8 @@ def run_over_bus(
         "--trace", str(trace_path), "--summary", str(summary_path),
         *plant_bus.node_arguments(), *secoc_argv,
     ]
+    if four_wheel:
+        plant_argv += ["--vehicle", "four-wheel"]
     if ecu is None:
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
@@ -389,7 +407,8 @@ def run_over_bus(
         ecu_log: BusLogger | None = None
         if logger != "none":
             wheel_speed_id = default_codec().frame_id(
-                "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED)
+                "WheelSpeeds4W" if four_wheel
+                else "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED)
             log_bus = stack.enter_context(open_bus(plant_bus.interface, plant_bus.channel, **fd))
             log = stack.enter_context(BusLogger(
                 log_bus, log_path, channel=plant_bus.channel, wheel_speed_id=wheel_speed_id,
@@ -457,12 +476,13 @@ def run_over_bus(
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     ecu_status: dict[str, Any] = {}
     if ecu is not None and logger != "none":
-        watcher = EcuStatusWatch(scenario.control_tick_s)
+        watcher = EcuStatusWatch(scenario.control_tick_s, four_wheel=four_wheel)
         ecu_status = watcher.feed_all(frame for _t, frame in read_log(log_path)).summary()
         if secoc_key is not None:
             ecu_status["ecu_secoc"] = ecu_status_summary(
                 frame for _t, frame in read_log(log_path))
-    return RunOutcome(read_trace_csv(trace_path), summary, log_path, frames, wall_s,
+    trace = read_four_wheel_trace_csv(trace_path) if four_wheel else read_trace_csv(trace_path)
+    return RunOutcome(trace, summary, log_path, frames, wall_s,
                       ecu_status=ecu_status, warnings=warnings, realtime_trial=trial,
                       ecu_log_path=ecu_log_path, ecu_frames_logged=ecu_frames,
                       logger_dropped=dropped,
