@@ -137,7 +137,11 @@ def _run(tmp_path: Path, name: str, bus: str, *faults: str, path: str = "auto",
      "kernel", False),
     (("drop:WheelSpeed:rate=0.05:from=0.4:for=0.2s:seed=5",
       "replay:DriverBrakeDemand:age=30ms:from=0.6:for=100ms",
-      "babble:BrakeTorqueCmd:count=1:data=spoof:from=0.7:for=20ms:seed=1",
+      # Under 16 ticks of spoofs: a forged answer lets the plant run ahead of the ECU, and
+      # over a bus an ECU 16 ticks behind would have its late answers alias onto the E2E
+      # counter of the plant's current tick (taken as that tick's command) — timing, not the
+      # model, which the in-process run cannot show.
+      "babble:BrakeTorqueCmd:count=1:data=spoof:from=0.7:for=10ms:seed=1",
       "down:from=0.8:for=15ms"), "process", False),
     # SecOC on: the spoofs are rejected unheard, the re-signed E2E CRC fails the MAC.
     (("babble:BrakeTorqueCmd:count=2:data=spoof:from=0.5:for=50ms:seed=2",
