@@ -73,9 +73,9 @@ FIRMWARE_SOURCES = (
 )
 #: Host-only helpers for the unit tests (not in the image).
 TEST_SOURCES = ("abs_testing.c",)
-#: Headers whose ``/* cffi:begin */ … /* cffi:end */`` regions form the cffi declarations,
-#: in dependency order.
-CDEF_HEADERS = (
+#: Headers whose ``/* cffi:begin */ … /* cffi:end */`` regions declare the firmware to cffi,
+#: in dependency order (the fused closed loop, :mod:`abs_bench.runs.closed_loop`, uses these).
+FIRMWARE_CDEF_HEADERS = (
     "abs_codes.h",
     "abs_calibration.h",
     "abs_fuzzy_table.h",
@@ -90,8 +90,9 @@ CDEF_HEADERS = (
     "abs_core.h",
     "abs_e2e.h",
     "abs_app.h",
-    "abs_testing.h",
 )
+#: The SIL library's: the firmware's and the host-only test helpers'.
+CDEF_HEADERS = (*FIRMWARE_CDEF_HEADERS, "abs_testing.h")
 #: Warnings every build uses; the test builds add -Werror.
 WARNINGS = ("-std=c99", "-Wall", "-Wextra", "-Wshadow", "-Wconversion", "-Wno-sign-conversion")
 #: SIL library variants and their extra flags.
@@ -191,10 +192,10 @@ def generate_dbc_sources(out_dir: Path) -> None:
 _CFFI_REGION = re.compile(r"/\* cffi:begin \*/\n(.*?)/\* cffi:end \*/", re.DOTALL)
 
 
-def cdef_text() -> str:
-    """The cffi declarations: every header's marked region, in :data:`CDEF_HEADERS` order."""
+def cdef_text(headers: tuple[str, ...] = CDEF_HEADERS) -> str:
+    """The cffi declarations: every header's marked region, in ``headers``' order."""
     parts = []
-    for header in CDEF_HEADERS:
+    for header in headers:
         text = (source_dir() / header).read_text(encoding="utf-8")
         regions = _CFFI_REGION.findall(text)
         if not regions:

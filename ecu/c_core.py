@@ -297,6 +297,8 @@ class CEcuApp:
         secoc: EcuSecOC | None = None,
     ) -> None:
         self.secoc = secoc
+        #: The SIL build variant this app runs (:data:`abs_ecu.c_build.VARIANTS`).
+        self.variant = variant
         ffi, lib = self.ffi, self.lib = load_sil(variant)
         variant_id, z0, chosen, packaged = _variant_config(controller, calibration, settings)
         cal_pointer = _calibration_pointer(ffi, lib, controller, calibration, chosen, packaged)
@@ -317,6 +319,15 @@ class CEcuApp:
     @property
     def status_every(self) -> int:
         return int(self._app.status_every)
+
+    @property
+    def app_struct(self) -> Any:
+        """The ``abs_app_t *`` this app runs on: every byte of the C app's state.
+
+        The fused closed loop (:mod:`abs_bench.runs.closed_loop`) runs the same firmware on a
+        copy of it and writes the copy back, so this app goes on from where the run ended.
+        """
+        return self._app
 
     @property
     def frames_ignored(self) -> int:

@@ -81,6 +81,20 @@ class CommandStats:
     missed: int = 0
 
 
+def run_summary(trace: NDArray[np.void], end_reason: EndReason | None, scenario: Scenario,
+                stats: CommandStats) -> dict[str, Any]:
+    """The plant's summary of a run: :func:`~abs_plant.summary.summarize` and the command stats.
+
+    (:meth:`PlantApp.summary`; the fused closed loop, :mod:`abs_bench.runs.closed_loop`, gives
+    its runs the same.)
+    """
+    summary = summarize(trace, end_reason, scenario.stop_speed_m_s,
+                        missed_commands=stats.missed, invalid_commands=stats.invalid)
+    summary["late_commands"] = stats.late
+    summary["received_commands"] = stats.received
+    return summary
+
+
 def cycle_in_ticks(codec: Codec, message: str, control_tick_s: float) -> int:
     """A message's DBC cycle time in whole control ticks (at least 1).
 
@@ -365,17 +379,9 @@ class PlantApp:
 
     def summary(self) -> dict[str, Any]:
         end_reason = None if self._aborted else self.plant.finished
-        summary = summarize(
-            self.trace(),
-            end_reason,
-            self.scenario.stop_speed_m_s,
-            missed_commands=self.stats.missed,
-            invalid_commands=self.stats.invalid,
-        )
+        summary = run_summary(self.trace(), end_reason, self.scenario, self.stats)
         if self._aborted:
             summary["end_reason"] = self._abort_reason
-        summary["late_commands"] = self.stats.late
-        summary["received_commands"] = self.stats.received
         if self.secoc is not None:
             summary["secoc"] = self.secoc.summary()
         return summary

@@ -102,6 +102,47 @@ def _notice_fallback(reason: str) -> None:
           "(same results, slower)", file=sys.stderr)
 
 
+def actuator_fields(reference: HydraulicActuator, history_nm: Any, lag_ticks: Any
+                    ) -> dict[str, Any]:
+    """A ``plant_actuator_t``'s initial fields from the Python actuator ``reference``.
+
+    ``history_nm`` (``double[lag_ticks[0] + 1]``, zero-filled: the brake released before
+    t = 0) and ``lag_ticks`` (``int[substeps]``) are C arrays the caller owns and keeps alive.
+    """
+    return {
+        "gain": reference.gain,
+        "max_torque_nm": reference.max_torque_nm,
+        "decay_half_substep": reference.decay_half_substep,
+        "decay_substep": reference.decay_substep,
+        "applied_torque_nm": reference.applied_torque_nm,
+        "history_nm": history_nm,
+        "lag_ticks": lag_ticks,
+        "history_length": reference.lag_ticks[0] + 1,
+        "newest": 0,
+        "substeps": reference.substeps,
+    }
+
+
+def params_fields(params: QuarterCarParams) -> dict[str, Any]:
+    """A ``plant_quarter_car_params_t``'s fields: the car and the surface under it."""
+    wheel, body, surface = params.wheel, params.body, params.surface
+    return {
+        "wheel": {
+            "wheel_radius_m": wheel.wheel_radius_m,
+            "slip_speed_floor_m_s": wheel.slip_speed_floor_m_s,
+            "torque_per_friction_rad_s2": wheel.torque_per_friction_rad_s2,
+            "viscous_rate_1_s": wheel.viscous_rate_1_s,
+            "inverse_inertia_1_kg_m2": wheel.inverse_inertia_1_kg_m2,
+            "hold_per_friction_nm": wheel.hold_per_friction_nm,
+        },
+        "body": {
+            "gravity_per_friction_m_s2": body.gravity_per_friction_m_s2,
+            "drag_per_mass_1_m": body.drag_per_mass_1_m,
+        },
+        "surface": {"a": surface.a, "b": surface.b, "c": surface.c},
+    }
+
+
 class CompiledActuator:
     """:class:`~abs_plant.actuator.HydraulicActuator`'s interface over the C actuator.
 
@@ -129,18 +170,8 @@ class CompiledActuator:
         #: The torques of the last tick: start and target per sub-step [N·m].
         self.starts_nm = ffi.new("double[]", self.substeps)
         self.targets_nm = ffi.new("double[]", self.substeps)
-        self.struct = ffi.new("plant_actuator_t *", {
-            "gain": self.gain,
-            "max_torque_nm": self.max_torque_nm,
-            "decay_half_substep": self.decay_half_substep,
-            "decay_substep": self.decay_substep,
-            "applied_torque_nm": reference.applied_torque_nm,
-            "history_nm": self._history,
-            "lag_ticks": self._lags,
-            "history_length": self.lag_ticks[0] + 1,
-            "newest": 0,
-            "substeps": self.substeps,
-        })
+        self.struct = ffi.new("plant_actuator_t *",
+                              actuator_fields(reference, self._history, self._lags))
         self._ffi = ffi
 
     @property
@@ -174,21 +205,7 @@ class CompiledQuarterCar:
                  vehicle_speed_m_s: float, wheel_speed_rad_s: float, distance_m: float,
                  wheel_locked: bool) -> None:
         ffi, lib = load()
-        wheel, body = params.wheel, params.body
-        self._params = ffi.new("plant_quarter_car_params_t *", {
-            "wheel": {
-                "wheel_radius_m": wheel.wheel_radius_m,
-                "slip_speed_floor_m_s": wheel.slip_speed_floor_m_s,
-                "torque_per_friction_rad_s2": wheel.torque_per_friction_rad_s2,
-                "viscous_rate_1_s": wheel.viscous_rate_1_s,
-                "inverse_inertia_1_kg_m2": wheel.inverse_inertia_1_kg_m2,
-                "hold_per_friction_nm": wheel.hold_per_friction_nm,
-            },
-            "body": {
-                "gravity_per_friction_m_s2": body.gravity_per_friction_m_s2,
-                "drag_per_mass_1_m": body.drag_per_mass_1_m,
-            },
-        })
+        self._params = ffi.new("plant_quarter_car_params_t *", params_fields(params))
         self.set_surface(params.surface)
         #: The truth (``plant_quarter_car_state_t``): read its fields after each call.
         self.state = ffi.new("plant_quarter_car_state_t *", {

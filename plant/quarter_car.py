@@ -130,6 +130,17 @@ class PlantState:
     surface_name: str
 
 
+def sensor_noise_generator(scenario: Scenario) -> np.random.Generator | None:
+    """The generator of a scenario's sensor noise (None for noise-free sensors).
+
+    The plant draws two standard normals from it per tick (vehicle, then wheel speed), the
+    first pair for tick 0; the fused closed loop (:mod:`abs_bench.runs.closed_loop`) draws the
+    same sequence from it ahead of the run.
+    """
+    noisy = scenario.wheel_speed_noise_rad_s > 0 or scenario.vehicle_speed_noise_m_s > 0
+    return np.random.default_rng(scenario.noise_seed) if noisy else None
+
+
 class QuarterCarPlant:
     """The quarter-car, its tyre on the scenario's road, and the hydraulic brake.
 
@@ -186,8 +197,7 @@ class QuarterCarPlant:
         self._state_cache: PlantState | None = None
         self._pedal_tick = -1
         self._pedal_demand_nm = 0.0
-        noisy = scenario.wheel_speed_noise_rad_s > 0 or scenario.vehicle_speed_noise_m_s > 0
-        self._rng = np.random.default_rng(scenario.noise_seed) if noisy else None
+        self._rng = sensor_noise_generator(scenario)
         self._measurement = self._sense()
 
     # ----- what the node reads -----------------------------------------------------------

@@ -9,6 +9,13 @@ lockstep run over vcan0 therefore reproduces this run bit for bit;
 A listener, if given, sees every frame with its simulated time stamp, which is how an
 in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench decode`` read.
 
+With the C firmware, a lockstep closed loop runs *fused* where it can: the same tick, plant,
+wire and firmware, in one C loop for many ticks at a time (:mod:`abs_bench.runs.closed_loop`),
+with the same trace, frames and summary. Where it cannot (the Python firmware, SecOC, open
+loop, any other ECU application, ``ABS_BENCH_INPROCESS_LOOP=python``, …) the run goes through
+the tick protocol in Python as ever. The summary says which ran: ``inprocess_loop`` is
+``fused`` or ``python``, and ``inprocess_loop_fallback`` gives the reason for ``python``.
+
 With SecOC (a :class:`~abs_dbc.secoc_nodes.PlantSecOC` for the plant, the ECU app built with
 its own layer) the run starts as on a bus: the ECU's hello, with its freshness
 synchronisation request, goes to the plant, and the plant's answer to the ECU, before tick 0.
@@ -19,20 +26,29 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench.runs.closed_loop import run_fused, unavailable_reason
 from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
+from abs_ecu.c_core import CEcuApp
 from abs_plant.app import PlantApp
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
 from abs_plant.transports import DirectTransport, EcuLike, FrameListener
 
-__all__ = ["EcuLike", "FrameListener", "RunResult", "run_inprocess"]
+__all__ = ["EcuLike", "FrameListener", "RunResult", "TickReached", "run_inprocess"]
+
+
+class TickReached(Protocol):
+    """What ``on_tick`` is given: the plant application, or the fused loop's progress."""
+
+    @property
+    def tick(self) -> int: ...
 
 
 @dataclass(frozen=True)
@@ -46,11 +62,14 @@ class RunResult:
         The plant's summary (see :func:`abs_plant.summary.summarize`).
     frames : int
         Frames exchanged.
+    loop : {"fused", "python"}
+        Which loop ran (module docstring).
     """
 
     trace: NDArray[np.void]
     summary: dict[str, Any]
     frames: int
+    loop: str = "python"
 
 
 def run_inprocess(
@@ -59,7 +78,7 @@ def run_inprocess(
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
-    on_tick: Callable[[PlantApp], None] | None = None,
+    on_tick: Callable[[TickReached], None] | None = None,
     secoc: PlantSecOC | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
@@ -74,12 +93,22 @@ def run_inprocess(
     listener : FrameListener, optional
         Sees every frame with its simulated time.
     on_tick : callable, optional
-        Called after every tick (progress bars).
+        Called with what has a ``tick`` after every tick (progress bars; the fused loop calls
+        it every few hundred ticks).
     secoc : PlantSecOC, optional
         The plant's SecOC layer (the ECU app must have its own).
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
+    fallback = unavailable_reason(ecu, open_loop=open_loop_torque_nm is not None,
+                                  secoc=secoc is not None)
+    if fallback is None:
+        assert isinstance(ecu, CEcuApp)
+        fused = run_fused(scenario, ecu, listener=listener, on_tick=on_tick)
+        if fused is not None:
+            return RunResult(fused.trace, {**fused.summary, "inprocess_loop": "fused"},
+                             fused.frames, loop="fused")
+        fallback = "a value the DBC cannot carry (the Python run says which)"
     app = PlantApp(scenario, secoc=secoc)
     transport = DirectTransport(ecu, listener, lambda: app.plant.t_s)
     if secoc is not None and ecu is not None:
@@ -93,7 +122,8 @@ def run_inprocess(
         pacing = Lockstep(reply_timeout_s=0.0, max_consecutive_misses=sys.maxsize)
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
-    return RunResult(app.trace(), app.summary(), transport.frames)
+    summary = {**app.summary(), "inprocess_loop": "python", "inprocess_loop_fallback": fallback}
+    return RunResult(app.trace(), summary, transport.frames)
 
 
 def _introduce(app: PlantApp, ecu: EcuLike, secoc: PlantSecOC, transport: DirectTransport,

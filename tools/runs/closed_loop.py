@@ -1,0 +1,356 @@
+"""The fused in-process closed loop: whole stops of the quarter car and the C firmware in C.
+
+:func:`abs_bench.runs.inprocess.run_inprocess` runs a stop through the tick protocol in Python
+(:mod:`abs_plant.ticks`: :class:`~abs_plant.app.PlantApp` on one side, the ECU application on
+the other, every frame handed over by a :class:`~abs_plant.transports.DirectTransport`). With
+the C firmware (:class:`~abs_ecu.c_core.CEcuApp`) most of such a tick is the crossing between
+Python and C, not the work. This module runs the same tick, the same work in the same order, in
+one C function (``tools/runs/c/closed_loop.c``, which names the Python each part mirrors) for
+many ticks at a time, and hands back the trace columns, the counts and (for a listener) every
+frame with its simulated time once. The artefacts are the same bytes: trace, bus log, every
+summary value (``tests/test_closed_loop_fused.py`` runs both ways and compares).
+
+What it covers, and what falls back: :func:`unavailable_reason` says why a run cannot be fused,
+and the run then goes the Python way (``run_inprocess`` records which in the summary's
+``inprocess_loop``). Fused: a lockstep closed loop of the release C firmware without SecOC and
+the compiled plant stepper. Python: the Python firmware, any other ECU application (scripted,
+recording, fault-injecting wrappers), SecOC, open loop, the Python plant stepper
+(``ABS_PLANT_STEPPER=python``), a C firmware build other than release, a trace or DBC the loop
+was not written for, or ``ABS_BENCH_INPROCESS_LOOP=python``. A run whose value the DBC cannot
+carry stops in C and is run again the Python way, which raises the error (or sends the value
+through the codec's careful path) exactly as before.
+
+Binding: cffi in API mode, as :mod:`abs_ecu.c_core` and :mod:`abs_plant.c_stepper`; the module
+is built by :mod:`abs_bench.runs.closed_loop_build`. The ECU's state is the C app's own: its
+``abs_app_t`` bytes are copied in before the run and back after it (the calibration and table it
+points to stay where the app keeps them), so the app goes on as after a Python-driven run.
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abs_bench.errors import BenchError
+from abs_bench.runs.closed_loop_build import MODULE_NAME, ClosedLoopBuildError, build
+from abs_dbc import Codec, Frame, default_codec
+from abs_dbc.codec import SignalSpec
+from abs_ecu.c_core import CEcuApp
+from abs_plant.actuator import HydraulicActuator
+from abs_plant.app import (
+    RUN_STATE_NAMES,
+    CommandStats,
+    check_scenario_fits_the_wire,
+    cycle_in_ticks,
+    run_summary,
+    surface_code,
+)
+from abs_plant.c_stepper import actuator_fields, params_fields, resolve_stepper
+from abs_plant.dynamics import QuarterCarParams
+from abs_plant.errors import PlantError
+from abs_plant.quarter_car import EndReason, QuarterCarPlant, sensor_noise_generator
+from abs_plant.scenario import Scenario
+from abs_plant.trace import TRACE_DTYPE
+from abs_plant.transports import FrameListener
+
+#: Environment variable: ``python`` runs every in-process stop the Python way.
+LOOP_ENV = "ABS_BENCH_INPROCESS_LOOP"
+#: Its values: ``fused`` (the default: wherever the run allows) and ``python``.
+LOOPS = ("fused", "python")
+#: Ticks per call into C when a progress callback wants to hear between them.
+CHUNK_TICKS = 250
+#: Frames one tick can exchange at most: four plant frames, each answered by at most
+#: ABS_APP_MAX_OUT frames.
+_PLANT_FRAMES_PER_TICK = 4
+
+_SENDERS = ("PLANT", "ECU")
+_END_REASONS = {1: EndReason.STOPPED, 2: EndReason.END_TIME}
+#: closed_loop_wire_t's physical signals: (field, message, signal).
+_WIRE_SIGNALS = (
+    ("pedal_torque_demand", "DriverBrakeDemand", "PedalTorqueDemand"),
+    ("wheel_angular_speed", "WheelSpeed", "WheelAngularSpeed"),
+    ("vehicle_speed", "WheelSpeed", "VehicleSpeed"),
+    ("sim_time", "PlantTruthKinematics", "SimTime"),
+    ("distance", "PlantTruthKinematics", "Distance"),
+    ("surface", "PlantTruthKinematics", "Surface"),
+    ("run_state", "PlantTruthKinematics", "RunState"),
+    ("true_slip", "PlantTruthTyre", "TrueSlip"),
+    ("applied_torque", "PlantTruthTyre", "AppliedTorque"),
+    ("friction", "PlantTruthTyre", "Friction"),
+    ("vehicle_decel", "PlantTruthTyre", "VehicleDecel"),
+    ("torque_request", "BrakeTorqueCmd", "TorqueRequest"),
+)
+#: The frames the loop's C writes and reads, with the signals it fills in or decodes.
+_FRAMES = {
+    "DriverBrakeDemand": {"DriverBrakeDemand_CRC", "DriverBrakeDemand_Counter", "PedalApplied",
+                          "PedalTorqueDemand"},
+    "WheelSpeed": {"WheelSpeed_CRC", "WheelSpeed_Counter", "WheelAngularSpeed", "VehicleSpeed"},
+    "PlantTruthKinematics": {"SimTime", "Distance", "Surface", "RunState"},
+    "PlantTruthTyre": {"TrueSlip", "AppliedTorque", "Friction", "VehicleDecel"},
+    "BrakeTorqueCmd": {"BrakeTorqueCmd_CRC", "BrakeTorqueCmd_Counter", "AbsActive",
+                       "TorqueRequest"},
+}
+
+
+@cache
+def load() -> tuple[Any, Any]:
+    """(ffi, lib) of the fused loop's module, built first if missing or stale.
+
+    Raises
+    ------
+    ClosedLoopBuildError
+        It cannot be built or loaded.
+    """
+    built = build()
+    loader = importlib.machinery.ExtensionFileLoader(MODULE_NAME, str(built.artefact))
+    spec = importlib.util.spec_from_file_location(MODULE_NAME, str(built.artefact),
+                                                  loader=loader)
+    if spec is None:  # pragma: no cover - only for a broken file system
+        raise ClosedLoopBuildError(f"Expected to load {built.artefact}, but could not.")
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module.ffi, module.lib
+
+
+@cache
+def _module_mismatch() -> str | None:
+    """Why the built module does not fit this Python (None when it does)."""
+    try:
+        ffi, _lib = load()
+    except (ClosedLoopBuildError, OSError, ImportError) as err:
+        return f"the fused loop did not build ({str(err).splitlines()[0]})"
+    columns = {name: field.type for name, field in ffi.typeof("closed_loop_trace_t").fields
+               if name not in ("capacity", "rows")}
+    if set(columns) != set(TRACE_DTYPE.names or ()) or any(
+            ffi.sizeof(ctype.item) != TRACE_DTYPE[name].itemsize
+            or (ctype.item.cname == "double") != (TRACE_DTYPE[name].kind == "f")
+            for name, ctype in columns.items()):
+        return "the trace's columns are not the ones the fused loop writes"
+    codec = default_codec()
+    for message, signals in _FRAMES.items():
+        spec = codec.spec(message)
+        if set(spec.signals) != signals:
+            return f"the DBC's {message} has signals the fused loop does not know"
+    cmd = codec.spec("BrakeTorqueCmd")
+    if any(not s.covers_its_field for n, s in cmd.signals.items() if n != "TorqueRequest"):
+        return "a BrakeTorqueCmd signal other than TorqueRequest has a narrower range"
+    return None
+
+
+def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = False
+                       ) -> str | None:
+    """Why a run of ``ecu`` cannot go through the fused loop, or None when it can.
+
+    Parameters
+    ----------
+    ecu : object
+        The in-process ECU application (None for open loop).
+    open_loop, secoc : bool
+        Whether the run is open loop, or runs with SecOC.
+
+    Raises
+    ------
+    BenchError
+        ``ABS_BENCH_INPROCESS_LOOP`` is neither ``fused`` nor ``python``.
+    """
+    chosen = os.environ.get(LOOP_ENV) or "fused"
+    if chosen not in LOOPS:
+        raise BenchError(f"Expected {LOOP_ENV} among {', '.join(LOOPS)}, but got {chosen!r}.")
+    if chosen == "python":
+        return f"{LOOP_ENV}=python"
+    if open_loop or ecu is None:
+        return "an open-loop run"
+    if type(ecu) is not CEcuApp:
+        return f"the ECU application is a {type(ecu).__name__}, not the C firmware's CEcuApp"
+    if secoc or ecu.secoc is not None:
+        return "SecOC"
+    if ecu.variant != "release":
+        return f"the C firmware's {ecu.variant} build"
+    try:
+        stepper = resolve_stepper(None)
+    except PlantError:
+        stepper = "unknown"  # the Python run raises the plant's own error
+    if stepper != "c":
+        return "the Python plant stepper"
+    mismatch = _module_mismatch()
+    if mismatch is not None:
+        return mismatch
+    ffi, _lib = load()
+    if ffi.sizeof("abs_app_t") != ecu.ffi.sizeof("abs_app_t"):
+        return "the fused loop's abs_app_t differs from the SIL library's"
+    return None
+
+
+@dataclass(frozen=True)
+class FusedRun:
+    """What a fused run hands back (:class:`abs_bench.runs.inprocess.RunResult`'s content)."""
+
+    trace: NDArray[np.void]
+    summary: dict[str, Any]
+    frames: int
+
+
+def _signal(spec: SignalSpec) -> dict[str, Any]:
+    low, high = spec.scaled_open_range
+    return {"scale": spec.scale, "offset": spec.offset, "low": low, "high": high,
+            "raw_min": spec.raw_minimum, "raw_max": spec.raw_maximum}
+
+
+def _wire(codec: Codec, tick_s: float) -> dict[str, Any]:
+    """closed_loop_wire_t from the DBC, as PlantApp reads it."""
+    fields: dict[str, Any] = {
+        name: _signal(codec.spec(message).signals[signal])
+        for name, message, signal in _WIRE_SIGNALS}
+    ws = codec.spec("WheelSpeed").signals
+    decel = codec.spec("PlantTruthTyre").signals["VehicleDecel"]
+    fields.update(
+        wheel_speed_max_rad_s=ws["WheelAngularSpeed"].maximum,
+        vehicle_speed_max_m_s=ws["VehicleSpeed"].maximum,
+        decel_min_m_s2=decel.minimum, decel_max_m_s2=decel.maximum,
+        pedal_every_ticks=cycle_in_ticks(codec, "DriverBrakeDemand", tick_s),
+        truth_every_ticks=cycle_in_ticks(codec, "PlantTruthKinematics", tick_s),
+        run_state_code=[codec.value_of("PlantTruthKinematics", "RunState", RUN_STATE_NAMES[r])
+                        for r in (None, EndReason.STOPPED, EndReason.END_TIME)],
+    )
+    return fields
+
+
+class _Progress:
+    """What a progress callback reads of a fused run: the tick reached."""
+
+    def __init__(self) -> None:
+        self.tick = 0
+
+
+def run_fused(
+    scenario: Scenario,
+    ecu: CEcuApp,
+    *,
+    listener: FrameListener | None = None,
+    on_tick: Callable[[Any], None] | None = None,
+) -> FusedRun | None:
+    """Run ``scenario`` against ``ecu`` in the fused loop (check :func:`unavailable_reason`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    ecu : CEcuApp
+        Goes on from where the run ended, as after a Python-driven run.
+    listener : FrameListener, optional
+        Sees every frame with its simulated time, in the bus's order, after the run.
+    on_tick : callable, optional
+        Called every :data:`CHUNK_TICKS` ticks and at the end with an object whose ``tick``
+        is the tick reached (progress bars).
+
+    Returns
+    -------
+    FusedRun or None
+        None when a value the DBC cannot carry stopped the run: nothing was changed, and the
+        caller runs it the Python way (which says what the value was).
+
+    Raises
+    ------
+    ScenarioError
+        The scenario does not fit the wire (as :class:`~abs_plant.app.PlantApp` refuses it).
+    """
+    ffi, lib = load()
+    codec = default_codec()
+    check_scenario_fits_the_wire(scenario, codec)
+    tick_s = scenario.control_tick_s
+    end_tick = scenario.end_tick
+    segments = scenario.road.segments
+    plant = QuarterCarPlant(scenario)  # the initial truth, exactly as the Python run has it
+    truth = plant.state
+    actuator = HydraulicActuator(scenario.params, tick_s, scenario.substeps)
+    keep: list[Any] = []  # C arrays the structs point into, alive until the run is over
+
+    def new(ctype: str, init: Any) -> Any:
+        keep.append(ffi.new(ctype, init))
+        return keep[-1]
+
+    generator = sensor_noise_generator(scenario)
+    normals = (None if generator is None
+               else np.ascontiguousarray(generator.standard_normal(2 * (end_tick + 1))))
+    pedal = scenario.pedal.breakpoints
+    c_scenario = new("closed_loop_scenario_t *", {
+        "tick_s": tick_s, "substeps": scenario.substeps, "end_tick": end_tick,
+        "stop_speed_m_s": scenario.stop_speed_m_s,
+        "segment_start_m": new("double[]", [start for start, _ in segments]),
+        "segment_surface": new("plant_surface_t[]",
+                               [{"a": s.a, "b": s.b, "c": s.c} for _, s in segments]),
+        "segment_code": new("int32_t[]", [surface_code(codec, s.name) for _, s in segments]),
+        "segments": len(segments),
+        "pedal_t_s": new("double[]", [t for t, _ in pedal]),
+        "pedal_nm": new("double[]", [q for _, q in pedal]),
+        "pedal_points": len(pedal),
+        "normals": ffi.NULL if normals is None else ffi.from_buffer("double[]", normals),
+        "vehicle_noise_m_s": scenario.vehicle_speed_noise_m_s,
+        "wheel_noise_rad_s": scenario.wheel_speed_noise_rad_s,
+    })
+    wire = new("closed_loop_wire_t *", _wire(codec, tick_s))
+    rows = end_tick + 2
+    columns = {name: np.zeros(rows, dtype=TRACE_DTYPE[name]) for name in TRACE_DTYPE.names or ()}
+    pointers = dict(ffi.typeof("closed_loop_trace_t").fields)
+    # The numpy columns (kept alive by ``columns``) are the C arrays the loop writes into.
+    trace_fields: dict[str, Any] = {
+        name: ffi.cast(pointers[name].type, ffi.from_buffer(column))
+        for name, column in columns.items()}
+    capacity = (end_tick + 1) * _PLANT_FRAMES_PER_TICK * (1 + lib.ABS_APP_MAX_OUT)
+    frames = new("closed_loop_frame_t[]", capacity) if listener is not None else ffi.NULL
+    loop = new("closed_loop_t *", {
+        "truth": {"vehicle_speed_m_s": truth.vehicle_speed_m_s,
+                  "wheel_speed_rad_s": truth.wheel_speed_rad_s,
+                  "distance_m": truth.distance_m, "wheel_locked": truth.wheel_locked},
+        "params": params_fields(QuarterCarParams.from_params(scenario.params, segments[0][1])),
+        "actuator": actuator_fields(actuator, new("double[]", actuator.lag_ticks[0] + 1),
+                                    new("int[]", list(actuator.lag_ticks))),
+        "starts_nm": new("double[]", scenario.substeps),
+        "targets_nm": new("double[]", scenario.substeps),
+        "trace": {**trace_fields, "capacity": rows, "rows": 0},
+        "frames": frames, "frame_capacity": capacity if listener is not None else 0,
+    })
+    app_size = ffi.sizeof("abs_app_t")
+    ecu_state = ffi.addressof(loop, "ecu")
+    ffi.memmove(ecu_state, ecu.ffi.buffer(ecu.app_struct, app_size), app_size)
+    lib.closed_loop_begin(loop, c_scenario)
+    chunk = CHUNK_TICKS if on_tick is not None else end_tick + 1
+    progress = _Progress()
+    while True:
+        status = lib.closed_loop_run(loop, c_scenario, wire, chunk)
+        if status < 0:
+            return None  # the ECU's own state was not touched: the caller starts afresh
+        if on_tick is not None:
+            progress.tick = int(loop.tick)
+            on_tick(progress)
+        if status == lib.CLOSED_LOOP_DONE:
+            break
+    # The run is whole: the ECU app goes on from its end, as after a Python-driven run.
+    ecu.ffi.memmove(ecu.app_struct, ffi.buffer(ecu_state, app_size), app_size)
+    ecu.ticks += int(loop.ecu_ticks)
+    trace = np.empty(int(loop.trace.rows), dtype=TRACE_DTYPE)
+    for name, column in columns.items():
+        trace[name] = column[:len(trace)]
+    stats = CommandStats(received=int(loop.received), invalid=int(loop.invalid),
+                         late=int(loop.late), missed=int(loop.missed))
+    summary = run_summary(trace, _END_REASONS[int(loop.end_reason)], scenario, stats)
+    if listener is not None:
+        _replay_frames(ffi, frames, int(loop.frames_recorded), listener)
+    return FusedRun(trace, summary, int(loop.frames_exchanged))
+
+
+def _replay_frames(ffi: Any, frames: Any, count: int, listener: FrameListener) -> None:
+    """Hand the recorded frames to ``listener`` in the order they were exchanged."""
+    buffer = ffi.buffer
+    for i in range(count):
+        slot = frames[i]
+        frame = slot.frame
+        listener(slot.t_s, Frame(frame.id, buffer(frame.data, frame.len)[:]),
+                 _SENDERS[slot.sender])
