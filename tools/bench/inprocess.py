@@ -34,7 +34,7 @@ from abs_dbc import Frame, default_codec
 from abs_plant.app import PlantApp
 from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, run_ticks
-from abs_plant.transports import DirectTransport
+from abs_plant.transports import DirectTransport, FrameListener
 
 CONTROLLER = "flc-vzlc"
 
@@ -178,15 +178,17 @@ def _time_protocol(sent: list[list[Frame]], replies: list[list[Frame]]) -> float
 
 
 def measure_core(core: str, end_time_s: float = 5.0, repeats: int = 5) -> CoreSpeed:
-    """The whole run's wall time and its parts' for ``core`` (medians over ``repeats``)."""
+    """The whole run's wall time and its parts' for ``core`` (medians over ``repeats``), the
+    tick protocol driven from Python (never the fused loop: these are that loop's parts)."""
     scenario = Scenario(end_time_s=end_time_s)
-    run_inprocess(scenario, make_ecu_app(CONTROLLER, scenario.control_tick_s, core))  # warm-up
+    run_inprocess(scenario, make_ecu_app(CONTROLLER, scenario.control_tick_s, core),
+                  loop="python")  # warm-up
     walls = []
     summary: dict[str, Any] = {}
     for _ in range(repeats):
         app = make_ecu_app(CONTROLLER, scenario.control_tick_s, core)
         start = time.perf_counter()
-        summary = run_inprocess(scenario, app).summary
+        summary = run_inprocess(scenario, app, loop="python").summary
         walls.append(time.perf_counter() - start)
     sent, replies = _recorded(scenario, core)
     parts = [{**_time_parts(scenario, core, sent, replies),
@@ -194,6 +196,73 @@ def measure_core(core: str, end_time_s: float = 5.0, repeats: int = 5) -> CoreSp
     medians = {part: statistics.median(p[part] for p in parts) for part in parts[0]}
     return CoreSpeed(core, int(summary["ticks"]), float(summary["end_time_s"]),
                      statistics.median(walls), medians)
+
+
+@dataclass(frozen=True)
+class FusedSpeed:
+    """The fused closed loop's figures for the same stop, with the C firmware.
+
+    Attributes
+    ----------
+    ticks : int
+    simulated_s, wall_s : float [s]
+        Median wall time of the whole run (set-up, the C loop, trace and summary) over the
+        repeats.
+    identical : bool
+        Whether its trace, summary and frames equal the Python-driven loop's, in this run.
+    loop : str
+        The loop that ran (``fused`` unless it fell back, which the bench then says).
+    """
+
+    ticks: int
+    simulated_s: float
+    wall_s: float
+    identical: bool
+    loop: str
+
+    @property
+    def us_per_tick(self) -> float:
+        return self.wall_s / self.ticks * 1e6
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.simulated_s / self.wall_s
+
+
+def _keeper(kept: list[tuple[float, Frame, str]]) -> FrameListener:
+    def keep(t_s: float, frame: Frame, sender: str) -> None:
+        kept.append((t_s, frame, sender))
+
+    return keep
+
+
+def measure_fused(end_time_s: float = 5.0, repeats: int = 21) -> FusedSpeed:
+    """The fused loop's wall time for the stop (median over ``repeats``), and its identity."""
+    scenario = Scenario(end_time_s=end_time_s)
+    frames: dict[str, list[tuple[float, Frame, str]]] = {}
+    results = {}
+    for loop in ("python", "fused"):
+        kept: list[tuple[float, Frame, str]] = []
+        frames[loop] = kept
+        results[loop] = run_inprocess(
+            scenario, make_ecu_app(CONTROLLER, scenario.control_tick_s, "c"),
+            listener=_keeper(kept), loop=loop)
+    python, fused = results["python"], results["fused"]
+
+    def plain(summary: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in summary.items() if not k.startswith("inprocess_loop")}
+
+    identical = (python.trace.tobytes() == fused.trace.tobytes()
+                 and plain(python.summary) == plain(fused.summary)
+                 and frames["python"] == frames["fused"])
+    walls = []
+    for _ in range(repeats):
+        app = make_ecu_app(CONTROLLER, scenario.control_tick_s, "c")
+        start = time.perf_counter()
+        result = run_inprocess(scenario, app, loop="fused")
+        walls.append(time.perf_counter() - start)
+    return FusedSpeed(int(result.summary["ticks"]), float(result.summary["end_time_s"]),
+                      statistics.median(walls), identical, result.loop)
 
 
 def measure_all(end_time_s: float = 5.0, repeats: int = 5) -> list[CoreSpeed]:

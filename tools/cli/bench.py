@@ -4,7 +4,9 @@ Prints:
 
 * **in-process real-time factor** at a 1 kHz control tick (the paper's dry stop, FLC-VZLC),
   with the Python and with the C firmware core: simulated time over wall time; goal ≥ 200. The
-  tick's parts are timed each on its own (:mod:`abs_bench.bench.inprocess`).
+  tick's parts are timed each on its own (:mod:`abs_bench.bench.inprocess`). Then the same stop
+  in the fused closed loop (:mod:`abs_bench.runs.closed_loop`: plant, wire and C firmware in
+  one C loop), with whether its trace, frames and summary equal the Python-driven loop's.
 * **lockstep over the bus**: wall time per tick (median gap between consecutive WheelSpeed
   frames at the logger, so process start-up is not counted) over a plain python-can ping-pong
   between two processes on the same bus; goal ≤ 1.3. With the nodes' page faults per tick
@@ -35,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from abs_bench import sandbox
-from abs_bench.bench.inprocess import CONTROLLER, ecu_step_us, measure_all
+from abs_bench.bench.inprocess import CONTROLLER, ecu_step_us, measure_all, measure_fused
 from abs_bench.errors import BenchError
 from abs_bench.runs.buses import BusSpec, choose_bus
 from abs_bench.runs.controllers import CORES, ecu_spec, make_ecu_app
@@ -324,6 +326,15 @@ def _do_bench(args: argparse.Namespace) -> int:
         parts = "; ".join(f"{part} {us:.1f} µs" for part, us in speed.parts_us.items())
         print(f"  a tick's parts, each timed on its own on the run's own inputs: {parts} "
               f"(sum {sum(speed.parts_us.values()):.1f} µs)")
+    fused = measure_fused()
+    same = ("trace, frames and summary identical to the Python-driven loop's" if fused.identical
+            else "its trace, frames or summary DIFFER from the Python-driven loop's")
+    ran = "" if fused.loop == "fused" else f" (it fell back to the {fused.loop} loop)"
+    print(f"in-process, 1 kHz tick, dry asphalt, {CONTROLLER}, c firmware core, fused closed "
+          f"loop{ran}: {fused.simulated_s:.3f} s simulated in {fused.wall_s:.4f} s wall "
+          f"({fused.ticks} ticks, {fused.us_per_tick:.2f} µs per tick, median of 21 runs): "
+          f"real-time factor {fused.real_time_factor:.1f} (goal ≥ {RTF_GOAL:g}): "
+          f"{_goal_line(fused.real_time_factor, RTF_GOAL, at_least=True)}; {same}")
     print(f"  to meet the goal a tick must take {1e6 / (1000 * RTF_GOAL):.1f} µs")
     steps = {core: ecu_step_us(core) for core in CORES}
     py, c = steps["python"], steps["c"]

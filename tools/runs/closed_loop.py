@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from abs_bench.errors import BenchError
 from abs_bench.runs.closed_loop_build import MODULE_NAME, ClosedLoopBuildError, build
-from abs_dbc import Codec, Frame, default_codec
+from abs_dbc import Frame, default_codec
 from abs_dbc.codec import SignalSpec
 from abs_ecu.c_core import CEcuApp
 from abs_plant.actuator import HydraulicActuator
@@ -145,8 +145,8 @@ def _module_mismatch() -> str | None:
     return None
 
 
-def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = False
-                       ) -> str | None:
+def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = False,
+                       loop: str | None = None) -> str | None:
     """Why a run of ``ecu`` cannot go through the fused loop, or None when it can.
 
     Parameters
@@ -155,17 +155,23 @@ def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = Fa
         The in-process ECU application (None for open loop).
     open_loop, secoc : bool
         Whether the run is open loop, or runs with SecOC.
+    loop : {"fused", "python"}, optional
+        The loop asked for; by default ``ABS_BENCH_INPROCESS_LOOP``'s, else ``fused``.
 
     Raises
     ------
     BenchError
-        ``ABS_BENCH_INPROCESS_LOOP`` is neither ``fused`` nor ``python``.
+        ``loop`` or ``ABS_BENCH_INPROCESS_LOOP`` is neither ``fused`` nor ``python``.
     """
-    chosen = os.environ.get(LOOP_ENV) or "fused"
-    if chosen not in LOOPS:
-        raise BenchError(f"Expected {LOOP_ENV} among {', '.join(LOOPS)}, but got {chosen!r}.")
+    if loop is not None and loop not in LOOPS:
+        raise BenchError(f"Expected an in-process loop among {', '.join(LOOPS)}, but got "
+                         f"{loop!r}.")
+    from_env = os.environ.get(LOOP_ENV) or None
+    if loop is None and from_env is not None and from_env not in LOOPS:
+        raise BenchError(f"Expected {LOOP_ENV} among {', '.join(LOOPS)}, but got {from_env!r}.")
+    chosen = loop or from_env or "fused"
     if chosen == "python":
-        return f"{LOOP_ENV}=python"
+        return "the Python loop was asked for" if loop else f"{LOOP_ENV}=python"
     if open_loop or ecu is None:
         return "an open-loop run"
     if type(ecu) is not CEcuApp:
@@ -204,8 +210,10 @@ def _signal(spec: SignalSpec) -> dict[str, Any]:
             "raw_min": spec.raw_minimum, "raw_max": spec.raw_maximum}
 
 
-def _wire(codec: Codec, tick_s: float) -> dict[str, Any]:
-    """closed_loop_wire_t from the DBC, as PlantApp reads it."""
+@cache
+def _wire(tick_s: float) -> dict[str, Any]:
+    """closed_loop_wire_t from the DBC, as PlantApp reads it (built once per control tick)."""
+    codec = default_codec()
     fields: dict[str, Any] = {
         name: _signal(codec.spec(message).signals[signal])
         for name, message, signal in _WIRE_SIGNALS}
@@ -295,7 +303,7 @@ def run_fused(
         "vehicle_noise_m_s": scenario.vehicle_speed_noise_m_s,
         "wheel_noise_rad_s": scenario.wheel_speed_noise_rad_s,
     })
-    wire = new("closed_loop_wire_t *", _wire(codec, tick_s))
+    wire = new("closed_loop_wire_t *", _wire(tick_s))
     rows = end_tick + 2
     columns = {name: np.zeros(rows, dtype=TRACE_DTYPE[name]) for name in TRACE_DTYPE.names or ()}
     pointers = dict(ffi.typeof("closed_loop_trace_t").fields)

@@ -80,6 +80,7 @@ def run_inprocess(
     listener: FrameListener | None = None,
     on_tick: Callable[[TickReached], None] | None = None,
     secoc: PlantSecOC | None = None,
+    loop: str | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
@@ -97,11 +98,14 @@ def run_inprocess(
         it every few hundred ticks).
     secoc : PlantSecOC, optional
         The plant's SecOC layer (the ECU app must have its own).
+    loop : {"fused", "python"}, optional
+        ``python`` runs the tick protocol in Python whatever the ECU; ``fused`` (the default,
+        unless ``ABS_BENCH_INPROCESS_LOOP`` says ``python``) runs fused where it can.
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
     fallback = unavailable_reason(ecu, open_loop=open_loop_torque_nm is not None,
-                                  secoc=secoc is not None)
+                                  secoc=secoc is not None, loop=loop)
     if fallback is None:
         assert isinstance(ecu, CEcuApp)
         fused = run_fused(scenario, ecu, listener=listener, on_tick=on_tick)
