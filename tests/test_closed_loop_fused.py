@@ -1,0 +1,181 @@
+"""The fused in-process closed loop ≡ the Python-driven one: the same bytes, or a fallback.
+
+Each scenario runs twice with the C firmware, through the tick protocol in Python
+(``loop="python"``) and fused (``tools/runs/c/closed_loop.c``), and everything a run leaves is
+compared byte for byte: the trace (and its CSV), every frame with its time stamp and sender (what
+``bus.log`` is written from; one case writes both logs), every summary value but the deliberately
+different ``inprocess_loop`` keys, the frame count, and the firmware's state afterwards. The
+scenarios cover the four surfaces, sensor noise, a surface change mid-stop, every controller
+variant, a pedal ramp and step, a run that ends on time and a start in slip. Runs that must not
+be fused (the Python firmware, another ECU application, SecOC, open loop, a value off the wire)
+are shown to take the Python path and to say so.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from abs_bench.errors import BenchError
+from abs_bench.runs import closed_loop
+from abs_bench.runs.controllers import ecu_spec, make_ecu_app
+from abs_bench.runs.inprocess import RunResult, TickReached, run_inprocess
+from abs_bench.runs.orchestrate import run_inprocess_logged
+from abs_dbc import Frame
+from abs_ecu.c_core import CEcuApp
+from abs_plant.driver import PedalProfile
+from abs_plant.road import SurfaceProfile
+from abs_plant.scenario import Scenario
+from abs_plant.trace import write_trace_csv
+
+VARIANTS = ("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid")
+LOOP_KEYS = ("inprocess_loop", "inprocess_loop_fallback")
+
+
+def _run(scenario: Scenario, controller: str, loop: str
+         ) -> tuple[RunResult, list[tuple[float, Frame, str]], CEcuApp]:
+    frames: list[tuple[float, Frame, str]] = []
+    ecu = make_ecu_app(controller, scenario.control_tick_s, "c")
+    assert isinstance(ecu, CEcuApp)
+
+    def listen(t_s: float, frame: Frame, sender: str) -> None:
+        frames.append((t_s, frame, sender))
+
+    return run_inprocess(scenario, ecu, listener=listen, loop=loop), frames, ecu
+
+
+def _plain(summary: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in summary.items() if k not in LOOP_KEYS}
+
+
+def _assert_identical(scenario: Scenario, controller: str, tmp_path: Path) -> RunResult:
+    python, python_frames, python_ecu = _run(scenario, controller, "python")
+    fused, fused_frames, fused_ecu = _run(scenario, controller, "fused")
+    assert python.summary["inprocess_loop"] == "python"
+    assert fused.loop == fused.summary["inprocess_loop"] == "fused", fused.summary.get(
+        "inprocess_loop_fallback")
+    assert fused.trace.dtype == python.trace.dtype
+    assert fused.trace.tobytes() == python.trace.tobytes()
+    write_trace_csv(python.trace, tmp_path / "python.csv")
+    write_trace_csv(fused.trace, tmp_path / "fused.csv")
+    assert (tmp_path / "python.csv").read_bytes() == (tmp_path / "fused.csv").read_bytes()
+    first = next((i for i, (a, b) in enumerate(zip(python_frames, fused_frames, strict=False))
+                  if a != b), None)
+    assert first is None, f"frame {first}: {python_frames[first]} != {fused_frames[first]}"
+    assert len(fused_frames) == len(python_frames)
+    assert _plain(fused.summary) == _plain(python.summary)
+    assert fused.frames == python.frames
+    # The firmware goes on from the same state either way.
+    assert fused_ecu.snapshot() == python_ecu.snapshot()
+    assert fused_ecu.ticks == python_ecu.ticks
+    return fused
+
+
+@pytest.mark.parametrize("surface", ["dry_asphalt", "wet_asphalt", "cobblestone", "snow"])
+def test_every_surface(surface: str, tmp_path: Path) -> None:
+    _assert_identical(Scenario(road=SurfaceProfile.uniform(surface)), "flc-vzlc", tmp_path)
+
+
+@pytest.mark.parametrize("controller", VARIANTS)
+def test_every_variant_on_a_split_surface_with_noise(controller: str, tmp_path: Path) -> None:
+    scenario = Scenario(road=SurfaceProfile.parse("dry_asphalt,snow@20,wet_asphalt@45"),
+                        wheel_speed_noise_rad_s=0.05, vehicle_speed_noise_m_s=0.01,
+                        noise_seed=3)
+    fused = _assert_identical(scenario, controller, tmp_path)
+    assert set(fused.trace["surface_index"].tolist()) == {0, 1, 2}
+
+
+@pytest.mark.parametrize("scenario", [
+    # a pedal ramp then a release and a step: pedal frames and the firmware's pedal handling
+    Scenario(pedal=PedalProfile.parse("0@0,4000@0.2,4000@0.6,500@0.6,3000@0.9"),
+             end_time_s=1.5),
+    # ends on time, not at the stop speed; a start in slip
+    Scenario(end_time_s=0.8, initial_slip=0.3, initial_speed_m_s=20.0),
+    # a coarser tick and fewer sub-steps
+    Scenario(control_tick_s=0.002, substeps=4, noise_seed=9, vehicle_speed_noise_m_s=0.2),
+], ids=["pedal-profile", "end-time-initial-slip", "tick-2ms"])
+def test_other_scenarios(scenario: Scenario, tmp_path: Path) -> None:
+    _assert_identical(scenario, "flc-vzlc", tmp_path)
+
+
+def test_bus_logs_are_the_same_bytes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scenario = Scenario(road=SurfaceProfile.parse("dry_asphalt,snow@20"))
+    spec = ecu_spec("pid", "c")
+    assert spec is not None
+    monkeypatch.setenv(closed_loop.LOOP_ENV, "python")
+    python = run_inprocess_logged(scenario, spec, tmp_path / "python.log")
+    monkeypatch.setenv(closed_loop.LOOP_ENV, "fused")
+    fused = run_inprocess_logged(scenario, spec, tmp_path / "fused.log")
+    assert (python.summary["inprocess_loop"], fused.summary["inprocess_loop"]) == (
+        "python", "fused")
+    assert (tmp_path / "python.log").read_bytes() == (tmp_path / "fused.log").read_bytes()
+    assert python.frames_logged == fused.frames_logged > 0
+    assert python.ecu_status == fused.ecu_status
+
+
+def test_progress_is_reported_between_chunks() -> None:
+    scenario = Scenario()
+    seen: list[int] = []
+
+    def on_tick(reached: TickReached) -> None:
+        seen.append(reached.tick)
+
+    result = run_inprocess(scenario, make_ecu_app("flc-vzlc", scenario.control_tick_s, "c"),
+                           on_tick=on_tick)
+    assert result.loop == "fused"
+    assert seen == sorted(seen) and len(seen) > 1
+    assert seen[-1] == result.summary["ticks"]
+
+
+class _Wrapper:
+    """Another ECU application around the C one (as a recorder or a fault injector is)."""
+
+    def __init__(self, app: CEcuApp) -> None:
+        self.app = app
+
+    def on_frame(self, frame: Frame) -> list[Frame]:
+        return self.app.on_frame(frame)
+
+
+@pytest.mark.parametrize(("make", "reason"), [
+    (lambda: make_ecu_app("flc-vzlc", 0.001, "python"), "EcuApp"),
+    (lambda: _Wrapper(CEcuApp()), "_Wrapper"),
+], ids=["python-core", "wrapped"])
+def test_what_cannot_be_fused_runs_the_python_way(make: Any, reason: str) -> None:
+    result = run_inprocess(Scenario(end_time_s=0.3), make())
+    assert result.loop == result.summary["inprocess_loop"] == "python"
+    assert reason in result.summary["inprocess_loop_fallback"]
+
+
+def test_open_loop_and_the_environment_choose_python(monkeypatch: pytest.MonkeyPatch) -> None:
+    open_loop = run_inprocess(Scenario(end_time_s=0.2), None, open_loop_torque_nm=100.0)
+    assert open_loop.summary["inprocess_loop_fallback"] == "an open-loop run"
+    monkeypatch.setenv(closed_loop.LOOP_ENV, "python")
+    asked = run_inprocess(Scenario(end_time_s=0.2), CEcuApp())
+    assert asked.summary["inprocess_loop_fallback"] == f"{closed_loop.LOOP_ENV}=python"
+    monkeypatch.setenv(closed_loop.LOOP_ENV, "sideways")
+    with pytest.raises(BenchError, match="ABS_BENCH_INPROCESS_LOOP"):
+        run_inprocess(Scenario(end_time_s=0.2), CEcuApp())
+
+
+def test_secoc_is_not_fused() -> None:
+    assert closed_loop.unavailable_reason(CEcuApp(), secoc=True) == "SecOC"
+
+
+def test_a_value_off_the_wire_falls_back_untouched(monkeypatch: pytest.MonkeyPatch,
+                                                   tmp_path: Path) -> None:
+    """Where the C refuses a value (here: a wheel speed range narrowed to 50 rad/s, below the
+    run's first), the run starts again the Python way with the ECU as it was: same result."""
+    scenario = Scenario(end_time_s=0.5)
+    narrowed = dict(closed_loop._wire(scenario.control_tick_s))
+    narrowed["wheel_angular_speed"] = {**narrowed["wheel_angular_speed"], "high": 50.0}
+    monkeypatch.setattr(closed_loop, "_wire", lambda tick_s: narrowed)
+    fallback, frames, ecu = _run(scenario, "flc-vzlc", "fused")
+    assert fallback.loop == "python"
+    assert "DBC cannot carry" in fallback.summary["inprocess_loop_fallback"]
+    monkeypatch.undo()
+    python, python_frames, python_ecu = _run(scenario, "flc-vzlc", "python")
+    assert fallback.trace.tobytes() == python.trace.tobytes() and frames == python_frames
+    assert ecu.snapshot() == python_ecu.snapshot() and ecu.ticks == python_ecu.ticks
