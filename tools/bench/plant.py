@@ -6,7 +6,9 @@ node pays per tick) on a rolling wheel and on a locked one, and a whole
 compiled one and the Python reference, :mod:`abs_plant.c_stepper`), and prints each as ticks
 per second, µs per tick and the multiple of real time at the scenario's control tick. Then the
 in-process closed loop (:func:`abs_bench.runs.inprocess.run_inprocess`, the paper's dry stop,
-FLC-VZLC) for each plant stepper with each ECU core: its real-time factor, simulated over wall time.
+FLC-VZLC) for each plant stepper with each ECU core: its real-time factor, simulated over wall
+time, and which loop ran (the compiled stepper with the C core runs fused:
+:mod:`abs_bench.runs.closed_loop`).
 Every figure is the best of ``--repeats`` timings, since this is a shared machine.
 """
 
@@ -70,10 +72,12 @@ def _time_open_loop(scenario: Scenario, ticks: int, stepper: str, repeats: int) 
 
 
 def _time_closed_loop(scenario: Scenario, stepper: str, core: str, repeats: int
-                      ) -> tuple[float, float]:
-    """(simulated s, best wall s) of the in-process closed loop."""
+                      ) -> tuple[float, float, str]:
+    """(simulated s, best wall s, the loop that ran: fused or python) of the in-process closed
+    loop."""
     best = float("inf")
     simulated = 0.0
+    loop = ""
     for _ in range(repeats):
         ecu = make_ecu_app(CLOSED_LOOP_CONTROLLER, scenario.control_tick_s, core)
         start = time.perf_counter()
@@ -81,7 +85,8 @@ def _time_closed_loop(scenario: Scenario, stepper: str, core: str, repeats: int
             result = run_inprocess(scenario, ecu)
         best = min(best, time.perf_counter() - start)
         simulated = float(result.summary["end_time_s"])
-    return simulated, best
+        loop = result.loop
+    return simulated, best, loop
 
 
 def _report(label: str, seconds_per_tick: float, control_tick_s: float) -> None:
@@ -122,9 +127,10 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{scenario.initial_speed_m_s:g} m/s (run_inprocess):")
     for core in ECU_CORES:
         for stepper in STEPPERS:
-            simulated, wall = _time_closed_loop(scenario, stepper, core, args.repeats)
+            simulated, wall, loop = _time_closed_loop(scenario, stepper, core, args.repeats)
             ticks = round(simulated / dt)
-            print(f"  plant stepper {stepper:<6s} ECU core {core:<6s} {simulated:.3f} s simulated "
+            print(f"  plant stepper {stepper:<6s} ECU core {core:<6s} {loop:<6s} loop "
+                  f"{simulated:.3f} s simulated "
                   f"in {wall:.3f} s wall ({wall / ticks * 1e6:.1f} µs/tick): "
                   f"{simulated / wall:.1f}× real time")
     return 0
