@@ -208,6 +208,9 @@ class FusedSpeed:
     simulated_s, wall_s : float [s]
         Median wall time of the whole run (set-up, the C loop, trace and summary) over the
         repeats.
+    best_wall_s : float [s]
+        The shortest of them: on a machine shared with other work, the closest to the loop's
+        own cost (a run is a few milliseconds, so a neighbour's time slice lands in many).
     identical : bool
         Whether its trace, summary and frames equal the Python-driven loop's, in this run.
     loop : str
@@ -217,6 +220,7 @@ class FusedSpeed:
     ticks: int
     simulated_s: float
     wall_s: float
+    best_wall_s: float
     identical: bool
     loop: str
 
@@ -227,6 +231,10 @@ class FusedSpeed:
     @property
     def real_time_factor(self) -> float:
         return self.simulated_s / self.wall_s
+
+    @property
+    def best_real_time_factor(self) -> float:
+        return self.simulated_s / self.best_wall_s
 
 
 def _keeper(kept: list[tuple[float, Frame, str]]) -> FrameListener:
@@ -262,7 +270,7 @@ def measure_fused(end_time_s: float = 5.0, repeats: int = 21) -> FusedSpeed:
         result = run_inprocess(scenario, app, loop="fused")
         walls.append(time.perf_counter() - start)
     return FusedSpeed(int(result.summary["ticks"]), float(result.summary["end_time_s"]),
-                      statistics.median(walls), identical, result.loop)
+                      statistics.median(walls), min(walls), identical, result.loop)
 
 
 def measure_all(end_time_s: float = 5.0, repeats: int = 5) -> list[CoreSpeed]:

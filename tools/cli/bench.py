@@ -6,7 +6,9 @@ Prints:
   with the Python and with the C firmware core: simulated time over wall time; goal ≥ 200. The
   tick's parts are timed each on its own (:mod:`abs_bench.bench.inprocess`). Then the same stop
   in the fused closed loop (:mod:`abs_bench.runs.closed_loop`: plant, wire and C firmware in
-  one C loop), with whether its trace, frames and summary equal the Python-driven loop's.
+  one C loop), with whether its trace, frames and summary equal the Python-driven loop's; its
+  median and its best over 21 runs (a run takes milliseconds, so on a shared machine the best
+  is the nearest to the loop's own cost), each against the goal.
 * **lockstep over the bus**: wall time per tick (median gap between consecutive WheelSpeed
   frames at the logger, so process start-up is not counted) over a plain python-can ping-pong
   between two processes on the same bus; goal ≤ 1.3. With the nodes' page faults per tick
@@ -49,6 +51,8 @@ from abs_dbc.rawcan import FAST_PATH_ENV
 from abs_plant.scenario import Scenario
 
 RTF_GOAL = 200.0
+#: Runs of the fused loop timed (each a few milliseconds: the median and the best are printed).
+FUSED_REPEATS = 21
 
 
 def _say(line: str) -> None:
@@ -326,15 +330,18 @@ def _do_bench(args: argparse.Namespace) -> int:
         parts = "; ".join(f"{part} {us:.1f} µs" for part, us in speed.parts_us.items())
         print(f"  a tick's parts, each timed on its own on the run's own inputs: {parts} "
               f"(sum {sum(speed.parts_us.values()):.1f} µs)")
-    fused = measure_fused()
+    fused = measure_fused(repeats=FUSED_REPEATS)
     same = ("trace, frames and summary identical to the Python-driven loop's" if fused.identical
             else "its trace, frames or summary DIFFER from the Python-driven loop's")
     ran = "" if fused.loop == "fused" else f" (it fell back to the {fused.loop} loop)"
     print(f"in-process, 1 kHz tick, dry asphalt, {CONTROLLER}, c firmware core, fused closed "
           f"loop{ran}: {fused.simulated_s:.3f} s simulated in {fused.wall_s:.4f} s wall "
-          f"({fused.ticks} ticks, {fused.us_per_tick:.2f} µs per tick, median of 21 runs): "
-          f"real-time factor {fused.real_time_factor:.1f} (goal ≥ {RTF_GOAL:g}): "
-          f"{_goal_line(fused.real_time_factor, RTF_GOAL, at_least=True)}; {same}")
+          f"({fused.ticks} ticks, {fused.us_per_tick:.2f} µs per tick, median of "
+          f"{FUSED_REPEATS} runs; best {fused.best_wall_s:.4f} s, "
+          f"{fused.best_wall_s / fused.ticks * 1e6:.2f} µs per tick): real-time factor "
+          f"{fused.real_time_factor:.1f} median, {fused.best_real_time_factor:.1f} best (goal ≥ "
+          f"{RTF_GOAL:g}): median {_goal_line(fused.real_time_factor, RTF_GOAL, at_least=True)}"
+          f", best {_goal_line(fused.best_real_time_factor, RTF_GOAL, at_least=True)}; {same}")
     print(f"  to meet the goal a tick must take {1e6 / (1000 * RTF_GOAL):.1f} µs")
     steps = {core: ecu_step_us(core) for core in CORES}
     py, c = steps["python"], steps["c"]
