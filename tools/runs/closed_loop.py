@@ -67,9 +67,6 @@ LOOP_ENV = "ABS_BENCH_INPROCESS_LOOP"
 LOOPS = ("fused", "python")
 #: Ticks per call into C when a progress callback wants to hear between them.
 CHUNK_TICKS = 250
-#: Frames one tick can exchange at most: four plant frames, each answered by at most
-#: ABS_APP_MAX_OUT frames.
-_PLANT_FRAMES_PER_TICK = 4
 
 _SENDERS = ("PLANT", "ECU")
 _END_REASONS = {1: EndReason.STOPPED, 2: EndReason.END_TIME}
@@ -231,6 +228,16 @@ def _wire(tick_s: float) -> dict[str, Any]:
     return fields
 
 
+def _frame_capacity(wire: dict[str, Any], end_tick: int, max_replies: int) -> int:
+    """Frames a run can exchange at most: the plant's (a WheelSpeed every tick, a pedal frame
+    every pedal cycle, two truth frames every truth cycle and at the end), each answered by at
+    most ``max_replies`` frames (a run that needs more falls back: it never loses one)."""
+    ticks = end_tick + 1
+    plant = (ticks + (end_tick // wire["pedal_every_ticks"] + 1)
+             + 2 * (end_tick // wire["truth_every_ticks"] + 2))
+    return int(plant * (1 + max_replies))
+
+
 class _Progress:
     """What a progress callback reads of a fused run: the tick reached."""
 
@@ -303,7 +310,8 @@ def run_fused(
         "vehicle_noise_m_s": scenario.vehicle_speed_noise_m_s,
         "wheel_noise_rad_s": scenario.wheel_speed_noise_rad_s,
     })
-    wire = new("closed_loop_wire_t *", _wire(tick_s))
+    wire_fields = _wire(tick_s)
+    wire = new("closed_loop_wire_t *", wire_fields)
     rows = end_tick + 2
     columns = {name: np.zeros(rows, dtype=TRACE_DTYPE[name]) for name in TRACE_DTYPE.names or ()}
     pointers = dict(ffi.typeof("closed_loop_trace_t").fields)
@@ -311,7 +319,7 @@ def run_fused(
     trace_fields: dict[str, Any] = {
         name: ffi.cast(pointers[name].type, ffi.from_buffer(column))
         for name, column in columns.items()}
-    capacity = (end_tick + 1) * _PLANT_FRAMES_PER_TICK * (1 + lib.ABS_APP_MAX_OUT)
+    capacity = _frame_capacity(wire_fields, end_tick, lib.ABS_APP_MAX_OUT)
     frames = new("closed_loop_frame_t[]", capacity) if listener is not None else ffi.NULL
     loop = new("closed_loop_t *", {
         "truth": {"vehicle_speed_m_s": truth.vehicle_speed_m_s,
