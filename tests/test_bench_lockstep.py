@@ -22,6 +22,7 @@ from abs_plant.scenario import Scenario
 
 #: Keys that say where and how a run ran, not what it computed.
 VOLATILE = {"bus", "mode", "wall_time_s", "frames_logged", "late_commands", "received_commands",
+            "inprocess_loop", "inprocess_loop_fallback",
             "contract", "environment"}
 
 

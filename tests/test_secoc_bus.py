@@ -34,6 +34,7 @@ from abs_plant.scenario import Scenario
 _NAMES = itertools.count()
 #: Keys that say where and how a run ran, or what SecOC did, not what the run computed.
 VOLATILE = {"bus", "mode", "wall_time_s", "frames_logged", "late_commands", "received_commands",
+            "inprocess_loop", "inprocess_loop_fallback",
             "contract", "environment", "secoc", "invalid_commands", "lockstep_wall_s",
             "lockstep_ticks", "fast_path"}
 
