@@ -140,7 +140,7 @@ class _Wrapper:
 
 
 @pytest.mark.parametrize(("make", "reason"), [
-    (lambda: make_ecu_app("flc-vzlc", 0.001, "python"), "EcuApp"),
+    (lambda: make_ecu_app("flc-vzlc", 0.001, "python"), "the Python firmware core"),
     (lambda: _Wrapper(CEcuApp()), "_Wrapper"),
 ], ids=["python-core", "wrapped"])
 def test_what_cannot_be_fused_runs_the_python_way(make: Any, reason: str) -> None:

@@ -43,6 +43,7 @@ from abs_bench.errors import BenchError
 from abs_bench.runs.closed_loop_build import MODULE_NAME, ClosedLoopBuildError, build
 from abs_dbc import Frame, default_codec
 from abs_dbc.codec import SignalSpec
+from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
 from abs_plant.actuator import HydraulicActuator
 from abs_plant.app import (
@@ -171,8 +172,10 @@ def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = Fa
         return "the Python loop was asked for" if loop else f"{LOOP_ENV}=python"
     if open_loop or ecu is None:
         return "an open-loop run"
+    if isinstance(ecu, EcuApp):
+        return "the Python firmware core"
     if type(ecu) is not CEcuApp:
-        return f"the ECU application is a {type(ecu).__name__}, not the C firmware's CEcuApp"
+        return f"the ECU application ({type(ecu).__name__}) is not the C firmware's CEcuApp"
     if secoc or ecu.secoc is not None:
         return "SecOC"
     if ecu.variant != "release":
