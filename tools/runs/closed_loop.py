@@ -43,6 +43,8 @@ from abs_bench.errors import BenchError
 from abs_bench.runs.closed_loop_build import MODULE_NAME, ClosedLoopBuildError, build
 from abs_dbc import Frame, default_codec
 from abs_dbc.codec import SignalSpec
+from abs_dbc.secoc import SYNC_RESPONSE
+from abs_dbc.secoc_nodes import WHEEL_SPEED_SECURED
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
 from abs_plant.actuator import HydraulicActuator
@@ -137,6 +139,11 @@ def _module_mismatch() -> str | None:
         spec = codec.spec(message)
         if set(spec.signals) != signals:
             return f"the DBC's {message} has signals the fused loop does not know"
+    # A plant frame the DBC adds (SecOC's go only with SecOC, which is never fused) is one this
+    # loop would not send.
+    plain = set(codec.sent_by("PLANT")) - {WHEEL_SPEED_SECURED, SYNC_RESPONSE}
+    if plain != set(_FRAMES) - {"BrakeTorqueCmd"}:
+        return "the DBC's plant sends frames the fused loop does not"
     cmd = codec.spec("BrakeTorqueCmd")
     if any(not s.covers_its_field for n, s in cmd.signals.items() if n != "TorqueRequest"):
         return "a BrakeTorqueCmd signal other than TorqueRequest has a narrower range"
