@@ -51,6 +51,9 @@ RUN_STATE_NAMES = {None: "RUNNING", EndReason.STOPPED: "ENDED_LOW_SPEED",
                    EndReason.END_TIME: "ENDED_TIME"}
 #: RunState of a run that was stopped before its end (a signal, the ECU or the bus lost).
 ABORTED_RUN_STATE = "ABORTED"
+#: The messages the quarter car's plant sends (the SecOC-secured ones only with SecOC); the
+#: DBC's other PLANT messages are the four-wheel car's.
+SENT_MESSAGES = ("WheelSpeed", "DriverBrakeDemand", "PlantTruthKinematics", "PlantTruthTyre")
 
 
 def surface_code(codec: Codec, surface_name: str) -> int:
@@ -79,6 +82,20 @@ class CommandStats:
     invalid: int = 0
     late: int = 0
     missed: int = 0
+
+
+def run_summary(trace: NDArray[np.void], end_reason: EndReason | None, scenario: Scenario,
+                stats: CommandStats) -> dict[str, Any]:
+    """The plant's summary of a run: :func:`~abs_plant.summary.summarize` and the command stats.
+
+    (:meth:`PlantApp.summary`; the fused closed loop, :mod:`abs_bench.runs.closed_loop`, gives
+    its runs the same.)
+    """
+    summary = summarize(trace, end_reason, scenario.stop_speed_m_s,
+                        missed_commands=stats.missed, invalid_commands=stats.invalid)
+    summary["late_commands"] = stats.late
+    summary["received_commands"] = stats.received
+    return summary
 
 
 def cycle_in_ticks(codec: Codec, message: str, control_tick_s: float) -> int:
@@ -193,10 +210,8 @@ class PlantApp:
         c = self.codec
         self._cmd_rx = c.message("BrakeTorqueCmd")
         self._cmd_id = self._cmd_rx.frame_id
-        self._ws_tx = c.message("WheelSpeed")
-        self._pedal_tx = c.message("DriverBrakeDemand")
-        self._kinematics_tx = c.message("PlantTruthKinematics")
-        self._tyre_tx = c.message("PlantTruthTyre")
+        self._ws_tx, self._pedal_tx, self._kinematics_tx, self._tyre_tx = (
+            c.message(name) for name in SENT_MESSAGES)
         decel = self._tyre_tx.spec.signals["VehicleDecel"]
         self._decel_min, self._decel_max = decel.minimum, decel.maximum
         ws_signals = self._ws_tx.spec.signals
@@ -365,17 +380,9 @@ class PlantApp:
 
     def summary(self) -> dict[str, Any]:
         end_reason = None if self._aborted else self.plant.finished
-        summary = summarize(
-            self.trace(),
-            end_reason,
-            self.scenario.stop_speed_m_s,
-            missed_commands=self.stats.missed,
-            invalid_commands=self.stats.invalid,
-        )
+        summary = run_summary(self.trace(), end_reason, self.scenario, self.stats)
         if self._aborted:
             summary["end_reason"] = self._abort_reason
-        summary["late_commands"] = self.stats.late
-        summary["received_commands"] = self.stats.received
         if self.secoc is not None:
             summary["secoc"] = self.secoc.summary()
         return summary

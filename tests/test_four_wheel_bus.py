@@ -24,7 +24,7 @@ from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
 
 #: Keys that say where and how a run ran, not what it computed.
 VOLATILE = {"bus", "mode", "wall_time_s", "frames_logged", "late_commands", "received_commands",
-            "contract", "environment", "fast_path"}
+            "contract", "environment", "fast_path", "inprocess_loop", "inprocess_loop_fallback"}
 
 
 def _same_trace(a: np.ndarray, b: np.ndarray) -> bool:  # type: ignore[type-arg]
