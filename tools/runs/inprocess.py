@@ -11,7 +11,15 @@ in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench
 
 A scenario with faults (:attr:`~abs_plant.scenario.Scenario.faults`) puts the fault model in
 front of the ECU (:class:`abs_plant.faults.FaultyLink`): the listener then sees the plant's side
-of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side.
+of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side. Such a
+run always goes through the tick protocol in Python (the fault model is Python).
+
+With the C firmware, a lockstep closed loop runs *fused* where it can: the same tick, plant,
+wire and firmware, in one C loop for many ticks at a time (:mod:`abs_bench.runs.closed_loop`),
+with the same trace, frames and summary. Where it cannot (the Python firmware, SecOC, open
+loop, any other ECU application, ``ABS_BENCH_INPROCESS_LOOP=python``, …) the run goes through
+the tick protocol in Python as ever. The summary says which ran: ``inprocess_loop`` is
+``fused`` or ``python``, and ``inprocess_loop_fallback`` gives the reason for ``python``.
 
 With SecOC (a :class:`~abs_dbc.secoc_nodes.PlantSecOC` for the plant, the ECU app built with
 its own layer) the run starts as on a bus: the ECU's hello, with its freshness
@@ -24,13 +32,15 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench.runs.closed_loop import run_fused, unavailable_reason
 from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
+from abs_ecu.c_core import CEcuApp
 from abs_plant.app import PlantApp
 from abs_plant.faults import FaultModel, FaultyLink
 from abs_plant.four_wheel_app import FourWheelPlantApp
@@ -40,7 +50,14 @@ from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
 from abs_plant.transports import DirectTransport, EcuLike, FrameListener
 
-__all__ = ["EcuLike", "FrameListener", "RunResult", "run_inprocess"]
+__all__ = ["EcuLike", "FrameListener", "RunResult", "TickReached", "run_inprocess"]
+
+
+class TickReached(Protocol):
+    """What ``on_tick`` is given: the plant application, or the fused loop's progress."""
+
+    @property
+    def tick(self) -> int: ...
 
 
 @dataclass(frozen=True)
@@ -56,12 +73,15 @@ class RunResult:
         Frames exchanged.
     link : FaultyLink or None
         The faulty link of a run with faults (its model holds what each fault did).
+    loop : {"fused", "python"}
+        Which loop ran (module docstring).
     """
 
     trace: NDArray[np.void]
     summary: dict[str, Any]
     frames: int
     link: FaultyLink | None = None
+    loop: str = "python"
 
 
 def run_inprocess(
@@ -70,10 +90,11 @@ def run_inprocess(
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
-    on_tick: Callable[[Any], None] | None = None,
+    on_tick: Callable[[TickReached], None] | None = None,
     ecu_listener: FrameListener | None = None,
     watchdog_s: float | None = None,
     secoc: PlantSecOC | None = None,
+    loop: str | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
@@ -90,16 +111,38 @@ def run_inprocess(
     listener : FrameListener, optional
         Sees every frame with its simulated time.
     on_tick : callable, optional
-        Called after every tick (progress bars).
+        Called with what has a ``tick`` after every tick (progress bars; the fused loop calls
+        it every few hundred ticks).
     ecu_listener : FrameListener, optional
         With faults: sees the ECU's side of the link.
     watchdog_s : float > 0 [s], optional
         With faults: the ECU node's watchdog, in simulated time (:class:`FaultyLink`).
     secoc : PlantSecOC, optional
         The plant's SecOC layer (the ECU app must have its own).
+    loop : {"fused", "python"}, optional
+        ``python`` runs the tick protocol in Python whatever the ECU; ``fused`` (the default,
+        unless ``ABS_BENCH_INPROCESS_LOOP`` says ``python``) runs fused where it can.
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
+    fallback: str | None
+    faults = getattr(scenario, "faults", ())  # the four-wheel car has none
+    if faults:
+        fallback = "faults on the link (the fault model runs in Python)"
+    elif isinstance(scenario, FourWheelScenario):
+        fallback = "the four-wheel car (the fused loop is the quarter car's)"
+    elif ecu is not None and not hasattr(ecu, "on_frame"):
+        fallback = "an ECU built by a factory from the plant application (a bench harness)"
+    else:
+        fallback = unavailable_reason(ecu, open_loop=open_loop_torque_nm is not None,
+                                      secoc=secoc is not None, loop=loop)
+    if fallback is None:
+        assert isinstance(ecu, CEcuApp) and isinstance(scenario, Scenario)
+        fused = run_fused(scenario, ecu, listener=listener, on_tick=on_tick)
+        if fused is not None:
+            return RunResult(fused.trace, {**fused.summary, "inprocess_loop": "fused"},
+                             fused.frames, loop="fused")
+        fallback = "a value the DBC cannot carry (the Python run says which)"
     app: PlantApp | FourWheelPlantApp
     if isinstance(scenario, FourWheelScenario):
         if secoc is not None:
@@ -112,7 +155,6 @@ def run_inprocess(
     node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
     clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
     link = None
-    faults = getattr(scenario, "faults", ())  # the four-wheel car has none
     if faults:
         if node is None:
             raise ValueError("Expected an ECU for a run with faults (they are on its link)")
@@ -130,7 +172,7 @@ def run_inprocess(
         pacing = Lockstep(reply_timeout_s=0.0, max_consecutive_misses=sys.maxsize)
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
-    summary = app.summary()
+    summary = {**app.summary(), "inprocess_loop": "python", "inprocess_loop_fallback": fallback}
     if link is not None:
         summary["faults"] = link.model.summary()
         summary["fault_link"] = {"sent": dict(link.model.sent),
