@@ -30,6 +30,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "replay",
     "paper",
     "compare",
+    "sweep",
     "bench",
     "lutgen",
     "cgen",

@@ -37,14 +37,7 @@ from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
 from abs_bench.reports.plots import write_run_figures
-from abs_bench.reports.results import (
-    RUN_TABLE_HEADERS,
-    complete_summary,
-    run_table,
-    run_table_row,
-    segment_peaks,
-    write_json,
-)
+from abs_bench.reports.results import RUN_TABLE_HEADERS, run_table, run_table_row, write_json
 from abs_bench.runs.buses import BusChoice, choose_bus
 from abs_bench.runs.controllers import (
     CORES,
@@ -60,11 +53,13 @@ from abs_bench.runs.orchestrate import (
     run_over_bus,
 )
 from abs_bench.runs.run_dir import prepare_run_dir
-from abs_bench.sandbox.hostinfo import run_environment
+from abs_bench.runs.run_summary import run_summary
 from abs_dbc import default_codec
+from abs_ecu.settings_cli import SettingsOptions
+from abs_ecu.variants import settings_types
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
-from abs_plant.run_contract import describe_broken, lockstep_contract
+from abs_plant.run_contract import describe_broken
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES
@@ -72,6 +67,8 @@ from abs_plant.tyre import SURFACES
 ALL_SURFACES = "all"
 EXIT_CONTRACT_BROKEN = 3
 EXIT_BUS_LOST = 4
+#: The controller variants' settings as options (``--pid-kp`` …), as ``abs-ecu`` has them.
+_SETTINGS_OPTIONS = SettingsOptions(settings_types())
 
 
 def _say(line: str) -> None:
@@ -115,7 +112,13 @@ def _check_args(args: argparse.Namespace) -> None:
                          "keep up with).")
 
 
-def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str) -> None:
+def _settings(args: argparse.Namespace) -> dict[str, int]:
+    """The controller settings given as options, as the firmware's integers."""
+    return _SETTINGS_OPTIONS.overrides(args, args.controller)
+
+
+def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str,
+                settings: dict[str, int]) -> None:
     """Everything a run would refuse once started, refused before --out is touched.
 
     The plant's side: every value the scenario makes the plant send fits the DBC's range
@@ -124,7 +127,7 @@ def _check_runs(runs: list[tuple[str, Scenario]], controller: str, core: str) ->
     """
     for _label, scenario in runs:
         check_scenario_fits_the_wire(scenario)
-    spec = ecu_spec(controller, core)
+    spec = ecu_spec(controller, core, settings)
     if spec is not None:
         for tick_s in {scenario.control_tick_s for _label, scenario in runs}:
             spec.make_app(tick_s)
@@ -134,7 +137,7 @@ def run_one(
     label: str, scenario: Scenario, choice: BusChoice, args: argparse.Namespace, out: Path
 ) -> tuple[RunOutcome, dict[str, Any]]:
     """One run into ``out``: outputs written, summary completed with the metrics."""
-    spec = ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE))
+    spec = ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), _settings(args))
     log_path = out / f"{Path(DEFAULT_LOG_NAME).stem}.{args.log_format}"
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=scenario.end_tick, desc=label, unit="tick", delay=1.0, leave=False,
@@ -156,26 +159,9 @@ def run_one(
                                    force=getattr(args, "force", False))
     finally:
         bar.close()
-    summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
-    summary.update(outcome.ecu_status)
-    if "contract" not in summary:
-        # In-process: frames handed over directly; the same accounting, which holds by design.
-        summary["contract"] = {**lockstep_contract(
-            ticks=int(summary["ticks"]), missed=int(summary.get("missed_commands") or 0),
-            late=int(summary.get("late_commands") or 0),
-            invalid=int(summary.get("invalid_commands") or 0)), "mode": "inprocess"}
-    if outcome.realtime_trial is not None:
-        summary["realtime_trial"] = outcome.realtime_trial.to_mapping()
-        summary["realtime_forced"] = not outcome.realtime_trial.holds
-    summary["environment"] = run_environment(on_bus=choice.bus is not None).to_mapping()
-    summary["controller"] = args.controller
-    summary["core"] = getattr(args, "core", DEFAULT_CORE)
-    summary["bus"] = "inprocess" if choice.bus is None else str(choice.bus)
-    summary["mode"] = "inprocess" if choice.bus is None else (
-        "open-loop" if args.controller == NONE else args.mode)
-    summary["frames_logged"] = outcome.frames_logged
-    summary["wall_time_s"] = outcome.wall_s
-    summary["scenario"] = scenario.to_mapping()
+    summary = run_summary(outcome, scenario, controller=args.controller,
+                          core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
+                          mode=args.mode)
     write_json(summary, out / "summary.json")
     if not args.no_plots:
         write_run_figures({label: outcome.trace}, out,
@@ -188,7 +174,7 @@ def run_one(
 def _do_run(args: argparse.Namespace) -> int:
     _check_args(args)
     runs = _scenarios(args)  # validates the scenario options before anything starts
-    _check_runs(runs, args.controller, args.core)
+    _check_runs(runs, args.controller, args.core, _settings(args))
     out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
     choice = choose_bus(args.bus, _say)
     if choice.kind == "sandbox":
@@ -267,4 +253,5 @@ def add_subparser(subparsers: Any) -> None:
                         help="run in real time even when the trial made first says the bus is "
                              "too slow for the tick, and exit 0 when a run breaks its contract")
     add_scenario_arguments(parser)
+    _SETTINGS_OPTIONS.add_to(parser)
     parser.set_defaults(func=_do_run)

@@ -92,7 +92,8 @@ class RunOutcome:
     trace : structured array of TRACE_DTYPE
     summary : dict
         The plant's summary (bus runs: as the plant process wrote it).
-    log_path : Path
+    log_path : Path or None
+        None when no log was written (a campaign's run counts the frames, and keeps none).
     frames_logged : int
     wall_s : float [s]
         Wall time of the run itself (without writing plots).
@@ -106,7 +107,7 @@ class RunOutcome:
 
     trace: NDArray[np.void]
     summary: dict[str, Any]
-    log_path: Path
+    log_path: Path | None
     frames_logged: int
     wall_s: float
     ecu_status: dict[str, Any] = field(default_factory=dict)

@@ -1,0 +1,259 @@
+"""Campaigns run for real, on tiny campaigns: Dask and the local pool agree, and nothing is lost.
+
+* the local pool and an existing Dask cluster (a LocalCluster of two worker processes, reached
+  by its scheduler's address) give the same dataset: the same rows with the same values, but
+  for the columns that measure the machine;
+* a row carries ``abs-bench run``'s ``summary.json`` for the same run, key by key;
+* a campaign run again skips what the dataset has, and runs only what is new;
+* a worker killed under a run loses that run only: the run is retried once, and recorded as
+  failed (KilledWorker) when the retry dies too; a task that raises is retried once the same way;
+* Ctrl-C stops the campaign with what finished kept, and the same command resumes;
+* the report is written from the dataset, and a worst case's command makes that run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import cloudpickle
+import pytest
+
+from abs_bench.campaigns.dataset import read_rows
+from abs_bench.campaigns.execute import make_task, run_point
+from abs_bench.campaigns.keys import run_key, this_code
+from abs_bench.campaigns.report import write_report
+from abs_bench.campaigns.rows import flatten
+from abs_bench.campaigns.schedule import ClusterChoice, plan, run_plan
+from abs_bench.campaigns.spec import RunSpec, campaign_from_mapping
+from abs_bench.cli import main
+from abs_bench.cli.run import run_one
+from abs_bench.runs.buses import BusChoice
+from abs_plant.scenario import Scenario
+
+# The worker processes cannot import this test module: its task wrappers travel by value.
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+#: Columns that measure the machine or name where and when a run ran: they differ between two
+#: runs of the same point on the same code. Everything else must be equal.
+MACHINE_COLUMNS = {"wall_time_s", "task_wall_s", "environment_syscall_us",
+                   "environment_clock_read_us", "worker", "recorded_at"}
+
+TINY = {
+    "name": "tiny",
+    "scenario": {"end_time_s": 0.4},
+    "axes": {
+        "surface": ["dry_asphalt", "dry_asphalt,snow@5"],
+        "initial_speed_m_s": [25.0],
+        "controller": ["flc-vzlc", {"name": "pid", "settings": {"kp_dnm": [50000]}}],
+        "core": ["python", "c"],
+    },
+}
+
+
+def _write(path: Path, mapping: Mapping[str, Any]) -> Path:
+    path.write_text(json.dumps(mapping))
+    return path
+
+
+def _comparable(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return sorted(({k: v for k, v in r.items() if k not in MACHINE_COLUMNS} for r in rows),
+                  key=lambda r: str(r["run_key"]))
+
+
+@pytest.fixture(scope="module")
+def local_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny campaign on the default local pool (two worker processes here)."""
+    where = tmp_path_factory.mktemp("local")
+    assert main(["sweep", "-f", str(_write(where / "tiny.json", TINY)), "--out",
+                 str(where / "ds"), "--workers", "2", "--quiet"]) == 0
+    return where / "ds"
+
+
+def test_a_dask_cluster_gives_the_same_dataset_as_the_local_pool(
+        local_dataset: Path, tmp_path: Path) -> None:
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        assert len(client.nthreads()) == 2
+        assert main(["sweep", "-f", str(_write(tmp_path / "tiny.json", TINY)), "--out",
+                     str(tmp_path / "ds"), "--dask", cluster.scheduler_address,
+                     "--quiet"]) == 0
+    here, there = read_rows(local_dataset, "tiny"), read_rows(tmp_path / "ds", "tiny")
+    assert len(here) == len(there) == 8
+    assert all(r["status"] == "ok" for r in here + there)
+    assert _comparable(here) == _comparable(there)
+    compared = set(_comparable(here)[0])
+    assert {"stopping_distance_m", "adhesion_utilisation", "rise_time_s", "frames_logged",
+            "distance_over_constant_slip", "scenario_surface", "ecu_final_state"} <= compared
+    # The two cores are one firmware: the same figures, run by run.
+    by_point: dict[tuple[str, str], set[float]] = {}
+    for row in here:
+        point = (row["scenario_surface"], row["controller_label"])
+        by_point.setdefault(point, set()).add(row["stopping_distance_m"])
+    assert all(len(distances) == 1 for distances in by_point.values())
+
+
+def test_a_row_carries_the_summary_json_of_the_same_run(tmp_path: Path) -> None:
+    spec = RunSpec(Scenario(end_time_s=0.3), "pid", settings=(("kp_dnm", 50000),), core="c")
+    code = this_code()
+    row = run_point(make_task("t", run_key(spec.parameters(), code), spec, code))
+    args = argparse.Namespace(controller="pid", core="c", torque_nm=None, mode="lockstep",
+                              log_format="log", quiet=True, no_plots=True, setting_pid_kp=5000.0)
+    run_one("dry", spec.scenario, BusChoice("inprocess"), args, tmp_path)
+    summary = flatten(json.loads((tmp_path / "summary.json").read_text()))
+    differing = {k: (v, row.get(k)) for k, v in summary.items()
+                 if k not in MACHINE_COLUMNS and row.get(k) != v}
+    assert not differing
+    assert row["status"] == "ok" and row["error"] is None
+    assert row["firmware_hash"] == code.firmware_hash
+
+
+def test_a_campaign_run_again_skips_what_the_dataset_has(local_dataset: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    files = sorted(local_dataset.rglob("*.parquet"))
+    path = _write(tmp_path / "tiny.json", TINY)
+    assert main(["sweep", "-f", str(path), "--out", str(local_dataset), "--quiet"]) == 0
+    assert "8 already in" in capsys.readouterr().out
+    assert sorted(local_dataset.rglob("*.parquet")) == files
+    grown = {**TINY, "axes": {**TINY["axes"], "initial_speed_m_s": [25.0, 20.0]}}
+    todo = plan(campaign_from_mapping(grown), local_dataset)
+    assert (todo.skipped, len(todo.todo)) == (8, 8)
+    assert {t["parameters"]["scenario"]["initial_speed_m_s"] for t in todo.todo} == {20.0}
+
+
+# -- failures -----------------------------------------------------------------------------------
+
+
+def _deaths(markers: Path, key: str) -> int:
+    return len(list(markers.glob(f"{key}-*")))
+
+
+def dying_task(markers: str, dies: Mapping[str, int], task: Mapping[str, Any]
+               ) -> dict[str, Any]:
+    """``run_point``, but the worker running a victim kills itself ``dies[key]`` times."""
+    key = task["run_key"]
+    done = _deaths(Path(markers), key)
+    if done < dies.get(key, 0):
+        (Path(markers) / f"{key}-{done}").touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return run_point(task)
+
+
+def raising_task(markers: str, raises: Mapping[str, int], task: Mapping[str, Any]
+                 ) -> dict[str, Any]:
+    """``run_point``, but a victim raises ``raises[key]`` times first."""
+    key = task["run_key"]
+    done = _deaths(Path(markers), key)
+    if done < raises.get(key, 0):
+        (Path(markers) / f"{key}-{done}").touch()
+        raise RuntimeError(f"simulated failure {done + 1}")
+    return run_point(task)
+
+
+@pytest.fixture(scope="module")
+def small_plan(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    campaign = campaign_from_mapping({"name": "small", "scenario": {"end_time_s": 0.3},
+                                      "axes": {"initial_speed_m_s": [20.0, 24.0, 28.0, 32.0],
+                                               "core": ["c"]}})
+    yield plan(campaign, tmp_path_factory.mktemp("empty"))
+
+
+@pytest.mark.parametrize("wrapper", [dying_task, raising_task], ids=["killed", "raising"])
+def test_a_failing_run_is_retried_once_then_recorded_as_failed(
+        wrapper: Any, small_plan: Any, tmp_path: Path) -> None:
+    once, twice = (t["run_key"] for t in small_plan.todo[:2])
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    task = functools.partial(wrapper, str(markers), {once: 1, twice: 2})
+    outcome = run_plan(small_plan, tmp_path / "ds", ClusterChoice(workers=2), quiet=True,
+                       task=task)
+    rows = {r["run_key"]: r for r in read_rows(tmp_path / "ds", "small")}
+    assert len(rows) == 4 and (outcome.done, outcome.failed) == (3, 1)
+    assert _deaths(markers, once) == 1 and rows[once]["status"] == "ok"
+    assert _deaths(markers, twice) == 2, "the run was tried twice: retried once"
+    assert rows[twice]["status"] == "failed"
+    expected = "KilledWorker" if wrapper is dying_task else "simulated failure 2"
+    assert expected in rows[twice]["error"]
+    assert rows[twice]["stopping_distance_m"] is None
+    assert rows[twice]["scenario_initial_speed_m_s"] == 24.0  # a failed row names its run
+    others = [r for k, r in rows.items() if k != twice]
+    assert all(r["status"] == "ok" and r["stopping_distance_m"] > 0 for r in others)
+    # A run again leaves the failed run alone, unless asked.
+    assert plan(small_plan.campaign, tmp_path / "ds").todo == []
+    again = plan(small_plan.campaign, tmp_path / "ds", retry_failed=True)
+    assert [t["run_key"] for t in again.todo] == [twice]
+
+
+def _group_gone(pgid: int, within_s: float) -> bool:
+    """Whether every process of the group has ended (zombies reaped) within ``within_s``."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_what_finished_and_the_same_command_resumes(tmp_path: Path) -> None:
+    argv = [sys.executable, "-m", "abs_bench.cli", "sweep", "--name", "long", "--out",
+            str(tmp_path / "ds"), "--end-time", "1.0", "--speed", *map(str, range(10, 30)),
+            "--seed", *map(str, range(10)), "--vehicle-noise", "0.05", "--quiet"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "ds").rglob("*.parquet")) and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (out, err)
+    kept = len(read_rows(tmp_path / "ds", "long"))
+    assert f"interrupted: {kept} runs kept" in out
+    assert 0 < kept < 200
+    assert _group_gone(proc.pid, within_s=20.0), "a worker was left behind"
+    again = subprocess.run([*argv, "--dry-run"], capture_output=True, text=True, check=True)
+    assert f"{kept} already in" in again.stdout and f"{200 - kept} to run" in again.stdout
+
+
+# -- report -------------------------------------------------------------------------------------
+
+
+def test_the_report_is_written_and_a_worst_case_command_makes_that_run(
+        local_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    done = write_report(local_dataset, tmp_path / "report", worst=3)
+    text = done.path.read_text()
+    assert done.campaigns == ["tiny"] and len(done.figures) == 2
+    for figure in done.figures:
+        assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"]({figure.name})" in text
+    assert "| flc-vzlc | dry_asphalt,snow@5.0 |" in text
+    assert "### Worst cases" in text and "Every run finished." in text
+    command = next(line.split(": `", 1)[1].rstrip("`") for line in text.splitlines()
+                   if line.startswith("1. `"))
+    words = shlex.split(command)
+    assert words[:2] == ["abs-bench", "run"]
+    monkeypatch.chdir(tmp_path)
+    assert main([*words[1:], "--no-plots", "--quiet"]) == 0
+    summary = json.loads((tmp_path / words[words.index("--out") + 1] / "summary.json")
+                         .read_text())
+    # The report's order: the highest ratio first, ties by run key.
+    worst = min(read_rows(local_dataset, "tiny"),
+                key=lambda r: (-r["distance_over_constant_slip"], r["run_key"]))
+    assert summary["stopping_distance_m"] == worst["stopping_distance_m"]
+    assert summary["scenario"]["surface"] == worst["scenario_surface"]

@@ -1,0 +1,210 @@
+"""The campaigns' Parquet dataset: one directory, one partition per campaign, one row per run.
+
+Layout (Hive partitioning, which DuckDB, pyarrow, pandas and Spark all read)::
+
+    DATASET/
+      campaign=surfaces-by-speed/
+        part-20261215T101500123456-4242-00000.parquet
+        part-20261215T101507891234-4242-00001.parquet
+        …
+
+The rows of a campaign arrive as its runs finish; :class:`DatasetWriter` writes them in
+batches, each batch one new file, written under a temporary name and renamed into place, so a
+Ctrl-C or a full disk never leaves a half-written file that readers would trip over: what is in
+the dataset is whole. The ``campaign`` column is the partition (the directory), not stored in
+the files. Columns may differ between files (a batch of failed runs has no result columns);
+readers take the union by name (``union_by_name``).
+
+A run may have more than one row (a failed run run again with ``--retry-failed``);
+:data:`LATEST_ROWS_SQL` keeps one per run: an ``ok`` row before a failed one, the newest first.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import duckdb
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from abs_bench.campaigns import CampaignError
+from abs_bench.campaigns.rows import IDENTITY_COLUMNS
+
+PARTITION = "campaign"
+
+
+def partition_dir(root: Path, campaign: str) -> Path:
+    return root / f"{PARTITION}={campaign}"
+
+
+def parquet_glob(root: Path, campaign: str | None = None) -> str:
+    """The glob of a campaign's files (every campaign's with None), for DuckDB."""
+    where = partition_dir(root, campaign) if campaign is not None else root / f"{PARTITION}=*"
+    return str(where / "*.parquet")
+
+
+def _files(root: Path, campaign: str | None = None) -> list[Path]:
+    if campaign is not None:
+        return sorted(partition_dir(root, campaign).glob("*.parquet"))
+    return sorted(root.glob(f"{PARTITION}=*/*.parquet"))
+
+
+def scan_sql(root: Path, campaign: str | None = None) -> str:
+    """DuckDB's table function over the dataset (or one campaign), with the partition column."""
+    glob = parquet_glob(root, campaign).replace("'", "''")
+    return f"read_parquet('{glob}', hive_partitioning = true, union_by_name = true)"
+
+
+#: One row per run: an ok row before a failed one, then the newest.
+LATEST_ROWS_SQL = """
+SELECT * EXCLUDE (row_rank) FROM (
+    SELECT *, row_number() OVER (
+        PARTITION BY campaign, run_key
+        ORDER BY (status = 'ok') DESC, recorded_at DESC) AS row_rank
+    FROM {scan})
+WHERE row_rank = 1
+"""
+
+
+def latest_rows_sql(root: Path, campaign: str | None = None) -> str:
+    return LATEST_ROWS_SQL.format(scan=scan_sql(root, campaign))
+
+
+def existing_runs(root: Path, campaign: str) -> dict[str, bool]:
+    """Run key → whether an ``ok`` row exists, for every run of ``campaign`` in the dataset.
+
+    Raises
+    ------
+    CampaignError
+        The dataset's files cannot be read.
+    """
+    if not _files(root, campaign):
+        return {}
+    try:
+        with duckdb.connect() as con:
+            found = con.execute(
+                f"SELECT run_key, bool_or(status = 'ok') FROM {scan_sql(root, campaign)} "
+                "GROUP BY run_key").fetchall()
+    except duckdb.Error as err:
+        raise CampaignError(f"Expected a readable Parquet dataset in {str(root)!r}, but "
+                            f"reading it failed: {err}") from err
+    return {str(key): bool(ok) for key, ok in found}
+
+
+def require_dataset(root: Path, campaign: str | None = None) -> None:
+    """Refuse a directory without the dataset's files (or the campaign's).
+
+    Raises
+    ------
+    CampaignError
+    """
+    if not _files(root, campaign):
+        what = f"campaign {campaign!r}" if campaign is not None else "any campaign"
+        raise CampaignError(f"Expected Parquet files of {what} in {str(root)!r} (an "
+                            "abs-bench sweep --out directory), but found none.")
+
+
+def read_rows(root: Path, campaign: str | None = None, *, latest: bool = True
+              ) -> list[dict[str, Any]]:
+    """Every row of the dataset (or of one campaign), one per run when ``latest``.
+
+    Raises
+    ------
+    CampaignError
+        No dataset there, or it cannot be read.
+    """
+    require_dataset(root, campaign)
+    query = (latest_rows_sql(root, campaign) if latest
+             else f"SELECT * FROM {scan_sql(root, campaign)}")
+    try:
+        with duckdb.connect() as con:
+            cursor = con.execute(query)
+            names = [column[0] for column in cursor.description or ()]
+            return [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
+    except duckdb.Error as err:
+        raise CampaignError(f"Expected a readable Parquet dataset in {str(root)!r}, but "
+                            f"reading it failed: {err}") from err
+
+
+def rows_table(rows: Sequence[Mapping[str, Any]]) -> pa.Table:
+    """The rows as one Arrow table: the union of their columns, the identity columns first,
+    the others sorted; a column a row lacks is null there."""
+    names: set[str] = set()
+    for row in rows:
+        names.update(row)
+    names.discard(PARTITION)
+    first = [c for c in IDENTITY_COLUMNS if c in names]
+    ordered = first + sorted(names - set(first))
+    return pa.table({name: pa.array([row.get(name) for row in rows]) for name in ordered})
+
+
+class DatasetWriter:
+    """Writes a campaign's rows into its partition, in whole files (module docstring).
+
+    Parameters
+    ----------
+    root : Path
+        The dataset's directory (made if missing).
+    campaign : str
+    batch_rows : int > 0
+        A file is written once this many rows are waiting …
+    batch_s : float > 0 [s]
+        … or the oldest waiting row is this old.
+    """
+
+    def __init__(self, root: Path, campaign: str, *, batch_rows: int = 200,
+                 batch_s: float = 5.0) -> None:
+        self.directory = partition_dir(root, campaign)
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise CampaignError(f"Expected to make the dataset directory {str(self.directory)!r},"
+                                f" but cannot: {err.strerror or err}") from err
+        self._batch_rows = batch_rows
+        self._batch_s = batch_s
+        self._waiting: list[Mapping[str, Any]] = []
+        self._since = 0.0
+        self._sequence = 0
+        self.rows_written = 0
+        self.files_written = 0
+
+    def add(self, row: Mapping[str, Any]) -> None:
+        if not self._waiting:
+            self._since = time.monotonic()
+        self._waiting.append(row)
+        if (len(self._waiting) >= self._batch_rows
+                or time.monotonic() - self._since >= self._batch_s):
+            self.flush()
+
+    def flush(self) -> None:
+        """Write what is waiting as one new file (nothing when nothing waits)."""
+        if not self._waiting:
+            return
+        table = rows_table(self._waiting)
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
+        name = f"part-{stamp}-{os.getpid()}-{self._sequence:05d}.parquet"
+        final = self.directory / name
+        partial = self.directory / f".{name}.partial"
+        try:
+            pq.write_table(table, partial)
+            os.replace(partial, final)
+        except OSError as err:
+            partial.unlink(missing_ok=True)
+            raise CampaignError(f"Expected to write {len(self._waiting)} rows to "
+                                f"{str(final)!r}, but cannot: {err.strerror or err}") from err
+        self._sequence += 1
+        self.rows_written += len(self._waiting)
+        self.files_written += 1
+        self._waiting = []
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        # Whatever finished is kept, also when the campaign is interrupted.
+        self.flush()

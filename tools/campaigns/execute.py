@@ -1,0 +1,207 @@
+"""One run of a campaign on a worker: the task Dask runs, returning the run's row.
+
+:func:`run_point` takes a task (plain data: the campaign, the run's key and parameters, and the
+code identity the key was made with), makes the run the way ``abs-bench run`` would, and returns
+the row of :mod:`abs_bench.campaigns.rows`. The run itself (:func:`run_summary_of`) is one of
+
+* **inprocess**: the ECU application and the plant in this process, frames handed over
+  (:func:`abs_bench.runs.inprocess.run_inprocess`); the ECU's status frames are watched as they
+  pass, no bus log is written;
+* **netns**: ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of this worker thread's own
+  (:mod:`abs_bench.campaigns.netns`), as ``abs-bench run --bus socketcan:vcan0`` runs them;
+* **sandbox**: the same inside a sandbox kernel booted for this run
+  (:mod:`abs_bench.sandbox`; :mod:`abs_bench.campaigns.inside` is what runs in there).
+
+A run that fails with one of the project's errors (it refused, a node failed) is a row with
+``status = "failed"`` and the error, returned at once: it would fail the same way again. Other
+exceptions propagate, for Dask to retry the task once. A worker whose code differs from the
+client's (:mod:`abs_bench.campaigns.keys`) runs nothing and says so in the row.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import socket
+import sys
+import tempfile
+import time
+from collections.abc import Mapping
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from abs_bench.campaigns.bounds import constant_slip_run, peak_friction_run
+from abs_bench.campaigns.keys import CodeIdentity, this_code
+from abs_bench.campaigns.netns import CHANNEL, enter_private_bus
+from abs_bench.campaigns.rows import flatten, merge
+from abs_bench.campaigns.spec import RunSpec
+from abs_bench.errors import BenchError
+from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.controllers import ecu_spec, make_ecu_app
+from abs_bench.runs.ecu_status import EcuStatusWatch
+from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.runs.orchestrate import RunOutcome, run_over_bus
+from abs_bench.runs.run_summary import run_summary
+from abs_dbc import Frame
+from abs_dbc.errors import AbsDbcError
+from abs_ecu.errors import EcuError
+from abs_plant.errors import PlantError
+
+#: Errors that say the run cannot be made as asked: recorded, not retried.
+RUN_ERRORS: tuple[type[Exception], ...] = (BenchError, PlantError, EcuError, AbsDbcError)
+#: The bus every bus run uses: the worker's own vcan0 (netns) or the sandbox's.
+RUN_BUS = BusSpec("socketcan", CHANNEL)
+
+
+def make_task(campaign: str, run_key: str, spec: RunSpec, code: CodeIdentity) -> dict[str, Any]:
+    """The plain-data task for :func:`run_point` (what travels to the worker)."""
+    return {"campaign": campaign, "run_key": run_key, "parameters": spec.parameters(),
+            "code": code.to_mapping()}
+
+
+def identity_row(task: Mapping[str, Any]) -> dict[str, Any]:
+    """The columns a row has whatever happened: what was asked (a failed run has only these)."""
+    spec = RunSpec.from_parameters(task["parameters"])
+    row: dict[str, Any] = {
+        "campaign": task["campaign"],
+        "run_key": task["run_key"],
+        "status": "failed",
+        "error": None,
+        **task["code"],
+        "bus_mode": spec.bus,
+        "controller_label": spec.controller_label,
+        "settings": json.dumps(dict(spec.settings), sort_keys=True),
+        "faults": json.dumps(list(spec.faults)),
+    }
+    return merge(row, flatten({"controller": spec.controller, "core": spec.core,
+                               "scenario": spec.scenario.to_mapping()}))
+
+
+def failed_row(task: Mapping[str, Any], reason: str) -> dict[str, Any]:
+    """The row of a run that did not finish, with the reason in one line."""
+    row = identity_row(task)
+    row["error"] = " ".join(reason.split())
+    row["worker"] = _worker()
+    row["recorded_at"] = _now()
+    return row
+
+
+def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
+    """Make one run (module docstring) and return its row."""
+    start = time.perf_counter()
+    here = this_code()
+    asked = CodeIdentity(**task["code"])
+    if here != asked:
+        differs = [name for name, value in here.to_mapping().items()
+                   if asked.to_mapping()[name] != value]
+        return failed_row(task, f"the worker's code differs from the client's "
+                                f"({', '.join(differs)}: {here.to_mapping()[differs[0]]} here, "
+                                f"{asked.to_mapping()[differs[0]]} asked): install the same "
+                                "commit on every worker")
+    spec = RunSpec.from_parameters(task["parameters"])
+    try:
+        summary = run_summary_of(spec)
+    except RUN_ERRORS as err:
+        return failed_row(task, f"{type(err).__name__}: {err}")
+    row = identity_row(task)
+    row["status"] = "ok"
+    row = merge(row, flatten(summary))
+    distance = row.get("stopping_distance_m")
+    reference = constant_slip_run(spec.scenario).distance_m
+    row["constant_slip_distance_m"] = reference
+    row["peak_friction_distance_m"] = peak_friction_run(spec.scenario).distance_m
+    row["distance_over_constant_slip"] = None if distance is None else distance / reference
+    row["task_wall_s"] = time.perf_counter() - start
+    row["worker"] = _worker()
+    row["recorded_at"] = _now()
+    return row
+
+
+def run_summary_of(spec: RunSpec) -> dict[str, Any]:
+    """The run's ``summary.json`` (as :func:`abs_bench.runs.run_summary.run_summary` builds it).
+
+    Raises
+    ------
+    BenchError, PlantError, EcuError, AbsDbcError
+        The run cannot be made.
+    """
+    if spec.bus == "inprocess":
+        return _inprocess(spec)
+    if spec.bus == "netns":
+        enter_private_bus()
+        return bus_run_summary(spec)
+    if spec.bus == "sandbox":
+        return _in_own_sandbox(spec)
+    raise BenchError(f"Expected a bus among inprocess, netns, sandbox, but got {spec.bus!r}.")
+
+
+def _inprocess(spec: RunSpec) -> dict[str, Any]:
+    scenario = spec.scenario
+    start = time.perf_counter()
+    app = make_ecu_app(spec.controller, scenario.control_tick_s, spec.core, dict(spec.settings))
+    watch = EcuStatusWatch(scenario.control_tick_s)
+    feed = watch.feed
+    frames = 0
+
+    def listen(_t_s: float, frame: Frame, _sender: str) -> None:
+        nonlocal frames
+        frames += 1
+        feed(frame)
+
+    result = run_inprocess(scenario, app, listener=listen)
+    outcome = RunOutcome(result.trace, dict(result.summary), None, frames,
+                         time.perf_counter() - start, ecu_status=watch.summary())
+    return run_summary(outcome, scenario, controller=spec.controller, core=spec.core, bus=None,
+                       mode="lockstep")
+
+
+def bus_run_summary(spec: RunSpec) -> dict[str, Any]:
+    """The run as two node processes in lockstep on this thread's vcan0 (netns, sandbox)."""
+    ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings))
+    work = Path(tempfile.mkdtemp(prefix="abs-sweep-run-"))
+    try:
+        outcome = run_over_bus(spec.scenario, ecu, RUN_BUS, work, work / "bus.log",
+                               mode="lockstep")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
+                       bus=RUN_BUS, mode="lockstep")
+
+
+def _in_own_sandbox(spec: RunSpec) -> dict[str, Any]:
+    """Boot a sandbox for this run, run it there (:mod:`abs_bench.campaigns.inside`)."""
+    from abs_bench import sandbox  # only bus runs need it
+
+    # On the host disk, under the sandbox's cache: the sandbox covers /tmp with its own.
+    work = sandbox.cache_dir() / "sweep"
+    work.mkdir(parents=True, exist_ok=True)
+    run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=work))
+    try:
+        spec_path, summary_path = run_dir / "run.json", run_dir / "summary.json"
+        spec_path.write_text(json.dumps(spec.parameters()), encoding="utf-8")
+        output = io.BytesIO()
+        # Generous: a sandbox boots in about a second, the nodes start in a few; a lockstep
+        # tick in there takes well under 10 ms.
+        timeout_s = 120.0 + 0.01 * spec.scenario.end_tick
+        result = sandbox.run([sys.executable, "-m", "abs_bench.campaigns.inside", str(spec_path),
+                              str(summary_path)], stdout=output, stderr=output,
+                             timeout_s=timeout_s)
+        if result.returncode != 0 or not summary_path.is_file():
+            said = output.getvalue().decode(errors="replace").strip().splitlines()
+            raise BenchError(f"the run in its sandbox exited with status {result.returncode}"
+                             + (f": {said[-1]}" if said else ""))
+        summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
+        return summary
+    finally:
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
+def _worker() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds")

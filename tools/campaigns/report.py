@@ -1,0 +1,388 @@
+"""``abs-bench sweep report DATASET``: DuckDB over the campaigns' Parquet, into Markdown and PNGs.
+
+Every figure in the report is a query over the dataset (one row per run,
+:data:`abs_bench.campaigns.dataset.LATEST_ROWS_SQL`). A campaign run again after the code
+changed holds rows of several code identities (firmware hash, source hash, commit); the report
+takes the newest identity of each campaign and says how many rows of older ones it left out.
+
+Per campaign:
+
+* what ran: runs, failed runs and why, the axes' values;
+* **stopping distance over the constant-slip bound** (:mod:`abs_bench.campaigns.bounds`: the
+  point mass held at λ_d on each surface, as ``abs-bench paper`` draws it), by surface ×
+  initial speed × controller, the mean over the other axes: a heatmap and its table;
+* **adhesion utilisation ε** (ECE R13's measure) against its 0.75 threshold, the same way, and
+  the runs below it;
+* the **worst cases** — the highest distance ratios, the lowest ε — each with the
+  ``abs-bench run`` command that makes it again alone (:mod:`abs_bench.campaigns.commands`);
+* the measured cost of a run per firmware core (one CPU core's runs per second).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import duckdb
+import numpy as np
+
+from abs_bench.campaigns import CampaignError
+from abs_bench.campaigns.commands import reproduce_command
+from abs_bench.campaigns.dataset import latest_rows_sql, require_dataset
+from abs_bench.campaigns.heatmaps import Grid, draw_heatmap
+from abs_bench.reports.metrics import ADHESION_THRESHOLD, TARGET_SLIP
+from abs_bench.reports.results import fmt, markdown_table
+from abs_plant.tyre import SURFACES
+
+REPORT_NAME = "report.md"
+#: More distinct speeds than this are shown as bands.
+_MAX_SPEED_COLUMNS = 12
+_SPEED_BANDS = 8
+#: The identity of the code a row was made with.
+_CODE = "firmware_hash || '/' || source_hash || '/' || project_commit"
+
+
+@dataclass(frozen=True)
+class ReportOutcome:
+    """What the report wrote."""
+
+    path: Path
+    figures: list[Path]
+    campaigns: list[str]
+
+
+def write_report(root: Path, out_dir: Path, *, campaign: str | None = None, worst: int = 10,
+                 all_code: bool = False) -> ReportOutcome:
+    """Query the dataset at ``root`` and write ``out_dir/report.md`` with its heatmaps.
+
+    Parameters
+    ----------
+    root : Path
+        The dataset (``abs-bench sweep --out``).
+    out_dir : Path
+        Receives ``report.md``, the PNGs and the scenario files of worst cases that need one.
+    campaign : str, optional
+        Only this campaign (default: every campaign in the dataset).
+    worst : int >= 0
+        Worst cases listed per measure.
+    all_code : bool
+        Keep the rows of every code identity, not only each campaign's newest.
+
+    Raises
+    ------
+    CampaignError
+        No dataset there, or it cannot be read or written.
+    """
+    require_dataset(root, campaign)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CampaignError(f"Expected to make the report directory {str(out_dir)!r}, but "
+                            f"cannot: {err.strerror or err}") from err
+    con = duckdb.connect()
+    try:
+        con.execute(f"CREATE VIEW latest AS SELECT *, {_CODE} AS code_identity FROM "
+                    f"({latest_rows_sql(root, campaign)})")
+        if all_code:
+            con.execute("CREATE VIEW runs AS SELECT * FROM latest")
+        else:
+            con.execute("""
+                CREATE VIEW runs AS SELECT latest.* FROM latest JOIN (
+                    SELECT campaign, arg_max(code_identity, recorded_at) AS newest FROM latest
+                    GROUP BY campaign) newest USING (campaign)
+                WHERE latest.code_identity = newest.newest""")
+        return _write(con, root, out_dir, worst=worst, all_code=all_code)
+    except duckdb.Error as err:
+        raise CampaignError(f"Expected the dataset in {str(root)!r} to hold campaign rows, "
+                            f"but a query over it failed: {err}") from err
+    finally:
+        con.close()
+
+
+def _write(con: duckdb.DuckDBPyConnection, root: Path, out_dir: Path, *, worst: int,
+           all_code: bool) -> ReportOutcome:
+    columns = {row[0] for row in con.execute("DESCRIBE runs").fetchall()}
+    campaigns = [row[0] for row in con.execute(
+        "SELECT DISTINCT campaign FROM runs ORDER BY campaign").fetchall()]
+    lines = [
+        "# Campaign report",
+        "",
+        f"Dataset `{root}`, written by `abs-bench sweep report` on "
+        f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}. Every figure below is a DuckDB "
+        "query over the dataset's Parquet files (one row per run).",
+        "",
+        *_overview(con, all_code),
+    ]
+    figures: list[Path] = []
+    for name in campaigns:
+        section, drawn = _campaign_section(con, name, columns, out_dir, worst)
+        lines += ["", *section]
+        figures += drawn
+    path = out_dir / REPORT_NAME
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return ReportOutcome(path, figures, campaigns)
+
+
+def _overview(con: duckdb.DuckDBPyConnection, all_code: bool) -> list[str]:
+    rows = con.execute("""
+        SELECT campaign, count(*), count(*) FILTER (WHERE status = 'ok'),
+               count(*) FILTER (WHERE status = 'failed'),
+               any_value(firmware_hash), any_value(project_commit), max(recorded_at)
+        FROM runs GROUP BY campaign ORDER BY campaign""").fetchall()
+    left_out = dict(con.execute("""
+        SELECT campaign, count(*) FROM latest
+        WHERE code_identity NOT IN (SELECT code_identity FROM runs r
+                                    WHERE r.campaign = latest.campaign)
+        GROUP BY campaign""").fetchall()) if not all_code else {}
+    table = [[str(c), str(n), str(ok), str(bad), f"`{fw[:12]}`", f"`{commit[:12]}`"
+              + ("+dirty" if commit.endswith("+dirty") else ""), str(last)[:19],
+              str(left_out.get(c, 0))]
+             for c, n, ok, bad, fw, commit, last in rows]
+    return [
+        "## Campaigns",
+        "",
+        markdown_table(["campaign", "runs", "ok", "failed", "firmware", "commit",
+                        "last row (UTC)", "older code, left out"], table, "lrrrllrr"),
+        "",
+        "A run's key is its parameters, its seed, the firmware hash (table, calibration, "
+        "Python and C core sources), the source hash and the commit; `abs-bench sweep` skips "
+        "the keys a campaign has. Rows made by older code are left out of what follows"
+        + (" (all kept: --all-code)." if all_code else " (--all-code keeps them)."),
+    ]
+
+
+def _campaign_section(con: duckdb.DuckDBPyConnection, name: str, columns: set[str],
+                      out_dir: Path, worst: int) -> tuple[list[str], list[Path]]:
+    lines = [f"## Campaign `{name}`", ""]
+    axes = _axes(con, name)
+    lines += [markdown_table(["axis", "values"], axes, "ll"), ""]
+    lines += _failures(con, name)
+    figures: list[Path] = []
+    if "stopping_distance_m" not in columns:
+        lines.append("No run of this campaign finished: there is nothing to show.")
+        return lines, figures
+    if "contract_met" in columns:
+        broken = con.execute("SELECT count(*) FROM runs WHERE campaign = ? AND status = 'ok' "
+                             "AND NOT contract_met", [name]).fetchone()
+        if broken and broken[0]:
+            lines += [f"**{broken[0]} runs broke their contract** (a bus run whose lockstep "
+                      "exchange failed): their figures do not stand, and they are left out "
+                      "below.", ""]
+    speed_label = _speed_bands(con, name)
+    ratio = _grid(con, name, "distance_over_constant_slip", speed_label)
+    epsilon = _grid(con, name, "adhesion_utilisation", speed_label)
+    slug = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+    if ratio.values:
+        path = draw_heatmap(
+            ratio, out_dir / f"distance-over-bound-{slug}.png",
+            title=f"{name}: stopping distance / constant-slip bound (mean)",
+            colour_label="distance / bound", digits=3, reverse=True)
+        figures.append(path)
+        lines += [
+            "### Stopping distance over the constant-slip bound",
+            "",
+            f"The bound is the point mass held at λ_d = {TARGET_SLIP:g} on every surface from "
+            "t = 0, with the paper's drag, ended as the run's scenario ends it (stop speed or "
+            "end time; a μ-jump road segment by segment): what a perfect tracker of the "
+            "target slip achieves. 1.00 is that; above it is distance the controller lost. "
+            "Each cell is the mean over the campaign's other axes.",
+            "",
+            f"![stopping distance over the constant-slip bound]({path.name})",
+            "",
+            *_grid_table(ratio, 3),
+            "",
+        ]
+    if epsilon.values:
+        path = draw_heatmap(
+            epsilon, out_dir / f"adhesion-{slug}.png",
+            title=f"{name}: adhesion utilisation ε (mean; threshold {ADHESION_THRESHOLD:g})",
+            colour_label="ε", digits=3, centre=ADHESION_THRESHOLD)
+        figures.append(path)
+        below = con.execute(f"""
+            SELECT controller_label, count(*) FILTER (WHERE adhesion_utilisation
+                   < {ADHESION_THRESHOLD}), count(*), min(adhesion_utilisation)
+            FROM runs WHERE campaign = ? AND status = 'ok' AND contract_met
+            GROUP BY controller_label ORDER BY controller_label""", [name]).fetchall()
+        lines += [
+            f"### Adhesion utilisation ε against {ADHESION_THRESHOLD:g}",
+            "",
+            "ε is the mean friction used over the mean friction the road offered at its peak "
+            f"(ECE R13 asks for at least {ADHESION_THRESHOLD:g}); green above the threshold, "
+            "red below.",
+            "",
+            f"![adhesion utilisation]({path.name})",
+            "",
+            *_grid_table(epsilon, 3),
+            "",
+            markdown_table(["controller", f"runs with ε < {ADHESION_THRESHOLD:g}", "runs",
+                            "lowest ε"],
+                           [[str(c), str(n), str(t), fmt(m, 3)] for c, n, t, m in below]),
+            "",
+        ]
+    lines += _worst_cases(con, name, out_dir, worst)
+    lines += _cost(con, name)
+    return lines, figures
+
+
+def _axes(con: duckdb.DuckDBPyConnection, name: str) -> list[list[str]]:
+    out = []
+    for label, column in (("surface", "scenario_surface"),
+                          ("initial speed [m/s]", "scenario_initial_speed_m_s"),
+                          ("pedal [N·m@s]", "scenario_pedal"),
+                          ("controller", "controller_label"), ("core", "core"),
+                          ("bus", "bus_mode"), ("tick [s]", "scenario_control_tick_s"),
+                          ("noise seed", "scenario_noise_seed"),
+                          ("wheel noise [rad/s]", "scenario_wheel_speed_noise_rad_s"),
+                          ("vehicle noise [m/s]", "scenario_vehicle_speed_noise_m_s"),
+                          ("end time [s]", "scenario_end_time_s"), ("faults", "faults")):
+        values = [row[0] for row in con.execute(
+            f"SELECT DISTINCT {column} FROM runs WHERE campaign = ? ORDER BY 1",
+            [name]).fetchall()]
+        shown = ", ".join(f"`{v}`" for v in values[:8])
+        if len(values) > 8:
+            shown += f" … ({len(values)} values, {values[0]} to {values[-1]})"
+        out.append([label, shown])
+    return out
+
+
+def _failures(con: duckdb.DuckDBPyConnection, name: str) -> list[str]:
+    rows = con.execute("""
+        SELECT error, count(*), any_value(run_key) FROM runs
+        WHERE campaign = ? AND status = 'failed' GROUP BY error ORDER BY 2 DESC, 1""",
+                       [name]).fetchall()
+    if not rows:
+        return ["Every run finished.", ""]
+    total = sum(n for _e, n, _k in rows)
+    return [f"### Failed runs: {total}", "",
+            markdown_table(["reason", "runs", "e.g. run key"],
+                           [[str(e).replace("|", "\\|"), str(n), f"`{k}`"]
+                            for e, n, k in rows], "lrl"), ""]
+
+
+def _speed_bands(con: duckdb.DuckDBPyConnection, name: str) -> str:
+    """The SQL expression that labels a run's speed column (a value, or a band)."""
+    speeds = [row[0] for row in con.execute(
+        "SELECT DISTINCT scenario_initial_speed_m_s FROM runs WHERE campaign = ? "
+        "AND status = 'ok' ORDER BY 1", [name]).fetchall()]
+    if len(speeds) <= _MAX_SPEED_COLUMNS:
+        return "printf('%g', scenario_initial_speed_m_s)"
+    low, high = float(speeds[0]), float(speeds[-1])
+    width = (high - low) / _SPEED_BANDS
+    index = (f"least({_SPEED_BANDS - 1}, floor((scenario_initial_speed_m_s - {low!r}) / "
+             f"{width!r}))")
+    return (f"printf('%.1f–%.1f', {low!r} + {index} * {width!r}, "
+            f"{low!r} + ({index} + 1) * {width!r})")
+
+
+def _surface_order(names: Sequence[str]) -> list[str]:
+    known = [s for s in SURFACES if s in names]
+    return known + sorted(n for n in names if n not in SURFACES)
+
+
+def _grid(con: duckdb.DuckDBPyConnection, name: str, metric: str, speed_label: str) -> Grid:
+    rows = con.execute(f"""
+        SELECT controller_label, scenario_surface, {speed_label} AS speed,
+               min(scenario_initial_speed_m_s) AS speed_order, avg({metric})
+        FROM runs WHERE campaign = ? AND status = 'ok' AND contract_met
+              AND {metric} IS NOT NULL
+        GROUP BY ALL""", [name]).fetchall()
+    surfaces = _surface_order(sorted({str(r[1]) for r in rows}))
+    order: dict[str, float] = {}
+    for r in rows:
+        order[str(r[2])] = min(order.get(str(r[2]), math.inf), float(r[3]))
+    speeds = sorted(order, key=order.__getitem__)
+    values: dict[str, np.ndarray] = {}
+    for controller in sorted({str(r[0]) for r in rows}):
+        grid = np.full((len(surfaces), len(speeds)), np.nan)
+        for r in rows:
+            if str(r[0]) == controller:
+                grid[surfaces.index(str(r[1])), speeds.index(str(r[2]))] = float(r[4])
+        values[controller] = grid
+    return Grid(surfaces, speeds, values)
+
+
+def _grid_table(grid: Grid, digits: int) -> list[str]:
+    rows = []
+    for controller, values in grid.values.items():
+        for i, surface in enumerate(grid.surfaces):
+            rows.append([controller, surface, *(fmt(float(v), digits) for v in values[i])])
+    return [markdown_table(["controller", "surface", *(f"{s} m/s" for s in grid.speeds)], rows,
+                           "ll" + "r" * len(grid.speeds))]
+
+
+_WORST_COLUMNS = ("run_key", "distance_over_constant_slip", "adhesion_utilisation",
+                  "stopping_distance_m", "constant_slip_distance_m", "scenario_surface",
+                  "scenario_initial_speed_m_s", "scenario_pedal", "controller_label", "core",
+                  "bus_mode", "scenario_noise_seed", "ecu_first_fault_fault")
+
+
+def _worst_cases(con: duckdb.DuckDBPyConnection, name: str, out_dir: Path, count: int
+                 ) -> list[str]:
+    if count <= 0:
+        return []
+    lines = ["### Worst cases", "",
+             "Each with the command that makes the run again, alone (`abs-bench run`; its "
+             "summary.json has this row's figures).", ""]
+    for title, order in (("highest stopping distance over the bound",
+                          "distance_over_constant_slip DESC"),
+                         ("lowest adhesion utilisation ε", "adhesion_utilisation ASC")):
+        picked = con.execute(f"""
+            SELECT {', '.join(_WORST_COLUMNS)}, scenario_control_tick_s, scenario_end_time_s,
+                   scenario_stop_speed_m_s, scenario_substeps,
+                   scenario_wheel_speed_noise_rad_s, scenario_vehicle_speed_noise_m_s,
+                   scenario_initial_slip, controller, settings, faults, bus_mode
+            FROM runs WHERE campaign = ? AND status = 'ok' AND contract_met
+            ORDER BY {order} NULLS LAST, run_key LIMIT {int(count)}""", [name]).fetchall()
+        if not picked:
+            continue
+        table, commands = [], []
+        for rank, row in enumerate(picked, 1):
+            (key, ratio, eps, distance, bound, surface, speed, pedal, label, core, bus, seed,
+             fault, *_rest) = row
+            table.append([str(rank), fmt(ratio, 3), fmt(eps, 3), fmt(distance, 2),
+                          fmt(bound, 2), f"`{surface}`", fmt(speed, 2), f"`{pedal}`",
+                          str(label), str(core), str(bus), str(seed), str(fault or "none")])
+            parameters = _parameters_of(con, name, key)
+            command = reproduce_command(parameters, f"runs/{name}-{key[:12]}",
+                                        out_dir / "scenarios", key)
+            commands.append(f"{rank}. `{key[:12]}`: `{command}`")
+        lines += [f"#### {title.capitalize()}", "",
+                  markdown_table(["#", "distance / bound", "ε", "distance m", "bound m",
+                                  "surface", "v0 m/s", "pedal", "controller", "core", "bus",
+                                  "seed", "ECU fault"], table, "rrrrrlrllllrl"),
+                  "", *commands, ""]
+    return lines
+
+
+def _parameters_of(con: duckdb.DuckDBPyConnection, name: str, key: str) -> dict[str, Any]:
+    """A run's parameters back from its row (the inverse of the identity columns)."""
+    cursor = con.execute("SELECT * FROM runs WHERE campaign = ? AND run_key = ?", [name, key])
+    names = [d[0] for d in cursor.description]
+    row = dict(zip(names, cursor.fetchone() or (), strict=True))
+    scenario = {k[len("scenario_"):]: v for k, v in row.items()
+                if k.startswith("scenario_") and not k.startswith("scenario_params_")}
+    scenario["params"] = {k[len("scenario_params_"):]: v for k, v in row.items()
+                          if k.startswith("scenario_params_")}
+    return {"scenario": scenario, "controller": row["controller"],
+            "settings": json.loads(row["settings"]), "core": row["core"],
+            "bus": row["bus_mode"], "faults": json.loads(row["faults"])}
+
+
+def _cost(con: duckdb.DuckDBPyConnection, name: str) -> list[str]:
+    rows = con.execute("""
+        SELECT core, bus_mode, count(*), avg(wall_time_s), sum(wall_time_s) / sum(ticks)
+        FROM runs WHERE campaign = ? AND status = 'ok' GROUP BY ALL ORDER BY 1, 2""",
+                       [name]).fetchall()
+    table = [[str(core), str(bus), str(n), fmt(wall, 3), fmt(1.0 / wall if wall else None, 2),
+              fmt(per_tick * 1e6 if per_tick else None, 1)]
+             for core, bus, n, wall, per_tick in rows]
+    return ["### Cost of a run (measured)", "",
+            "The wall time of each run itself (plant, codec and firmware in-process; the nodes "
+            "and the bus over a bus), as the workers measured it: one CPU core's rate.", "",
+            markdown_table(["core", "bus", "runs", "s per run", "runs/s per core",
+                            "µs per tick"], table, "llrrrr"), ""]

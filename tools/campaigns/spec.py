@@ -1,0 +1,461 @@
+"""A campaign: a name, a base scenario, and the axes whose product (or a sample) are its runs.
+
+A campaign file is TOML or JSON; ``abs-bench sweep`` builds the same mapping from its options::
+
+    name = "surfaces-by-speed"     # the dataset's partition; default: the file's stem
+    sample = 200                   # optional: a random sample of this many runs ...
+    sample_seed = 1                # ... drawn with this seed (default 0)
+
+    [scenario]                     # the base scenario: any field of a scenario file
+    end_time_s = 5.0
+
+    [axes]                         # each a list; the runs are the product of all of them
+    surface = ["dry_asphalt", "snow", "dry_asphalt,snow@20"]   # a profile is a μ-jump
+    initial_speed_m_s = [15.0, 30.0]
+    pedal = ["4000", "0@0,4000@0.2"]
+    control_tick_s = [0.001]
+    noise_seed = [0, 1, 2]
+    vehicle_speed_noise_m_s = [0.0, 0.05]
+    controller = ["flc-vzlc", {name = "pid", settings = {kp_dnm = [40000, 60000]}}]
+    core = ["c"]                   # python (default) or c
+    bus = ["inprocess"]            # inprocess (default), netns or sandbox
+    faults = [[]]                  # fault schedules: see abs_bench.campaigns.faults
+
+Every scalar field of a scenario, ``surface`` and ``pedal`` can be an axis (an axis replaces the
+base scenario's value). A controller is its name or a table with its ``settings`` (the
+variant's own setting names and firmware integers, as :mod:`abs_ecu.settings` declares them,
+each a value or a list: the lists multiply). With ``sample``, a numeric scenario axis may also be
+a range ``{min = 10.0, max = 40.0}`` (uniform; ``noise_seed`` and ``substeps`` as whole numbers,
+both ends included): then every run draws each axis on its own; with lists only, the sample is
+drawn from the product without repeats.
+
+The bus axis: ``inprocess`` hands the frames over in one process (the fast path); ``netns``
+runs ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of the worker's own, in a network
+namespace of its own (:mod:`abs_bench.campaigns.netns`); ``sandbox`` the same in a sandbox
+kernel of the run's own (:mod:`abs_bench.sandbox`).
+
+Everything is checked before any run starts; a problem is one :class:`CampaignError` line that
+names the field, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import random
+import re
+import tomllib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from abs_bench.campaigns import CampaignError
+from abs_bench.campaigns.faults import check_fault_schedule
+from abs_bench.errors import BenchError
+from abs_bench.runs.controllers import CORES, DEFAULT_CONTROLLER, DEFAULT_CORE, make_ecu_app
+from abs_ecu.variants import CONTROLLERS
+from abs_plant.app import check_scenario_fits_the_wire
+from abs_plant.errors import PlantError
+from abs_plant.scenario import MAX_SCENARIO_FILE_BYTES, Scenario
+
+#: Scenario fields that can be axes: every field of a scenario file but the plant parameters
+#: (those go into the base scenario).
+SCENARIO_AXES: tuple[str, ...] = tuple(k for k in Scenario().to_mapping() if k != "params")
+#: Scenario axes whose values are whole numbers (a range draws integers).
+_INTEGER_AXES = ("noise_seed", "substeps")
+#: Axes of a run besides its scenario, in the order the product takes them.
+RUN_AXES = ("controller", "core", "bus", "faults")
+AXES = (*SCENARIO_AXES, *RUN_AXES)
+
+#: How a run's frames travel (module docstring).
+BUS_MODES = ("inprocess", "netns", "sandbox")
+DEFAULT_BUS = "inprocess"
+
+#: Most runs one campaign may hold: beyond it, sample.
+MAX_RUNS = 200_000
+#: A campaign's name is a directory name in the dataset (``campaign=<name>``).
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}\Z")
+_KNOWN_KEYS = ("name", "sample", "sample_seed", "scenario", "axes")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: everything the run depends on besides the code.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    controller : str
+        A variant of :data:`abs_ecu.variants.CONTROLLERS`.
+    settings : tuple of (str, int)
+        The variant's settings given by the campaign (name, firmware integer), sorted; the
+        others are the variant's defaults and the calibration's.
+    core : str
+        ``python`` or ``c``.
+    bus : str
+        One of :data:`BUS_MODES`.
+    faults : tuple of str
+        The fault schedule: fault spec strings (empty: no faults).
+    """
+
+    scenario: Scenario
+    controller: str
+    settings: tuple[tuple[str, int], ...] = ()
+    core: str = DEFAULT_CORE
+    bus: str = DEFAULT_BUS
+    faults: tuple[str, ...] = ()
+
+    def parameters(self) -> dict[str, Any]:
+        """Plain data that determines the run (with the code's hashes: its key)."""
+        return {
+            "scenario": self.scenario.to_mapping(),
+            "controller": self.controller,
+            "settings": dict(self.settings),
+            "core": self.core,
+            "bus": self.bus,
+            "faults": list(self.faults),
+        }
+
+    @classmethod
+    def from_parameters(cls, parameters: Mapping[str, Any]) -> RunSpec:
+        """The inverse of :meth:`parameters`."""
+        return cls(
+            scenario=Scenario.from_mapping(parameters["scenario"]),
+            controller=str(parameters["controller"]),
+            settings=tuple(sorted((str(k), int(v)) for k, v in
+                                  dict(parameters["settings"]).items())),
+            core=str(parameters["core"]),
+            bus=str(parameters["bus"]),
+            faults=tuple(str(f) for f in parameters["faults"]),
+        )
+
+    @property
+    def controller_label(self) -> str:
+        """The controller with its campaign settings, e.g. ``pid kp_dnm=40000``."""
+        return " ".join([self.controller, *(f"{k}={v}" for k, v in self.settings)])
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A named set of runs.
+
+    Attributes
+    ----------
+    name : str
+        The dataset partition the runs go to.
+    runs : tuple of RunSpec
+        Distinct runs, in product order (or in the sample's order).
+    product_size : int or None
+        How many runs the product of the axes holds; None when an axis is a range.
+    sample : int or None
+        The sample's size asked for; None for the whole product.
+    """
+
+    name: str
+    runs: tuple[RunSpec, ...]
+    product_size: int | None
+    sample: int | None = None
+
+
+# -- reading ------------------------------------------------------------------------------------
+
+
+def load_campaign_file(path: str | Path) -> dict[str, Any]:
+    """A campaign file's mapping, with ``name`` defaulting to the file's stem.
+
+    Raises
+    ------
+    CampaignError
+        Unreadable, not ``.toml``/``.json``, too big, or not valid TOML/JSON.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".toml", ".json"):
+        raise CampaignError(f"Expected a campaign file ending in .toml or .json, but got "
+                            f"{str(path)!r}.")
+    try:
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_SCENARIO_FILE_BYTES + 1)
+    except OSError as err:
+        raise CampaignError(f"Expected a readable campaign file, but got {str(path)!r}: "
+                            f"{err.strerror or err}") from err
+    if len(raw) > MAX_SCENARIO_FILE_BYTES:
+        raise CampaignError(f"Expected a campaign file of at most {MAX_SCENARIO_FILE_BYTES} "
+                            f"bytes, but {str(path)!r} holds more.")
+    try:
+        text = raw.decode("utf-8")
+        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise CampaignError(f"Expected valid {suffix[1:].upper()} in {str(path)!r}, but got: "
+                            f"{err}") from err
+    if not isinstance(data, dict):
+        raise CampaignError(f"Expected a table of campaign fields in {str(path)!r}, but got "
+                            f"{type(data).__name__}.")
+    data.setdefault("name", path.stem)
+    return data
+
+
+def default_name(mapping: Mapping[str, Any]) -> str:
+    """A name for a campaign given without one: ``sweep-`` and a hash of what it asks for, so
+    the same options resume the same campaign and other options never mix with it."""
+    text = json.dumps({k: v for k, v in mapping.items() if k != "name"}, sort_keys=True,
+                      default=str)
+    return "sweep-" + hashlib.sha256(text.encode()).hexdigest()[:10]
+
+
+def campaign_from_mapping(mapping: Mapping[str, Any]) -> Campaign:
+    """Build and check a campaign (module docstring) from plain data.
+
+    Raises
+    ------
+    CampaignError
+        Any field, axis or value that cannot run, named.
+    """
+    unknown = sorted(set(mapping) - set(_KNOWN_KEYS))
+    if unknown:
+        raise CampaignError(f"Expected campaign fields among {list(_KNOWN_KEYS)}, but got "
+                            f"unknown {unknown}.")
+    name = mapping.get("name")
+    if name is None:
+        name = default_name(mapping)
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise CampaignError("Expected the campaign's name to be letters, digits, '.', '_' or "
+                            f"'-' (at most 100, starting with a letter or digit), but got "
+                            f"{name!r}.")
+    base = _table(mapping.get("scenario", {}), "scenario")
+    axes = _table(mapping.get("axes", {}), "axes")
+    unknown_axes = sorted(set(axes) - set(AXES))
+    if unknown_axes:
+        raise CampaignError(f"Expected axes among {list(AXES)}, but got unknown "
+                            f"{unknown_axes}.")
+    sample = mapping.get("sample")
+    if sample is not None and (isinstance(sample, bool) or not isinstance(sample, int)
+                               or not 1 <= sample <= MAX_RUNS):
+        raise CampaignError(f"Expected sample to be a whole number within [1, {MAX_RUNS}], "
+                            f"but got {sample!r}.")
+    seed = mapping.get("sample_seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise CampaignError(f"Expected sample_seed to be a whole number >= 0, but got "
+                            f"{seed!r}.")
+    if sample is None and "sample_seed" in mapping:
+        raise CampaignError("Expected sample_seed only with sample (a random sample).")
+    try:
+        base_scenario = Scenario.from_mapping(base)
+    except PlantError as err:
+        raise CampaignError(f"the campaign's base scenario: {err}") from err
+    levels = _axis_levels(axes, base_scenario, sampling=sample is not None)
+    runs, product_size = _expand(levels, sample, seed)
+    built = _build_runs(base_scenario.to_mapping(), runs)
+    _check_firmware(built)
+    return Campaign(name=name, runs=tuple(built), product_size=product_size, sample=sample)
+
+
+def _table(value: Any, what: str) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise CampaignError(f"Expected {what} to be a table, but got {value!r}.")
+    return dict(value)
+
+
+# -- axes ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Range:
+    """A numeric axis drawn uniformly from [low, high] (sampling only)."""
+
+    low: float
+    high: float
+    integer: bool
+
+    def draw(self, rng: random.Random) -> float | int:
+        if self.integer:
+            return rng.randint(int(self.low), int(self.high))
+        # Six significant digits: a command line that reproduces the run stays readable, and
+        # the value it gives is the very value the run had.
+        return float(f"{rng.uniform(self.low, self.high):.6g}")
+
+
+#: An axis: its values (a list), or a range to draw from.
+_Levels = list[Any] | _Range
+
+
+def _axis_levels(axes: Mapping[str, Any], base: Scenario, *, sampling: bool
+                 ) -> dict[str, _Levels]:
+    """Every axis's values, in :data:`AXES` order; an axis not given has the base's one."""
+    base_values = base.to_mapping()
+    out: dict[str, _Levels] = {}
+    for axis in AXES:
+        if axis not in axes:
+            out[axis] = _default_levels(axis, base_values)
+            continue
+        value = axes[axis]
+        if isinstance(value, Mapping) and axis in SCENARIO_AXES:
+            out[axis] = _range(axis, value, sampling=sampling)
+            continue
+        if not isinstance(value, list) or not value:
+            raise CampaignError(f"Expected axis {axis} to be a non-empty list, but got "
+                                f"{value!r}.")
+        if axis == "controller":
+            out[axis] = [variant for entry in value for variant in _controller_variants(entry)]
+        elif axis == "faults":
+            out[axis] = [_fault_schedule(entry) for entry in value]
+        elif axis == "core":
+            out[axis] = [_choice("core", entry, CORES) for entry in value]
+        elif axis == "bus":
+            out[axis] = [_choice("bus", entry, BUS_MODES) for entry in value]
+        else:
+            out[axis] = list(value)
+    return out
+
+
+def _default_levels(axis: str, base_values: Mapping[str, Any]) -> list[Any]:
+    if axis == "controller":
+        return [(DEFAULT_CONTROLLER, ())]
+    if axis == "core":
+        return [DEFAULT_CORE]
+    if axis == "bus":
+        return [DEFAULT_BUS]
+    if axis == "faults":
+        return [()]
+    return [base_values[axis]]
+
+
+def _range(axis: str, value: Mapping[str, Any], *, sampling: bool) -> _Range:
+    if not sampling:
+        raise CampaignError(f"Expected axis {axis} as a list (a range {{min, max}} only with "
+                            "sample), but got a table.")
+    if set(value) != {"min", "max"}:
+        raise CampaignError(f"Expected axis {axis} as a range {{min = …, max = …}}, but got "
+                            f"{dict(value)!r}.")
+    low, high = value["min"], value["max"]
+    integer = axis in _INTEGER_AXES
+    numbers = (int,) if integer else (int, float)
+    for end in (low, high):
+        if isinstance(end, bool) or not isinstance(end, numbers) or not math.isfinite(end):
+            kind = "whole numbers" if integer else "finite numbers"
+            raise CampaignError(f"Expected the range of axis {axis} to be {kind}, but got "
+                                f"{dict(value)!r}.")
+    if low > high:
+        raise CampaignError(f"Expected min <= max in the range of axis {axis}, but got "
+                            f"{low!r} > {high!r}.")
+    return _Range(float(low), float(high), integer)
+
+
+def _choice(axis: str, value: Any, allowed: Sequence[str]) -> str:
+    if value not in allowed:
+        raise CampaignError(f"Expected axis {axis} values among {', '.join(allowed)}, but got "
+                            f"{value!r}.")
+    return str(value)
+
+
+def _controller_variants(entry: Any) -> list[tuple[str, tuple[tuple[str, int], ...]]]:
+    """A controller entry: a name, or ``{name, settings}`` whose lists multiply."""
+    if isinstance(entry, str):
+        entry = {"name": entry}
+    if not isinstance(entry, Mapping) or "name" not in entry or set(entry) - {"name",
+                                                                              "settings"}:
+        raise CampaignError("Expected each controller as a name or a table {name = …, "
+                            f"settings = {{…}}}}, but got {entry!r}.")
+    name = entry["name"]
+    if name not in CONTROLLERS:
+        raise CampaignError(f"Expected a controller among {', '.join(CONTROLLERS)}, but got "
+                            f"{name!r}.")
+    settings = _table(entry.get("settings", {}), f"the settings of controller {name}")
+    names = sorted(settings)
+    choices: list[list[int]] = []
+    for key in names:
+        values = settings[key] if isinstance(settings[key], list) else [settings[key]]
+        if not values or any(isinstance(v, bool) or not isinstance(v, int) for v in values):
+            raise CampaignError(f"Expected setting {key} of controller {name} to be a firmware "
+                                f"integer or a non-empty list of them, but got "
+                                f"{settings[key]!r}.")
+        choices.append(values)
+    return [(name, tuple(zip(names, combo, strict=True)))
+            for combo in itertools.product(*choices)]
+
+
+def _fault_schedule(entry: Any) -> tuple[str, ...]:
+    if not isinstance(entry, list) or any(not isinstance(s, str) for s in entry):
+        raise CampaignError(f"Expected each fault schedule as a list of fault spec strings, "
+                            f"but got {entry!r}.")
+    schedule = tuple(entry)
+    check_fault_schedule(schedule)
+    return schedule
+
+
+# -- product and sample -------------------------------------------------------------------------
+
+
+def _expand(levels: Mapping[str, _Levels], sample: int | None, seed: int
+            ) -> tuple[list[dict[str, Any]], int | None]:
+    """The points (axis → value) and the size of the product (None with a range axis)."""
+    ranged = [axis for axis, lv in levels.items() if isinstance(lv, _Range)]
+    lists = {axis: lv for axis, lv in levels.items() if isinstance(lv, list)}
+    size = math.prod(len(v) for v in lists.values())
+    if ranged:
+        assert sample is not None  # _range refuses a range without sample
+        rng = random.Random(seed)
+        points = []
+        for _ in range(sample):
+            point: dict[str, Any] = {}
+            for axis, lv in levels.items():
+                point[axis] = lv.draw(rng) if isinstance(lv, _Range) else rng.choice(lv)
+            points.append(point)
+        return points, None
+    axes = list(lists)
+    if sample is None:
+        if size > MAX_RUNS:
+            raise CampaignError(f"Expected at most {MAX_RUNS} runs, but the axes multiply to "
+                                f"{size}: give sample = N for a random sample.")
+        indices: Iterable[int] = range(size)
+    elif sample >= size:
+        indices = range(size)
+    else:
+        indices = sorted(random.Random(seed).sample(range(size), sample))
+    radices = [len(lists[a]) for a in axes]
+    points = []
+    for index in indices:
+        point = {}
+        for axis, radix in zip(reversed(axes), reversed(radices), strict=True):
+            index, digit = divmod(index, radix)
+            point[axis] = lists[axis][digit]
+        points.append({axis: point[axis] for axis in axes})
+    return points, size
+
+
+def _build_runs(base: Mapping[str, Any], points: Sequence[Mapping[str, Any]]) -> list[RunSpec]:
+    """RunSpecs of the points, each scenario checked, duplicates dropped (first kept)."""
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    for point in points:
+        mapping = dict(base)
+        mapping.update({axis: point[axis] for axis in SCENARIO_AXES})
+        try:
+            scenario = Scenario.from_mapping(mapping)
+            check_scenario_fits_the_wire(scenario)
+        except PlantError as err:
+            where = ", ".join(f"{a}={point[a]!r}" for a in SCENARIO_AXES if a in point)
+            raise CampaignError(f"the run with {where}: {err}") from err
+        controller, settings = point["controller"]
+        run = RunSpec(scenario=scenario, controller=controller, settings=tuple(sorted(settings)),
+                      core=point["core"], bus=point["bus"], faults=tuple(point["faults"]))
+        identity = json.dumps(run.parameters(), sort_keys=True)
+        if identity not in seen:
+            seen.add(identity)
+            runs.append(run)
+    return runs
+
+
+def _check_firmware(runs: Sequence[RunSpec]) -> None:
+    """Build each distinct firmware once (variant, settings, tick, core): what it refuses is
+    refused now, before any run."""
+    for controller, settings, tick_s, core in sorted(
+            {(r.controller, r.settings, r.scenario.control_tick_s, r.core) for r in runs}):
+        try:
+            make_ecu_app(controller, tick_s, core, dict(settings))
+        except BenchError as err:
+            raise CampaignError(f"controller {controller} on the {core} core at "
+                                f"{tick_s * 1e3:g} ms: {err}") from err

@@ -1,0 +1,64 @@
+"""``summary.json`` of one run: the plant's summary completed with what the bench knows of the run.
+
+``abs-bench run`` writes it beside each run, ``abs-bench sweep`` turns it into one row of its
+Parquet dataset; both build it here, so a campaign's row and a single run's ``summary.json``
+carry the same keys with the same meanings: the plant's summary and the metrics
+(:func:`abs_bench.reports.results.complete_summary`), what the ECU said of itself, the run's
+contract, where it ran (measured), which controller, core and bus, and the scenario.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from abs_bench.reports.results import complete_summary, segment_peaks
+from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.controllers import NONE
+from abs_bench.runs.orchestrate import RunOutcome
+from abs_bench.sandbox.hostinfo import run_environment
+from abs_plant.run_contract import lockstep_contract
+from abs_plant.scenario import Scenario
+
+
+def run_summary(
+    outcome: RunOutcome, scenario: Scenario, *, controller: str, core: str,
+    bus: BusSpec | None, mode: str,
+) -> dict[str, Any]:
+    """The summary of a finished run (module docstring).
+
+    Parameters
+    ----------
+    outcome : RunOutcome
+        What the run left (trace, the plant's summary, the ECU's status, the frame count).
+    scenario : Scenario
+        The scenario it ran.
+    controller : str
+        The controller's name (``none`` for an open-loop run).
+    core : str
+        The firmware core, ``python`` or ``c``.
+    bus : BusSpec or None
+        The bus it ran on; None for an in-process run.
+    mode : str
+        ``lockstep`` or ``realtime`` (over a bus; ignored in-process and open loop).
+    """
+    summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
+    summary.update(outcome.ecu_status)
+    if "contract" not in summary:
+        # In-process: frames handed over directly; the same accounting, which holds by design.
+        summary["contract"] = {**lockstep_contract(
+            ticks=int(summary["ticks"]), missed=int(summary.get("missed_commands") or 0),
+            late=int(summary.get("late_commands") or 0),
+            invalid=int(summary.get("invalid_commands") or 0)), "mode": "inprocess"}
+    if outcome.realtime_trial is not None:
+        summary["realtime_trial"] = outcome.realtime_trial.to_mapping()
+        summary["realtime_forced"] = not outcome.realtime_trial.holds
+    summary["environment"] = run_environment(on_bus=bus is not None).to_mapping()
+    summary["controller"] = controller
+    summary["core"] = core
+    summary["bus"] = "inprocess" if bus is None else str(bus)
+    summary["mode"] = "inprocess" if bus is None else (
+        "open-loop" if controller == NONE else mode)
+    summary["frames_logged"] = outcome.frames_logged
+    summary["wall_time_s"] = outcome.wall_s
+    summary["scenario"] = scenario.to_mapping()
+    return summary
