@@ -29,15 +29,6 @@ from typing import Any
 
 from abs_bench import sandbox
 from abs_bench.campaigns import CampaignError
-from abs_bench.campaigns.report import write_report
-from abs_bench.campaigns.schedule import (
-    LOCAL,
-    CampaignOutcome,
-    ClusterChoice,
-    plan,
-    run_plan,
-    throughput_lines,
-)
 from abs_bench.campaigns.spec import (
     BUS_MODES,
     Campaign,
@@ -46,6 +37,9 @@ from abs_bench.campaigns.spec import (
 )
 from abs_bench.errors import TerminatedError
 from abs_bench.runs.controllers import CORES
+
+# Dask, pyarrow and DuckDB are imported by the commands that use them (schedule, report), not
+# when abs-bench builds its parser: every other command starts without them.
 
 EXIT_RUNS_FAILED = 3
 DEFAULT_DATASET = "sweeps"
@@ -124,7 +118,7 @@ def _with_settings(controllers: Any, settings: list[str]) -> list[Any]:
 # -- sweep --------------------------------------------------------------------------------------
 
 
-def _check_buses(campaign: Campaign, choice: ClusterChoice) -> bool:
+def _check_buses(campaign: Campaign, local: bool) -> bool:
     """Whether the campaign must run inside one sandbox (netns runs on a host without CAN).
 
     Raises
@@ -143,7 +137,7 @@ def _check_buses(campaign: Campaign, choice: ClusterChoice) -> bool:
                                 "sandbox, and a sandbox does not nest.")
     if "netns" not in buses or sandbox.kernel_has_can():
         return False
-    if not choice.local:
+    if not local:
         # The workers are elsewhere: their kernels decide (each run says so if not).
         return False
     reason = sandbox.unavailable_reason()
@@ -156,6 +150,15 @@ def _check_buses(campaign: Campaign, choice: ClusterChoice) -> bool:
 def _do_sweep(args: argparse.Namespace) -> int:
     if getattr(args, "sweep_command", None) == "report":
         return _do_report(args)
+    from abs_bench.campaigns.schedule import (
+        LOCAL,
+        CampaignOutcome,
+        ClusterChoice,
+        plan,
+        run_plan,
+        throughput_lines,
+    )
+
     if args.dask is not None and not _ADDRESS.match(args.dask):
         raise CampaignError(f"Expected --dask local or a scheduler address such as "
                             f"tcp://HOST:8786, but got {args.dask!r}.")
@@ -166,7 +169,7 @@ def _do_sweep(args: argparse.Namespace) -> int:
         raise CampaignError(f"Expected --workers >= 1, but got {args.workers}.")
     campaign = campaign_from_mapping(campaign_mapping(args))
     choice = ClusterChoice(address=args.dask, workers=args.workers)
-    if _check_buses(campaign, choice):
+    if _check_buses(campaign, choice.local):
         _say("bus netns: this host's kernel has no CAN, so the campaign runs inside one "
              "sandbox, each worker on a vcan0 of its own there")
         result = sandbox.run([sys.executable, "-m", "abs_bench.cli", *args.command_line],
@@ -195,6 +198,8 @@ def _do_sweep(args: argparse.Namespace) -> int:
 
 
 def _do_report(args: argparse.Namespace) -> int:
+    from abs_bench.campaigns.report import write_report
+
     root = Path(args.dataset)
     out = Path(args.report_out) if args.report_out else root / "report"
     if args.worst < 0:
