@@ -8,7 +8,7 @@ A row is what a worker returns and what the Parquet dataset stores. Its columns:
   text), ``controller_label``, ``worker`` (host and process that ran it), ``recorded_at``;
 * the yardsticks (:mod:`abs_bench.campaigns.bounds`): ``constant_slip_distance_m``,
   ``peak_friction_distance_m`` and ``distance_over_constant_slip`` (the run's stopping
-  distance over the first);
+  distance over the first); ``task_wall_s``, the task's own wall time (set-up included);
 * every key of ``summary.json`` (:func:`abs_bench.runs.run_summary.run_summary`), nested
   mappings flattened with ``_`` (``contract.met`` → ``contract_met``, ``scenario.params.mass_kg``
   → ``scenario_params_mass_kg``). A failed run has the scenario's columns too, from its
@@ -19,6 +19,10 @@ run: lists become JSON text (``ecu_faults``); mappings whose keys depend on the 
 (``contract.violations``) become JSON text; ``ecu_first_fault``, a record or null, always gives
 its two columns (``ecu_first_fault_t_s``, ``ecu_first_fault_fault``); NaN becomes null, as in
 ``summary.json``.
+
+Two runs of one point on the same code give the same row but for what the machine measured
+(``wall_time_s``, ``task_wall_s``, ``lockstep_wall_s``, ``environment_syscall_us``,
+``environment_clock_read_us``) and where and when it ran (``worker``, ``recorded_at``).
 """
 
 from __future__ import annotations
@@ -35,10 +39,6 @@ _RECORDS: Mapping[str, tuple[str, ...]] = {"ecu_first_fault": ("t_s", "fault")}
 #: Columns that name the run rather than describe its outcome (a failed run has them).
 IDENTITY_COLUMNS = ("campaign", "run_key", "status", "error", "firmware_hash", "source_hash",
                     "project_commit", "bus_mode", "controller_label", "settings", "faults")
-#: Columns that differ between two runs of the same point on the same code: measured on the
-#: machine (times, system-call costs) or naming where and when it ran.
-MEASURED_COLUMNS = ("wall_time_s", "environment_syscall_us", "environment_clock_read_us",
-                    "environment_cpus", "worker", "recorded_at")
 
 
 class RowError(ValueError):

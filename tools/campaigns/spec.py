@@ -132,6 +132,17 @@ class RunSpec:
             faults=tuple(str(f) for f in parameters["faults"]),
         )
 
+    def describe(self) -> str:
+        """One line for the terminal: what varies in campaigns, compactly."""
+        sc = self.scenario
+        noise = (f" noise {sc.wheel_speed_noise_rad_s:g} rad/s {sc.vehicle_speed_noise_m_s:g} "
+                 f"m/s seed {sc.noise_seed}" if sc.wheel_speed_noise_rad_s
+                 or sc.vehicle_speed_noise_m_s else f" seed {sc.noise_seed}")
+        return (f"{sc.road.to_string()} {sc.initial_speed_m_s:g} m/s pedal "
+                f"{sc.pedal.to_string()} tick {sc.control_tick_s * 1e3:g} ms{noise}, "
+                f"{self.controller_label}, core {self.core}, bus {self.bus}"
+                + (f", faults {list(self.faults)}" if self.faults else ""))
+
     @property
     def controller_label(self) -> str:
         """The controller with its campaign settings, e.g. ``pid kp_dnm=40000``."""

@@ -21,7 +21,6 @@ Exit status: 0 every run finished; 3 some runs failed (their rows say why); 2 ba
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from pathlib import Path
@@ -32,6 +31,7 @@ from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.spec import (
     BUS_MODES,
     Campaign,
+    RunSpec,
     campaign_from_mapping,
     load_campaign_file,
 )
@@ -181,7 +181,10 @@ def _do_sweep(args: argparse.Namespace) -> int:
         print(line)
     if args.dry_run:
         for task in todo.todo[:args.dry_run_list]:
-            print(f"  {task['run_key']}  {json.dumps(task['parameters'], sort_keys=True)}")
+            print(f"  {task['run_key'][:12]}  "
+                  f"{RunSpec.from_parameters(task['parameters']).describe()}")
+        if len(todo.todo) > args.dry_run_list:
+            print(f"  … and {len(todo.todo) - args.dry_run_list} more")
         return 0
     outcome = CampaignOutcome(planned=len(todo.todo))
     try:

@@ -1,0 +1,114 @@
+"""Campaign runs over a real bus: each worker on a bus of its own, the in-process figures.
+
+* ``netns`` (marked ``bus``, so inside the sandbox where the host has no CAN): every worker
+  thread gets a network namespace with a vcan0 of its own — a frame sent on one is heard there
+  and nowhere else — and a campaign's runs on those buses, two workers at once, give the rows
+  of the same runs in-process;
+* ``sandbox``: a run in a sandbox booted for it alone gives the in-process row too (run on the
+  host, since a sandbox does not nest).
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+import threading
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from abs_bench import sandbox
+from abs_bench.campaigns.dataset import read_rows
+from abs_bench.campaigns.execute import make_task, run_point
+from abs_bench.campaigns.keys import run_key, this_code
+from abs_bench.campaigns.netns import CHANNEL, enter_private_bus, namespace_id
+from abs_bench.campaigns.schedule import ClusterChoice, plan, run_plan
+from abs_bench.campaigns.spec import RunSpec, campaign_from_mapping
+from abs_plant.scenario import Scenario
+
+#: Columns that say where, when and how a run ran (bus, its mode and contract, the machine;
+#: the plant node's own accounting of a bus run), not what it computed; the key, which names
+#: the bus.
+WHERE = {"run_key", "bus_mode", "bus", "mode", "contract_mode", "contract_rule", "wall_time_s",
+         "task_wall_s", "frames_logged", "late_commands", "received_commands", "worker",
+         "recorded_at", "environment_can", "environment_kernel", "environment_syscall_us",
+         "environment_clock_read_us", "environment_cpus", "fast_path", "lockstep_ticks",
+         "lockstep_wall_s"}
+
+
+def _figures(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in row.items() if k not in WHERE}
+
+
+_FRAME = struct.Struct("=IB3x8s")
+
+
+def _probe_thread(results: dict[str, Any], name: str, ready: threading.Barrier,
+                  sent: threading.Barrier) -> None:
+    """In a thread of its own bus: send a frame with its name, and see what arrives."""
+    enter_private_bus()
+    results[f"{name}_ns"] = namespace_id()
+    with socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW) as rx, \
+            socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW) as tx:
+        rx.bind((CHANNEL,))
+        tx.bind((CHANNEL,))
+        rx.settimeout(0.5)
+        ready.wait(5)
+        tx.send(_FRAME.pack(0x123, 1, name[:1].encode().ljust(8, b"\0")))
+        sent.wait(5)
+        heard = []
+        try:
+            while True:
+                _id, _dlc, data = _FRAME.unpack(rx.recv(16))
+                heard.append(data[:1].decode())
+        except TimeoutError:
+            pass
+        results[f"{name}_heard"] = heard
+
+
+@pytest.mark.bus
+def test_every_worker_thread_has_a_vcan0_of_its_own() -> None:
+    results: dict[str, Any] = {}
+    ready, sent = threading.Barrier(2), threading.Barrier(2)
+    threads = [threading.Thread(target=_probe_thread, args=(results, name, ready, sent))
+               for name in ("a", "b")]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(20)
+    assert results["a_ns"] != results["b_ns"] != namespace_id()
+    assert results["a_heard"] == ["a"] and results["b_heard"] == ["b"]
+
+
+@pytest.mark.bus
+def test_netns_runs_of_two_workers_give_the_inprocess_rows(tmp_path: Path) -> None:
+    campaign = campaign_from_mapping({
+        "name": "buses", "scenario": {"end_time_s": 0.3},
+        "axes": {"initial_speed_m_s": [20.0, 30.0], "controller": ["flc-vzlc", "pid"],
+                 "bus": ["inprocess", "netns"], "core": ["c"]}})
+    outcome = run_plan(plan(campaign, tmp_path), tmp_path, ClusterChoice(workers=2), quiet=True)
+    assert (outcome.done, outcome.failed) == (8, 0), [r["error"] for r in outcome.rows]
+    rows = read_rows(tmp_path, "buses")
+    by_bus: dict[str, dict[tuple[float, str], dict[str, Any]]] = {}
+    for row in rows:
+        by_bus.setdefault(row["bus_mode"], {})[
+            (row["scenario_initial_speed_m_s"], row["controller"])] = row
+    assert set(by_bus["netns"]) == set(by_bus["inprocess"]) and len(by_bus["netns"]) == 4
+    for point, row in by_bus["netns"].items():
+        assert row["bus"] == "socketcan:vcan0" and row["contract_met"]
+        assert _figures(row) == _figures(by_bus["inprocess"][point])
+
+
+def test_a_run_in_a_sandbox_of_its_own_gives_the_inprocess_row() -> None:
+    reason = sandbox.unavailable_reason()
+    if reason is not None:
+        pytest.skip(f"bus sandbox needs the sandbox, and here {reason}")
+    code = this_code()
+    rows = {}
+    for bus in ("sandbox", "inprocess"):
+        spec = RunSpec(Scenario(end_time_s=0.3), "flc-vzlc", core="c", bus=bus)
+        rows[bus] = run_point(make_task("t", run_key(spec.parameters(), code), spec, code))
+    assert rows["sandbox"]["status"] == "ok", rows["sandbox"]["error"]
+    assert rows["sandbox"]["environment_can"] == "sandbox"
+    assert _figures(rows["sandbox"]) == _figures(rows["inprocess"])
