@@ -219,6 +219,7 @@ class CampaignOutcome:
     interrupted: bool = False
     elapsed_s: float = 0.0
     workers: int = 0
+    #: Per finished run, the columns the closing figures need (:data:`_TALLIED`), not the row.
     rows: list[dict[str, Any]] = field(default_factory=list)
 
     @property
@@ -281,7 +282,7 @@ def _gather(client: Any, by_key: Mapping[str, Mapping[str, Any]], task: Task,
             row = _row_of(future, by_key[future.key])
             future.release()
             writer.add(row)
-            outcome.rows.append(row)
+            outcome.rows.append({k: row.get(k) for k in _TALLIED})
             if row["status"] == "ok":
                 outcome.done += 1
             else:
@@ -294,6 +295,11 @@ def _gather(client: Any, by_key: Mapping[str, Mapping[str, Any]], task: Task,
     finally:
         outcome.elapsed_s = time.perf_counter() - start
         bar.close()
+
+
+#: What a campaign keeps of each row in memory (the dataset has the rest).
+_TALLIED = ("run_key", "status", "error", "core", "bus_mode", "wall_time_s", "task_wall_s",
+            "ticks")
 
 
 def _row_of(future: Any, task: Mapping[str, Any]) -> dict[str, Any]:
@@ -311,9 +317,10 @@ def throughput_lines(outcome: CampaignOutcome) -> list[str]:
     """The measured figures of a campaign run: runs per second overall, per worker, per core.
 
     * overall: runs finished over the wall time from the first submission to the last row;
-    * per firmware core: one CPU core's rate, 1 / the mean wall time of the run itself (the
-      in-process loop: plant, codec and firmware), and the time per control tick;
-    * the rest of a worker's time per run (scheduling, transport, the row, idle workers at the
+    * per firmware core and bus: one CPU core's rate, 1 / the mean wall time of the run itself
+      (in-process: the loop of plant, codec and firmware), the time per control tick, and what
+      a worker spent per run in all (the task: its set-up, a sandbox's boot, the row);
+    * the rest of a worker's time per run (scheduling, transport, start-up, idle workers at the
       end): workers × wall time minus the tasks' own time, per run.
     """
     ok = [r for r in outcome.rows if r.get("status") == "ok"]
@@ -323,20 +330,21 @@ def throughput_lines(outcome: CampaignOutcome) -> list[str]:
     rate = count / outcome.elapsed_s
     lines = [f"{count} runs in {outcome.elapsed_s:.1f} s on {outcome.workers} workers: "
              f"{rate:.2f} runs/s, {rate / max(1, outcome.workers):.2f} runs/s per worker"]
-    for core in sorted({str(r.get("core")) for r in ok}):
-        mine = [r for r in ok if str(r.get("core")) == core]
+    for core, bus in sorted({(str(r.get("core")), str(r.get("bus_mode"))) for r in ok}):
+        mine = [r for r in ok if (str(r.get("core")), str(r.get("bus_mode"))) == (core, bus)]
         wall = sum(float(r.get("wall_time_s") or 0.0) for r in mine)
+        task = sum(float(r.get("task_wall_s") or 0.0) for r in mine)
         ticks = sum(int(r.get("ticks") or 0) for r in mine)
         if wall <= 0 or ticks <= 0:
             continue
-        buses = sorted({str(r.get("bus_mode")) for r in mine})
         lines.append(
-            f"  core {core} ({', '.join(buses)}): {len(mine)} runs, {wall / len(mine):.3f} s "
-            f"per run = {len(mine) / wall:.2f} runs/s per CPU core, "
-            f"{wall / ticks * 1e6:.1f} µs per control tick ({ticks / len(mine):.0f} ticks a run)")
+            f"  core {core}, bus {bus}: {len(mine)} runs, {wall / len(mine):.3f} s per run = "
+            f"{len(mine) / wall:.2f} runs/s per CPU core, {wall / ticks * 1e6:.1f} µs per "
+            f"control tick ({ticks / len(mine):.0f} ticks a run); {task / len(mine):.3f} s "
+            "per task")
     task_s = sum(float(r.get("task_wall_s") or 0.0) for r in ok)
     if ok and outcome.workers:
         spare = (outcome.elapsed_s * outcome.workers - task_s) / count
-        lines.append(f"  besides the runs, each run cost {spare * 1e3:.1f} ms of a worker "
+        lines.append(f"  besides its task, each run cost {spare * 1e3:.1f} ms of a worker "
                      "(scheduling, transport, start-up and idle workers at the end)")
     return lines
