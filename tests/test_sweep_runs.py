@@ -29,7 +29,7 @@ from typing import Any
 import cloudpickle
 import pytest
 
-from abs_bench.campaigns.dataset import read_rows
+from abs_bench.campaigns.dataset import DatasetWriter, read_rows
 from abs_bench.campaigns.execute import make_task, run_point
 from abs_bench.campaigns.keys import run_key, this_code
 from abs_bench.campaigns.report import write_report
@@ -257,3 +257,20 @@ def test_the_report_is_written_and_a_worst_case_command_makes_that_run(
                 key=lambda r: (-r["distance_over_constant_slip"], r["run_key"]))
     assert summary["stopping_distance_m"] == worst["stopping_distance_m"]
     assert summary["scenario"]["surface"] == worst["scenario_surface"]
+
+
+def test_a_report_of_a_sampled_campaign_bands_its_speeds(tmp_path: Path) -> None:
+    """Rows made one by one (no cluster needed), many distinct speeds: shown as bands."""
+    campaign = campaign_from_mapping({
+        "name": "sampled", "sample": 16, "sample_seed": 2, "scenario": {"end_time_s": 0.2},
+        "axes": {"initial_speed_m_s": {"min": 10.0, "max": 30.0}, "core": ["c"],
+                 "surface": ["wet_asphalt", "snow"]}})
+    with DatasetWriter(tmp_path / "ds", campaign.name) as writer:
+        for task in plan(campaign, tmp_path / "ds").todo:
+            writer.add(run_point(task))
+    done = write_report(tmp_path / "ds", tmp_path / "report")
+    text = done.path.read_text()
+    header = next(line for line in text.splitlines() if line.startswith("| controller | surface |"))
+    bands = header.split("|")[3:-1]
+    assert 2 <= len(bands) <= 8 and all("–" in band for band in bands), header
+    assert "| flc-vzlc | wet_asphalt |" in text and "| flc-vzlc | snow |" in text

@@ -75,9 +75,12 @@ def draw_heatmap(grid: Grid, path: Path, *, title: str, colour_label: str, digit
         cmap = plt.get_cmap("magma_r" if reverse else "magma")
     columns = min(_PANELS_PER_ROW, len(labels))
     rows = math.ceil(len(labels) / columns)
-    width = 1.2 + columns * (1.0 + 0.7 * len(grid.speeds))
+    width = 2.5 + columns * (0.4 + 0.7 * len(grid.speeds))
     height = 1.0 + rows * (0.8 + 0.45 * len(grid.surfaces))
-    fig, axes = plt.subplots(rows, columns, figsize=(width, height), squeeze=False)
+    # One set of surface labels, on the left; constrained layout keeps titles off the panels
+    # above.
+    fig, axes = plt.subplots(rows, columns, figsize=(width, height), squeeze=False,
+                             sharey=True, layout="constrained")
     image = None
     for index, label in enumerate(labels):
         ax = axes[index // columns][index % columns]
@@ -86,6 +89,7 @@ def draw_heatmap(grid: Grid, path: Path, *, title: str, colour_label: str, digit
         ax.set_title(label, fontsize=9)
         ax.set_xticks(range(len(grid.speeds)), grid.speeds, fontsize=8)
         ax.set_yticks(range(len(grid.surfaces)), grid.surfaces, fontsize=8)
+        ax.tick_params(axis="y", labelleft=index % columns == 0)
         ax.set_xlabel("initial speed [m/s]", fontsize=8)
         for (i, j), value in np.ndenumerate(values):
             if math.isfinite(value):

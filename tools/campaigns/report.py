@@ -86,13 +86,14 @@ def write_report(root: Path, out_dir: Path, *, campaign: str | None = None, wors
                             f"cannot: {err.strerror or err}") from err
     con = duckdb.connect()
     try:
-        con.execute(f"CREATE VIEW latest AS SELECT *, {_CODE} AS code_identity FROM "
+        # Read the Parquet files once into tables: every query below runs on them.
+        con.execute(f"CREATE TABLE latest AS SELECT *, {_CODE} AS code_identity FROM "
                     f"({latest_rows_sql(root, campaign)})")
         if all_code:
-            con.execute("CREATE VIEW runs AS SELECT * FROM latest")
+            con.execute("CREATE TABLE runs AS SELECT * FROM latest")
         else:
             con.execute("""
-                CREATE VIEW runs AS SELECT latest.* FROM latest JOIN (
+                CREATE TABLE runs AS SELECT latest.* FROM latest JOIN (
                     SELECT campaign, arg_max(code_identity, recorded_at) AS newest FROM latest
                     GROUP BY campaign) newest USING (campaign)
                 WHERE latest.code_identity = newest.newest""")

@@ -126,6 +126,10 @@ def _check_buses(campaign: Campaign, local: bool) -> bool:
     CampaignError
         Bus runs that cannot be had here.
     """
+    if not local:
+        # The workers are elsewhere: their kernels and sandboxes decide, and a run that cannot
+        # be had there says so in its row.
+        return False
     buses = {run.bus for run in campaign.runs}
     if "sandbox" in buses:
         reason = sandbox.unavailable_reason()
@@ -136,9 +140,6 @@ def _check_buses(campaign: Campaign, local: bool) -> bool:
                                 "without CAN, not both: netns runs the campaign inside one "
                                 "sandbox, and a sandbox does not nest.")
     if "netns" not in buses or sandbox.kernel_has_can():
-        return False
-    if not local:
-        # The workers are elsewhere: their kernels decide (each run says so if not).
         return False
     reason = sandbox.unavailable_reason()
     if reason is not None:
