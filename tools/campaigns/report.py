@@ -37,6 +37,7 @@ from abs_bench.campaigns.dataset import latest_rows_sql, require_dataset
 from abs_bench.campaigns.heatmaps import Grid, draw_heatmap
 from abs_bench.reports.metrics import ADHESION_THRESHOLD, TARGET_SLIP
 from abs_bench.reports.results import fmt, markdown_table
+from abs_plant.scenario import Scenario
 from abs_plant.tyre import SURFACES
 
 REPORT_NAME = "report.md"
@@ -365,10 +366,9 @@ def _parameters_of(con: duckdb.DuckDBPyConnection, name: str, key: str) -> dict[
     cursor = con.execute("SELECT * FROM runs WHERE campaign = ? AND run_key = ?", [name, key])
     names = [d[0] for d in cursor.description]
     row = dict(zip(names, cursor.fetchone() or (), strict=True))
-    scenario = {k[len("scenario_"):]: v for k, v in row.items()
-                if k.startswith("scenario_") and not k.startswith("scenario_params_")}
-    scenario["params"] = {k[len("scenario_params_"):]: v for k, v in row.items()
-                          if k.startswith("scenario_params_")}
+    fields = Scenario().to_mapping()
+    scenario: dict[str, Any] = {k: row[f"scenario_{k}"] for k in fields if k != "params"}
+    scenario["params"] = {k: row[f"scenario_params_{k}"] for k in fields["params"]}
     return {"scenario": scenario, "controller": row["controller"],
             "settings": json.loads(row["settings"]), "core": row["core"],
             "bus": row["bus_mode"], "faults": json.loads(row["faults"])}
