@@ -105,19 +105,26 @@ def test_a_dask_cluster_gives_the_same_dataset_as_the_local_pool(
     assert all(len(distances) == 1 for distances in by_point.values())
 
 
-def test_a_row_carries_the_summary_json_of_the_same_run(tmp_path: Path) -> None:
-    spec = RunSpec(Scenario(end_time_s=0.3), "pid", settings=(("kp_dnm", 50000),), core="c")
+@pytest.mark.parametrize("secoc", ["off", "on"])
+def test_a_row_carries_the_summary_json_of_the_same_run(tmp_path: Path, secoc: str) -> None:
+    spec = RunSpec(Scenario(end_time_s=0.3), "pid", settings=(("kp_dnm", 50000),), core="c",
+                   secoc=secoc)
     code = this_code()
     row = run_point(make_task("t", run_key(spec.parameters(), code), spec, code))
     args = argparse.Namespace(controller="pid", core="c", torque_nm=None, mode="lockstep",
-                              log_format="log", quiet=True, no_plots=True, setting_pid_kp=5000.0)
+                              log_format="log", quiet=True, no_plots=True, setting_pid_kp=5000.0,
+                              secoc=secoc, secoc_key=None)
     run_one("dry", spec.scenario, BusChoice("inprocess"), args, tmp_path)
     summary = flatten(json.loads((tmp_path / "summary.json").read_text()))
+    # Each run reserves its own block of the key's freshness values: those differ by design.
+    fresh = {"secoc_freshness_first", "secoc_freshness_last"}
     differing = {k: (v, row.get(k)) for k, v in summary.items()
-                 if k not in MACHINE_COLUMNS and row.get(k) != v}
+                 if k not in MACHINE_COLUMNS | fresh and row.get(k) != v}
     assert not differing
-    assert row["status"] == "ok" and row["error"] is None
+    assert row["status"] == "ok" and row["error"] is None and row["secoc_mode"] == secoc
     assert row["firmware_hash"] == code.firmware_hash
+    assert (row.get("secoc_commands_authentic") or 0) > 0 if secoc == "on" else (
+        "secoc_commands_authentic" not in row)
 
 
 def test_a_campaign_run_again_skips_what_the_dataset_has(local_dataset: Path, tmp_path: Path,

@@ -104,6 +104,7 @@ def test_ranges_are_drawn_within_their_ends() -> None:
     ({"axes": {"controller": [{"name": "pid", "settings": {"kp_dnm": -1}}]}}, "kp_dnm"),
     ({"axes": {"core": ["rust"]}}, "core"),
     ({"axes": {"bus": ["vcan0"]}}, "inprocess, netns, sandbox"),
+    ({"axes": {"secoc": [True]}}, "secoc values among off, on"),
     ({"axes": {"control_tick_s": [0.0013]}}, "tick"),
     ({"axes": {"initial_speed_m_s": [400.0]}}, "VehicleSpeed"),
     ({"name": "a b"}, "name"),
@@ -166,6 +167,7 @@ def test_a_key_changes_with_every_parameter_and_with_the_code() -> None:
         RunSpec(Scenario(), "flc-vzlc", core="c"),
         RunSpec(Scenario(), "flc-vzlc", bus="netns"),
         RunSpec(Scenario(), "flc-vzlc", faults=("x",)),
+        RunSpec(Scenario(), "flc-vzlc", secoc="on"),
     ]
     key = run_key(base.parameters(), CODE)
     keys = {run_key(r.parameters(), CODE) for r in changed}
@@ -186,7 +188,7 @@ def test_the_firmware_hash_covers_table_calibration_and_both_cores() -> None:
 
 def test_parameters_round_trip() -> None:
     run = RunSpec(Scenario(road=SurfaceProfile.parse("dry_asphalt,snow@20"), noise_seed=4),
-                  "pid", settings=(("kp_dnm", 5000),), core="c", bus="sandbox")
+                  "pid", settings=(("kp_dnm", 5000),), core="c", bus="sandbox", secoc="on")
     assert RunSpec.from_parameters(json.loads(json.dumps(run.parameters()))) == run
 
 

@@ -6,7 +6,8 @@ the row of :mod:`abs_bench.campaigns.rows`. The run itself (:func:`run_summary_o
 
 * **inprocess**: the ECU application and the plant in this process, frames handed over
   (:func:`abs_bench.runs.inprocess.run_inprocess`); the ECU's status frames are watched as they
-  pass, no bus log is written;
+  pass, no bus log is written (with SecOC on, the run is ``abs-bench run --secoc on``'s own,
+  :func:`abs_bench.runs.orchestrate.run_inprocess_logged`, its log into a scratch directory);
 * **netns**: ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of this worker thread's own
   (:mod:`abs_bench.campaigns.netns`), as ``abs-bench run --bus socketcan:vcan0`` runs them;
 * **sandbox**: the same inside a sandbox kernel booted for this run
@@ -43,10 +44,11 @@ from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import ecu_spec, make_ecu_app
 from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.inprocess import run_inprocess
-from abs_bench.runs.orchestrate import RunOutcome, run_over_bus
+from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged, run_over_bus
 from abs_bench.runs.run_summary import run_summary
 from abs_dbc import Frame
 from abs_dbc.errors import AbsDbcError
+from abs_dbc.secoc_keys import key_path, load_key
 from abs_ecu.errors import EcuError
 from abs_plant.errors import PlantError
 
@@ -72,6 +74,7 @@ def identity_row(task: Mapping[str, Any]) -> dict[str, Any]:
         "error": None,
         **task["code"],
         "bus_mode": spec.bus,
+        "secoc_mode": spec.secoc,
         "controller_label": spec.controller_label,
         "settings": json.dumps(dict(spec.settings), sort_keys=True),
         "faults": json.dumps(list(spec.faults)),
@@ -128,14 +131,43 @@ def run_summary_of(spec: RunSpec) -> dict[str, Any]:
     BenchError, PlantError, EcuError, AbsDbcError
         The run cannot be made.
     """
+    secoc_key = secoc_key_of(spec)
     if spec.bus == "inprocess":
-        return _inprocess(spec)
+        return _inprocess(spec) if secoc_key is None else _inprocess_secoc(spec, secoc_key)
     if spec.bus == "netns":
         enter_private_bus()
-        return bus_run_summary(spec)
+        return bus_run_summary(spec, secoc_key)
     if spec.bus == "sandbox":
-        return _in_own_sandbox(spec)
+        return _in_own_sandbox(spec, secoc_key)
     raise BenchError(f"Expected a bus among inprocess, netns, sandbox, but got {spec.bus!r}.")
+
+
+def secoc_key_of(spec: RunSpec) -> Path | None:
+    """The worker's SecOC key file for a run with SecOC on (checked: it loads), else None.
+
+    Raises
+    ------
+    SecOCError
+        No usable key on this worker (an :class:`AbsDbcError`: the row says so).
+    """
+    if spec.secoc != "on":
+        return None
+    path = key_path().absolute()
+    load_key(path)
+    return path
+
+
+def _inprocess_secoc(spec: RunSpec, secoc_key: Path) -> dict[str, Any]:
+    """In-process with SecOC on: ``abs-bench run --secoc on``'s run, its log thrown away."""
+    ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key)
+    work = Path(tempfile.mkdtemp(prefix="abs-sweep-run-"))
+    try:
+        outcome = run_inprocess_logged(spec.scenario, ecu, work / "bus.log",
+                                       secoc_key=secoc_key)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
+                       bus=None, mode="lockstep")
 
 
 def _inprocess(spec: RunSpec) -> dict[str, Any]:
@@ -158,20 +190,21 @@ def _inprocess(spec: RunSpec) -> dict[str, Any]:
                        mode="lockstep")
 
 
-def bus_run_summary(spec: RunSpec) -> dict[str, Any]:
-    """The run as two node processes in lockstep on this thread's vcan0 (netns, sandbox)."""
-    ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings))
+def bus_run_summary(spec: RunSpec, secoc_key: Path | None = None) -> dict[str, Any]:
+    """The run as two node processes in lockstep on this thread's vcan0 (netns, sandbox),
+    with SecOC on when ``secoc_key`` is given."""
+    ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key)
     work = Path(tempfile.mkdtemp(prefix="abs-sweep-run-"))
     try:
         outcome = run_over_bus(spec.scenario, ecu, RUN_BUS, work, work / "bus.log",
-                               mode="lockstep")
+                               mode="lockstep", secoc_key=secoc_key)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
                        bus=RUN_BUS, mode="lockstep")
 
 
-def _in_own_sandbox(spec: RunSpec) -> dict[str, Any]:
+def _in_own_sandbox(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
     """Boot a sandbox for this run, run it there (:mod:`abs_bench.campaigns.inside`)."""
     from abs_bench import sandbox  # only bus runs need it
 
@@ -186,8 +219,9 @@ def _in_own_sandbox(spec: RunSpec) -> dict[str, Any]:
         # Generous: a sandbox boots in about a second, the nodes start in a few; a lockstep
         # tick in there takes well under 10 ms.
         timeout_s = 120.0 + 0.01 * spec.scenario.end_tick
+        key_argv = [] if secoc_key is None else [str(secoc_key)]
         result = sandbox.run([sys.executable, "-m", "abs_bench.campaigns.inside", str(spec_path),
-                              str(summary_path)], stdout=output, stderr=output,
+                              str(summary_path), *key_argv], stdout=output, stderr=output,
                              timeout_s=timeout_s)
         if result.returncode != 0 or not summary_path.is_file():
             said = output.getvalue().decode(errors="replace").strip().splitlines()

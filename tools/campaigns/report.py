@@ -371,7 +371,9 @@ def _parameters_of(con: duckdb.DuckDBPyConnection, name: str, key: str) -> dict[
     scenario["params"] = {k: row[f"scenario_params_{k}"] for k in fields["params"]}
     return {"scenario": scenario, "controller": row["controller"],
             "settings": json.loads(row["settings"]), "core": row["core"],
-            "bus": row["bus_mode"], "faults": json.loads(row["faults"])}
+            "bus": row["bus_mode"], "faults": json.loads(row["faults"]),
+            # Rows made before the secoc axis have no such column: SecOC was off.
+            "secoc": row.get("secoc_mode") or "off"}
 
 
 def _cost(con: duckdb.DuckDBPyConnection, name: str) -> list[str]:

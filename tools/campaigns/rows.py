@@ -4,8 +4,9 @@ A row is what a worker returns and what the Parquet dataset stores. Its columns:
 
 * the campaign's: ``campaign``, ``run_key``, ``status`` (``ok`` or ``failed``), ``error`` (why a
   run failed, else null), ``firmware_hash``, ``source_hash``, ``project_commit``, ``bus_mode``
-  (the campaign's bus axis: inprocess, netns, sandbox), ``settings`` and ``faults`` (JSON
-  text), ``controller_label``, ``worker`` (host and process that ran it), ``recorded_at``;
+  (the campaign's bus axis: inprocess, netns, sandbox), ``secoc_mode`` (off, on), ``settings``
+  and ``faults`` (JSON text), ``controller_label``, ``worker`` (host and process that ran it),
+  ``recorded_at``;
 * the yardsticks (:mod:`abs_bench.campaigns.bounds`): ``constant_slip_distance_m``,
   ``peak_friction_distance_m`` and ``distance_over_constant_slip`` (the run's stopping
   distance over the first); ``task_wall_s``, the task's own wall time (set-up included);
@@ -38,7 +39,8 @@ _JSON_KEYS = frozenset({"contract_violations"})
 _RECORDS: Mapping[str, tuple[str, ...]] = {"ecu_first_fault": ("t_s", "fault")}
 #: Columns that name the run rather than describe its outcome (a failed run has them).
 IDENTITY_COLUMNS = ("campaign", "run_key", "status", "error", "firmware_hash", "source_hash",
-                    "project_commit", "bus_mode", "controller_label", "settings", "faults")
+                    "project_commit", "bus_mode", "secoc_mode", "controller_label", "settings",
+                    "faults")
 
 
 class RowError(ValueError):

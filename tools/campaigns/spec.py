@@ -19,6 +19,7 @@ A campaign file is TOML or JSON; ``abs-bench sweep`` builds the same mapping fro
     controller = ["flc-vzlc", {name = "pid", settings = {kp_dnm = [40000, 60000]}}]
     core = ["c"]                   # python (default) or c
     bus = ["inprocess"]            # inprocess (default), netns or sandbox
+    secoc = ["off"]                # off (default) or on: authenticated control frames
     faults = [[]]                  # fault schedules: see abs_bench.campaigns.faults
 
 Every scalar field of a scenario, ``surface`` and ``pedal`` can be an axis (an axis replaces the
@@ -33,6 +34,13 @@ The bus axis: ``inprocess`` hands the frames over in one process (the fast path)
 runs ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of the worker's own, in a network
 namespace of its own (:mod:`abs_bench.campaigns.netns`); ``sandbox`` the same in a sandbox
 kernel of the run's own (:mod:`abs_bench.sandbox`).
+
+The secoc axis: ``on`` runs both nodes with SecOC-style authenticated WheelSpeed and
+BrakeTorqueCmd, as ``abs-bench run --secoc on`` does, with the worker's key file
+(``ABS_BENCH_SECOC_KEY`` or the development key ``scripts/setup`` makes); the key is not part of
+a run's key (the control is the same whatever the key). A run's freshness values
+(``secoc_freshness_first``, ``…_last``) come from the key's counter, so they differ between two
+runs of one point, as the measured times do.
 
 Everything is checked before any run starts; a problem is one :class:`CampaignError` line that
 names the field, the value and what was expected.
@@ -67,12 +75,15 @@ SCENARIO_AXES: tuple[str, ...] = tuple(k for k in Scenario().to_mapping() if k !
 #: Scenario axes whose values are whole numbers (a range draws integers).
 _INTEGER_AXES = ("noise_seed", "substeps")
 #: Axes of a run besides its scenario, in the order the product takes them.
-RUN_AXES = ("controller", "core", "bus", "faults")
+RUN_AXES = ("controller", "core", "bus", "secoc", "faults")
 AXES = (*SCENARIO_AXES, *RUN_AXES)
 
 #: How a run's frames travel (module docstring).
 BUS_MODES = ("inprocess", "netns", "sandbox")
 DEFAULT_BUS = "inprocess"
+#: SecOC off or on (module docstring).
+SECOC_MODES = ("off", "on")
+DEFAULT_SECOC = "off"
 
 #: Most runs one campaign may hold: beyond it, sample.
 MAX_RUNS = 200_000
@@ -99,6 +110,8 @@ class RunSpec:
         One of :data:`BUS_MODES`.
     faults : tuple of str
         The fault schedule: fault spec strings (empty: no faults).
+    secoc : str
+        ``off`` or ``on`` (authenticated control frames).
     """
 
     scenario: Scenario
@@ -107,6 +120,7 @@ class RunSpec:
     core: str = DEFAULT_CORE
     bus: str = DEFAULT_BUS
     faults: tuple[str, ...] = ()
+    secoc: str = DEFAULT_SECOC
 
     def parameters(self) -> dict[str, Any]:
         """Plain data that determines the run (with the code's hashes: its key)."""
@@ -117,6 +131,7 @@ class RunSpec:
             "core": self.core,
             "bus": self.bus,
             "faults": list(self.faults),
+            "secoc": self.secoc,
         }
 
     @classmethod
@@ -130,6 +145,7 @@ class RunSpec:
             core=str(parameters["core"]),
             bus=str(parameters["bus"]),
             faults=tuple(str(f) for f in parameters["faults"]),
+            secoc=str(parameters.get("secoc", DEFAULT_SECOC)),
         )
 
     def describe(self) -> str:
@@ -141,6 +157,7 @@ class RunSpec:
         return (f"{sc.road.to_string()} {sc.initial_speed_m_s:g} m/s pedal "
                 f"{sc.pedal.to_string()} tick {sc.control_tick_s * 1e3:g} ms{noise}, "
                 f"{self.controller_label}, core {self.core}, bus {self.bus}"
+                + (f", secoc {self.secoc}" if self.secoc != DEFAULT_SECOC else "")
                 + (f", faults {list(self.faults)}" if self.faults else ""))
 
     @property
@@ -317,6 +334,8 @@ def _axis_levels(axes: Mapping[str, Any], base: Scenario, *, sampling: bool
             out[axis] = [_choice("core", entry, CORES) for entry in value]
         elif axis == "bus":
             out[axis] = [_choice("bus", entry, BUS_MODES) for entry in value]
+        elif axis == "secoc":
+            out[axis] = [_choice("secoc", entry, SECOC_MODES) for entry in value]
         else:
             out[axis] = list(value)
     return out
@@ -329,6 +348,8 @@ def _default_levels(axis: str, base_values: Mapping[str, Any]) -> list[Any]:
         return [DEFAULT_CORE]
     if axis == "bus":
         return [DEFAULT_BUS]
+    if axis == "secoc":
+        return [DEFAULT_SECOC]
     if axis == "faults":
         return [()]
     return [base_values[axis]]
@@ -452,7 +473,8 @@ def _build_runs(base: Mapping[str, Any], points: Sequence[Mapping[str, Any]]) ->
             raise CampaignError(f"the run with {where}: {err}") from err
         controller, settings = point["controller"]
         run = RunSpec(scenario=scenario, controller=controller, settings=tuple(sorted(settings)),
-                      core=point["core"], bus=point["bus"], faults=tuple(point["faults"]))
+                      core=point["core"], bus=point["bus"], faults=tuple(point["faults"]),
+                      secoc=point["secoc"])
         identity = json.dumps(run.parameters(), sort_keys=True)
         if identity not in seen:
             seen.add(identity)

@@ -2,8 +2,8 @@
 
 ``abs-bench sweep [-f CAMPAIGN.toml] [axis options]`` runs the product (or, with ``--sample N``,
 a random sample) of the campaign's axes — surface profiles, initial speeds, pedal profiles,
-controllers and their settings, ticks, noise and its seeds, cores, buses — one run per point,
-on a local pool of worker processes (one per core) or on a Dask cluster (``--dask
+controllers and their settings, ticks, noise and its seeds, cores, buses, SecOC off or on — one
+run per point, on a local pool of worker processes (one per core) or on a Dask cluster (``--dask
 tcp://HOST:8786``; ``--dask local`` starts an announced local one). Each run's row (its
 ``summary.json``, flattened) goes into ``--out DATASET/campaign=NAME/`` as Parquet; a campaign
 run again skips the runs already there, so an interrupted one resumes. Options given beside a
@@ -30,6 +30,7 @@ from abs_bench import sandbox
 from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.spec import (
     BUS_MODES,
+    SECOC_MODES,
     Campaign,
     RunSpec,
     campaign_from_mapping,
@@ -78,7 +79,8 @@ def campaign_mapping(args: argparse.Namespace) -> dict[str, Any]:
                                ("seed", "noise_seed", None),
                                ("wheel_noise", "wheel_speed_noise_rad_s", None),
                                ("vehicle_noise", "vehicle_speed_noise_m_s", None),
-                               ("core", "core", None), ("bus", "bus", None)):
+                               ("core", "core", None), ("bus", "bus", None),
+                               ("secoc", "secoc", None)):
         values = getattr(args, dest)
         if values is not None:
             axes[axis] = [v * factor for v in values] if factor else list(values)
@@ -267,6 +269,9 @@ def add_subparser(subparsers: Any) -> None:
                       help="inprocess (default); netns: abs-ecu and abs-plant on a vcan0 of the "
                            "worker's own (network namespace); sandbox: the same in a sandbox "
                            "of the run's own")
+    axes.add_argument("--secoc", nargs="+", choices=SECOC_MODES,
+                      help="off (default); on: authenticated WheelSpeed and BrakeTorqueCmd, as "
+                           "abs-bench run --secoc on, with the worker's key file")
     axes.add_argument("--fault", action="append", metavar="SPEC",
                       help="a fault for every run (refused until fault injection has landed)")
     fixed = parser.add_argument_group("scenario", "the same for every run")
