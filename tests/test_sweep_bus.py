@@ -31,8 +31,8 @@ from abs_plant.scenario import Scenario
 #: the plant node's own accounting of a bus run), not what it computed; the key, which names
 #: the bus.
 WHERE = {"run_key", "bus_mode", "bus", "mode", "contract_mode", "contract_rule", "wall_time_s",
-         "task_wall_s", "frames_logged", "late_commands", "received_commands", "worker",
-         "recorded_at", "environment_can", "environment_kernel", "environment_syscall_us",
+         "task_wall_s", "task_cpu_s", "frames_logged", "late_commands", "received_commands",
+         "worker", "recorded_at", "environment_can", "environment_kernel", "environment_syscall_us",
          "environment_clock_read_us", "environment_cpus", "fast_path", "lockstep_ticks",
          "lockstep_wall_s"}
 

@@ -46,7 +46,7 @@ cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 #: Columns that measure the machine or name where and when a run ran: they differ between two
 #: runs of the same point on the same code. Everything else must be equal.
-MACHINE_COLUMNS = {"wall_time_s", "task_wall_s", "environment_syscall_us",
+MACHINE_COLUMNS = {"wall_time_s", "task_wall_s", "task_cpu_s", "environment_syscall_us",
                    "environment_clock_read_us", "worker", "recorded_at"}
 
 TINY = {

@@ -24,6 +24,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import resource
 import shutil
 import socket
 import sys
@@ -95,6 +96,7 @@ def failed_row(task: Mapping[str, Any], reason: str) -> dict[str, Any]:
 def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
     """Make one run (module docstring) and return its row."""
     start = time.perf_counter()
+    start_cpu_s = _cpu_s()
     here = this_code()
     asked = CodeIdentity(**task["code"])
     if here != asked:
@@ -118,6 +120,7 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
     row["peak_friction_distance_m"] = peak_friction_run(spec.scenario).distance_m
     row["distance_over_constant_slip"] = None if distance is None else distance / reference
     row["task_wall_s"] = time.perf_counter() - start
+    row["task_cpu_s"] = _cpu_s() - start_cpu_s
     row["worker"] = _worker()
     row["recorded_at"] = _now()
     return row
@@ -231,6 +234,16 @@ def _in_own_sandbox(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
         return summary
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
+
+
+def _cpu_s() -> float:
+    """CPU seconds (user and system) of this process and of its children that have ended: on
+    a shared machine a run's cost, where its wall time also counts the others' work."""
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):  # µs, where os.times has ticks
+        usage = resource.getrusage(who)
+        total += usage.ru_utime + usage.ru_stime
+    return total
 
 
 def _worker() -> str:

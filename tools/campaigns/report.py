@@ -377,15 +377,24 @@ def _parameters_of(con: duckdb.DuckDBPyConnection, name: str, key: str) -> dict[
 
 
 def _cost(con: duckdb.DuckDBPyConnection, name: str) -> list[str]:
-    rows = con.execute("""
-        SELECT core, bus_mode, count(*), avg(wall_time_s), sum(wall_time_s) / sum(ticks)
+    columns = {str(c[0]) for c in con.execute("DESCRIBE runs").fetchall()}
+    # Rows made before task_cpu_s was recorded have no such column.
+    cpu = "avg(task_cpu_s)" if "task_cpu_s" in columns else "NULL"
+    rows = con.execute(f"""
+        SELECT core, bus_mode, count(*), avg(wall_time_s), sum(wall_time_s) / sum(ticks),
+               {cpu}
         FROM runs WHERE campaign = ? AND status = 'ok' GROUP BY ALL ORDER BY 1, 2""",
                        [name]).fetchall()
     table = [[str(core), str(bus), str(n), fmt(wall, 3), fmt(1.0 / wall if wall else None, 2),
-              fmt(per_tick * 1e6 if per_tick else None, 1)]
-             for core, bus, n, wall, per_tick in rows]
+              fmt(per_tick * 1e6 if per_tick else None, 1), fmt(cpu_s, 3),
+              fmt(1.0 / cpu_s if cpu_s else None, 2)]
+             for core, bus, n, wall, per_tick, cpu_s in rows]
     return ["### Cost of a run (measured)", "",
             "The wall time of each run itself (plant, codec and firmware in-process; the nodes "
-            "and the bus over a bus), as the workers measured it: one CPU core's rate.", "",
+            "and the bus over a bus), as the workers measured it: one CPU core's rate while "
+            "the machine ran whatever else it ran. The CPU time of each task (set-up "
+            "included; the node processes and a sandbox's kernel counted too) is what a run "
+            "costs a core of its own.", "",
             markdown_table(["core", "bus", "runs", "s per run", "runs/s per core",
-                            "µs per tick"], table, "llrrrr"), ""]
+                            "µs per tick", "CPU s per task", "runs/s per free core"], table,
+                           "llrrrrrr"), ""]

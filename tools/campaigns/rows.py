@@ -9,7 +9,9 @@ A row is what a worker returns and what the Parquet dataset stores. Its columns:
   ``recorded_at``;
 * the yardsticks (:mod:`abs_bench.campaigns.bounds`): ``constant_slip_distance_m``,
   ``peak_friction_distance_m`` and ``distance_over_constant_slip`` (the run's stopping
-  distance over the first); ``task_wall_s``, the task's own wall time (set-up included);
+  distance over the first); ``task_wall_s``, the task's own wall time (set-up included), and
+  ``task_cpu_s``, the CPU time it took (the worker process's, Dask's own threads in it
+  included, and its ended children's: the node processes of a bus run, a sandbox's kernel);
 * every key of ``summary.json`` (:func:`abs_bench.runs.run_summary.run_summary`), nested
   mappings flattened with ``_`` (``contract.met`` → ``contract_met``, ``scenario.params.mass_kg``
   → ``scenario_params_mass_kg``). A failed run has the scenario's columns too, from its
@@ -22,7 +24,7 @@ its two columns (``ecu_first_fault_t_s``, ``ecu_first_fault_fault``); NaN become
 ``summary.json``.
 
 Two runs of one point on the same code give the same row but for what the machine measured
-(``wall_time_s``, ``task_wall_s``, ``lockstep_wall_s``, ``environment_syscall_us``,
+(``wall_time_s``, ``task_wall_s``, ``task_cpu_s``, ``lockstep_wall_s``, ``environment_syscall_us``,
 ``environment_clock_read_us``) and where and when it ran (``worker``, ``recorded_at``).
 """
 

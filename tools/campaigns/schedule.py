@@ -299,6 +299,7 @@ def _gather(client: Any, by_key: Mapping[str, Mapping[str, Any]], task: Task,
 
 #: What a campaign keeps of each row in memory (the dataset has the rest).
 _TALLIED = ("run_key", "status", "error", "core", "bus_mode", "wall_time_s", "task_wall_s",
+            "task_cpu_s",
             "ticks")
 
 
@@ -319,7 +320,9 @@ def throughput_lines(outcome: CampaignOutcome) -> list[str]:
     * overall: runs finished over the wall time from the first submission to the last row;
     * per firmware core and bus: one CPU core's rate, 1 / the mean wall time of the run itself
       (in-process: the loop of plant, codec and firmware), the time per control tick, and what
-      a worker spent per run in all (the task: its set-up, a sandbox's boot, the row);
+      a worker spent per run in all (the task: its set-up, a sandbox's boot, the row), and the
+      CPU time of that task: what a run costs a core of its own, where the wall times also
+      count the other work of a shared machine;
     * the rest of a worker's time per run (scheduling, transport, start-up, idle workers at the
       end): workers × wall time minus the tasks' own time, per run.
     """
@@ -334,6 +337,7 @@ def throughput_lines(outcome: CampaignOutcome) -> list[str]:
         mine = [r for r in ok if (str(r.get("core")), str(r.get("bus_mode"))) == (core, bus)]
         wall = sum(float(r.get("wall_time_s") or 0.0) for r in mine)
         task = sum(float(r.get("task_wall_s") or 0.0) for r in mine)
+        cpu = sum(float(r.get("task_cpu_s") or 0.0) for r in mine)
         ticks = sum(int(r.get("ticks") or 0) for r in mine)
         if wall <= 0 or ticks <= 0:
             continue
@@ -341,7 +345,9 @@ def throughput_lines(outcome: CampaignOutcome) -> list[str]:
             f"  core {core}, bus {bus}: {len(mine)} runs, {wall / len(mine):.3f} s per run = "
             f"{len(mine) / wall:.2f} runs/s per CPU core, {wall / ticks * 1e6:.1f} µs per "
             f"control tick ({ticks / len(mine):.0f} ticks a run); {task / len(mine):.3f} s "
-            "per task")
+            f"per task, of which {cpu / len(mine):.3f} s CPU time"
+            + (f" = {len(mine) / cpu:.2f} runs/s per core had it a core to itself"
+               if cpu > 0 else ""))
     task_s = sum(float(r.get("task_wall_s") or 0.0) for r in ok)
     if ok and outcome.workers:
         spare = (outcome.elapsed_s * outcome.workers - task_s) / count
