@@ -19,6 +19,7 @@ import pytest
 from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.bounds import constant_slip_run, peak_friction_run
 from abs_bench.campaigns.commands import reproduce_command
+from abs_bench.campaigns.execute import make_task, run_point
 from abs_bench.campaigns.faults import FaultsUnavailableError
 from abs_bench.campaigns.keys import CodeIdentity, firmware_files, run_key
 from abs_bench.campaigns.rows import RowError, flatten
@@ -177,6 +178,14 @@ def test_a_key_changes_with_every_parameter_and_with_the_code() -> None:
                  CodeIdentity(CODE.firmware_hash, "0" * 64, CODE.project_commit),
                  CodeIdentity(CODE.firmware_hash, CODE.source_hash, "0" * 40)):
         assert run_key(base.parameters(), code) != key
+
+
+def test_a_worker_with_other_code_runs_nothing_and_says_so() -> None:
+    spec = RunSpec(Scenario(), "flc-vzlc")
+    row = run_point(make_task("t", run_key(spec.parameters(), CODE), spec, CODE))
+    assert row["status"] == "failed" and "stopping_distance_m" not in row  # no run was made
+    assert "the worker's code differs from the client's (firmware_hash" in row["error"]
+    assert row["firmware_hash"] == CODE.firmware_hash  # the row names what was asked
 
 
 def test_the_firmware_hash_covers_table_calibration_and_both_cores() -> None:
