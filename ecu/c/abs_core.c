@@ -222,8 +222,27 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
     if (status != ABS_INIT_OK) {
         return status;
     }
+    cfg->slip_target.default_q15 = cal->slip_target_q15;
+    cfg->slip_target.rate_q15_per_tick = 1;
+    cfg->slip_target.votes_needed = 1;
+    abs_slip_target_reset(&core->state.slip_target, &cfg->slip_target);
     make_outputs(core, 0, 0, 0);
     return ABS_INIT_OK;
+}
+
+void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
+                           int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15,
+                           int32_t settle_windows)
+{
+    abs_slip_target_config_t *c = &core->config.slip_target;
+    core->config.slip_target_band_q15 = band_q15;
+    c->classes = classes;
+    c->rate_q15_per_tick = rate_q15_per_tick;
+    c->votes_needed = votes_needed;
+    c->settle_windows = settle_windows;
+    c->adaptive = 1;
+    core->config.adaptive = 1;
+    abs_slip_target_reset(&core->state.slip_target, c);
 }
 
 /* Take a DriverBrakeDemand frame (between ticks; it acts from the next tick). */
@@ -258,6 +277,9 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
         int32_t limit = abs_sat_range_i32(sup->pedal_demand_dnm, 0, cfg->cal->torque_max_dnm);
         controller_reset(core, limit);
         abs_friction_reset(&s->friction, cfg->cal, (uint32_t)v_mm_s);
+        if (cfg->adaptive) {
+            abs_slip_target_reset(&s->slip_target, &cfg->slip_target);
+        }
         abs_first_build_reset(&s->first_build, &cfg->first_build);
     }
 }
@@ -289,24 +311,37 @@ void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
     if (s->mode.state == ABS_STATE_ACTIVE) {
         abs_control_inputs_t inputs;
         int valid;
-        abs_friction_step(&s->friction, &cfg->friction, cal, (uint32_t)v, lam);
+        int32_t fed = lam;
+        int32_t target = 0;
+        if (cfg->adaptive) {
+            /* EcuCore's adaptive slip target: the slip relative to lambda_d (slip_target.py) */
+            target = abs_slip_target_step(&s->slip_target, &cfg->slip_target);
+            fed = abs_shift_slip_q15(lam, target, cal->slip_target_q15);
+        }
+        abs_friction_step(&s->friction, &cfg->friction, cal, (uint32_t)v, fed);
         valid = abs_friction_valid(&s->friction, cal);
-        inputs.slip_q15 = lam;
+        if (cfg->adaptive && s->friction.window_tick == 0 && valid
+            && (lam - target < 0 ? target - lam : lam - target) <= cfg->slip_target_band_q15) {
+            abs_slip_target_observe(&s->slip_target, &cfg->slip_target,
+                                    abs_friction_mu_q14(&s->friction), lam);
+        }
+        inputs.slip_q15 = fed;
         inputs.v_mm_s = v;
         inputs.limit_dnm = limit;
         inputs.z0_q15 = s->friction.z0_q15;
         inputs.mu_q14 = valid ? abs_friction_mu_q14(&s->friction) : 0;
-        /* bang-bang builds the torque itself (BangBangController.uses_first_build) */
+        /* bang-bang builds the torque itself (BangBangController.uses_first_build); the first
+         * build and the regulator see the slip relative to lambda_d (fed) */
         if (s->first_build.ticks != ABS_FIRST_BUILD_DONE && cfg->variant != ABS_VARIANT_BANGBANG) {
-            torque = abs_first_build_step(&s->first_build, &cfg->first_build, cal, lam, v, limit);
+            torque = abs_first_build_step(&s->first_build, &cfg->first_build, cal, fed, v, limit);
             if (s->first_build.ticks == ABS_FIRST_BUILD_DONE) {
                 controller_start_from(core, limit, torque);
             }
         } else {
             torque = abs_sat_range_i32(controller_step(core, &inputs), 0, limit);
             if (cfg->variant != ABS_VARIANT_BANGBANG) {
-                abs_first_build_track(&s->first_build, &cfg->first_build, cal, lam, torque);
-                if (lam >= cal->first_build_rearm_slip_q15) {
+                abs_first_build_track(&s->first_build, &cfg->first_build, cal, fed, torque);
+                if (fed >= cal->first_build_rearm_slip_q15) {
                     abs_first_build_rearm(&s->first_build, &cfg->first_build);
                 }
             }

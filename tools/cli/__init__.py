@@ -31,6 +31,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "paper",
     "compare",
     "sweep",
+    "r13",
     "bench",
     "lutgen",
     "cgen",

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any, Literal, overload
 
 from abs_bench.errors import BenchError
 from abs_bench.runs.inprocess import EcuLike
@@ -26,10 +27,14 @@ from abs_bench.runs.orchestrate import EcuSpec
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
+from abs_ecu.c_four_wheel import CFourWheelEcuApp
 from abs_ecu.calibration import default_calibration
 from abs_ecu.core import EcuCore
 from abs_ecu.errors import EcuError
+from abs_ecu.four_wheel_app import FourWheelEcuApp
+from abs_ecu.four_wheel_core import FourWheelCore
 from abs_ecu.settings_cli import SettingsOptions
+from abs_ecu.slip_target import ADAPTIVE, FIXED
 from abs_ecu.variants import CONTROLLERS, settings_types
 
 _SETTINGS_OPTIONS = SettingsOptions(settings_types())
@@ -57,36 +62,93 @@ CORES = ("python", "c")
 DEFAULT_CORE = "python"
 
 
+#: The cars ``--vehicle`` names.
+QUARTER_CAR = "quarter-car"
+FOUR_WHEEL = "four-wheel"
+
+
+def default_slip_target(vehicle: str) -> str:
+    """The slip-target mode a car's ECU runs by default: fixed (the paper's) or adaptive."""
+    return ADAPTIVE if vehicle == FOUR_WHEEL else FIXED
+
+
+@overload
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
                  settings: Mapping[str, int] | None = None,
-                 secoc: EcuSecOC | None = None) -> EcuApp | CEcuApp:
+                 secoc: EcuSecOC | None = None, *,
+                 vehicle: Literal["quarter-car"] = ..., slip_target: str | None = None,
+                 rear_axle: None = None) -> EcuApp | CEcuApp: ...
+
+
+@overload
+def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
+                 settings: Mapping[str, int] | None = None,
+                 secoc: EcuSecOC | None = None, *, vehicle: str,
+                 slip_target: str | None = None, rear_axle: str | None = None
+                 ) -> EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp: ...
+
+
+def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
+                 settings: Mapping[str, int] | None = None,
+                 secoc: EcuSecOC | None = None, *, vehicle: str = QUARTER_CAR,
+                 slip_target: str | None = None,
+                 rear_axle: str | None = None
+                 ) -> EcuApp | CEcuApp | FourWheelEcuApp | CFourWheelEcuApp:
     """A fresh in-process ECU application running controller ``name`` on ``core`` (with the
-    SecOC layer ``secoc``, if given).
+    SecOC layer ``secoc``, if given: the quarter car only).
+
+    Parameters
+    ----------
+    vehicle : {"quarter-car", "four-wheel"}
+    slip_target : {"fixed", "adaptive"} or None
+        None: the car's default (:func:`default_slip_target`).
+    rear_axle : {"select-low", "individual"} or None
+        Four-wheel only; None: the calibration's.
 
     Raises
     ------
     BenchError
-        Unknown controller or core, or settings the variant refuses.
+        Unknown controller or core, settings the variant refuses, or a combination this build
+        does not offer.
     """
     tick_us = tick_us_of(tick_s)
     if core not in CORES:
         raise BenchError(f"Expected a core among {', '.join(CORES)}, but got {core!r}.")
-    if name in CONTROLLERS:
-        try:
+    if name not in CONTROLLERS:
+        raise BenchError(f"Expected a controller among {', '.join(controller_names())}, but got "
+                         f"{name!r}.")
+    mode = slip_target or default_slip_target(vehicle)
+    try:
+        if vehicle == FOUR_WHEEL:
+            if secoc is not None:
+                raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers "
+                                 "the quarter car's frames).")
+            options: dict[str, Any] = {
+                "calibration": default_calibration(), "tick_us": tick_us, "controller": name,
+                "settings": settings, "slip_target": mode, "rear_axle": rear_axle}
             if core == "c":
-                return CEcuApp(None, tick_us, name, settings, secoc=secoc)
-            return EcuApp(EcuCore(default_calibration(), tick_us, name, settings), secoc=secoc)
-        except EcuError as err:
-            raise BenchError(str(err)) from err
-    raise BenchError(f"Expected a controller among {', '.join(controller_names())}, but got "
-                     f"{name!r}.")
+                return CFourWheelEcuApp(**options)
+            return FourWheelEcuApp(FourWheelCore(**options))
+        if rear_axle is not None:
+            raise BenchError("Expected --rear-axle only with --vehicle four-wheel.")
+        if core == "c":
+            return CEcuApp(None, tick_us, name, settings, slip_target=mode, secoc=secoc)
+        return EcuApp(EcuCore(default_calibration(), tick_us, name, settings, slip_target=mode),
+                      secoc=secoc)
+    except EcuError as err:
+        raise BenchError(str(err)) from err
 
 
 def ecu_spec(name: str, core: str = DEFAULT_CORE,
              settings: Mapping[str, int] | None = None,
-             secoc_key: Path | None = None) -> EcuSpec | None:
+             secoc_key: Path | None = None, *, vehicle: str = QUARTER_CAR,
+             slip_target: str | None = None, rear_axle: str | None = None) -> EcuSpec | None:
     """How to run ``name`` on ``core`` (with ``settings``, and SecOC with the key file
-    ``secoc_key`` if given); None for ``none`` (open loop)."""
+    ``secoc_key`` if given); None for ``none`` (open loop).
+
+    ``vehicle``, ``slip_target`` and ``rear_axle`` as :func:`make_ecu_app`; the ``abs-ecu``
+    command carries them as its options.
+    """
     if name == NONE:
         return None
     if name not in controller_names():
@@ -94,7 +156,16 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
                          f"{name!r}.")
     if core not in CORES:
         raise BenchError(f"Expected a core among {', '.join(CORES)}, but got {core!r}.")
+    if secoc_key is not None and vehicle != QUARTER_CAR:
+        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
+                         "quarter car's frames).")
     command = ["abs-ecu", "--controller", name, "--core", core]
+    if vehicle != QUARTER_CAR:
+        command += ["--vehicle", vehicle]
+    if slip_target is not None:
+        command += ["--slip-target", slip_target]
+    if rear_axle is not None:
+        command += ["--rear-axle", rear_axle]
     if settings:
         try:
             command += _SETTINGS_OPTIONS.arguments(name, settings)
@@ -105,6 +176,7 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
 
     def make_app(tick_s: float) -> EcuLike:
         layer = None if secoc_key is None else EcuSecOC.from_key_file(secoc_key)
-        return make_ecu_app(name, tick_s, core, settings, layer)
+        return make_ecu_app(name, tick_s, core, settings, layer, vehicle=vehicle,
+                            slip_target=slip_target, rear_axle=rear_axle)
 
     return EcuSpec(name=name, node_command=command, make_app=make_app, secoc_key=secoc_key)

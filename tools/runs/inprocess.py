@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +27,8 @@ from numpy.typing import NDArray
 from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
 from abs_plant.app import PlantApp
+from abs_plant.four_wheel_app import FourWheelPlantApp
+from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
 from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
@@ -54,21 +56,24 @@ class RunResult:
 
 
 def run_inprocess(
-    scenario: Scenario,
-    ecu: EcuLike | None,
+    scenario: Scenario | FourWheelScenario,
+    ecu: EcuLike | Callable[[Any], EcuLike] | None,
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
-    on_tick: Callable[[PlantApp], None] | None = None,
+    on_tick: Callable[[Any], None] | None = None,
     secoc: PlantSecOC | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
     Parameters
     ----------
-    scenario : Scenario
-    ecu : EcuLike or None
-        The ECU application; None for an open-loop run.
+    scenario : Scenario or FourWheelScenario
+        The quarter car's, or the four-wheel car's (then its plant application and frames).
+    ecu : EcuLike, callable or None
+        The ECU application; or a factory that builds it from the plant application (a bench
+        harness that is handed the plant's truth, :mod:`abs_bench.runs.oracles`); None for an
+        open-loop run.
     open_loop_torque_nm : float [N·m] or callable t_s -> float, optional
         The command when ``ecu`` is None.
     listener : FrameListener, optional
@@ -80,10 +85,19 @@ def run_inprocess(
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
-    app = PlantApp(scenario, secoc=secoc)
-    transport = DirectTransport(ecu, listener, lambda: app.plant.t_s)
-    if secoc is not None and ecu is not None:
-        _introduce(app, ecu, secoc, transport, listener)
+    app: PlantApp | FourWheelPlantApp
+    if isinstance(scenario, FourWheelScenario):
+        if secoc is not None:
+            raise ValueError("Expected no SecOC layer on the four-wheel car (it covers the "
+                             "quarter car's frames)")
+        app = FourWheelPlantApp(scenario)
+    else:
+        app = PlantApp(scenario, secoc=secoc)
+    # A factory is called with the plant application; an application is used as it is.
+    node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
+    transport = DirectTransport(node, listener, lambda: app.plant.t_s)
+    if secoc is not None and node is not None and isinstance(app, PlantApp):
+        _introduce(app, node, secoc, transport, listener)
     pacing: Pacing
     if open_loop_torque_nm is not None:
         law = torque_law(open_loop_torque_nm)

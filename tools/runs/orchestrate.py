@@ -51,9 +51,14 @@ from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.secoc_nodes import ECU_STATUS, WHEEL_SPEED_SECURED, PlantSecOC, ecu_status_summary
+from abs_plant.four_wheel_scenario import FourWheelScenario
+from abs_plant.four_wheel_trace import read_four_wheel_trace_csv
 from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import read_trace_csv
+
+#: Either car's scenario.
+AnyScenario = Scenario | FourWheelScenario
 
 #: Called with the number of control ticks done so far (drives a progress bar).
 Progress = Callable[[int], None]
@@ -142,7 +147,7 @@ def _check_secoc(ecu: EcuSpec | None, secoc_key: Path | None) -> None:
                          f"but the ECU has {ecu.secoc_key} and the plant {secoc_key}.")
 
 
-def _plant_secoc(scenario: Scenario, secoc_key: Path | None) -> PlantSecOC | None:
+def _plant_secoc(scenario: AnyScenario, secoc_key: Path | None) -> PlantSecOC | None:
     """The in-process plant's SecOC layer: one freshness value per tick of the run."""
     if secoc_key is None:
         return None
@@ -150,7 +155,7 @@ def _plant_secoc(scenario: Scenario, secoc_key: Path | None) -> PlantSecOC | Non
 
 
 def run_inprocess_logged(
-    scenario: Scenario,
+    scenario: AnyScenario,
     ecu: EcuSpec | None,
     log_path: Path,
     *,
@@ -162,7 +167,7 @@ def run_inprocess_logged(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
     ecu : EcuSpec or None
         None for an open-loop run with ``open_loop_torque_nm``.
     log_path : Path
@@ -177,7 +182,8 @@ def run_inprocess_logged(
     start = time.perf_counter()
     plant_secoc = _plant_secoc(scenario, secoc_key)
     app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
-    watch = EcuStatusWatch(scenario.control_tick_s)
+    watch = EcuStatusWatch(scenario.control_tick_s,
+                           four_wheel=isinstance(scenario, FourWheelScenario))
     secoc_status_id = default_codec().frame_id(ECU_STATUS)
     secoc_status: list[Frame] = []
 
@@ -201,7 +207,7 @@ def run_inprocess_logged(
                       time.perf_counter() - start, ecu_status=ecu_status)
 
 
-def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
+def _plant_timeout_s(scenario: AnyScenario, mode: str) -> float:
     """Wall-clock deadline for the plant process: generous, yet a hang is caught."""
     ticks = scenario.end_tick
     if mode == "realtime":
@@ -211,7 +217,7 @@ def _plant_timeout_s(scenario: Scenario, mode: str) -> float:
 
 
 def run_over_bus(
-    scenario: Scenario,
+    scenario: AnyScenario,
     ecu: EcuSpec | None,
     bus: BusSpec,
     out_dir: Path,
@@ -229,7 +235,9 @@ def run_over_bus(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or FourWheelScenario
+        The quarter car's, or the four-wheel car's (``abs-plant --vehicle four-wheel``; lockstep
+        or open loop only).
     ecu : EcuSpec or None
         None: open loop (``abs-plant --mode open-loop --torque-nm``), no ECU process.
     bus : BusSpec
@@ -267,6 +275,13 @@ def run_over_bus(
         raise BenchError("Expected either a controller or an open-loop torque, not both.")
     if logger not in ("batched", "python-can", "none"):
         raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
+    four_wheel = isinstance(scenario, FourWheelScenario)
+    if four_wheel and mode != "lockstep":
+        raise BenchError("Expected --mode lockstep with --vehicle four-wheel (real time is the "
+                         "quarter car's only).")
+    if four_wheel and secoc_key is not None:
+        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
+                         "quarter car's frames).")
     _check_secoc(ecu, secoc_key)
     secoc_argv = [] if secoc_key is None else ["--secoc", "on", "--secoc-key", str(secoc_key)]
     # WheelSpeedSecured is a CAN FD frame: a socket sees it only when opened for FD.
@@ -281,7 +296,7 @@ def run_over_bus(
         ecu_argv = [program, *rest, "--tick-ms", tick_ms, *bus.node_arguments()]
     check_bus_is_ours(bus.interface, bus.channel)
     trial: RealtimeTrial | None = None
-    if ecu is not None and mode == "realtime":
+    if ecu is not None and mode == "realtime" and isinstance(scenario, Scenario):
         trial = realtime_trial(bus.interface, bus.channel, [*ecu_argv, *(ecu_extra or [])],
                                scenario, out_dir, secoc_key=secoc_key)
         if not trial.holds and not force:
@@ -297,6 +312,8 @@ def run_over_bus(
         "--trace", str(trace_path), "--summary", str(summary_path), *bus.node_arguments(),
         *secoc_argv,
     ]
+    if four_wheel:
+        plant_argv += ["--vehicle", "four-wheel"]
     if ecu is None:
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
@@ -315,7 +332,8 @@ def run_over_bus(
             log = stack.enter_context(BusLogger(
                 log_bus, log_path, channel=bus.channel,
                 wheel_speed_id=default_codec().frame_id(
-                    "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED),
+                    "WheelSpeeds4W" if four_wheel
+                    else "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED),
                 batched=logger == "batched"))
         with Supervisor(out_dir) as supervisor:
             watch: list[str] = []
@@ -362,10 +380,11 @@ def run_over_bus(
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     ecu_status: dict[str, Any] = {}
     if ecu is not None and logger != "none":
-        watcher = EcuStatusWatch(scenario.control_tick_s)
+        watcher = EcuStatusWatch(scenario.control_tick_s, four_wheel=four_wheel)
         ecu_status = watcher.feed_all(frame for _t, frame in read_log(log_path)).summary()
         if secoc_key is not None:
             ecu_status["ecu_secoc"] = ecu_status_summary(
                 frame for _t, frame in read_log(log_path))
-    return RunOutcome(read_trace_csv(trace_path), summary, log_path, frames, wall_s,
+    trace = read_four_wheel_trace_csv(trace_path) if four_wheel else read_trace_csv(trace_path)
+    return RunOutcome(trace, summary, log_path, frames, wall_s,
                       ecu_status=ecu_status, warnings=warnings, realtime_trial=trial)
