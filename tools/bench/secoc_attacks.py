@@ -181,6 +181,13 @@ def _ids(key: Path | None) -> tuple[int, int]:
     return IDS["WheelSpeed" + suffix], IDS["BrakeTorqueCmd" + suffix]
 
 
+def _log_of(outcome: RunOutcome) -> Path:
+    """The bus log a bus run wrote (every run here writes one)."""
+    if outcome.log_path is None:
+        raise BenchError("The run wrote no bus log.")
+    return outcome.log_path
+
+
 def _attacked_run(scenario: Scenario, channel: str, work: Path, key: Path | None,
                   recorder: Recorder, attack: Callable[[], None]) -> RunOutcome:
     """A lockstep run of the bench over ``channel`` with ``attack`` beside it from its first
@@ -206,7 +213,7 @@ def _attacked_run(scenario: Scenario, channel: str, work: Path, key: Path | None
     thread.join(timeout=_WAIT_S)
     if errors:
         raise BenchError(f"The attacker failed: {errors[0]}")
-    last_tick_s = max(t for t, frame in read_log(outcome.log_path)
+    last_tick_s = max(t for t, frame in read_log(_log_of(outcome))
                       if frame.arbitration_id == ws_id)
     if not ended or ended[0] >= last_tick_s:
         raise BenchError("The run ended before the attack did: make the scenario longer.")
@@ -260,7 +267,7 @@ def replay(channel: str, work: Path, key: Path | None,
         outcome = _attacked_run(scenario, channel, work, key, recorder, attack)
     finally:
         recorder.close()
-    frames = [frame for _t, frame in read_log(outcome.log_path)]
+    frames = [frame for _t, frame in read_log(_log_of(outcome))]
     result = AttackResult("replay", key is not None, outcome.summary,
                           outcome.ecu_status.get("ecu_secoc"), outcome.trace,
                           {"WheelSpeed": 1, "BrakeTorqueCmd": 1},
