@@ -34,7 +34,7 @@ WHERE = {"run_key", "bus_mode", "bus", "mode", "contract_mode", "contract_rule",
          "task_wall_s", "task_cpu_s", "frames_logged", "late_commands", "received_commands",
          "worker", "recorded_at", "environment_can", "environment_kernel", "environment_syscall_us",
          "environment_clock_read_us", "environment_cpus", "fast_path", "lockstep_ticks",
-         "lockstep_wall_s"}
+         "lockstep_wall_s", "inprocess_loop", "inprocess_loop_fallback"}
 
 
 def _figures(row: dict[str, Any]) -> dict[str, Any]:
