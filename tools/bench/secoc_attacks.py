@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.logs.buslog import read_log
 from abs_bench.reports.results import run_table
@@ -47,6 +48,7 @@ from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged, run_over_bus
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
+from abs_dbc.errors import BusOpenError
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_keys import generate_key, key_path
 from abs_plant.road import SurfaceProfile
@@ -394,6 +396,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="keep the runs' files here (default: a temporary directory)")
     args = parser.parse_args(argv)
+    if not sandbox.vcan_available(args.channel) and not sandbox.inside_sandbox():
+        # The attacks are made on a real bus: where this kernel has none, the whole command
+        # runs again inside the sandbox, as `abs-bench run` does.
+        problem = sandbox.unavailable_reason()
+        if problem is not None or args.channel != "vcan0":
+            why = problem or f"the sandbox has vcan0, not {args.channel}"
+            print(f"{parser.prog}: error: {args.channel} is not up here and the sandbox cannot "
+                  f"be used: {why}", file=sys.stderr)
+            return 2
+        print(f"{parser.prog}: {args.channel} is not up here; running the whole command inside "
+              "the sandbox (User-Mode Linux with vcan0)", file=sys.stderr)
+        again = [sys.executable, "-m", "abs_bench.bench.secoc_attacks",
+                 *(sys.argv[1:] if argv is None else argv)]
+        try:
+            return sandbox.run(again).returncode
+        except BenchError as err:
+            print(f"{parser.prog}: error: {err}", file=sys.stderr)
+            return 2
     rows = []
     try:
         with tempfile.TemporaryDirectory(prefix="abs-secoc-attacks-") as folder:
@@ -409,7 +429,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     result = attack(args.channel, out / f"{name}-{'on' if on else 'off'}",
                                     key if on else None)
                     rows.append(_row(result))
-    except BenchError as err:
+    except (BenchError, BusOpenError) as err:
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         return 2
     print(run_table(["attack", "SecOC", "sent", "late", "invalid", "missed",
