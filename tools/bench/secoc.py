@@ -30,6 +30,7 @@ from abs_bench.runs.buses import BusSpec, parse_bus
 from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import run_inprocess_logged, run_over_bus
 from abs_dbc import default_codec
+from abs_dbc.errors import BusOpenError
 from abs_dbc.secoc import Authenticator, cmac_aes128
 from abs_dbc.secoc_keys import FreshnessBlock, generate_key, load_key
 from abs_dbc.secoc_nodes import EcuSecOC, PlantSecOC
@@ -163,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 off_us, on_us = _compare(over_bus, args.repeat)
                 print(f"lockstep over {bus}, µs per tick (best of {args.repeat}): off "
                       f"{off_us:.1f}, on {on_us:.1f}, SecOC +{on_us - off_us:.1f}")
-    except BenchError as err:
+    except (BenchError, BusOpenError) as err:
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         return 2
     return 0
