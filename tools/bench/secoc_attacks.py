@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.logs.buslog import read_log
 from abs_bench.reports.results import run_table
@@ -47,6 +48,7 @@ from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged, run_over_bus
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
+from abs_dbc.errors import BusOpenError
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_keys import generate_key, key_path
 from abs_plant.road import SurfaceProfile
@@ -181,6 +183,13 @@ def _ids(key: Path | None) -> tuple[int, int]:
     return IDS["WheelSpeed" + suffix], IDS["BrakeTorqueCmd" + suffix]
 
 
+def _log_of(outcome: RunOutcome) -> Path:
+    """The bus log a bus run wrote (every run here writes one)."""
+    if outcome.log_path is None:
+        raise BenchError("The run wrote no bus log.")
+    return outcome.log_path
+
+
 def _attacked_run(scenario: Scenario, channel: str, work: Path, key: Path | None,
                   recorder: Recorder, attack: Callable[[], None]) -> RunOutcome:
     """A lockstep run of the bench over ``channel`` with ``attack`` beside it from its first
@@ -206,7 +215,7 @@ def _attacked_run(scenario: Scenario, channel: str, work: Path, key: Path | None
     thread.join(timeout=_WAIT_S)
     if errors:
         raise BenchError(f"The attacker failed: {errors[0]}")
-    last_tick_s = max(t for t, frame in read_log(outcome.log_path)
+    last_tick_s = max(t for t, frame in read_log(_log_of(outcome))
                       if frame.arbitration_id == ws_id)
     if not ended or ended[0] >= last_tick_s:
         raise BenchError("The run ended before the attack did: make the scenario longer.")
@@ -260,7 +269,7 @@ def replay(channel: str, work: Path, key: Path | None,
         outcome = _attacked_run(scenario, channel, work, key, recorder, attack)
     finally:
         recorder.close()
-    frames = [frame for _t, frame in read_log(outcome.log_path)]
+    frames = [frame for _t, frame in read_log(_log_of(outcome))]
     result = AttackResult("replay", key is not None, outcome.summary,
                           outcome.ecu_status.get("ecu_secoc"), outcome.trace,
                           {"WheelSpeed": 1, "BrakeTorqueCmd": 1},
@@ -387,6 +396,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="keep the runs' files here (default: a temporary directory)")
     args = parser.parse_args(argv)
+    if not sandbox.vcan_available(args.channel) and not sandbox.inside_sandbox():
+        # The attacks are made on a real bus: where this kernel has none, the whole command
+        # runs again inside the sandbox, as `abs-bench run` does.
+        problem = sandbox.unavailable_reason()
+        if problem is not None or args.channel != "vcan0":
+            why = problem or f"the sandbox has vcan0, not {args.channel}"
+            print(f"{parser.prog}: error: {args.channel} is not up here and the sandbox cannot "
+                  f"be used: {why}", file=sys.stderr)
+            return 2
+        print(f"{parser.prog}: {args.channel} is not up here; running the whole command inside "
+              "the sandbox (User-Mode Linux with vcan0)", file=sys.stderr)
+        again = [sys.executable, "-m", "abs_bench.bench.secoc_attacks",
+                 *(sys.argv[1:] if argv is None else argv)]
+        try:
+            return sandbox.run(again).returncode
+        except BenchError as err:
+            print(f"{parser.prog}: error: {err}", file=sys.stderr)
+            return 2
     rows = []
     try:
         with tempfile.TemporaryDirectory(prefix="abs-secoc-attacks-") as folder:
@@ -402,7 +429,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     result = attack(args.channel, out / f"{name}-{'on' if on else 'off'}",
                                     key if on else None)
                     rows.append(_row(result))
-    except BenchError as err:
+    except (BenchError, BusOpenError) as err:
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         return 2
     print(run_table(["attack", "SecOC", "sent", "late", "invalid", "missed",

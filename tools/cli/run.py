@@ -60,20 +60,14 @@ from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.faults.link import PATHS as FAULT_PATHS
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
-from abs_bench.reports.four_wheel import (
-    FOUR_WHEEL_TABLE_HEADERS,
-    complete_four_wheel_summary,
-    four_wheel_table_row,
-)
+from abs_bench.reports.four_wheel import FOUR_WHEEL_TABLE_HEADERS, four_wheel_table_row
 from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
 from abs_bench.reports.plots import write_run_figures
 from abs_bench.reports.results import (
     RUN_TABLE_HEADERS,
-    complete_summary,
     run_table,
     run_table_row,
     run_validity,
-    segment_peaks,
     write_json,
 )
 from abs_bench.runs.buses import BusChoice, choose_bus
@@ -82,8 +76,8 @@ from abs_bench.runs.controllers import (
     DEFAULT_CONTROLLER,
     DEFAULT_CORE,
     NONE,
+    QUARTER_CAR,
     controller_names,
-    default_slip_target,
     ecu_spec,
 )
 from abs_bench.runs.orchestrate import (
@@ -92,11 +86,13 @@ from abs_bench.runs.orchestrate import (
     run_over_bus,
 )
 from abs_bench.runs.run_dir import prepare_run_dir
-from abs_bench.sandbox.hostinfo import run_environment
+from abs_bench.runs.run_summary import run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
 from abs_ecu.four_wheel_core import REAR_AXLE_MODES
+from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
+from abs_ecu.variants import settings_types
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
 from abs_plant.fault_spec import parse_faults
@@ -107,7 +103,7 @@ from abs_plant.four_wheel_scenario import (
     add_four_wheel_arguments,
     four_wheel_scenario_from_args,
 )
-from abs_plant.run_contract import describe_broken, lockstep_contract
+from abs_plant.run_contract import describe_broken
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES
@@ -115,6 +111,8 @@ from abs_plant.tyre import SURFACES
 ALL_SURFACES = "all"
 EXIT_CONTRACT_BROKEN = 3
 EXIT_BUS_LOST = 4
+#: The controller variants' settings as options (``--pid-kp`` …), as ``abs-ecu`` has them.
+_SETTINGS_OPTIONS = SettingsOptions(settings_types())
 
 
 def _say(line: str) -> None:
@@ -162,10 +160,15 @@ def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
 
 def _spec(args: argparse.Namespace, secoc_key: Path | None = None) -> Any:
     """The run's ECU (:func:`~abs_bench.runs.controllers.ecu_spec`) from the options."""
-    return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), secoc_key=secoc_key,
-                    vehicle=getattr(args, "vehicle", "quarter-car"),
+    return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), _settings(args),
+                    secoc_key=secoc_key, vehicle=getattr(args, "vehicle", "quarter-car"),
                     slip_target=getattr(args, "slip_target", None),
                     rear_axle=getattr(args, "rear_axle", None))
+
+
+def _settings(args: argparse.Namespace) -> dict[str, int]:
+    """The controller settings given as options, as the firmware's integers."""
+    return _SETTINGS_OPTIONS.overrides(args, args.controller)
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -252,30 +255,10 @@ def run_one(
                                    secoc_key=secoc_key)
     finally:
         bar.close()
-    if isinstance(scenario, FourWheelScenario):
-        summary = complete_four_wheel_summary(outcome.summary, outcome.trace, scenario)
-    else:
-        summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
-    summary.update(outcome.ecu_status)
-    if "contract" not in summary:
-        # In-process: frames handed over directly; the same accounting, which holds by design.
-        summary["contract"] = {**lockstep_contract(
-            ticks=int(summary["ticks"]), missed=int(summary.get("missed_commands") or 0),
-            late=int(summary.get("late_commands") or 0),
-            invalid=int(summary.get("invalid_commands") or 0)), "mode": "inprocess"}
-    if outcome.realtime_trial is not None:
-        summary["realtime_trial"] = outcome.realtime_trial.to_mapping()
-        summary["realtime_forced"] = not outcome.realtime_trial.holds
-    summary["environment"] = run_environment(on_bus=choice.bus is not None).to_mapping()
-    summary["controller"] = args.controller
-    summary["core"] = getattr(args, "core", DEFAULT_CORE)
-    summary["vehicle"] = getattr(args, "vehicle", "quarter-car")
-    summary["slip_target"] = getattr(args, "slip_target", None) or default_slip_target(
-        summary["vehicle"])
-    summary["bus"] = "inprocess" if choice.bus is None else str(choice.bus)
-    summary["mode"] = "inprocess" if choice.bus is None else (
-        "open-loop" if args.controller == NONE else args.mode)
-    summary["frames_logged"] = outcome.frames_logged
+    summary = run_summary(outcome, scenario, controller=args.controller,
+                          core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
+                          mode=args.mode, vehicle=getattr(args, "vehicle", QUARTER_CAR),
+                          slip_target=getattr(args, "slip_target", None))
     if outcome.fault_link:
         summary["fault_link"] = outcome.fault_link
         summary.setdefault("faults", outcome.fault_link.get("faults")
@@ -283,8 +266,6 @@ def run_one(
                                for spec in getattr(scenario, "faults", ())])
         summary["ecu_frames_logged"] = outcome.ecu_frames_logged
         summary["frames_lost_by_loggers"] = outcome.logger_dropped
-    summary["wall_time_s"] = outcome.wall_s
-    summary["scenario"] = scenario.to_mapping()
     write_json(summary, out / "summary.json")
     if not args.no_plots:
         title = f"{label}, {args.controller}, {summary['bus']}"
@@ -405,4 +386,5 @@ def add_subparser(subparsers: Any) -> None:
     add_secoc_arguments(parser)
     add_scenario_arguments(parser)
     add_four_wheel_arguments(parser)
+    _SETTINGS_OPTIONS.add_to(parser)
     parser.set_defaults(func=_do_run)
