@@ -28,13 +28,23 @@ column says which runs stand, and the ECU's own faults are in it too; ``summary.
 details (``contract``, ``ecu_faults``, ``realtime_trial``, ``environment``: where the run ran
 and what a system call cost there).
 
+``--fault SPEC`` (repeatable; also a scenario file's ``faults`` list) runs on a hostile bus:
+drop, corrupt, delay, duplicate, replay, freeze, babble, silence or down, on a message, in a
+window of simulated time, with a seed (:mod:`abs_plant.fault_spec` has the syntax). In-process
+the fault model sits in front of the ECU; over a bus each node gets an interface of its own
+with the kernel's CAN gateway or the bench's gateway process between
+(:mod:`abs_bench.faults.link`; ``--fault-path`` chooses), and ``bus-ecu.log`` records the ECU's
+side. A faulted run's contract shows what the faults did to the exchange; it does not fail the
+run (the run is still a function of its seeds).
+
 ``--secoc on`` runs both nodes with SecOC-style authenticated WheelSpeed and BrakeTorqueCmd
 (:mod:`abs_dbc.secoc_nodes`; the key of ``--secoc-key`` or ``ABS_BENCH_SECOC_KEY``, made by
 ``scripts/setup``), in-process and on a bus alike; the control is the same, and
-``summary.json`` adds what each side rejected (``secoc``, ``ecu_secoc``).
+``summary.json`` adds what each side rejected (``secoc``, ``ecu_secoc``). Faults and SecOC
+compose: a fault on WheelSpeed or BrakeTorqueCmd hits the secured frame that carries it.
 
 Exit status: 0 every run stands; 2 bad input or a failed node; 3 a run broke its contract
-(not with ``--force``); 4 the bus was lost under a run.
+(not with ``--force``, nor with faults injected); 4 the bus was lost under a run.
 """
 
 from __future__ import annotations
@@ -48,6 +58,7 @@ from tqdm import tqdm
 
 from abs_bench import sandbox
 from abs_bench.errors import BenchError
+from abs_bench.faults.link import PATHS as FAULT_PATHS
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
 from abs_bench.reports.four_wheel import FOUR_WHEEL_TABLE_HEADERS, four_wheel_table_row
 from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
@@ -84,6 +95,7 @@ from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_ecu.variants import settings_types
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.fault_spec import parse_faults
 from abs_plant.four_wheel_app import check_four_wheel_scenario_fits_the_wire
 from abs_plant.four_wheel_scenario import (
     FOUR_WHEEL,
@@ -121,16 +133,28 @@ AnyScenario = Scenario | FourWheelScenario
 
 
 def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
-    """(label, scenario) per run: one, or the four surfaces for ``--surface all``."""
+    """(label, scenario) per run: one, or the four surfaces for ``--surface all``.
+
+    ``--fault`` specs come after the scenario file's own ``faults``.
+    """
+    extra = parse_faults(getattr(args, "fault", None) or [])
+
+    def with_faults(scenario: Scenario) -> Scenario:
+        return scenario.replace(faults=(*scenario.faults, *extra)) if extra else scenario
+
     if getattr(args, "vehicle", None) == FOUR_WHEEL:
+        if extra:
+            raise BenchError("Expected no --fault with --vehicle four-wheel (the fault model "
+                             "covers the quarter car's frames).")
         if args.surface == ALL_SURFACES:
             return [(name, four_wheel_scenario_from_args(args, surface=name))
                     for name in SURFACES]
         four = four_wheel_scenario_from_args(args)
         return [(four.road_string.replace("/", "|"), four)]
     if args.surface == ALL_SURFACES:
-        return [(name, scenario_from_args(args, surface=name)) for name in SURFACES]
-    scenario = scenario_from_args(args)
+        return [(name, with_faults(scenario_from_args(args, surface=name)))
+                for name in SURFACES]
+    scenario = with_faults(scenario_from_args(args))
     return [(scenario.road.to_string(), scenario)]
 
 
@@ -190,6 +214,9 @@ def _check_runs(runs: list[tuple[str, AnyScenario]], args: argparse.Namespace) -
             check_four_wheel_scenario_fits_the_wire(scenario)
         else:
             check_scenario_fits_the_wire(scenario)
+            if scenario.faults and args.controller == NONE:
+                raise BenchError("Expected a controller with --fault (an open-loop run has no "
+                                 "link to the ECU to fault).")
     spec = _spec(args)
     if spec is not None:
         for tick_s in {scenario.control_tick_s for _label, scenario in runs}:
@@ -212,22 +239,33 @@ def run_one(
 
     try:
         if choice.kind == "inprocess":
-            outcome = run_inprocess_logged(scenario, spec, log_path,
-                                           open_loop_torque_nm=args.torque_nm, progress=progress,
-                                           secoc_key=secoc_key)
+            watchdog_ms = getattr(args, "sim_watchdog_ms", None)
+            outcome = run_inprocess_logged(
+                scenario, spec, log_path, open_loop_torque_nm=args.torque_nm,
+                progress=progress, watchdog_s=None if watchdog_ms is None else watchdog_ms / 1e3,
+                secoc_key=secoc_key)
             write_trace_csv(outcome.trace, out / "trace.csv")
             write_json(scenario.to_mapping(), out / "scenario.json")
         else:
             assert choice.bus is not None
             outcome = run_over_bus(scenario, spec, choice.bus, out, log_path, mode=args.mode,
                                    open_loop_torque_nm=args.torque_nm, progress=progress,
-                                   force=getattr(args, "force", False), secoc_key=secoc_key)
+                                   force=getattr(args, "force", False),
+                                   fault_path=getattr(args, "fault_path", "auto"),
+                                   secoc_key=secoc_key)
     finally:
         bar.close()
     summary = run_summary(outcome, scenario, controller=args.controller,
                           core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
                           mode=args.mode, vehicle=getattr(args, "vehicle", QUARTER_CAR),
                           slip_target=getattr(args, "slip_target", None))
+    if outcome.fault_link:
+        summary["fault_link"] = outcome.fault_link
+        summary.setdefault("faults", outcome.fault_link.get("faults")
+                           or [{"fault": spec.text}
+                               for spec in getattr(scenario, "faults", ())])
+        summary["ecu_frames_logged"] = outcome.ecu_frames_logged
+        summary["frames_lost_by_loggers"] = outcome.logger_dropped
     write_json(summary, out / "summary.json")
     if not args.no_plots:
         title = f"{label}, {args.controller}, {summary['bus']}"
@@ -285,6 +323,10 @@ def _verdict(summaries: dict[str, Any], *, forced: bool) -> int:
             status = EXIT_BUS_LOST
             continue
         broken = describe_broken(summary.get("contract") or {})
+        if broken and summary.get("faults"):
+            _say(f"{label}: {broken}: as the faults injected made it "
+                 f"({', '.join(f['fault'] for f in summary['faults'])})")
+            continue
         if broken:
             _say(f"{label}: {broken}: its figures do not stand"
                  + (" (--force: exit status 0)" if forced else ""))
@@ -325,6 +367,16 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument("--force", action="store_true",
                         help="run in real time even when the trial made first says the bus is "
                              "too slow for the tick, and exit 0 when a run breaks its contract")
+    parser.add_argument("--fault", action="append", metavar="SPEC",
+                        help="a fault on the plant-ECU link, e.g. "
+                             "drop:WheelSpeed:rate=0.05:from=0.5 (repeatable; kinds: drop, "
+                             "corrupt, delay, duplicate, replay, freeze, babble, silence, down)")
+    parser.add_argument("--fault-path", choices=FAULT_PATHS, default="auto",
+                        help="over a bus: the kernel's CAN gateway, the bench's gateway "
+                             "process, or auto (the kernel where it can; default)")
+    parser.add_argument("--sim-watchdog-ms", type=float, metavar="MS",
+                        help="in-process with faults: run the ECU's watchdog in simulated time "
+                             "(abs-ecu's is 20 ms; a lockstep bus run has none)")
     parser.add_argument("--slip-target", choices=SLIP_TARGET_MODES, default=None,
                         help="the ECU's slip target: fixed (the calibration's 0.1; the quarter "
                              "car's default) or adaptive (per wheel from the road the ECU sees; "

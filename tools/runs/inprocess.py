@@ -9,6 +9,11 @@ lockstep run over vcan0 therefore reproduces this run bit for bit;
 A listener, if given, sees every frame with its simulated time stamp, which is how an
 in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench decode`` read.
 
+A scenario with faults (:attr:`~abs_plant.scenario.Scenario.faults`) puts the fault model in
+front of the ECU (:class:`abs_plant.faults.FaultyLink`): the listener then sees the plant's side
+of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side. Such a
+run always goes through the tick protocol in Python (the fault model is Python).
+
 With the C firmware, a lockstep closed loop runs *fused* where it can: the same tick, plant,
 wire and firmware, in one C loop for many ticks at a time (:mod:`abs_bench.runs.closed_loop`),
 with the same trace, frames and summary. Where it cannot (the Python firmware, SecOC, open
@@ -18,7 +23,8 @@ the tick protocol in Python as ever. The summary says which ran: ``inprocess_loo
 
 With SecOC (a :class:`~abs_dbc.secoc_nodes.PlantSecOC` for the plant, the ECU app built with
 its own layer) the run starts as on a bus: the ECU's hello, with its freshness
-synchronisation request, goes to the plant, and the plant's answer to the ECU, before tick 0.
+synchronisation request, goes to the plant, and the plant's answer to the ECU, before tick 0
+(through the fault model, which faults nothing before the run begins).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
 from abs_ecu.c_core import CEcuApp
 from abs_plant.app import PlantApp
+from abs_plant.faults import FaultModel, FaultyLink
 from abs_plant.four_wheel_app import FourWheelPlantApp
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
@@ -64,6 +71,8 @@ class RunResult:
         The plant's summary (see :func:`abs_plant.summary.summarize`).
     frames : int
         Frames exchanged.
+    link : FaultyLink or None
+        The faulty link of a run with faults (its model holds what each fault did).
     loop : {"fused", "python"}
         Which loop ran (module docstring).
     """
@@ -71,6 +80,7 @@ class RunResult:
     trace: NDArray[np.void]
     summary: dict[str, Any]
     frames: int
+    link: FaultyLink | None = None
     loop: str = "python"
 
 
@@ -81,6 +91,8 @@ def run_inprocess(
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
     listener: FrameListener | None = None,
     on_tick: Callable[[TickReached], None] | None = None,
+    ecu_listener: FrameListener | None = None,
+    watchdog_s: float | None = None,
     secoc: PlantSecOC | None = None,
     loop: str | None = None,
 ) -> RunResult:
@@ -101,6 +113,10 @@ def run_inprocess(
     on_tick : callable, optional
         Called with what has a ``tick`` after every tick (progress bars; the fused loop calls
         it every few hundred ticks).
+    ecu_listener : FrameListener, optional
+        With faults: sees the ECU's side of the link.
+    watchdog_s : float > 0 [s], optional
+        With faults: the ECU node's watchdog, in simulated time (:class:`FaultyLink`).
     secoc : PlantSecOC, optional
         The plant's SecOC layer (the ECU app must have its own).
     loop : {"fused", "python"}, optional
@@ -110,7 +126,10 @@ def run_inprocess(
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
     fallback: str | None
-    if isinstance(scenario, FourWheelScenario):
+    faults = getattr(scenario, "faults", ())  # the four-wheel car has none
+    if faults:
+        fallback = "faults on the link (the fault model runs in Python)"
+    elif isinstance(scenario, FourWheelScenario):
         fallback = "the four-wheel car (the fused loop is the quarter car's)"
     elif ecu is not None and not hasattr(ecu, "on_frame"):
         fallback = "an ECU built by a factory from the plant application (a bench harness)"
@@ -134,9 +153,16 @@ def run_inprocess(
         app = PlantApp(scenario, secoc=secoc)
     # A factory is called with the plant application; an application is used as it is.
     node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
-    transport = DirectTransport(node, listener, lambda: app.plant.t_s)
+    clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
+    link = None
+    if faults:
+        if node is None:
+            raise ValueError("Expected an ECU for a run with faults (they are on its link)")
+        link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s), clock,
+                          ecu_listener, watchdog_s)
+    transport = DirectTransport(node if link is None else link, listener, clock)
     if secoc is not None and node is not None and isinstance(app, PlantApp):
-        _introduce(app, node, secoc, transport, listener)
+        _introduce(app, node if link is None else link, secoc, transport, listener)
     pacing: Pacing
     if open_loop_torque_nm is not None:
         law = torque_law(open_loop_torque_nm)
@@ -147,7 +173,12 @@ def run_inprocess(
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
     summary = {**app.summary(), "inprocess_loop": "python", "inprocess_loop_fallback": fallback}
-    return RunResult(app.trace(), summary, transport.frames)
+    if link is not None:
+        summary["faults"] = link.model.summary()
+        summary["fault_link"] = {"sent": dict(link.model.sent),
+                                 "delivered": dict(link.model.delivered),
+                                 "watchdog_expiries": link.watchdog_expiries}
+    return RunResult(app.trace(), summary, transport.frames, link)
 
 
 def _introduce(app: PlantApp, ecu: EcuLike, secoc: PlantSecOC, transport: DirectTransport,

@@ -18,11 +18,17 @@ real ``abs-ecu`` and is refused (unless forced) when the tick cannot hold it. Wh
 of itself (faults, final state) is read from the run's frames on both paths
 (:class:`~abs_bench.runs.ecu_status.EcuStatusWatch`).
 
+A scenario with faults runs on a hostile bus: in-process, the fault model sits in front of the
+ECU; over a bus, :class:`~abs_bench.faults.link.FaultBus` puts each node on an interface of its
+own with a gateway between, and a second log (``bus-ecu.log``) records the ECU's side of it.
+
 With a SecOC key (``secoc_key``; the ECU's :class:`EcuSpec` must carry the same) both nodes run
 their SecOC layers (:mod:`abs_dbc.secoc_nodes`): in-process the plant's layer is built here, on
 a bus both processes get ``--secoc on --secoc-key`` and the logger opens the bus for CAN FD. The
 ECU's SecOC counters (its last ``AbsSecOCStatus`` frame) go into ``ecu_status`` as
-``ecu_secoc``.
+``ecu_secoc``. Faults compose with SecOC: a fault on WheelSpeed or BrakeTorqueCmd hits the
+secured frame that carries it, and on a bus the gateway process carries such a run (the
+secured WheelSpeed is a CAN FD frame).
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_bench.errors import BenchError
+from abs_bench.faults.link import FaultBus
 from abs_bench.logs.buslog import FrameLogWriter, read_log
 from abs_bench.runs.bus_checks import RealtimeTrial, check_bus_is_ours, realtime_trial
 from abs_bench.runs.buses import BusSpec
@@ -51,6 +58,7 @@ from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.secoc_nodes import ECU_STATUS, WHEEL_SPEED_SECURED, PlantSecOC, ecu_status_summary
+from abs_plant.fault_spec import FaultSpec
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.four_wheel_trace import read_four_wheel_trace_csv
 from abs_plant.scenario import Scenario
@@ -68,6 +76,10 @@ _QUIET_S = 0.15
 _QUIET_MAX_S = 3.0
 #: ``abs-plant``'s exit status for a run the bus was lost under (its outputs are written).
 PLANT_EXIT_BUS_LOST = 4
+#: ``abs-plant`` options of a run with faults: a tick whose command the gateway held or lost
+#: waits this long (longer than any healthy answer, so the outcome does not depend on the
+#: wall clock), and no number of unanswered ticks ends the run.
+FAULTED_PLANT_OPTIONS = ["--reply-timeout-ms", "100", "--max-consecutive-misses", "1000000000"]
 
 
 class RealtimeRefusedError(BenchError):
@@ -118,6 +130,13 @@ class RunOutcome:
         Things the user should know that did not invalidate the run.
     realtime_trial : RealtimeTrial or None
         The real-time trial a real-time run started with.
+    ecu_log_path : Path or None
+        A run with faults: the log of the ECU's side of the link.
+    ecu_frames_logged : int
+    logger_dropped : int
+        Frames the loggers' receive buffers lost (the kernel says so; 0 in-process).
+    fault_link : dict
+        A run with faults: what carried them and what they did.
     """
 
     trace: NDArray[np.void]
@@ -128,6 +147,21 @@ class RunOutcome:
     ecu_status: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     realtime_trial: RealtimeTrial | None = None
+    ecu_log_path: Path | None = None
+    ecu_frames_logged: int = 0
+    logger_dropped: int = 0
+    fault_link: dict[str, Any] = field(default_factory=dict)
+
+
+#: The ECU side's log of a run with faults, beside ``bus.log``.
+ECU_LOG_STEM = "bus-ecu"
+#: Channel name of the ECU side in an in-process run's ``bus-ecu.log``.
+INPROCESS_ECU_CHANNEL = "vcan1"
+
+
+def ecu_log_path_for(log_path: Path) -> Path:
+    """``bus-ecu.<suffix>`` beside ``log_path``."""
+    return log_path.with_name(f"{ECU_LOG_STEM}{log_path.suffix}")
 
 
 def console_script(name: str) -> str:
@@ -161,9 +195,13 @@ def run_inprocess_logged(
     *,
     open_loop_torque_nm: float | None = None,
     progress: Progress | None = None,
+    watchdog_s: float | None = None,
     secoc_key: Path | None = None,
 ) -> RunOutcome:
     """The fast path, with a bus log written from the exchanged frames (simulated time stamps).
+
+    With faults in the scenario, ``bus.log`` is the plant's side of the link and
+    ``bus-ecu.log`` beside it the ECU's (:func:`ecu_log_path_for`).
 
     Parameters
     ----------
@@ -175,6 +213,8 @@ def run_inprocess_logged(
     open_loop_torque_nm : float [N·m], optional
     progress : callable, optional
         Called with the tick count as the run goes.
+    watchdog_s : float > 0 [s], optional
+        With faults: the ECU's watchdog in simulated time (:class:`abs_plant.faults.FaultyLink`).
     secoc_key : Path, optional
         SecOC on with this key file (module docstring).
     """
@@ -193,18 +233,31 @@ def run_inprocess_logged(
         if frame.arbitration_id == secoc_status_id:
             secoc_status[:] = [frame]
 
-    with FrameLogWriter(log_path) as writer:
+    faulted = bool(getattr(scenario, "faults", ())) and ecu is not None
+    ecu_log = ecu_log_path_for(log_path) if faulted else None
+    with FrameLogWriter(log_path) as writer, contextlib.ExitStack() as stack:
+        ecu_writer = (None if ecu_log is None else stack.enter_context(
+            FrameLogWriter(ecu_log, channel=INPROCESS_ECU_CHANNEL)))
         result = run_inprocess(
             scenario, app, open_loop_torque_nm=open_loop_torque_nm, listener=listen,
             on_tick=None if progress is None else (lambda plant: progress(plant.tick)),
+            ecu_listener=None if ecu_writer is None
+            else (lambda t_s, frame, _s: ecu_writer.write_frame(frame, t_s)),
+            watchdog_s=watchdog_s,
             secoc=plant_secoc,
         )
         count = writer.count
+        ecu_count = 0 if ecu_writer is None else ecu_writer.count
+    fault_link: dict[str, Any] = {}
+    if result.link is not None:
+        fault_link = {"via": "inprocess", "watchdog_s": watchdog_s,
+                      **result.summary.get("fault_link", {})}
     ecu_status = watch.summary() if ecu is not None else {}
     if ecu is not None and secoc_key is not None:
         ecu_status["ecu_secoc"] = ecu_status_summary(secoc_status)
     return RunOutcome(result.trace, dict(result.summary), log_path, count,
-                      time.perf_counter() - start, ecu_status=ecu_status)
+                      time.perf_counter() - start, ecu_status=ecu_status,
+                      ecu_log_path=ecu_log, ecu_frames_logged=ecu_count, fault_link=fault_link)
 
 
 def _plant_timeout_s(scenario: AnyScenario, mode: str) -> float:
@@ -229,6 +282,7 @@ def run_over_bus(
     ecu_extra: list[str] | None = None,
     logger: str = "batched",
     force: bool = False,
+    fault_path: str = "auto",
     secoc_key: Path | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` with ``abs-ecu`` and ``abs-plant`` as processes on ``bus``.
@@ -257,6 +311,8 @@ def run_over_bus(
         and Logger always, or not at all (``abs-bench bench`` measures the logger's cost so).
     force : bool
         Run in real time even when the real-time trial made first says the tick cannot hold.
+    fault_path : {"auto", "kernel", "process"}
+        A scenario with faults: which gateway carries them (:class:`FaultBus`).
     secoc_key : Path, optional
         SecOC on with this key file (module docstring).
 
@@ -287,17 +343,28 @@ def run_over_bus(
     # WheelSpeedSecured is a CAN FD frame: a socket sees it only when opened for FD.
     fd: dict[str, Any] = {} if secoc_key is None else {"fd": True}
     out_dir.mkdir(parents=True, exist_ok=True)
+    specs: tuple[FaultSpec, ...] = getattr(scenario, "faults", ())  # the four-wheel car: none
+    if specs and ecu is None:
+        raise BenchError("Expected a controller for a run with faults (an open-loop run has no "
+                         "link to the ECU to fault).")
+    faults = (FaultBus(specs, scenario.control_tick_s, out_dir, fault_path,
+                       secoc=secoc_key is not None) if specs else None)
+    plant_bus = bus if faults is None else faults.plant_bus
+    ecu_bus = bus if faults is None else faults.ecu_bus
     tick_ms = f"{scenario.control_tick_s * 1000.0!r}"
     ecu_argv: list[str] = []
+    ecu_program: list[str] = []
     if ecu is not None:
         program, *rest = ecu.node_command
         if "/" not in program:
             program = console_script(program)
-        ecu_argv = [program, *rest, "--tick-ms", tick_ms, *bus.node_arguments()]
+        ecu_program = [program, *rest, "--tick-ms", tick_ms]
+        ecu_argv = [*ecu_program, *ecu_bus.node_arguments()]
     check_bus_is_ours(bus.interface, bus.channel)
     trial: RealtimeTrial | None = None
     if ecu is not None and mode == "realtime" and isinstance(scenario, Scenario):
-        trial = realtime_trial(bus.interface, bus.channel, [*ecu_argv, *(ecu_extra or [])],
+        trial = realtime_trial(bus.interface, bus.channel,
+                               [*ecu_program, *bus.node_arguments(), *(ecu_extra or [])],
                                scenario, out_dir, secoc_key=secoc_key)
         if not trial.holds and not force:
             raise RealtimeRefusedError(trial.refusal(str(bus)))
@@ -309,8 +376,8 @@ def run_over_bus(
         stale.unlink(missing_ok=True)
     plant_argv = [
         console_script("abs-plant"), "--scenario", str(scenario_path),
-        "--trace", str(trace_path), "--summary", str(summary_path), *bus.node_arguments(),
-        *secoc_argv,
+        "--trace", str(trace_path), "--summary", str(summary_path),
+        *plant_bus.node_arguments(), *secoc_argv,
     ]
     if four_wheel:
         plant_argv += ["--vehicle", "four-wheel"]
@@ -318,25 +385,45 @@ def run_over_bus(
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
         plant_argv += ["--mode", mode]
+    if faults is not None and mode == "lockstep":
+        plant_argv += FAULTED_PLANT_OPTIONS
     if ecu is not None and mode == "lockstep":
         # In lockstep simulated time waits for the bus, so wall-clock gaps between ticks mean
         # nothing; the ECU's 20 ms wheel-speed watchdog must not mistake a slow tick for a lost
         # stream (a realtime run keeps it: there a late frame *is* a fault).
-        ecu_extra = ["--watchdog-ms", "10000", *(ecu_extra or [])]
+        # With faults, a silence of many ticks costs each the plant's reply timeout of wall
+        # time: neither the watchdog nor the partner timeout may take it for a lost plant (the
+        # supervisor stops the ECU with the run).
+        watchdog_ms = "10000" if faults is None else "3600000"
+        ecu_extra = ["--watchdog-ms", watchdog_ms, *(ecu_extra or [])]
+    if faults is not None:
+        ecu_extra = [*(ecu_extra or []), "--partner-timeout-s", "0"]
     warnings: list[str] = []
     start = time.perf_counter()
+    ecu_log_path = None if faults is None else ecu_log_path_for(log_path)
     with contextlib.ExitStack() as stack:
+        if faults is not None:
+            stack.enter_context(faults)
         log: BusLogger | None = None
+        ecu_log: BusLogger | None = None
         if logger != "none":
-            log_bus = stack.enter_context(open_bus(bus.interface, bus.channel, **fd))
+            wheel_speed_id = default_codec().frame_id(
+                "WheelSpeeds4W" if four_wheel
+                else "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED)
+            log_bus = stack.enter_context(open_bus(plant_bus.interface, plant_bus.channel, **fd))
             log = stack.enter_context(BusLogger(
-                log_bus, log_path, channel=bus.channel,
-                wheel_speed_id=default_codec().frame_id(
-                    "WheelSpeeds4W" if four_wheel
-                    else "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED),
+                log_bus, log_path, channel=plant_bus.channel, wheel_speed_id=wheel_speed_id,
                 batched=logger == "batched"))
+            if ecu_log_path is not None:
+                ecu_log_bus = stack.enter_context(
+                    open_bus(ecu_bus.interface, ecu_bus.channel, **fd))
+                ecu_log = stack.enter_context(BusLogger(
+                    ecu_log_bus, ecu_log_path, channel=ecu_bus.channel,
+                    wheel_speed_id=wheel_speed_id, batched=logger == "batched"))
         with Supervisor(out_dir) as supervisor:
             watch: list[str] = []
+            if faults is not None:
+                faults.start(supervisor)
             if ecu is not None:
                 supervisor.start("abs-ecu", [*ecu_argv, *(ecu_extra or [])])
                 watch.append("abs-ecu")
@@ -352,7 +439,8 @@ def run_over_bus(
                 warnings.append(supervisor.children["abs-plant"].describe_exit())
             # Let the last replies reach the log before the ECU goes.
             deadline = time.monotonic() + _QUIET_MAX_S
-            while (log is not None and time.monotonic() - log.last_frame_s < _QUIET_S
+            while (log is not None and time.monotonic() - max(
+                    log.last_frame_s, 0.0 if ecu_log is None else ecu_log.last_frame_s) < _QUIET_S
                    and time.monotonic() < deadline):
                 time.sleep(0.02)
             if ecu is not None:
@@ -361,10 +449,19 @@ def run_over_bus(
                     warnings.append(
                         f"{supervisor.children['abs-ecu'].describe_exit()} when stopped"
                     )
+            if faults is not None:
+                faults.stop(supervisor)
+        ecu_frames = dropped = 0
+        if ecu_log is not None:
+            ecu_log.stop()
+            ecu_frames, dropped = ecu_log.count, ecu_log.dropped
+            if ecu_log.dropped:
+                warnings.append(f"the ECU side's logger lost {ecu_log.dropped} frames")
         if log is not None:
             log.stop()
             frames = log.count
             ticks = log.ticks
+            dropped += log.dropped
             if log.dropped:
                 warnings.append(f"the logger's receive buffer overflowed: {log.dropped} frames "
                                 "are missing from the bus log")
@@ -387,4 +484,7 @@ def run_over_bus(
                 frame for _t, frame in read_log(log_path))
     trace = read_four_wheel_trace_csv(trace_path) if four_wheel else read_trace_csv(trace_path)
     return RunOutcome(trace, summary, log_path, frames, wall_s,
-                      ecu_status=ecu_status, warnings=warnings, realtime_trial=trial)
+                      ecu_status=ecu_status, warnings=warnings, realtime_trial=trial,
+                      ecu_log_path=ecu_log_path, ecu_frames_logged=ecu_frames,
+                      logger_dropped=dropped,
+                      fault_link={} if faults is None else faults.summary())
