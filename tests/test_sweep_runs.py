@@ -3,12 +3,14 @@
 * the local pool and an existing Dask cluster (a LocalCluster of two worker processes, reached
   by its scheduler's address) give the same dataset: the same rows with the same values, but
   for the columns that measure the machine;
-* a row carries ``abs-bench run``'s ``summary.json`` for the same run, key by key;
+* a row carries ``abs-bench run``'s ``summary.json`` for the same run, key by key, with faults
+  too (``abs-bench run --bus inprocess --fault …``'s);
 * a campaign run again skips what the dataset has, and runs only what is new;
 * a worker killed under a run loses that run only: the run is retried once, and recorded as
   failed (KilledWorker) when the retry dies too; a task that raises is retried once the same way;
 * Ctrl-C stops the campaign with what finished kept, and the same command resumes;
-* the report is written from the dataset, and a worst case's command makes that run again.
+* the report is written from the dataset, and a worst case's command makes that run again,
+  a faulted one with its ``--fault`` options.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import cloudpickle
 import pytest
 
 from abs_bench.campaigns.dataset import DatasetWriter, read_rows
-from abs_bench.campaigns.execute import make_task, run_point
+from abs_bench.campaigns.execute import FAULT_HITS_COLUMN, make_task, run_point
 from abs_bench.campaigns.keys import run_key, this_code
 from abs_bench.campaigns.report import write_report
 from abs_bench.campaigns.rows import flatten
@@ -125,6 +127,40 @@ def test_a_row_carries_the_summary_json_of_the_same_run(tmp_path: Path, secoc: s
     assert row["firmware_hash"] == code.firmware_hash
     assert (row.get("secoc_commands_authentic") or 0) > 0 if secoc == "on" else (
         "secoc_commands_authentic" not in row)
+
+
+#: A schedule whose faults hit frames within a 0.3 s run, on both directions of the link.
+FAULTS = ("drop:WheelSpeed:rate=0.3:from=0.05:seed=2", "delay:BrakeTorqueCmd:by=2ms:from=0.1")
+
+
+def test_a_faulted_row_carries_the_summary_json_of_abs_bench_run_with_faults(
+        tmp_path: Path) -> None:
+    spec = RunSpec(Scenario(end_time_s=0.3), "pid", core="c", faults=FAULTS)
+    code = this_code()
+    row = run_point(make_task("t", run_key(spec.parameters(), code), spec, code))
+    fault_options = [word for text in FAULTS for word in ("--fault", text)]
+    assert main(["run", "--bus", "inprocess", "--controller", "pid", "--core", "c",
+                 "--end-time", "0.3", *fault_options, "--out", str(tmp_path), "--no-plots",
+                 "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    # The summary's per-fault records are the row's fault_hits: faults names the schedule.
+    assert row[FAULT_HITS_COLUMN] == flatten({"f": summary.pop("faults")})["f"]
+    assert json.loads(row["faults"]) == list(FAULTS)
+    flat = flatten(summary)
+    differing = {k: (v, row.get(k)) for k, v in flat.items()
+                 if k not in MACHINE_COLUMNS and row.get(k) != v}
+    assert not differing
+    assert {"fault_link_via", "fault_link_sent_PLANT", "ecu_frames_logged",
+            "frames_lost_by_loggers", "scenario_faults"} <= set(flat)
+    assert row["status"] == "ok" and row["fault_link_via"] == "inprocess"
+    hits = json.loads(row[FAULT_HITS_COLUMN])
+    assert [h["fault"] for h in hits] == list(FAULTS) and all(h["hit"] > 0 for h in hits)
+    # The fault-free run of the same point is another run, with other figures.
+    clean = RunSpec(Scenario(end_time_s=0.3), "pid", core="c")
+    clean_row = run_point(make_task("t", run_key(clean.parameters(), code), clean, code))
+    assert clean_row["run_key"] != row["run_key"] and clean_row["faults"] == "[]"
+    assert FAULT_HITS_COLUMN not in clean_row and "fault_link_via" not in clean_row
+    assert clean_row["received_commands"] != row["received_commands"]
 
 
 def test_a_campaign_run_again_skips_what_the_dataset_has(local_dataset: Path, tmp_path: Path,
@@ -264,6 +300,34 @@ def test_the_report_is_written_and_a_worst_case_command_makes_that_run(
                 key=lambda r: (-r["distance_over_constant_slip"], r["run_key"]))
     assert summary["stopping_distance_m"] == worst["stopping_distance_m"]
     assert summary["scenario"]["surface"] == worst["scenario_surface"]
+
+
+def test_a_worst_case_command_of_a_faulted_campaign_makes_the_faulted_run(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    campaign = {"name": "faulted", "scenario": {"end_time_s": 0.3},
+                "axes": {"controller": ["pid"], "faults": [[], list(FAULTS)]}}
+    assert main(["sweep", "-f", str(_write(tmp_path / "f.json", campaign)), "--out",
+                 str(tmp_path / "ds"), "--workers", "1", "--quiet"]) == 0
+    rows = {r["faults"]: r for r in read_rows(tmp_path / "ds", "faulted")}
+    assert set(rows) == {"[]", json.dumps(list(FAULTS))}
+    faulted = rows[json.dumps(list(FAULTS))]
+    # The faults broke the lockstep exchange; the run still stands, as abs-bench run says.
+    assert faulted["contract_met"] is False
+    text = write_report(tmp_path / "ds", tmp_path / "report", worst=2).path.read_text()
+    assert "broke their contract" not in text
+    commands = [line.split(": `", 1)[1].rstrip("`") for line in text.splitlines()
+                if line[:1].isdigit() and ". `" in line and f"`{faulted['run_key'][:12]}`" in line]
+    assert commands, text
+    words = shlex.split(commands[0])
+    at = [i for i, word in enumerate(words) if word == "--fault"]
+    assert [words[i + 1] for i in at] == list(FAULTS)
+    monkeypatch.chdir(tmp_path)
+    assert main([*words[1:], "--no-plots", "--quiet"]) == 0
+    summary = json.loads((tmp_path / words[words.index("--out") + 1] / "summary.json")
+                         .read_text())
+    assert summary["stopping_distance_m"] == faulted["stopping_distance_m"]
+    assert summary["received_commands"] == faulted["received_commands"]
+    assert flatten({"f": summary["faults"]})["f"] == faulted[FAULT_HITS_COLUMN]
 
 
 def test_a_report_of_a_sampled_campaign_bands_its_speeds(tmp_path: Path) -> None:

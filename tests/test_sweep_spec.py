@@ -2,15 +2,17 @@
 
 Pure functions, no runs: a campaign's points follow from its file (product order, a seeded
 sample without repeats, ranges drawn within their ends), bad input is one line naming the field,
-faults are refused until they exist, a key changes with any parameter and with the code, the
-flattened row keeps every key of a summary, and the μ-jump bound is the paper's closed form on
-one surface and lies between the two surfaces' bounds on a jump.
+a fault schedule is checked by the fault model's parser (and needs the inprocess bus), the key
+of a fault-free run is what it was before faults could run, a key changes with any parameter
+and with the code, the flattened row keeps every key of a summary, and the μ-jump bound is the
+paper's closed form on one surface and lies between the two surfaces' bounds on a jump.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,6 @@ from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.bounds import constant_slip_run, peak_friction_run
 from abs_bench.campaigns.commands import reproduce_command
 from abs_bench.campaigns.execute import make_task, run_point
-from abs_bench.campaigns.faults import FaultsUnavailableError
 from abs_bench.campaigns.keys import CodeIdentity, firmware_files, run_key
 from abs_bench.campaigns.rows import RowError, flatten
 from abs_bench.campaigns.spec import RunSpec, campaign_from_mapping, load_campaign_file
@@ -121,15 +122,43 @@ def test_bad_campaigns_are_one_line_naming_what_is_wrong(mapping: dict[str, Any]
     assert "\n" not in str(caught.value)
 
 
-def test_a_fault_schedule_is_refused_until_faults_exist() -> None:
-    assert campaign_from_mapping(_campaign(faults=[[]])).runs[0].faults == ()
-    with pytest.raises(FaultsUnavailableError, match="fault injection has not landed"):
-        campaign_from_mapping(_campaign(faults=[["drop:WheelSpeed:0.1"]]))
+def test_fault_schedules_are_an_axis_checked_by_the_fault_parser() -> None:
+    drop, delay = "drop:WheelSpeed:rate=0.1", "delay:BrakeTorqueCmd:by=2ms:from=0.1"
+    campaign = campaign_from_mapping(_campaign(faults=[[], [drop], [drop, delay]],
+                                               core=["python", "c"]))
+    # The faults axis is the last one: it varies fastest.
+    assert [(r.core, r.faults) for r in campaign.runs] == [
+        (core, schedule) for core in ("python", "c") for schedule in ((), (drop,), (drop, delay))]
+    assert campaign.runs[2].parameters()["faults"] == [drop, delay]
+    for schedule, words in (([drop, "drop:WheelSpeed:rat=0.1"], "'drop:WheelSpeed:rat=0.1'"),
+                            (["bogus"], "fault kind among drop"),
+                            (["drop:Nope"], "'drop:Nope'")):
+        with pytest.raises(CampaignError) as caught:
+            campaign_from_mapping(_campaign(faults=[[], schedule]))
+        assert words in str(caught.value) and "\n" not in str(caught.value)
+    for bad, words in (({"faults": ["drop:WheelSpeed"]}, "a list of fault spec strings"),
+                       ({"faults": [[drop]], "bus": ["inprocess", "netns"]},
+                        "Expected bus inprocess for a run with faults")):
+        with pytest.raises(CampaignError, match=words):
+            campaign_from_mapping(_campaign(**bad))
+    with pytest.raises(CampaignError, match="on the faults axis"):
+        campaign_from_mapping({"name": "t", "scenario": {"faults": [drop]}})
 
 
-def test_the_command_line_refuses_faults_and_bad_input_in_one_line(
+def test_the_key_of_a_fault_free_run_is_what_it_was_before_faults_ran() -> None:
+    """Pinned: the key of this point as the code before the faults axis made it (8ef6a3c)."""
+    for axes in ({"surface": ["snow"]}, {"surface": ["snow"], "faults": [[]]}):
+        run = campaign_from_mapping(_campaign(**axes)).runs[0]
+        assert run.parameters()["faults"] == []
+        assert run_key(run.parameters(), CODE) == "9c79c5d59df0b2a4fc908dcaf828e62a"
+
+
+def test_the_command_line_refuses_bad_input_in_one_line_before_any_run(
         capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    for argv, words in ((["--fault", "drop:WheelSpeed"], "fault injection"),
+    for argv, words in ((["--fault", "drop:WheelSpeed:rate=0.1", "--fault", "drop:Nope"],
+                         "the fault spec 'drop:Nope'"),
+                        (["--fault", "drop:WheelSpeed:rate=0.1", "--bus", "netns"],
+                         "bus inprocess"),
                         (["--setting", "pid:kp_dnm=1"], "pid is not one"),
                         (["--setting", "pid:kp"], "CONTROLLER:NAME=VALUE"),
                         (["--dask", "not an address"], "--dask"),
@@ -259,3 +288,8 @@ def test_a_reproduce_command_rebuilds_the_scenario_or_names_a_file(tmp_path: Pat
     command = reproduce_command(heavy.parameters(), "out", tmp_path, "k2")
     assert f"--scenario {tmp_path / 'k2.json'}" in command and "--speed" not in command
     assert Scenario.from_file(tmp_path / "k2.json") == heavy.scenario
+    faulted = RunSpec(Scenario(), "pid", faults=("drop:WheelSpeed:rate=0.1", "freeze:WheelSpeed"))
+    words = shlex.split(reproduce_command(faulted.parameters(), "out", tmp_path, "k3"))
+    at = [i for i, word in enumerate(words) if word == "--fault"]
+    assert [words[i + 1] for i in at] == list(faulted.faults)
+    assert "--fault" not in reproduce_command(plain.parameters(), "out", tmp_path, "k1")

@@ -6,8 +6,9 @@ the row of :mod:`abs_bench.campaigns.rows`. The run itself (:func:`run_summary_o
 
 * **inprocess**: the ECU application and the plant in this process, frames handed over
   (:func:`abs_bench.runs.inprocess.run_inprocess`); the ECU's status frames are watched as they
-  pass, no bus log is written (with SecOC on, the run is ``abs-bench run --secoc on``'s own,
-  :func:`abs_bench.runs.orchestrate.run_inprocess_logged`, its log into a scratch directory);
+  pass, no bus log is written (with SecOC on or faults, the run is ``abs-bench run --secoc on
+  --fault …``'s own, :func:`abs_bench.runs.orchestrate.run_inprocess_logged`, its logs into a
+  scratch directory; the faults from the run's schedule, :mod:`abs_bench.campaigns.faults`);
 * **netns**: ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of this worker thread's own
   (:mod:`abs_bench.campaigns.netns`), as ``abs-bench run --bus socketcan:vcan0`` runs them;
 * **sandbox**: the same inside a sandbox kernel booted for this run
@@ -17,6 +18,11 @@ A run that fails with one of the project's errors (it refused, a node failed) is
 ``status = "failed"`` and the error, returned at once: it would fail the same way again. Other
 exceptions propagate, for Dask to retry the task once. A worker whose code differs from the
 client's (:mod:`abs_bench.campaigns.keys`) runs nothing and says so in the row.
+
+A faulted run's row has the summary's fault keys (``fault_link_…``, ``ecu_frames_logged``,
+``frames_lost_by_loggers``, ``scenario_faults``), but for one: the summary's ``faults`` (what
+each fault saw and hit) is the row's ``fault_hits``, since ``faults`` is the identity column
+naming the schedule (:data:`FAULT_HITS_COLUMN`).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from abs_bench.campaigns.bounds import constant_slip_run, peak_friction_run
+from abs_bench.campaigns.faults import FAULT_BUSES, faulted_scenario
 from abs_bench.campaigns.keys import CodeIdentity, this_code
 from abs_bench.campaigns.netns import CHANNEL, enter_private_bus
 from abs_bench.campaigns.rows import flatten, merge
@@ -46,7 +53,7 @@ from abs_bench.runs.controllers import ecu_spec, make_ecu_app
 from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged, run_over_bus
-from abs_bench.runs.run_summary import run_summary
+from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import Frame
 from abs_dbc.errors import AbsDbcError
 from abs_dbc.secoc_keys import key_path, load_key
@@ -57,6 +64,8 @@ from abs_plant.errors import PlantError
 RUN_ERRORS: tuple[type[Exception], ...] = (BenchError, PlantError, EcuError, AbsDbcError)
 #: The bus every bus run uses: the worker's own vcan0 (netns) or the sandbox's.
 RUN_BUS = BusSpec("socketcan", CHANNEL)
+#: The row's column for the summary's ``faults`` (per fault: frames seen and hit, first hit).
+FAULT_HITS_COLUMN = "fault_hits"
 
 
 def make_task(campaign: str, run_key: str, spec: RunSpec, code: CodeIdentity) -> dict[str, Any]:
@@ -113,7 +122,7 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
         return failed_row(task, f"{type(err).__name__}: {err}")
     row = identity_row(task)
     row["status"] = "ok"
-    row = merge(row, flatten(summary))
+    row = merge(row, flatten(summary_columns(summary)))
     distance = row.get("stopping_distance_m")
     reference = constant_slip_run(spec.scenario).distance_m
     row["constant_slip_distance_m"] = reference
@@ -126,6 +135,14 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
     return row
 
 
+def summary_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary with its ``faults`` as :data:`FAULT_HITS_COLUMN` (module docstring)."""
+    out = dict(summary)
+    if "faults" in out:
+        out[FAULT_HITS_COLUMN] = out.pop("faults")
+    return out
+
+
 def run_summary_of(spec: RunSpec) -> dict[str, Any]:
     """The run's ``summary.json`` (as :func:`abs_bench.runs.run_summary.run_summary` builds it).
 
@@ -135,8 +152,13 @@ def run_summary_of(spec: RunSpec) -> dict[str, Any]:
         The run cannot be made.
     """
     secoc_key = secoc_key_of(spec)
+    if spec.faults and spec.bus not in FAULT_BUSES:  # the campaign refused it: a stale task
+        raise BenchError(f"Expected bus {' or '.join(FAULT_BUSES)} for a run with faults, but "
+                         f"got {spec.bus!r}.")
     if spec.bus == "inprocess":
-        return _inprocess(spec) if secoc_key is None else _inprocess_secoc(spec, secoc_key)
+        if secoc_key is None and not spec.faults:
+            return _inprocess(spec)
+        return _inprocess_logged(spec, secoc_key)
     if spec.bus == "netns":
         enter_private_bus()
         return bus_run_summary(spec, secoc_key)
@@ -160,17 +182,19 @@ def secoc_key_of(spec: RunSpec) -> Path | None:
     return path
 
 
-def _inprocess_secoc(spec: RunSpec, secoc_key: Path) -> dict[str, Any]:
-    """In-process with SecOC on: ``abs-bench run --secoc on``'s run, its log thrown away."""
+def _inprocess_logged(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
+    """In-process with SecOC on or faults: ``abs-bench run --bus inprocess [--secoc on]
+    [--fault …]``'s run, its logs thrown away."""
     ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key)
+    scenario = faulted_scenario(spec.scenario, spec.faults)
     work = Path(tempfile.mkdtemp(prefix="abs-sweep-run-"))
     try:
-        outcome = run_inprocess_logged(spec.scenario, ecu, work / "bus.log",
-                                       secoc_key=secoc_key)
+        outcome = run_inprocess_logged(scenario, ecu, work / "bus.log", secoc_key=secoc_key)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
-                       bus=None, mode="lockstep")
+    summary = run_summary(outcome, scenario, controller=spec.controller, core=spec.core,
+                          bus=None, mode="lockstep")
+    return add_fault_keys(summary, outcome, scenario)
 
 
 def _inprocess(spec: RunSpec) -> dict[str, Any]:

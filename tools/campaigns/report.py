@@ -16,6 +16,11 @@ Per campaign:
 * the **worst cases** — the highest distance ratios, the lowest ε — each with the
   ``abs-bench run`` command that makes it again alone (:mod:`abs_bench.campaigns.commands`);
 * the measured cost of a run per firmware core (one CPU core's runs per second).
+
+A run's figures stand when it kept its contract, or when it ran with faults: as with
+``abs-bench run --fault``, a faulted run's contract shows what the faults did to the exchange
+and does not fail the run (:data:`_STANDS`). A run that broke its contract without faults is
+counted and left out.
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ _MAX_SPEED_COLUMNS = 12
 _SPEED_BANDS = 8
 #: The identity of the code a row was made with.
 _CODE = "firmware_hash || '/' || source_hash || '/' || project_commit"
+#: The rows whose figures stand (module docstring); ``faults`` is the schedule, JSON text.
+_STANDS = "(contract_met OR faults <> '[]')"
 
 
 @dataclass(frozen=True)
@@ -170,11 +177,11 @@ def _campaign_section(con: duckdb.DuckDBPyConnection, name: str, columns: set[st
         return lines, figures
     if "contract_met" in columns:
         broken = con.execute("SELECT count(*) FROM runs WHERE campaign = ? AND status = 'ok' "
-                             "AND NOT contract_met", [name]).fetchone()
+                             f"AND NOT {_STANDS}", [name]).fetchone()
         if broken and broken[0]:
-            lines += [f"**{broken[0]} runs broke their contract** (a bus run whose lockstep "
-                      "exchange failed): their figures do not stand, and they are left out "
-                      "below.", ""]
+            lines += [f"**{broken[0]} runs broke their contract** (a run without faults "
+                      "whose lockstep exchange failed): their figures do not stand, and they "
+                      "are left out below.", ""]
     speed_label = _speed_bands(con, name)
     ratio = _grid(con, name, "distance_over_constant_slip", speed_label)
     epsilon = _grid(con, name, "adhesion_utilisation", speed_label)
@@ -208,7 +215,7 @@ def _campaign_section(con: duckdb.DuckDBPyConnection, name: str, columns: set[st
         below = con.execute(f"""
             SELECT controller_label, count(*) FILTER (WHERE adhesion_utilisation
                    < {ADHESION_THRESHOLD}), count(*), min(adhesion_utilisation)
-            FROM runs WHERE campaign = ? AND status = 'ok' AND contract_met
+            FROM runs WHERE campaign = ? AND status = 'ok' AND {_STANDS}
             GROUP BY controller_label ORDER BY controller_label""", [name]).fetchall()
         lines += [
             f"### Adhesion utilisation ε against {ADHESION_THRESHOLD:g}",
@@ -290,7 +297,7 @@ def _grid(con: duckdb.DuckDBPyConnection, name: str, metric: str, speed_label: s
     rows = con.execute(f"""
         SELECT controller_label, scenario_surface, {speed_label} AS speed,
                min(scenario_initial_speed_m_s) AS speed_order, avg({metric})
-        FROM runs WHERE campaign = ? AND status = 'ok' AND contract_met
+        FROM runs WHERE campaign = ? AND status = 'ok' AND {_STANDS}
               AND {metric} IS NOT NULL
         GROUP BY ALL""", [name]).fetchall()
     surfaces = _surface_order(sorted({str(r[1]) for r in rows}))
@@ -338,7 +345,7 @@ def _worst_cases(con: duckdb.DuckDBPyConnection, name: str, out_dir: Path, count
                    scenario_stop_speed_m_s, scenario_substeps,
                    scenario_wheel_speed_noise_rad_s, scenario_vehicle_speed_noise_m_s,
                    scenario_initial_slip, controller, settings, faults, bus_mode
-            FROM runs WHERE campaign = ? AND status = 'ok' AND contract_met
+            FROM runs WHERE campaign = ? AND status = 'ok' AND {_STANDS}
             ORDER BY {order} NULLS LAST, run_key LIMIT {int(count)}""", [name]).fetchall()
         if not picked:
             continue

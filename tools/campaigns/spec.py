@@ -20,7 +20,7 @@ A campaign file is TOML or JSON; ``abs-bench sweep`` builds the same mapping fro
     core = ["c"]                   # python (default) or c
     bus = ["inprocess"]            # inprocess (default), netns or sandbox
     secoc = ["off"]                # off (default) or on: authenticated control frames
-    faults = [[]]                  # fault schedules: see abs_bench.campaigns.faults
+    faults = [[], ["drop:WheelSpeed:rate=0.05:from=0.5"]]   # fault schedules (inprocess)
 
 Every scalar field of a scenario, ``surface`` and ``pedal`` can be an axis (an axis replaces the
 base scenario's value). A controller is its name or a table with its ``settings`` (the
@@ -34,6 +34,12 @@ The bus axis: ``inprocess`` hands the frames over in one process (the fast path)
 runs ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of the worker's own, in a network
 namespace of its own (:mod:`abs_bench.campaigns.netns`); ``sandbox`` the same in a sandbox
 kernel of the run's own (:mod:`abs_bench.sandbox`).
+
+The faults axis: each entry a fault schedule, a list of ``abs-bench run --fault`` specs
+(:mod:`abs_plant.fault_spec`; ``[]`` is no faults, the default), each parsed by the fault model's
+parser before any run; a run with faults is ``abs-bench run --bus inprocess --fault …``'s run
+(:mod:`abs_bench.campaigns.faults`). Faults go on this axis, not in the base scenario, and
+take the inprocess bus only.
 
 The secoc axis: ``on`` runs both nodes with SecOC-style authenticated WheelSpeed and
 BrakeTorqueCmd, as ``abs-bench run --secoc on`` does, with the worker's key file
@@ -61,7 +67,7 @@ from pathlib import Path
 from typing import Any
 
 from abs_bench.campaigns import CampaignError
-from abs_bench.campaigns.faults import check_fault_schedule
+from abs_bench.campaigns.faults import check_fault_bus, check_fault_schedule
 from abs_bench.errors import BenchError
 from abs_bench.runs.controllers import CORES, DEFAULT_CONTROLLER, DEFAULT_CORE, make_ecu_app
 from abs_ecu.variants import CONTROLLERS
@@ -270,6 +276,9 @@ def campaign_from_mapping(mapping: Mapping[str, Any]) -> Campaign:
                             f"{seed!r}.")
     if sample is None and "sample_seed" in mapping:
         raise CampaignError("Expected sample_seed only with sample (a random sample).")
+    if "faults" in base:
+        raise CampaignError("Expected faults on the faults axis (a list of schedules), not in "
+                            f"the campaign's base scenario, but got faults = {base['faults']!r}.")
     try:
         base_scenario = Scenario.from_mapping(base)
     except PlantError as err:
@@ -471,6 +480,7 @@ def _build_runs(base: Mapping[str, Any], points: Sequence[Mapping[str, Any]]) ->
         except PlantError as err:
             where = ", ".join(f"{a}={point[a]!r}" for a in SCENARIO_AXES if a in point)
             raise CampaignError(f"the run with {where}: {err}") from err
+        check_fault_bus(point["faults"], point["bus"])
         controller, settings = point["controller"]
         run = RunSpec(scenario=scenario, controller=controller, settings=tuple(sorted(settings)),
                       core=point["core"], bus=point["bus"], faults=tuple(point["faults"]),

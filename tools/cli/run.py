@@ -86,7 +86,7 @@ from abs_bench.runs.orchestrate import (
     run_over_bus,
 )
 from abs_bench.runs.run_dir import prepare_run_dir
-from abs_bench.runs.run_summary import run_summary
+from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
 from abs_ecu.four_wheel_core import REAR_AXLE_MODES
@@ -259,13 +259,7 @@ def run_one(
                           core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
                           mode=args.mode, vehicle=getattr(args, "vehicle", QUARTER_CAR),
                           slip_target=getattr(args, "slip_target", None))
-    if outcome.fault_link:
-        summary["fault_link"] = outcome.fault_link
-        summary.setdefault("faults", outcome.fault_link.get("faults")
-                           or [{"fault": spec.text}
-                               for spec in getattr(scenario, "faults", ())])
-        summary["ecu_frames_logged"] = outcome.ecu_frames_logged
-        summary["frames_lost_by_loggers"] = outcome.logger_dropped
+    add_fault_keys(summary, outcome, scenario)
     write_json(summary, out / "summary.json")
     if not args.no_plots:
         title = f"{label}, {args.controller}, {summary['bus']}"

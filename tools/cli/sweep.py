@@ -2,9 +2,10 @@
 
 ``abs-bench sweep [-f CAMPAIGN.toml] [axis options]`` runs the product (or, with ``--sample N``,
 a random sample) of the campaign's axes — surface profiles, initial speeds, pedal profiles,
-controllers and their settings, ticks, noise and its seeds, cores, buses, SecOC off or on — one
-run per point, on a local pool of worker processes (one per core) or on a Dask cluster (``--dask
-tcp://HOST:8786``; ``--dask local`` starts an announced local one). Each run's row (its
+controllers and their settings, ticks, noise and its seeds, cores, buses, SecOC off or on, fault
+schedules (``--fault SPEC``, in-process) — one run per point, on a local pool of worker
+processes (one per core) or on a Dask cluster (``--dask tcp://HOST:8786``; ``--dask local``
+starts an announced local one). Each run's row (its
 ``summary.json``, flattened) goes into ``--out DATASET/campaign=NAME/`` as Parquet; a campaign
 run again skips the runs already there, so an interrupted one resumes. Options given beside a
 file replace that axis of the file. The file format is :mod:`abs_bench.campaigns.spec`'s.
@@ -273,7 +274,9 @@ def add_subparser(subparsers: Any) -> None:
                       help="off (default); on: authenticated WheelSpeed and BrakeTorqueCmd, as "
                            "abs-bench run --secoc on, with the worker's key file")
     axes.add_argument("--fault", action="append", metavar="SPEC",
-                      help="a fault for every run (refused until fault injection has landed)")
+                      help="a fault for every run, as abs-bench run --fault takes it (repeatable: "
+                           "one schedule; a campaign file's faults axis lists several); "
+                           "inprocess bus only")
     fixed = parser.add_argument_group("scenario", "the same for every run")
     fixed.add_argument("--end-time", type=float, metavar="S", help="end time [s] (5)")
     fixed.add_argument("--stop-speed", type=float, metavar="M_S",

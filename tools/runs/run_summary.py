@@ -73,3 +73,22 @@ def run_summary(
     summary["wall_time_s"] = outcome.wall_s
     summary["scenario"] = scenario.to_mapping()
     return summary
+
+
+def add_fault_keys(summary: dict[str, Any], outcome: RunOutcome,
+                   scenario: Scenario | FourWheelScenario) -> dict[str, Any]:
+    """``summary`` with a faulted run's keys added after the common ones (unchanged without).
+
+    ``fault_link`` (what carried the faults and what they did to the exchange), ``faults`` (per
+    fault: its text, the frames it saw and hit, the first hit [s]), ``ecu_frames_logged`` (the
+    ECU side's log) and ``frames_lost_by_loggers``. ``abs-bench run`` and ``abs-bench sweep``
+    both add them here, so a faulted row and a faulted run's ``summary.json`` agree.
+    """
+    if outcome.fault_link:
+        summary["fault_link"] = outcome.fault_link
+        summary.setdefault("faults", outcome.fault_link.get("faults")
+                           or [{"fault": spec.text}
+                               for spec in getattr(scenario, "faults", ())])
+        summary["ecu_frames_logged"] = outcome.ecu_frames_logged
+        summary["frames_lost_by_loggers"] = outcome.logger_dropped
+    return summary
