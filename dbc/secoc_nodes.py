@@ -112,7 +112,22 @@ class PlantSecOCCounters:
         return self.commands_unauthenticated + self.commands_mac_failed + self.commands_replayed
 
 
-class PlantSecOC:
+class _SecuredLink:
+    """What both nodes' layers hold: the two secured messages and the synchronisation under one
+    key, with the frame IDs they switch on per frame."""
+
+    def __init__(self, key: bytes, codec: Codec) -> None:
+        authenticator = Authenticator(key)
+        self._ws = SecuredPdu(secured_pdu_spec(codec, WHEEL_SPEED_SECURED), authenticator)
+        self._cmd = SecuredPdu(secured_pdu_spec(codec, COMMAND_SECURED), authenticator)
+        self._sync = SyncProtocol(codec, authenticator)
+        self._ws_plain_id = self._ws.spec.authentic_id
+        self._ws_secured_id = self._ws.spec.frame_id
+        self._cmd_plain_id = self._cmd.spec.authentic_id
+        self._cmd_secured_id = self._cmd.spec.frame_id
+
+
+class PlantSecOC(_SecuredLink):
     """The plant's SecOC layer (module docstring): secures WheelSpeed, verifies commands.
 
     Parameters
@@ -125,14 +140,7 @@ class PlantSecOC:
 
     def __init__(self, key: bytes, freshness: FreshnessBlock, codec: Codec | None = None) -> None:
         c = codec or default_codec()
-        authenticator = Authenticator(key)
-        self._ws = SecuredPdu(secured_pdu_spec(c, WHEEL_SPEED_SECURED), authenticator)
-        self._cmd = SecuredPdu(secured_pdu_spec(c, COMMAND_SECURED), authenticator)
-        self._sync = SyncProtocol(c, authenticator)
-        self._ws_plain_id = self._ws.spec.authentic_id
-        self._ws_secured_id = self._ws.spec.frame_id
-        self._cmd_plain_id = self._cmd.spec.authentic_id
-        self._cmd_secured_id = self._cmd.spec.frame_id
+        super().__init__(key, c)
         self._cmd_tx_bits = self._cmd.spec.freshness_tx_bits
         self._window = 1 << self._cmd_tx_bits
         self.block = freshness
@@ -246,7 +254,7 @@ class EcuSecOCCounters:
     sync_rejected: int = 0
 
 
-class EcuSecOC:
+class EcuSecOC(_SecuredLink):
     """The ECU's SecOC layer (module docstring): verifies WheelSpeed, secures commands.
 
     Parameters
@@ -260,14 +268,7 @@ class EcuSecOC:
     def __init__(self, key: bytes, codec: Codec | None = None,
                  nonce_source: Callable[[], int] | None = None) -> None:
         c = codec or default_codec()
-        authenticator = Authenticator(key)
-        self._ws = SecuredPdu(secured_pdu_spec(c, WHEEL_SPEED_SECURED), authenticator)
-        self._cmd = SecuredPdu(secured_pdu_spec(c, COMMAND_SECURED), authenticator)
-        self._sync = SyncProtocol(c, authenticator)
-        self._ws_plain_id = self._ws.spec.authentic_id
-        self._ws_secured_id = self._ws.spec.frame_id
-        self._cmd_plain_id = self._cmd.spec.authentic_id
-        self._cmd_secured_id = self._cmd.spec.frame_id
+        super().__init__(key, c)
         self._ws_tx_bits = self._ws.spec.freshness_tx_bits
         self._window = 1 << self._ws_tx_bits
         self._status_tx = c.message(ECU_STATUS, scaling=False)
