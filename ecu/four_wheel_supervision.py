@@ -260,6 +260,25 @@ class FourWheelSupervisor:
             stream.bad(kind, samples)
         self.state.good_ticks = 0
 
+    def _received(self, stream: StreamMonitor, rx_faults: dict[RxCode, FaultCode4W], rx: RxCode,
+                  counter: int, counter_fault: FaultCode4W) -> int | None:
+        """The reception and counter checks a wheel-speed or inertial frame starts with.
+
+        Returns the samples lost before this one (counted as bad), or None when the frame is
+        refused (a reception error, or a repeated counter).
+        """
+        if rx is not RxCode.OK:
+            self._bad(stream, rx_faults[rx], frame=True)
+            return None
+        lost = stream.counter(counter, counter_fault)
+        if lost is None:
+            self._count(counter_fault)
+            self.state.good_ticks = 0
+            return None
+        if lost:
+            self._bad(stream, counter_fault, lost)
+        return lost
+
     def qualified_fault(self) -> FaultCode4W:
         """The fault that is qualified now (wheels, inertial, pedal), NONE if none."""
         s = self.state
@@ -291,16 +310,10 @@ class FourWheelSupervisor:
         s = self.state
         if s.ticks_since_wheels < _U16_MAX:
             s.ticks_since_wheels += 1
-        if sample.rx is not RxCode.OK:
-            self._bad(self.wheels, _WHEEL_RX[sample.rx], frame=True)
-            return False
-        lost = self.wheels.counter(sample.counter, FaultCode4W.WHEEL_SPEED_COUNTER)
+        lost = self._received(self.wheels, _WHEEL_RX, sample.rx, sample.counter,
+                              FaultCode4W.WHEEL_SPEED_COUNTER)
         if lost is None:
-            self._count(FaultCode4W.WHEEL_SPEED_COUNTER)
-            self.state.good_ticks = 0
             return False
-        if lost:
-            self._bad(self.wheels, FaultCode4W.WHEEL_SPEED_COUNTER, lost)
         if self.wheels.state.started:
             allowed = s.ticks_since_wheels * self.omega_step_raw + self.four_wheel.omega_noise_raw
             for i in range(4):
@@ -333,16 +346,10 @@ class FourWheelSupervisor:
         """Check one InertialSensor frame; returns whether its values were accepted."""
         s = self.state
         fw = self.four_wheel
-        if sample.rx is not RxCode.OK:
-            self._bad(self.inertial, _INERTIAL_RX[sample.rx], frame=True)
-            return False
-        lost = self.inertial.counter(sample.counter, FaultCode4W.INERTIAL_COUNTER)
+        lost = self._received(self.inertial, _INERTIAL_RX, sample.rx, sample.counter,
+                              FaultCode4W.INERTIAL_COUNTER)
         if lost is None:
-            self._count(FaultCode4W.INERTIAL_COUNTER)
-            self.state.good_ticks = 0
             return False
-        if lost:
-            self._bad(self.inertial, FaultCode4W.INERTIAL_COUNTER, lost)
         implausible = (abs(sample.accel_mm_s2) > fw.accel_limit_mm_s2
                        or abs(sample.yaw_raw) > fw.yaw_rate_limit_raw
                        or (s.inertial_seen
