@@ -317,6 +317,16 @@ def add_four_wheel_arguments(parser: Any) -> None:
                        help="the steering wheel stays straight (no lane-keeping driver)")
 
 
+def four_wheel_options_given(args: Any) -> list[str]:
+    """The four-wheel car's own options (:func:`add_four_wheel_arguments`) given in ``args``, as
+    written on the command line: for a quarter-car run to refuse, since it would ignore them."""
+    given = [f"--{dest.replace('_', '-')}" for dest, _name in _FOUR_WHEEL_OPTIONS
+             if getattr(args, dest, None) is not None]
+    if getattr(args, "no_driver", False):
+        given.append("--no-driver")
+    return given
+
+
 def four_wheel_scenario_from_args(args: Any, *, surface: str | None = None) -> FourWheelScenario:
     """The four-wheel scenario the options describe (a ``--scenario`` file, then the options).
 

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_plant.errors import PlantError
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.quarter_car import EndReason
 
 
@@ -82,4 +83,4 @@ def summarize(
 
 def write_summary_json(summary: dict[str, Any], path: str | Path) -> None:
     """Write a summary as sorted, indented JSON (deterministic bytes)."""
-    Path(path).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    write_text_replacing(path, json.dumps(summary, indent=2, sort_keys=True) + "\n")

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_plant.output_paths import replacing_path, write_text_replacing
 from abs_plant.quarter_car import Measurement, PlantState
 
 #: Columns of a trace, in file order, with their numpy types.
@@ -103,14 +104,15 @@ def write_trace_csv(trace: NDArray[np.void], path: str | Path) -> None:
     lines = [",".join(names)]
     # tolist() yields Python ints and floats, whose repr is exact and platform-independent.
     lines.extend(",".join(map(repr, row)) for row in trace.tolist())
-    Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
+    write_text_replacing(path, "\n".join(lines) + "\n", encoding="ascii")
 
 
 def write_trace_npz(trace: NDArray[np.void], path: str | Path) -> None:
     """Write ``trace`` as a compressed ``.npz`` with one array per column."""
     names = trace.dtype.names or ()
     columns: dict[str, Any] = {name: trace[name] for name in names}
-    np.savez_compressed(Path(path), **columns)
+    with replacing_path(path) as partial:
+        np.savez_compressed(partial, **columns)
 
 
 def read_trace_csv(path: str | Path) -> NDArray[np.void]:

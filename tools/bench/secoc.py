@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -29,6 +28,7 @@ from abs_bench.errors import BenchError
 from abs_bench.runs.buses import BusSpec, parse_bus
 from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import run_inprocess_logged, run_over_bus
+from abs_bench.scratch import scratch_directory
 from abs_dbc import default_codec
 from abs_dbc.errors import BusOpenError
 from abs_dbc.secoc import Authenticator, cmac_aes128
@@ -136,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {name:<32} {us:7.2f}")
         scenario = Scenario(end_time_s=args.end_time, road=SurfaceProfile.uniform("snow"))
         # A throw-away key: the measurement's freshness counter stays out of the user's.
-        with tempfile.TemporaryDirectory(prefix="abs-secoc-bench-") as folder:
+        with scratch_directory("abs-secoc-bench-") as folder:
             key_file = Path(folder) / "bench.key"
             generate_key(key_file)
             load_key(key_file)

@@ -28,7 +28,6 @@ import json
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -46,6 +45,7 @@ from abs_bench.reports.results import run_table
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged, run_over_bus
+from abs_bench.scratch import scratch_directory
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.errors import BusOpenError
@@ -416,7 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     rows = []
     try:
-        with tempfile.TemporaryDirectory(prefix="abs-secoc-attacks-") as folder:
+        with scratch_directory("abs-secoc-attacks-") as folder:
             out = Path(args.out) if args.out else Path(folder)
             key = key_path(args.secoc_key) if args.secoc_key else out / "attack.key"
             generate_key(key)

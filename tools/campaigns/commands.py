@@ -23,6 +23,7 @@ from typing import Any
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.variants import settings_types
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.scenario import Scenario
 
 _SETTINGS_OPTIONS = SettingsOptions(settings_types())
@@ -81,7 +82,7 @@ def reproduce_command(parameters: Mapping[str, Any], out: str, scenario_dir: Pat
     else:
         scenario_dir.mkdir(parents=True, exist_ok=True)
         path = scenario_dir / f"{run_key}.json"
-        path.write_text(json.dumps(parameters["scenario"], indent=2, sort_keys=True) + "\n",
-                        encoding="utf-8")
+        write_text_replacing(path, json.dumps(parameters["scenario"], indent=2,
+                                              sort_keys=True) + "\n")
         words += ["--scenario", str(path)]
     return shlex.join([*words, "--out", out])

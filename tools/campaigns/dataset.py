@@ -34,6 +34,7 @@ import pyarrow.parquet as pq
 
 from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.rows import IDENTITY_COLUMNS
+from abs_plant.output_paths import replacing_path
 
 PARTITION = "campaign"
 
@@ -189,12 +190,10 @@ class DatasetWriter:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
         name = f"part-{stamp}-{os.getpid()}-{self._sequence:05d}.parquet"
         final = self.directory / name
-        partial = self.directory / f".{name}.partial"
         try:
-            pq.write_table(table, partial)
-            os.replace(partial, final)
+            with replacing_path(final, keep_suffix=False) as partial:
+                pq.write_table(table, partial)
         except OSError as err:
-            partial.unlink(missing_ok=True)
             raise CampaignError(f"Expected to write {len(self._waiting)} rows to "
                                 f"{str(final)!r}, but cannot: {err.strerror or err}") from err
         self._sequence += 1

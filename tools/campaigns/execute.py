@@ -34,7 +34,6 @@ import resource
 import shutil
 import socket
 import sys
-import tempfile
 import time
 from collections.abc import Mapping
 from datetime import UTC, datetime
@@ -54,6 +53,7 @@ from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged, run_over_bus
 from abs_bench.runs.run_summary import add_fault_keys, run_summary
+from abs_bench.scratch import make_scratch_directory, scratch_directory
 from abs_dbc import Frame
 from abs_dbc.errors import AbsDbcError
 from abs_dbc.secoc_keys import key_path, load_key
@@ -64,6 +64,9 @@ from abs_plant.errors import PlantError
 RUN_ERRORS: tuple[type[Exception], ...] = (BenchError, PlantError, EcuError, AbsDbcError)
 #: The bus every bus run uses: the worker's own vcan0 (netns) or the sandbox's.
 RUN_BUS = BusSpec("socketcan", CHANNEL)
+#: Scratch directories of a run's files (logs, node output), removed after the run; a killed
+#: worker's are reclaimed by the next run (:mod:`abs_bench.scratch`).
+SCRATCH_PREFIX = "abs-sweep-run-"
 #: The row's column for the summary's ``faults`` (per fault: frames seen and hit, first hit).
 FAULT_HITS_COLUMN = "fault_hits"
 
@@ -187,11 +190,8 @@ def _inprocess_logged(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
     [--fault …]``'s run, its logs thrown away."""
     ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key)
     scenario = faulted_scenario(spec.scenario, spec.faults)
-    work = Path(tempfile.mkdtemp(prefix="abs-sweep-run-"))
-    try:
+    with scratch_directory(SCRATCH_PREFIX) as work:
         outcome = run_inprocess_logged(scenario, ecu, work / "bus.log", secoc_key=secoc_key)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
     summary = run_summary(outcome, scenario, controller=spec.controller, core=spec.core,
                           bus=None, mode="lockstep")
     return add_fault_keys(summary, outcome, scenario)
@@ -221,12 +221,9 @@ def bus_run_summary(spec: RunSpec, secoc_key: Path | None = None) -> dict[str, A
     """The run as two node processes in lockstep on this thread's vcan0 (netns, sandbox),
     with SecOC on when ``secoc_key`` is given."""
     ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key)
-    work = Path(tempfile.mkdtemp(prefix="abs-sweep-run-"))
-    try:
+    with scratch_directory(SCRATCH_PREFIX) as work:
         outcome = run_over_bus(spec.scenario, ecu, RUN_BUS, work, work / "bus.log",
                                mode="lockstep", secoc_key=secoc_key)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
     return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
                        bus=RUN_BUS, mode="lockstep")
 
@@ -238,7 +235,7 @@ def _in_own_sandbox(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
     # On the host disk, under the sandbox's cache: the sandbox covers /tmp with its own.
     work = sandbox.cache_dir() / "sweep"
     work.mkdir(parents=True, exist_ok=True)
-    run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=work))
+    run_dir = make_scratch_directory("run-", work)
     try:
         spec_path, summary_path = run_dir / "run.json", run_dir / "summary.json"
         spec_path.write_text(json.dumps(spec.parameters()), encoding="utf-8")

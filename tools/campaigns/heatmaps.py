@@ -20,6 +20,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import Normalize, TwoSlopeNorm
 
+from abs_bench.reports.plots import save_figure
+
 _DPI = 110
 _PANELS_PER_ROW = 3
 
@@ -103,6 +105,4 @@ def draw_heatmap(grid: Grid, path: Path, *, title: str, colour_label: str, digit
     if image is not None:
         fig.colorbar(image, ax=axes.ravel().tolist(), label=colour_label, shrink=0.9)
     fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=_DPI, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=_DPI, bbox_inches="tight")

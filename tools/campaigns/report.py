@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -38,10 +39,11 @@ import numpy as np
 
 from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.commands import reproduce_command
-from abs_bench.campaigns.dataset import latest_rows_sql, require_dataset
+from abs_bench.campaigns.dataset import PARTITION, latest_rows_sql, require_dataset
 from abs_bench.campaigns.heatmaps import Grid, draw_heatmap
 from abs_bench.reports.metrics import ADHESION_THRESHOLD, TARGET_SLIP
 from abs_bench.reports.results import fmt, markdown_table
+from abs_plant.output_paths import partial_names, write_text_replacing
 from abs_plant.scenario import Scenario
 from abs_plant.tyre import SURFACES
 
@@ -87,11 +89,19 @@ def write_report(root: Path, out_dir: Path, *, campaign: str | None = None, wors
         No dataset there, or it cannot be read or written.
     """
     require_dataset(root, campaign)
+    resolved = out_dir.resolve()
+    if resolved == root.resolve() or (resolved.parent == root.resolve()
+                                       and resolved.name.startswith(f"{PARTITION}=")):
+        raise CampaignError(f"Expected the report's --out to be a directory other than the "
+                            f"dataset's own or a campaign's partition, but got {str(out_dir)!r} "
+                            f"(default: {str(root / 'report')!r}).")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
+        _clear_earlier_report(out_dir)
     except OSError as err:
-        raise CampaignError(f"Expected to make the report directory {str(out_dir)!r}, but "
-                            f"cannot: {err.strerror or err}") from err
+        raise CampaignError(f"Expected to make the report directory {str(out_dir)!r} and clear "
+                            f"an earlier report there, but cannot: {err.strerror or err}"
+                            ) from err
     con = duckdb.connect()
     try:
         # Read the Parquet files once into tables: every query below runs on them.
@@ -111,6 +121,26 @@ def write_report(root: Path, out_dir: Path, *, campaign: str | None = None, wors
                             f"but a query over it failed: {err}") from err
     finally:
         con.close()
+
+
+#: What a report writes besides report.md: its heatmaps, and the worst cases' scenario files.
+_REPORT_GLOBS = ("distance-over-bound-*.png", "adhesion-*.png")
+_SCENARIO_DIR = "scenarios"
+_RUN_KEY_NAME = re.compile(r"[0-9a-f]{32}\.json\Z")
+
+
+def _clear_earlier_report(out_dir: Path) -> None:
+    """Remove an earlier report's files from ``out_dir`` (only those: what else is there stays),
+    so a report of fewer campaigns keeps no figure of a campaign it no longer shows."""
+    stale = [out_dir / REPORT_NAME, *out_dir.glob(partial_names(REPORT_NAME))]
+    for pattern in _REPORT_GLOBS:
+        stale += out_dir.glob(pattern)
+        stale += out_dir.glob(partial_names(pattern))
+    scenarios = out_dir / _SCENARIO_DIR
+    if scenarios.is_dir():
+        stale += [p for p in scenarios.iterdir() if _RUN_KEY_NAME.match(p.name)]
+    for path in stale:
+        path.unlink(missing_ok=True)
 
 
 def _write(con: duckdb.DuckDBPyConnection, root: Path, out_dir: Path, *, worst: int,
@@ -133,7 +163,7 @@ def _write(con: duckdb.DuckDBPyConnection, root: Path, out_dir: Path, *, worst: 
         lines += ["", *section]
         figures += drawn
     path = out_dir / REPORT_NAME
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text_replacing(path, "\n".join(lines) + "\n")
     return ReportOutcome(path, figures, campaigns)
 
 
@@ -358,7 +388,7 @@ def _worst_cases(con: duckdb.DuckDBPyConnection, name: str, out_dir: Path, count
                           str(label), str(core), str(bus), str(seed), str(fault or "none")])
             parameters = _parameters_of(con, name, key)
             command = reproduce_command(parameters, f"runs/{name}-{key[:12]}",
-                                        out_dir / "scenarios", key)
+                                        out_dir / _SCENARIO_DIR, key)
             commands.append(f"{rank}. `{key[:12]}`: `{command}`")
         lines += [f"#### {title.capitalize()}", "",
                   markdown_table(["#", "distance / bound", "ε", "distance m", "bound m",

@@ -31,7 +31,6 @@ import os
 import resource
 import statistics
 import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -46,8 +45,10 @@ from abs_bench.runs.controllers import CORES, ecu_spec, make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.orchestrate import run_over_bus
 from abs_bench.sandbox.hostinfo import run_environment
+from abs_bench.scratch import scratch_directory
 from abs_dbc import default_codec
 from abs_dbc.rawcan import FAST_PATH_ENV
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.scenario import Scenario
 
 RTF_GOAL = 200.0
@@ -174,7 +175,7 @@ def _bus_part(args: argparse.Namespace) -> dict[str, Any] | None:
     if choice.kind == "inprocess":
         print("lockstep over the bus: skipped (no bus; see the line above)")
         return None
-    with tempfile.TemporaryDirectory(prefix="abs-bench-", dir=Path.home()) as tmp:
+    with scratch_directory("abs-bench-", Path.home()) as tmp:
         out = Path(tmp) / "bus.json"
         if choice.kind == "sandbox":
             argv = [sys.executable, "-m", "abs_bench.cli", "bench", "--bus-only",
@@ -215,7 +216,7 @@ def compare_seccomp(rounds: int, end_time_s: float) -> None:
     if sandbox.inside_sandbox():
         raise BenchError("--compare-seccomp boots sandboxes itself: run it outside one")
     results: dict[str, list[dict[str, Any]]] = {"off": [], "on": []}
-    with tempfile.TemporaryDirectory(prefix="abs-bench-", dir=Path.home()) as tmp:
+    with scratch_directory("abs-bench-", Path.home()) as tmp:
         for round_index in range(rounds):
             for setting in ("off", "on"):
                 out = Path(tmp) / f"bus-{setting}-{round_index}.json"
@@ -313,10 +314,10 @@ def _do_bench(args: argparse.Namespace) -> int:
         parsed = choose_bus(args.bus, _say)
         if parsed.bus is None:
             raise BenchError("--bus-only needs a bus (e.g. --bus socketcan:vcan0)")
-        with tempfile.TemporaryDirectory(prefix="abs-bench-", dir=Path.home()) as tmp:
+        with scratch_directory("abs-bench-", Path.home()) as tmp:
             figures = measure_bus(parsed.bus, Path(tmp), args.end_time)
         if args.bus_json:
-            Path(args.bus_json).write_text(json.dumps(figures), encoding="utf-8")
+            write_text_replacing(args.bus_json, json.dumps(figures))
         else:
             _print_bus(figures)
         return 0

@@ -48,7 +48,7 @@ from abs_bench.reports.results import (
 from abs_bench.runs.controllers import CORES, DEFAULT_CORE, controller_names, make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
 from abs_ecu.variants import CONTROLLERS
-from abs_plant.output_paths import writable_directory
+from abs_plant.output_paths import writable_directory, write_text_replacing
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 from abs_plant.tyre import surface_by_name
@@ -191,7 +191,7 @@ def _do_compare(args: argparse.Namespace) -> int:
            "with the paper's drag (`abs_bench.reports.kinematics`), to 1.11 m/s or 5 s; on snow "
            "both end at 5 s, so the ratio compares the distances then. The aim is within 5 % "
            "(≤ 1.050).\n"]
-    (out / "compare.md").write_text("\n".join(md), encoding="utf-8")
+    write_text_replacing(out / "compare.md", "\n".join(md))
     write_json(results, out / "compare.json")
     print(f"table, figures and JSON in {out.absolute()}")
     return 0

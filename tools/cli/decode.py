@@ -31,7 +31,7 @@ from abs_bench.logs.buslog import (
     read_log_records,
 )
 from abs_bench.logs.integrity import EXIT_LOG_DAMAGED
-from abs_bench.reports.plots import write_run_figures
+from abs_bench.reports.plots import FIGURE_FILES, write_run_figures
 from abs_bench.reports.results import (
     RUN_TABLE_HEADERS,
     complete_summary,
@@ -40,9 +40,12 @@ from abs_bench.reports.results import (
     run_table_row,
     write_json,
 )
+from abs_bench.runs.run_dir import check_inputs_outside, clear_artefacts
 from abs_plant.output_paths import writable_directory
 from abs_plant.trace import write_trace_csv
 
+#: The files decode writes into --out (and clears there first).
+DECODE_ARTEFACTS = ("trace.csv", "summary.json", *FIGURE_FILES.values())
 #: Findings printed to the terminal (all of them, up to the kept number, are in summary.json).
 _SHOWN_FINDINGS = 5
 
@@ -57,7 +60,10 @@ def _do_decode(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.stop_speed) and args.stop_speed >= 0):
         raise BenchError(f"Expected --stop-speed >= 0 m/s and finite, but got "
                          f"{args.stop_speed:g}.")
-    out = writable_directory(args.out or log_path.parent / "decoded")
+    out_arg = args.out or log_path.parent / "decoded"
+    # Beside the log its own run's summary.json and trace.csv stand: never replace them.
+    check_inputs_outside(out_arg, [log_path])
+    out = writable_directory(out_arg)
     word = position_word(log_path)
     decoded = decode_log(
         authentic_records(read_log_records(log_path)),
@@ -70,6 +76,8 @@ def _do_decode(args: argparse.Namespace) -> int:
     )
     summary["source_log"] = str(log_path)
     summary["surfaces"] = list(decoded.surfaces)
+    # A decode into the same directory again must not keep an earlier one's figures.
+    clear_artefacts(out, DECODE_ARTEFACTS)
     write_trace_csv(decoded.trace, out / "trace.csv")
     write_json(summary, out / "summary.json")
     if not args.no_plots:

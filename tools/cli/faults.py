@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
 from abs_bench import sandbox
@@ -34,6 +33,7 @@ from abs_bench.faults.link import PATHS as FAULT_PATHS
 from abs_bench.faults.report import write_report
 from abs_bench.runs.buses import choose_bus
 from abs_bench.runs.controllers import CORES, DEFAULT_CONTROLLER, DEFAULT_CORE, controller_names
+from abs_plant.output_paths import writable_directory
 from abs_plant.road import SurfaceProfile
 
 DEFAULT_SURFACES = "dry_asphalt,snow"
@@ -77,7 +77,7 @@ def _do_faults(args: argparse.Namespace) -> int:
                     "socketcan:vcan0"]
             return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
         bus = choice.bus
-    out = Path(args.out)
+    out = writable_directory(args.out)  # before minutes of runs, not after
 
     def progress(done: int, total: int, label: str) -> None:
         if not args.quiet:

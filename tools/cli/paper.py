@@ -29,7 +29,7 @@ from abs_bench.reports.results import (
 )
 from abs_bench.runs.controllers import DEFAULT_CONTROLLER, controller_names, make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
-from abs_plant.output_paths import writable_directory
+from abs_plant.output_paths import writable_directory, write_text_replacing
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 
@@ -259,7 +259,7 @@ def _do_paper(args: argparse.Namespace) -> int:
         "Our runs, as the paper's Figs 10–13": "figures/overview.png",
     }
     report, impossible = build_report(runs, fastest, args.controller, figures)
-    (out / "paper.md").write_text(report, encoding="utf-8")
+    write_text_replacing(out / "paper.md", report)
     write_json(runs, out / "runs.json")
     print(f"{impossible} of the paper's printed figures are impossible on its own model; "
           f"report in {(out / 'paper.md').absolute()}")

@@ -33,10 +33,11 @@ from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs.controllers import controller_names, tick_us_of
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.oracles import QuarterCarEcus, four_wheel_ecu_with_true_speed
+from abs_bench.runs.run_dir import clear_artefacts
 from abs_ecu.four_wheel_app import FourWheelEcuApp
 from abs_ecu.four_wheel_core import FourWheelCore
 from abs_plant.four_wheel_scenario import FourWheelScenario
-from abs_plant.output_paths import writable_directory
+from abs_plant.output_paths import writable_directory, write_text_replacing
 
 _FILE_TAGS = {r13.ECU_FOUR_WHEEL: "four_wheel", r13.ECU_FOUR_WHEEL_TRUE: "four_wheel_true",
               r13.ECU_QUARTER_TRUE: "quarter_true"}
@@ -70,7 +71,7 @@ def run_job(job: tuple[str, str, str, str, str]) -> dict[str, Any]:
         record["passed"] = verdict.passed
         record["figures"] = verdict.figures
     if out:
-        path = Path(out) / f"{key}_{_FILE_TAGS[label]}.png"
+        path = Path(out) / _figure_name(key, label)
         write_four_wheel_figure(result.trace, path, f"{key}: {label}",
                                 scenario.params.wheel_radius_m)
         record["figure"] = path.name
@@ -146,6 +147,10 @@ def _do_r13(args: argparse.Namespace) -> int:
     if unknown:
         raise BenchError(f"Expected --tests among {', '.join(keys)}, but got {unknown}.")
     out = writable_directory(args.out)
+    # Whatever an earlier r13 wrote here goes first: a run of some tests, or without figures,
+    # must not stand beside an older run's report and figures.
+    clear_artefacts(out, ["r13.json", "r13.md", *(_figure_name(k, e) for k in keys
+                                                  for e in r13.ECUS)])
     plots = "" if args.no_plots else str(out)
     jobs = [("test", k, e, args.controller, plots) for k in chosen for e in r13.ECUS]
     if args.tests is None:
@@ -164,7 +169,7 @@ def _do_r13(args: argparse.Namespace) -> int:
     write_json(results, out / "r13.json")
     failed = [k for k in chosen if not results[k][r13.ECU_FOUR_WHEEL]["passed"]]
     if args.tests is None:
-        (out / "r13.md").write_text(build_report(results, args.controller), encoding="utf-8")
+        write_text_replacing(out / "r13.md", build_report(results, args.controller))
     for key in chosen:
         line = "  ".join(f"{label}: {'PASS' if results[key][label]['passed'] else 'FAIL'}"
                          for label in r13.ECUS)
@@ -172,6 +177,10 @@ def _do_r13(args: argparse.Namespace) -> int:
         print(f"{'':22s} {results[key][r13.ECU_FOUR_WHEEL]['figures']}")
     print(f"report, figures and JSON in {out.absolute()}")
     return 1 if failed else 0
+
+
+def _figure_name(key: str, label: str) -> str:
+    return f"{key}_{_FILE_TAGS[label]}.png"
 
 
 def add_subparser(subparsers: Any) -> None:

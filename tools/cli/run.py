@@ -50,6 +50,7 @@ Exit status: 0 every run stands; 2 bad input or a failed node; 3 a run broke its
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -85,7 +86,12 @@ from abs_bench.runs.orchestrate import (
     run_inprocess_logged,
     run_over_bus,
 )
-from abs_bench.runs.run_dir import prepare_run_dir
+from abs_bench.runs.run_dir import (
+    FOUR_WHEEL_FIGURE,
+    check_inputs_outside,
+    prepare_run_dir,
+    run_artefact_names,
+)
 from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
@@ -101,6 +107,7 @@ from abs_plant.four_wheel_scenario import (
     FOUR_WHEEL,
     FourWheelScenario,
     add_four_wheel_arguments,
+    four_wheel_options_given,
     four_wheel_scenario_from_args,
 )
 from abs_plant.run_contract import describe_broken
@@ -188,9 +195,45 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.controller == NONE and args.mode == "realtime":
         raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
                          "keep up with).")
-    if getattr(args, "vehicle", None) == FOUR_WHEEL and getattr(args, "secoc", "off") == "on":
+    four_wheel = getattr(args, "vehicle", None) == FOUR_WHEEL
+    if four_wheel and getattr(args, "secoc", "off") == "on":
         raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
                          "quarter car's frames).")
+    if four_wheel and args.mode == "realtime":
+        raise BenchError("Expected --mode lockstep with --vehicle four-wheel (real time is the "
+                         "quarter car's only).")
+    if not four_wheel and (given := four_wheel_options_given(args)):
+        raise BenchError(f"Expected {', '.join(given)} only with --vehicle four-wheel (the "
+                         "quarter car would ignore them).")
+
+
+def _check_bus_options(args: argparse.Namespace, runs: list[tuple[str, AnyScenario]],
+                       choice: BusChoice) -> None:
+    """Refuse the options that the chosen bus, or the absence of faults, would ignore."""
+    inprocess = choice.kind == "inprocess"
+    if inprocess and args.mode != "lockstep":
+        raise BenchError(f"Expected --mode lockstep with --bus inprocess (in-process there is "
+                         f"no wall clock to keep up with), but got --mode {args.mode}"
+                         + ("" if args.bus == "inprocess" else
+                            f" and --bus {args.bus} runs in-process here") + ".")
+    faults = any(getattr(scenario, "faults", ()) for _label, scenario in runs)
+    if args.fault_path != "auto" and inprocess:
+        raise BenchError(f"Expected --fault-path only over a bus (in-process the fault model "
+                         f"carries the faults), but got --fault-path {args.fault_path} with "
+                         "--bus inprocess.")
+    if args.fault_path != "auto" and not faults:
+        raise BenchError(f"Expected --fault-path only with --fault (it chooses the gateway that "
+                         f"carries them), but got --fault-path {args.fault_path} without one.")
+    if args.sim_watchdog_ms is not None and not inprocess:
+        raise BenchError("Expected --sim-watchdog-ms only with --bus inprocess (over a bus the "
+                         "ECU keeps its own watchdog).")
+    if args.sim_watchdog_ms is not None and not faults:
+        raise BenchError("Expected --sim-watchdog-ms only with --fault (it is the ECU's "
+                         "watchdog between the fault model and the ECU).")
+    if args.sim_watchdog_ms is not None and not (math.isfinite(args.sim_watchdog_ms)
+                                                 and args.sim_watchdog_ms > 0):
+        raise BenchError(f"Expected --sim-watchdog-ms > 0 and finite, but got "
+                         f"{args.sim_watchdog_ms:g}.")
 
 
 def _secoc_key(args: argparse.Namespace) -> Path | None:
@@ -264,7 +307,7 @@ def run_one(
     if not args.no_plots:
         title = f"{label}, {args.controller}, {summary['bus']}"
         if isinstance(scenario, FourWheelScenario):
-            write_four_wheel_figure(outcome.trace, out / "four_wheel.png", title,
+            write_four_wheel_figure(outcome.trace, out / FOUR_WHEEL_FIGURE, title,
                                     scenario.params.wheel_radius_m)
         else:
             write_run_figures({label: outcome.trace}, out, title=title)
@@ -279,8 +322,15 @@ def _do_run(args: argparse.Namespace) -> int:
     runs = _scenarios(args)  # validates the scenario options before anything starts
     _check_runs(runs, args)
     four_wheel = isinstance(runs[0][1], FourWheelScenario)
-    out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
+    if getattr(args, "scenario", None):
+        # --surface all runs into one subdirectory per surface: those names are the run's too.
+        check_inputs_outside(args.out, [args.scenario], owned=run_artefact_names())
+        for surface in SURFACES:
+            check_inputs_outside(Path(args.out) / surface, [args.scenario],
+                                 owned=run_artefact_names())
     choice = choose_bus(args.bus, _say)
+    _check_bus_options(args, runs, choice)
+    out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
     if choice.kind == "sandbox":
         result = sandbox.run(_argv_for_sandbox(args), timeout_s=args.sandbox_timeout,
                              log=_say)

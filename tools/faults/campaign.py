@@ -27,7 +27,6 @@ stream resumes), and every lost command costs the plant's reply timeout of wall 
 
 from __future__ import annotations
 
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -40,6 +39,7 @@ from abs_bench.logs.buslog import FrameLogWriter, read_log
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.scratch import scratch_directory
 from abs_dbc import Frame, RxStatus, default_codec
 from abs_ecu.codes import AbsState, FaultCode
 from abs_plant.driver import PedalProfile
@@ -372,6 +372,7 @@ def run_case_bus(case: Case | None, surface: str, *, controller: str, core: str,
     """One campaign run over a bus (lockstep, nodes as processes, faults in a gateway)."""
     from abs_bench.runs.controllers import ecu_spec
     from abs_bench.runs.orchestrate import run_over_bus
+    from abs_bench.runs.run_dir import clear_artefacts, run_artefact_names
 
     scenario = campaign_scenario(surface, end_time_s)
     if case is not None:
@@ -379,6 +380,7 @@ def run_case_bus(case: Case | None, surface: str, *, controller: str, core: str,
     spec = ecu_spec(controller, core)
     assert spec is not None
     out_dir.mkdir(parents=True, exist_ok=True)
+    clear_artefacts(out_dir, run_artefact_names())  # an earlier campaign's run of this case
     outcome = run_over_bus(scenario, spec, bus, out_dir, out_dir / "bus.log",
                            fault_path=fault_path)
     plant = [(t, "plant", f) for t, f in read_log(out_dir / "bus.log")]
@@ -462,7 +464,7 @@ def run_campaign(
     total = len(surfaces) * (len(cases) + 1)
     done = 0
     tick_ms = campaign_scenario(surfaces[0]).control_tick_s * 1e3 if surfaces else 1.0
-    with tempfile.TemporaryDirectory(prefix="abs-faults-") as scratch:
+    with scratch_directory("abs-faults-") as scratch:
         for surface in surfaces:
             for case in [None, *cases]:
                 label = f"{surface}: {'fault-free' if case is None else case.spec}"

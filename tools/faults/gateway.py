@@ -41,6 +41,7 @@ from abs_plant.cli_args import OneLineArgumentParser
 from abs_plant.errors import PlantError
 from abs_plant.fault_spec import parse_faults
 from abs_plant.faults import ECU, PLANT, FaultModel
+from abs_plant.output_paths import write_text_replacing
 
 PROG = "abs-bench-gateway"
 _CANFD_MAX_BYTES = 64
@@ -187,15 +188,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     gateway = Gateway(model, plant_side, ecu_side, args.ecu_interface)
     if args.ready is not None:
-        args.ready.write_text("ready\n", encoding="ascii")
+        write_text_replacing(args.ready, "ready\n")
     try:
         gateway.run(stop)
     finally:
         plant_side.close()
         ecu_side.close()
         if args.stats is not None:
-            args.stats.write_text(json.dumps(gateway.stats(), indent=1) + "\n",
-                                  encoding="utf-8")
+            write_text_replacing(args.stats, json.dumps(gateway.stats(), indent=1) + "\n")
     return 0
 
 

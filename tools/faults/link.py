@@ -42,6 +42,9 @@ from abs_plant.faults import ECU, PLANT
 
 PATHS = ("auto", "kernel", "process")
 GATEWAY_NAME = "abs-gateway"
+#: The gateway process's files in the run directory: "forwarding now", and its counts.
+GATEWAY_READY_NAME = "gateway.ready"
+GATEWAY_STATS_NAME = "gateway.json"
 _READY_TIMEOUT_S = 30.0
 #: The tools the set-up runs.
 TOOLS = ("ip", "tc", "cangw")
@@ -165,12 +168,12 @@ class FaultBus:
         """Start the gateway process (if this run needs it) and wait until it forwards."""
         if self.via != "process":
             return
-        ready = self.out_dir / "gateway.ready"
+        ready = self.out_dir / GATEWAY_READY_NAME
         ready.unlink(missing_ok=True)
         argv = [sys.executable, "-m", "abs_bench.faults.gateway",
                 "--plant-side", self._names["pg"], "--ecu-side", self._names["eg"],
                 "--ecu-interface", self._names["e"], "--tick-ms", repr(self.tick_s * 1000.0),
-                "--ready", str(ready), "--stats", str(self.out_dir / "gateway.json")]
+                "--ready", str(ready), "--stats", str(self.out_dir / GATEWAY_STATS_NAME)]
         for spec in self.faults:
             argv += ["--fault", spec.text]
         supervisor.start(GATEWAY_NAME, argv)
@@ -182,7 +185,7 @@ class FaultBus:
         if self.via != "process" or GATEWAY_NAME not in supervisor.children:
             return
         supervisor.stop(GATEWAY_NAME)
-        stats_path = self.out_dir / "gateway.json"
+        stats_path = self.out_dir / GATEWAY_STATS_NAME
         deadline = time.monotonic() + 5.0
         while not stats_path.is_file() and time.monotonic() < deadline:
             time.sleep(0.02)

@@ -23,6 +23,8 @@ import matplotlib.pyplot as plt
 from matplotlib.patches import Rectangle
 
 from abs_bench.faults.campaign import Campaign, CaseResult
+from abs_bench.reports.plots import save_figure
+from abs_plant.output_paths import write_text_replacing
 
 REPORT_NAME = "faults.md"
 RESULTS_NAME = "faults.json"
@@ -149,8 +151,7 @@ def write_figure(campaign: Campaign, path: Path) -> None:
     ax.legend(handles, names, loc="lower right", fontsize=8)
     ax.set_title("Fault campaign: what each fault cost, and what noticed it")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def write_report(campaign: Campaign, out_dir: Path) -> dict[str, Path]:
@@ -158,11 +159,11 @@ def write_report(campaign: Campaign, out_dir: Path) -> dict[str, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"report": out_dir / REPORT_NAME, "results": out_dir / RESULTS_NAME,
              "figure": out_dir / FIGURE_NAME}
-    paths["report"].write_text(markdown(campaign), encoding="utf-8")
+    write_text_replacing(paths["report"], markdown(campaign))
     data = {"settings": campaign.settings, "references_m": campaign.references,
             "crashes": campaign.crashes, "torque_violations": campaign.torque_violations,
             "frames_lost": campaign.frames_lost, "wall_s": campaign.wall_s,
             "runs": [result.to_mapping() for result in campaign.results]}
-    paths["results"].write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    write_text_replacing(paths["results"], json.dumps(data, indent=1) + "\n")
     write_figure(campaign, paths["figure"])
     return paths

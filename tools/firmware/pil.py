@@ -34,12 +34,12 @@ import re
 import shutil
 import struct
 import subprocess
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from abs_bench.errors import BenchError
+from abs_bench.scratch import scratch_directory
 from abs_dbc import Frame, default_codec
 from abs_ecu import c_build
 from abs_ecu.c_core import VARIANT_IDS
@@ -187,7 +187,7 @@ def decode_output(data: bytes) -> HarnessOutput:
 
 def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
     """Run a native harness build over ``stream``: (exit status, output, stderr)."""
-    with tempfile.TemporaryDirectory(prefix="abs-harness-") as tmp:
+    with scratch_directory("abs-harness-") as tmp:
         in_path, out_path = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
         in_path.write_bytes(stream)
         done = subprocess.run([str(executable), str(in_path), str(out_path)],
@@ -199,7 +199,7 @@ def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
 def run_image(image: Image, stream: bytes) -> HarnessOutput:
     """Run the image under QEMU over ``stream`` (module docstring)."""
     qemu = _need(QEMU)
-    with tempfile.TemporaryDirectory(prefix="abs-pil-") as tmp:
+    with scratch_directory("abs-pil-") as tmp:
         work = Path(tmp)
         (work / "abs_in.bin").write_bytes(stream)
         try:

@@ -80,6 +80,7 @@ from abs_ecu.calibration import (
 from abs_ecu.core import EcuCore
 from abs_ecu.fuzzy_table import default_fuzzy_table
 from abs_ecu.qconvert import q15_from_float
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.params import PlantParams
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -488,7 +489,7 @@ def write(path: Path | None = None, workers: int = 2,
     target = path or default_path()
     text = render(values, provenance)
     parse_calibration(text, str(target))  # the firmware must accept what we write
-    target.write_text(text, encoding="utf-8")
+    write_text_replacing(target, text)
     return target, values
 
 

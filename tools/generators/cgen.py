@@ -32,6 +32,7 @@ from abs_ecu.c_calibration import c_calibration_values
 from abs_ecu.calibration import CALIBRATION_FILENAME, Calibration, default_calibration
 from abs_ecu.datafile import read_data_file
 from abs_ecu.fuzzy_table import FuzzyTableQ15, default_fuzzy_table
+from abs_plant.output_paths import write_text_replacing
 
 FUZZY_TABLE_C = "abs_fuzzy_table_gen.c"
 CALIBRATION_C = "abs_calibration_gen.c"
@@ -124,7 +125,7 @@ def write_sources(directory: Path | None = None) -> list[Path]:
     written = []
     for name, text in generated_sources().items():
         path = target / name
-        path.write_text(text, encoding="utf-8")
+        write_text_replacing(path, text)
         written.append(path)
     return written
 

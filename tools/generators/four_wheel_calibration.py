@@ -32,6 +32,7 @@ from abs_ecu.four_wheel_calibration import (
 )
 from abs_ecu.qconvert import round_half_up
 from abs_plant.four_wheel_params import VehicleParams
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.tyre import SURFACES, Surface
 
 #: The DBC's SurfaceClass order (1..4).
@@ -116,7 +117,7 @@ def write(path: Path | None = None) -> Path:
     values, provenance = generate()
     text = render(values, provenance)
     parse_four_wheel_calibration(text, str(target))  # the firmware must accept what we write
-    target.write_text(text, encoding="utf-8")
+    write_text_replacing(target, text)
     return target
 
 

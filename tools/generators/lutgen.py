@@ -66,6 +66,7 @@ from abs_ecu.fuzzy_table import (
 )
 from abs_ecu.q15 import Q15_MIN, Q15_ONE
 from abs_ecu.qconvert import q15_from_float as fixed_q15_from_float
+from abs_plant.output_paths import write_text_replacing
 
 TERM_NAMES: tuple[str, ...] = ("NL", "NS", "ZE", "PS", "PL")
 
@@ -430,7 +431,7 @@ def write_table(path: Path | None = None, design: FuzzyDesign = DEFAULT_DESIGN) 
     """Generate, verify by parsing back with the firmware's loader, and write the table file."""
     text = render_document(table_document(design))
     table = parse_fuzzy_table(text, "generated table")
-    (default_table_path() if path is None else path).write_text(text, "utf-8")
+    write_text_replacing(default_table_path() if path is None else path, text)
     return table
 
 

@@ -53,6 +53,8 @@ from abs_bench.logs.integrity import (
 from abs_dbc import Frame, RxStatus, default_codec
 from abs_dbc.secoc import authenticator_stripper
 from abs_plant.app import ABORTED_RUN_STATE, RUN_STATE_NAMES
+from abs_plant.errors import OutputPathError
+from abs_plant.output_paths import PendingFile
 from abs_plant.trace import TRACE_DTYPE
 
 #: Suffixes :class:`can.Logger` and :class:`can.LogReader` handle that the bench offers.
@@ -95,6 +97,11 @@ class FrameLogWriter(can.Listener):
     tick it belongs to; over a real bus, :meth:`on_message_received` takes the messages with the
     timestamps the kernel gave them.
 
+    The log is written under a temporary name beside ``path`` and renamed into place when it is
+    closed (:class:`abs_plant.output_paths.PendingFile`): a link planted at ``path`` is
+    replaced, never followed. A log whose writing failed (a full disk) is removed, not left cut
+    short; a run that fails otherwise keeps the frames logged until then.
+
     Parameters
     ----------
     path : path
@@ -105,11 +112,17 @@ class FrameLogWriter(can.Listener):
 
     def __init__(self, path: str | Path, channel: str = INPROCESS_CHANNEL) -> None:
         self.path = check_log_path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.channel = channel
         self.count = 0
         self._closed = False
-        self._logger: can.io.generic.MessageWriter | Any = can.Logger(str(self.path))
+        self._pending = PendingFile(self.path, "the bus log")
+        try:
+            self._logger: can.io.generic.MessageWriter | Any = can.Logger(
+                str(self._pending.partial))
+        except OSError as err:
+            self._pending.discard()
+            raise OutputPathError(f"Cannot write {str(self.path)!r}: "
+                                  f"{err.strerror or err}") from err
 
     def write_frame(self, frame: Frame, timestamp_s: float) -> None:
         """Log one frame at ``timestamp_s`` [s]."""
@@ -127,17 +140,40 @@ class FrameLogWriter(can.Listener):
         """Log one message as received (a :class:`can.Listener`-style hook for a Notifier)."""
         if message.channel is None:
             message.channel = self.channel
-        self._logger.on_message_received(message)
+        try:
+            self._logger.on_message_received(message)
+        except OSError as err:
+            self.close(discard=True)
+            raise OutputPathError(f"Cannot write {str(self.path)!r}: "
+                                  f"{err.strerror or err}") from err
         self.count += 1
 
     def stop(self) -> None:
-        """Flush and close the file (idempotent: a Notifier stops its listeners, too)."""
-        if not self._closed:
-            self._closed = True
-            self._logger.stop()
+        """Flush and close the file, and put it in place (idempotent: a Notifier stops its
+        listeners, too)."""
+        self.close()
 
-    def close(self) -> None:
-        self.stop()
+    def close(self, *, discard: bool = False) -> None:
+        """Close the file; in place, or removed with ``discard`` (idempotent).
+
+        Raises
+        ------
+        OutputPathError
+            The last frames could not be written, or the log not put in place.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._logger.stop()
+        except OSError as err:
+            self._pending.discard()
+            raise OutputPathError(f"Cannot write {str(self.path)!r}: "
+                                  f"{err.strerror or err}") from err
+        if discard:
+            self._pending.discard()
+        else:
+            self._pending.commit()
 
     def __enter__(self) -> FrameLogWriter:
         return self
@@ -146,7 +182,8 @@ class FrameLogWriter(can.Listener):
         self, exc_type: type[BaseException] | None, exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        # A failed write leaves no log cut short; any other failure keeps what was logged.
+        self.close(discard=exc_type is not None and issubclass(exc_type, OSError))
 
 
 #: What python-can's Vector readers raise on a file they cannot parse: whatever failed inside

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench.reports.plots import save_figure
 from abs_plant.four_wheel_trace import SUFFIXES
 
 _COLOURS = {"fl": "tab:blue", "fr": "tab:orange", "rl": "tab:green", "rr": "tab:red"}
@@ -82,6 +83,4 @@ def write_four_wheel_figure(trace: NDArray[np.void], path: Path, title: str,
         a.grid(True, lw=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -28,6 +29,7 @@ from numpy.typing import NDArray
 
 from abs_bench.errors import BenchError
 from abs_bench.reports.metrics import TARGET_SLIP
+from abs_plant.output_paths import replacing_path
 
 #: The file names written by :func:`write_run_figures`, by figure.
 FIGURE_FILES: Mapping[str, str] = {
@@ -104,11 +106,20 @@ def _finish(ax: Axes) -> None:
     ax.legend(fontsize=7, loc="best")
 
 
+def save_figure(fig: Figure, path: Path, **options: Any) -> Path:
+    """Write ``fig`` to ``path`` whole or not at all (:func:`abs_plant.output_paths.replacing_path`:
+    a link at ``path`` is replaced, not followed), then close it."""
+    try:
+        with replacing_path(path) as partial:
+            fig.savefig(partial, **options)
+    finally:
+        plt.close(fig)
+    return path
+
+
 def _save(fig: Figure, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=_DPI)
 
 
 def write_run_figures(

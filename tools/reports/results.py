@@ -24,6 +24,7 @@ from abs_bench.reports.metrics import (
     run_metrics,
 )
 from abs_bench.runs.ecu_status import fault_cell
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.road import SurfaceProfile
 from abs_plant.tyre import surface_by_name
 
@@ -86,9 +87,7 @@ def write_json(data: Mapping[str, Any], path: str | Path) -> Path:
             return clean(value.item())
         return value
 
-    out = Path(path)
-    out.write_text(json.dumps(clean(data), indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    return out
+    return write_text_replacing(path, json.dumps(clean(data), indent=2, sort_keys=True) + "\n")
 
 
 def fmt(value: Any, digits: int = 3) -> str:

@@ -53,6 +53,9 @@ ALLOWED_TICKS_MS = (1.0, 2.0, 2.5, 5.0, 10.0)
 TRIAL_TICKS = 300
 _TRIAL_HELLO_TIMEOUT_S = 30.0
 _TRIAL_REPLY_TIMEOUT_S = 1.0
+#: The trial's files in the run directory: its ECU process's output and its bus log (removed after).
+TRIAL_ECU_NAME = "abs-ecu-trial"
+TRIAL_LOG_NAME = "trial-bus.log"
 
 
 def foreign_traffic(io: FrameIO, codec: Codec, listen_s: float = QUIET_LISTEN_S) -> dict[str, int]:
@@ -179,7 +182,7 @@ def realtime_trial(
     ecu_ids = codec.frame_ids(codec.sent_by("ECU"))
     tick_s = scenario.control_tick_s
     trial = scenario.replace(end_time_s=min(scenario.end_time_s, ticks * tick_s))
-    trial_log = work_dir / "trial-bus.log"
+    trial_log = work_dir / TRIAL_LOG_NAME
     fd = {} if secoc_key is None else {"fd": True}  # WheelSpeedSecured is CAN FD
     ws_name = "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED
     with open_bus(interface, channel, **fd) as bus, \
@@ -189,14 +192,14 @@ def realtime_trial(
             Supervisor(work_dir) as supervisor:
         # The run has its logger on the bus too: the trial carries the same load.
         io = FrameIO(bus)
-        supervisor.start("abs-ecu-trial", ecu_command)
+        supervisor.start(TRIAL_ECU_NAME, ecu_command)
 
         def ecu_seen() -> bool:
             frame = io.recv(0.05)
             return frame is not None and frame.arbitration_id in ecu_ids
 
         supervisor.wait_until(ecu_seen, _TRIAL_HELLO_TIMEOUT_S, "the trial abs-ecu's first frame",
-                              poll_s=0.0, watch=["abs-ecu-trial"])
+                              poll_s=0.0, watch=[TRIAL_ECU_NAME])
         secoc = (None if secoc_key is None
                  else PlantSecOC.from_key_file(secoc_key, trial.end_tick + 1))
         app = PlantApp(trial, secoc=secoc)
@@ -206,6 +209,6 @@ def realtime_trial(
         # Each tick waits for its own command, so a slow answer is measured, not cut off.
         result = run_on_bus(bus, app, Realtime(tick_s, wait_for_command_s=_TRIAL_REPLY_TIMEOUT_S,
                                                latencies_us=latencies), StopRequest())
-        supervisor.stop("abs-ecu-trial")
+        supervisor.stop(TRIAL_ECU_NAME)
     trial_log.unlink(missing_ok=True)
     return judge(app.tick, int(result["deadline_misses"]), latencies, tick_s)

@@ -14,7 +14,10 @@ counted (``SO_RXQ_OVFL``) and reported in :attr:`BusLogger.dropped`, never hidde
 
 A ``.log`` file is written in the candump log format line by line, the same text python-can's
 ``CanutilsLogWriter`` writes (``(1700000000.000100) vcan0 100#0011… T``); ``.asc`` and ``.blf``
-go through python-can's :class:`can.Logger` as messages. On any other interface (or with
+go through python-can's :class:`can.Logger` as messages. Either way the log is written under a
+temporary name beside its own and renamed into place when the logger stops
+(:class:`abs_plant.output_paths.PendingFile`); a log whose writing failed is removed and the
+failure named when the logger stops. On any other interface (or with
 ``ABS_CAN_FAST_PATH=0``, or ``batched=False``) the logger is python-can's own Notifier with
 :class:`~abs_bench.logs.buslog.FrameLogWriter`, unchanged.
 """
@@ -27,7 +30,7 @@ import threading
 import time
 from pathlib import Path
 from types import TracebackType
-from typing import TextIO
+from typing import TextIO, cast
 
 import can
 
@@ -41,6 +44,8 @@ from abs_dbc.rawcan import (
     TIMESPEC,
     socketcan_socket,
 )
+from abs_plant.errors import OutputPathError
+from abs_plant.output_paths import PendingFile
 
 _U32 = struct.Struct("@I")
 # python-can writes error frames with CAN_ERR_FLAG | CAN_ERR_BUSERROR as their identifier.
@@ -96,6 +101,8 @@ class BusLogger:
         self._notifier: can.Notifier | None = None
         self._writer: FrameLogWriter | None = None
         self._text: TextIO | None = None
+        self._text_file: PendingFile | None = None
+        self._write_error: OSError | None = None
         self._text_count = 0
         self._pending: list[tuple[bytes, list[tuple[int, int, bytes]], int]] = []
         self._ws_prefix = struct.pack("=I", wheel_speed_id)
@@ -107,8 +114,9 @@ class BusLogger:
             return
         self._sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
         if path.suffix.lower() == ".log":
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._text = path.open("w", encoding="ascii", buffering=1 << 16)
+            self._text_file = PendingFile(path, "the bus log")
+            self._text = cast(TextIO, self._text_file.open("w", encoding="ascii",
+                                                          buffering=1 << 16))
         else:
             self._writer = FrameLogWriter(path, channel=channel)
         self._thread = threading.Thread(target=self._drain_loop, name="bus-logger", daemon=True)
@@ -170,9 +178,13 @@ class BusLogger:
                 self._log_message(stamp, can_id, raw[8:8 + size], len(raw) == CANFD_MTU,
                                   not msg_flags & socket.MSG_DONTROUTE)
         self._pending.clear()
-        if lines:
+        if lines and self._write_error is None:
             assert self._text is not None
-            self._text.write("".join(lines))
+            try:
+                self._text.write("".join(lines))
+            except OSError as err:  # a full disk: said when the logger stops
+                self._write_error = err
+                return
             self._text_count += len(lines)
 
     def _log_message(
@@ -198,12 +210,22 @@ class BusLogger:
             self._thread.join()
             self._thread = None
         if self._text is not None:
-            self._text.close()
+            assert self._text_file is not None
+            text, self._text = self._text, None
+            try:
+                text.close()
+            except OSError as err:
+                self._write_error = self._write_error or err
             self.count = self._text_count
-            self._text = None
+            if self._write_error is not None:
+                self._text_file.discard()
+                raise OutputPathError(f"Cannot write {str(self._text_file.path)!r}: "
+                                      f"{self._write_error.strerror or self._write_error}")
+            self._text_file.commit()
         if self._writer is not None:
-            self._writer.close()
-            self.count = self._writer.count
+            writer, self._writer = self._writer, None
+            writer.close()
+            self.count = writer.count
 
     def __enter__(self) -> BusLogger:
         return self

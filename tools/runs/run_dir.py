@@ -3,33 +3,96 @@
 ``abs-bench run --out DIR`` writes a fixed set of files (:func:`run_artefact_names`) into DIR,
 and for ``--surface all`` the same into one subdirectory per surface. A new run into the same
 directory must not leave a mix of its own files and an older run's (a failed run beside the
-old ``trace.csv``, ``--no-plots`` beside old figures), so the command, once every input is
-validated, clears exactly these names — nothing else a user keeps there — and then runs.
+old ``trace.csv``, ``--no-plots`` beside old figures, a fault-free run beside an older faulted
+run's ``bus-ecu.log``), so the command, once every input is validated, clears exactly these
+names — and the temporary files a killed run left under them — and nothing else a user keeps
+there. :func:`clear_artefacts` does the same for the other commands' own files, and
+:func:`check_inputs_outside` refuses an output directory that would clear or overwrite the
+command's own input.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 from abs_bench.errors import BenchError
+from abs_bench.faults.link import GATEWAY_NAME, GATEWAY_READY_NAME, GATEWAY_STATS_NAME
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME, LOG_SUFFIXES
 from abs_bench.reports.plots import FIGURE_FILES
-from abs_plant.output_paths import writable_directory
+from abs_bench.runs.bus_checks import TRIAL_ECU_NAME, TRIAL_LOG_NAME
+from abs_bench.runs.orchestrate import ECU_LOG_STEM
+from abs_plant.output_paths import partial_names, writable_directory
 from abs_plant.tyre import SURFACES
 
-#: Files of one run besides the log and the figures: the trace, the summaries, the scenario,
-#: and the node processes' captured output (:class:`abs_bench.runs.supervise.Supervisor` names them
-#: ``<process>.stdout`` / ``.stderr``).
-_RUN_FILES = (
-    "trace.csv", "summary.json", "scenario.json",
-    "abs-ecu.stdout", "abs-ecu.stderr", "abs-plant.stdout", "abs-plant.stderr",
-)
+#: Files of one run besides the logs and the figures: the trace, the summaries, the scenario.
+_RUN_FILES = ("trace.csv", "summary.json", "scenario.json", GATEWAY_READY_NAME,
+              GATEWAY_STATS_NAME)
+#: The processes whose output a run captures (:class:`abs_bench.runs.supervise.Supervisor`
+#: names it ``<process>.stdout`` / ``.stderr``).
+_PROCESSES = ("abs-ecu", "abs-plant", TRIAL_ECU_NAME, GATEWAY_NAME)
+#: The four-wheel car's figure (:func:`abs_bench.reports.four_wheel_plots.write_four_wheel_figure`).
+FOUR_WHEEL_FIGURE = "four_wheel.png"
 
 
 def run_artefact_names() -> tuple[str, ...]:
-    """Every file name a run may write into its directory (bus log in each format, figures)."""
-    logs = tuple(f"{Path(DEFAULT_LOG_NAME).stem}{suffix}" for suffix in LOG_SUFFIXES)
-    return (*_RUN_FILES, *logs, *FIGURE_FILES.values())
+    """Every file name a run may write into its directory (bus logs in each format, figures)."""
+    stems = (Path(DEFAULT_LOG_NAME).stem, ECU_LOG_STEM, Path(TRIAL_LOG_NAME).stem)
+    logs = tuple(f"{stem}{suffix}" for stem in stems for suffix in LOG_SUFFIXES)
+    outputs = tuple(f"{name}.{stream}" for name in _PROCESSES for stream in ("stdout", "stderr"))
+    return (*_RUN_FILES, *outputs, *logs, *FIGURE_FILES.values(), FOUR_WHEEL_FIGURE)
+
+
+def clear_artefacts(directory: Path, names: Iterable[str]) -> None:
+    """Remove ``names`` from ``directory``, and what a killed writer left under their
+    temporary names; nothing else.
+
+    Raises
+    ------
+    BenchError
+        A file that is there cannot be removed.
+    """
+    for name in names:
+        for stale in (directory / name, *directory.glob(partial_names(name))):
+            try:
+                stale.unlink(missing_ok=True)
+            except OSError as err:
+                raise BenchError(
+                    f"Expected to remove the earlier run's {str(stale)!r} before the new run, "
+                    f"but cannot: {err.strerror or err}"
+                ) from err
+
+
+def check_inputs_outside(out: str | Path, inputs: Iterable[str | Path], option: str = "--out",
+                         owned: Iterable[str] | None = None) -> None:
+    """Refuse an output directory that holds one of the command's inputs.
+
+    Parameters
+    ----------
+    out : path
+        The output directory (it need not exist yet).
+    inputs : iterable of path
+        The files the command reads.
+    owned : iterable of str, optional
+        The names the command writes or clears there: an input is refused only under one of
+        them. None: any input in ``out`` is refused (the command's outputs stand beside it, as
+        ``decode``'s ``summary.json`` would beside the run's own).
+
+    Raises
+    ------
+    BenchError
+        Naming the input and the option.
+    """
+    directory = Path(out).resolve()
+    names = None if owned is None else set(owned)
+    for item in inputs:
+        path = Path(item).resolve()
+        if path.parent == directory and (names is None or path.name in names):
+            raise BenchError(
+                f"Expected {option} to be a directory other than the one holding the input "
+                f"{str(item)!r}, but it is {str(out)!r}: the outputs would replace what the "
+                "input came with; choose another directory"
+            )
 
 
 def prepare_run_dir(path: str | Path) -> Path:
@@ -45,13 +108,5 @@ def prepare_run_dir(path: str | Path) -> Path:
     out = writable_directory(path)
     names = run_artefact_names()
     for directory in (out, *(out / surface for surface in SURFACES)):
-        for name in names:
-            stale = directory / name
-            try:
-                stale.unlink(missing_ok=True)
-            except OSError as err:
-                raise BenchError(
-                    f"Expected to remove the earlier run's {str(stale)!r} before the new run, "
-                    f"but cannot: {err.strerror or err}"
-                ) from err
+        clear_artefacts(directory, names)
     return out

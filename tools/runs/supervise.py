@@ -9,6 +9,10 @@ exit), a grace period, then SIGKILL. A child that exits on its own with a non-ze
 outlives its deadline, is reported by name with the tail of its standard error, and the others
 are stopped. :class:`Supervisor` is a context
 manager whose exit stops whatever is still running, also on an exception or Ctrl-C.
+
+A child's standard output and error are written under temporary names and put in place when it
+has been stopped (:class:`abs_plant.output_paths.PendingFile`), so a link planted under
+``abs-ecu.stderr`` is replaced, never written through.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from types import TracebackType
 from typing import IO
 
 from abs_bench.errors import BenchError
+from abs_plant.output_paths import PendingFile
 
 
 class ProcessFailedError(BenchError):
@@ -68,16 +73,37 @@ class Child:
     argv : list of str
     popen : subprocess.Popen
     stderr_path : Path
-        Where its standard error goes (kept for the report).
+        Where its standard error is (kept for the report): the temporary file while it runs,
+        ``<name>.stderr`` once it has been stopped.
     """
 
     name: str
     argv: list[str]
     popen: subprocess.Popen[bytes]
-    stderr_path: Path
-    stdout_path: Path
+    _stderr_file: PendingFile
+    _stdout_file: PendingFile
     _stderr: IO[bytes]
     _stdout: IO[bytes]
+
+    @property
+    def stderr_path(self) -> Path:
+        file = self._stderr_file
+        return file.path if file.done else file.partial
+
+    @property
+    def stdout_path(self) -> Path:
+        file = self._stdout_file
+        return file.path if file.done else file.partial
+
+    def close_output(self) -> None:
+        """Close its output files and put them in place (idempotent)."""
+        for handle, file in ((self._stdout, self._stdout_file),
+                             (self._stderr, self._stderr_file)):
+            handle.close()
+            # Diagnostics only: a file that cannot be put in place must not hide the run's
+            # own outcome (or error) behind its own.
+            with contextlib.suppress(OSError):
+                file.commit()
 
     @property
     def returncode(self) -> int | None:
@@ -132,10 +158,10 @@ class Supervisor:
         """Start ``argv`` as a new process group; raises :class:`ProcessFailedError` if it can't."""
         if name in self.children:
             raise BenchError(f"Expected a new process name, but {name!r} is already running.")
-        stdout_path = self.log_dir / f"{name}.stdout"
-        stderr_path = self.log_dir / f"{name}.stderr"
-        stdout = stdout_path.open("wb")
-        stderr = stderr_path.open("wb")
+        stdout_file = PendingFile(self.log_dir / f"{name}.stdout")
+        stderr_file = PendingFile(self.log_dir / f"{name}.stderr")
+        stdout = stdout_file.open("wb")
+        stderr = stderr_file.open("wb")
         parent_pid = os.getpid()
         try:
             popen = subprocess.Popen(
@@ -147,8 +173,10 @@ class Supervisor:
         except OSError as err:
             stdout.close()
             stderr.close()
+            stdout_file.discard()
+            stderr_file.discard()
             raise ProcessFailedError(f"Cannot start {name} ({argv[0]}): {err.strerror}") from err
-        child = Child(name, list(argv), popen, stderr_path, stdout_path, stderr, stdout)
+        child = Child(name, list(argv), popen, stderr_file, stdout_file, stderr, stdout)
         self.children[name] = child
         return child
 
@@ -227,8 +255,7 @@ class Supervisor:
         else:
             # The leader is gone; anything it left in its group goes too.
             self._signal_group(child, signal.SIGKILL)
-        child._stdout.close()
-        child._stderr.close()
+        child.close_output()
         return child.returncode
 
     def stop_all(self) -> None:

@@ -27,7 +27,6 @@ import shutil
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -48,6 +47,7 @@ from abs_bench.sandbox.kernel import (
     provisioned_kernel,
     which_program,
 )
+from abs_bench.scratch import make_scratch_directory
 
 __all__ = [
     "CAN_MODULES",
@@ -418,7 +418,7 @@ def run(
 
     runs = cache_dir() / "runs"
     runs.mkdir(parents=True, exist_ok=True)
-    run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=runs))
+    run_dir = make_scratch_directory("run-", runs)
     if any(ch.isspace() for ch in str(run_dir)):
         raise BenchError(f"the sandbox directory must not contain whitespace: {run_dir}")
     # The sandbox's own /tmp hides the host's; where the command, its files or a path among its
