@@ -30,15 +30,30 @@ sent; the receiver puts the high bits back (:func:`freshness_after`, as SecOC's 
 manager does) and the MAC decides: a frame verifies only with the one freshness value it was
 made for. The data ID is each secured message's ``SecOCDataId`` attribute, the complete
 freshness length its ``SecOCFreshnessValueLength``; the truncated lengths are those of its
-``<message>_Freshness`` and ``<message>_MAC`` signals. Where the freshness comes from, and how a
-restarted ECU learns it again without accepting a replay, is :mod:`abs_dbc.secoc_nodes`'s.
+``<message>_Freshness`` and ``<message>_MAC`` signals.
 
-The CMAC is the ``cryptography`` package's (OpenSSL); ``tests/test_secoc_protocol.py`` holds it
-to RFC 4493's test vectors and to an independent construction from AES itself.
+**The key is a session's.** The frames are not MAC'd with the key in the key file (the master
+key) but with a session key derived from it for one synchronisation (:func:`session_key`):
+NIST SP 800-108's key derivation in counter mode with CMAC-AES-128 as its PRF, the label
+``abs-can-bench SecOC session`` and as context the ECU's random nonce (its synchronisation
+request) followed by the plant's (its response)::
+
+    session key = CMAC-AES-128(master key, 00000001 | label | 00 | ECU nonce (6 bytes)
+                               | plant nonce (5 bytes) | 00000080)      (one 128-bit block)
+
+Both nonces are fresh random numbers, so no two sessions share a key, and a frame of one
+session never verifies in another, whatever the freshness values: there is no stored counter
+whose loss or rollback could make an old recording verify again. How the nonces are exchanged
+is :mod:`abs_dbc.secoc_nodes`'s.
+
+The CMAC is the ``cryptography`` package's (OpenSSL), its SP 800-108 KDF that package's
+``KBKDFCMAC``; ``tests/test_secoc_protocol.py`` holds the CMAC to RFC 4493's test vectors and to
+an independent construction from AES itself, and the KDF to its definition built from the CMAC.
 """
 
 from __future__ import annotations
 
+import functools
 import hmac
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -89,6 +104,39 @@ class Authenticator:
 def cmac_aes128(key: bytes, message: bytes) -> bytes:
     """CMAC-AES-128 (RFC 4493, NIST SP 800-38B) of ``message`` under ``key``: 16 bytes."""
     return Authenticator(key).mac(message)
+
+
+#: The session key derivation's label (module docstring).
+SESSION_LABEL: Final = b"abs-can-bench SecOC session"
+
+
+@functools.cache
+def _kdf() -> Callable[[bytes, bytes], bytes]:
+    """``(master key, context) -> session key``, its modules loaded once (a node with SecOC on
+    loads them with its layer, not while a synchronisation waits for the first key)."""
+    from cryptography.hazmat.primitives.ciphers import algorithms
+    from cryptography.hazmat.primitives.kdf.kbkdf import KBKDFCMAC, CounterLocation, Mode
+
+    def derive(master_key: bytes, context: bytes) -> bytes:
+        kdf = KBKDFCMAC(algorithm=algorithms.AES, mode=Mode.CounterMode, length=KEY_BYTES,
+                        rlen=4, llen=4, location=CounterLocation.BeforeFixed,
+                        label=SESSION_LABEL, context=context, fixed=None)
+        return kdf.derive(master_key)
+
+    return derive
+
+
+def session_key(master_key: bytes, ecu_nonce: bytes, plant_nonce: bytes) -> bytes:
+    """The 16-byte session key of one synchronisation (module docstring).
+
+    NIST SP 800-108 (rev. 1) KDF in counter mode, PRF CMAC-AES-128, a 32-bit counter before
+    the fixed input ``label | 0x00 | context | L`` (L = 128 as 32 bits), context the ECU's nonce
+    then the plant's, each big-endian in its DBC width.
+    """
+    if len(master_key) != KEY_BYTES:
+        raise SecOCError(f"Expected a {KEY_BYTES}-byte AES-128 key, but got {len(master_key)} "
+                         "bytes.")
+    return _kdf()(master_key, ecu_nonce + plant_nonce)
 
 
 # -- freshness ---------------------------------------------------------------------------------
@@ -328,49 +376,48 @@ def authenticator_stripper(codec: Codec) -> Callable[[Frame], Frame]:
 SYNC_REQUEST = "SecOCSyncRequest"
 SYNC_RESPONSE = "SecOCSyncResponse"
 _NONCE_SIGNAL = "SyncNonce"
-_SYNC_FRESHNESS_SIGNAL = "SyncFreshness"
+_SYNC_PLANT_NONCE_SIGNAL = "SyncPlantNonce"
 _SYNC_MAC_SIGNAL = "SyncMAC"
 
 
 class SyncProtocol:
-    """The freshness synchronisation frames: a nonce asked for, the freshness answered.
+    """The session's synchronisation frames: the ECU's nonce asked with, the plant's answered.
 
-    The response's MAC covers its data ID, the request's nonce and the freshness
-    (``SecOCSyncResponse``'s DBC comment gives the layout), so it verifies only for the request
-    it answers.
+    The request carries the ECU's random nonce; the response the plant's, and the first bits of
+    a CMAC under the session key the two nonces give (:func:`session_key`) over the response's
+    data ID and both nonces (``SecOCSyncResponse``'s DBC comment gives the layout). It verifies
+    only for the request it answers, and only where the master key is known.
 
     Parameters
     ----------
     codec : Codec
-    authenticator : Authenticator
     """
 
-    def __init__(self, codec: Codec, authenticator: Authenticator) -> None:
+    def __init__(self, codec: Codec) -> None:
         request = codec.spec(SYNC_REQUEST)
         response = codec.spec(SYNC_RESPONSE)
         nonce = _byte_field(codec, SYNC_REQUEST, _NONCE_SIGNAL)
-        freshness = _byte_field(codec, SYNC_RESPONSE, _SYNC_FRESHNESS_SIGNAL)
+        plant_nonce = _byte_field(codec, SYNC_RESPONSE, _SYNC_PLANT_NONCE_SIGNAL)
         mac = _byte_field(codec, SYNC_RESPONSE, _SYNC_MAC_SIGNAL)
-        complete = _freshness_length(codec, SYNC_RESPONSE)
         if ((nonce.start_bit, nonce.length) != (0, request.length * 8)
-                or (freshness.start_bit, freshness.length, mac.start_bit)
-                != (0, complete, complete) or mac.start_bit + mac.length != response.length * 8):
+                or (plant_nonce.start_bit, mac.start_bit) != (0, plant_nonce.length)
+                or mac.start_bit + mac.length != response.length * 8):
             raise DatabaseError(
-                f'Expected "{SYNC_REQUEST}" to be its nonce and "{SYNC_RESPONSE}" its complete '
-                "freshness (SecOCFreshnessValueLength bits) then its MAC, each filling the frame."
+                f'Expected "{SYNC_REQUEST}" to be its nonce and "{SYNC_RESPONSE}" the plant\'s '
+                "nonce then its MAC, each filling the frame."
             )
         self.request_id = request.frame_id
         self.response_id = response.frame_id
         self.nonce_bits = nonce.length
-        self.freshness_bits = complete
+        self.plant_nonce_bits = plant_nonce.length
         self._nonce_bytes = nonce.length // 8
-        self._fv_bytes = complete // 8
+        self._plant_nonce_bytes = plant_nonce.length // 8
         self._mac_bytes = mac.length // 8
         self._data_id = _data_id(codec, SYNC_RESPONSE).to_bytes(DATA_ID_BITS // 8, "big")
-        self._mac = authenticator.mac
+        _kdf()  # loaded now, not when the first response is waited for
 
     def request(self, nonce: int) -> Frame:
-        """The request frame carrying ``nonce``."""
+        """The request frame carrying the ECU's ``nonce``."""
         return Frame(self.request_id, nonce.to_bytes(self._nonce_bytes, "little"))
 
     def nonce_of(self, data: bytes) -> int | None:
@@ -379,21 +426,32 @@ class SyncProtocol:
             return None
         return int.from_bytes(data, "little")
 
-    def _truncated_mac(self, nonce: int, freshness: int) -> bytes:
-        return self._mac(self._data_id + nonce.to_bytes(self._nonce_bytes, "big")
-                         + freshness.to_bytes(self._fv_bytes, "big"))[:self._mac_bytes]
+    def session_key(self, master_key: bytes, nonce: int, plant_nonce: int) -> bytes:
+        """The session key of the ECU's ``nonce`` and the plant's ``plant_nonce``."""
+        return session_key(master_key, nonce.to_bytes(self._nonce_bytes, "big"),
+                           plant_nonce.to_bytes(self._plant_nonce_bytes, "big"))
 
-    def response(self, nonce: int, freshness: int) -> Frame:
-        """The response to ``nonce`` carrying the complete ``freshness``."""
-        return Frame(self.response_id, freshness.to_bytes(self._fv_bytes, "little")
-                     + self._truncated_mac(nonce, freshness))
+    def _truncated_mac(self, session: Authenticator, nonce: int, plant_nonce: int) -> bytes:
+        return session.mac(self._data_id + nonce.to_bytes(self._nonce_bytes, "big")
+                           + plant_nonce.to_bytes(self._plant_nonce_bytes, "big")
+                           )[:self._mac_bytes]
 
-    def freshness_of(self, data: bytes, nonce: int) -> int | None:
-        """The freshness a response carries if it verifies for ``nonce``, else None."""
-        if len(data) != self._fv_bytes + self._mac_bytes:
+    def response(self, session: Authenticator, nonce: int, plant_nonce: int) -> Frame:
+        """The response to the ECU's ``nonce`` with the plant's, MAC'd under ``session`` (the
+        session key of the two)."""
+        return Frame(self.response_id, plant_nonce.to_bytes(self._plant_nonce_bytes, "little")
+                     + self._truncated_mac(session, nonce, plant_nonce))
+
+    def plant_nonce_of(self, data: bytes) -> int | None:
+        """The plant's nonce a response carries (unverified), or None for a wrong length."""
+        if len(data) != self._plant_nonce_bytes + self._mac_bytes:
             return None
-        freshness = int.from_bytes(data[:self._fv_bytes], "little")
-        if not hmac.compare_digest(self._truncated_mac(nonce, freshness),
-                                   data[self._fv_bytes:]):
-            return None
-        return freshness
+        return int.from_bytes(data[:self._plant_nonce_bytes], "little")
+
+    def verifies(self, data: bytes, session: Authenticator, nonce: int) -> bool:
+        """Whether a response verifies for the ECU's ``nonce`` under ``session``."""
+        plant_nonce = self.plant_nonce_of(data)
+        if plant_nonce is None:
+            return False
+        return hmac.compare_digest(self._truncated_mac(session, nonce, plant_nonce),
+                                   data[self._plant_nonce_bytes:])

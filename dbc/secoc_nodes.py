@@ -9,10 +9,20 @@ run unchanged and a run with SecOC on computes what the same run computes with i
 that fail are dropped before the application and counted, as SecOC drops a PDU whose
 verification fails; the application's own supervision then sees a missing frame, not a wrong one.
 
-**One freshness per control tick, owned by the plant.** The plant is the freshness master: its
-WheelSpeedSecured at tick k carries freshness F_k = F_{k-1} + 1, from a block reserved for the
-run that no earlier run of the key used (:func:`abs_dbc.secoc_keys.reserve_freshness`). The
-BrakeTorqueCmdSecured answering tick k carries F_k too. Both sides keep it in full:
+**A session key per synchronisation.** Nothing is MAC'd with the key file's (master) key: each
+synchronisation begins a session whose key both sides derive from the master key, the ECU's
+random nonce and the plant's (:func:`abs_dbc.secoc.session_key`, NIST SP 800-108). The ECU
+asks with a ``SecOCSyncRequest`` carrying its nonce; the plant answers with a
+``SecOCSyncResponse`` carrying its own, MAC'd under the new session key together with the ECU's
+nonce, and from then on both sides secure and verify every frame under that key. A frame of
+one session therefore never verifies in another (another run's, or this run's before the ECU
+restarted), whatever its freshness: there is no freshness kept between runs whose loss or
+rollback could make a recording verify again.
+
+**One freshness per control tick, owned by the plant.** Within a session the plant is the
+freshness master: its WheelSpeedSecured at the session's k-th tick carries freshness k
+(F_k = F_{k-1} + 1 from F_0 = 0). The BrakeTorqueCmdSecured answering that tick carries F_k too.
+Both sides keep it in full:
 
 * the ECU keeps the last freshness it accepted and takes a WheelSpeedSecured only at the
   smallest value above it with the frame's low bits (:func:`~abs_dbc.secoc.freshness_after`):
@@ -22,20 +32,21 @@ BrakeTorqueCmdSecured answering tick k carries F_k too. Both sides keep it in fu
   (:func:`~abs_dbc.secoc.freshness_at_or_before`) and only if it is newer than the last command
   it accepted: a recorded command, or a second copy of this tick's, is a replay.
 
-**Synchronisation, without accepting a replay.** An ECU that starts (or restarts mid-run) does
-not know the freshness, and nothing it could receive from the bus proves by itself that a frame
-is recent: any recorded frame has a valid MAC. So the ECU asks: it sends a
-``SecOCSyncRequest`` with a random 48-bit nonce (kept, and repeated, until it is answered), and
-the plant answers with a ``SecOCSyncResponse``: its current freshness, MAC'd together with that
-nonce. Only a response to the ECU's outstanding nonce verifies, once (the nonce is then
-forgotten), and the ECU's freshness never moves back. Until then it accepts no WheelSpeed
-(counted as not synchronised). The ECU also resynchronises after
-:data:`RESYNC_AFTER_FAILURES` MAC failures in a row (more than 255 frames lost, say), while it
-keeps accepting frames at its current freshness. The plant answers a request before its next
-tick's frames, or at once while it waits for the ECU before tick 0.
+**Synchronisation, without accepting a replay.** An ECU that starts (or restarts mid-run) has
+no session, and nothing it could receive from the bus proves by itself that a frame is recent.
+So it asks, with a random 48-bit nonce (kept, and repeated, until it is answered). Only a
+response to the ECU's outstanding nonce verifies, once (the nonce is then forgotten), and only
+one made with the master key: the session key it names is the ECU's own derivation. Until then
+the ECU accepts no WheelSpeed (counted as not synchronised). It also asks for a new session
+after :data:`RESYNC_AFTER_FAILURES` MAC failures in a row (more than 255 frames lost, say),
+while it keeps accepting frames of the current one. The plant answers a request before its
+next tick's frames, or at once while it waits for the ECU before tick 0; the same request
+again (the ECU repeats it until it is answered) gets the same answer and keeps the session,
+a new one begins a new session.
 
-An attacker can delay a synchronisation (its own requests may displace the ECU's, which then
-asks again), never fake one; denial of service on a shared bus is beyond what SecOC protects.
+An attacker can delay a synchronisation or make the plant leave a session (a recorded request
+replayed to it begins a session the ECU does not share, until the ECU asks again), never fake
+one; denial of service on a shared bus is beyond what SecOC protects.
 What is left to the key: the MAC is 24 bits, so a forgery verifies by chance once in 2^24
 tries; AUTOSAR's profile 1 accepts that for a classic frame, a longer MAC would need more bytes
 (on CAN FD there is room). DriverBrakeDemand and the status frames are not secured.
@@ -54,6 +65,7 @@ from abs_dbc.codec import Codec, default_codec
 from abs_dbc.errors import SecOCError
 from abs_dbc.frame import Frame
 from abs_dbc.secoc import (
+    KEY_BYTES,
     Authenticator,
     SecuredPdu,
     SyncProtocol,
@@ -61,7 +73,7 @@ from abs_dbc.secoc import (
     freshness_at_or_before,
     secured_pdu_spec,
 )
-from abs_dbc.secoc_keys import FreshnessBlock, key_path, load_key, reserve_freshness
+from abs_dbc.secoc_keys import key_path, load_key
 
 #: The secured messages, by the plain message each carries.
 WHEEL_SPEED_SECURED = "WheelSpeedSecured"
@@ -106,6 +118,7 @@ class PlantSecOCCounters:
     commands_replayed: int = 0
     sync_requests: int = 0
     sync_responses: int = 0
+    sessions: int = 0
 
     @property
     def commands_rejected(self) -> int:
@@ -113,52 +126,87 @@ class PlantSecOCCounters:
 
 
 class _SecuredLink:
-    """What both nodes' layers hold: the two secured messages and the synchronisation under one
-    key, with the frame IDs they switch on per frame."""
+    """What both nodes' layers hold: the master key, the two secured messages and the
+    synchronisation, the frame IDs they switch on per frame, and the session's codecs."""
 
     def __init__(self, key: bytes, codec: Codec) -> None:
-        authenticator = Authenticator(key)
-        self._ws = SecuredPdu(secured_pdu_spec(codec, WHEEL_SPEED_SECURED), authenticator)
-        self._cmd = SecuredPdu(secured_pdu_spec(codec, COMMAND_SECURED), authenticator)
-        self._sync = SyncProtocol(codec, authenticator)
-        self._ws_plain_id = self._ws.spec.authentic_id
-        self._ws_secured_id = self._ws.spec.frame_id
-        self._cmd_plain_id = self._cmd.spec.authentic_id
-        self._cmd_secured_id = self._cmd.spec.frame_id
+        if len(key) != KEY_BYTES:
+            raise SecOCError(f"Expected a {KEY_BYTES}-byte AES-128 key, but got {len(key)} "
+                             "bytes.")
+        self._master_key = key
+        self._ws_spec = secured_pdu_spec(codec, WHEEL_SPEED_SECURED)
+        self._cmd_spec = secured_pdu_spec(codec, COMMAND_SECURED)
+        self._sync = SyncProtocol(codec)
+        self._ws_plain_id = self._ws_spec.authentic_id
+        self._ws_secured_id = self._ws_spec.frame_id
+        self._cmd_plain_id = self._cmd_spec.authentic_id
+        self._cmd_secured_id = self._cmd_spec.frame_id
+        self._fv_limit = 1 << self._ws_spec.freshness_bits
+        #: The current session's secured messages; None before the first session.
+        self._ws: SecuredPdu | None = None
+        self._cmd: SecuredPdu | None = None
+
+    def _session(self, nonce: int, plant_nonce: int) -> Authenticator:
+        """The session of the two nonces: its authenticator (the secured messages not yet
+        switched to it)."""
+        return Authenticator(self._sync.session_key(self._master_key, nonce, plant_nonce))
+
+    def _begin(self, session: Authenticator) -> None:
+        self._ws = SecuredPdu(self._ws_spec, session)
+        self._cmd = SecuredPdu(self._cmd_spec, session)
 
 
 class PlantSecOC(_SecuredLink):
-    """The plant's SecOC layer (module docstring): secures WheelSpeed, verifies commands.
+    """The plant's SecOC layer (module docstring): answers session requests, secures
+    WheelSpeed, verifies commands.
 
     Parameters
     ----------
     key : bytes, 16 bytes
-    freshness : FreshnessBlock
-        The values this run may use (one per WheelSpeed frame).
+        The master key.
     codec : Codec, optional
+    nonce_source : callable () -> int, optional
+        Random nonces within the response's width (default: :mod:`secrets`).
     """
 
-    def __init__(self, key: bytes, freshness: FreshnessBlock, codec: Codec | None = None) -> None:
+    def __init__(self, key: bytes, codec: Codec | None = None,
+                 nonce_source: Callable[[], int] | None = None) -> None:
         c = codec or default_codec()
         super().__init__(key, c)
-        self._cmd_tx_bits = self._cmd.spec.freshness_tx_bits
+        self._cmd_tx_bits = self._cmd_spec.freshness_tx_bits
         self._window = 1 << self._cmd_tx_bits
-        self.block = freshness
-        #: Freshness of the last WheelSpeedSecured sent (the one before the block: none yet).
-        self.freshness = freshness.first - 1
-        self._last_command = self.freshness
+        nonce_bits = self._sync.plant_nonce_bits
+        self._new_nonce = nonce_source or (lambda: secrets.randbits(nonce_bits))
+        #: Freshness of the last WheelSpeedSecured sent in this session (0: none yet).
+        self.freshness = 0
+        self._last_command = 0
         self._pending_nonce: int | None = None
+        #: The last request answered (the ECU's nonce) and its response, sent again for the
+        #: same request (the ECU repeats it until an answer reaches it).
+        self._answered: tuple[int, Frame] | None = None
         self.counters = PlantSecOCCounters()
 
     @classmethod
     def from_key_file(cls, path: Path | str | None, frames: int,
                       codec: Codec | None = None) -> PlantSecOC:
-        """The layer for a run of ``frames`` WheelSpeed frames, with the key at ``path``
-        (:func:`~abs_dbc.secoc_keys.key_path`) and a freshness block reserved for it."""
-        file = key_path(path)
-        key = load_key(file)
-        limit = 1 << secured_pdu_spec(codec or default_codec(), WHEEL_SPEED_SECURED).freshness_bits
-        return cls(key, reserve_freshness(file, frames, limit), codec)
+        """The layer for a run of at most ``frames`` WheelSpeed frames, with the key at ``path``
+        (:func:`~abs_dbc.secoc_keys.key_path`).
+
+        Raises
+        ------
+        SecOCError
+            The key cannot be used, or a session of ``frames`` ticks would use up the
+            freshness (one value per tick).
+        """
+        layer = cls(load_key(key_path(path)), codec)
+        if frames >= layer._fv_limit:
+            raise SecOCError(f"Expected a run of fewer than {layer._fv_limit} ticks (one "
+                             f"freshness value each), but got {frames}.")
+        return layer
+
+    @property
+    def has_session(self) -> bool:
+        return self._ws is not None
 
     # -- out --------------------------------------------------------------------------------
 
@@ -168,29 +216,41 @@ class PlantSecOC(_SecuredLink):
         Raises
         ------
         SecOCError
-            The run's freshness block is used up (it holds one value per tick of the run).
+            No session yet (no request from the ECU answered), or its freshness is used up.
         """
         out = self.take_pending()
         for frame in frames:
             if frame.arbitration_id != self._ws_plain_id:
                 out.append(frame)
                 continue
+            if self._ws is None:
+                raise SecOCError("Expected the ECU's session request before the first "
+                                 "WheelSpeed, but none was answered (no session key yet).")
             freshness = self.freshness + 1
-            if freshness >= self.block.end:
-                raise SecOCError(f"Expected at most {self.block.end - self.block.first} "
-                                 "WheelSpeed frames in this run (its freshness block), but "
-                                 "more were sent.")
+            if freshness >= self._fv_limit:
+                raise SecOCError(f"Expected at most {self._fv_limit - 1} WheelSpeed frames in "
+                                 "one session, but more were sent.")
             self.freshness = freshness
             out.append(Frame(self._ws_secured_id, self._ws.secure(frame.data, freshness)))
         return out
 
     def take_pending(self) -> list[Frame]:
-        """The synchronisation response due (answering the latest request), if any."""
+        """The response due (answering the latest request), if any: a new session begins with
+        it, unless it answers the request answered last."""
         nonce, self._pending_nonce = self._pending_nonce, None
         if nonce is None:
             return []
         self.counters.sync_responses += 1
-        return [self._sync.response(nonce, self.freshness)]
+        if self._answered is not None and self._answered[0] == nonce:
+            return [self._answered[1]]
+        plant_nonce = self._new_nonce()
+        session = self._session(nonce, plant_nonce)
+        self._begin(session)
+        self.freshness = self._last_command = 0
+        self.counters.sessions += 1
+        response = self._sync.response(session, nonce, plant_nonce)
+        self._answered = (nonce, response)
+        return [response]
 
     # -- in ---------------------------------------------------------------------------------
 
@@ -212,19 +272,20 @@ class PlantSecOC(_SecuredLink):
 
     def _command(self, data: bytes) -> tuple[Verdict, Frame]:
         rejected = Frame(self._cmd_secured_id, data)
-        parts = self._cmd.split(data)
-        if parts is None:
+        command = self._cmd
+        parts = None if command is None else command.split(data)
+        if command is None or parts is None:
             self.counters.commands_mac_failed += 1
             return Verdict.REJECTED, rejected
         authentic, low_bits, mac = parts
         freshness = freshness_at_or_before(self.freshness, low_bits, self._cmd_tx_bits)
-        if self._cmd.verifies(authentic, freshness, mac):
+        if command.verifies(authentic, freshness, mac):
             if freshness > self._last_command:
                 self._last_command = freshness
                 self.counters.commands_authentic += 1
                 return Verdict.FORWARD, Frame(self._cmd_plain_id, authentic)
             self.counters.commands_replayed += 1
-        elif self._cmd.verifies(authentic, freshness - self._window, mac):
+        elif command.verifies(authentic, freshness - self._window, mac):
             self.counters.commands_replayed += 1
         else:
             self.counters.commands_mac_failed += 1
@@ -234,7 +295,7 @@ class PlantSecOC(_SecuredLink):
         """The run's SecOC figures for ``summary.json``."""
         counters = self.counters
         return {**asdict(counters), "commands_rejected": counters.commands_rejected,
-                "freshness_first": self.block.first, "freshness_last": self.freshness}
+                "freshness_last": self.freshness}
 
 
 # -- the ECU ----------------------------------------------------------------------------------
@@ -269,7 +330,7 @@ class EcuSecOC(_SecuredLink):
                  nonce_source: Callable[[], int] | None = None) -> None:
         c = codec or default_codec()
         super().__init__(key, c)
-        self._ws_tx_bits = self._ws.spec.freshness_tx_bits
+        self._ws_tx_bits = self._ws_spec.freshness_tx_bits
         self._window = 1 << self._ws_tx_bits
         self._status_tx = c.message(ECU_STATUS, scaling=False)
         self._status_after_id = c.frame_id(_ECU_COUNTERS_OF)
@@ -277,7 +338,8 @@ class EcuSecOC(_SecuredLink):
                         for name in ("NOT_SYNCHRONISED", "SYNCHRONISED", "RESYNCHRONISING")}
         nonce_bits = self._sync.nonce_bits
         self._new_nonce = nonce_source or (lambda: secrets.randbits(nonce_bits))
-        #: Complete freshness of the last WheelSpeed accepted; None until synchronised.
+        #: Complete freshness of the last WheelSpeed accepted in this session (0: none yet);
+        #: None before the first session.
         self.freshness: int | None = None
         self._nonce: int | None = None
         self._request_due = False
@@ -330,21 +392,21 @@ class EcuSecOC(_SecuredLink):
 
     def _wheel_speed(self, frame: Frame) -> tuple[Verdict, Frame]:
         counters = self.counters
-        last = self.freshness
-        if last is None:
+        last, wheel_speed = self.freshness, self._ws
+        if last is None or wheel_speed is None:
             counters.not_synchronised += 1
             self._rejected(start_sync=True)
             return Verdict.REJECTED, frame
-        parts = self._ws.split(frame.data)
+        parts = wheel_speed.split(frame.data)
         if parts is not None:
             authentic, low_bits, mac = parts
             freshness = freshness_after(last, low_bits, self._ws_tx_bits)
-            if self._ws.verifies(authentic, freshness, mac):
+            if wheel_speed.verifies(authentic, freshness, mac):
                 self.freshness = freshness
                 self._failures_in_a_row = 0
                 counters.verified += 1
                 return Verdict.FORWARD, Frame(self._ws_plain_id, authentic)
-            if self._ws.verifies(authentic, freshness - self._window, mac):
+            if wheel_speed.verifies(authentic, freshness - self._window, mac):
                 counters.replays += 1
                 self._rejected(start_sync=False)
                 return Verdict.REJECTED, frame
@@ -369,12 +431,15 @@ class EcuSecOC(_SecuredLink):
 
     def _sync_response(self, data: bytes) -> None:
         nonce = self._nonce
-        freshness = None if nonce is None else self._sync.freshness_of(data, nonce)
-        if freshness is None:
+        plant_nonce = None if nonce is None else self._sync.plant_nonce_of(data)
+        session = (None if nonce is None or plant_nonce is None
+                   else self._session(nonce, plant_nonce))
+        if nonce is None or session is None or not self._sync.verifies(data, session, nonce):
             self.counters.sync_rejected += 1
             return
-        # Forward only: a response cannot take the ECU back to freshness it has passed.
-        self.freshness = freshness if self.freshness is None else max(self.freshness, freshness)
+        # A new session: its own key, its freshness from the start.
+        self._begin(session)
+        self.freshness = 0
         self._nonce = None
         self._request_due = False
         self._failures_in_a_row = 0
@@ -390,8 +455,8 @@ class EcuSecOC(_SecuredLink):
         for frame in frames:
             frame_id = frame.arbitration_id
             if frame_id == self._cmd_plain_id:
-                # A command only ever answers an authentic WheelSpeed, so the freshness is known.
-                if self.freshness is not None:
+                # A command only ever answers an authentic WheelSpeed, so the session is known.
+                if self.freshness is not None and self._cmd is not None:
                     out.append(Frame(self._cmd_secured_id,
                                      self._cmd.secure(frame.data, self.freshness)))
                 continue

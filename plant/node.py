@@ -21,8 +21,8 @@ one line says when, and the exit status is 4.
 
 With ``--secoc on`` (the key of ``--secoc-key`` or ``ABS_BENCH_SECOC_KEY``) the plant sends
 WheelSpeedSecured and takes only authenticated BrakeTorqueCmdSecured frames
-(:mod:`abs_dbc.secoc_nodes`), reserving the run's freshness values beside the key first; before
-tick 0 it waits for the ECU's freshness synchronisation request and answers it. The bus is
+(:mod:`abs_dbc.secoc_nodes`); before tick 0 it waits for the ECU's session request and answers
+it (the run's session key comes from both nodes' nonces). The bus is
 opened for CAN FD; the summary's ``secoc`` counts what was rejected.
 
 Exit status: 0 the run ended (see ``contract``), 2 bad input or no ECU, 4 the bus was lost,

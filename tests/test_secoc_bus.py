@@ -27,6 +27,7 @@ from abs_bench.logs.buslog import read_log
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import run_inprocess_logged, run_over_bus
+from abs_dbc import default_codec
 from abs_dbc.secoc_keys import generate_key
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -175,3 +176,49 @@ def test_an_ecu_restarting_mid_run_takes_no_replay(secoc: str, vcan: str, key_fi
     # The recorded WheelSpeed, before and after the synchronisation: refused both times.
     assert ecu["not_synchronised"] + ecu["replays"] + ecu["mac_failures"] >= 2
     assert ecu["replays"] + ecu["mac_failures"] >= 1 and result.ecu_secoc["verified"] > 0
+
+
+# -- an earlier session's recording ------------------------------------------------------------
+
+
+@pytest.mark.bus
+@pytest.mark.parametrize("secoc", ["off", "on"])
+def test_an_earlier_sessions_recording_never_verifies_in_a_later_one(
+    secoc: str, vcan: str, key_file: Path, tmp_path: Path
+) -> None:
+    """Deleting a stored freshness counter made a new run emit the very secured frames of an
+    old recording, so the recording verified again. Now each run is a session with a key of
+    its own: the earlier run's frames, played in at the freshness values the later run is at,
+    verify at no freshness, and the run computes what the undisturbed run computes."""
+    result = secoc_attacks.old_session(vcan, tmp_path, key_file if secoc == "on" else None)
+    ws_id = IDS["WheelSpeed" if secoc == "off" else "WheelSpeedSecured"]
+    earlier = [f for f in result.notes["earlier"] if f.arbitration_id == ws_id]
+    later = [f for f in result.notes["later"] if f.arbitration_id == ws_id]
+    played = set(result.notes["played"])
+    if secoc == "off":
+        # Without SecOC nothing tells the recording from the run: the same frames, byte for
+        # byte, and each frame played in is valid to E2E.
+        assert later[:200] == earlier[:200]
+        codec = default_codec()
+        assert all(codec.decode(f.arbitration_id, f.data).ok for f in played)
+        return
+    own = [f for f in later if f not in played]
+    n = min(len(earlier), len(own))
+    assert n > 1000
+    # The same plain frames and the same freshness values, tick by tick (what a run with the
+    # counter deleted would also have sent) ...
+    assert [f.data[:9] for f in own[:n]] == [f.data[:9] for f in earlier[:n]]
+    # ... under another key: the MACs agree only by chance (a 24-bit MAC, once in 2**24).
+    assert sum(a.data[9:] == b.data[9:] for a, b in zip(own[:n], earlier[:n],
+                                                         strict=True)) <= 3
+    summary = result.summary
+    counts = summary["secoc"]
+    assert (counts["commands_mac_failed"], counts["commands_replayed"]) == (
+        secoc_attacks.OLD_SESSION_FRAMES, 0)
+    assert counts["sessions"] == 1 and counts["commands_authentic"] == summary["ticks"]
+    ecu = result.ecu_secoc
+    assert ecu is not None
+    assert (ecu["SecOCMacFailures"], ecu["SecOCReplays"]) == (secoc_attacks.OLD_SESSION_FRAMES,
+                                                              0)
+    assert summary["late_commands"] == summary["missed_commands"] == 0
+    assert result.undisturbed

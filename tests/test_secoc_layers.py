@@ -19,7 +19,7 @@ import pytest
 from abs_bench.runs.controllers import ecu_spec, make_ecu_app
 from abs_bench.runs.orchestrate import run_inprocess_logged
 from abs_dbc import Frame, default_codec
-from abs_dbc.secoc_keys import FreshnessBlock, generate_key
+from abs_dbc.secoc_keys import generate_key
 from abs_dbc.secoc_nodes import (
     RESYNC_AFTER_FAILURES,
     EcuSecOC,
@@ -66,7 +66,7 @@ def test_a_run_with_secoc_computes_what_it_computes_without(core: str, key_file:
     assert on.summary["missed_commands"] == on.summary["invalid_commands"] == 0
     secoc = on.summary["secoc"]
     assert secoc["commands_authentic"] == ticks and secoc["commands_rejected"] == 0
-    assert (secoc["sync_requests"], secoc["sync_responses"]) == (1, 1)
+    assert (secoc["sync_requests"], secoc["sync_responses"], secoc["sessions"]) == (1, 1, 1)
     assert on.ecu_status["ecu_secoc"]["SecOCSyncs"] == 1
     assert on.ecu_status["ecu_secoc"]["SecOCState"] == CODEC.value_of(
         "AbsSecOCStatus", "SecOCState", "SYNCHRONISED")
@@ -78,10 +78,18 @@ def test_a_run_with_secoc_computes_what_it_computes_without(core: str, key_file:
     assert IDS["WheelSpeed"] not in on_ids and IDS["BrakeTorqueCmd"] not in on_ids
     assert on_ids.count(IDS["WheelSpeedSecured"]) == on_ids.count(
         IDS["BrakeTorqueCmdSecured"]) == ticks
-    # A second run of the key goes on from where the first one's freshness ended.
+    # A second run of the key is a session of its own: the same freshness values, the same
+    # plain frames, and not one secured frame in common (its key is another).
     again = run_inprocess_logged(scenario, secured, tmp_path / "again.log", secoc_key=key_file)
-    assert again.summary["secoc"]["freshness_first"] > secoc["freshness_last"]
+    assert again.summary["secoc"]["freshness_last"] == secoc["freshness_last"] == ticks
     assert _same_trace(again.trace, off.trace)
+    secured_ids = {IDS["WheelSpeedSecured"], IDS["BrakeTorqueCmdSecured"]}
+
+    def secured_frames(path: Path) -> set[Frame]:
+        return {frame for _t, frame in read_log(path) if frame.arbitration_id in secured_ids}
+
+    assert on.log_path is not None and again.log_path is not None
+    assert not secured_frames(on.log_path) & secured_frames(again.log_path)
 
 
 def test_the_ecu_and_the_plant_must_agree_on_secoc(key_file: Path, tmp_path: Path) -> None:
@@ -100,10 +108,9 @@ def test_the_ecu_and_the_plant_must_agree_on_secoc(key_file: Path, tmp_path: Pat
 class Pair:
     """A plant app and an ECU app with their layers, the bus between them in this object."""
 
-    def __init__(self, first_freshness: int = 1, ecu: EcuSecOC | None = None) -> None:
+    def __init__(self, ecu: EcuSecOC | None = None) -> None:
         scenario = Scenario(end_time_s=2.0, road=SurfaceProfile.uniform("snow"))
-        self.plant_layer = PlantSecOC(KEY, FreshnessBlock(first_freshness, first_freshness
-                                                          + scenario.end_tick + 1))
+        self.plant_layer = PlantSecOC(KEY)
         self.plant = PlantApp(scenario, secoc=self.plant_layer)
         self.ecu = EcuApp(make_ecu_app("flc-vzlc", 0.001).core,  # type: ignore[arg-type]
                           secoc=ecu or EcuSecOC(KEY, nonce_source=itertools.count(7).__next__))
@@ -243,39 +250,46 @@ def test_a_restarted_ecu_synchronises_without_taking_a_replay() -> None:
     for frame in (old_wheel_speed[-1], old_wheel_speed[0]):
         assert pair.ecu.on_frame(frame) == []
     assert pair.ecu.ticks == ticks
-    # Both within the last 256 values: each verifies one window back, a replay.
-    assert (layer.counters.replays, layer.counters.mac_failures) == (2, 0)
+    # Of the session before the restart, so under another key: they verify at no freshness,
+    # not even one window back (which a replay of this session's would).
+    assert (layer.counters.replays, layer.counters.mac_failures) == (0, 2)
+    assert pair.plant_layer.counters.sessions == 2
     assert all(pair.tick() for _ in range(10))
     assert pair.plant_layer.counters.commands_rejected == 0
 
 
 def test_frames_of_an_earlier_run_of_the_key_never_verify_again() -> None:
+    """An earlier run's recording, played to a later run at the very freshness values it
+    carries — what deleting a stored freshness counter would have allowed — verifies nowhere:
+    each run is a session with a key of its own."""
     earlier = Pair()
     earlier.hello()
     for _ in range(300):
         earlier.tick()
-    recorded = [f for f in earlier.recorded if f.arbitration_id in (
-        IDS["WheelSpeedSecured"], IDS["BrakeTorqueCmdSecured"])]
-    # The next run of the key starts where the earlier one's freshness block ended.
-    later = Pair(first_freshness=earlier.plant_layer.block.end)
+    old_ws = [f for f in earlier.recorded if f.arbitration_id == IDS["WheelSpeedSecured"]]
+    old_cmd = [f for f in earlier.recorded if f.arbitration_id == IDS["BrakeTorqueCmdSecured"]]
+    assert len(old_ws) == len(old_cmd) == 300
+    later = Pair()
     later.hello()
-    for _ in range(5):
-        later.tick()
-    ticks = later.ecu.ticks
-    for frame in recorded:
-        if frame.arbitration_id == IDS["WheelSpeedSecured"]:
-            # No tick; at most a request for the freshness (so many failures in a row).
-            replies = later.ecu.on_frame(frame)
-            assert {r.arbitration_id for r in replies} <= {IDS["SecOCSyncRequest"]}
-        else:
-            later.plant.on_frame(frame)
-    assert later.ecu.ticks == ticks
-    wheel_speeds = sum(f.arbitration_id == IDS["WheelSpeedSecured"] for f in recorded)
+    for k in range(200):
+        # Tick k of the later run, then the earlier run's frames for its next tick (the next
+        # freshness value, so the very one its ECU expects) and for this tick (the command
+        # its plant expects): neither makes a tick or an answer.
+        later.to_ecu(later.plant.tick_frames())
+        answered = later.plant.command_for_tick()
+        ticks = later.ecu.ticks
+        replies = later.ecu.on_frame(old_ws[k + 1])
+        assert {r.arbitration_id for r in replies} <= {IDS["SecOCSyncRequest"]}
+        assert later.ecu.ticks == ticks
+        assert later.plant_layer.receive(old_cmd[k])[0] is Verdict.REJECTED
+        assert later.plant.command_for_tick() == answered
+        later.plant.advance()
+    assert later.plant_layer.freshness == 200  # the later run's values are the earlier run's
     ecu = later.ecu_layer.counters
-    assert ecu.replays + ecu.mac_failures == wheel_speeds
+    assert (ecu.mac_failures, ecu.replays, ecu.verified) == (200, 0, 200)
     plant = later.plant_layer.counters
-    assert plant.commands_replayed + plant.commands_mac_failed == len(recorded) - wheel_speeds
-    assert plant.commands_authentic == 5
+    assert (plant.commands_mac_failed, plant.commands_replayed) == (200, 0)
+    assert plant.commands_authentic == 200
     assert all(later.tick() for _ in range(5))
 
 
@@ -291,13 +305,18 @@ def test_after_many_lost_frames_the_ecu_resynchronises_and_never_goes_back() -> 
     answered = [pair.tick() for _ in range(RESYNC_AFTER_FAILURES + 2)]
     assert layer.counters.mac_failures >= RESYNC_AFTER_FAILURES and layer.counters.syncs == 2
     assert answered[-1] is True
-    # A synchronisation response that comes late (the attacker held it) cannot move it back.
+    assert pair.plant_layer.counters.sessions == 2
+    # A response for the outstanding nonce that was not made with the key: refused, and the
+    # ECU stays in its session.
     nonce = 99
     layer._nonce = nonce  # a resynchronisation outstanding
-    late = pair.plant_layer._sync.response(nonce, layer.freshness - 50)  # type: ignore[operator]
+    stranger = PlantSecOC(bytes(reversed(range(16))))
+    stranger.receive(pair.ecu_layer._sync.request(nonce))
+    forged = stranger.take_pending()
     now = layer.freshness
-    pair.ecu.on_frame(late)
-    assert layer.freshness == now and layer.counters.syncs == 3
+    pair.ecu.on_frame(forged[0])
+    assert layer.freshness == now and layer.counters.syncs == 2
+    assert layer.counters.sync_rejected == 1
 
 
 def test_status_and_hello_say_what_the_layer_did() -> None:

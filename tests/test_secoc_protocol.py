@@ -1,16 +1,22 @@
-"""The SecOC protocol pieces: the CMAC, the secured layout the DBC describes, freshness, keys.
+"""The SecOC protocol pieces: the CMAC, the session key, the secured layout the DBC describes,
+freshness, and the key file.
 
 The CMAC is checked two ways: against the published AES-CMAC test vectors of RFC 4493 (section
 4), and against RFC 4493's algorithm written out here from AES itself (subkeys, padding, CBC), on
-random keys and messages. The layout is checked against the DBC's own description, computed
-here independently of :mod:`abs_dbc.secoc`'s code.
+random keys and messages. The session key is checked against NIST SP 800-108's counter-mode KDF
+written out here from that CMAC. The layout is checked against the DBC's own description,
+computed here independently of :mod:`abs_dbc.secoc`'s code. The key file is refused where ssh
+would refuse a private key, and read in bounded space whatever it is.
 """
 
 from __future__ import annotations
 
-import itertools
 import os
+import re
 import stat
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -23,6 +29,7 @@ from abs_dbc.codec import Codec
 from abs_dbc.errors import DatabaseError, SecOCError
 from abs_dbc.rawcan import pack_frame
 from abs_dbc.secoc import (
+    SESSION_LABEL,
     Authenticator,
     SecuredPdu,
     SyncProtocol,
@@ -30,13 +37,14 @@ from abs_dbc.secoc import (
     freshness_after,
     freshness_at_or_before,
     secured_pdu_spec,
+    session_key,
 )
 from abs_dbc.secoc_keys import (
-    FIRST_FRESHNESS,
+    MAX_KEY_FILE_BYTES,
     generate_key,
     key_path,
     load_key,
-    reserve_freshness,
+    weak_key_reason,
 )
 
 RFC4493_KEY = bytes.fromhex("2b7e151628aed2a6abf7158809cf4f3c")
@@ -168,15 +176,60 @@ def test_a_secured_command_is_what_the_dbc_comment_says(
     assert not pdu.verifies(authentic, freshness + 256, mac[:3])
 
 
-def test_a_sync_response_verifies_only_for_its_nonce() -> None:
-    sync = SyncProtocol(CODEC, Authenticator(RFC4493_KEY))
-    response = sync.response(nonce=0x123456789ABC, freshness=77)
+# -- the session key ---------------------------------------------------------------------------
+
+
+def _sp800_108_counter_cmac(key: bytes, label: bytes, context: bytes) -> bytes:
+    """NIST SP 800-108 rev. 1, section 4.1, one 128-bit block: PRF(K, [1]_32 || Label || 0x00
+    || Context || [L]_32), the PRF being the RFC 4493 construction of this file."""
+    fixed = label + b"\x00" + context + (128).to_bytes(4, "big")
+    return reference_cmac(key, (1).to_bytes(4, "big") + fixed)
+
+
+@settings(max_examples=50, deadline=None)
+@given(master=st.binary(min_size=16, max_size=16), ecu=st.binary(min_size=6, max_size=6),
+       plant=st.binary(min_size=5, max_size=5))
+def test_the_session_key_is_sp800_108_counter_mode_with_cmac(master: bytes, ecu: bytes,
+                                                             plant: bytes) -> None:
+    assert session_key(master, ecu, plant) == _sp800_108_counter_cmac(
+        master, SESSION_LABEL, ecu + plant)
+
+
+def test_every_nonce_and_the_master_key_change_the_session_key() -> None:
+    ecu, plant = bytes(range(6)), bytes(range(10, 15))
+    base = session_key(RFC4493_KEY, ecu, plant)
+    assert base != RFC4493_KEY
+    others = [session_key(RFC4493_KEY, bytes([1]) + ecu[1:], plant),
+              session_key(RFC4493_KEY, ecu, plant[:-1] + bytes([0])),
+              session_key(bytes(reversed(RFC4493_KEY)), ecu, plant)]
+    assert len({base, *others}) == 4
+
+
+def test_a_sync_response_verifies_only_for_its_nonce_and_its_session() -> None:
+    sync = SyncProtocol(CODEC)
+    nonce, plant_nonce = 0x123456789ABC, 0xA1B2C3D4E5
+    session = Authenticator(sync.session_key(RFC4493_KEY, nonce, plant_nonce))
+    response = sync.response(session, nonce, plant_nonce)
     assert response.arbitration_id == CODEC.frame_id("SecOCSyncResponse")
-    assert sync.freshness_of(response.data, 0x123456789ABC) == 77
-    assert sync.freshness_of(response.data, 0x123456789ABD) is None
-    assert sync.freshness_of(response.data[:-1], 0x123456789ABC) is None
-    request = sync.request(0x123456789ABC)
-    assert sync.nonce_of(request.data) == 0x123456789ABC
+    # The DBC's comment: the plant's nonce (little-endian, as every signal), then the first 24
+    # bits of CMAC(session key, data ID | ECU nonce | plant nonce), big-endian.
+    data_id = int(CODEC.database.get_message_by_name("SecOCSyncResponse")
+                  .dbc.attributes["SecOCDataId"].value)
+    mac = reference_cmac(session_key(RFC4493_KEY, nonce.to_bytes(6, "big"),
+                                    plant_nonce.to_bytes(5, "big")),
+                        data_id.to_bytes(2, "big") + nonce.to_bytes(6, "big")
+                        + plant_nonce.to_bytes(5, "big"))
+    assert response.data == plant_nonce.to_bytes(5, "little") + mac[:3]
+    values = CODEC.message("SecOCSyncResponse", scaling=False).decode(response.data)[2]
+    assert values.SyncPlantNonce == plant_nonce
+    assert sync.plant_nonce_of(response.data) == plant_nonce
+    assert sync.verifies(response.data, session, nonce)
+    assert not sync.verifies(response.data, session, nonce + 1)
+    other = Authenticator(sync.session_key(bytes(16), nonce, plant_nonce))
+    assert not sync.verifies(response.data, other, nonce)
+    assert not sync.verifies(response.data[:-1], session, nonce)
+    request = sync.request(nonce)
+    assert sync.nonce_of(request.data) == nonce
     assert sync.nonce_of(request.data + b"\0") is None
 
 
@@ -245,7 +298,7 @@ def test_freshness_at_or_before_is_the_newest_value_with_those_low_bits(latest: 
     assert latest - 256 < value <= latest and value & 0xFF == low
 
 
-# -- the key file and the freshness counter ----------------------------------------------------
+# -- the key file ------------------------------------------------------------------------------
 
 
 def test_a_generated_key_is_private_loads_and_is_never_overwritten(tmp_path: Path) -> None:
@@ -258,19 +311,143 @@ def test_a_generated_key_is_private_loads_and_is_never_overwritten(tmp_path: Pat
     assert load_key(path) == key
 
 
+def _private(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="ascii")
+    path.chmod(0o600)
+    return path
+
+
 @pytest.mark.parametrize(("text", "match"), [
     (None, "there is none"),
     ("not hex at all\n", "32 hex digits"),
     ("00112233\n", "32 hex digits"),
+    ("\xff" * 40 + "\n", "32 hex digits"),
 ])
 def test_a_missing_or_bad_key_file_is_one_clear_error(tmp_path: Path, text: str | None,
                                                       match: str) -> None:
     path = tmp_path / "secoc.key"
     if text is not None:
-        path.write_text(text, encoding="ascii")
+        path.write_bytes(text.encode("latin-1"))
+        path.chmod(0o600)
     with pytest.raises(SecOCError, match=match) as caught:
         load_key(path)
     assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize(("key", "why"), [
+    ("00" * 16, "the same byte"),
+    ("ff" * 16, "the same byte"),
+    ("deadbeef" * 4, "a pattern of 4 bytes"),
+    ("0123456789abcdef" * 2, "a pattern of 8 bytes"),
+    (bytes(range(16)).hex(), "bytes counting up or down"),
+    (bytes(range(200, 184, -1)).hex(), "bytes counting up or down"),
+])
+def test_a_weak_key_is_refused(tmp_path: Path, key: str, why: str) -> None:
+    path = _private(tmp_path / "secoc.key", f"# a placeholder\n{key}\n")
+    with pytest.raises(SecOCError, match=f"weak \\({why}") as caught:
+        load_key(path)
+    assert "\n" not in str(caught.value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.binary(min_size=16, max_size=16))
+def test_weak_keys_are_those_of_the_rules_only(key: bytes) -> None:
+    periodic = any(all(key[i] == key[i - p] for i in range(p, 16)) for p in range(1, 9))
+    steps = {(key[i + 1] - key[i]) % 256 for i in range(15)}
+    assert (weak_key_reason(key) is not None) == (periodic or len(steps) == 1)
+
+
+@pytest.mark.parametrize("mode", [0o640, 0o604, 0o620, 0o602, 0o644, 0o666])
+def test_a_key_others_can_read_or_write_is_refused_with_the_chmod_that_fixes_it(
+    tmp_path: Path, mode: int
+) -> None:
+    path = tmp_path / "secoc.key"
+    generate_key(path)
+    path.chmod(mode)
+    with pytest.raises(SecOCError,
+                       match=re.escape(f"mode is {mode:04o}; `chmod 600 {path}` fixes that")):
+        load_key(path)
+    path.chmod(0o600)
+    assert len(load_key(path)) == 16
+
+
+def test_a_key_in_a_directory_others_can_write_is_refused_unless_it_is_sticky(
+    tmp_path: Path
+) -> None:
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    path = shared / "secoc.key"
+    generate_key(path)
+    shared.chmod(0o777)
+    with pytest.raises(SecOCError, match=re.escape(f"`chmod o-w {shared}` fixes that")):
+        load_key(path)
+    # Below it too: whoever may rename the directory above can swap the key.
+    deeper = shared / "deeper"
+    deeper.mkdir(mode=0o700)
+    generate_key(deeper / "secoc.key")
+    with pytest.raises(SecOCError, match=re.escape(f"{shared} is writable by others")):
+        load_key(deeper / "secoc.key")
+    shared.chmod(0o1777)  # sticky, as /tmp: others cannot remove or rename what is ours
+    assert len(load_key(path)) == 16
+    shared.chmod(0o700)
+
+
+def test_a_key_file_that_is_not_a_regular_file_is_refused_without_reading(
+    tmp_path: Path
+) -> None:
+    for special in (Path("/dev/zero"), Path("/dev/null")):
+        with pytest.raises(SecOCError, match="regular file"):
+            load_key(special)
+    fifo = tmp_path / "fifo.key"
+    os.mkfifo(fifo, 0o600)
+    with pytest.raises(SecOCError, match="regular file"):  # at once: no writer is waited for
+        load_key(fifo)
+    with pytest.raises(SecOCError, match="regular file"):
+        load_key(tmp_path)
+
+
+def test_a_large_key_file_is_refused_before_it_is_read(tmp_path: Path) -> None:
+    path = tmp_path / "huge.key"
+    with path.open("wb") as handle:  # 200 MB, sparse: nothing of it need be read
+        handle.truncate(200 * 1024 * 1024)
+    path.chmod(0o600)
+    with pytest.raises(SecOCError, match=f"at most {MAX_KEY_FILE_BYTES} bytes"):
+        load_key(path)
+    key = bytes.fromhex("3c4fcf098815f7aba6d2ae2816157e2b")
+    just = _private(tmp_path / "just.key", "#" * (MAX_KEY_FILE_BYTES - 34) + "\n"
+                    + key.hex() + "\n")
+    assert just.stat().st_size == MAX_KEY_FILE_BYTES
+    assert load_key(just) == key
+    with just.open("a", encoding="ascii") as handle:
+        handle.write("\n")
+    with pytest.raises(SecOCError, match=f"at most {MAX_KEY_FILE_BYTES} bytes"):
+        load_key(just)
+
+
+@pytest.mark.parametrize("how", ["option", "environment"])
+def test_a_key_from_dev_zero_is_one_line_at_once_on_every_reader(tmp_path: Path,
+                                                                 how: str) -> None:
+    """/dev/zero grew a reader to 23.7 GB before the out-of-memory killer ended it: now the
+    nodes and the bench refuse it in one line, at once."""
+    option = ["--secoc-key", "/dev/zero"] if how == "option" else []
+    env = {**os.environ, "ABS_BENCH_SECOC_KEY": "/dev/zero"} if how == "environment" else None
+    commands = [
+        [sys.executable, "-m", "abs_ecu.node", "--secoc", "on", *option],
+        [sys.executable, "-m", "abs_plant.node", "--secoc", "on", *option],
+        [sys.executable, "-m", "abs_bench.cli", "run", "--bus", "inprocess", "--secoc", "on",
+         *option, "--out", str(tmp_path / "out")],
+    ]
+    if how == "environment":  # a sweep's workers take the key the environment names
+        commands.append([sys.executable, "-m", "abs_bench.cli", "sweep", "--secoc", "on",
+                         "--end-time", "0.1", "--out", str(tmp_path / "sweeps"), "--quiet",
+                         "--workers", "1"])
+    for command in commands:
+        start = time.monotonic()
+        done = subprocess.run(command, capture_output=True, text=True, timeout=120, env=env)
+        assert done.returncode != 0, command
+        assert "Traceback" not in done.stderr and "regular file" in done.stdout + done.stderr
+        assert time.monotonic() - start < 60
+    assert not (tmp_path / "out").exists() and not (tmp_path / "sweeps").exists()
 
 
 def test_the_key_path_comes_from_the_option_else_the_environment(
@@ -284,30 +461,13 @@ def test_the_key_path_comes_from_the_option_else_the_environment(
     assert key_path(None) == tmp_path / "xdg" / "abs-can-bench" / "secoc-dev.key"
 
 
-def test_freshness_blocks_never_overlap_and_only_go_forward(tmp_path: Path) -> None:
-    path = tmp_path / "secoc.key"
-    generate_key(path)
-    blocks = [reserve_freshness(path, count, 1 << 40) for count in (5, 1, 1000)]
-    assert blocks[0].first == FIRST_FRESHNESS
-    for before, after in itertools.pairwise(blocks):
-        assert after.first == before.end
-    with pytest.raises(SecOCError, match="used up"):
-        reserve_freshness(path, 1 << 40, 1 << 40)
-    (tmp_path / "secoc.key.freshness").write_text("garbage", encoding="ascii")
-    with pytest.raises(SecOCError, match="one number"):
-        reserve_freshness(path, 1, 1 << 40)
-
-
 def test_the_setup_command_makes_the_key_once(tmp_path: Path) -> None:
-    import subprocess
-    import sys
-
     env = {**os.environ, "ABS_BENCH_SECOC_KEY": str(tmp_path / "k.key")}
     command = [sys.executable, "-m", "abs_dbc.secoc_keys", "generate"]
     first = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     second = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     assert "wrote a new" in first.stdout and "kept the" in second.stdout
-    (tmp_path / "k.key").write_text("bad\n", encoding="ascii")
+    (tmp_path / "k.key").write_text("bad\n", encoding="ascii")  # (still 0600)
     bad = subprocess.run(command, env=env, capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1

@@ -118,10 +118,9 @@ def test_a_row_carries_the_summary_json_of_the_same_run(tmp_path: Path, secoc: s
                               secoc=secoc, secoc_key=None)
     run_one("dry", spec.scenario, BusChoice("inprocess"), args, tmp_path)
     summary = flatten(json.loads((tmp_path / "summary.json").read_text()))
-    # Each run reserves its own block of the key's freshness values: those differ by design.
-    fresh = {"secoc_freshness_first", "secoc_freshness_last"}
+    # Each run is a SecOC session of its own, whose freshness starts afresh: nothing differs.
     differing = {k: (v, row.get(k)) for k, v in summary.items()
-                 if k not in MACHINE_COLUMNS | fresh and row.get(k) != v}
+                 if k not in MACHINE_COLUMNS and row.get(k) != v}
     assert not differing
     assert row["status"] == "ok" and row["error"] is None and row["secoc_mode"] == secoc
     assert row["firmware_hash"] == code.firmware_hash

@@ -32,7 +32,7 @@ from abs_bench.scratch import scratch_directory
 from abs_dbc import default_codec
 from abs_dbc.errors import BusOpenError
 from abs_dbc.secoc import Authenticator, cmac_aes128
-from abs_dbc.secoc_keys import FreshnessBlock, generate_key, load_key
+from abs_dbc.secoc_keys import generate_key, load_key
 from abs_dbc.secoc_nodes import EcuSecOC, PlantSecOC
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -52,7 +52,7 @@ def per_frame_us(ticks: int = 20000) -> dict[str, float]:
     """
     codec = default_codec()
     key = bytes(range(16))
-    plant = PlantSecOC(key, FreshnessBlock(1, ticks + 2))
+    plant = PlantSecOC(key)
     ecu = EcuSecOC(key)
     for frame in ecu.idle([]):  # the synchronisation, as at a start
         plant.receive(frame)
@@ -68,7 +68,7 @@ def per_frame_us(ticks: int = 20000) -> dict[str, float]:
     names = ("plant secures WheelSpeed", "ECU verifies WheelSpeed", "ECU secures BrakeTorqueCmd",
              "plant verifies BrakeTorqueCmd")
     result = dict.fromkeys(names, 0.0)
-    first = plant.block.first
+    first = 1  # a session's first freshness value
     for chunk in range(0, ticks, _CHUNK):
         ticks_in_chunk = range(chunk, min(chunk + _CHUNK, ticks))
         start = clock()
@@ -135,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, us in per_frame_us(args.ticks).items():
             print(f"  {name:<32} {us:7.2f}")
         scenario = Scenario(end_time_s=args.end_time, road=SurfaceProfile.uniform("snow"))
-        # A throw-away key: the measurement's freshness counter stays out of the user's.
+        # A throw-away key: the measurement needs none of the user's.
         with scratch_directory("abs-secoc-bench-") as folder:
             key_file = Path(folder) / "bench.key"
             generate_key(key_file)

@@ -12,7 +12,12 @@ Run ``abs-bench sandbox -- python -m abs_bench.bench.secoc_attacks`` (or, where 
   sent again 30 ticks later;
 * **restart**: ``abs-ecu`` killed at the 300th tick and started again; meanwhile the recorded
   command is replayed to the plant, and while the new ECU comes up and once it answers again the
-  recorded WheelSpeed and the synchronisation responses seen so far are replayed to it.
+  recorded WheelSpeed and the synchronisation responses seen so far are replayed to it;
+* **old session**: a whole run of the key recorded first; then, in a second run of the same
+  scenario and key (a stored freshness counter, were there one, deleted in between), at its
+  200th tick the first run's WheelSpeed frames of the ticks to come and its commands of the
+  ticks just past — the very freshness values the second run is at, on frames whose plain part
+  is byte for byte the second run's.
 
 The table says, per attack and setting, the plant's late and invalid commands, what SecOC
 rejected on each side, and whether the run computed exactly what the undisturbed run computes
@@ -354,7 +359,51 @@ def restart(channel: str, work: Path, key: Path | None,
     return result
 
 
-ATTACKS = {"spoof": spoof, "replay": replay, "restart": restart}
+#: Frames of each kind the old-session attack plays in (fewer than the ECU's MAC failures in a
+#: row that make it ask for a new session, so the run goes on in its own).
+OLD_SESSION_FRAMES = 8
+
+
+def old_session(channel: str, work: Path, key: Path | None,
+                scenario: Scenario = SCENARIO) -> AttackResult:
+    """An earlier run's recording played into a later run of the key (module docstring)."""
+    ws_id, cmd_id = _ids(key)
+    spec = ecu_spec("flc-vzlc", secoc_key=key)
+    assert spec is not None
+    earlier_dir = work / "earlier"
+    earlier = run_over_bus(scenario, spec, BusSpec("socketcan", channel), earlier_dir,
+                           earlier_dir / "bus.log", secoc_key=key)
+    recorded = [frame for _t, frame in read_log(_log_of(earlier))]
+    old_ws = [f for f in recorded if f.arbitration_id == ws_id]
+    old_cmd = [f for f in recorded if f.arbitration_id == cmd_id]
+    if key is not None:  # a freshness counter kept beside the key (older benches) goes
+        key.with_name(key.name + ".freshness").unlink(missing_ok=True)
+    at_tick = 200
+    played = [*old_ws[at_tick:at_tick + OLD_SESSION_FRAMES],
+              *old_cmd[at_tick - OLD_SESSION_FRAMES:at_tick]]
+    recorder = Recorder(channel)
+
+    def attack() -> None:
+        recorder.wait(ws_id, count=at_tick)
+        for frame in played:
+            cansend(channel, frame)
+
+    later_dir = work / "later"
+    try:
+        outcome = _attacked_run(scenario, channel, later_dir, key, recorder, attack)
+    finally:
+        recorder.close()
+    result = AttackResult("old session", key is not None, outcome.summary,
+                          outcome.ecu_status.get("ecu_secoc"), outcome.trace,
+                          {"WheelSpeed": OLD_SESSION_FRAMES,
+                           "BrakeTorqueCmd": OLD_SESSION_FRAMES},
+                          clean_trace(scenario, work))
+    later = [frame for _t, frame in read_log(_log_of(outcome))]
+    result.notes.update(earlier=recorded, later=later, played=played)
+    return result
+
+
+ATTACKS = {"spoof": spoof, "replay": replay, "restart": restart, "old-session": old_session}
 
 
 #: The ECU's counters as ``AbsSecOCStatus`` names them, and as ``abs-ecu`` prints them.

@@ -25,9 +25,8 @@ its two columns (``ecu_first_fault_t_s``, ``ecu_first_fault_fault``); NaN become
 
 Two runs of one point on the same code give the same row but for what the machine measured
 (``wall_time_s``, ``task_wall_s``, ``task_cpu_s``, ``lockstep_wall_s``,
-``environment_syscall_us``, ``environment_clock_read_us``), where and when it ran (``worker``,
-``recorded_at``) and, with SecOC on, the freshness values the key's counter gave the run
-(``secoc_freshness_first``, ``secoc_freshness_last``).
+``environment_syscall_us``, ``environment_clock_read_us``) and where and when it ran
+(``worker``, ``recorded_at``).
 """
 
 from __future__ import annotations

@@ -44,9 +44,8 @@ take the inprocess bus only.
 The secoc axis: ``on`` runs both nodes with SecOC-style authenticated WheelSpeed and
 BrakeTorqueCmd, as ``abs-bench run --secoc on`` does, with the worker's key file
 (``ABS_BENCH_SECOC_KEY`` or the development key ``scripts/setup`` makes); the key is not part of
-a run's key (the control is the same whatever the key). A run's freshness values
-(``secoc_freshness_first``, ``…_last``) come from the key's counter, so they differ between two
-runs of one point, as the measured times do.
+a run's key (the control is the same whatever the key). Each run is a SecOC session of its
+own (a session key from fresh nonces), so two runs of one point give the same row here too.
 
 Everything is checked before any run starts; a problem is one :class:`CampaignError` line that
 names the field, the value and what was expected.

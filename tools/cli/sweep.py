@@ -39,6 +39,7 @@ from abs_bench.campaigns.spec import (
 )
 from abs_bench.errors import TerminatedError
 from abs_bench.runs.controllers import CORES
+from abs_dbc.secoc_keys import key_path, load_key
 
 # Dask, pyarrow and DuckDB are imported by the commands that use them (schedule, report), not
 # when abs-bench builds its parser: every other command starts without them.
@@ -173,6 +174,8 @@ def _do_sweep(args: argparse.Namespace) -> int:
         raise CampaignError(f"Expected --workers >= 1, but got {args.workers}.")
     campaign = campaign_from_mapping(campaign_mapping(args))
     choice = ClusterChoice(address=args.dask, workers=args.workers)
+    if choice.local and any(run.secoc == "on" for run in campaign.runs):
+        load_key(key_path())  # the workers' key, here: a bad one is one line now, not each row
     if _check_buses(campaign, choice.local):
         _say("bus netns: this host's kernel has no CAN, so the campaign runs inside one "
              "sandbox, each worker on a vcan0 of its own there")

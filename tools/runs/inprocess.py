@@ -22,8 +22,8 @@ the tick protocol in Python as ever. The summary says which ran: ``inprocess_loo
 ``fused`` or ``python``, and ``inprocess_loop_fallback`` gives the reason for ``python``.
 
 With SecOC (a :class:`~abs_dbc.secoc_nodes.PlantSecOC` for the plant, the ECU app built with
-its own layer) the run starts as on a bus: the ECU's hello, with its freshness
-synchronisation request, goes to the plant, and the plant's answer to the ECU, before tick 0
+its own layer) the run starts as on a bus: the ECU's hello, with its session request, goes
+to the plant, and the plant's answer to the ECU, before tick 0
 (through the fault model, which faults nothing before the run begins).
 """
 

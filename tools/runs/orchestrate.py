@@ -182,7 +182,7 @@ def _check_secoc(ecu: EcuSpec | None, secoc_key: Path | None) -> None:
 
 
 def _plant_secoc(scenario: AnyScenario, secoc_key: Path | None) -> PlantSecOC | None:
-    """The in-process plant's SecOC layer: one freshness value per tick of the run."""
+    """The in-process plant's SecOC layer, for a run of one freshness value per tick."""
     if secoc_key is None:
         return None
     return PlantSecOC.from_key_file(secoc_key, scenario.end_tick + 1)
