@@ -24,7 +24,10 @@ A spec that cannot be used is one :class:`FaultSpecError` line naming the part t
 
 Time is the plant's simulated time: a window and a delay are whole control ticks (a window
 edge or a delay is rounded up to the next tick), so a fault hits the same frames whatever the
-wall clock does.
+wall clock does. Every time (``from``, ``to``, the end ``from`` + ``for``, ``by``, ``age``) lies
+within the longest run there can be, the range of the DBC's ``SimTime``
+(:func:`max_fault_time_s`): a run cannot reach a later time, and a time past it would not fit
+the tick counts the fault model keeps.
 """
 
 from __future__ import annotations
@@ -145,14 +148,26 @@ _TIME = re.compile(r"\A([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(ms|s)?\Z")
 _HEX_ID = re.compile(r"\A0[xX][0-9A-Fa-f]{1,3}\Z")
 
 
-def _time_s(key: str, value: str, spec: str) -> float:
+def max_fault_time_s(codec: Codec | None = None) -> float:
+    """The latest time a fault may name [s]: the end of the longest run, the DBC's SimTime
+    maximum (the plant refuses a scenario whose last tick it could not send)."""
+    c = codec or default_codec()
+    return float(c.spec(_SIM_TIME[0]).signals[_SIM_TIME[1]].maximum)
+
+
+#: The truth signal that says the simulated time: its range bounds every run.
+_SIM_TIME = ("PlantTruthKinematics", "SimTime")
+
+
+def _time_s(key: str, value: str, spec: str, limit_s: float) -> float:
     match = _TIME.match(value)
     if match is None:
         raise FaultSpecError(
             f"Expected {key}= a time such as 0.5, 0.5s or 500ms, but got {value!r} in {spec!r}")
     number = float(match.group(1)) * (1e-3 if match.group(2) == "ms" else 1.0)
-    if not math.isfinite(number):
-        raise FaultSpecError(f"Expected {key}= a finite time, but got {value!r} in {spec!r}")
+    if not (math.isfinite(number) and number <= limit_s):
+        raise FaultSpecError(f"Expected {key}= a time within [0, {limit_s:.10g}] s (the longest "
+                             f"run: the DBC's SimTime), but got {value!r} in {spec!r}")
     return number
 
 
@@ -261,16 +276,20 @@ def parse_fault(text: str, codec: Codec | None = None) -> FaultSpec:
         values[key] = value
     if "to" in values and "for" in values:
         raise FaultSpecError(f"Expected either to= or for=, not both, in {spec!r}")
-    from_s = _time_s("from", values["from"], spec) if "from" in values else 0.0
+    limit_s = max_fault_time_s(c)
+    from_s = _time_s("from", values["from"], spec, limit_s) if "from" in values else 0.0
     to_s: float | None = None
     if "to" in values:
-        to_s = _time_s("to", values["to"], spec)
+        to_s = _time_s("to", values["to"], spec, limit_s)
     elif "for" in values:
-        duration = _time_s("for", values["for"], spec)
+        duration = _time_s("for", values["for"], spec, limit_s)
         if duration <= 0:
             raise FaultSpecError(f"Expected for= a duration > 0, but got {values['for']!r} in "
                                  f"{spec!r}")
         to_s = from_s + duration
+        if to_s > limit_s:
+            raise FaultSpecError(f"Expected from= + for= within [0, {limit_s:.10g}] s (the longest "
+                                 f"run: the DBC's SimTime), but got {to_s:g} s in {spec!r}")
     if to_s is not None and to_s <= from_s:
         raise FaultSpecError(f"Expected to= after from= ({from_s:g} s), but got {to_s:g} s in "
                              f"{spec!r}")
@@ -296,14 +315,14 @@ def parse_fault(text: str, codec: Codec | None = None) -> FaultSpec:
     if kind == "delay":
         if "by" not in values:
             raise FaultSpecError(f"Expected by= (how long, e.g. by=5ms) for delay in {spec!r}")
-        fields["by_s"] = _time_s("by", values["by"], spec)
+        fields["by_s"] = _time_s("by", values["by"], spec, limit_s)
         if fields["by_s"] == 0.0:
             raise FaultSpecError(f"Expected by= > 0, but got {values['by']!r} in {spec!r}")
     if kind == "replay":
         if "age" not in values:
             raise FaultSpecError(f"Expected age= (how old, e.g. age=16ms) for replay in "
                                  f"{spec!r}")
-        fields["age_s"] = _time_s("age", values["age"], spec)
+        fields["age_s"] = _time_s("age", values["age"], spec, limit_s)
         if fields["age_s"] == 0.0:
             raise FaultSpecError(f"Expected age= > 0, but got {values['age']!r} in {spec!r}")
     if kind == "babble" and "count" in values:

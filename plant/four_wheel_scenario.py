@@ -33,7 +33,7 @@ from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.road import SurfaceProfile
-from abs_plant.scenario import read_scenario_file
+from abs_plant.scenario import check_substeps, read_scenario_file
 
 #: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
 FOUR_WHEEL = "four-wheel"
@@ -141,6 +141,7 @@ class FourWheelScenario:
             raise err(f"Expected end_time_s / control_tick_s to be a finite number of ticks, "
                       f"but got {self.end_time_s!r} / {self.control_tick_s!r}")
         set_(self, "substeps", positive_int("substeps", self.substeps, err))
+        check_substeps(self.substeps, err)
         for name, unit in (("wheel_speed_noise_rad_s", "rad/s"), ("accel_noise_m_s2", "m/s²"),
                            ("yaw_rate_noise_rad_s", "rad/s")):
             set_(self, name, non_negative(name, getattr(self, name), err, unit))

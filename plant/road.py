@@ -17,6 +17,11 @@ from dataclasses import dataclass
 from abs_plant.errors import ParameterError
 from abs_plant.tyre import Surface, surface_by_name
 
+#: Most segments a profile may have: a trace stores the segment under the wheel as an int16
+#: index (``surface_index`` in :data:`abs_plant.trace.TRACE_DTYPE`, its four-wheel twin and the
+#: fused closed loop's C trace), 0 … 32767; the tests hold this to those types.
+MAX_SEGMENTS = 1 << 15
+
 
 @dataclass(frozen=True, slots=True)
 class SurfaceProfile:
@@ -34,6 +39,11 @@ class SurfaceProfile:
     def __post_init__(self) -> None:
         if not self.segments:
             raise ParameterError("Expected at least one surface segment, but got none")
+        if len(self.segments) > MAX_SEGMENTS:
+            raise ParameterError(
+                f"Expected at most {MAX_SEGMENTS} surface segments (a trace keeps the segment's "
+                f"index as an int16), but got {len(self.segments)}"
+            )
         starts = [start for start, _ in self.segments]
         if starts[0] != 0.0:
             raise ParameterError(

@@ -118,6 +118,7 @@ class Scenario:
                 f"{self.end_time_s!r} / {self.control_tick_s!r}"
             )
         set_(self, "substeps", positive_int("substeps", self.substeps, err))
+        check_substeps(self.substeps, err)
         set_(self, "wheel_speed_noise_rad_s",
              non_negative("wheel_speed_noise_rad_s", self.wheel_speed_noise_rad_s, err, "rad/s"))
         set_(self, "vehicle_speed_noise_m_s",
@@ -259,6 +260,16 @@ def read_scenario_file(path: str | Path) -> Any:
             f"{err if str(err) else type(err).__name__}"
         ) from err
     return data
+
+
+#: Most RK4 sub-steps a tick may have: the steppers keep a tick's sub-step torques in arrays of
+#: this length, allocated per run (a step of 0.1 µs at the 1 ms tick, far finer than needed).
+MAX_SUBSTEPS = 10_000
+def check_substeps(substeps: int, err: type[Exception]) -> None:
+    """Refuse more sub-steps than :data:`MAX_SUBSTEPS` (with ``err``, the caller's error)."""
+    if substeps > MAX_SUBSTEPS:
+        raise err(f"Expected substeps within [1, {MAX_SUBSTEPS}] (the stepper keeps a tick's "
+                  f"sub-step torques in arrays of that length), but got {substeps}")
 
 
 #: Largest scenario file read [bytes]: a scenario is a few hundred bytes; this refuses a log or

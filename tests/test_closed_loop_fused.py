@@ -179,3 +179,42 @@ def test_a_value_off_the_wire_falls_back_untouched(monkeypatch: pytest.MonkeyPat
     python, python_frames, python_ecu = _run(scenario, "flc-vzlc", "python")
     assert fallback.trace.tobytes() == python.trace.tobytes() and frames == python_frames
     assert ecu.snapshot() == python_ecu.snapshot() and ecu.ticks == python_ecu.ticks
+
+
+def test_a_road_of_the_most_segments_the_index_holds_runs_the_same_both_ways(
+        tmp_path: Path) -> None:
+    """32 768 segments a millimetre apart: the stop crosses them all, the index reaches 32 767
+    and the fused loop writes the very bytes the Python loop does."""
+    from abs_plant.road import MAX_SEGMENTS
+
+    road = SurfaceProfile.from_pairs([(k * 0.001, "dry_asphalt" if k % 2 else "wet_asphalt")
+                                      for k in range(MAX_SEGMENTS)])
+    fused = _assert_identical(Scenario(road=road, end_time_s=3.0), "flc-vzlc", tmp_path)
+    assert int(fused.trace["surface_index"].max()) == MAX_SEGMENTS - 1
+
+
+def test_the_c_loop_refuses_a_road_past_the_int16_index_by_itself() -> None:
+    """Even a profile that slipped past its own check (built here without it) is refused by
+    the C loop, not wrapped: the run is handed back untouched for the Python path to refuse."""
+    from abs_plant.road import MAX_SEGMENTS
+
+    road = object.__new__(SurfaceProfile)
+    segments = tuple((k * 0.001, SurfaceProfile.uniform("snow").segments[0][1])
+                     for k in range(MAX_SEGMENTS + 1))
+    object.__setattr__(road, "segments", segments)
+    ecu = make_ecu_app("flc-vzlc", 0.001, "c")
+    assert isinstance(ecu, CEcuApp)
+    before = ecu.snapshot()
+    assert closed_loop.run_fused(Scenario(road=road, end_time_s=0.01), ecu) is None
+    assert ecu.snapshot() == before and ecu.ticks == 0
+
+
+def test_the_c_loops_counts_are_as_wide_as_its_tick() -> None:
+    """The Python loop's counts are unbounded; the C loop's must not wrap before its tick does
+    (uint32 counters wrapped at 2³² ticks, which a 1 µs tick reaches within the DBC's SimTime)."""
+    ffi, _lib = closed_loop.load()
+    fields = dict(ffi.typeof("closed_loop_t").fields)
+    tick = ffi.sizeof(fields["tick"].type)
+    for name in ("received", "invalid", "late", "missed", "ecu_ticks", "frames_recorded",
+                 "frames_exchanged"):
+        assert ffi.sizeof(fields[name].type) >= tick, name

@@ -392,6 +392,11 @@ int closed_loop_run(closed_loop_t *loop, const closed_loop_scenario_t *scenario,
                     const closed_loop_wire_t *wire, int64_t max_ticks)
 {
     int64_t done;
+    /* The trace keeps the segment as an int16 index (abs_plant.road.MAX_SEGMENTS): a road
+     * of more segments would wrap it, so it is refused here too, not only by the profile. */
+    if (scenario->segments < 1 || scenario->segments > INT16_MAX + 1) {
+        return CLOSED_LOOP_NO_INDEX;
+    }
     for (done = 0; done < max_ticks; done++) {
         if (loop->end_reason != CLOSED_LOOP_RUNNING) {
             return CLOSED_LOOP_DONE;

@@ -43,6 +43,8 @@
 #define CLOSED_LOOP_MORE 1          /* max_ticks done, the run goes on: call again */
 #define CLOSED_LOOP_OFF_THE_WIRE -1 /* a value the DBC cannot carry: Python's path raises it */
 #define CLOSED_LOOP_FULL -2         /* the caller's trace or frame buffer is too small */
+#define CLOSED_LOOP_NO_INDEX -3     /* more road segments than the trace's int16 index holds:
+                                       Python's path refuses the scenario */
 
 /* end_reason values (abs_plant.quarter_car.EndReason). */
 #define CLOSED_LOOP_RUNNING 0
@@ -160,13 +162,14 @@ typedef struct {
     bool command_received;
     double command_nm;
     double last_valid_command_nm;
-    uint32_t received;
-    uint32_t invalid;
-    uint32_t late;
-    uint32_t missed;
+    /* Counts of commands, as wide as the tick (Python's are unbounded): one per tick at most. */
+    int64_t received;
+    int64_t invalid;
+    int64_t late;
+    int64_t missed;
     /* the firmware (CEcuApp) */
     abs_app_t ecu;
-    uint32_t ecu_ticks;       /* WheelSpeed frames the app answered (CEcuApp.ticks) */
+    int64_t ecu_ticks;        /* WheelSpeed frames the app answered (CEcuApp.ticks) */
     /* what goes back to Python */
     closed_loop_trace_t trace;
     closed_loop_frame_t *frames; /* caller-owned, or NULL: no listener, nothing recorded */

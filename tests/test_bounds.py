@@ -1,0 +1,156 @@
+"""Values past what the program can hold are refused when they are read, in one line.
+
+The hostile pass found each of these getting through validation and failing (or, worse,
+wrapping silently) later: fault times of 1e308 (``OverflowError`` in ``run``; every row of a
+sweep failed after the spec had passed its up-front check), a road of more segments than the
+traces' int16 ``surface_index`` holds (the Python loop died, the fused C loop wrapped the index
+to -32501 and exited 0), and sub-step counts that allocate gigabytes per run. The limits in the
+assertions come from the DBC, the trace dtypes and the modules' own constants, never written
+here.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from abs_bench.campaigns import CampaignError
+from abs_bench.campaigns.faults import check_fault_schedule
+from abs_bench.cli import main
+from abs_dbc import default_codec
+from abs_plant.errors import ParameterError, ScenarioError
+from abs_plant.fault_spec import FaultSpecError, max_fault_time_s, parse_fault
+from abs_plant.faults import ticks_of
+from abs_plant.four_wheel_scenario import FourWheelScenario
+from abs_plant.four_wheel_trace import FOUR_WHEEL_TRACE_DTYPE, wheel_columns
+from abs_plant.road import MAX_SEGMENTS, SurfaceProfile
+from abs_plant.scenario import MAX_SUBSTEPS, Scenario
+from abs_plant.trace import TRACE_DTYPE
+
+CODEC = default_codec()
+SIM_TIME_MAX_S = CODEC.spec("PlantTruthKinematics").signals["SimTime"].maximum
+
+
+def one_error_line(stderr: str) -> str:
+    assert "Traceback" not in stderr, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    return lines[0]
+
+
+# -- fault times --------------------------------------------------------------------------------
+
+
+def test_the_latest_fault_time_is_the_dbcs_simtime_maximum() -> None:
+    assert max_fault_time_s() == SIM_TIME_MAX_S
+
+
+@settings(max_examples=200, deadline=None)
+@given(key=st.sampled_from(["from", "to", "for"]),
+       seconds=st.floats(min_value=0.0, max_value=1e308, allow_nan=False,
+                         allow_infinity=False))
+def test_a_fault_time_is_accepted_exactly_within_the_longest_run(key: str,
+                                                                 seconds: float) -> None:
+    text = f"drop:WheelSpeed:{key}={seconds!r}"
+    fits = seconds <= SIM_TIME_MAX_S and not (key in ("to", "for") and seconds == 0.0)
+    if fits:
+        spec = parse_fault(text)
+        # Whatever was accepted, the fault model can hold as ticks.
+        for value in (spec.from_s, spec.to_s):
+            if value is not None:
+                assert ticks_of(value, 1e-6) <= round(SIM_TIME_MAX_S * 1e6) + 1
+    else:
+        with pytest.raises(FaultSpecError) as caught:
+            parse_fault(text)
+        assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("text", [
+    "drop:WheelSpeed:from=1e308", "drop:WheelSpeed:to=1e308", "drop:WheelSpeed:for=1e308",
+    "drop:WheelSpeed:from=16000:for=1000", "delay:WheelSpeed:by=1e308",
+    "replay:WheelSpeed:age=1e308", "drop:WheelSpeed:from=1e308ms",
+])
+def test_a_fault_time_past_the_longest_run_is_one_line_in_run_and_up_front_in_sweep(
+    text: str, tmp_path: Path
+) -> None:
+    with pytest.raises(FaultSpecError, match=r"within \[0, 16777.215\] s"):
+        parse_fault(text)
+    with pytest.raises(CampaignError, match="SimTime"):
+        check_fault_schedule([text])
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "abs_bench.cli", "run", "--bus", "inprocess",
+                          "--end-time", "0.1", "--fault", text, "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2
+    assert "SimTime" in one_error_line(run.stderr)
+    assert not out.exists()
+    sweep = subprocess.run([sys.executable, "-m", "abs_bench.cli", "sweep", "--end-time", "0.1",
+                            "--fault", text, "--out", str(tmp_path / "sweeps"), "--dry-run"],
+                           capture_output=True, text=True, timeout=120)
+    assert sweep.returncode == 2 and "SimTime" in one_error_line(sweep.stderr)
+
+
+# -- road segments ------------------------------------------------------------------------------
+
+
+def test_the_most_segments_are_what_every_trace_index_holds() -> None:
+    columns = [TRACE_DTYPE["surface_index"], *(FOUR_WHEEL_TRACE_DTYPE[name] for name in
+                                              wheel_columns("surface_index"))]
+    for index in columns:
+        assert int(np.iinfo(index).max) + 1 == MAX_SEGMENTS
+
+
+def _many_segments(count: int) -> list[tuple[float, str]]:
+    return [(k * 0.001, "snow" if k % 2 else "dry_asphalt") for k in range(count)]
+
+
+def test_a_profile_of_more_segments_than_the_index_holds_is_refused() -> None:
+    assert len(SurfaceProfile.from_pairs(_many_segments(MAX_SEGMENTS)).segments) == MAX_SEGMENTS
+    with pytest.raises(ParameterError, match=f"at most {MAX_SEGMENTS} surface segments"):
+        SurfaceProfile.from_pairs(_many_segments(MAX_SEGMENTS + 1))
+
+
+@pytest.mark.parametrize("core", ["python", "c"])
+def test_a_scenario_file_of_too_many_segments_is_one_line_before_anything_is_written(
+    core: str, tmp_path: Path
+) -> None:
+    """60 000 μ-jumps fit the 1 MiB file limit: refused at once (the fused loop used to run it
+    to the end and wrap the index)."""
+    road = ",".join(["dry_asphalt"] + [f"{'snow' if k % 2 else 'dry_asphalt'}@{k * 0.0005:.4f}"
+                                       for k in range(1, 60_000)])
+    path = tmp_path / "jumps.json"
+    path.write_text(json.dumps({"surface": road, "end_time_s": 1.0}), encoding="utf-8")
+    assert path.stat().st_size < 1 << 20
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "abs_bench.cli", "run", "--bus", "inprocess",
+                           "--core", core, "--scenario", str(path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert f"at most {MAX_SEGMENTS} surface segments" in one_error_line(done.stderr)
+    assert not out.exists()
+
+
+# -- sub-steps ----------------------------------------------------------------------------------
+
+
+def test_substeps_past_the_steppers_arrays_are_refused_for_both_cars() -> None:
+    assert Scenario(substeps=MAX_SUBSTEPS).substeps == MAX_SUBSTEPS
+    for make in (Scenario, FourWheelScenario):
+        with pytest.raises(ScenarioError, match=f"substeps within \\[1, {MAX_SUBSTEPS}\\]"):
+            make(substeps=MAX_SUBSTEPS + 1)
+
+
+def test_substeps_of_two_to_the_31_are_one_line_not_gigabytes(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """A 2 ms run with 2³¹ sub-steps had reached 13 GB when it was stopped."""
+    code = main(["run", "--bus", "inprocess", "--end-time", "0.002", "--substeps",
+                 str(2**31), "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert "substeps within" in one_error_line(capsys.readouterr().err)
