@@ -101,6 +101,12 @@ class SettingsOptions:
         value = self.variants[variant]().values()[name]
         return value
 
+    def given(self, args: argparse.Namespace) -> list[str]:
+        """The settings options given in ``args`` (as written, e.g. ``--pid-kp``), whichever
+        variant they belong to."""
+        return [option.spec.option for option in self._options.values()
+                if getattr(args, option.dest, None) is not None]
+
     def overrides(self, args: argparse.Namespace, variant: str) -> dict[str, int]:
         """The settings given on the command line for ``variant``, as the firmware's integers.
 

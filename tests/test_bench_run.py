@@ -121,7 +121,8 @@ def test_cli_replay_exits_non_zero_on_a_difference(recorded_run: Path, tmp_path:
             message = frame.to_message()
             message.timestamp, message.channel = stamp, "vcan0"
             writer.on_message_received(message)
-    (tmp_path / "summary.json").write_text(json.dumps({"controller": "flc-vzlc"}))
+    # The run's own summary beside the altered log: the replay takes its ECU from it.
+    (tmp_path / "summary.json").write_bytes((recorded_run / "summary.json").read_bytes())
     assert main(["replay", str(log), "--bus", "inprocess"]) == 1
 
 

@@ -20,6 +20,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from abs_bench.campaigns.spec import RunSpec
+from abs_bench.runs.controllers import NONE
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.variants import settings_types
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
@@ -68,11 +70,15 @@ def reproduce_command(parameters: Mapping[str, Any], out: str, scenario_dir: Pat
     """
     scenario = Scenario.from_mapping(parameters["scenario"])
     options = _scenario_options(parameters["scenario"])
+    controller = str(parameters["controller"])
+    settings = dict(parameters["settings"])
     words = ["abs-bench", "run", "--bus",
              "inprocess" if parameters["bus"] == "inprocess" else "auto",
-             "--core", str(parameters["core"]), "--controller", str(parameters["controller"]),
-             *_SETTINGS_OPTIONS.arguments(str(parameters["controller"]),
-                                          dict(parameters["settings"]))]
+             "--core", str(parameters["core"]), "--controller", controller]
+    if controller == NONE:
+        words += ["--torque-nm", f"{RunSpec.from_parameters(parameters).open_loop_torque_nm:g}"]
+    else:
+        words += _SETTINGS_OPTIONS.arguments(controller, settings)
     if parameters.get("secoc", "off") == "on":
         words += ["--secoc", "on"]
     for text in parameters.get("faults", ()):

@@ -17,13 +17,23 @@ readers take the union by name (``union_by_name``).
 
 A run may have more than one row (a failed run run again with ``--retry-failed``);
 :data:`LATEST_ROWS_SQL` keeps one per run: an ``ok`` row before a failed one, the newest first.
+
+One sweep at a time writes a campaign's partition: :func:`partition_lock` takes an advisory
+lock on ``campaign=NAME/.lock`` (``flock``, so it ends with its holder, whatever kills it) for
+the whole of a sweep, from planning what to run to the last row, and a second sweep of the
+same campaign into the same dataset is refused in one line that names the holder. Two sweeps
+at once therefore never run, and write, the same keys twice.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
+import socket
+import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -74,6 +84,49 @@ WHERE row_rank = 1
 
 def latest_rows_sql(root: Path, campaign: str | None = None) -> str:
     return LATEST_ROWS_SQL.format(scan=scan_sql(root, campaign))
+
+
+#: The lock file of a partition (not a ``*.parquet`` file: readers never see it).
+LOCK_NAME = ".lock"
+
+
+@contextlib.contextmanager
+def partition_lock(root: Path, campaign: str) -> Iterator[Path]:
+    """Hold the campaign's partition for one sweep (module docstring); yields the lock file.
+
+    Raises
+    ------
+    CampaignError
+        Another sweep holds it (named: its process, host, start and command), or the lock
+        file cannot be made.
+    """
+    directory = partition_dir(root, campaign)
+    path = directory / LOCK_NAME
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        # O_NOFOLLOW: the holder's line is never written through a link planted here.
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW,
+                             0o644)
+    except OSError as err:
+        raise CampaignError(f"Expected to lock the campaign's partition {str(directory)!r}, "
+                            f"but cannot: {err.strerror or err}") from err
+    try:
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(descriptor, 4096, 0).decode("utf-8", "replace").strip()
+            raise CampaignError(
+                f"Expected campaign {campaign!r} of {str(root)!r} to be free, but another "
+                f"sweep is writing it ({holder or 'holder unknown'}): wait for it to end, or "
+                "give this one another --name or --out") from None
+        started = datetime.now(UTC).isoformat(timespec="seconds")
+        command = " ".join(["abs-bench", *sys.argv[1:]])[:200]
+        line = f"pid {os.getpid()} on {socket.gethostname()} since {started}: {command}\n"
+        os.ftruncate(descriptor, 0)
+        os.pwrite(descriptor, line.encode("utf-8"), 0)
+        yield path
+    finally:
+        os.close(descriptor)  # the lock goes with it
 
 
 def existing_runs(root: Path, campaign: str) -> dict[str, bool]:

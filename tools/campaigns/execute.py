@@ -193,14 +193,16 @@ def _inprocess_logged(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
     with scratch_directory(SCRATCH_PREFIX) as work:
         outcome = run_inprocess_logged(scenario, ecu, work / "bus.log", secoc_key=secoc_key)
     summary = run_summary(outcome, scenario, controller=spec.controller, core=spec.core,
-                          bus=None, mode="lockstep")
+                          settings=dict(spec.settings), bus=None, mode="lockstep")
     return add_fault_keys(summary, outcome, scenario)
 
 
 def _inprocess(spec: RunSpec) -> dict[str, Any]:
     scenario = spec.scenario
     start = time.perf_counter()
-    app = make_ecu_app(spec.controller, scenario.control_tick_s, spec.core, dict(spec.settings))
+    torque_nm = spec.open_loop_torque_nm
+    app = None if torque_nm is not None else make_ecu_app(
+        spec.controller, scenario.control_tick_s, spec.core, dict(spec.settings))
     watch = EcuStatusWatch(scenario.control_tick_s)
     feed = watch.feed
     frames = 0
@@ -210,22 +212,26 @@ def _inprocess(spec: RunSpec) -> dict[str, Any]:
         frames += 1
         feed(frame)
 
-    result = run_inprocess(scenario, app, listener=listen)
+    result = run_inprocess(scenario, app, listener=listen, open_loop_torque_nm=torque_nm)
     outcome = RunOutcome(result.trace, dict(result.summary), None, frames,
-                         time.perf_counter() - start, ecu_status=watch.summary())
-    return run_summary(outcome, scenario, controller=spec.controller, core=spec.core, bus=None,
-                       mode="lockstep")
+                         time.perf_counter() - start,
+                         ecu_status={} if app is None else watch.summary())
+    return run_summary(outcome, scenario, controller=spec.controller, core=spec.core,
+                       settings=dict(spec.settings), bus=None, mode="lockstep")
 
 
 def bus_run_summary(spec: RunSpec, secoc_key: Path | None = None) -> dict[str, Any]:
     """The run as two node processes in lockstep on this thread's vcan0 (netns, sandbox),
     with SecOC on when ``secoc_key`` is given."""
-    ecu = ecu_spec(spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key)
+    torque_nm = spec.open_loop_torque_nm
+    ecu = None if torque_nm is not None else ecu_spec(spec.controller, spec.core,
+                                                      dict(spec.settings), secoc_key=secoc_key)
     with scratch_directory(SCRATCH_PREFIX) as work:
         outcome = run_over_bus(spec.scenario, ecu, RUN_BUS, work, work / "bus.log",
-                               mode="lockstep", secoc_key=secoc_key)
+                               mode="lockstep", open_loop_torque_nm=torque_nm,
+                               secoc_key=secoc_key)
     return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
-                       bus=RUN_BUS, mode="lockstep")
+                       settings=dict(spec.settings), bus=RUN_BUS, mode="lockstep")
 
 
 def _in_own_sandbox(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:

@@ -19,9 +19,9 @@ A row is what a worker returns and what the Parquet dataset stores. Its columns:
 
 Flattening rules, so every row of a campaign has the same columns whatever happened in its
 run: lists become JSON text (``ecu_faults``); mappings whose keys depend on the run
-(``contract.violations``) become JSON text; ``ecu_first_fault``, a record or null, always gives
-its two columns (``ecu_first_fault_t_s``, ``ecu_first_fault_fault``); NaN becomes null, as in
-``summary.json``.
+(``contract.violations``, ``ecu_settings``) become JSON text; ``ecu_first_fault``, a record or
+null, always gives its two columns (``ecu_first_fault_t_s``, ``ecu_first_fault_fault``); NaN
+becomes null, as in ``summary.json``.
 
 Two runs of one point on the same code give the same row but for what the machine measured
 (``wall_time_s``, ``task_wall_s``, ``task_cpu_s``, ``lockstep_wall_s``,
@@ -37,7 +37,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: Mappings stored as JSON text: their keys vary from run to run.
-_JSON_KEYS = frozenset({"contract_violations"})
+_JSON_KEYS = frozenset({"contract_violations", "ecu_settings"})
 #: Records that may be null, by their fields: a null record still gives its columns.
 _RECORDS: Mapping[str, tuple[str, ...]] = {"ecu_first_fault": ("t_s", "fault")}
 #: Columns that name the run rather than describe its outcome (a failed run has them).

@@ -25,10 +25,13 @@ A campaign file is TOML or JSON; ``abs-bench sweep`` builds the same mapping fro
 Every scalar field of a scenario, ``surface`` and ``pedal`` can be an axis (an axis replaces the
 base scenario's value). A controller is its name or a table with its ``settings`` (the
 variant's own setting names and firmware integers, as :mod:`abs_ecu.settings` declares them,
-each a value or a list: the lists multiply). With ``sample``, a numeric scenario axis may also be
-a range ``{min = 10.0, max = 40.0}`` (uniform; ``noise_seed`` and ``substeps`` as whole numbers,
-both ends included): then every run draws each axis on its own; with lists only, the sample is
-drawn from the product without repeats.
+each a value or a list: the lists multiply). ``none`` is no ECU, as ``abs-bench run
+--controller none``: an open-loop run whose one setting, ``torque_dnm``, is the constant torque
+command in the DBC's 0.1 N·m (``{name = "none", settings = {torque_dnm = [8000, 12000]}}``);
+it takes no faults and no SecOC (there is no link to an ECU). With ``sample``, a numeric
+scenario axis may also be a range ``{min = 10.0, max = 40.0}`` (uniform; ``noise_seed`` and
+``substeps`` as whole numbers, both ends included): then every run draws each axis on its own;
+with lists only, the sample is drawn from the product without repeats.
 
 The bus axis: ``inprocess`` hands the frames over in one process (the fast path); ``netns``
 runs ``abs-ecu`` and ``abs-plant`` as processes on a vcan0 of the worker's own, in a network
@@ -68,7 +71,14 @@ from typing import Any
 from abs_bench.campaigns import CampaignError
 from abs_bench.campaigns.faults import check_fault_bus, check_fault_schedule
 from abs_bench.errors import BenchError
-from abs_bench.runs.controllers import CORES, DEFAULT_CONTROLLER, DEFAULT_CORE, make_ecu_app
+from abs_bench.runs.controllers import (
+    CORES,
+    DEFAULT_CONTROLLER,
+    DEFAULT_CORE,
+    NONE,
+    make_ecu_app,
+)
+from abs_dbc import default_codec
 from abs_ecu.variants import CONTROLLERS
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.errors import PlantError
@@ -164,6 +174,13 @@ class RunSpec:
                 f"{self.controller_label}, core {self.core}, bus {self.bus}"
                 + (f", secoc {self.secoc}" if self.secoc != DEFAULT_SECOC else "")
                 + (f", faults {list(self.faults)}" if self.faults else ""))
+
+    @property
+    def open_loop_torque_nm(self) -> float | None:
+        """The constant torque command of an open-loop run [N·m] (None with an ECU)."""
+        if self.controller != NONE:
+            return None
+        return dict(self.settings)[OPEN_LOOP_SETTING] * _torque_scale_nm()
 
     @property
     def controller_label(self) -> str:
@@ -400,10 +417,14 @@ def _controller_variants(entry: Any) -> list[tuple[str, tuple[tuple[str, int], .
         raise CampaignError("Expected each controller as a name or a table {name = …, "
                             f"settings = {{…}}}}, but got {entry!r}.")
     name = entry["name"]
-    if name not in CONTROLLERS:
-        raise CampaignError(f"Expected a controller among {', '.join(CONTROLLERS)}, but got "
-                            f"{name!r}.")
+    if name not in (*CONTROLLERS, NONE):
+        raise CampaignError(f"Expected a controller among {', '.join((*CONTROLLERS, NONE))}, "
+                            f"but got {name!r}.")
     settings = _table(entry.get("settings", {}), f"the settings of controller {name}")
+    if name == NONE and set(settings) != {OPEN_LOOP_SETTING}:
+        raise CampaignError(f"Expected controller none with settings = {{{OPEN_LOOP_SETTING} = "
+                            f"…}} only (the open-loop torque command, 0.1 N·m; --setting "
+                            f"none:{OPEN_LOOP_SETTING}=N), but got {dict(settings)!r}.")
     names = sorted(settings)
     choices: list[list[int]] = []
     for key in names:
@@ -481,6 +502,8 @@ def _build_runs(base: Mapping[str, Any], points: Sequence[Mapping[str, Any]]) ->
             raise CampaignError(f"the run with {where}: {err}") from err
         check_fault_bus(point["faults"], point["bus"])
         controller, settings = point["controller"]
+        if controller == NONE:
+            _check_open_loop(dict(settings), point)
         run = RunSpec(scenario=scenario, controller=controller, settings=tuple(sorted(settings)),
                       core=point["core"], bus=point["bus"], faults=tuple(point["faults"]),
                       secoc=point["secoc"])
@@ -491,11 +514,37 @@ def _build_runs(base: Mapping[str, Any], points: Sequence[Mapping[str, Any]]) ->
     return runs
 
 
+#: Controller ``none``'s one setting: the open-loop torque command [0.1 N·m].
+OPEN_LOOP_SETTING = "torque_dnm"
+
+
+def _torque_scale_nm() -> float:
+    """N·m per unit of the open-loop setting: the DBC's TorqueRequest scale."""
+    return float(default_codec().spec("BrakeTorqueCmd").signals["TorqueRequest"].scale)
+
+
+def _check_open_loop(settings: Mapping[str, int], point: Mapping[str, Any]) -> None:
+    """An open-loop run: a torque the wire carries, and nothing that needs an ECU."""
+    torque = default_codec().spec("BrakeTorqueCmd").signals["TorqueRequest"]
+    low, high = round(torque.minimum / torque.scale), round(torque.maximum / torque.scale)
+    value = settings[OPEN_LOOP_SETTING]
+    if not low <= value <= high:
+        raise CampaignError(f"Expected controller none's {OPEN_LOOP_SETTING} within [{low}, "
+                            f"{high}] (the DBC's TorqueRequest in 0.1 N·m), but got {value}.")
+    if point["faults"]:
+        raise CampaignError("Expected no faults with controller none (an open-loop run has no "
+                            "link to an ECU to fault).")
+    if point["secoc"] != DEFAULT_SECOC:
+        raise CampaignError("Expected secoc off with controller none (SecOC authenticates the "
+                            "link to an ECU; an open-loop run has none).")
+
+
 def _check_firmware(runs: Sequence[RunSpec]) -> None:
     """Build each distinct firmware once (variant, settings, tick, core): what it refuses is
     refused now, before any run."""
     for controller, settings, tick_s, core in sorted(
-            {(r.controller, r.settings, r.scenario.control_tick_s, r.core) for r in runs}):
+            {(r.controller, r.settings, r.scenario.control_tick_s, r.core) for r in runs
+             if r.controller != NONE}):
         try:
             make_ecu_app(controller, tick_s, core, dict(settings))
         except BenchError as err:

@@ -26,6 +26,7 @@ from abs_bench.errors import BenchError
 from abs_bench.faults.campaign import (
     CONTROL_MESSAGES,
     DEFAULT_WATCHDOG_S,
+    NEVER_ACTIVE,
     campaign_cases,
     run_campaign,
 )
@@ -66,6 +67,14 @@ def _do_faults(args: argparse.Namespace) -> int:
                          f"{args.messages!r}.")
     if args.watchdog_ms is not None and not args.watchdog_ms > 0:
         raise BenchError(f"Expected --watchdog-ms > 0, but got {args.watchdog_ms:g}.")
+    if args.watchdog_ms is not None and args.no_watchdog:
+        raise BenchError("Expected either --watchdog-ms or --no-watchdog, not both.")
+    if args.bus != "inprocess" and (args.watchdog_ms is not None or args.no_watchdog):
+        raise BenchError("Expected --watchdog-ms and --no-watchdog only with --bus inprocess "
+                         "(a lockstep run over a bus has no watchdog in simulated time).")
+    if args.bus == "inprocess" and args.fault_path != "auto":
+        raise BenchError(f"Expected --fault-path only over a bus (in-process the fault model "
+                         f"carries the faults), but got --fault-path {args.fault_path}.")
     if not args.end_time > 0:
         raise BenchError(f"Expected --end-time > 0, but got {args.end_time:g}.")
     cases = campaign_cases(messages, quick=args.quick)
@@ -92,12 +101,12 @@ def _do_faults(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(file=sys.stderr)
     paths = write_report(campaign, out)
-    detected = sum(r.detected == "FAULT" for r in campaign.results)
-    counted = sum(r.detected == "counted" for r in campaign.results)
+    outcomes = [r.detected for r in campaign.results]
     print(f"{len(campaign.results)} faulted runs on {', '.join(surfaces)} "
-          f"({campaign.settings['bus']}, {campaign.wall_s:.0f} s): ECU FAULT in {detected}, "
-          f"counted only in {counted}, not noticed in "
-          f"{len(campaign.results) - detected - counted}; crashes {campaign.crashes}, "
+          f"({campaign.settings['bus']}, {campaign.wall_s:.0f} s): ECU FAULT in "
+          f"{outcomes.count('FAULT')}, counted only in {outcomes.count('counted')}, not noticed "
+          f"in {outcomes.count('no')}, never active in {outcomes.count(NEVER_ACTIVE)}; crashes "
+          f"{campaign.crashes}, "
           f"commands above the demand {campaign.torque_violations}, frames lost from the logs "
           f"{campaign.frames_lost}")
     print(f"report {paths['report']}, figure {paths['figure']}, every run in {paths['results']}")

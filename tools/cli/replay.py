@@ -3,21 +3,31 @@
 Plays the plant's frames of LOG, in their recorded order, into a fresh ECU — an ``abs-ecu``
 process on the bus (``--bus auto``, the default, as ``abs-bench run`` chooses it, or
 ``<interface>:<channel>``), or the ECU application in this process (``--bus inprocess``) — and
-compares its BrakeTorqueCmd frames with the recorded ones, byte for byte, tick by tick.
+compares its BrakeTorqueCmd frames with the recorded ones, byte for byte, tick by tick. The log
+is read as a stream, twice (:mod:`abs_bench.logs.replay`): memory stays a few bytes a tick, and
+a log that is not the bench's is refused after its first frames.
 
 Exit status: 0 when every compared command is identical and the log is intact; 1 when the
 firmware answers a tick differently (the first difference: tick, time, both commands); 3 when
-the log is damaged (:mod:`abs_bench.logs.integrity`) and the part it vouches for matched. A
-damaged log is compared only as far as it vouches for the ECU's input: the plant's frames up to
-the first lost, repeated or damaged WheelSpeed or DriverBrakeDemand frame, and of those ticks
-only the ones whose recorded command is in the log once. The damage and what was left out go
-to stderr in one line.
+the log is damaged (:mod:`abs_bench.logs.integrity`) and the part it vouches for matched; 2 bad
+input. A damaged log is compared only as far as it vouches for the ECU's input: the plant's
+frames up to the first lost, repeated or damaged WheelSpeed or DriverBrakeDemand frame, and of
+those ticks only the ones whose recorded command is in the log once. The damage and what was
+left out go to stderr in one line.
 
-The controller is the run's: ``--controller``, else the ``controller`` of the ``summary.json``
-beside the log, else ``flc-vzlc``. ``--core`` picks the firmware: the Python model (default),
-the C firmware on the host (``c``, SIL), or the C firmware as a Cortex-M4 image under QEMU
-(``pil``: the log's WheelSpeed and DriverBrakeDemand frames go to the target through its
-harness, and its AbsStatus frames are compared too, where the log is intact).
+The ECU is the run's: the ``summary.json`` beside the log records every setting that determines
+its commands (``controller``, ``ecu_settings``: every setting of the variant as it ran,
+``slip_target``, ``rear_axle``, ``calibration_sha256``, and the tick in ``scenario``), and the
+replay runs the ECU with them. A ``summary.json`` that is not a run's summary (not JSON, not an
+object, no controller, a four-wheel run's) is refused in one line, and so is one that lacks a
+setting, or records a calibration other than this build's (the firmware's data changed: record
+the run again). Without a summary, or to replay with another ECU, give it as options:
+``--controller`` with its settings (``--pid-kp`` …) and ``--slip-target``. ``--core`` picks the
+firmware: the Python model (default), the C firmware on the host (``c``, SIL), or the C
+firmware as a Cortex-M4 image under QEMU (``pil``: the log's WheelSpeed and DriverBrakeDemand
+frames go to the target through its harness, and its AbsStatus frames are compared too, where
+the log is intact). The harness carries the controller and ``flc-vzlc-fixed``'s zero only: a run
+with other settings than the variant's own, or the adaptive slip target, is refused for it.
 """
 
 from __future__ import annotations
@@ -26,6 +36,7 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,104 +46,262 @@ from abs_bench.firmware import pil
 from abs_bench.logs.buslog import (
     DecodedLog,
     authentic_records,
-    check_log_path,
-    decode_log,
+    existing_log,
     position_word,
     read_log_records,
+    scan_log,
 )
+from abs_bench.logs.candump import LogRecord
 from abs_bench.logs.integrity import EXIT_LOG_DAMAGED
 from abs_bench.logs.replay import (
-    VouchedRecording,
+    CommandComparison,
+    ComparedRows,
+    Difference,
     compare_commands,
-    compare_rows,
-    replay_inprocess,
-    replay_over_bus,
+    compared_rows,
+    plant_frames,
+    play_inprocess,
+    play_over_bus,
     statuses_with_commands,
-    vouched_recording,
 )
 from abs_bench.runs.buses import choose_bus
 from abs_bench.runs.controllers import (
     CORES,
-    DEFAULT_CONTROLLER,
+    FOUR_WHEEL,
     NONE,
+    calibration_sha256,
     controller_names,
+    ecu_identity,
     ecu_spec,
     tick_us_of,
 )
-from abs_dbc import Frame, default_codec
+from abs_bench.runs.run_dir import check_inputs_outside
+from abs_dbc import default_codec
+from abs_ecu.settings_cli import SettingsOptions
+from abs_ecu.slip_target import FIXED, SLIP_TARGET_MODES
+from abs_ecu.variants import settings_types
 from abs_plant.output_paths import writable_directory
 
+#: The controller variants' settings as options (``--pid-kp`` …), as ``abs-ecu`` has them.
+_SETTINGS_OPTIONS = SettingsOptions(settings_types())
+#: Largest summary.json read beside a log [bytes] (a run's is a few kB).
+MAX_SUMMARY_BYTES = 1 << 20
+#: What a run's summary must record for a replay to run its ECU.
+RECORDED_KEYS = ("controller", "ecu_settings", "slip_target", "rear_axle",
+                 "calibration_sha256")
+#: flc-vzlc-fixed's zero, the one setting the PIL harness carries.
+_PIL_SETTING = "z0_q15"
 
-def _controller_for(log_path: Path, given: str | None) -> str:
-    if given is not None:
-        return given
-    summary = log_path.parent / "summary.json"
+
+def _say(line: str) -> None:
+    print(f"abs-bench replay: {line}", file=sys.stderr)
+
+
+@dataclass(frozen=True)
+class ReplayEcu:
+    """The ECU a replay runs, and where it came from.
+
+    Attributes
+    ----------
+    controller : str
+    settings : dict of str to int
+        The controller's settings, firmware integers (the summary's: all of them).
+    slip_target : str or None
+        None: the quarter car's default.
+    tick_s : float or None [s]
+        The run's tick, where the summary records it.
+    source : str
+        ``summary.json`` or ``the options``, for the output.
+    """
+
+    controller: str
+    settings: dict[str, int]
+    slip_target: str | None
+    tick_s: float | None
+    source: str
+
+
+def _read_summary(log_path: Path) -> dict[str, Any] | None:
+    """The run's summary beside the log, None if there is none.
+
+    Raises
+    ------
+    BenchError
+        It cannot be read, or is not a run's summary.
+    """
+    path = log_path.parent / "summary.json"
+    if not path.exists():
+        return None
+    what = f"{str(path)!r} (beside the log)"
     try:
-        recorded = json.loads(summary.read_text(encoding="utf-8")).get("controller")
-    except (OSError, ValueError, AttributeError, RecursionError):
-        recorded = None
-    return recorded if isinstance(recorded, str) else DEFAULT_CONTROLLER
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_SUMMARY_BYTES + 1)
+    except OSError as err:
+        raise BenchError(f"Cannot read {what}: {err.strerror or err}") from err
+    if len(raw) > MAX_SUMMARY_BYTES:
+        raise BenchError(f"Expected {what} to be a run's summary of at most "
+                         f"{MAX_SUMMARY_BYTES} bytes, but it is larger.")
+    try:
+        summary = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise BenchError(f"Expected {what} to be a run's summary (JSON), but it is not: "
+                         f"{err}") from err
+    if not isinstance(summary, dict) or not isinstance(summary.get("controller"), str):
+        raise BenchError(f"Expected {what} to be the summary of an abs-bench run (an object "
+                         "with its controller), but it is not; move it away, or give "
+                         "--controller to replay with the ECU given")
+    if summary.get("vehicle", "quarter-car") == FOUR_WHEEL:
+        raise BenchError(f"Expected a quarter car's run, but {what} is a four-wheel run's: "
+                         "replay covers the quarter car's logs.")
+    return summary
 
 
-def _say_damage(log_path: Path, decoded: DecodedLog, vouched: VouchedRecording) -> None:
+def _recorded_tick_s(summary: dict[str, Any] | None) -> float | None:
+    scenario = summary.get("scenario") if summary else None
+    tick = scenario.get("control_tick_s") if isinstance(scenario, dict) else None
+    if isinstance(tick, int | float) and not isinstance(tick, bool) and math.isfinite(tick) \
+            and tick > 0:
+        return float(tick)
+    return None
+
+
+def replay_ecu(log_path: Path, args: argparse.Namespace) -> ReplayEcu:
+    """The ECU to replay the log into (module docstring).
+
+    Raises
+    ------
+    BenchError
+        A foreign or incomplete summary, another calibration, settings options without
+        ``--controller``, or no summary and no ``--controller``.
+    """
+    summary = _read_summary(log_path)
+    given = [spec for spec in ("--slip-target",) if args.slip_target is not None]
+    if args.controller is not None:
+        if args.controller not in controller_names() or args.controller == NONE:
+            raise BenchError(f"Expected --controller among "
+                             f"{', '.join(n for n in controller_names() if n != NONE)}, but "
+                             f"got {args.controller!r}.")
+        settings = _SETTINGS_OPTIONS.overrides(args, args.controller)
+        return ReplayEcu(args.controller, settings, args.slip_target,
+                         _recorded_tick_s(summary), "the options")
+    given += _SETTINGS_OPTIONS.given(args)
+    if given:
+        raise BenchError(f"Expected --controller with {', '.join(given)} (they replace the "
+                         "run's ECU), but it was not given.")
+    hint = ("give the ECU as options (--controller NAME, its settings such as --pid-kp, "
+            "--slip-target) to replay with it")
+    if summary is None:
+        raise BenchError(f"Expected the run's summary.json beside {str(log_path)!r} (it records "
+                         f"the run's controller and settings), but there is none; {hint}.")
+    missing = [key for key in RECORDED_KEYS if key not in summary]
+    if missing:
+        raise BenchError(f"Expected the summary.json beside {str(log_path)!r} to record the "
+                         f"run's {', '.join(RECORDED_KEYS)}, but it lacks {', '.join(missing)} "
+                         f"(a run of an older bench?); {hint}.")
+    controller = summary["controller"]
+    if controller == NONE:
+        raise BenchError("Expected a closed-loop run, but the summary says it ran open loop "
+                         "(controller none): there are no ECU commands to compare.")
+    if controller not in controller_names():
+        raise BenchError(f"Expected the summary's controller among "
+                         f"{', '.join(n for n in controller_names() if n != NONE)}, but it is "
+                         f"{controller!r}.")
+    settings = summary["ecu_settings"]
+    if not isinstance(settings, dict) or not all(
+            isinstance(k, str) and isinstance(v, int) and not isinstance(v, bool)
+            for k, v in settings.items()):
+        raise BenchError(f"Expected the summary's ecu_settings as setting names and firmware "
+                         f"integers, but got {settings!r}.")
+    slip_target = summary["slip_target"]
+    if slip_target not in SLIP_TARGET_MODES:
+        raise BenchError(f"Expected the summary's slip_target among "
+                         f"{', '.join(SLIP_TARGET_MODES)}, but got {slip_target!r}.")
+    if summary["rear_axle"] is not None:
+        raise BenchError(f"Expected no rear_axle in a quarter car's summary, but got "
+                         f"{summary['rear_axle']!r}.")
+    here = calibration_sha256()
+    if summary["calibration_sha256"] != here:
+        raise BenchError(f"Expected the run's calibration to be this build's (sha256 "
+                         f"{here[:12]}…), but the summary records "
+                         f"{str(summary['calibration_sha256'])[:12]}…: the firmware's data "
+                         "changed since the run; record it again, or give the ECU as options")
+    return ReplayEcu(controller, dict(settings), slip_target, _recorded_tick_s(summary),
+                     "summary.json")
+
+
+def _say_damage(log_path: Path, decoded: DecodedLog, rows: ComparedRows) -> None:
     """One line on stderr: where the log is damaged, and what was compared of it."""
     stats = decoded.stats
     first = stats.audit.first_finding(position_word(log_path), stats.time_at_row_s)
-    until = ("" if vouched.limit_row is None else
-             f" before t = {stats.time_at_row_s(vouched.limit_row):.3f} s")
-    unanswered = (f" ({vouched.unanswered_rows} ticks there without a recorded command)"
-                  if vouched.unanswered_rows else "")
-    print(f"abs-bench replay: damaged log: {first}; compared only what it vouches for: the "
-          f"{len(vouched.recorded_by_row)} recorded commands{until}{unanswered}",
-          file=sys.stderr)
+    until = ("" if rows.limit_row is None else
+             f" before t = {stats.time_at_row_s(rows.limit_row):.3f} s")
+    unanswered = (f" ({rows.unanswered_rows} ticks there without a recorded command)"
+                  if rows.unanswered_rows else "")
+    _say(f"damaged log: {first}; compared only what it vouches for: the {rows.compared} "
+         f"recorded commands{until}{unanswered}")
+
+
+def _check_options(args: argparse.Namespace, log_path: Path) -> None:
+    """Refuse the options the chosen core or bus would ignore."""
+    if args.tick_ms is not None and not (math.isfinite(args.tick_ms) and args.tick_ms > 0):
+        raise BenchError(f"Expected --tick-ms > 0 and finite, but got {args.tick_ms:g}.")
+    if args.core == "pil" and args.bus != "auto":
+        raise BenchError(f"Expected no --bus with --core pil (the image under QEMU takes the "
+                         f"frames through its harness), but got --bus {args.bus}.")
+    if args.work_dir is not None and (args.core == "pil" or args.bus == "inprocess"):
+        raise BenchError("Expected --work-dir only with an abs-ecu process on a bus (it holds "
+                         "that process's output).")
+    if args.work_dir is not None:
+        check_inputs_outside(args.work_dir, [log_path], "--work-dir")
 
 
 def _do_replay(args: argparse.Namespace) -> int:
-    log_path = check_log_path(args.log)
-    controller = _controller_for(log_path, args.controller)
-    if controller not in controller_names() or controller == NONE:
-        raise BenchError(f"Expected a controller among "
-                         f"{', '.join(n for n in controller_names() if n != NONE)}, but got "
-                         f"{controller!r}.")
-    if args.tick_ms is not None and not (math.isfinite(args.tick_ms) and args.tick_ms > 0):
-        raise BenchError(f"Expected --tick-ms > 0 and finite, but got {args.tick_ms:g}.")
-    records = list(authentic_records(read_log_records(log_path)))
-    decoded = decode_log(records, tick_s=args.tick_ms / 1000.0 if args.tick_ms else None)
+    log_path = existing_log(args.log)
+    _check_options(args, log_path)
+    ecu = replay_ecu(log_path, args)
+    tick_s = args.tick_ms / 1000.0 if args.tick_ms else ecu.tick_s
+
+    def records() -> Any:
+        return authentic_records(read_log_records(log_path))
+
+    decoded = scan_log(records(), tick_s=tick_s)  # first pass: the checks, the recorded rows
     tick_s = decoded.stats.tick_s
-    vouched = vouched_recording(records, decoded)
+    rows = compared_rows(decoded)
     if args.core == "pil":
-        frames = [r.frame for r in records if r.frame is not None]
-        return _replay_pil(log_path, decoded, vouched, frames, controller, tick_s)
-    spec = ecu_spec(controller, args.core)
+        return _replay_pil(log_path, decoded, rows, records, ecu, tick_s)
+    spec = ecu_spec(ecu.controller, args.core, ecu.settings, slip_target=ecu.slip_target)
     assert spec is not None
-    choice = choose_bus(args.bus,
-                        lambda line: print(f"abs-bench replay: {line}", file=sys.stderr))
+    choice = choose_bus(args.bus, _say)
     if choice.kind == "sandbox":
-        argv = [sys.executable, "-m", "abs_bench.cli", "replay", str(log_path.absolute()),
-                "--controller", controller, "--core", args.core,
-                "--tick-ms", repr(tick_s * 1000.0),
+        argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line,
                 "--bus", "socketcan:vcan0"]
         return sandbox.run(argv, log=lambda line: print(line, file=sys.stderr)).returncode
+    comparison = CommandComparison(rows.recorded, rows.rows, tick_s)
+    frames = plant_frames(records(), rows.limit_position)  # second pass: played as it is read
     if choice.bus is None:
-        replayed = replay_inprocess(vouched.recording, spec.make_app(tick_s))
+        played = play_inprocess(frames, spec.make_app(tick_s), comparison)
         where = "in-process EcuApp" if args.core == "python" else "in-process C firmware (SIL)"
     else:
         work = writable_directory(args.work_dir or log_path.parent / "replay", "--work-dir")
-        replayed = replay_over_bus(vouched.recording, spec, choice.bus, tick_s, work)
+        played = play_over_bus(frames, spec, choice.bus, tick_s, work, comparison)
         where = f"abs-ecu on {choice.bus}"
-    difference = compare_rows(vouched.recorded_by_row, replayed, tick_s)
-    print(f"replayed {len(vouched.recording.plant_frames)} plant frames into a fresh {where} "
-          f"({controller}, tick {tick_s * 1000:g} ms): compared {len(vouched.recorded_by_row)} "
-          f"recorded commands with the {len(replayed)} replayed")
-    return _verdict(log_path, decoded, vouched, difference)
+    difference = comparison.difference()
+    print(f"replayed {played} plant frames into a fresh {where} ({_ecu_words(ecu)}, tick "
+          f"{tick_s * 1000:g} ms): compared {rows.compared} recorded commands with the "
+          f"{comparison.replayed} replayed")
+    return _verdict(log_path, decoded, rows, difference)
 
 
-def _verdict(log_path: Path, decoded: DecodedLog, vouched: VouchedRecording,
-             difference: Any) -> int:
+def _ecu_words(ecu: ReplayEcu) -> str:
+    return ecu.controller
+
+
+def _verdict(log_path: Path, decoded: DecodedLog, rows: ComparedRows,
+             difference: Difference | None) -> int:
     """Print the outcome; the exit status (module docstring)."""
     intact = decoded.stats.audit.intact
     if not intact:
-        _say_damage(log_path, decoded, vouched)
+        _say_damage(log_path, decoded, rows)
     if difference is not None:
         print(difference.describe())
         return 1
@@ -143,27 +312,46 @@ def _verdict(log_path: Path, decoded: DecodedLog, vouched: VouchedRecording,
     return 0
 
 
-def _replay_pil(log_path: Path, decoded: DecodedLog, vouched: VouchedRecording,
-                frames: list[Frame], controller: str, tick_s: float) -> int:
+def _check_pil_carries(ecu: ReplayEcu) -> int | None:
+    """The fixed zero the harness is given; refuses what it cannot carry (module docstring)."""
+    if (ecu.slip_target or FIXED) != FIXED:
+        raise BenchError(f"Expected the fixed slip target for --core pil (the harness carries "
+                         f"no other), but the run's is {ecu.slip_target}.")
+    own = ecu_identity(ecu.controller)["ecu_settings"]
+    other = {k: v for k, v in ecu.settings.items() if k != _PIL_SETTING and own.get(k) != v}
+    if other:
+        raise BenchError(f"Expected {ecu.controller}'s own settings for --core pil (the harness "
+                         f"carries the controller and flc-vzlc-fixed's zero only), but the run "
+                         f"has {', '.join(f'{k}={v}' for k, v in sorted(other.items()))}.")
+    return ecu.settings.get(_PIL_SETTING)
+
+
+def _replay_pil(log_path: Path, decoded: DecodedLog, rows: ComparedRows,
+                records: Any, ecu: ReplayEcu, tick_s: float) -> int:
     """The recording's ECU input through the Cortex-M4 image; commands and AbsStatus compared.
 
     AbsStatus frames are compared only for an intact log: they are paired with the commands
     they follow, which a damaged log cannot vouch for.
     """
+    z0_q15 = _check_pil_carries(ecu)
     if pil.pil_unavailable_reason() is not None:
         raise BenchError(f"Expected the PIL tools, but {pil.pil_unavailable_reason()}.")
-    plant_frames = vouched.recording.plant_frames
-    target, _run = pil.replay_frames(plant_frames, controller, tick_us_of(tick_s))
+    inputs = pil.ecu_input_events(plant_frames(records(), rows.limit_position))
+    target, _run = pil.replay_frames(inputs, ecu.controller, tick_us_of(tick_s), z0_q15)
     cmd_id = default_codec().frame_id("BrakeTorqueCmd")
-    replayed = [f for f in target if f.arbitration_id == cmd_id]
-    print(f"replayed {len(pil.ecu_input_events(plant_frames))} ECU input frames into "
-          f"the Cortex-M4 image under QEMU ({controller}, tick {tick_s * 1000:g} ms): "
-          f"compared {len(vouched.recorded_by_row)} recorded commands with the "
-          f"{len(replayed)} replayed")
-    difference = compare_rows(vouched.recorded_by_row, replayed, tick_s)
+    comparison = CommandComparison(rows.recorded, rows.rows, tick_s)
+    for frame in target:
+        if frame.arbitration_id == cmd_id:
+            comparison(frame)
+    print(f"replayed {len(inputs)} ECU input frames into the Cortex-M4 image under QEMU "
+          f"({_ecu_words(ecu)}, tick {tick_s * 1000:g} ms): compared {rows.compared} recorded "
+          f"commands with the {comparison.replayed} replayed")
+    difference = comparison.difference()
     if difference is not None or not decoded.stats.audit.intact:
-        return _verdict(log_path, decoded, vouched, difference)
-    recorded_status = statuses_with_commands(frames)
+        return _verdict(log_path, decoded, rows, difference)
+    recorded_status = statuses_with_commands(
+        record.frame for record in records() if isinstance(record, LogRecord)
+        and record.frame is not None)
     target_status = statuses_with_commands(target)
     status_difference = compare_commands(recorded_status, target_status, tick_s)
     if status_difference is not None:
@@ -185,12 +373,17 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument("--bus", default="auto", metavar="BUS",
                         help="auto (default), inprocess, or <interface>:<channel>")
     parser.add_argument("--controller", metavar="NAME",
-                        help="the run's controller (default: from summary.json beside the log)")
+                        help="replay with this controller (and the settings options given) "
+                             "instead of the run's, which summary.json beside the log records")
+    parser.add_argument("--slip-target", choices=SLIP_TARGET_MODES, default=None,
+                        help="with --controller: the ECU's slip target (default fixed)")
     parser.add_argument("--tick-ms", type=float, metavar="MS",
-                        help="control tick (default: from the log's SimTime)")
+                        help="control tick (default: the run's, else from the log's SimTime)")
     parser.add_argument("--core", choices=(*CORES, "pil"), default="python",
                         help="firmware: python (default), c (host SIL) or pil (Cortex-M4 image "
                         "under QEMU)")
     parser.add_argument("--work-dir", metavar="DIR",
-                        help="where abs-ecu's output goes (default: replay/ beside the log)")
+                        help="over a bus: where abs-ecu's output goes (default: replay/ beside "
+                             "the log)")
+    _SETTINGS_OPTIONS.add_to(parser)
     parser.set_defaults(func=_do_replay)

@@ -192,6 +192,9 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.torque_nm is not None and not torque.minimum <= args.torque_nm <= torque.maximum:
         raise BenchError(f"Expected --torque-nm within {torque.describe_range(True)} (the DBC's "
                          f"TorqueRequest), but got {args.torque_nm:g}.")
+    if args.controller == NONE and getattr(args, "secoc", "off") == "on":
+        raise BenchError("Expected --secoc off with --controller none (SecOC authenticates the "
+                         "link to the ECU; an open-loop run has none).")
     if args.controller == NONE and args.mode == "realtime":
         raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
                          "keep up with).")
@@ -301,7 +304,8 @@ def run_one(
     summary = run_summary(outcome, scenario, controller=args.controller,
                           core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
                           mode=args.mode, vehicle=getattr(args, "vehicle", QUARTER_CAR),
-                          slip_target=getattr(args, "slip_target", None))
+                          slip_target=getattr(args, "slip_target", None),
+                          settings=_settings(args), rear_axle=getattr(args, "rear_axle", None))
     add_fault_keys(summary, outcome, scenario)
     write_json(summary, out / "summary.json")
     if not args.no_plots:
@@ -313,6 +317,10 @@ def run_one(
             write_run_figures({label: outcome.trace}, out, title=title)
     for warning in outcome.warnings:
         _say(f"warning: {warning}")
+    for fault in summary.get("faults") or ():
+        if not fault.get("hit"):
+            _say(f"{label}: {fault.get('fault')} never became active: it hit no frame of the "
+                 "run")
     return outcome, summary
 
 

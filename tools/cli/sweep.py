@@ -155,6 +155,7 @@ def _check_buses(campaign: Campaign, local: bool) -> bool:
 def _do_sweep(args: argparse.Namespace) -> int:
     if getattr(args, "sweep_command", None) == "report":
         return _do_report(args)
+    from abs_bench.campaigns.dataset import partition_lock
     from abs_bench.campaigns.schedule import (
         LOCAL,
         CampaignOutcome,
@@ -183,23 +184,28 @@ def _do_sweep(args: argparse.Namespace) -> int:
                              timeout_s=args.sandbox_timeout, log=_say)
         return result.returncode
     root = Path(args.out)
-    todo = plan(campaign, root, retry_failed=args.retry_failed)
-    for line in todo.lines(root):
-        print(line)
     if args.dry_run:
+        todo = plan(campaign, root, retry_failed=args.retry_failed)
+        for line in todo.lines(root):
+            print(line)
         for task in todo.todo[:args.dry_run_list]:
             print(f"  {task['run_key'][:12]}  "
                   f"{RunSpec.from_parameters(task['parameters']).describe()}")
         if len(todo.todo) > args.dry_run_list:
             print(f"  … and {len(todo.todo) - args.dry_run_list} more")
         return 0
-    outcome = CampaignOutcome(planned=len(todo.todo))
-    try:
-        run_plan(todo, root, choice, quiet=args.quiet, say=_say, outcome=outcome)
-    except (KeyboardInterrupt, TerminatedError):
-        print(f"interrupted: {outcome.done + outcome.failed} runs kept in {root}, "
-              f"{outcome.not_run} not run; the same command resumes")
-        raise
+    # One sweep of a campaign at a time: planned and written under the partition's lock.
+    with partition_lock(root, campaign.name):
+        todo = plan(campaign, root, retry_failed=args.retry_failed)
+        for line in todo.lines(root):
+            print(line)
+        outcome = CampaignOutcome(planned=len(todo.todo))
+        try:
+            run_plan(todo, root, choice, quiet=args.quiet, say=_say, outcome=outcome)
+        except (KeyboardInterrupt, TerminatedError):
+            print(f"interrupted: {outcome.done + outcome.failed} runs kept in {root}, "
+                  f"{outcome.not_run} not run; the same command resumes")
+            raise
     for line in throughput_lines(outcome):
         print(line)
     print(f"{outcome.done} runs finished, {outcome.failed} failed; rows in "

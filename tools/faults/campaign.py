@@ -5,7 +5,9 @@ surface, and measures each faulted run against the fault-free one:
 
 * **detected**: ``FAULT`` when the ECU qualified a fault after the first bad frame, ``counted``
   when it (or the plant, for the command stream the ECU never reads) counted bad frames
-  without a fault, ``no`` when nothing on either side noticed; the **fault code** the ECU gave;
+  without a fault, ``no`` when nothing on either side noticed, and ``never active`` when the
+  fault hit no frame at all (its window lay past the run's end, say): there was nothing to
+  notice; the **fault code** the ECU gave;
 * **time to FAULT**: from the first frame a fault hit to the first tick the ECU was in FAULT
   (in-process the ECU's state each tick; over a bus its AbsStatus frames, every 10 ms);
 * **the torque meanwhile**: the largest command the ECU sent from the first bad frame on, as a
@@ -48,6 +50,8 @@ from abs_plant.faults import ECU, PLANT
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 
+#: What a faulted run that hit no frame detected (:attr:`CaseResult.detected`).
+NEVER_ACTIVE = "never active"
 #: The messages the control loop depends on.
 CONTROL_MESSAGES = ("WheelSpeed", "DriverBrakeDemand", "BrakeTorqueCmd")
 #: Faults start here [s]: ABS is active (the slip has risen) on every surface by then.
@@ -255,6 +259,8 @@ class CaseResult:
         f = self.facts
         if f is None:
             return "crash"
+        if f.first_hit_tick is None and f.hits == 0:
+            return NEVER_ACTIVE
         if f.fault_tick is not None:
             return "FAULT"
         if f.ecu_errors or f.plant_bad_commands:

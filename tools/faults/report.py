@@ -22,14 +22,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import Rectangle
 
-from abs_bench.faults.campaign import Campaign, CaseResult
+from abs_bench.faults.campaign import NEVER_ACTIVE, Campaign, CaseResult
 from abs_bench.reports.plots import save_figure
 from abs_plant.output_paths import write_text_replacing
 
 REPORT_NAME = "faults.md"
 RESULTS_NAME = "faults.json"
 FIGURE_NAME = "faults.png"
-_COLOURS = {"FAULT": "#2b8a3e", "counted": "#e67700", "no": "#c92a2a", "crash": "#000000"}
+_COLOURS = {"FAULT": "#2b8a3e", "counted": "#e67700", "no": "#c92a2a", "crash": "#000000",
+            NEVER_ACTIVE: "#adb5bd"}
 
 
 def _detection_cell(result: CaseResult) -> str:
@@ -77,7 +78,9 @@ def markdown(campaign: Campaign) -> str:
             f"{name} {distance:.2f} m" for name, distance in campaign.references.items()),
         "- detected: `FAULT <code> +t` the ECU qualified a fault t after the first bad frame; "
         "`counted` bad frames were counted (ECU error counters, or the plant's invalid, late or "
-        "missed commands) without a fault; `no` nothing noticed. Δ m: distance against the "
+        "missed commands) without a fault; `no` nothing noticed; `never active` the fault hit "
+        "no frame (nothing to notice, e.g. its window starts after the run). Δ m: distance "
+        "against the "
         "fault-free run. cmd/demand: the ECU's largest command after the first bad frame over "
         "the demand it had been given (≤ 1 asserted). applied > driver: how far the plant's "
         "applied command went above the driver's demand (a forged or altered command).",
@@ -143,7 +146,7 @@ def write_figure(campaign: Campaign, path: Path) -> None:
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_xlabel("distance against the fault-free run [m]")
     handles = [Rectangle((0, 0), 1, 1, color=colour) for colour in _COLOURS.values()]
-    names = ["ECU FAULT", "counted only", "not noticed", "crash"]
+    names = ["ECU FAULT", "counted only", "not noticed", "crash", "never active"]
     handles += [Rectangle((0, 0), 1, 1, facecolor="lightgrey",
                               hatch="" if i == 0 else "//", edgecolor="white")
                 for i in range(len(surfaces))]

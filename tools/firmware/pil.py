@@ -34,7 +34,7 @@ import re
 import shutil
 import struct
 import subprocess
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -223,14 +223,14 @@ def counts_to_instructions(counts: int) -> int:
     return round(counts * SYSCLK_NS / (1 << ICOUNT_SHIFT))
 
 
-def ecu_input_events(plant_frames: Sequence[Frame]) -> list[Event]:
+def ecu_input_events(plant_frames: Iterable[Frame]) -> list[Frame]:
     """The frames of a recording the ECU listens to (WheelSpeed, DriverBrakeDemand)."""
     codec = default_codec()
     wanted = {codec.frame_id("WheelSpeed"), codec.frame_id("DriverBrakeDemand")}
     return [f for f in plant_frames if f.arbitration_id in wanted]
 
 
-def replay_frames(plant_frames: Sequence[Frame], controller: str, tick_us: int,
+def replay_frames(plant_frames: Iterable[Frame], controller: str, tick_us: int,
                   z0_fixed_q15: int | None = None) -> tuple[list[Frame], HarnessOutput]:
     """Every frame the target sends for a recording's plant frames, in order, and the run."""
     stream = encode_events(ecu_input_events(plant_frames), controller, tick_us, z0_fixed_q15)

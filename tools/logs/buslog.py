@@ -26,6 +26,7 @@ A log holds the frames, not the trace, so :func:`decode_log` rebuilds the trace 
 
 from __future__ import annotations
 
+import array
 import itertools
 import math
 import struct
@@ -199,6 +200,26 @@ def position_word(path: str | Path) -> str:
     return "line" if Path(path).suffix.lower() == ".log" else "message"
 
 
+def existing_log(path: str | Path) -> Path:
+    """``path`` if it names a bus log that is there and not empty (:func:`check_log_path`).
+
+    Raises
+    ------
+    BenchError
+        A name of no log format, no such file, or an empty one.
+    """
+    log_path = check_log_path(path)
+    if not log_path.is_file():
+        raise BenchError(f"Expected a bus log file, but {str(log_path)!r} does not exist.")
+    try:
+        empty = log_path.stat().st_size == 0
+    except OSError as err:
+        raise BenchError(f"Cannot read the bus log {str(log_path)!r}: {err.strerror}") from err
+    if empty:
+        raise BenchError(f"Expected a bus log, but {str(log_path)!r} is empty.")
+    return log_path
+
+
 def read_log_records(path: str | Path) -> Iterator[LogRecord]:
     """Everything a bus log holds, in order: its frames and the places that are not frames.
 
@@ -212,15 +233,7 @@ def read_log_records(path: str | Path) -> Iterator[LogRecord]:
     BenchError
         Missing file, or a file that is not a log of its format at all (nothing readable).
     """
-    log_path = check_log_path(path)
-    if not log_path.is_file():
-        raise BenchError(f"Expected a bus log file, but {str(log_path)!r} does not exist.")
-    try:
-        empty = log_path.stat().st_size == 0
-    except OSError as err:
-        raise BenchError(f"Cannot read the bus log {str(log_path)!r}: {err.strerror}") from err
-    if empty:
-        raise BenchError(f"Expected a bus log, but {str(log_path)!r} is empty.")
+    log_path = existing_log(path)
     if log_path.suffix.lower() == ".log":
         yield from read_candump_log(log_path)
         return
@@ -313,6 +326,62 @@ class DecodeStats:
         return self.start_s + row * self.tick_s
 
 
+class RowCommands:
+    """The recorded BrakeTorqueCmd of each row, packed (a log of millions of ticks keeps a few
+    bytes a row, not a Frame object each).
+
+    Parameters
+    ----------
+    frame_id : int
+    length : int [bytes]
+        The message's length (only frames the codec took are kept, so all have it).
+    """
+
+    def __init__(self, frame_id: int, length: int) -> None:
+        self._frame_id = frame_id
+        self._length = length
+        self._data = bytearray()
+        self._have = bytearray()
+        self._count = 0
+
+    def __contains__(self, row: object) -> bool:
+        return isinstance(row, int) and 0 <= row < len(self._have) and bool(self._have[row])
+
+    def __setitem__(self, row: int, frame: Frame) -> None:
+        if len(frame.data) != self._length or frame.arbitration_id != self._frame_id:
+            raise ValueError(f"Expected a {self._length}-byte frame 0x{self._frame_id:X}")
+        if row >= len(self._have):
+            grow = row + 1 - len(self._have)
+            self._have.extend(bytes(grow))
+            self._data.extend(bytes(grow * self._length))
+        if not self._have[row]:
+            self._count += 1
+        self._have[row] = 1
+        self._data[row * self._length:(row + 1) * self._length] = frame.data
+
+    def get(self, row: int) -> Frame | None:
+        if row not in self:
+            return None
+        return Frame(self._frame_id, bytes(self._data[row * self._length:
+                                                      (row + 1) * self._length]))
+
+    def __getitem__(self, row: int) -> Frame:
+        frame = self.get(row)
+        if frame is None:
+            raise KeyError(row)
+        return frame
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self) -> Iterator[int]:
+        return (row for row, have in enumerate(self._have) if have)
+
+    def items(self) -> Iterator[tuple[int, Frame]]:
+        for row in self:
+            yield row, self[row]
+
+
 @dataclass(frozen=True)
 class DecodedLog:
     """A bus log turned back into a trace (see the module docstring for what each column is).
@@ -320,10 +389,11 @@ class DecodedLog:
     Attributes
     ----------
     trace : structured array of TRACE_DTYPE
-        The rows the log vouches for: up to the first gap in the WheelSpeed frames.
+        The rows the log vouches for: up to the first gap in the WheelSpeed frames (no rows
+        for a scan without them, :func:`scan_log`).
     stats : DecodeStats
     surfaces : tuple of str
-    command_frames : dict of int -> Frame
+    command_frames : RowCommands
         The recorded BrakeTorqueCmd answering each row (all rows, past the trace's end too).
     conflicting_rows : frozenset of int
         Rows answered by two different commands (a second sender): no recorded answer to trust.
@@ -332,7 +402,7 @@ class DecodedLog:
     trace: NDArray[np.void]
     stats: DecodeStats
     surfaces: tuple[str, ...]
-    command_frames: dict[int, Frame] = field(default_factory=dict)
+    command_frames: RowCommands
     conflicting_rows: frozenset[int] = frozenset()
 
 
@@ -359,6 +429,251 @@ def _as_records(frames: Iterable[tuple[float, Frame]] | Iterable[LogRecord]) -> 
             yield LogRecord(stamp, frame, number)
 
 
+#: Frames of no message the plant sends (other IDs, or damaged ones) before its first one,
+#: after which a log is not a bench log: said at once, not after reading all of it.
+FOREIGN_FRAMES_LIMIT = 1000
+
+
+class LogScanner:
+    """:func:`decode_log`'s reading, one record at a time, in bounded memory per row.
+
+    What it keeps per WheelSpeed row is the E2E counter and the recorded command (packed), and
+    with ``keep_rows`` the values a trace needs (speeds, pedal, truth signals); a replay needs
+    no trace and scans without them (:func:`scan_log`).
+
+    Raises
+    ------
+    BenchError
+        (from :meth:`feed`) :data:`FOREIGN_FRAMES_LIMIT` frames and none the plant sends: not a
+        log of an abs-bench run.
+    """
+
+    def __init__(self, *, keep_rows: bool = True) -> None:
+        codec = default_codec()
+        self._codec = codec
+        self._keep_rows = keep_rows
+        self.stats = DecodeStats()
+        self.audit = self.stats.audit
+        #: Per WheelSpeed row: its E2E counter, and with keep_rows v and ω.
+        self._counters = bytearray()
+        self._v = array.array("d")
+        self._omega = array.array("d")
+        command = codec.spec("BrakeTorqueCmd")
+        self.commands = RowCommands(command.frame_id, command.length)
+        self.conflicting: set[int] = set()
+        self._pedal_at: dict[int, float] = {}
+        self._last_pedal_row: int | None = None
+        self.kinematics: list[TruthFrame] = []
+        self._tyre: list[tuple[int, int, dict[str, float | int]]] = []
+        self._last_position = 0
+        self._plant_ids = frozenset(codec.frame_ids(codec.sent_by("PLANT")))
+        self._foreign = 0
+        self._plant_seen = False
+
+    @property
+    def rows(self) -> int:
+        """WheelSpeed rows so far."""
+        return len(self._counters)
+
+    def feed(self, record: LogRecord) -> None:
+        """Check and take one record (module docstring)."""
+        stats, audit, codec = self.stats, self.audit, self._codec
+        rows = len(self._counters)
+        self._last_position = record.position
+        audit.record(record, rows)
+        if record.frame is None:
+            return
+        frame = record.frame
+        stats.frames += 1
+        rx = codec.decode(frame.arbitration_id, frame.data)
+        name = rx.name or "<unknown>"
+        stats.by_message[name] = stats.by_message.get(name, 0) + 1
+        if not rx.ok:
+            stats.rejected[rx.status.value] = stats.rejected.get(rx.status.value, 0) + 1
+            if rx.status is not RxStatus.UNKNOWN_ID:  # foreign traffic is not damage
+                audit.rejected(record, rx, rows)
+            self._foreign_frame()
+            return
+        if frame.arbitration_id in self._plant_ids:
+            self._plant_seen = True
+        audit.plant_frame(record, name, rows)
+        s = rx.signals
+        if name == "WheelSpeed":
+            counter = int(rx.counter or 0)
+            if audit.counter(record, name, counter, rows) != "duplicate":
+                self._counters.append(counter)
+                if self._keep_rows:
+                    self._v.append(float(s["VehicleSpeed"]))
+                    self._omega.append(float(s["WheelAngularSpeed"]))
+        elif name == "BrakeTorqueCmd":
+            verdict = audit.counter(record, name, int(rx.counter or 0), max(0, rows - 1))
+            if verdict == "duplicate":
+                return
+            row = self._match_command(rx.counter)
+            answered = self._answered_row(rx.counter) if row is None else None
+            if verdict == "repeat" and answered is not None:
+                self.conflicting.add(answered)  # a second answer to a tick: trust neither
+            elif row is None:
+                stats.unmatched_commands += 1
+            else:
+                self.commands[row] = frame
+        elif name == "DriverBrakeDemand":
+            verdict = audit.counter(record, name, int(rx.counter or 0), rows)
+            if verdict == "duplicate":
+                return
+            if self._keep_rows:
+                if verdict == "jump" and self._last_pedal_row is not None:
+                    self._pedal_at[self._last_pedal_row + 1] = math.nan  # unknown until here
+                self._last_pedal_row = max(0, rows - 1)
+                self._pedal_at[self._last_pedal_row] = float(s["PedalTorqueDemand"])
+        elif name == "PlantTruthKinematics":
+            self.kinematics.append(TruthFrame(
+                record.position, rows, audit.lost_wheel_speed_frames,
+                float(s["SimTime"]), float(s["Distance"]), int(s["RunState"]),
+                dict(s) if self._keep_rows else {}))
+            if int(s["RunState"]) != RUN_STATE_RUNNING:
+                audit.run_ended(record)
+        elif name == "PlantTruthTyre":
+            self._tyre.append((record.position, rows, dict(s) if self._keep_rows else {}))
+
+    def _foreign_frame(self) -> None:
+        self._foreign += 1
+        if not self._plant_seen and self._foreign >= FOREIGN_FRAMES_LIMIT:
+            raise BenchError(
+                f"Expected frames of the bench's contract in the log, but its first "
+                f"{self._foreign} frames hold none the plant sends: not a log of an abs-bench "
+                "run (read no further).")
+
+    def _answered_row(self, counter: int | None) -> int | None:
+        """The latest answered row among the last 8 whose WheelSpeed carried ``counter``."""
+        counters = self._counters
+        for row in range(len(counters) - 1, max(-1, len(counters) - 8), -1):
+            if counters[row] == counter and row in self.commands:
+                return row
+        return None
+
+    def _match_command(self, counter: int | None) -> int | None:
+        """The row a torque command answers: the latest unanswered tick with its counter.
+
+        In lockstep that is always the last tick; in real time a late reply may follow the next
+        wheel-speed frame, so up to 7 ticks back are searched (the 4-bit counter repeats after
+        16).
+        """
+        if counter is None:
+            return None
+        counters = self._counters
+        for row in range(len(counters) - 1, max(-1, len(counters) - 8), -1):
+            if counters[row] == counter and row not in self.commands:
+                return row
+        return None
+
+    def finish(self, *, wheel_radius_m: float = 0.32,
+               tick_s: float | None = None) -> DecodedLog:
+        """The log read: the checks that need all of it, then the trace (with ``keep_rows``).
+
+        Raises
+        ------
+        BenchError
+            The log holds no wheel-speed frame at all (not a run of this bench), or ``tick_s``
+            disagrees with the truth frames' SimTime.
+        """
+        codec, stats, audit = self._codec, self.stats, self.audit
+        kinematics = self.kinematics
+        n_ws = len(self._counters)
+        if not n_ws:
+            raise BenchError(
+                "Expected WheelSpeed frames in the log, but found none among "
+                f"{stats.frames} frames: not a log of an abs-bench run."
+                if stats.frames else "Expected frames in the bus log, but it holds none."
+            )
+        estimated = _estimate_tick_s([(f.seen, f.sim_time_s) for f in kinematics], 0.001)
+        if (tick_s is not None and len(kinematics) > 1
+                and abs(tick_s - estimated) > 1e-3 * estimated):
+            raise BenchError(f"Expected a control tick that agrees with the log's SimTime "
+                             f"({estimated * 1000:g} ms), but got {tick_s * 1000:g} ms.")
+        dt = tick_s or estimated
+        stats.tick_s = dt
+        stats.wheel_speed_rows = n_ws
+        truth_cycle_ms = codec.spec("PlantTruthKinematics").cycle_time_ms or 10
+        truth_every = max(1, round(truth_cycle_ms / (dt * 1000.0)))
+        accepted = check_truth(kinematics, dt, truth_every, audit)
+        _check_tyre_pairs(kinematics, self._tyre, audit)
+        if accepted:
+            first = min(accepted)
+            stats.start_s = kinematics[first].sim_time_s - accepted[first] * dt
+        last_state = kinematics[max(accepted)].run_state if accepted else None
+        audit.log_ended(self._last_position, n_ws, last_state)
+        surfaces: list[str] = []
+        trace = np.zeros(0, dtype=TRACE_DTYPE)
+        if self._keep_rows:
+            trace = self._trace(accepted, dt, wheel_radius_m, surfaces)
+        return DecodedLog(trace=trace, stats=stats, surfaces=tuple(surfaces),
+                          command_frames=self.commands,
+                          conflicting_rows=frozenset(self.conflicting))
+
+    def _trace(self, accepted: dict[int, int], dt: float, wheel_radius_m: float,
+               surfaces: list[str]) -> NDArray[np.void]:
+        """The trace of the rows the log vouches for (module docstring)."""
+        codec, stats, kinematics = self._codec, self.stats, self.kinematics
+        limit = self.audit.row_limit
+        n_ws = len(self._counters)
+        ws_rows = n_ws if limit is None else min(n_ws, limit)
+
+        def placeable(row: int) -> bool:
+            return row >= 0 and (limit is None or row < limit)
+
+        # A truth frame goes to its row (check_truth); a tyre frame to that of the kinematics
+        # frame sent in the same tick (same count of wheel-speed frames seen).
+        kin_rows = [(row, kinematics[i].signals) for i, row in accepted.items()
+                    if placeable(row)]
+        row_by_seen = {kinematics[i].seen: row for i, row in accepted.items()}
+        tyre_rows = [(row_by_seen.get(seen, max(0, seen - 1)), s) for _pos, seen, s in self._tyre]
+        tyre_rows = [(row, s) for row, s in tyre_rows if placeable(row)]
+        last_truth = max((r for r, _ in kin_rows + tyre_rows), default=-1)
+        n_rows = max(ws_rows, last_truth + 1)
+
+        trace = np.zeros(n_rows, dtype=TRACE_DTYPE)
+        for column in TRACE_DTYPE.names or ():
+            if TRACE_DTYPE[column].kind == "f":
+                trace[column] = np.nan
+        trace["tick"] = np.arange(n_rows)
+        trace["t_s"] = np.arange(n_rows) * dt
+        trace["surface_index"] = -1
+        v = np.frombuffer(self._v, dtype=np.float64)[:ws_rows]
+        omega = np.frombuffer(self._omega, dtype=np.float64)[:ws_rows]
+        n = ws_rows
+        for column, values in (("vehicle_speed_m_s", v), ("measured_vehicle_speed_m_s", v),
+                               ("wheel_speed_rad_s", omega),
+                               ("measured_wheel_speed_rad_s", omega),
+                               ("wheel_speed_m_s", wheel_radius_m * omega)):
+            trace[column][:n] = values
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slip = np.where(v > 0, (v - wheel_radius_m * omega) / v, 0.0)
+        trace["slip"][:n] = np.clip(slip, 0.0, 1.0)
+        torque_cmd = codec.message("BrakeTorqueCmd")
+        for row, command in self.commands.items():
+            if row < n_rows and row not in self.conflicting:
+                decoded_values = torque_cmd.decode(command.data)[2]
+                if decoded_values is not None:
+                    trace["torque_cmd_nm"][row] = float(decoded_values.TorqueRequest)
+        pedal = math.nan
+        for row in range(n_rows):
+            pedal = self._pedal_at.get(row, pedal)
+            trace["pedal_demand_nm"][row] = pedal
+        surface_names, end_reasons = _surfaces_by_code(), _end_reasons_by_code()
+        for row, s in sorted(kin_rows, key=lambda item: item[0]):
+            trace["distance_m"][row] = float(s["Distance"])
+            name = surface_names.get(int(s["Surface"]), "unknown")
+            if not surfaces or surfaces[-1] != name:
+                surfaces.append(name)
+            trace["surface_index"][row] = len(surfaces) - 1
+            stats.run_state = end_reasons.get(int(s["RunState"]), "unknown")
+        for row, s in tyre_rows:
+            trace["friction"][row] = float(s["Friction"])
+            trace["applied_torque_nm"][row] = float(s["AppliedTorque"])
+        return trace
+
+
 def decode_log(
     frames: Iterable[tuple[float, Frame]] | Iterable[LogRecord],
     *,
@@ -371,7 +686,8 @@ def decode_log(
     ``stats.audit``. The trace holds the rows the log vouches for: it stops before the first
     gap in the WheelSpeed frames, and a damaged truth frame (an implausible SimTime or
     Distance) is left out, so nothing in the file makes the trace longer than the frames it
-    holds.
+    holds. The frames are read one at a time (:class:`LogScanner`): a foreign log is refused
+    after :data:`FOREIGN_FRAMES_LIMIT` frames.
 
     Parameters
     ----------
@@ -388,145 +704,19 @@ def decode_log(
         If the log holds no wheel-speed frame at all (not a run of this bench), or ``tick_s``
         disagrees with the truth frames' SimTime.
     """
-    codec = default_codec()
-    stats = DecodeStats()
-    audit = stats.audit
-    ws: list[tuple[float, float, int]] = []  # (v, ω, counter) per tick
-    commands: dict[int, Frame] = {}
-    conflicting: set[int] = set()
-    pedal_at: dict[int, float] = {}
-    last_pedal_row: int | None = None
-    kinematics: list[TruthFrame] = []
-    tyre: list[tuple[int, int, dict[str, float | int]]] = []  # (position, seen, signals)
-    last_position = 0
+    scanner = LogScanner()
     for record in _as_records(frames):
-        last_position = record.position
-        audit.record(record, len(ws))
-        if record.frame is None:
-            continue
-        frame = record.frame
-        stats.frames += 1
-        rx = codec.decode(frame.arbitration_id, frame.data)
-        name = rx.name or "<unknown>"
-        stats.by_message[name] = stats.by_message.get(name, 0) + 1
-        if not rx.ok:
-            stats.rejected[rx.status.value] = stats.rejected.get(rx.status.value, 0) + 1
-            if rx.status is not RxStatus.UNKNOWN_ID:  # foreign traffic is not damage
-                audit.rejected(record, rx, len(ws))
-            continue
-        audit.plant_frame(record, name, len(ws))
-        s = rx.signals
-        if name == "WheelSpeed":
-            counter = int(rx.counter or 0)
-            if audit.counter(record, name, counter, len(ws)) != "duplicate":
-                ws.append((float(s["VehicleSpeed"]),
-                           float(s["WheelAngularSpeed"]), counter))
-        elif name == "BrakeTorqueCmd":
-            verdict = audit.counter(record, name, int(rx.counter or 0), max(0, len(ws) - 1))
-            if verdict == "duplicate":
-                continue
-            row = _match_command(ws, commands, rx.counter)
-            answered = _answered_row(ws, commands, rx.counter) if row is None else None
-            if verdict == "repeat" and answered is not None:
-                conflicting.add(answered)  # a second answer to a tick: trust neither
-            elif row is None:
-                stats.unmatched_commands += 1
-            else:
-                commands[row] = frame
-        elif name == "DriverBrakeDemand":
-            verdict = audit.counter(record, name, int(rx.counter or 0), len(ws))
-            if verdict == "duplicate":
-                continue
-            if verdict == "jump" and last_pedal_row is not None:
-                pedal_at[last_pedal_row + 1] = math.nan  # unknown until this frame
-            last_pedal_row = max(0, len(ws) - 1)
-            pedal_at[last_pedal_row] = float(s["PedalTorqueDemand"])
-        elif name == "PlantTruthKinematics":
-            kinematics.append(TruthFrame(
-                record.position, len(ws), audit.lost_wheel_speed_frames,
-                float(s["SimTime"]), float(s["Distance"]), int(s["RunState"]), dict(s)))
-            if int(s["RunState"]) != RUN_STATE_RUNNING:
-                audit.run_ended(record)
-        elif name == "PlantTruthTyre":
-            tyre.append((record.position, len(ws), dict(s)))
-    if not ws:
-        raise BenchError(
-            "Expected WheelSpeed frames in the log, but found none among "
-            f"{stats.frames} frames: not a log of an abs-bench run."
-            if stats.frames else "Expected frames in the bus log, but it holds none."
-        )
-    estimated = _estimate_tick_s([(f.seen, f.sim_time_s) for f in kinematics], 0.001)
-    if tick_s is not None and len(kinematics) > 1 and abs(tick_s - estimated) > 1e-3 * estimated:
-        raise BenchError(f"Expected a control tick that agrees with the log's SimTime "
-                         f"({estimated * 1000:g} ms), but got {tick_s * 1000:g} ms.")
-    dt = tick_s or estimated
-    stats.tick_s = dt
-    stats.wheel_speed_rows = len(ws)
-    truth_cycle_ms = codec.spec("PlantTruthKinematics").cycle_time_ms or 10
-    truth_every = max(1, round(truth_cycle_ms / (dt * 1000.0)))
-    accepted = check_truth(kinematics, dt, truth_every, audit)
-    _check_tyre_pairs(kinematics, tyre, audit)
-    limit = audit.row_limit
-    ws_rows = len(ws) if limit is None else min(len(ws), limit)
+        scanner.feed(record)
+    return scanner.finish(wheel_radius_m=wheel_radius_m, tick_s=tick_s)
 
-    def placeable(row: int) -> bool:
-        return row >= 0 and (limit is None or row < limit)
 
-    # A truth frame goes to its row (check_truth); a tyre frame to that of the kinematics frame
-    # sent in the same tick (same count of wheel-speed frames seen).
-    kin_rows = [(row, kinematics[i].signals) for i, row in accepted.items() if placeable(row)]
-    row_by_seen = {kinematics[i].seen: row for i, row in accepted.items()}
-    tyre_rows = [(row_by_seen.get(seen, max(0, seen - 1)), s) for _pos, seen, s in tyre]
-    tyre_rows = [(row, s) for row, s in tyre_rows if placeable(row)]
-    last_truth = max((r for r, _ in kin_rows + tyre_rows), default=-1)
-    n_rows = max(ws_rows, last_truth + 1)
-    if accepted:
-        first = min(accepted)
-        stats.start_s = kinematics[first].sim_time_s - accepted[first] * dt
-    last_state = kinematics[max(accepted)].run_state if accepted else None
-    audit.log_ended(last_position, len(ws), last_state)
-
-    trace = np.zeros(n_rows, dtype=TRACE_DTYPE)
-    for column in TRACE_DTYPE.names or ():
-        if TRACE_DTYPE[column].kind == "f":
-            trace[column] = np.nan
-    trace["tick"] = np.arange(n_rows)
-    trace["t_s"] = np.arange(n_rows) * dt
-    trace["surface_index"] = -1
-    v = np.array([w[0] for w in ws[:ws_rows]])
-    omega = np.array([w[1] for w in ws[:ws_rows]])
-    n = ws_rows
-    for column, values in (("vehicle_speed_m_s", v), ("measured_vehicle_speed_m_s", v),
-                           ("wheel_speed_rad_s", omega), ("measured_wheel_speed_rad_s", omega),
-                           ("wheel_speed_m_s", wheel_radius_m * omega)):
-        trace[column][:n] = values
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slip = np.where(v > 0, (v - wheel_radius_m * omega) / v, 0.0)
-    trace["slip"][:n] = np.clip(slip, 0.0, 1.0)
-    torque_cmd = codec.message("BrakeTorqueCmd")
-    for row, command in commands.items():
-        if row < n_rows and row not in conflicting:
-            decoded_values = torque_cmd.decode(command.data)[2]
-            if decoded_values is not None:
-                trace["torque_cmd_nm"][row] = float(decoded_values.TorqueRequest)
-    pedal = math.nan
-    for row in range(n_rows):
-        pedal = pedal_at.get(row, pedal)
-        trace["pedal_demand_nm"][row] = pedal
-    surfaces: list[str] = []
-    surface_names, end_reasons = _surfaces_by_code(), _end_reasons_by_code()
-    for row, s in sorted(kin_rows, key=lambda item: item[0]):
-        trace["distance_m"][row] = float(s["Distance"])
-        name = surface_names.get(int(s["Surface"]), "unknown")
-        if not surfaces or surfaces[-1] != name:
-            surfaces.append(name)
-        trace["surface_index"][row] = len(surfaces) - 1
-        stats.run_state = end_reasons.get(int(s["RunState"]), "unknown")
-    for row, s in tyre_rows:
-        trace["friction"][row] = float(s["Friction"])
-        trace["applied_torque_nm"][row] = float(s["AppliedTorque"])
-    return DecodedLog(trace=trace, stats=stats, surfaces=tuple(surfaces),
-                      command_frames=commands, conflicting_rows=frozenset(conflicting))
+def scan_log(records: Iterable[LogRecord], *, tick_s: float | None = None) -> DecodedLog:
+    """:func:`decode_log` without the trace: the audit, the tick and the recorded command of
+    each row, in memory of a few bytes a row (what a replay needs)."""
+    scanner = LogScanner(keep_rows=False)
+    for record in records:
+        scanner.feed(record)
+    return scanner.finish(tick_s=tick_s)
 
 
 def _check_tyre_pairs(
@@ -550,32 +740,6 @@ def _check_tyre_pairs(
             audit.add(LogDamage(frame.position, max(0, frame.seen - 1), (
                 "a PlantTruthKinematics frame without its "
                 "PlantTruthTyre (missing)")))
-
-
-def _answered_row(
-    ws: list[tuple[float, float, int]], commands: dict[int, Frame], counter: int | None
-) -> int | None:
-    """The latest answered row among the last 8 whose WheelSpeed carried ``counter``."""
-    for row in range(len(ws) - 1, max(-1, len(ws) - 8), -1):
-        if ws[row][2] == counter and row in commands:
-            return row
-    return None
-
-
-def _match_command(
-    ws: list[tuple[float, float, int]], commands: dict[int, Frame], counter: int | None
-) -> int | None:
-    """The row a torque command answers: the latest unanswered tick with its counter.
-
-    In lockstep that is always the last tick; in real time a late reply may follow the next
-    wheel-speed frame, so up to 7 ticks back are searched (the 4-bit counter repeats after 16).
-    """
-    if counter is None:
-        return None
-    for row in range(len(ws) - 1, max(-1, len(ws) - 8), -1):
-        if ws[row][2] == counter and row not in commands:
-            return row
-    return None
 
 
 def decoded_summary(

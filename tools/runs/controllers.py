@@ -17,6 +17,9 @@ and the ``abs-ecu`` command line carries them as the options the variant declare
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, overload
@@ -32,10 +35,11 @@ from abs_ecu.calibration import default_calibration
 from abs_ecu.core import EcuCore
 from abs_ecu.errors import EcuError
 from abs_ecu.four_wheel_app import FourWheelEcuApp
-from abs_ecu.four_wheel_core import FourWheelCore
+from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
+from abs_ecu.four_wheel_core import INDIVIDUAL, SELECT_LOW, FourWheelCore
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import ADAPTIVE, FIXED
-from abs_ecu.variants import CONTROLLERS, settings_types
+from abs_ecu.variants import CONTROLLERS, controller_settings, settings_types
 
 _SETTINGS_OPTIONS = SettingsOptions(settings_types())
 
@@ -70,6 +74,43 @@ FOUR_WHEEL = "four-wheel"
 def default_slip_target(vehicle: str) -> str:
     """The slip-target mode a car's ECU runs by default: fixed (the paper's) or adaptive."""
     return ADAPTIVE if vehicle == FOUR_WHEEL else FIXED
+
+
+def calibration_sha256(vehicle: str = QUARTER_CAR) -> str:
+    """SHA-256 (hex) of the calibration values the car's ECU runs with (without their source):
+    two runs with the same digest ran the same calibration."""
+    calibrations: list[Any] = [default_calibration()]
+    if vehicle == FOUR_WHEEL:
+        calibrations.append(default_four_wheel_calibration())
+    values = [{k: v for k, v in dataclasses.asdict(c).items() if k != "source"}
+              for c in calibrations]
+    return hashlib.sha256(json.dumps(values, sort_keys=True, default=list).encode()).hexdigest()
+
+
+def ecu_identity(name: str, settings: Mapping[str, int] | None = None, *,
+                 vehicle: str = QUARTER_CAR, rear_axle: str | None = None) -> dict[str, Any]:
+    """What besides its input frames determines the commands of ``name``'s ECU, as
+    ``summary.json`` records it for ``abs-bench replay``: every setting of the variant as it
+    ran (defaults, the calibration's section, then ``settings``; a setting the calibration
+    supplies elsewhere left out), the rear axle as it ran, and the calibration's digest.
+    Empty for ``none`` (open loop).
+
+    Raises
+    ------
+    BenchError
+        Settings the variant refuses.
+    """
+    if name == NONE:
+        return {}
+    try:
+        resolved = controller_settings(name, default_calibration(), settings).values()
+    except EcuError as err:
+        raise BenchError(str(err)) from err
+    if vehicle == FOUR_WHEEL and rear_axle is None:
+        rear_axle = (SELECT_LOW if default_four_wheel_calibration().rear_select_low
+                     else INDIVIDUAL)
+    return {"ecu_settings": {k: v for k, v in resolved.items() if v is not None},
+            "rear_axle": rear_axle, "calibration_sha256": calibration_sha256(vehicle)}
 
 
 @overload

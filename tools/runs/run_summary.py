@@ -9,12 +9,13 @@ contract, where it ran (measured), which controller, core and bus, and the scena
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from abs_bench.reports.four_wheel import complete_four_wheel_summary
 from abs_bench.reports.results import complete_summary, segment_peaks
 from abs_bench.runs.buses import BusSpec
-from abs_bench.runs.controllers import NONE, QUARTER_CAR, default_slip_target
+from abs_bench.runs.controllers import NONE, QUARTER_CAR, default_slip_target, ecu_identity
 from abs_bench.runs.orchestrate import RunOutcome
 from abs_bench.sandbox.hostinfo import run_environment
 from abs_plant.four_wheel_scenario import FourWheelScenario
@@ -25,6 +26,7 @@ from abs_plant.scenario import Scenario
 def run_summary(
     outcome: RunOutcome, scenario: Scenario | FourWheelScenario, *, controller: str, core: str,
     bus: BusSpec | None, mode: str, vehicle: str = QUARTER_CAR, slip_target: str | None = None,
+    settings: Mapping[str, int] | None = None, rear_axle: str | None = None,
 ) -> dict[str, Any]:
     """The summary of a finished run (module docstring).
 
@@ -46,6 +48,11 @@ def run_summary(
         ``quarter-car`` or ``four-wheel``.
     slip_target : str or None
         The ECU's slip-target mode; None: the car's default.
+    settings : mapping of str to int, optional
+        The controller's settings given for the run (the others its defaults and the
+        calibration's); ``ecu_settings`` records them all as the ECU ran them.
+    rear_axle : str or None
+        Four-wheel: the rear axle given (None: the calibration's).
     """
     if isinstance(scenario, FourWheelScenario):
         summary = complete_four_wheel_summary(outcome.summary, outcome.trace, scenario)
@@ -66,6 +73,8 @@ def run_summary(
     summary["core"] = core
     summary["vehicle"] = vehicle
     summary["slip_target"] = slip_target or default_slip_target(vehicle)
+    # Everything else that determines the ECU's commands, for abs-bench replay to use.
+    summary.update(ecu_identity(controller, settings, vehicle=vehicle, rear_axle=rear_axle))
     summary["bus"] = "inprocess" if bus is None else str(bus)
     summary["mode"] = "inprocess" if bus is None else (
         "open-loop" if controller == NONE else mode)
