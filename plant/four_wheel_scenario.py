@@ -33,7 +33,7 @@ from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.road import SurfaceProfile
-from abs_plant.scenario import check_substeps, read_scenario_file
+from abs_plant.scenario import check_dead_time, check_substeps, read_scenario_file
 
 #: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
 FOUR_WHEEL = "four-wheel"
@@ -163,6 +163,7 @@ class FourWheelScenario:
             if not isinstance(getattr(self, name), kind):
                 raise err(f"Expected {name} to be a {kind.__name__}, but got "
                           f"{getattr(self, name)!r}")
+        check_dead_time(self.params.hydraulic_dead_time_s, self.control_tick_s, err)
 
     @property
     def end_tick(self) -> int:

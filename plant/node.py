@@ -260,9 +260,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.fd = True  # WheelSpeedSecured is a CAN FD frame
             app = PlantApp(scenario, secoc=secoc)
         # Before the run, not after it: a path that cannot be written is one line at once.
-        for path, option in ((args.trace, "--trace"), (args.summary, "--summary")):
-            if path is not None:
-                writable_file(path, option)
+        outputs = [(path, option) for path, option in ((args.trace, "--trace"),
+                                                       (args.summary, "--summary"))
+                   if path is not None]
+        for path, option in outputs:
+            writable_file(path, option)
+        inputs = [Path(p).resolve() for p in (getattr(args, "scenario", None),) if p]
+        written = [Path(path).resolve() for path, _option in outputs]
+        if len(set(written)) < len(written) or set(written) & set(inputs):
+            parser.error("expected --trace, --summary and --scenario to name different files "
+                         "(an output would replace an input or the other output)")
         profile = None
         if args.mode == "open-loop":
             text = args.torque_profile or f"{args.torque_nm!r}@0"

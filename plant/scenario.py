@@ -131,6 +131,7 @@ class Scenario:
             if not isinstance(getattr(self, name), kind):
                 raise err(f"Expected {name} to be a {kind.__name__}, but got "
                           f"{getattr(self, name)!r}")
+        check_dead_time(self.params.hydraulic_dead_time_s, self.control_tick_s, err)
         set_(self, "faults", tuple(self.faults))
         if not all(isinstance(fault, FaultSpec) for fault in self.faults):
             raise err(f"Expected faults to be FaultSpec values, but got {self.faults!r}")
@@ -270,6 +271,19 @@ def check_substeps(substeps: int, err: type[Exception]) -> None:
     if substeps > MAX_SUBSTEPS:
         raise err(f"Expected substeps within [1, {MAX_SUBSTEPS}] (the stepper keeps a tick's "
                   f"sub-step torques in arrays of that length), but got {substeps}")
+
+
+#: Longest hydraulic dead time in control ticks: the actuator keeps the commands of its dead
+#: time, one a tick (in the compiled stepper an int-sized ring), allocated per run.
+MAX_DEAD_TIME_TICKS = 100_000
+
+
+def check_dead_time(dead_time_s: float, tick_s: float, err: type[Exception]) -> None:
+    """Refuse a hydraulic dead time of more than :data:`MAX_DEAD_TIME_TICKS` ticks."""
+    if dead_time_s / tick_s > MAX_DEAD_TIME_TICKS:
+        raise err(f"Expected params.hydraulic_dead_time_s within [0, "
+                  f"{MAX_DEAD_TIME_TICKS * tick_s:g}] s ({MAX_DEAD_TIME_TICKS} control ticks: "
+                  f"the actuator keeps a command a tick of it), but got {dead_time_s:g}")
 
 
 #: Largest scenario file read [bytes]: a scenario is a few hundred bytes; this refuses a log or

@@ -154,3 +154,32 @@ def test_substeps_of_two_to_the_31_are_one_line_not_gigabytes(
                  str(2**31), "--out", str(tmp_path / "out")])
     assert code == 2
     assert "substeps within" in one_error_line(capsys.readouterr().err)
+
+
+# -- the actuator's dead time, and processes ------------------------------------------------------
+
+
+def test_a_dead_time_past_what_the_actuator_keeps_is_refused_for_both_cars() -> None:
+    """A dead time of 10⁶ s made the actuator allocate a command a tick of it: a hang, then a
+    MemoryError."""
+    from abs_plant.four_wheel_params import VehicleParams
+    from abs_plant.params import PlantParams
+    from abs_plant.scenario import MAX_DEAD_TIME_TICKS
+
+    tick_s = 0.001
+    fits = Scenario(params=PlantParams(hydraulic_dead_time_s=MAX_DEAD_TIME_TICKS * tick_s))
+    assert fits.params.hydraulic_dead_time_s == MAX_DEAD_TIME_TICKS * tick_s
+    with pytest.raises(ScenarioError, match="hydraulic_dead_time_s within"):
+        Scenario(params=PlantParams(hydraulic_dead_time_s=1e6))
+    with pytest.raises(ScenarioError, match="hydraulic_dead_time_s within"):
+        FourWheelScenario(params=VehicleParams(hydraulic_dead_time_s=1e6))
+
+
+@pytest.mark.parametrize("argv", [
+    ["sweep", "--workers", "100000", "--dry-run"],
+    ["r13", "--jobs", "100000", "--tests", "x"],
+])
+def test_process_counts_past_what_the_machine_can_run_are_refused(
+        argv: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    assert "within [1, " in one_error_line(capsys.readouterr().err)

@@ -341,3 +341,14 @@ def test_a_sigkilled_faulted_sweep_leaves_scratch_the_next_sweep_reclaims(
     assert again.returncode == 0, again.stderr
     assert not [p for p in left if p.exists()]
     assert make_scratch_directory("abs-sweep-run-", scratch).is_dir()
+
+
+def test_the_plant_node_refuses_outputs_that_would_replace_its_scenario(tmp_path: Path) -> None:
+    scenario = tmp_path / "scenario.json"
+    scenario.write_text('{"end_time_s": 0.1}\n', encoding="utf-8")
+    for option in ("--trace", "--summary"):
+        done = subprocess.run([sys.executable, "-m", "abs_plant.node", "--scenario",
+                               str(scenario), option, str(scenario)],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and "different files" in one_error_line(done.stderr)
+        assert scenario.read_text(encoding="utf-8") == '{"end_time_s": 0.1}\n'

@@ -56,6 +56,7 @@ from abs_dbc.bus import open_bus
 from abs_dbc.errors import BusOpenError
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_keys import generate_key, key_path
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 from abs_plant.trace import TRACE_DTYPE
@@ -285,7 +286,8 @@ def replay(channel: str, work: Path, key: Path | None,
 
 def _ecu(channel: str, key: Path | None, log: Path) -> subprocess.Popen[bytes]:
     secoc = [] if key is None else ["--secoc", "on", "--secoc-key", str(key)]
-    with log.open("w") as stderr:
+    log.unlink(missing_ok=True)
+    with log.open("x") as stderr:  # a new file: never written through a link left there
         return subprocess.Popen(
             [sys.executable, "-m", "abs_ecu.node", "--watchdog-ms", "10000", *secoc,
              "-i", "socketcan", "-c", channel], stdout=subprocess.DEVNULL, stderr=stderr)
@@ -307,7 +309,7 @@ def restart(channel: str, work: Path, key: Path | None,
     ws_id, cmd_id = _ids(key)
     sync_id = IDS["SecOCSyncResponse"]
     scenario_path = work / "scenario.json"
-    scenario_path.write_text(json.dumps(scenario.to_mapping()), encoding="utf-8")
+    write_text_replacing(scenario_path, json.dumps(scenario.to_mapping()))
     secoc = [] if key is None else ["--secoc", "on", "--secoc-key", str(key)]
     recorder = Recorder(channel)
     first = _ecu(channel, key, work / "abs-ecu-1.stderr")

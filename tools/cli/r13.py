@@ -17,6 +17,7 @@ which and why), 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -139,8 +140,9 @@ def _do_r13(args: argparse.Namespace) -> int:
         raise BenchError(f"Expected --controller among "
                          f"{', '.join(n for n in controller_names() if n != 'none')}, but got "
                          f"{args.controller!r}.")
-    if args.jobs < 1:
-        raise BenchError(f"Expected --jobs >= 1, but got {args.jobs}.")
+    most = 8 * (os.cpu_count() or 1)  # processes a CPU: more only contend for it
+    if not 1 <= args.jobs <= most:
+        raise BenchError(f"Expected --jobs within [1, {most}], but got {args.jobs}.")
     keys = [t.key for t in r13.tests()]
     chosen = keys if args.tests is None else [k.strip() for k in args.tests.split(",")]
     unknown = sorted(set(chosen) - set(keys))

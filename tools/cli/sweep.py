@@ -22,6 +22,7 @@ Exit status: 0 every run finished; 3 some runs failed (their rows say why); 2 ba
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 from pathlib import Path
@@ -45,6 +46,9 @@ from abs_dbc.secoc_keys import key_path, load_key
 # when abs-bench builds its parser: every other command starts without them.
 
 EXIT_RUNS_FAILED = 3
+#: Most local worker processes a CPU: more only contend for it (and a typo could fork
+#: thousands).
+MAX_WORKERS_PER_CPU = 8
 DEFAULT_DATASET = "sweeps"
 #: ``local``, or a scheduler address as Dask takes it (``tcp://host:8786``, ``host:8786``).
 _ADDRESS = re.compile(r"(local|[a-z][a-z0-9+.-]*://\S+|[^\s/:]+:\d+)\Z")
@@ -171,8 +175,10 @@ def _do_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.dask not in (None, LOCAL):
         raise CampaignError("Expected --workers only with the local pool (an existing Dask "
                             "cluster has its own workers).")
-    if args.workers is not None and args.workers < 1:
-        raise CampaignError(f"Expected --workers >= 1, but got {args.workers}.")
+    most = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    if args.workers is not None and not 1 <= args.workers <= most:
+        raise CampaignError(f"Expected --workers within [1, {most}] ({MAX_WORKERS_PER_CPU} "
+                            f"processes a CPU: runs are CPU-bound), but got {args.workers}.")
     campaign = campaign_from_mapping(campaign_mapping(args))
     choice = ClusterChoice(address=args.dask, workers=args.workers)
     if choice.local and any(run.secoc == "on" for run in campaign.runs):
