@@ -36,7 +36,7 @@ def test_one_r13_test_runs_with_its_three_ecus_and_is_judged(
 @pytest.mark.parametrize(("argv", "expected"), [
     (["r13", "--tests", "nonsense"], "Expected --tests among"),
     (["r13", "--controller", "none"], "Expected --controller among"),
-    (["r13", "--jobs", "0"], "Expected --jobs >= 1"),
+    (["r13", "--jobs", "0"], "Expected --jobs within [1, "),
     (["run", "--bus", "inprocess", "--vehicle", "four-wheel", "--secoc", "on"],
      "--secoc off with --vehicle four-wheel"),
     (["run", "--bus", "inprocess", "--rear-axle", "individual"],

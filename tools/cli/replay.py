@@ -36,6 +36,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -110,15 +111,12 @@ class ReplayEcu:
         None: the quarter car's default.
     tick_s : float or None [s]
         The run's tick, where the summary records it.
-    source : str
-        ``summary.json`` or ``the options``, for the output.
     """
 
     controller: str
     settings: dict[str, int]
     slip_target: str | None
     tick_s: float | None
-    source: str
 
 
 def _read_summary(log_path: Path) -> dict[str, Any] | None:
@@ -175,29 +173,36 @@ def replay_ecu(log_path: Path, args: argparse.Namespace) -> ReplayEcu:
         ``--controller``, or no summary and no ``--controller``.
     """
     summary = _read_summary(log_path)
-    given = [spec for spec in ("--slip-target",) if args.slip_target is not None]
     if args.controller is not None:
         if args.controller not in controller_names() or args.controller == NONE:
             raise BenchError(f"Expected --controller among "
                              f"{', '.join(n for n in controller_names() if n != NONE)}, but "
                              f"got {args.controller!r}.")
         settings = _SETTINGS_OPTIONS.overrides(args, args.controller)
-        return ReplayEcu(args.controller, settings, args.slip_target,
-                         _recorded_tick_s(summary), "the options")
-    given += _SETTINGS_OPTIONS.given(args)
+        return ReplayEcu(args.controller, settings, args.slip_target, _recorded_tick_s(summary))
+    given = [*(["--slip-target"] if args.slip_target is not None else []),
+             *_SETTINGS_OPTIONS.given(args)]
     if given:
         raise BenchError(f"Expected --controller with {', '.join(given)} (they replace the "
                          "run's ECU), but it was not given.")
-    hint = ("give the ECU as options (--controller NAME, its settings such as --pid-kp, "
-            "--slip-target) to replay with it")
     if summary is None:
         raise BenchError(f"Expected the run's summary.json beside {str(log_path)!r} (it records "
-                         f"the run's controller and settings), but there is none; {hint}.")
+                         f"the run's controller and settings), but there is none; {_HINT}.")
+    return _recorded_ecu(summary, log_path)
+
+
+#: How to replay a log whose summary cannot say its ECU.
+_HINT = ("give the ECU as options (--controller NAME, its settings such as --pid-kp, "
+         "--slip-target) to replay with it")
+
+
+def _recorded_ecu(summary: dict[str, Any], log_path: Path) -> ReplayEcu:
+    """The ECU a run's summary records, checked (:func:`replay_ecu`)."""
     missing = [key for key in RECORDED_KEYS if key not in summary]
     if missing:
         raise BenchError(f"Expected the summary.json beside {str(log_path)!r} to record the "
                          f"run's {', '.join(RECORDED_KEYS)}, but it lacks {', '.join(missing)} "
-                         f"(a run of an older bench?); {hint}.")
+                         f"(a run of an older bench?); {_HINT}.")
     controller = summary["controller"]
     if controller == NONE:
         raise BenchError("Expected a closed-loop run, but the summary says it ran open loop "
@@ -225,8 +230,7 @@ def replay_ecu(log_path: Path, args: argparse.Namespace) -> ReplayEcu:
                          f"{here[:12]}…), but the summary records "
                          f"{str(summary['calibration_sha256'])[:12]}…: the firmware's data "
                          "changed since the run; record it again, or give the ECU as options")
-    return ReplayEcu(controller, dict(settings), slip_target, _recorded_tick_s(summary),
-                     "summary.json")
+    return ReplayEcu(controller, dict(settings), slip_target, _recorded_tick_s(summary))
 
 
 def _say_damage(log_path: Path, decoded: DecodedLog, rows: ComparedRows) -> None:
@@ -261,7 +265,7 @@ def _do_replay(args: argparse.Namespace) -> int:
     ecu = replay_ecu(log_path, args)
     tick_s = args.tick_ms / 1000.0 if args.tick_ms else ecu.tick_s
 
-    def records() -> Any:
+    def records() -> Iterator[LogRecord]:
         return authentic_records(read_log_records(log_path))
 
     decoded = scan_log(records(), tick_s=tick_s)  # first pass: the checks, the recorded rows
@@ -286,14 +290,10 @@ def _do_replay(args: argparse.Namespace) -> int:
         played = play_over_bus(frames, spec, choice.bus, tick_s, work, comparison)
         where = f"abs-ecu on {choice.bus}"
     difference = comparison.difference()
-    print(f"replayed {played} plant frames into a fresh {where} ({_ecu_words(ecu)}, tick "
+    print(f"replayed {played} plant frames into a fresh {where} ({ecu.controller}, tick "
           f"{tick_s * 1000:g} ms): compared {rows.compared} recorded commands with the "
           f"{comparison.replayed} replayed")
     return _verdict(log_path, decoded, rows, difference)
-
-
-def _ecu_words(ecu: ReplayEcu) -> str:
-    return ecu.controller
 
 
 def _verdict(log_path: Path, decoded: DecodedLog, rows: ComparedRows,
@@ -327,7 +327,8 @@ def _check_pil_carries(ecu: ReplayEcu) -> int | None:
 
 
 def _replay_pil(log_path: Path, decoded: DecodedLog, rows: ComparedRows,
-                records: Any, ecu: ReplayEcu, tick_s: float) -> int:
+                records: Callable[[], Iterator[LogRecord]], ecu: ReplayEcu,
+                tick_s: float) -> int:
     """The recording's ECU input through the Cortex-M4 image; commands and AbsStatus compared.
 
     AbsStatus frames are compared only for an intact log: they are paired with the commands
@@ -344,14 +345,13 @@ def _replay_pil(log_path: Path, decoded: DecodedLog, rows: ComparedRows,
         if frame.arbitration_id == cmd_id:
             comparison(frame)
     print(f"replayed {len(inputs)} ECU input frames into the Cortex-M4 image under QEMU "
-          f"({_ecu_words(ecu)}, tick {tick_s * 1000:g} ms): compared {rows.compared} recorded "
+          f"({ecu.controller}, tick {tick_s * 1000:g} ms): compared {rows.compared} recorded "
           f"commands with the {comparison.replayed} replayed")
     difference = comparison.difference()
     if difference is not None or not decoded.stats.audit.intact:
         return _verdict(log_path, decoded, rows, difference)
     recorded_status = statuses_with_commands(
-        record.frame for record in records() if isinstance(record, LogRecord)
-        and record.frame is not None)
+        record.frame for record in records() if record.frame is not None)
     target_status = statuses_with_commands(target)
     status_difference = compare_commands(recorded_status, target_status, tick_s)
     if status_difference is not None:
