@@ -306,9 +306,14 @@ def test_a_killed_owners_scratch_is_reclaimed_and_a_live_ones_kept(tmp_path: Pat
     dead.wait(timeout=30)
     other = tmp_path / "abs-x-not-ours"  # no owner in its name: not touched
     other.mkdir()
+    # Made in another scope (the sandbox's kernel, a container): its process IDs are not ours
+    # to judge, so it stays, though no process here has its ID.
+    scope = kept.name.split("-")[4]
+    elsewhere = tmp_path / f"abs-x-{dead.pid}-1-{'0' * 8 if scope != '0' * 8 else '1' * 8}-zz"
+    elsewhere.mkdir()
     try:
         with scratch_directory("abs-x-", tmp_path) as mine:
-            assert mine.is_dir() and kept.is_dir() and other.is_dir()
+            assert mine.is_dir() and kept.is_dir() and other.is_dir() and elsewhere.is_dir()
             assert not stale.exists()
         assert not mine.exists()
         assert reclaim_stale(tmp_path, "abs-x-") == []  # the live one stays

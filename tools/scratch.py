@@ -3,16 +3,21 @@
 A command that needs room for files nobody keeps (a sweep's faulted run, the fault campaign's
 logs, a benchmark's nodes) makes a directory with :func:`scratch_directory` and removes it when
 done. A process killed with SIGKILL removes nothing, so the name says who owns it:
-``<prefix><pid>-<start>-<random>``, the owner's process ID and its start time (clock ticks
-after boot, ``/proc/<pid>/stat``), which together tell a live owner from a dead one whose ID
-was taken again. Every new scratch directory first removes the stale ones with its prefix in
-its parent: those of this user whose owner is gone. Nothing else is touched: a directory of a
-live process, another user's, or one whose name does not parse stays.
+``<prefix><pid>-<start>-<scope>-<random>``, the owner's process ID and its start time (clock
+ticks after boot, ``/proc/<pid>/stat``), which together tell a live owner from a dead one whose
+ID was taken again, and the scope those numbers mean something in: a digest of the kernel's
+boot ID and the PID namespace (the sandbox's kernel, a container, see the same directories with
+other process IDs). Every new scratch directory first removes the stale ones with its prefix in
+its parent: those of this user, made in this scope, whose owner is gone. Nothing else is
+touched: a directory of a live process, of another scope or user, or whose name does not
+parse stays.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
+import hashlib
 import os
 import re
 import shutil
@@ -36,14 +41,25 @@ def _start_ticks(pid: int) -> int | None:
         return None
 
 
+@functools.cache
+def _scope() -> str:
+    """Where process IDs mean what they say here: the kernel's boot and the PID namespace."""
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text(encoding="ascii").strip()
+        namespace = os.readlink("/proc/self/ns/pid")
+    except OSError:
+        boot, namespace = "unknown", "unknown"
+    return hashlib.sha256(f"{boot} {namespace}".encode()).hexdigest()[:8]
+
+
 def _owner_tag() -> str:
     pid = os.getpid()
-    return f"{pid}-{_start_ticks(pid) or 0}"
+    return f"{pid}-{_start_ticks(pid) or 0}-{_scope()}"
 
 
 def _is_stale(name: str, prefix: str) -> bool:
-    match = re.fullmatch(re.escape(prefix) + r"(\d+)-(\d+)-.+", name)
-    if match is None:
+    match = re.fullmatch(re.escape(prefix) + r"(\d+)-(\d+)-([0-9a-f]{8})-.+", name)
+    if match is None or match.group(3) != _scope():
         return False
     pid, start = int(match.group(1)), int(match.group(2))
     return _start_ticks(pid) != start
