@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 from abs_dbc import Frame, MessageCodec
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import UnknownVehicleError, vehicle
-from abs_ecu.calibration import Calibration
+from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import RxCode
 from abs_ecu.errors import ConfigurationError
 from abs_ecu.settings import ControllerSettings
@@ -100,6 +100,16 @@ class ChannelSet(ABC):
                 f"Expected --rear-axle only with --vehicle {' or '.join(choosing)} (a brake "
                 f"with a choice of rear layouts), but the {self.vehicle} car has "
                 f"{self.layouts[0]} channel.")
+
+    def calibrations(self, options: EcuOptions) -> tuple[Any, ...]:
+        """The calibration records the ECU runs with for ``options`` (what ``abs-bench
+        replay`` checks a digest of): the quarter-car calibration by default."""
+        return (options.calibration or default_calibration(),)
+
+    def rear_axle_as_run(self, options: EcuOptions) -> str | None:
+        """The rear axle as the ECU runs it for ``options`` (None: no choice of rear
+        layouts)."""
+        return None
 
     @abstractmethod
     def core(self, options: EcuOptions) -> Any:

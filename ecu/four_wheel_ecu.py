@@ -18,7 +18,8 @@ from abs_dbc import Frame, MessageCodec
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_ecu.channel_sets import ESTIMATED, PASS_THROUGH, ChannelSet, EcuOptions
 from abs_ecu.codes import RxCode
-from abs_ecu.four_wheel_core import FourWheelCore, FourWheelOutputs
+from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
+from abs_ecu.four_wheel_core import INDIVIDUAL, SELECT_LOW, FourWheelCore, FourWheelOutputs
 from abs_ecu.four_wheel_supervision import AxlePedalSample, InertialSample, WheelSpeedsSample
 from abs_ecu.q15 import sat_range
 from abs_ecu.slip_target import ADAPTIVE
@@ -38,6 +39,16 @@ class FourWheelChannels(ChannelSet):
                 "controller": options.controller, "settings": options.settings,
                 "slip_target": options.slip_target or ADAPTIVE,
                 "rear_axle": options.rear_axle}
+
+    def calibrations(self, options: EcuOptions) -> tuple[Any, ...]:
+        """The quarter-car calibration the wheels' controllers derive theirs from, and the
+        four-wheel calibration."""
+        return (*super().calibrations(options), default_four_wheel_calibration())
+
+    def rear_axle_as_run(self, options: EcuOptions) -> str | None:
+        if options.rear_axle is not None:
+            return options.rear_axle
+        return SELECT_LOW if default_four_wheel_calibration().rear_select_low else INDIVIDUAL
 
     def core(self, options: EcuOptions) -> FourWheelCore:
         return FourWheelCore(**self._options(options))

@@ -34,12 +34,12 @@ import re
 import shutil
 import struct
 import subprocess
-import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from abs_bench.errors import BenchError
+from abs_bench.scratch import scratch_directory
 from abs_dbc import Frame, default_codec
 from abs_ecu import c_build
 from abs_ecu.c_core import CCoreError, c_controller
@@ -188,7 +188,7 @@ def decode_output(data: bytes) -> HarnessOutput:
 
 def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
     """Run a native harness build over ``stream``: (exit status, output, stderr)."""
-    with tempfile.TemporaryDirectory(prefix="abs-harness-") as tmp:
+    with scratch_directory("abs-harness-") as tmp:
         in_path, out_path = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
         in_path.write_bytes(stream)
         done = subprocess.run([str(executable), str(in_path), str(out_path)],
@@ -200,7 +200,7 @@ def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
 def run_image(image: Image, stream: bytes) -> HarnessOutput:
     """Run the image under QEMU over ``stream`` (module docstring)."""
     qemu = _need(QEMU)
-    with tempfile.TemporaryDirectory(prefix="abs-pil-") as tmp:
+    with scratch_directory("abs-pil-") as tmp:
         work = Path(tmp)
         (work / "abs_in.bin").write_bytes(stream)
         try:
@@ -224,14 +224,14 @@ def counts_to_instructions(counts: int) -> int:
     return round(counts * SYSCLK_NS / (1 << ICOUNT_SHIFT))
 
 
-def ecu_input_events(plant_frames: Sequence[Frame]) -> list[Event]:
+def ecu_input_events(plant_frames: Iterable[Frame]) -> list[Frame]:
     """The frames of a recording the ECU listens to (WheelSpeed, DriverBrakeDemand)."""
     codec = default_codec()
     wanted = {codec.frame_id("WheelSpeed"), codec.frame_id("DriverBrakeDemand")}
     return [f for f in plant_frames if f.arbitration_id in wanted]
 
 
-def replay_frames(plant_frames: Sequence[Frame], controller: str, tick_us: int,
+def replay_frames(plant_frames: Iterable[Frame], controller: str, tick_us: int,
                   z0_fixed_q15: int | None = None) -> tuple[list[Frame], HarnessOutput]:
     """Every frame the target sends for a recording's plant frames, in order, and the run."""
     stream = encode_events(ecu_input_events(plant_frames), controller, tick_us, z0_fixed_q15)
