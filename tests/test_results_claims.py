@@ -94,7 +94,7 @@ def adaptive_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (b"{not json", "is not"),
     (b"[1, 2, 3]", "summary of an abs-bench run"),
     (b'{"source_log": "bus.log", "surfaces": ["snow"]}', "summary of an abs-bench run"),
-    (b'{"controller": "flc-vzlc", "vehicle": "four-wheel"}', "four-wheel run"),
+    (b'{"controller": "flc-vzlc", "vehicle": "four-wheel"}', "four-wheel car does not offer it"),
     (b'{"controller": "flc-vzlc"}', "lacks ecu_settings, slip_target, rear_axle"),
     (b"\xff\xfe" * 10, "is not"),
 ])
