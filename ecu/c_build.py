@@ -76,7 +76,6 @@ FIRMWARE_SOURCES = (
     "abs_slip_target.c",
     "abs_reference_speed.c",
     "abs_wheel_friction.c",
-    "abs_fw_supervision.c",
     "abs_fw_core.c",
     "abs_fw_app.c",
 )
@@ -104,7 +103,6 @@ FIRMWARE_CDEF_HEADERS = (
     "abs_app.h",
     "abs_reference_speed.h",
     "abs_wheel_friction.h",
-    "abs_fw_supervision.h",
     "abs_fw_core.h",
     "abs_fw_app.h",
 )
@@ -190,6 +188,11 @@ def contract_header() -> str:
         f"#define ABS_DBC_ABS_STATUS_CYCLE_US {cycle_ms * 1000}",
         "",
         *four_wheel_contract_lines(codec),
+        "/* The fault codes of each vehicle's status (its DBC value table). */",
+        *(f"#define ABS_DBC_{_snake(signal).upper()}_{name} {value}"
+          for message, signal in (("AbsStatus", "FaultCode"), ("AbsStatus4W", "FaultCode4W"))
+          for value, name in codec.value_table(message, signal).items()),
+        "",
         "#endif",
         "",
     ]

@@ -46,7 +46,7 @@ from abs_ecu.controller import FlcVzlcFixedSettings
 from abs_ecu.core import CoreOutputs
 from abs_ecu.errors import EcuError
 from abs_ecu.settings import ControllerSettings
-from abs_ecu.supervision import ErrorCounters, PedalSample, WheelSpeedSample
+from abs_ecu.supervision import ErrorCounters, Sample, StreamCounters
 from abs_ecu.variants import CONTROLLERS, controller_settings
 
 
@@ -148,13 +148,18 @@ _PRIMITIVE_FORMATS = {
 }
 
 
+#: Arrays sized for the largest vehicle, by field name: the entries a vehicle uses.
+_QUARTER_CAR_ARRAYS = {"streams": 2}
+
+
 def _leaves(ffi: Any, ctype: Any, base: int, prefix: str, union_member: str,
             out: list[tuple[str, int, str]]) -> None:
     """(name, byte offset, struct format) of every primitive field below ``ctype``."""
     if ctype.kind == "array":
         item = ctype.item
         step = ffi.sizeof(item)
-        for i in range(ctype.length):
+        name = prefix[:-1].rsplit(".", 1)[-1]
+        for i in range(min(ctype.length, _QUARTER_CAR_ARRAYS.get(name, ctype.length))):
             _leaves(ffi, item, base + i * step, f"{prefix[:-1]}[{i}].", union_member, out)
         return
     if ctype.kind in ("struct", "union"):
@@ -179,15 +184,19 @@ def _state_layout(ffi: Any, union_member: str) -> tuple[tuple[str, ...], struct.
     return tuple(name for name, _, _ in leaves), struct.Struct(fmt)
 
 
+def error_counters(k: Any, streams: int) -> ErrorCounters:
+    """An ``abs_error_counters_t`` of ``streams`` streams as the Python record."""
+    return ErrorCounters(
+        [StreamCounters(s.crc, s.counter, s.length, s.implausible, s.timeouts)
+         for s in k.streams[0:streams]], k.fault_entries, k.total)
+
+
 def _outputs(c: Any) -> CoreOutputs:
-    k = c.counters
     return CoreOutputs(
         torque_dnm=c.torque_dnm, abs_active=c.abs_active, state=AbsState(c.state),
         fault_code=FaultCode(c.fault_code), surface_class=c.surface_class,
         slip_q15=c.slip_q15, z0_q15=c.z0_q15, friction_q14=c.friction_q14,
-        counters=ErrorCounters(k.wheel_speed_crc, k.wheel_speed_counter, k.wheel_speed_length,
-                               k.wheel_speed_timeouts, k.wheel_speed_implausible,
-                               k.pedal_errors, k.pedal_timeouts, k.fault_entries, k.total),
+        counters=error_counters(c.counters, 2),
     )
 
 
@@ -250,6 +259,15 @@ def set_slip_target(ffi: Any, lib: Any, core: Any, slip_target: str, tick_us: in
     return block
 
 
+def c_sample(struct: Any, sample: Sample) -> Any:
+    """``struct`` (an ``abs_sample_t *``) holding ``sample``, the unused values 0."""
+    struct.rx, struct.counter = int(sample.rx), sample.counter
+    values = (*sample.values, 0, 0, 0, 0)
+    for i in range(4):
+        struct.values[i] = values[i]
+    return struct
+
+
 class CEcuCore:
     """The C core with :class:`~abs_ecu.core.EcuCore`'s interface (module docstring).
 
@@ -302,23 +320,17 @@ class CEcuCore:
                                                tick_us, variant_id, z0), "core")
             self._classes = set_slip_target(self.ffi, self.lib, self._core, slip_target,
                                             tick_us)
-        self._ws = self.ffi.new("abs_wheel_speed_sample_t *")
-        self._pedal = self.ffi.new("abs_pedal_sample_t *")
+        self._ws = self.ffi.new("abs_sample_t *")
+        self._pedal = self.ffi.new("abs_sample_t *")
         self._out = self.ffi.new("abs_core_outputs_t *")
 
-    def pedal(self, sample: PedalSample) -> None:
+    def pedal(self, sample: Sample) -> None:
         """Take a DriverBrakeDemand sample (between ticks)."""
-        p = self._pedal
-        p.rx, p.counter, p.applied, p.demand_dnm = (
-            int(sample.rx), sample.counter, sample.applied, sample.demand_dnm)
-        self.lib.abs_core_pedal(self._core, p)
+        self.lib.abs_core_pedal(self._core, c_sample(self._pedal, sample))
 
-    def step(self, sample: WheelSpeedSample) -> CoreOutputs:
+    def step(self, sample: Sample) -> CoreOutputs:
         """One control tick."""
-        w = self._ws
-        w.rx, w.counter, w.omega_mrad_s, w.v_mm_s = (
-            int(sample.rx), sample.counter, sample.omega_mrad_s, sample.v_mm_s)
-        self.lib.abs_core_step(self._core, w, self._out)
+        self.lib.abs_core_step(self._core, c_sample(self._ws, sample), self._out)
         return _outputs(self._out)
 
     def watchdog(self) -> CoreOutputs:
@@ -445,10 +457,11 @@ class CEcuApp:
             outputs.torque_dnm, outputs.abs_active, int(outputs.state), int(outputs.fault_code))
         c.surface_class, c.slip_q15, c.z0_q15, c.friction_q14 = (
             outputs.surface_class, outputs.slip_q15, outputs.z0_q15, outputs.friction_q14)
-        for name in ("wheel_speed_crc", "wheel_speed_counter", "wheel_speed_length",
-                     "wheel_speed_timeouts", "wheel_speed_implausible", "pedal_errors",
-                     "pedal_timeouts", "fault_entries", "total"):
-            setattr(c.counters, name, getattr(outputs.counters, name))
+        k = outputs.counters
+        for i, record in enumerate(k.streams):
+            for name in record.__dataclass_fields__:
+                setattr(c.counters.streams[i], name, getattr(record, name))
+        c.counters.fault_entries, c.counters.total = k.fault_entries, k.total
         return self._frames(self.lib.abs_app_status_frames(c, self._out))
 
     def snapshot(self) -> dict[str, int]:

@@ -26,6 +26,7 @@ from abs_ecu.four_wheel_core import FourWheelCore
 from abs_ecu.settings import ControllerSettings
 from abs_ecu.slip_target import ADAPTIVE
 from abs_ecu.snapshot import controller_snapshot
+from abs_ecu.supervision import counters_snapshot
 from abs_ecu.variants import controller_settings
 
 _INIT_ERRORS = {1: "a tick within [1, 10000] µs", 2: "a calibration inside the C domain",
@@ -197,13 +198,7 @@ def _fields(prefix: str, record: Any, skip: tuple[str, ...] = ()) -> dict[str, i
 
 def python_snapshot(core: FourWheelCore) -> dict[str, int]:
     """Every state field of the Python four-wheel core under the C struct's names."""
-    sup = core.supervisor
-    out: dict[str, int] = {}
-    for name, stream in (("wheels", sup.wheels), ("inertial", sup.inertial),
-                         ("pedal", sup.pedal)):
-        out.update(_fields(f"supervisor.{name}.", stream.state))
-    out.update(_fields("supervisor.", sup.state, skip=("counters",)))
-    out.update(_fields("supervisor.counters.", sup.state.counters))
+    out = core.supervisor.snapshot("supervisor.")
     out.update(_fields("mode.", core.modes.mode))
     out.update(_fields("reference.", core.reference.state))
     out.update(_fields("friction.", core.friction.state))
@@ -228,5 +223,5 @@ def python_snapshot(core: FourWheelCore) -> dict[str, int]:
         out[f"last_slips[{i}]"] = outputs.slip_q15[i]
     out["last_active_mask"] = outputs.active_mask
     out["last_mu_split"] = outputs.mu_split
-    out.update(_fields("last_counters.", outputs.counters))
+    out.update(counters_snapshot("last_counters.", outputs.counters))
     return out

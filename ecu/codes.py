@@ -59,7 +59,3 @@ class RxCode(enum.IntEnum):
     LENGTH = 2
     RANGE = 3
 
-
-#: Faults that only a power cycle clears: a plausibility failure points at a defective sensor,
-#: not at a disturbed bus (see :mod:`abs_ecu.state_machine`).
-LATCHED_FAULTS = frozenset({FaultCode.WHEEL_SPEED_IMPLAUSIBLE, FaultCode.PEDAL_IMPLAUSIBLE})

@@ -61,14 +61,7 @@ from abs_ecu.slip_target import (
 )
 from abs_ecu.snapshot import core_snapshot
 from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
-from abs_ecu.supervision import (
-    ErrorCounters,
-    InputSupervisor,
-    PedalSample,
-    SupervisorState,
-    WheelSpeedSample,
-    sat_inc8,
-)
+from abs_ecu.supervision import ErrorCounters, Sample, Supervisor, sat_inc8
 from abs_ecu.variants import make_controller
 
 
@@ -201,8 +194,11 @@ class EcuCore:
                                      "controller brings its own.")
         self.calibration = cal
         self.tick_us = tick_us
-        self.supervisor = InputSupervisor(cal, tick_us)
-        self.modes = AbsModeMachine(cal.low_speed_off_mm_s, self.supervisor.recovery_ticks)
+        from abs_ecu.quarter_car_ecu import quarter_car_streams
+
+        self.supervisor = Supervisor(cal, quarter_car_streams(cal, tick_us), tick_us)
+        self.modes = AbsModeMachine(cal.low_speed_off_mm_s, self.supervisor.recovery_ticks,
+                                    self.supervisor.latched_faults)
         self.friction = FrictionEstimator(cal, tick_us)
         self.first_build = FirstBuild(cal, tick_us)
         self.controller: SlipController[Any] = (
@@ -229,11 +225,11 @@ class EcuCore:
 
     # -- inputs ----------------------------------------------------------------------------
 
-    def pedal(self, sample: PedalSample) -> None:
+    def pedal(self, sample: Sample) -> None:
         """Take a DriverBrakeDemand frame (between ticks; it acts from the next tick)."""
-        self.supervisor.pedal_sample(sample)
+        self.supervisor.take(1, sample)
 
-    def step(self, sample: WheelSpeedSample) -> CoreOutputs:
+    def step(self, sample: Sample) -> CoreOutputs:
         """One control tick, driven by a WheelSpeed frame (valid or not).
 
         Returns
@@ -243,13 +239,12 @@ class EcuCore:
         """
         sup = self.supervisor
         cal = self.calibration
-        accepted = sup.wheel_sample(sample)
-        sup.tick(accepted)
+        sup.step(sample)
         self.ticks += 1
-        v = sup.v_mm_s
-        lam = slip_q15(sup.omega_mrad_s, v, cal.wheel_radius_mm, cal.slip_min_speed_mm_s)
+        omega, v = sup.values("wheel_speeds")[:2]
+        lam = slip_q15(omega, v, cal.wheel_radius_mm, cal.slip_min_speed_mm_s)
         self._transition(v)
-        demand = sup.pedal_demand_dnm
+        demand = sup.values("pedal")[1]
         limit = sat_range(demand, 0, cal.torque_max_dnm)
         if self.modes.state is AbsState.ACTIVE:
             selector = self.slip_target
@@ -296,9 +291,10 @@ class EcuCore:
             Status after the timeout (FAULT once a first frame had been seen). There is no
             frame to answer, so the torque is informative only.
         """
-        if self.supervisor.wheel_timeout():
-            self._transition(self.supervisor.v_mm_s)
-        limit = sat_range(self.supervisor.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
+        sup = self.supervisor
+        if sup.wheel_timeout():
+            self._transition(sup.values("wheel_speeds")[1])
+        limit = sat_range(sup.values("pedal")[1], 0, self.calibration.torque_max_dnm)
         self._outputs = self._make_outputs(limit, 0, self._outputs.slip_q15)
         return self._outputs
 
@@ -306,13 +302,14 @@ class EcuCore:
 
     def _transition(self, v_mm_s: int) -> None:
         sup = self.supervisor
-        braking = sup.pedal_applied == 1 and sup.pedal_demand_dnm > 0
+        applied, demand = sup.values("pedal")[:2]
+        braking = applied == 1 and demand > 0
         before, after = self.modes.update(
             ModeInputs(
                 qualified_fault=sup.qualified_fault(),
                 braking=braking,
                 v_mm_s=v_mm_s,
-                inputs_valid_ticks=sup.inputs_valid_ticks,
+                inputs_valid_ticks=sup.good_ticks,
             )
         )
         if after is before:
@@ -323,7 +320,7 @@ class EcuCore:
         elif before is AbsState.FAULT:
             sup.clear_qualification()
         if after is AbsState.ACTIVE:
-            limit = sat_range(sup.pedal_demand_dnm, 0, self.calibration.torque_max_dnm)
+            limit = sat_range(demand, 0, self.calibration.torque_max_dnm)
             self.controller.reset(limit)
             self.friction.reset(v_mm_s)
             if self.slip_target is not None:
@@ -331,18 +328,13 @@ class EcuCore:
             self.first_build.reset()
 
     def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
-        c = self.supervisor.counters
-        snapshot = ErrorCounters(
-            c.wheel_speed_crc, c.wheel_speed_counter, c.wheel_speed_length,
-            c.wheel_speed_timeouts, c.wheel_speed_implausible, c.pedal_errors,
-            c.pedal_timeouts, c.fault_entries, c.total,
-        )
+        snapshot = self.supervisor.counters.copy()
         estimate = self.friction.estimate
         return CoreOutputs(
             torque_dnm=torque_dnm,
             abs_active=abs_active,
             state=self.modes.state,
-            fault_code=self.modes.fault_code,
+            fault_code=FaultCode(self.modes.fault_code),
             surface_class=estimate.surface_class,
             slip_q15=lam_q15,
             z0_q15=self.controller.z0_in_use_q15,
@@ -369,6 +361,6 @@ class EcuCore:
             "controller": self.controller.state_c_size_bytes,
             "friction_estimate": FrictionEstimatorState.C_SIZE_BYTES,
             "first_build": FirstBuildState.C_SIZE_BYTES,
-            "supervision": SupervisorState.C_SIZE_BYTES,
+            "supervision": self.supervisor.state_c_size_bytes,
             "mode": ModeState.C_SIZE_BYTES,
         }

@@ -51,14 +51,7 @@ from abs_ecu.controller_interface import ControlInputs, SlipController
 from abs_ecu.core import slip_q15
 from abs_ecu.errors import ConfigurationError
 from abs_ecu.four_wheel_calibration import FourWheelCalibration, default_four_wheel_calibration
-from abs_ecu.four_wheel_codes import LATCHED_FAULTS_4W, FaultCode4W, RefSpeedState
-from abs_ecu.four_wheel_supervision import (
-    AxlePedalSample,
-    ErrorCounters4W,
-    FourWheelSupervisor,
-    InertialSample,
-    WheelSpeedsSample,
-)
+from abs_ecu.four_wheel_codes import FaultCode4W, RefSpeedState
 from abs_ecu.friction import FrictionEstimator
 from abs_ecu.intmath import pwl_interpolate
 from abs_ecu.q15 import Q15_FRAC_BITS, sat_range
@@ -73,7 +66,7 @@ from abs_ecu.slip_target import (
     shift_slip_q15,
 )
 from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
-from abs_ecu.supervision import sat_inc8
+from abs_ecu.supervision import ErrorCounters, Sample, Supervisor, sat_inc8
 from abs_ecu.variants import make_controller
 from abs_ecu.wheel_friction import (
     ActuatorModel,
@@ -125,7 +118,7 @@ class FourWheelOutputs:
     slip_q15, slip_target_q15 : 4 int, Q15
     wheel_mu_q14, surface_class : 4 int
     vehicle_mu_q14 : int, Q14
-    counters : ErrorCounters4W
+    counters : ErrorCounters
     """
 
     torque_dnm: tuple[int, int, int, int]
@@ -142,7 +135,7 @@ class FourWheelOutputs:
     wheel_mu_q14: tuple[int, int, int, int]
     surface_class: tuple[int, int, int, int]
     vehicle_mu_q14: int
-    counters: ErrorCounters4W
+    counters: ErrorCounters
 
 
 @dataclass(slots=True)
@@ -217,10 +210,12 @@ class FourWheelCore:
         self.slip_target_mode = slip_target
         self.select_low = (fw.rear_select_low == 1) if rear_axle is None else (
             rear_axle == SELECT_LOW)
-        self.supervisor = FourWheelSupervisor(wheel_cal, fw, tick_us)
+        from abs_ecu.four_wheel_ecu import four_wheel_streams
+
+        self.supervisor = Supervisor(wheel_cal, four_wheel_streams(wheel_cal, fw, tick_us),
+                                     tick_us)
         self.modes = AbsModeMachine(wheel_cal.low_speed_off_mm_s, self.supervisor.recovery_ticks,
-                                    LATCHED_FAULTS_4W)
-        self.modes.mode.fault_code = FaultCode4W.NONE
+                                    self.supervisor.latched_faults)
         self.reference = ReferenceSpeedEstimator(fw, tick_us)
         self.friction = FrictionEstimator(wheel_cal, tick_us)
         rear_cal = fw.wheel_calibration(base, rear=True)
@@ -261,35 +256,36 @@ class FourWheelCore:
 
     # -- inputs between ticks --------------------------------------------------------------
 
-    def pedal(self, sample: AxlePedalSample) -> None:
+    def pedal(self, sample: Sample) -> None:
         """Take a DriverBrakeDemand4W frame (it acts from the next tick)."""
-        self.supervisor.pedal_sample(sample)
+        self.supervisor.take(self.supervisor.roles["pedal"], sample)
 
-    def inertial(self, sample: InertialSample) -> None:
+    def inertial(self, sample: Sample) -> None:
         """Take an InertialSensor frame (it acts from the next tick)."""
-        self.supervisor.inertial_sample(sample)
+        self.supervisor.take(self.supervisor.roles["inertial"], sample)
 
     # -- the tick ----------------------------------------------------------------------------
 
     def _limits(self) -> tuple[int, int]:
         """The torque windows' tops per front and per rear wheel: min(T_max, demand)."""
-        s = self.supervisor.state
+        _applied, front, rear = self.supervisor.values("pedal")[:3]
         t_max = self.calibration.torque_max_dnm
-        return sat_range(s.front_dnm, 0, t_max), sat_range(s.rear_dnm, 0, t_max)
+        return sat_range(front, 0, t_max), sat_range(rear, 0, t_max)
 
-    def step(self, sample: WheelSpeedsSample) -> FourWheelOutputs:
+    def step(self, sample: Sample) -> FourWheelOutputs:
         """One control tick, driven by a WheelSpeeds4W frame (valid or not)."""
         sup = self.supervisor
         fw = self.four_wheel
         cal = self.calibration
-        accepted = sup.wheel_sample(sample)
-        sup.tick(accepted)
+        accepted = sup.step(sample)
         self.ticks += 1
-        s = sup.state
-        braking = s.pedal_applied == 1 and max(s.front_dnm, s.rear_dnm) > 0
-        omega = (s.omega_raw[0], s.omega_raw[1], s.omega_raw[2], s.omega_raw[3])
-        v = self.reference.step(omega if accepted else None, s.accel_mm_s2, s.yaw_raw, braking)
-        share = yaw_share_mm_s(s.yaw_raw, fw.half_track_mm)
+        applied, front, rear = sup.values("pedal")[:3]
+        braking = applied == 1 and max(front, rear) > 0
+        w = sup.values("wheel_speeds")
+        omega = (w[0], w[1], w[2], w[3])
+        accel, yaw = sup.values("inertial")[:2]
+        v = self.reference.step(omega if accepted else None, accel, yaw, braking)
+        share = yaw_share_mm_s(yaw, fw.half_track_mm)
         slips = tuple(
             slip_q15(omega_mrad_s(omega[i]), max(0, v - share if i % 2 == 0 else v + share),
                      fw.wheel_radius_mm, cal.slip_min_speed_mm_s)
@@ -479,9 +475,8 @@ class FourWheelCore:
     def watchdog(self) -> FourWheelOutputs:
         """The node's watchdog expired (no WheelSpeeds4W for its timeout)."""
         if self.supervisor.wheel_timeout():
-            s = self.supervisor.state
-            self._transition(self.reference.v_mm_s,
-                             (s.omega_raw[0], s.omega_raw[1], s.omega_raw[2], s.omega_raw[3]))
+            w = self.supervisor.values("wheel_speeds")
+            self._transition(self.reference.v_mm_s, (w[0], w[1], w[2], w[3]))
         front, rear = self._limits()
         self._outputs = self._make_outputs((front, front, rear, rear), 0, self.slips, 0)
         return self._outputs
@@ -490,11 +485,11 @@ class FourWheelCore:
 
     def _transition(self, v_mm_s: int, omega: tuple[int, int, int, int]) -> None:
         sup = self.supervisor
-        s = sup.state
-        braking = s.pedal_applied == 1 and max(s.front_dnm, s.rear_dnm) > 0
+        applied, front, rear = sup.values("pedal")[:3]
+        braking = applied == 1 and max(front, rear) > 0
         before, after = self.modes.update(ModeInputs(
             qualified_fault=sup.qualified_fault(), braking=braking, v_mm_s=v_mm_s,
-            inputs_valid_ticks=s.good_ticks))
+            inputs_valid_ticks=sup.good_ticks))
         if after is before:
             return
         if after is AbsState.FAULT:
@@ -519,10 +514,7 @@ class FourWheelCore:
 
     def _make_outputs(self, torques: tuple[int, int, int, int], mask: int,
                       slips: tuple[int, int, int, int], mu_split: int) -> FourWheelOutputs:
-        c = self.supervisor.counters
-        snapshot = ErrorCounters4W(c.wheel_comm, c.wheel_timeouts, c.wheel_implausible,
-                                   c.inertial_comm, c.inertial_timeouts, c.inertial_implausible,
-                                   c.pedal_errors, c.pedal_timeouts, c.fault_entries, c.total)
+        snapshot = self.supervisor.counters.copy()
         ref = self.reference
         return FourWheelOutputs(
             torque_dnm=torques, active_mask=mask, state=self.modes.state,
@@ -575,7 +567,7 @@ class FourWheelCore:
             "entry histories (4)": 2 * 4 * ENTRY_SPAN_TICKS * 2 + 4 * 4 + 4 * 2 + 4 * 2 + 1,
             # The latest outputs' own results: uint16 torques, uint8 mask and split flag, int16
             # slips, the error counters.
-            "latest outputs": 4 * 2 + 1 + 1 + 4 * 2 + ErrorCounters4W.C_SIZE_BYTES,
+            "latest outputs": 4 * 2 + 1 + 1 + 4 * 2 + (len(self.supervisor.streams) * 5 + 2),
         }
 
 

@@ -16,17 +16,51 @@ from typing import Any
 
 from abs_dbc import Frame, MessageCodec
 from abs_dbc.secoc_nodes import EcuSecOC
+from abs_ecu.calibration import Calibration
 from abs_ecu.channel_sets import ESTIMATED, PASS_THROUGH, ChannelSet, EcuOptions
 from abs_ecu.codes import RxCode
+from abs_ecu.four_wheel_calibration import FourWheelCalibration
 from abs_ecu.four_wheel_core import FourWheelCore, FourWheelOutputs
-from abs_ecu.four_wheel_supervision import AxlePedalSample, InertialSample, WheelSpeedsSample
 from abs_ecu.q15 import sat_range
 from abs_ecu.slip_target import ADAPTIVE
+from abs_ecu.supervision import (
+    CounterRule,
+    InertialCheck,
+    PedalCheck,
+    Sample,
+    StreamFaults,
+    StreamSpec,
+    WheelSpeedCheck,
+)
+
+
+def four_wheel_streams(cal: Calibration, fw: FourWheelCalibration,
+                       tick_us: int) -> tuple[StreamSpec, ...]:
+    """The streams the four-wheel ECU supervises (:mod:`abs_ecu.supervision`), in the order
+    their faults take precedence: WheelSpeeds4W (ω FL, FR, RL, RR [1/64 rad/s]), InertialSensor
+    (a_x [mm/s²], ψ̇ raw) and DriverBrakeDemand4W (applied, front, rear [0.1 N·m])."""
+    # Rounded up, so that a legal change is never rejected by rounding.
+    step = -(-fw.omega_accel_max_rad_s2 * 64 * tick_us // 1_000_000)
+
+    def faults(prefix: str) -> StreamFaults:
+        return StreamFaults.from_dbc("AbsStatus4W", "FaultCode4W", prefix)
+
+    return (
+        StreamSpec("wheel_speeds", faults("WHEEL_SPEED"), CounterRule.GAP_COUNTED_PER_FRAME,
+                   WheelSpeedCheck((step,) * 4, (fw.omega_noise_raw,) * 4), None),
+        StreamSpec("inertial", faults("INERTIAL"), CounterRule.GAP_COUNTED_PER_FRAME,
+                   InertialCheck(fw.accel_limit_mm_s2, fw.yaw_rate_limit_raw,
+                                 fw.accel_step_max_mm_s2),
+                   fw.ticks(fw.inertial_timeout_ms * 1000, tick_us)),
+        StreamSpec("pedal", faults("PEDAL"), CounterRule.STEP_OF_ONE,
+                   PedalCheck(2, cal.pedal_implausible_dnm),
+                   cal.ticks(cal.pedal_timeout_ms * 1000, tick_us)),
+    )
 
 
 class FourWheelChannels(ChannelSet):
     vehicle = "four-wheel"
-    streams = ("wheel_speeds", "pedal", "inertial")
+    streams = ("wheel_speeds", "inertial", "pedal")
     speed_source = ESTIMATED
     entry_policy = PASS_THROUGH
     layouts = (4, 3)
@@ -48,19 +82,14 @@ class FourWheelChannels(ChannelSet):
         return CFourWheelEcuApp(**self._options(options), variant=build)
 
     def sample(self, role: str, rx: RxCode, counter: int, values: Any,
-               corners: Sequence[int]) -> WheelSpeedsSample | InertialSample | AxlePedalSample:
+               corners: Sequence[int]) -> Sample:
         if role == "wheel_speeds":
-            return WheelSpeedsSample(rx=rx, counter=counter,
-                                     omega_raw=(corners[0], corners[1], corners[2], corners[3]))
+            return Sample(rx, counter, tuple(corners))
         if role == "inertial":
-            return InertialSample(
-                rx=rx, counter=counter,
-                accel_mm_s2=values.LongitudinalAccel if values is not None else 0,
-                yaw_raw=values.YawRate if values is not None else 0)
-        return AxlePedalSample(
-            rx=rx, counter=counter, applied=values.PedalApplied4W if values is not None else 0,
-            front_dnm=values.FrontTorqueDemand if values is not None else 0,
-            rear_dnm=values.RearTorqueDemand if values is not None else 0)
+            return Sample(rx, counter, (0, 0) if values is None
+                          else (values.LongitudinalAccel, values.YawRate))
+        return Sample(rx, counter, (0, 0, 0) if values is None else (
+            values.PedalApplied4W, values.FrontTorqueDemand, values.RearTorqueDemand))
 
     def torques_dnm(self, outputs: FourWheelOutputs) -> tuple[int, ...]:
         return outputs.torque_dnm
@@ -140,11 +169,12 @@ class _Status:
             VehicleFriction=mu[0], FrictionFL=mu[1], FrictionFR=mu[2], FrictionRL=mu[3],
             FrictionRR=mu[4], SurfaceClassFL=cls[0], SurfaceClassFR=cls[1],
             SurfaceClassRL=cls[2], SurfaceClassRR=cls[3], FaultEntries4W=c.fault_entries)
+        wheels, inertial, pedal = c.streams
         counters = self.counters_tx.frame(
-            WheelSpeedsCommErrors=c.wheel_comm, WheelSpeedsTimeouts=c.wheel_timeouts,
-            WheelSpeedsImplausible=c.wheel_implausible, InertialCommErrors=c.inertial_comm,
-            InertialTimeouts=c.inertial_timeouts, InertialImplausible=c.inertial_implausible,
-            PedalErrors4W=c.pedal_errors, PedalTimeouts4W=c.pedal_timeouts)
+            WheelSpeedsCommErrors=wheels.comm, WheelSpeedsTimeouts=wheels.timeouts,
+            WheelSpeedsImplausible=wheels.implausible, InertialCommErrors=inertial.comm,
+            InertialTimeouts=inertial.timeouts, InertialImplausible=inertial.implausible,
+            PedalErrors4W=pedal.errors, PedalTimeouts4W=pedal.timeouts)
         return [status, wheel_status, estimates, counters]
 
 

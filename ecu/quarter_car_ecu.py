@@ -14,16 +14,41 @@ from typing import Any
 
 from abs_dbc import Frame, MessageCodec
 from abs_dbc.secoc_nodes import EcuSecOC
+from abs_ecu.calibration import Calibration
 from abs_ecu.channel_sets import FIRST_BUILD, MEASURED, ChannelSet, EcuOptions
 from abs_ecu.codes import RxCode
 from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.friction import MU_Q14_ONE
 from abs_ecu.q15 import sat_range
 from abs_ecu.slip_target import FIXED
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import (
+    CounterRule,
+    PedalCheck,
+    Sample,
+    StreamFaults,
+    StreamSpec,
+    WheelSpeedCheck,
+)
 
 #: The signal of the wheel-speed frame that carries the measured vehicle speed [mm/s].
 MEASURED_SPEED_SIGNAL = "VehicleSpeed"
+
+
+def quarter_car_streams(cal: Calibration, tick_us: int) -> tuple[StreamSpec, ...]:
+    """The streams the quarter car's ECU supervises (:mod:`abs_ecu.supervision`): WheelSpeed
+    (ω [mrad/s], v [mm/s]) and DriverBrakeDemand (applied, demand [0.1 N·m])."""
+    # Per-tick steps, rounded up so that a legal change is never rejected by rounding.
+    steps = (-(-cal.omega_accel_max_rad_s2 * tick_us // 1000),
+             -(-cal.vehicle_accel_max_mm_s2 * tick_us // 1_000_000))
+    return (
+        StreamSpec("wheel_speeds", StreamFaults.from_dbc("AbsStatus", "FaultCode", "WHEEL_SPEED"),
+                   CounterRule.GAP_COUNTED_ONCE,
+                   WheelSpeedCheck(steps, (cal.omega_noise_mrad_s, cal.vehicle_noise_mm_s),
+                                   (cal.wheel_radius_mm, cal.wheel_overspeed_mm_s)), None),
+        StreamSpec("pedal", StreamFaults.from_dbc("AbsStatus", "FaultCode", "PEDAL"),
+                   CounterRule.STEP_OF_ONE, PedalCheck(1, cal.pedal_implausible_dnm),
+                   cal.ticks(cal.pedal_timeout_ms * 1000, tick_us)),
+    )
 
 
 class QuarterCarChannels(ChannelSet):
@@ -47,14 +72,14 @@ class QuarterCarChannels(ChannelSet):
                        variant=build, secoc=secoc)
 
     def sample(self, role: str, rx: RxCode, counter: int, values: Any,
-               corners: Sequence[int]) -> WheelSpeedSample | PedalSample:
+               corners: Sequence[int]) -> Sample:
         if role == "wheel_speeds":
             v = getattr(values, MEASURED_SPEED_SIGNAL) if rx is RxCode.OK else 0
-            return WheelSpeedSample(rx=rx, counter=counter, omega_mrad_s=corners[0], v_mm_s=v)
+            return Sample(rx, counter, (corners[0], v))
         # Values exist for OK and OUT_OF_RANGE frames (the supervision judges them).
-        return PedalSample(rx=rx, counter=counter,
-                           applied=values.PedalApplied if values is not None else 0,
-                           demand_dnm=values.PedalTorqueDemand if values is not None else 0)
+        if values is None:
+            return Sample(rx, counter, (0, 0))
+        return Sample(rx, counter, (values.PedalApplied, values.PedalTorqueDemand))
 
     def torques_dnm(self, outputs: CoreOutputs) -> tuple[int]:
         return (outputs.torque_dnm,)
@@ -107,14 +132,15 @@ class _Status:
             FrictionEstimate=self.friction_raw(outputs.friction_q14),
             ErrorCountTotal=c.total,
         )
+        wheel, pedal = c.streams
         counters = self.counters.frame(
-            WheelSpeedCrcErrors=c.wheel_speed_crc,
-            WheelSpeedCounterErrors=c.wheel_speed_counter,
-            WheelSpeedLengthErrors=c.wheel_speed_length,
-            WheelSpeedTimeouts=c.wheel_speed_timeouts,
-            WheelSpeedImplausible=c.wheel_speed_implausible,
-            PedalErrors=c.pedal_errors,
-            PedalTimeouts=c.pedal_timeouts,
+            WheelSpeedCrcErrors=wheel.crc,
+            WheelSpeedCounterErrors=wheel.counter,
+            WheelSpeedLengthErrors=wheel.length,
+            WheelSpeedTimeouts=wheel.timeouts,
+            WheelSpeedImplausible=wheel.implausible,
+            PedalErrors=pedal.errors,
+            PedalTimeouts=pedal.timeouts,
             FaultEntries=c.fault_entries,
         )
         return [status, counters]

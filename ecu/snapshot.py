@@ -23,6 +23,7 @@ from abs_ecu.controller import FlcController, FlcVzlcBase, FuzzyPi
 from abs_ecu.controller_bangbang import BangBangController
 from abs_ecu.controller_pid import PidController
 from abs_ecu.errors import NoCMirrorError
+from abs_ecu.supervision import counters_snapshot
 
 if TYPE_CHECKING:
     from abs_ecu.app import EcuApp
@@ -87,10 +88,8 @@ def controller_snapshot(controller: object) -> dict[str, int]:
 
 def core_snapshot(core: EcuCore) -> dict[str, int]:
     """Every state field of ``core`` (see the module docstring)."""
-    sup = core.supervisor.state
     out = {
-        **_fields("supervisor.", sup, skip=("counters",)),
-        **_fields("supervisor.counters.", sup.counters),
+        **core.supervisor.snapshot("supervisor."),
         **_fields("friction.", core.friction.state),
         **_fields("first_build.", core.first_build.state),
         **controller_snapshot(core.controller),
@@ -108,7 +107,7 @@ def core_snapshot(core: EcuCore) -> dict[str, int]:
     out["last.torque_dnm"] = outputs.torque_dnm
     out["last.slip_q15"] = outputs.slip_q15
     out["last.abs_active"] = outputs.abs_active
-    out.update(_fields("last.counters.", outputs.counters))
+    out.update(counters_snapshot("last.counters.", outputs.counters))
     return out
 
 

@@ -27,12 +27,12 @@ LOW_SPEED_OFF   STANDBY         brake released
 
 Recovery rule, and why: a real ABS that detects a failure switches to conventional braking and
 lights its warning lamp; it never re-engages in the middle of a stop, and sensor defects stay
-until the next ignition cycle. So here: **plausibility faults** (WHEEL_SPEED_IMPLAUSIBLE,
-PEDAL_IMPLAUSIBLE) are latched until a power cycle (a new ECU process, or a new
-:class:`~abs_ecu.core.EcuCore`); **communication faults** (timeouts, CRC, counter, length) heal
-once all inputs were valid for 1 s in a row *and* the brake is released, i.e. between two
-stops, never during one. While in FAULT the fault code follows the latest qualified fault; a
-latched fault seen once keeps the FAULT latched.
+until the next ignition cycle. So here: **plausibility faults** (a stream's IMPLAUSIBLE: the
+wheel speeds', the pedal's, the inertial sensor's) are latched until a power cycle (a new ECU
+process, or a new :class:`~abs_ecu.core.EcuCore`); **communication faults** (timeouts, CRC,
+counter, length) heal once all inputs were valid for 1 s in a row *and* the brake is released,
+i.e. between two stops, never during one. While in FAULT the fault code follows the latest
+qualified fault; a latched fault seen once keeps the FAULT latched.
 
 LOW_SPEED_OFF is left only by releasing the brake: once ABS has handed the last metres of a
 stop to the driver it does not take them back if the speed estimate wobbles around 1.11 m/s.
@@ -42,9 +42,8 @@ from __future__ import annotations
 
 from collections.abc import Set
 from dataclasses import dataclass
-from typing import Any
 
-from abs_ecu.codes import LATCHED_FAULTS, AbsState, FaultCode
+from abs_ecu.codes import AbsState
 
 
 @dataclass(slots=True)
@@ -52,8 +51,8 @@ class ModeState:
     """The state machine's memory (3 bytes as uint8 fields)."""
 
     state: AbsState = AbsState.STANDBY
-    #: A FaultCode, or the four-wheel firmware's FaultCode4W (same integers 0–10, NONE = 0).
-    fault_code: Any = FaultCode.NONE
+    #: The vehicle's fault code (its DBC value table; NONE = 0).
+    fault_code: int = 0
     latched: bool = False
 
     C_SIZE_BYTES = 3
@@ -65,8 +64,8 @@ class ModeInputs:
 
     Attributes
     ----------
-    qualified_fault : FaultCode or FaultCode4W
-        The supervisor's qualified fault, NONE (0) if none.
+    qualified_fault : int
+        The supervisor's qualified fault code, NONE (0) if none.
     braking : bool
         PedalApplied = 1 and demand > 0 in the last valid pedal frame.
     v_mm_s : int [mm/s]
@@ -75,7 +74,7 @@ class ModeInputs:
         Consecutive ticks with every input valid.
     """
 
-    qualified_fault: Any
+    qualified_fault: int
     braking: bool
     v_mm_s: int
     inputs_valid_ticks: int
@@ -90,13 +89,13 @@ class AbsModeMachine:
         Cut-out speed (1110).
     recovery_ticks : int > 0
         Valid-input streak needed to heal a communication fault.
-    latched_faults : set of fault codes
-        The faults only a power cycle clears (the quarter car's by default; the four-wheel
-        firmware passes its own, whose codes include the inertial sensor's).
+    latched_faults : set of int
+        The fault codes only a power cycle clears (the supervisor's
+        :attr:`~abs_ecu.supervision.Supervisor.latched_faults`).
     """
 
     def __init__(self, low_speed_off_mm_s: int, recovery_ticks: int,
-                 latched_faults: Set[Any] = LATCHED_FAULTS) -> None:
+                 latched_faults: Set[int]) -> None:
         self.low_speed_off_mm_s = low_speed_off_mm_s
         self.recovery_ticks = recovery_ticks
         self.latched_faults = latched_faults
@@ -107,7 +106,7 @@ class AbsModeMachine:
         return self.mode.state
 
     @property
-    def fault_code(self) -> Any:
+    def fault_code(self) -> int:
         return self.mode.fault_code
 
     def update(self, inputs: ModeInputs) -> tuple[AbsState, AbsState]:
@@ -122,12 +121,11 @@ class AbsModeMachine:
         m = self.mode
         before = m.state
         fault = inputs.qualified_fault
-        # By value: NONE is 0 in both firmwares' fault enums.
-        if fault != FaultCode.NONE:
+        if fault != 0:
             m.fault_code = fault
             if fault in self.latched_faults:
                 m.latched = True
-        if before is not AbsState.FAULT and fault != FaultCode.NONE:
+        if before is not AbsState.FAULT and fault != 0:
             m.state = AbsState.FAULT
         elif before is AbsState.FAULT:
             if (
@@ -136,7 +134,7 @@ class AbsModeMachine:
                 and not inputs.braking
             ):
                 m.state = AbsState.STANDBY
-                m.fault_code = type(m.fault_code)(0)
+                m.fault_code = 0
         elif before is AbsState.STANDBY:
             if inputs.braking:
                 low = inputs.v_mm_s <= self.low_speed_off_mm_s

@@ -1,19 +1,36 @@
 """Input supervision: every received sample checked, every failure debounced into a fault.
 
-Two input streams are supervised, each with its own qualification counter:
+A vehicle's ECU supervises the streams its channel set names (:mod:`abs_ecu.channel_sets`):
+the wheel speeds (every control tick; the stream that drives the tick), the driver's demand
+(every 10 ms) and, on a car without a speed sensor, the inertial sensor (every 10 ms). Each is
+one :class:`StreamMonitor`, written once, with what differs between streams as parameters of
+its :class:`StreamSpec`:
 
-* **Wheel speed** (WheelSpeed, every control tick): the frame's stateless checks (length, E2E CRC,
-  DBC range) from the application, then here the E2E alive counter (repeated ⇒ stale data; a
-  jump of d ⇒ d − 1 lost ticks, each counted as a bad tick), then plausibility against the last
-  accepted sample: |Δω| ≤ n·(ω̇_max·dt) + noise, |Δv| ≤ n·(v̇_max·dt) + noise, with n the ticks
-  since that sample, and r·ω ≤ 5/4·v + margin (a wheel cannot run much faster than the car while
-  braking). A bad sample is not used: the last accepted one is held for the tick.
-  A missing stream is the node's watchdog (wall clock, :meth:`InputSupervisor.wheel_timeout`),
-  which faults at once: the node has already waited the watchdog time.
-* **Pedal** (DriverBrakeDemand, every 10 ms): stateless checks, alive counter (a frame that
-  failed the stateless checks still advances the expected counter, so one corrupt frame is one
-  error, not two), plausibility of PedalApplied against PedalTorqueDemand, and a timeout
-  counted in control ticks.
+* the frame's stateless checks (length, E2E CRC, DBC range) come from the application; a frame
+  that fails them is counted as its kind (``crc``, ``length``, ``implausible`` for a value out of
+  range) and not used;
+* its E2E alive counter, judged by the stream's :class:`CounterRule`: a repeat is stale data;
+  a jump of d after k corrupt frames is d − 1 − k lost frames (the corrupt ones were frames of
+  the sequence, so the good frame after them is not a gap);
+* its plausibility (:class:`WheelSpeedCheck`, :class:`PedalCheck`, :class:`InertialCheck`): a
+  bad sample is not used, the last accepted one is held;
+* its timeout: counted in control ticks since the last accepted sample, or (the driving stream)
+  the node's watchdog (wall clock, :meth:`Supervisor.wheel_timeout`), which faults at once: the
+  node has already waited the watchdog time.
+
+The counter rules, and why each stream has its own:
+
+* **lost frames tolerated** (wheel speeds, inertial sensor): a fresh, intact sample after a gap is
+  still a measurement of a continuous signal, so it is used; the gap counts toward qualification
+  as the samples it lost (d − 1 − k bad samples). The quarter car's AbsErrorCounters counts a gap
+  as **one** counter error (:attr:`CounterRule.GAP_COUNTED_ONCE`: its WheelSpeedCounterErrors
+  counts events on the bus, the paper's bench's diagnostic); the four-wheel car's
+  AbsErrorCounters4W counts **each** lost frame (:attr:`CounterRule.GAP_COUNTED_PER_FRAME`: its
+  comm-error counters count the samples its estimators went without).
+* **a step of one** (the driver's demand, both cars): each frame received, a corrupt one
+  included, must advance the counter by exactly one; any other counter is one counter error and
+  the frame is refused. The demand is a command, not a measurement: a demand that comes out of
+  sequence is not acted on.
 
 Qualification (an up/down counter per stream, as AUTOSAR's debounce counters): +increment on a
 bad sample, −decrement on a good one (not below 0), fault at ≥ limit. With the default 4/1/12 a
@@ -23,29 +40,41 @@ to 1 in 5 never do. Bounds, from the first bad sample (default calibration, 1 ms
 ==========================  =======================  ====================================
 failure                     reaches FAULT after      in ms
 ==========================  =======================  ====================================
-wheel-speed CRC / length /  3 WheelSpeed ticks       3 ms
+wheel-speed CRC / length /  3 wheel-speed ticks      3 ms
 range / repeat / implaus.
 wheel-speed counter jump    the frame that shows     ≤ 1 ms after the gap
 (≥ 3 frames lost)           the gap
 wheel-speed silence         node watchdog            ``--watchdog-ms`` (20) + latency
-pedal CRC / length / range  3 pedal frames           30 ms (pedal cycle 10 ms)
-/ counter / implausible
+pedal or inertial CRC /     3 of its frames          30 ms (their cycle 10 ms)
+length / range / counter /
+implausible
 pedal silence               50 control ticks         50 ms after the last valid frame
-                            (5 missed cycles)
+inertial silence            ``inertial_timeout_ms``  50 ms after the last valid frame
 ==========================  =======================  ====================================
 
-Error counters are per kind and saturate at 255, as the DBC's 8-bit fields.
+The qualified fault, in the streams' order (wheel speeds, then the inertial sensor, then the
+pedal), puts the ECU into FAULT (:mod:`abs_ecu.state_machine`); a stream's plausibility fault
+latches until a power cycle. Error counters: per stream one :class:`StreamCounters` (each kind
+saturating at 255, as the DBC's 8-bit fields), the fault entries and the total; each vehicle's
+status frames read what they carry. The fault codes are the DBC's (:meth:`StreamFaults.from_dbc`).
 """
 
 from __future__ import annotations
 
+import enum
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 from abs_ecu.calibration import Calibration
-from abs_ecu.codes import FaultCode, RxCode
+from abs_ecu.codes import RxCode
 
 COUNTER_MODULO = 16
 ERROR_COUNTER_MAX = 0xFF
+#: The values one sample carries at most (a wheel-speed frame of four corners).
+SAMPLE_VALUES_MAX = 4
+_U16_MAX = 0xFFFF
 
 
 def sat_inc8(value: int, by: int = 1) -> int:
@@ -59,326 +88,428 @@ def sat_inc8(value: int, by: int = 1) -> int:
     return ERROR_COUNTER_MAX if total > ERROR_COUNTER_MAX else total
 
 
+class CounterRule(enum.IntEnum):
+    """How a stream's E2E alive counter is judged (module docstring; C ``ABS_COUNTER_*``)."""
+
+    GAP_COUNTED_ONCE = 0
+    GAP_COUNTED_PER_FRAME = 1
+    STEP_OF_ONE = 2
+
+
 @dataclass(frozen=True, slots=True)
-class WheelSpeedSample:
-    """One received WheelSpeed frame as the core sees it.
+class Sample:
+    """One received frame of a stream as the core sees it.
 
     Attributes
     ----------
     rx : RxCode
         Stateless checks of the frame.
     counter : int within [0, 15], or -1
-        E2E alive counter (-1 when the frame is too short to carry one).
-    omega_mrad_s : int [mrad/s]
-        Wheel angular speed, raw DBC unit (0 when rx is not OK).
-    v_mm_s : int [mm/s]
-        Vehicle speed, raw DBC unit (0 when rx is not OK).
+        E2E alive counter (-1 when the frame carries none).
+    values : tuple of int
+        The stream's values in raw DBC units, in the order its check reads them (zeros unless
+        the frame's checks left values: OK, or RANGE for the stream's range check).
     """
 
     rx: RxCode
     counter: int
-    omega_mrad_s: int
-    v_mm_s: int
+    values: tuple[int, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class PedalSample:
-    """One received DriverBrakeDemand frame.
+@dataclass(slots=True)
+class StreamCounters:
+    """One stream's input error counters (uint8 each, saturating)."""
 
-    Attributes
-    ----------
-    rx : RxCode
-    counter : int within [0, 15], or -1
-    applied : int, 0 or 1
-        PedalApplied.
-    demand_dnm : int [0.1 N·m]
-        PedalTorqueDemand, raw DBC unit.
-    """
+    crc: int = 0
+    counter: int = 0
+    length: int = 0
+    implausible: int = 0
+    timeouts: int = 0
 
-    rx: RxCode
-    counter: int
-    applied: int
-    demand_dnm: int
+    C_SIZE_BYTES = 5
+
+    def copy(self) -> StreamCounters:
+        return StreamCounters(self.crc, self.counter, self.length, self.implausible,
+                              self.timeouts)
+
+    @property
+    def comm(self) -> int:
+        """CRC, counter and length errors together, saturating (a status frame's comm count)."""
+        return min(ERROR_COUNTER_MAX, self.crc + self.counter + self.length)
+
+    @property
+    def errors(self) -> int:
+        """Every error but timeouts, saturating (each of 255 at most, so the sum saturates as
+        one counter of all of them would)."""
+        return min(ERROR_COUNTER_MAX, self.crc + self.counter + self.length + self.implausible)
 
 
 @dataclass(slots=True)
 class ErrorCounters:
-    """Per-kind input error counters (uint8 each, saturating), the AbsErrorCounters frame."""
+    """The supervisor's counters: per stream, the fault entries and the total (uint8 each)."""
 
-    wheel_speed_crc: int = 0
-    wheel_speed_counter: int = 0
-    wheel_speed_length: int = 0
-    wheel_speed_timeouts: int = 0
-    wheel_speed_implausible: int = 0
-    pedal_errors: int = 0
-    pedal_timeouts: int = 0
+    streams: list[StreamCounters] = field(default_factory=list)
     fault_entries: int = 0
     total: int = 0
-    """All input errors (not fault entries), the AbsStatus ErrorCountTotal."""
+    """All input errors (not fault entries), the status frames' ErrorCountTotal."""
+
+    def copy(self) -> ErrorCounters:
+        return ErrorCounters([s.copy() for s in self.streams], self.fault_entries, self.total)
 
 
 @dataclass(slots=True)
-class SupervisorState:
-    """What the supervisor remembers between samples (C widths in the comments)."""
+class StreamState:
+    """One stream's memory (C widths in the comments)."""
 
-    wheel_started: bool = False  # uint8 flag
-    wheel_last_counter: int = -1  # int8
-    wheel_bad_frames: int = 0  # uint8: frames without a usable counter since the last one
-    wheel_debounce: int = 0  # uint8
-    wheel_kind: FaultCode = FaultCode.NONE  # uint8: last bad kind
-    omega_mrad_s: int = 0  # uint32: last accepted
-    v_mm_s: int = 0  # uint32: last accepted
-    ticks_since_accepted: int = 0  # uint16, saturating
-    pedal_last_counter: int = -1  # int8
-    pedal_debounce: int = 0  # uint8
-    pedal_kind: FaultCode = FaultCode.NONE  # uint8
-    pedal_applied: int = 0  # uint8: last valid
-    pedal_demand_dnm: int = 0  # uint16: last valid
-    pedal_seen: bool = False  # uint8 flag
-    ticks_since_pedal: int = 0  # uint16, saturating
-    pedal_timed_out: bool = False  # uint8 flag: this silence already counted
-    good_ticks: int = 0  # uint16, saturating: consecutive ticks with every input valid
-    counters: ErrorCounters = field(default_factory=ErrorCounters)
+    values: list[int] = field(default_factory=lambda: [0] * SAMPLE_VALUES_MAX)  # int32 × 4
+    ticks_since: int = 0  # uint16, saturating: control ticks since the last accepted sample
+    last_counter: int = -1  # int8
+    started: bool = False  # uint8: a sample was accepted
+    bad_frames: int = 0  # uint8: frames without a usable counter since the last one
+    debounce: int = 0  # uint8
+    kind: int = 0  # uint8: the last bad sample's fault code
+    timed_out: bool = False  # uint8: this silence already counted
 
-    C_SIZE_BYTES = 1 + 1 + 1 + 1 + 1 + 4 + 4 + 2 + 1 + 1 + 1 + 1 + 2 + 1 + 2 + 1 + 2 + 9
-    """Bytes as a C struct of the widths above, without padding."""
+    C_SIZE_BYTES = 4 * SAMPLE_VALUES_MAX + 2 + 1 + 1 + 1 + 1 + 1 + 1
 
 
-_WHEEL_RX_FAULT = {
-    RxCode.CRC: FaultCode.WHEEL_SPEED_CRC,
-    RxCode.LENGTH: FaultCode.WHEEL_SPEED_LENGTH,
-    RxCode.RANGE: FaultCode.WHEEL_SPEED_IMPLAUSIBLE,
-}
-_PEDAL_RX_FAULT = {
-    RxCode.CRC: FaultCode.PEDAL_CRC,
-    RxCode.LENGTH: FaultCode.PEDAL_LENGTH,
-    RxCode.RANGE: FaultCode.PEDAL_IMPLAUSIBLE,
-}
-_U16_MAX = 0xFFFF
+@dataclass(frozen=True, slots=True)
+class StreamFaults:
+    """The fault codes of one stream's failures (the vehicle's DBC value table)."""
+
+    timeout: int
+    crc: int
+    counter: int
+    length: int
+    implausible: int
+
+    @classmethod
+    def from_dbc(cls, message: str, signal: str, prefix: str) -> StreamFaults:
+        """The codes ``{prefix}_TIMEOUT`` … of ``signal``'s value table in ``message``."""
+        from abs_dbc import default_codec
+
+        codec = default_codec()
+        return cls(*(codec.value_of(message, signal, f"{prefix}_{kind}")
+                     for kind in ("TIMEOUT", "CRC", "COUNTER", "LENGTH", "IMPLAUSIBLE")))
 
 
-class InputSupervisor:
-    """Checks both input streams and qualifies faults (see the module docstring).
+class Check(ABC):
+    """The plausibility of a stream's intact, in-sequence sample against its last accepted one."""
+
+    #: The C check's index (``ABS_CHECK_*``).
+    c_kind: ClassVar[int]
+
+    @abstractmethod
+    def plausible(self, values: Sequence[int], state: StreamState) -> bool:
+        """Whether ``values`` may be used (``state`` holds the last accepted sample)."""
+
+
+@dataclass(frozen=True, slots=True)
+class WheelSpeedCheck(Check):
+    """Each value's change since the last accepted sample within n·step + noise (n the ticks
+    since it), and, with a measured vehicle speed, r·ω ≤ 5/4·v + margin (a wheel cannot run much
+    faster than the car while braking).
+
+    Attributes
+    ----------
+    steps, noises : tuple of int
+        Per value: the largest legal change per tick and the noise allowance (the value's unit).
+    overspeed : (radius_mm, margin_mm_s) or None
+        With a measured speed: values (ω [mrad/s], v [mm/s]) are checked against each other.
+
+    Notes
+    -----
+    Scaling and overflow: r [mm] × ω [mrad/s] ≤ 2047 · 10⁶ < 2³¹ against (5/4·v + margin)·1000
+    with margin ≤ 2³⁰ (int64 in C); n·step + noise with n ≤ 65535 and step, noise < 2³¹ (int64).
+    """
+
+    steps: tuple[int, ...]
+    noises: tuple[int, ...]
+    overspeed: tuple[int, int] | None = None
+    c_kind: ClassVar[int] = 0
+
+    def plausible(self, values: Sequence[int], state: StreamState) -> bool:
+        if self.overspeed is not None:
+            radius_mm, margin_mm_s = self.overspeed
+            v = values[1]
+            if radius_mm * values[0] > (v + (v >> 2) + margin_mm_s) * 1000:
+                return False
+        if not state.started:
+            return True
+        n = state.ticks_since
+        return all(abs(values[i] - state.values[i]) <= n * self.steps[i] + self.noises[i]
+                   for i in range(len(self.steps)))
+
+
+@dataclass(frozen=True, slots=True)
+class PedalCheck(Check):
+    """PedalApplied (value 0) consistent with the largest demand (values 1 … ``demands``):
+    not applied with a demand above ``implausible_dnm``, nor applied with none."""
+
+    demands: int
+    implausible_dnm: int
+    c_kind: ClassVar[int] = 1
+
+    def plausible(self, values: Sequence[int], state: StreamState) -> bool:
+        demand = max(values[1:1 + self.demands])
+        return not ((values[0] == 0 and demand > self.implausible_dnm)
+                    or (values[0] == 1 and demand == 0))
+
+
+@dataclass(frozen=True, slots=True)
+class InertialCheck(Check):
+    """|a_x| (value 0, mm/s²) and |ψ̇| (value 1, raw) within the sensor's range, and a_x's change
+    from the last accepted frame within ``accel_step_max_mm_s2``."""
+
+    accel_limit_mm_s2: int
+    yaw_rate_limit_raw: int
+    accel_step_max_mm_s2: int
+    c_kind: ClassVar[int] = 2
+
+    def plausible(self, values: Sequence[int], state: StreamState) -> bool:
+        return not (abs(values[0]) > self.accel_limit_mm_s2
+                    or abs(values[1]) > self.yaw_rate_limit_raw
+                    or (state.started
+                        and abs(values[0] - state.values[0]) > self.accel_step_max_mm_s2))
+
+
+@dataclass(frozen=True, slots=True)
+class StreamSpec:
+    """What a vehicle says about one supervised stream.
+
+    Attributes
+    ----------
+    role : str
+        The wire map's role of its frames (``wheel_speeds`` drives the tick).
+    faults : StreamFaults
+    counter_rule : CounterRule
+    check : Check
+    timeout_ticks : int or None
+        Control ticks of silence that qualify its timeout; None: the node's watchdog.
+    """
+
+    role: str
+    faults: StreamFaults
+    counter_rule: CounterRule
+    check: Check
+    timeout_ticks: int | None
+
+
+_RX_KINDS = {RxCode.CRC: "crc", RxCode.LENGTH: "length", RxCode.RANGE: "implausible"}
+
+
+class StreamMonitor:
+    """Alive-counter check and fault qualification of one E2E-protected stream."""
+
+    def __init__(self, spec: StreamSpec, calibration: Calibration) -> None:
+        self.spec = spec
+        self.increment = calibration.debounce_increment
+        self.decrement = calibration.debounce_decrement
+        self.limit = calibration.debounce_limit
+        self.state = StreamState()
+
+    @property
+    def qualified(self) -> bool:
+        return self.state.debounce >= self.limit
+
+    def bad(self, kind: int, samples: int = 1) -> None:
+        """Count ``samples`` bad samples of fault code ``kind`` toward qualification."""
+        s = self.state
+        s.kind = kind
+        s.debounce = min(0xFF, s.debounce + samples * self.increment)
+
+    def corrupt(self) -> None:
+        """A frame failed its stateless checks: its counter is unusable, but it was a frame of
+        the sequence (a step of one takes it as the expected one)."""
+        s = self.state
+        if self.spec.counter_rule is CounterRule.STEP_OF_ONE:
+            if s.last_counter >= 0:
+                s.last_counter = (s.last_counter + 1) % COUNTER_MODULO
+        else:
+            s.bad_frames = min(0xFF, s.bad_frames + 1)
+
+    def counter(self, counter: int) -> int | None:
+        """Judge an intact frame's alive counter: the frames lost before it, None if refused."""
+        s = self.state
+        last = s.last_counter
+        if self.spec.counter_rule is CounterRule.STEP_OF_ONE:
+            s.last_counter = counter
+            return None if last >= 0 and (counter - last) % COUNTER_MODULO != 1 else 0
+        lost = 0
+        if last >= 0:
+            delta = (counter - last) % COUNTER_MODULO
+            if delta == 0 and s.bad_frames == 0:
+                return None  # a repeat: stale data
+            lost = max(0, delta - 1 - s.bad_frames)
+        s.last_counter = counter
+        s.bad_frames = 0
+        return lost
+
+    def good(self) -> None:
+        s = self.state
+        s.debounce = max(0, s.debounce - self.decrement)
+
+    def clear(self) -> None:
+        self.state.debounce = 0
+        self.state.kind = 0
+
+
+class Supervisor:
+    """Checks a vehicle's streams and qualifies faults (module docstring).
 
     Parameters
     ----------
     calibration : Calibration
+        The debounce increment, decrement and limit, and ``recovery_ms``.
+    streams : sequence of StreamSpec
+        The vehicle's, the driving stream (wheel speeds) first, then in the order their faults
+        take precedence.
     tick_us : int > 0 [µs]
-        Control tick; rate limits and timeouts are converted to it once.
     """
 
-    def __init__(self, calibration: Calibration, tick_us: int) -> None:
-        cal = calibration
-        self.calibration = cal
-        # Per-tick steps, rounded up so that a legal change is never rejected by rounding.
-        self.omega_step_mrad_s = -(-cal.omega_accel_max_rad_s2 * tick_us // 1000)
-        self.v_step_mm_s = -(-cal.vehicle_accel_max_mm_s2 * tick_us // 1_000_000)
-        self.pedal_timeout_ticks = cal.ticks(cal.pedal_timeout_ms * 1000, tick_us)
-        self.recovery_ticks = cal.ticks(cal.recovery_ms * 1000, tick_us)
-        self.state = SupervisorState()
+    def __init__(self, calibration: Calibration, streams: Sequence[StreamSpec],
+                 tick_us: int) -> None:
+        self.streams = [StreamMonitor(spec, calibration) for spec in streams]
+        self.roles = {spec.role: index for index, spec in enumerate(streams)}
+        self.recovery_ticks = calibration.ticks(calibration.recovery_ms * 1000, tick_us)
+        #: The faults only a power cycle clears: each stream's plausibility failure (a defective
+        #: sensor, not a disturbed bus).
+        self.latched_faults = frozenset(spec.faults.implausible for spec in streams)
+        self.good_ticks = 0  # uint16, saturating: consecutive ticks with every input valid
+        self.counters = ErrorCounters([StreamCounters() for _ in streams])
 
-    # -- results read by the core ----------------------------------------------------------
-
-    @property
-    def omega_mrad_s(self) -> int:
-        """Last accepted wheel speed [mrad/s]."""
-        return self.state.omega_mrad_s
+    C_SIZE_BYTES_PER_STREAM = StreamState.C_SIZE_BYTES + StreamCounters.C_SIZE_BYTES
 
     @property
-    def v_mm_s(self) -> int:
-        """Last accepted vehicle speed [mm/s]."""
-        return self.state.v_mm_s
+    def state_c_size_bytes(self) -> int:
+        """Bytes of the state as an MCU holds it: the streams, the streak, the counters."""
+        return len(self.streams) * self.C_SIZE_BYTES_PER_STREAM + 2 + 1 + 1
 
-    @property
-    def pedal_applied(self) -> int:
-        return self.state.pedal_applied
+    def values(self, role: str) -> list[int]:
+        """The last accepted values of stream ``role`` (zeros before any)."""
+        return self.streams[self.roles[role]].state.values
 
-    @property
-    def pedal_demand_dnm(self) -> int:
-        """Last valid driver demand [0.1 N·m] (held through a pedal fault; 0 before any)."""
-        return self.state.pedal_demand_dnm
+    def _count(self, index: int, kind: str, errors: int = 1) -> None:
+        c = self.counters
+        record = c.streams[index]
+        setattr(record, kind, sat_inc8(getattr(record, kind), errors))
+        for _ in range(errors):
+            c.total = sat_inc8(c.total)
 
-    @property
-    def counters(self) -> ErrorCounters:
-        return self.state.counters
+    def _bad(self, index: int, code: int, kind: str, samples: int = 1, errors: int = 1) -> None:
+        self._count(index, kind, errors)
+        self.streams[index].bad(code, samples)
+        self.good_ticks = 0
 
-    @property
-    def inputs_valid_ticks(self) -> int:
-        """Consecutive ticks with every input valid (saturates at 65535)."""
-        return self.state.good_ticks
+    def take(self, index: int, sample: Sample) -> bool:
+        """Check one frame of stream ``index``; returns whether its values were accepted."""
+        monitor = self.streams[index]
+        s, spec = monitor.state, monitor.spec
+        if sample.rx is not RxCode.OK:
+            kind = _RX_KINDS[sample.rx]
+            self._bad(index, getattr(spec.faults, kind), kind)
+            monitor.corrupt()
+            return False
+        lost = monitor.counter(sample.counter)
+        if lost is None:
+            self._bad(index, spec.faults.counter, "counter")
+            return False
+        if lost:
+            # The frame itself is fresh and intact: count the gap, then judge its values.
+            self._bad(index, spec.faults.counter, "counter", lost,
+                      1 if spec.counter_rule is CounterRule.GAP_COUNTED_ONCE else lost)
+        if not spec.check.plausible(sample.values, s):
+            self._bad(index, spec.faults.implausible, "implausible")
+            return False
+        s.values[:len(sample.values)] = sample.values
+        s.ticks_since = 0
+        s.timed_out = False  # a new silence is a new timeout episode
+        s.started = True
+        if not lost:
+            monitor.good()
+        return True
 
-    def qualified_fault(self) -> FaultCode:
-        """The fault that is qualified now (wheel speed before pedal), NONE if none."""
-        s = self.state
-        if s.wheel_debounce >= self.calibration.debounce_limit:
-            return s.wheel_kind
-        if s.ticks_since_pedal > self.pedal_timeout_ticks:
-            return FaultCode.PEDAL_TIMEOUT
-        if s.pedal_debounce >= self.calibration.debounce_limit:
-            return s.pedal_kind
-        return FaultCode.NONE
+    def step(self, sample: Sample) -> bool:
+        """One control tick, driven by a frame of the first stream: its sample, then the
+        timeouts and the valid-input streak. Returns whether the sample was accepted."""
+        for monitor in self.streams:
+            if monitor.state.ticks_since < _U16_MAX:
+                monitor.state.ticks_since += 1
+        accepted = self.take(0, sample)
+        timed_out = False
+        for index, monitor in enumerate(self.streams):
+            limit = monitor.spec.timeout_ticks
+            if limit is not None and monitor.state.ticks_since > limit:
+                timed_out = True
+                if not monitor.state.timed_out:
+                    monitor.state.timed_out = True
+                    self._count(index, "timeouts")
+        if timed_out or not accepted:
+            self.good_ticks = 0
+        elif (all(m.state.debounce == 0 for m in self.streams[1:])
+              and self.good_ticks < _U16_MAX):
+            self.good_ticks += 1
+        return accepted
+
+    def wheel_timeout(self) -> bool:
+        """The node's watchdog saw no frame of the first stream for its timeout; returns
+        whether that faults.
+
+        Before the first accepted frame a silent bus is not a fault (the ECU may have been
+        started before the plant, as AUTOSAR E2E's initial NODATA state allows).
+        """
+        monitor = self.streams[0]
+        s = monitor.state
+        if not s.started:
+            return False
+        self._count(0, "timeouts")
+        s.kind = monitor.spec.faults.timeout
+        s.debounce = monitor.limit
+        s.last_counter = -1  # the next frame starts a new counter sequence
+        self.good_ticks = 0
+        return True
+
+    def qualified_fault(self) -> int:
+        """The fault that is qualified now, in the streams' order; 0 (NONE) if none."""
+        for monitor in self.streams:
+            limit = monitor.spec.timeout_ticks
+            if limit is not None and monitor.state.ticks_since > limit:
+                return monitor.spec.faults.timeout
+            if monitor.qualified:
+                return monitor.state.kind
+        return 0
 
     def clear_qualification(self) -> None:
         """Forget qualified faults (on recovery), so one new bad sample does not re-trip."""
-        s = self.state
-        s.wheel_debounce = 0
-        s.pedal_debounce = 0
-        s.wheel_kind = s.pedal_kind = FaultCode.NONE
+        for monitor in self.streams:
+            monitor.clear()
 
-    # -- wheel speed -----------------------------------------------------------------------
+    def snapshot(self, prefix: str) -> dict[str, int]:
+        """Every state field as an int, under the C struct's names below ``prefix``."""
+        out: dict[str, int] = {}
+        for i, monitor in enumerate(self.streams):
+            out.update(_fields(f"{prefix}streams[{i}].", monitor.state))
+        out[f"{prefix}good_ticks"] = self.good_ticks
+        out.update(counters_snapshot(f"{prefix}counters.", self.counters))
+        return out
 
-    def _count(self, kind: FaultCode) -> None:
-        c = self.state.counters
-        if kind is FaultCode.WHEEL_SPEED_CRC:
-            c.wheel_speed_crc = sat_inc8(c.wheel_speed_crc)
-        elif kind is FaultCode.WHEEL_SPEED_COUNTER:
-            c.wheel_speed_counter = sat_inc8(c.wheel_speed_counter)
-        elif kind is FaultCode.WHEEL_SPEED_LENGTH:
-            c.wheel_speed_length = sat_inc8(c.wheel_speed_length)
-        elif kind is FaultCode.WHEEL_SPEED_TIMEOUT:
-            c.wheel_speed_timeouts = sat_inc8(c.wheel_speed_timeouts)
-        elif kind is FaultCode.WHEEL_SPEED_IMPLAUSIBLE:
-            c.wheel_speed_implausible = sat_inc8(c.wheel_speed_implausible)
-        elif kind is FaultCode.PEDAL_TIMEOUT:
-            c.pedal_timeouts = sat_inc8(c.pedal_timeouts)
+
+def counters_snapshot(prefix: str, counters: ErrorCounters) -> dict[str, int]:
+    """The counters under the C struct's names below ``prefix``."""
+    out: dict[str, int] = {}
+    for i, record in enumerate(counters.streams):
+        out.update(_fields(f"{prefix}streams[{i}].", record))
+    out[f"{prefix}fault_entries"] = counters.fault_entries
+    out[f"{prefix}total"] = counters.total
+    return out
+
+
+def _fields(prefix: str, record: Any) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for name in record.__dataclass_fields__:
+        value = getattr(record, name)
+        if isinstance(value, list):
+            out.update({f"{prefix}{name}[{i}]": int(item) for i, item in enumerate(value)})
         else:
-            c.pedal_errors = sat_inc8(c.pedal_errors)
-        c.total = sat_inc8(c.total)
-
-    def _wheel_bad(self, kind: FaultCode, samples: int = 1) -> None:
-        s = self.state
-        self._count(kind)
-        s.wheel_kind = kind
-        step = samples * self.calibration.debounce_increment
-        s.wheel_debounce = min(0xFF, s.wheel_debounce + step)
-        s.good_ticks = 0
-
-    def _plausible(self, omega: int, v: int, n: int) -> bool:
-        cal = self.calibration
-        s = self.state
-        if cal.wheel_radius_mm * omega > (
-            (v + (v >> 2) + cal.wheel_overspeed_mm_s) * 1000
-        ):
-            return False
-        if not s.wheel_started:
-            return True
-        d_omega = abs(omega - s.omega_mrad_s)
-        d_v = abs(v - s.v_mm_s)
-        return (
-            d_omega <= n * self.omega_step_mrad_s + cal.omega_noise_mrad_s
-            and d_v <= n * self.v_step_mm_s + cal.vehicle_noise_mm_s
-        )
-
-    def wheel_sample(self, sample: WheelSpeedSample) -> bool:
-        """Check one WheelSpeed frame; returns whether its values were accepted.
-
-        Notes
-        -----
-        Scaling and overflow: r [mm] × ω [mrad/s] ≤ 2047 · 10⁶ < 2³¹ against
-        (5/4·v + margin)·1000 ≤ 1.3·10⁸; rate limits n·step with n ≤ 65535 ticks and
-        step ≤ 3·10⁴ stay below 2³¹. All int32.
-        """
-        s = self.state
-        cal = self.calibration
-        if s.ticks_since_accepted < _U16_MAX:
-            s.ticks_since_accepted += 1
-        if sample.rx is not RxCode.OK:
-            self._wheel_bad(_WHEEL_RX_FAULT[sample.rx])
-            # The frame came (it was a tick) but its counter is unusable: the next good counter
-            # will have advanced past it, which is not a lost frame.
-            s.wheel_bad_frames = min(0xFF, s.wheel_bad_frames + 1)
-            return False
-        lost = 0
-        if s.wheel_last_counter >= 0:
-            delta = (sample.counter - s.wheel_last_counter) % COUNTER_MODULO
-            if delta == 0 and s.wheel_bad_frames == 0:
-                self._wheel_bad(FaultCode.WHEEL_SPEED_COUNTER)
-                return False
-            lost = max(0, delta - 1 - s.wheel_bad_frames)
-        s.wheel_last_counter = sample.counter
-        s.wheel_bad_frames = 0
-        if lost:
-            # The frame itself is fresh and intact: count the gap, then judge its values.
-            self._wheel_bad(FaultCode.WHEEL_SPEED_COUNTER, lost)
-        if not self._plausible(sample.omega_mrad_s, sample.v_mm_s, s.ticks_since_accepted):
-            self._wheel_bad(FaultCode.WHEEL_SPEED_IMPLAUSIBLE)
-            return False
-        s.wheel_started = True
-        s.omega_mrad_s = sample.omega_mrad_s
-        s.v_mm_s = sample.v_mm_s
-        s.ticks_since_accepted = 0
-        if not lost:
-            s.wheel_debounce = max(0, s.wheel_debounce - cal.debounce_decrement)
-        return True
-
-    def wheel_timeout(self) -> bool:
-        """The node's watchdog saw no WheelSpeed for its timeout; returns whether that faults.
-
-        Before the first WheelSpeed frame a silent bus is not a fault (the ECU may have been
-        started before the plant, as AUTOSAR E2E's initial NODATA state allows).
-        """
-        s = self.state
-        if not s.wheel_started:
-            return False
-        self._count(FaultCode.WHEEL_SPEED_TIMEOUT)
-        s.wheel_kind = FaultCode.WHEEL_SPEED_TIMEOUT
-        s.wheel_debounce = self.calibration.debounce_limit
-        s.good_ticks = 0
-        s.wheel_last_counter = -1  # the next frame starts a new counter sequence
-        return True
-
-    # -- pedal -----------------------------------------------------------------------------
-
-    def _pedal_bad(self, kind: FaultCode) -> None:
-        s = self.state
-        self._count(kind)
-        s.pedal_kind = kind
-        s.pedal_debounce = min(0xFF, s.pedal_debounce + self.calibration.debounce_increment)
-        s.good_ticks = 0
-
-    def pedal_sample(self, sample: PedalSample) -> bool:
-        """Check one DriverBrakeDemand frame; returns whether its values were accepted."""
-        s = self.state
-        cal = self.calibration
-        if sample.rx is not RxCode.OK:
-            self._pedal_bad(_PEDAL_RX_FAULT[sample.rx])
-            # The frame came but its counter is not used: take it as the next one, so that the
-            # good frame after it is not judged a lost frame as well (counted once, as for the
-            # wheel speed's frames without a usable counter).
-            if s.pedal_last_counter >= 0:
-                s.pedal_last_counter = (s.pedal_last_counter + 1) % COUNTER_MODULO
-            return False
-        last, s.pedal_last_counter = s.pedal_last_counter, sample.counter
-        if last >= 0 and (sample.counter - last) % COUNTER_MODULO != 1:
-            self._pedal_bad(FaultCode.PEDAL_COUNTER)
-            return False
-        inconsistent = (sample.applied == 0 and sample.demand_dnm > cal.pedal_implausible_dnm) or (
-            sample.applied == 1 and sample.demand_dnm == 0
-        )
-        if inconsistent:
-            self._pedal_bad(FaultCode.PEDAL_IMPLAUSIBLE)
-            return False
-        s.pedal_applied = sample.applied
-        s.pedal_demand_dnm = sample.demand_dnm
-        s.pedal_seen = True
-        s.ticks_since_pedal = 0
-        s.pedal_timed_out = False  # a new silence is a new timeout episode
-        s.pedal_debounce = max(0, s.pedal_debounce - cal.debounce_decrement)
-        return True
-
-    # -- per control tick ------------------------------------------------------------------
-
-    def tick(self, wheel_accepted: bool) -> None:
-        """Book-keeping of one control tick: pedal timeout and the valid-input streak."""
-        s = self.state
-        if s.ticks_since_pedal < _U16_MAX:
-            s.ticks_since_pedal += 1
-        if s.ticks_since_pedal > self.pedal_timeout_ticks and not s.pedal_timed_out:
-            s.pedal_timed_out = True
-            self._count(FaultCode.PEDAL_TIMEOUT)
-        if s.ticks_since_pedal > self.pedal_timeout_ticks:
-            s.good_ticks = 0
-        elif wheel_accepted and s.pedal_debounce == 0 and s.good_ticks < _U16_MAX:
-            s.good_ticks += 1
-        elif not wheel_accepted:
-            s.good_ticks = 0
+            out[f"{prefix}{name}"] = int(value)
+    return out

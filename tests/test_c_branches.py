@@ -34,7 +34,8 @@ from abs_ecu.core import EcuCore
 from abs_ecu.first_build import FIRST_BUILD_DONE
 from abs_ecu.intmath import div_round
 from abs_ecu.lag import lag_step_q15
-from abs_ecu.supervision import InputSupervisor, PedalSample
+from abs_ecu.quarter_car_ecu import quarter_car_streams
+from abs_ecu.supervision import Sample, Supervisor
 
 Check = Callable[[cbranches.Outcome], None]
 REACHES: dict[str, Check] = {}
@@ -53,6 +54,12 @@ def reaches(name: str) -> Callable[[Check], Check]:
 
 def recovery_ticks(o: cbranches.Outcome) -> int:
     return o.python.core.supervisor.recovery_ticks
+
+
+def pedal_timeout_ticks(o: cbranches.Outcome) -> int:
+    timeout = o.python.core.supervisor.streams[1].spec.timeout_ticks
+    assert timeout is not None
+    return timeout
 
 
 def wheel_ticks_between(o: cbranches.Outcome, start: int, stop: int) -> int:
@@ -82,7 +89,7 @@ def pedal_applied(frame: object) -> int | None:
 @reaches("wheel-speed-beyond-dbc-range")
 def _(o: cbranches.Outcome) -> None:
     # Four single values beyond the range and a run of three: each a range error.
-    assert o.outputs[-1].counters.wheel_speed_implausible == 7
+    assert o.outputs[-1].counters.streams[0].implausible == 7
     assert o.entered([AbsState.ACTIVE, AbsState.FAULT])
     assert o.states[-1] == (AbsState.FAULT, FaultCode.WHEEL_SPEED_IMPLAUSIBLE)
 
@@ -91,27 +98,27 @@ def _(o: cbranches.Outcome) -> None:
 def _(o: cbranches.Outcome) -> None:
     # Four demands beyond the range, each counted once (the good frame after a run of them is
     # not a counter jump too).
-    assert o.outputs[-1].counters.pedal_errors == 4
+    assert o.outputs[-1].counters.streams[1].errors == 4
     assert (AbsState.FAULT, FaultCode.PEDAL_IMPLAUSIBLE) in o.states
 
 
 @reaches("pedal-applied-without-demand")
 def _(o: cbranches.Outcome) -> None:
-    assert o.outputs[-1].counters.pedal_errors == 3
+    assert o.outputs[-1].counters.streams[1].errors == 3
     assert o.states[-1] == (AbsState.FAULT, FaultCode.PEDAL_IMPLAUSIBLE)
 
 
 @reaches("watchdog-before-first-frame")
 def _(o: cbranches.Outcome) -> None:
     assert watchdogs(o) == [(AbsState.STANDBY, AbsState.STANDBY, FaultCode.NONE)] * 2
-    assert o.outputs[-1].counters.wheel_speed_timeouts == 0
+    assert o.outputs[-1].counters.streams[0].timeouts == 0
     assert o.outputs[-1].state is AbsState.ACTIVE
 
 
 def _watchdog_faults_in(state: AbsState) -> Check:
     def check(o: cbranches.Outcome) -> None:
         assert watchdogs(o) == [(state, AbsState.FAULT, FaultCode.WHEEL_SPEED_TIMEOUT)]
-        assert o.outputs[-1].counters.wheel_speed_timeouts == 1
+        assert o.outputs[-1].counters.streams[0].timeouts == 1
         assert o.outputs[-1].counters.fault_entries == 1
     return check
 
@@ -133,11 +140,11 @@ def _(o: cbranches.Outcome) -> None:
 
 @reaches("pedal-timeout-during-recovery")
 def _(o: cbranches.Outcome) -> None:
-    assert o.outputs[-1].counters.pedal_timeouts == 2  # two silences, each counted once
+    assert o.outputs[-1].counters.streams[1].timeouts == 2  # two silences, each counted once
     assert (AbsState.FAULT, FaultCode.PEDAL_TIMEOUT) in o.states
     pedal_frames = [i for i, e in enumerate(o.inputs) if pedal_applied(e) is not None]
     resumed = max(b for a, b in pairwise(pedal_frames)
-                  if wheel_ticks_between(o, a, b) > o.python.core.supervisor.pedal_timeout_ticks)
+                  if wheel_ticks_between(o, a, b) > pedal_timeout_ticks(o))
     standby = first(o, AbsState.STANDBY, first(o, AbsState.FAULT))
     # The recovery time counts again from the pedal's return: STANDBY on its last tick.
     assert wheel_ticks_between(o, resumed, standby + 1) == recovery_ticks(o)
@@ -148,34 +155,34 @@ def _(o: cbranches.Outcome) -> None:
     fault = first(o, AbsState.FAULT)
     assert o.states[fault] == (AbsState.FAULT, FaultCode.PEDAL_TIMEOUT)
     last_pedal = max(i for i in range(fault) if pedal_applied(o.inputs[i]) is not None)
-    timeout = o.python.core.supervisor.pedal_timeout_ticks
+    timeout = pedal_timeout_ticks(o)
     assert wheel_ticks_between(o, last_pedal, fault + 1) == timeout + 1
-    assert o.outputs[-1].counters.pedal_timeouts == 1
+    assert o.outputs[-1].counters.streams[1].timeouts == 1
 
 
 @reaches("repeat-after-corrupt-frame")
 def _(o: cbranches.Outcome) -> None:
     counters = o.outputs[-1].counters
-    assert counters.wheel_speed_crc == 16 and counters.wheel_speed_counter == 0
+    assert counters.streams[0].crc == 16 and counters.streams[0].counter == 0
 
 
 @reaches("corrupt-frames-past-255")
 def _(o: cbranches.Outcome) -> None:
     assert o.peaks["wheel_bad_frames"] == 255
     counters = o.outputs[-1].counters
-    assert counters.wheel_speed_crc == 255 and counters.wheel_speed_counter == 0
-    assert o.python.core.supervisor.state.ticks_since_accepted == 0  # accepted again
+    assert counters.streams[0].crc == 255 and counters.streams[0].counter == 0
+    assert o.python.core.supervisor.streams[0].state.ticks_since == 0  # accepted again
 
 
 @reaches("bad-pedal-frames-past-top")
 def _(o: cbranches.Outcome) -> None:
     assert o.peaks["pedal_debounce"] == 255
-    assert o.outputs[-1].counters.pedal_errors >= 70
+    assert o.outputs[-1].counters.streams[1].errors == 255  # each kind's sum saturates too
 
 
 @reaches("isolated-pedal-errors")
 def _(o: cbranches.Outcome) -> None:
-    assert o.outputs[-1].counters.pedal_errors == 1 + cbranches.ISOLATED_PEDAL_CYCLES
+    assert o.outputs[-1].counters.streams[1].errors == 1 + cbranches.ISOLATED_PEDAL_CYCLES
     assert all(out.state is not AbsState.FAULT for out in o.outputs)
     assert o.outputs[-1].state is AbsState.ACTIVE
 
@@ -184,7 +191,7 @@ def _(o: cbranches.Outcome) -> None:
 def _(o: cbranches.Outcome) -> None:
     assert o.peaks["ticks_since_accepted"] == cbranches.U16_TOP
     assert o.peaks["ticks_since_pedal"] == cbranches.U16_TOP
-    assert o.python.core.supervisor.state.ticks_since_accepted == 0  # accepted again
+    assert o.python.core.supervisor.streams[0].state.ticks_since == 0  # accepted again
 
 
 @reaches("valid-inputs-past-u16")
@@ -345,17 +352,18 @@ def test_range_checks_on_the_allow_list_are_those_whose_range_covers_the_field(
 
 
 @settings(max_examples=200, deadline=None, derandomize=True, database=None)
-@given(st.lists(st.builds(PedalSample, rx=st.sampled_from(list(RxCode)),
-                          counter=st.integers(-1, 15), applied=st.integers(0, 1),
-                          demand_dnm=st.sampled_from([0, 1, 200, 40_000]) | st.integers(0, 65535)),
+@given(st.lists(st.builds(Sample, rx=st.sampled_from(list(RxCode)),
+                          counter=st.integers(-1, 15),
+                          values=st.tuples(st.integers(0, 1), st.sampled_from([0, 1, 200, 40_000])
+                                           | st.integers(0, 65535))),
                 max_size=60))
-def test_the_supervisor_never_keeps_pedal_applied_with_zero_demand(
-        samples: list[PedalSample]) -> None:
+def test_the_supervisor_never_keeps_pedal_applied_with_zero_demand(samples: list[Sample]) -> None:
     """abs_core.c transition: PedalApplied 1 implies a demand above 0 (allow-list entry)."""
-    supervisor = InputSupervisor(CAL, 1000)
+    supervisor = Supervisor(CAL, quarter_car_streams(CAL, 1000), 1000)
     for sample in samples:
-        supervisor.pedal_sample(sample)
-        assert not (supervisor.pedal_applied == 1 and supervisor.pedal_demand_dnm == 0)
+        supervisor.take(1, sample)
+        applied, demand = supervisor.values("pedal")[:2]
+        assert not (applied == 1 and demand == 0)
 
 
 def test_the_smallest_tick_the_c_core_takes_keeps_the_torque_gain_at_one_lsb_or_more() -> None:

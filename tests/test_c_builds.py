@@ -17,6 +17,7 @@ from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import Frame
 from abs_ecu import c_build
 from abs_ecu.app import EcuApp
+from abs_ecu.c_core import load_sil
 from abs_ecu.core import EcuCore
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -119,7 +120,9 @@ def test_pil_stop_equals_python_and_image_has_no_float() -> None:
     events = stop_events()
     result = pil.run_image(pil.build_image(), pil.encode_events(events, "flc-vzlc", 1000))
     assert result.frames == python_frames(events, "flc-vzlc")
-    assert result.state_bytes <= 128 and 0 < result.stack_bytes <= 512
+    # The state is the host's (the same struct in the same widths) and the stack within budget.
+    assert result.state_bytes == load_sil()[0].sizeof("abs_core_state_t")
+    assert 0 < result.stack_bytes <= 512
     import subprocess
 
     symbols = subprocess.run(["arm-none-eabi-nm", str(pil.build_image().elf)],

@@ -23,7 +23,7 @@ from abs_ecu.c_core import CEcuApp
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, RxCode
 from abs_ecu.core import EcuCore
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 
@@ -92,9 +92,9 @@ class Driver:
     def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
               counter: int | None = None) -> None:
         demand = self.pedal_dnm
-        self.twin.pedal(PedalSample(rx, self.pedal_counter if counter is None else counter,
-                                    (1 if demand > 0 else 0) if applied is None else applied,
-                                    demand))
+        flag = (1 if demand > 0 else 0) if applied is None else applied
+        self.twin.pedal(Sample(rx, self.pedal_counter if counter is None else counter,
+                               (flag, demand)))
         self.pedal_counter = (self.pedal_counter + 1) % 16
 
     def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, pedal: bool = True,
@@ -102,8 +102,8 @@ class Driver:
         if pedal and self.k % 10 == 0:
             self.pedal()
         c = self.ws_counter if counter is None else counter
-        out = self.twin.step(WheelSpeedSample(rx, c, self.omega if omega is None else omega,
-                                              self.v if v is None else v))
+        out = self.twin.step(Sample(rx, c, (self.omega if omega is None else omega,
+                                            self.v if v is None else v)))
         self.ws_counter = (c + 1) % 16
         self.k += 1
         return out.state
@@ -266,25 +266,23 @@ def test_core_over_arbitrary_slip_and_demand(calibration: Calibration, variant: 
     twin = cdiff.TwinCore(calibration, variant)
     for k, (demand, slip, v) in enumerate(steps):
         if k % 10 == 0:
-            twin.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+            twin.pedal(Sample(RxCode.OK, (k // 10) % 16, (1 if demand else 0, demand)))
         omega = (v * (32768 - slip) >> 15) * 1000 // cdiff.RADIUS_MM
-        twin.step(WheelSpeedSample(RxCode.OK, k % 16, omega, v))
+        twin.step(Sample(RxCode.OK, k % 16, (omega, v)))
 
 
-sample = st.builds(WheelSpeedSample, rx=st.sampled_from(list(RxCode)),
-                   counter=st.integers(-1, 15), omega_mrad_s=st.integers(0, 1_000_000),
-                   v_mm_s=st.integers(0, 100_000))
-pedal = st.builds(PedalSample, rx=st.sampled_from(list(RxCode)), counter=st.integers(-1, 15),
-                  applied=st.integers(0, 1), demand_dnm=st.integers(0, 40_000))
+sample = st.builds(Sample, rx=st.sampled_from(list(RxCode)), counter=st.integers(-1, 15),
+                   values=st.tuples(st.integers(0, 1_000_000), st.integers(0, 100_000)))
+pedal = st.builds(Sample, rx=st.sampled_from(list(RxCode)), counter=st.integers(-1, 15),
+                  values=st.tuples(st.integers(0, 1), st.integers(0, 40_000)))
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
 @settings(max_examples=30, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(st.one_of(st.none(), pedal), sample, st.booleans()),
                 min_size=1, max_size=300))
-def test_core_over_arbitrary_samples(variant: str, steps: list[tuple[PedalSample | None,
-                                                                     WheelSpeedSample, bool]]
-                                     ) -> None:
+def test_core_over_arbitrary_samples(variant: str,
+                                     steps: list[tuple[Sample | None, Sample, bool]]) -> None:
     twin = cdiff.TwinCore(controller=variant)
     for maybe_pedal, ws, watchdog in steps:
         if maybe_pedal is not None:

@@ -24,7 +24,7 @@ from abs_dbc import Frame, default_codec
 from abs_ecu.app import EcuApp
 from abs_ecu.codes import SurfaceClass
 from abs_ecu.core import CoreOutputs, EcuCore
-from abs_ecu.supervision import WheelSpeedSample
+from abs_ecu.supervision import Sample
 from abs_plant.driver import PedalProfile
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -145,7 +145,7 @@ class PhaseRecordingCore(EcuCore):
         super().__init__(*args, **kwargs)
         self.phases: list[bool] = []
 
-    def step(self, sample: WheelSpeedSample) -> CoreOutputs:
+    def step(self, sample: Sample) -> CoreOutputs:
         out = super().step(sample)
         self.phases.append(self.first_build.running())
         return out

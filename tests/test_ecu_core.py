@@ -13,9 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from abs_ecu.calibration import Calibration, default_calibration
-from abs_ecu.codes import LATCHED_FAULTS, AbsState, FaultCode, RxCode
+from abs_ecu.codes import AbsState, FaultCode, RxCode
 from abs_ecu.core import EcuCore, slip_q15
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
 
 V_MM_S = 30_000
 RADIUS_MM = 320
@@ -38,10 +38,9 @@ class Driver:
     def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
               counter: int | None = None) -> None:
         demand = self.pedal_dnm
-        self.core.pedal(PedalSample(
-            rx, self.pedal_counter if counter is None else counter,
-            (1 if demand > 0 else 0) if applied is None else applied, demand,
-        ))
+        flag = (1 if demand > 0 else 0) if applied is None else applied
+        self.core.pedal(Sample(rx, self.pedal_counter if counter is None else counter,
+                               (flag, demand)))
         self.pedal_counter = (self.pedal_counter + 1) % 16
 
     def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, *, pedal: bool = True,
@@ -49,8 +48,8 @@ class Driver:
         if pedal and self.k % 10 == 0:
             self.pedal()
         c = self.ws_counter if counter is None else counter
-        out = self.core.step(WheelSpeedSample(
-            rx, c, self.omega if omega is None else omega, self.v if v is None else v))
+        out = self.core.step(Sample(rx, c, (self.omega if omega is None else omega,
+                                            self.v if v is None else v)))
         self.ws_counter = (c + 1) % 16
         self.k += 1
         return out
@@ -160,7 +159,7 @@ def test_repeated_counter_faults_on_third_tick() -> None:
     stuck = drv.ws_counter - 1
     assert ticks_to_fault(drv, counter=stuck % 16) == 3
     assert core.fault_code is FaultCode.WHEEL_SPEED_COUNTER
-    assert core.outputs.counters.wheel_speed_counter == 3
+    assert core.outputs.counters.streams[0].counter == 3
 
 
 def test_counter_jump_of_three_lost_frames_faults_on_that_frame() -> None:
@@ -189,7 +188,7 @@ def test_isolated_errors_one_in_five_never_fault() -> None:
     for k in range(2000):
         out = drv.tick(rx=RxCode.CRC if k % 5 == 0 else RxCode.OK)
         assert out.state is AbsState.ACTIVE
-    assert core.outputs.counters.wheel_speed_crc == 255  # 400 errors, saturated at 8 bits
+    assert core.outputs.counters.streams[0].crc == 255  # 400 errors, saturated at 8 bits
 
 
 @pytest.mark.parametrize("rx", [RxCode.CRC, RxCode.LENGTH, RxCode.RANGE],
@@ -202,7 +201,7 @@ def test_isolated_pedal_errors_one_in_five_never_fault(rx: RxCode) -> None:
             drv.pedal(rx=rx if k % 50 == 0 else RxCode.OK)
         out = drv.tick(pedal=False)
         assert out.state is AbsState.ACTIVE
-    assert core.outputs.counters.pedal_errors == 40  # every 5th of 200 pedal frames, once each
+    assert core.outputs.counters.streams[1].errors == 40  # every 5th of 200 pedal frames, once each
 
 
 def test_watchdog_faults_at_once_but_not_before_the_first_frame() -> None:
@@ -211,7 +210,7 @@ def test_watchdog_faults_at_once_but_not_before_the_first_frame() -> None:
     core, _drv = active_core()
     out = core.watchdog()
     assert out.state is AbsState.FAULT and out.fault_code is FaultCode.WHEEL_SPEED_TIMEOUT
-    assert out.counters.wheel_speed_timeouts == 1
+    assert out.counters.streams[0].timeouts == 1
 
 
 @pytest.mark.parametrize(
@@ -251,7 +250,7 @@ def test_pedal_timeout_after_fifty_ticks_without_a_valid_frame() -> None:
     # The 50th tick after the last valid frame, when the 5th pedal frame in a row is missing.
     assert states.index(AbsState.FAULT) + 1 == 50
     assert core.fault_code is FaultCode.PEDAL_TIMEOUT
-    assert core.outputs.counters.pedal_timeouts == 1
+    assert core.outputs.counters.streams[1].timeouts == 1
 
 
 # -- recovery ----------------------------------------------------------------------------------
@@ -280,7 +279,7 @@ def test_communication_fault_heals_after_one_second_valid_with_brake_released() 
 def test_plausibility_fault_is_latched_until_power_cycle() -> None:
     core, drv = active_core()
     ticks_to_fault(drv, omega=OMEGA_ROLLING * 2)
-    assert core.fault_code in LATCHED_FAULTS
+    assert core.fault_code in core.supervisor.latched_faults
     drv.pedal_dnm = 0
     assert all(o.state is AbsState.FAULT for o in drv.run(3000))  # type: ignore[attr-defined]
     fresh = EcuCore(default_calibration(), 1000)  # a power cycle
@@ -290,18 +289,16 @@ def test_plausibility_fault_is_latched_until_power_cycle() -> None:
 # -- command bounds ---------------------------------------------------------------------------
 
 sample = st.builds(
-    WheelSpeedSample,
+    Sample,
     rx=st.sampled_from(list(RxCode)),
     counter=st.integers(-1, 15),
-    omega_mrad_s=st.integers(0, 1_000_000),
-    v_mm_s=st.integers(0, 100_000),
+    values=st.tuples(st.integers(0, 1_000_000), st.integers(0, 100_000)),
 )
 pedal = st.builds(
-    PedalSample,
+    Sample,
     rx=st.sampled_from(list(RxCode)),
     counter=st.integers(-1, 15),
-    applied=st.integers(0, 1),
-    demand_dnm=st.integers(0, 40_000),
+    values=st.tuples(st.integers(0, 1), st.integers(0, 40_000)),
 )
 
 
@@ -316,7 +313,7 @@ def test_command_never_exceeds_demand_or_t_max(controller: str, steps: list) -> 
         if maybe_pedal is not None:
             core.pedal(maybe_pedal)
         out = core.step(ws)
-        demand = core.supervisor.pedal_demand_dnm
+        demand = core.supervisor.values("pedal")[1]
         assert 0 <= out.torque_dnm <= min(40_000, demand)
         assert isinstance(out.torque_dnm, int)
         assert out.abs_active == (1 if out.state is AbsState.ACTIVE else 0)
@@ -333,11 +330,11 @@ def test_controller_output_within_window_over_arbitrary_slip_and_demand(steps: l
     counter = 0
     for k, (demand, slip, v) in enumerate(steps):
         if k % 10 == 0:
-            core.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+            core.pedal(Sample(RxCode.OK, (k // 10) % 16, (1 if demand else 0, demand)))
         omega = (v * (32768 - slip) >> 15) * 1000 // RADIUS_MM
-        out = core.step(WheelSpeedSample(RxCode.OK, counter, omega, v))
+        out = core.step(Sample(RxCode.OK, counter, (omega, v)))
         counter = (counter + 1) % 16
-        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.pedal_demand_dnm)
+        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.values("pedal")[1])
 
 
 # -- input filters and gain schedule of the fuzzy PI ---------------------------------------
@@ -503,9 +500,9 @@ def test_first_build_hands_over_once_inside_the_band_or_at_the_time_out() -> Non
 def test_without_first_build_the_core_starts_from_the_prefill() -> None:
     cal = default_calibration().replace(first_build_max_ms=0)
     core = EcuCore(cal, 1000)
-    core.pedal(PedalSample(RxCode.OK, 0, 1, 40_000))
+    core.pedal(Sample(RxCode.OK, 0, (1, 40_000)))
     omega = V_MM_S * 1000 // RADIUS_MM
-    out = core.step(WheelSpeedSample(RxCode.OK, 0, omega, V_MM_S))
+    out = core.step(Sample(RxCode.OK, 0, (omega, V_MM_S)))
     assert out.state is AbsState.ACTIVE
     assert not core.first_build.running()
     assert abs(out.torque_dnm - cal.prefill_dnm) <= 60  # the pre-fill plus one increment
@@ -566,8 +563,8 @@ def test_core_command_within_window_with_the_first_build_throughout(steps: list)
     counter = 0
     for k, (demand, slip, v) in enumerate(steps):
         if k % 10 == 0:
-            core.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+            core.pedal(Sample(RxCode.OK, (k // 10) % 16, (1 if demand else 0, demand)))
         omega = (v * (32768 - slip) >> 15) * 1000 // RADIUS_MM
-        out = core.step(WheelSpeedSample(RxCode.OK, counter, omega, v))
+        out = core.step(Sample(RxCode.OK, counter, (omega, v)))
         counter = (counter + 1) % 16
-        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.pedal_demand_dnm)
+        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.values("pedal")[1])

@@ -28,9 +28,8 @@ from abs_ecu.controller import FlcController, FlcVzlcController, FlcVzlcFixedCon
 from abs_ecu.core import EcuCore
 from abs_ecu.four_wheel_calibration import FourWheelCalibration, default_four_wheel_calibration
 from abs_ecu.four_wheel_core import FourWheelCore
-from abs_ecu.four_wheel_supervision import AxlePedalSample, InertialSample, WheelSpeedsSample
 from abs_ecu.fuzzy_table import FuzzyTableQ15, default_fuzzy_table
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
 
 CONTROL_PATH_MODULES = (
     "core.py", "controller.py", "supervision.py", "state_machine.py", "friction.py",
@@ -43,7 +42,7 @@ CONTROL_PATH_MODULES = (
     "first_build.py",
     # The four-wheel firmware (issue 12): its core, supervision, reference speed, per-wheel
     # friction and actuator model, adaptive slip target, codes and calibration record.
-    "four_wheel_core.py", "four_wheel_supervision.py", "four_wheel_codes.py",
+    "four_wheel_core.py", "four_wheel_codes.py",
     "four_wheel_calibration.py", "reference_speed.py", "wheel_friction.py", "slip_target.py",
 )
 
@@ -140,12 +139,12 @@ def test_core_runs_a_braking_sequence_on_tainted_integers(controller: str) -> No
     outputs = []
     for k in range(1500):
         if k % 10 == 0:
-            core.pedal(PedalSample(RxCode.OK, StrictInt((k // 10) % 16), StrictInt(1),
-                                   StrictInt(40_000)))
+            core.pedal(Sample(RxCode.OK, StrictInt((k // 10) % 16),
+                              (StrictInt(1), StrictInt(40_000))))
         slip = abs((k * 7) % 18000 - 9000)  # a triangle: no implausible jumps
         omega = (v * (32768 - slip) // 32768) * 1000 // 320
         rx = RxCode.CRC if k % 97 == 50 else RxCode.OK
-        out = core.step(WheelSpeedSample(rx, StrictInt(counter), StrictInt(omega), StrictInt(v)))
+        out = core.step(Sample(rx, StrictInt(counter), (StrictInt(omega), StrictInt(v))))
         outputs.append(out)
         states.add(out.state)
         counter = (counter + 1) % 16
@@ -180,16 +179,15 @@ def test_four_wheel_core_runs_a_stop_on_tainted_integers(controller: str,
     v, states, outputs = 25_000, set(), []
     for k in range(1500):
         if k % 10 == 0:
-            core.pedal(AxlePedalSample(RxCode.OK, StrictInt((k // 10) % 16), StrictInt(1),
-                                       StrictInt(40_000), StrictInt(20_000)))
+            core.pedal(Sample(RxCode.OK, StrictInt((k // 10) % 16),
+                              (StrictInt(1), StrictInt(40_000), StrictInt(20_000))))
         if k % 10 == 5:
-            core.inertial(InertialSample(RxCode.OK, StrictInt((k // 10) % 16),
-                                         StrictInt(-9000 + (k % 7) * 10), StrictInt(k % 5 - 2)))
+            core.inertial(Sample(RxCode.OK, StrictInt((k // 10) % 16),
+                                 (StrictInt(-9000 + (k % 7) * 10), StrictInt(k % 5 - 2))))
         omega = tuple(StrictInt(v * (32768 - abs((k * 7 + 2500 * i) % 18000 - 9000)) // 32768
                                 * 64 // 320) for i in range(4))
         rx = RxCode.CRC if k % 97 == 50 else RxCode.OK
-        out = core.step(WheelSpeedsSample(rx, StrictInt(k % 16),
-                                          (omega[0], omega[1], omega[2], omega[3])))
+        out = core.step(Sample(rx, StrictInt(k % 16), (omega[0], omega[1], omega[2], omega[3])))
         outputs.append(out)
         states.add(out.state)
         v -= 9

@@ -49,7 +49,7 @@ from abs_ecu.node import build_parser
 from abs_ecu.qconvert import fixed_from_float, q15_from_float, round_half_up
 from abs_ecu.settings import ControllerSettings, setting
 from abs_ecu.settings_cli import SettingsOptions
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
 from abs_ecu.variants import (
     CONTROLLERS,
     controller_settings,
@@ -282,10 +282,10 @@ def _dry_stop(core: EcuCore, ticks: int = 1500) -> list[Any]:
     v, counter, out = 30_000, 0, []
     for k in range(ticks):
         if k % 10 == 0:
-            core.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1, 40_000))
+            core.pedal(Sample(RxCode.OK, (k // 10) % 16, (1, 40_000)))
         slip = 3500 + (k * 37) % 600
         omega = (v * (32768 - slip) // 32768) * 1000 // CAL.wheel_radius_mm
-        out.append(core.step(WheelSpeedSample(RxCode.OK, counter, omega, v)))
+        out.append(core.step(Sample(RxCode.OK, counter, (omega, v))))
         counter = (counter + 1) % 16
         v -= 10
     return out

@@ -56,7 +56,7 @@ def test_a_burst_of_stale_crcs_faults_the_ecu_within_its_debounce() -> None:
     run_inprocess(scenario, app, on_tick=note)
     first_fault = states.index("FAULT")
     assert 500 <= first_fault <= 502  # the 3rd bad frame qualifies (supervision's table)
-    assert app.core.outputs.counters.wheel_speed_crc == 50
+    assert app.core.outputs.counters.streams[0].crc == 50
 
 
 def test_faults_on_the_command_stream_are_counted_by_the_plant() -> None:

@@ -290,4 +290,4 @@ def test_the_watchdog_in_simulated_time_faults_a_silent_stream_as_abs_ecu_does()
             assert app.core.outputs.state is not AbsState.FAULT
     assert link.watchdog_expiries == 2  # at 20 and 40 ms into the 45 ms silence
     counters = app.snapshot()
-    assert counters["core.state.supervisor.counters.wheel_speed_timeouts"] == 2
+    assert counters["core.state.supervisor.counters.streams[0].timeouts"] == 2

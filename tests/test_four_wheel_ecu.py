@@ -108,7 +108,7 @@ def test_a_persistent_failure_of_each_input_faults_with_its_code(stream: str, fa
             break
     # The code at the entry (a stream of only bad frames later also times out).
     assert mode.state is AbsState.FAULT
-    assert mode.fault_code is FaultCode4W[f"{PREFIX[stream]}_{KINDS[fault]}"]
+    assert mode.fault_code == FaultCode4W[f"{PREFIX[stream]}_{KINDS[fault]}"]
     assert road.app.core.outputs.counters.fault_entries == 1
     if fault != "timeout":
         assert road.app.core.outputs.counters.total >= 3

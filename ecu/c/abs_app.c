@@ -98,13 +98,13 @@ uint32_t abs_app_status_frames(const abs_core_outputs_t *outputs, abs_frame_t ou
     out[0].id = ABS_DBC_ABS_STATUS_FRAME_ID;
     out[0].len = ABS_DBC_ABS_STATUS_LENGTH;
     (void)abs_dbc_abs_status_pack(out[0].data, &status, ABS_FRAME_MAX_LEN);
-    counters.wheel_speed_crc_errors = c->wheel_speed_crc;
-    counters.wheel_speed_counter_errors = c->wheel_speed_counter;
-    counters.wheel_speed_length_errors = c->wheel_speed_length;
-    counters.wheel_speed_timeouts = c->wheel_speed_timeouts;
-    counters.wheel_speed_implausible = c->wheel_speed_implausible;
-    counters.pedal_errors = c->pedal_errors;
-    counters.pedal_timeouts = c->pedal_timeouts;
+    counters.wheel_speed_crc_errors = c->streams[0].crc;
+    counters.wheel_speed_counter_errors = c->streams[0].counter;
+    counters.wheel_speed_length_errors = c->streams[0].length;
+    counters.wheel_speed_timeouts = c->streams[0].timeouts;
+    counters.wheel_speed_implausible = c->streams[0].implausible;
+    counters.pedal_errors = abs_stream_errors(&c->streams[1]);
+    counters.pedal_timeouts = c->streams[1].timeouts;
     counters.fault_entries = c->fault_entries;
     out[1].id = ABS_DBC_ABS_ERROR_COUNTERS_FRAME_ID;
     out[1].len = ABS_DBC_ABS_ERROR_COUNTERS_LENGTH;
@@ -128,14 +128,13 @@ static void command_frame(const abs_core_outputs_t *outputs, int32_t counter, ab
 static uint32_t on_wheel_speed(abs_app_t *app, const uint8_t *data, uint32_t length,
                                abs_frame_t out[])
 {
-    abs_wheel_speed_sample_t sample;
+    abs_sample_t sample;
     rx_result_t r = check_e2e(data, length, ABS_DBC_WHEEL_SPEED_LENGTH,
                               abs_dbc_wheel_speed_data_ids);
     abs_core_outputs_t outputs;
     int32_t counter = r.counter;
     uint32_t count = 0;
-    sample.omega_mrad_s = 0;
-    sample.v_mm_s = 0;
+    memset(&sample, 0, sizeof sample);
     if (r.rx == ABS_RX_OK) {
         struct abs_dbc_wheel_speed_t ws;
         (void)abs_dbc_wheel_speed_unpack(&ws, data, length);
@@ -147,8 +146,8 @@ static uint32_t on_wheel_speed(abs_app_t *app, const uint8_t *data, uint32_t len
             && abs_dbc_wheel_speed_wheel_speed_counter_is_in_range(ws.wheel_speed_counter)
             && abs_dbc_wheel_speed_wheel_angular_speed_is_in_range(ws.wheel_angular_speed)
             && abs_dbc_wheel_speed_vehicle_speed_is_in_range(ws.vehicle_speed)) {
-            sample.omega_mrad_s = ws.wheel_angular_speed;
-            sample.v_mm_s = ws.vehicle_speed;
+            sample.values[0] = (int32_t)ws.wheel_angular_speed;
+            sample.values[1] = (int32_t)ws.vehicle_speed;
         } else {
             r.rx = ABS_RX_RANGE;
         }
@@ -176,17 +175,16 @@ static uint32_t on_wheel_speed(abs_app_t *app, const uint8_t *data, uint32_t len
 
 static void on_pedal(abs_app_t *app, const uint8_t *data, uint32_t length)
 {
-    abs_pedal_sample_t sample;
+    abs_sample_t sample;
     rx_result_t r = check_e2e(data, length, ABS_DBC_DRIVER_BRAKE_DEMAND_LENGTH,
                               abs_dbc_driver_brake_demand_data_ids);
-    sample.applied = 0;
-    sample.demand_dnm = 0;
+    memset(&sample, 0, sizeof sample);
     if (r.rx == ABS_RX_OK) {
         /* Values exist for OK and out-of-range frames (the core's supervision judges them). */
         struct abs_dbc_driver_brake_demand_t pedal;
         (void)abs_dbc_driver_brake_demand_unpack(&pedal, data, length);
-        sample.applied = pedal.pedal_applied;
-        sample.demand_dnm = pedal.pedal_torque_demand;
+        sample.values[0] = pedal.pedal_applied;
+        sample.values[1] = pedal.pedal_torque_demand;
         /* As for WheelSpeed: the CRC's, the counter's and PedalApplied's checks cannot fail
          * (DBC ranges 0..255, 0..15 and 0..1 cover their 8-, 4- and 1-bit fields); only
          * PedalTorqueDemand (16 bits, 0..40000) can be out of range (ccoverage UNREACHABLE). */

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "abs_codes.h"
+#include "abs_dbc_contract_gen.h"
 #include "abs_q15.h"
 
 /*
@@ -49,6 +50,55 @@ static int check_domain(const abs_calibration_t *cal, int32_t tick_us)
         return ABS_INIT_CALIBRATION;
     }
     return ABS_INIT_OK;
+}
+
+/*
+ * The quarter car's streams: WheelSpeed (omega, v) and DriverBrakeDemand (applied, demand)
+ * (quarter_car_ecu.py quarter_car_streams).  Returns 0, or -1 if a per-tick step does not fit
+ * its int32.
+ *
+ * Scaling and overflow: the per-tick steps are rounded up, ceil(a * tick / d) with a <= 2^30
+ * and tick <= 10^4: products < 2^44 in int64; Python's -(-x // d) on positive x is
+ * (x + d - 1) / d.  Durations: ms * 1000 < 2^40, int64 (abs_calibration_ticks).
+ */
+static int quarter_car_streams(abs_supervisor_config_t *config, const abs_calibration_t *cal,
+                               int32_t tick_us)
+{
+    abs_stream_config_t *wheel = &config->streams[0];
+    abs_stream_config_t *pedal = &config->streams[1];
+    int64_t omega_step = ((int64_t)cal->omega_accel_max_rad_s2 * tick_us + 999) / 1000;
+    int64_t v_step = ((int64_t)cal->vehicle_accel_max_mm_s2 * tick_us + 999999) / 1000000;
+    int64_t pedal_timeout = abs_calibration_ticks((int64_t)cal->pedal_timeout_ms * 1000, tick_us);
+    if (omega_step > ABS_Q31_MAX || v_step > ABS_Q31_MAX) {
+        return -1;
+    }
+    wheel->check_kind = ABS_CHECK_WHEEL_SPEED;
+    wheel->counter_rule = ABS_COUNTER_GAP_COUNTED_ONCE;
+    wheel->timeout_ticks = ABS_NO_TIMEOUT;
+    wheel->check.wheel_speed.count = 2;
+    wheel->check.wheel_speed.step[0] = (int32_t)omega_step;
+    wheel->check.wheel_speed.step[1] = (int32_t)v_step;
+    wheel->check.wheel_speed.noise[0] = cal->omega_noise_mrad_s;
+    wheel->check.wheel_speed.noise[1] = cal->vehicle_noise_mm_s;
+    wheel->check.wheel_speed.overspeed_radius_mm = cal->wheel_radius_mm;
+    wheel->check.wheel_speed.overspeed_margin_mm_s = cal->wheel_overspeed_mm_s;
+    wheel->faults.timeout = ABS_DBC_FAULT_CODE_WHEEL_SPEED_TIMEOUT;
+    wheel->faults.crc = ABS_DBC_FAULT_CODE_WHEEL_SPEED_CRC;
+    wheel->faults.counter = ABS_DBC_FAULT_CODE_WHEEL_SPEED_COUNTER;
+    wheel->faults.length = ABS_DBC_FAULT_CODE_WHEEL_SPEED_LENGTH;
+    wheel->faults.implausible = ABS_DBC_FAULT_CODE_WHEEL_SPEED_IMPLAUSIBLE;
+    pedal->check_kind = ABS_CHECK_PEDAL;
+    pedal->counter_rule = ABS_COUNTER_STEP_OF_ONE;
+    /* Clamped to 65535: ticks_since never exceeds it. */
+    pedal->timeout_ticks = (int32_t)(pedal_timeout > 0xFFFF ? 0xFFFF : pedal_timeout);
+    pedal->check.pedal.demands = 1;
+    pedal->check.pedal.implausible_dnm = cal->pedal_implausible_dnm;
+    pedal->faults.timeout = ABS_DBC_FAULT_CODE_PEDAL_TIMEOUT;
+    pedal->faults.crc = ABS_DBC_FAULT_CODE_PEDAL_CRC;
+    pedal->faults.counter = ABS_DBC_FAULT_CODE_PEDAL_COUNTER;
+    pedal->faults.length = ABS_DBC_FAULT_CODE_PEDAL_LENGTH;
+    pedal->faults.implausible = ABS_DBC_FAULT_CODE_PEDAL_IMPLAUSIBLE;
+    return 0;
 }
 
 /* Keep this tick's results and the counters (EcuCore._make_outputs). */
@@ -101,7 +151,8 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
     cfg->tick_us = tick_us;
     cfg->variant = (uint8_t)variant;
     abs_controller_env_init(&cfg->controller, cal, table, tick_us, z0_fixed_q15);
-    if (abs_supervisor_init(&cfg->supervisor, &core->state.supervisor, cal, tick_us) != 0) {
+    if (abs_supervisor_init(&cfg->supervisor, &core->state.supervisor, cal, tick_us, 2) != 0
+        || quarter_car_streams(&cfg->supervisor, cal, tick_us) != 0) {
         return ABS_INIT_SUPERVISOR;
     }
     abs_mode_init(&core->state.mode);
@@ -138,9 +189,9 @@ void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *class
 }
 
 /* Take a DriverBrakeDemand frame (between ticks; it acts from the next tick). */
-void abs_core_pedal(abs_core_t *core, const abs_pedal_sample_t *sample)
+void abs_core_pedal(abs_core_t *core, const abs_sample_t *sample)
 {
-    (void)abs_supervisor_pedal_sample(&core->state.supervisor, core->config.cal, sample);
+    (void)abs_supervisor_take(&core->state.supervisor, &core->config.supervisor, 1, sample);
 }
 
 /* The mode transition and what entering or leaving a state implies (EcuCore._transition). */
@@ -150,12 +201,14 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
     abs_core_config_t *cfg = &core->config;
     abs_supervisor_state_t *sup = &s->supervisor;
     /* The demand test cannot fail once PedalApplied is 1: the supervisor stores a pedal sample
-     * only if it is consistent, and (applied 1, demand 0) is not (abs_supervisor_pedal_sample;
+     * only if it is consistent, and (applied 1, demand 0) is not (supervision.py PedalCheck;
      * the state starts at (0, 0)).  Kept as the Python's expression (ccoverage UNREACHABLE). */
-    int braking = sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0;
-    int fault = abs_supervisor_qualified_fault(sup, &cfg->supervisor, cfg->cal);
-    int before = abs_mode_update(&s->mode, fault, braking, v_mm_s, sup->good_ticks,
-                                 cfg->cal->low_speed_off_mm_s, cfg->supervisor.recovery_ticks);
+    int32_t demand = sup->streams[1].values[1];
+    int braking = sup->streams[1].values[0] == 1 && demand > 0;
+    int fault = abs_supervisor_qualified_fault(sup, &cfg->supervisor);
+    int before = abs_mode_update(&s->mode, fault, abs_supervisor_is_latched(&cfg->supervisor, fault),
+                                 braking, v_mm_s, sup->good_ticks, cfg->cal->low_speed_off_mm_s,
+                                 cfg->supervisor.recovery_ticks);
     int after = s->mode.state;
     if (after == before) {
         return;
@@ -163,10 +216,10 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
     if (after == ABS_STATE_FAULT) {
         sup->counters.fault_entries = abs_sat_inc8(sup->counters.fault_entries);
     } else if (before == ABS_STATE_FAULT) {
-        abs_supervisor_clear_qualification(sup);
+        abs_supervisor_clear_qualification(sup, &cfg->supervisor);
     }
     if (after == ABS_STATE_ACTIVE) {
-        int32_t limit = abs_sat_range_i32(sup->pedal_demand_dnm, 0, cfg->cal->torque_max_dnm);
+        int32_t limit = abs_sat_range_i32(demand, 0, cfg->cal->torque_max_dnm);
         cfg->controller_api->reset(&s->controller, &cfg->controller, limit);
         abs_friction_reset(&s->friction, cfg->cal, (uint32_t)v_mm_s);
         if (cfg->adaptive) {
@@ -182,24 +235,22 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
  * Scaling and overflow: v <= 10^5 and omega <= 10^6 (accepted samples only), torques within
  * [0, torque_max_dnm <= 65535]; see each module.
  */
-void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
-                   abs_core_outputs_t *outputs)
+void abs_core_step(abs_core_t *core, const abs_sample_t *sample, abs_core_outputs_t *outputs)
 {
     abs_core_state_t *s = &core->state;
     abs_core_config_t *cfg = &core->config;
     const abs_calibration_t *cal = cfg->cal;
-    int accepted = abs_supervisor_wheel_sample(&s->supervisor, &cfg->supervisor, cal, sample);
     int32_t v;
     int32_t lam;
     int32_t limit;
     int32_t torque;
     int32_t active;
-    abs_supervisor_tick(&s->supervisor, &cfg->supervisor, accepted);
-    v = (int32_t)s->supervisor.v_mm_s;
-    lam = abs_slip_q15((int32_t)s->supervisor.omega_mrad_s, v, cal->wheel_radius_mm,
+    (void)abs_supervisor_step(&s->supervisor, &cfg->supervisor, sample);
+    v = s->supervisor.streams[0].values[1];
+    lam = abs_slip_q15(s->supervisor.streams[0].values[0], v, cal->wheel_radius_mm,
                        cal->slip_min_speed_mm_s);
     transition(core, v);
-    limit = abs_sat_range_i32(s->supervisor.pedal_demand_dnm, 0, cal->torque_max_dnm);
+    limit = abs_sat_range_i32(s->supervisor.streams[1].values[1], 0, cal->torque_max_dnm);
     if (s->mode.state == ABS_STATE_ACTIVE) {
         abs_control_inputs_t inputs;
         int valid;
@@ -260,10 +311,10 @@ void abs_core_watchdog(abs_core_t *core, abs_core_outputs_t *outputs)
     abs_core_state_t *s = &core->state;
     const abs_calibration_t *cal = core->config.cal;
     int32_t limit;
-    if (abs_supervisor_wheel_timeout(&s->supervisor, cal)) {
-        transition(core, (int32_t)s->supervisor.v_mm_s);
+    if (abs_supervisor_wheel_timeout(&s->supervisor, &core->config.supervisor)) {
+        transition(core, s->supervisor.streams[0].values[1]);
     }
-    limit = abs_sat_range_i32(s->supervisor.pedal_demand_dnm, 0, cal->torque_max_dnm);
+    limit = abs_sat_range_i32(s->supervisor.streams[1].values[1], 0, cal->torque_max_dnm);
     make_outputs(core, limit, 0, s->last.slip_q15);
     abs_core_outputs(core, outputs);
 }

@@ -107,9 +107,8 @@ int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
 void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
                            int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15,
                            int32_t settle_windows);
-void abs_core_pedal(abs_core_t *core, const abs_pedal_sample_t *sample);
-void abs_core_step(abs_core_t *core, const abs_wheel_speed_sample_t *sample,
-                   abs_core_outputs_t *outputs);
+void abs_core_pedal(abs_core_t *core, const abs_sample_t *sample);
+void abs_core_step(abs_core_t *core, const abs_sample_t *sample, abs_core_outputs_t *outputs);
 void abs_core_watchdog(abs_core_t *core, abs_core_outputs_t *outputs);
 void abs_core_outputs(const abs_core_t *core, abs_core_outputs_t *outputs);
 int32_t abs_slip_q15(int32_t omega_mrad_s, int32_t v_mm_s, int32_t radius_mm,

@@ -70,7 +70,7 @@ uint32_t abs_fw_app_status_frames(const abs_fw_app_t *app, const abs_fw_outputs_
     struct abs_dbc_abs_wheel_status4_w_t wheel;
     struct abs_dbc_abs_estimates4_w_t estimates;
     struct abs_dbc_abs_error_counters4_w_t counters;
-    const abs_fw_error_counters_t *c = &outputs->counters;
+    const abs_error_counters_t *c = &outputs->counters;
     int32_t tick_us = app->core.config.tick_us;
     int32_t slip[4], target[4], mu[4];
     int i;
@@ -125,14 +125,14 @@ uint32_t abs_fw_app_status_frames(const abs_fw_app_t *app, const abs_fw_outputs_
     out[2].id = ABS_DBC_ABS_ESTIMATES4_W_FRAME_ID;
     out[2].len = ABS_DBC_ABS_ESTIMATES4_W_LENGTH;
     (void)abs_dbc_abs_estimates4_w_pack(out[2].data, &estimates, ABS_FRAME_MAX_LEN);
-    counters.wheel_speeds_comm_errors = c->wheel_comm;
-    counters.wheel_speeds_timeouts = c->wheel_timeouts;
-    counters.wheel_speeds_implausible = c->wheel_implausible;
-    counters.inertial_comm_errors = c->inertial_comm;
-    counters.inertial_timeouts = c->inertial_timeouts;
-    counters.inertial_implausible = c->inertial_implausible;
-    counters.pedal_errors4_w = c->pedal_errors;
-    counters.pedal_timeouts4_w = c->pedal_timeouts;
+    counters.wheel_speeds_comm_errors = abs_stream_comm(&c->streams[0]);
+    counters.wheel_speeds_timeouts = c->streams[0].timeouts;
+    counters.wheel_speeds_implausible = c->streams[0].implausible;
+    counters.inertial_comm_errors = abs_stream_comm(&c->streams[1]);
+    counters.inertial_timeouts = c->streams[1].timeouts;
+    counters.inertial_implausible = c->streams[1].implausible;
+    counters.pedal_errors4_w = abs_stream_errors(&c->streams[2]);
+    counters.pedal_timeouts4_w = c->streams[2].timeouts;
     out[3].id = ABS_DBC_ABS_ERROR_COUNTERS4_W_FRAME_ID;
     out[3].len = ABS_DBC_ABS_ERROR_COUNTERS4_W_LENGTH;
     (void)abs_dbc_abs_error_counters4_w_pack(out[3].data, &counters, ABS_FRAME_MAX_LEN);
@@ -165,16 +165,13 @@ static void command_frame(const abs_fw_outputs_t *outputs, int32_t counter, abs_
 static uint32_t on_wheel_speeds(abs_fw_app_t *app, const uint8_t *data, uint32_t length,
                                 abs_frame_t out[])
 {
-    abs_fw_wheel_speeds_sample_t sample;
+    abs_sample_t sample;
     abs_fw_outputs_t outputs;
     rx_result_t r = check_e2e(data, length, ABS_DBC_WHEEL_SPEEDS4_W_LENGTH,
                               abs_dbc_wheel_speeds4_w_data_ids);
     int32_t counter = r.counter;
     uint32_t count = 0;
-    int i;
-    for (i = 0; i < 4; i++) {
-        sample.omega_raw[i] = 0;
-    }
+    memset(&sample, 0, sizeof sample);
     if (r.rx == ABS_RX_OK) {
         struct abs_dbc_wheel_speeds4_w_t ws;
         (void)abs_dbc_wheel_speeds4_w_unpack(&ws, data, length);
@@ -182,10 +179,10 @@ static uint32_t on_wheel_speeds(abs_fw_app_t *app, const uint8_t *data, uint32_t
             && abs_dbc_wheel_speeds4_w_wheel_speed_fr_is_in_range(ws.wheel_speed_fr)
             && abs_dbc_wheel_speeds4_w_wheel_speed_rl_is_in_range(ws.wheel_speed_rl)
             && abs_dbc_wheel_speeds4_w_wheel_speed_rr_is_in_range(ws.wheel_speed_rr)) {
-            sample.omega_raw[0] = ws.wheel_speed_fl;
-            sample.omega_raw[1] = ws.wheel_speed_fr;
-            sample.omega_raw[2] = ws.wheel_speed_rl;
-            sample.omega_raw[3] = ws.wheel_speed_rr;
+            sample.values[0] = ws.wheel_speed_fl;
+            sample.values[1] = ws.wheel_speed_fr;
+            sample.values[2] = ws.wheel_speed_rl;
+            sample.values[3] = ws.wheel_speed_rr;
         } else {
             r.rx = ABS_RX_RANGE;
         }
@@ -210,16 +207,15 @@ static uint32_t on_wheel_speeds(abs_fw_app_t *app, const uint8_t *data, uint32_t
 
 static void on_inertial(abs_fw_app_t *app, const uint8_t *data, uint32_t length)
 {
-    abs_fw_inertial_sample_t sample;
+    abs_sample_t sample;
     rx_result_t r = check_e2e(data, length, ABS_DBC_INERTIAL_SENSOR_LENGTH,
                               abs_dbc_inertial_sensor_data_ids);
-    sample.accel_mm_s2 = 0;
-    sample.yaw_raw = 0;
+    memset(&sample, 0, sizeof sample);
     if (r.rx == ABS_RX_OK) {
         struct abs_dbc_inertial_sensor_t inertial;
         (void)abs_dbc_inertial_sensor_unpack(&inertial, data, length);
-        sample.accel_mm_s2 = inertial.longitudinal_accel;
-        sample.yaw_raw = inertial.yaw_rate;
+        sample.values[0] = inertial.longitudinal_accel;
+        sample.values[1] = inertial.yaw_rate;
         if (!(abs_dbc_inertial_sensor_longitudinal_accel_is_in_range(inertial.longitudinal_accel)
               && abs_dbc_inertial_sensor_yaw_rate_is_in_range(inertial.yaw_rate))) {
             r.rx = ABS_RX_RANGE;
@@ -232,18 +228,16 @@ static void on_inertial(abs_fw_app_t *app, const uint8_t *data, uint32_t length)
 
 static void on_pedal(abs_fw_app_t *app, const uint8_t *data, uint32_t length)
 {
-    abs_fw_pedal_sample_t sample;
+    abs_sample_t sample;
     rx_result_t r = check_e2e(data, length, ABS_DBC_DRIVER_BRAKE_DEMAND4_W_LENGTH,
                               abs_dbc_driver_brake_demand4_w_data_ids);
-    sample.applied = 0;
-    sample.front_dnm = 0;
-    sample.rear_dnm = 0;
+    memset(&sample, 0, sizeof sample);
     if (r.rx == ABS_RX_OK) {
         struct abs_dbc_driver_brake_demand4_w_t pedal;
         (void)abs_dbc_driver_brake_demand4_w_unpack(&pedal, data, length);
-        sample.applied = pedal.pedal_applied4_w;
-        sample.front_dnm = pedal.front_torque_demand;
-        sample.rear_dnm = pedal.rear_torque_demand;
+        sample.values[0] = pedal.pedal_applied4_w;
+        sample.values[1] = pedal.front_torque_demand;
+        sample.values[2] = pedal.rear_torque_demand;
         if (!(abs_dbc_driver_brake_demand4_w_pedal_applied4_w_is_in_range(pedal.pedal_applied4_w)
               && abs_dbc_driver_brake_demand4_w_front_torque_demand_is_in_range(
                   pedal.front_torque_demand)

@@ -8,13 +8,71 @@
 #include <string.h>
 
 #include "abs_codes.h"
+#include "abs_dbc_contract_gen.h"
 #include "abs_q15.h"
-#include "abs_supervision.h"
 
 #define FL 0
 #define FR 1
 #define RL 2
 #define RR 3
+/* The streams, in the order their faults take precedence (four_wheel_ecu.py). */
+#define WHEELS 0
+#define INERTIAL 1
+#define PEDAL 2
+
+/*
+ * The four-wheel car's streams (four_wheel_ecu.py four_wheel_streams).
+ *
+ * Scaling and overflow: the step is rounded up (ceil of a non-negative quotient, as the
+ * Python's -(-x // d)), omega_accel * 64 * tick < 2^48 in int64; durations as
+ * abs_calibration_ticks.
+ */
+static void four_wheel_streams(abs_supervisor_config_t *config, const abs_calibration_t *cal,
+                               const abs_fw_calibration_t *fw, int32_t tick_us)
+{
+    abs_stream_config_t *wheels = &config->streams[WHEELS];
+    abs_stream_config_t *inertial = &config->streams[INERTIAL];
+    abs_stream_config_t *pedal = &config->streams[PEDAL];
+    int32_t step = (int32_t)(((int64_t)fw->omega_accel_max_rad_s2 * 64 * tick_us + 999999)
+                             / 1000000);
+    int i;
+    wheels->check_kind = ABS_CHECK_WHEEL_SPEED;
+    wheels->counter_rule = ABS_COUNTER_GAP_COUNTED_PER_FRAME;
+    wheels->timeout_ticks = ABS_NO_TIMEOUT;
+    wheels->check.wheel_speed.count = 4;
+    for (i = 0; i < 4; i++) {
+        wheels->check.wheel_speed.step[i] = step;
+        wheels->check.wheel_speed.noise[i] = fw->omega_noise_raw;
+    }
+    wheels->faults.timeout = ABS_DBC_FAULT_CODE4_W_WHEEL_SPEED_TIMEOUT;
+    wheels->faults.crc = ABS_DBC_FAULT_CODE4_W_WHEEL_SPEED_CRC;
+    wheels->faults.counter = ABS_DBC_FAULT_CODE4_W_WHEEL_SPEED_COUNTER;
+    wheels->faults.length = ABS_DBC_FAULT_CODE4_W_WHEEL_SPEED_LENGTH;
+    wheels->faults.implausible = ABS_DBC_FAULT_CODE4_W_WHEEL_SPEED_IMPLAUSIBLE;
+    inertial->check_kind = ABS_CHECK_INERTIAL;
+    inertial->counter_rule = ABS_COUNTER_GAP_COUNTED_PER_FRAME;
+    inertial->timeout_ticks = (int32_t)abs_calibration_ticks(
+        (int64_t)fw->inertial_timeout_ms * 1000, tick_us);
+    inertial->check.inertial.accel_limit_mm_s2 = fw->accel_limit_mm_s2;
+    inertial->check.inertial.yaw_rate_limit_raw = fw->yaw_rate_limit_raw;
+    inertial->check.inertial.accel_step_max_mm_s2 = fw->accel_step_max_mm_s2;
+    inertial->faults.timeout = ABS_DBC_FAULT_CODE4_W_INERTIAL_TIMEOUT;
+    inertial->faults.crc = ABS_DBC_FAULT_CODE4_W_INERTIAL_CRC;
+    inertial->faults.counter = ABS_DBC_FAULT_CODE4_W_INERTIAL_COUNTER;
+    inertial->faults.length = ABS_DBC_FAULT_CODE4_W_INERTIAL_LENGTH;
+    inertial->faults.implausible = ABS_DBC_FAULT_CODE4_W_INERTIAL_IMPLAUSIBLE;
+    pedal->check_kind = ABS_CHECK_PEDAL;
+    pedal->counter_rule = ABS_COUNTER_STEP_OF_ONE;
+    pedal->timeout_ticks = (int32_t)abs_calibration_ticks((int64_t)cal->pedal_timeout_ms * 1000,
+                                                          tick_us);
+    pedal->check.pedal.demands = 2;
+    pedal->check.pedal.implausible_dnm = cal->pedal_implausible_dnm;
+    pedal->faults.timeout = ABS_DBC_FAULT_CODE4_W_PEDAL_TIMEOUT;
+    pedal->faults.crc = ABS_DBC_FAULT_CODE4_W_PEDAL_CRC;
+    pedal->faults.counter = ABS_DBC_FAULT_CODE4_W_PEDAL_COUNTER;
+    pedal->faults.length = ABS_DBC_FAULT_CODE4_W_PEDAL_LENGTH;
+    pedal->faults.implausible = ABS_DBC_FAULT_CODE4_W_PEDAL_IMPLAUSIBLE;
+}
 
 /* -- one controller per channel, through the controller interface (abs_controllers.h) -- */
 
@@ -64,7 +122,10 @@ int abs_fw_core_init(abs_fw_core_t *core, const abs_fw_calibration_t *fw,
     cfg->tick_us = tick_us;
     cfg->variant = (uint8_t)variant;
     cfg->select_low = (uint8_t)(rear_axle < 0 ? fw->rear_select_low == 1 : rear_axle == 1);
-    abs_fw_supervisor_init(&cfg->supervisor, &s->supervisor, front_cal, fw, tick_us);
+    if (abs_supervisor_init(&cfg->supervisor, &s->supervisor, front_cal, tick_us, 3) != 0) {
+        return ABS_INIT_SUPERVISOR;
+    }
+    four_wheel_streams(&cfg->supervisor, front_cal, fw, tick_us);
     abs_mode_init(&s->mode);
     abs_reference_speed_init(&cfg->reference, &s->reference, fw, tick_us);
     if (abs_friction_init(&cfg->friction, &s->friction, front_cal, tick_us) != 0) {
@@ -117,35 +178,35 @@ int abs_fw_core_init(abs_fw_core_t *core, const abs_fw_calibration_t *fw,
     return ABS_INIT_OK;
 }
 
-void abs_fw_core_pedal(abs_fw_core_t *core, const abs_fw_pedal_sample_t *sample)
+void abs_fw_core_pedal(abs_fw_core_t *core, const abs_sample_t *sample)
 {
-    (void)abs_fw_pedal_sample(&core->state.supervisor, core->config.cal[0], sample);
+    (void)abs_supervisor_take(&core->state.supervisor, &core->config.supervisor, PEDAL, sample);
 }
 
-void abs_fw_core_inertial(abs_fw_core_t *core, const abs_fw_inertial_sample_t *sample)
+void abs_fw_core_inertial(abs_fw_core_t *core, const abs_sample_t *sample)
 {
-    (void)abs_fw_inertial_sample(&core->state.supervisor, core->config.cal[0], core->config.fw,
-                                 sample);
+    (void)abs_supervisor_take(&core->state.supervisor, &core->config.supervisor, INERTIAL,
+                              sample);
 }
 
 /* -- the tick ------------------------------------------------------------------------------ */
 
-static int braking(const abs_fw_supervisor_state_t *sup)
+static int braking(const abs_supervisor_state_t *sup)
 {
-    int32_t demand = sup->front_dnm > sup->rear_dnm ? sup->front_dnm : sup->rear_dnm;
-    return sup->pedal_applied == 1 && demand > 0;
+    const int32_t *pedal = sup->streams[PEDAL].values;
+    int32_t demand = pedal[1] > pedal[2] ? pedal[1] : pedal[2];
+    return pedal[0] == 1 && demand > 0;
 }
 
 static void transition(abs_fw_core_t *core, int32_t v_mm_s, const uint16_t omega[4])
 {
     abs_fw_core_state_t *s = &core->state;
     abs_fw_core_config_t *cfg = &core->config;
-    abs_fw_supervisor_state_t *sup = &s->supervisor;
-    int fault = abs_fw_qualified_fault(sup, &cfg->supervisor, cfg->cal[0]);
-    int latched = abs_fault_is_latched(fault) || fault == ABS_FW_FAULT_INERTIAL_IMPLAUSIBLE;
-    int before = abs_mode_update_with(&s->mode, fault, latched, braking(sup), v_mm_s,
-                                      sup->good_ticks, cfg->cal[0]->low_speed_off_mm_s,
-                                      cfg->supervisor.recovery_ticks);
+    abs_supervisor_state_t *sup = &s->supervisor;
+    int fault = abs_supervisor_qualified_fault(sup, &cfg->supervisor);
+    int before = abs_mode_update(&s->mode, fault, abs_supervisor_is_latched(&cfg->supervisor, fault),
+                                 braking(sup), v_mm_s, sup->good_ticks,
+                                 cfg->cal[0]->low_speed_off_mm_s, cfg->supervisor.recovery_ticks);
     int after = s->mode.state;
     int i;
     if (after == before) {
@@ -154,7 +215,7 @@ static void transition(abs_fw_core_t *core, int32_t v_mm_s, const uint16_t omega
     if (after == ABS_STATE_FAULT) {
         sup->counters.fault_entries = abs_sat_inc8(sup->counters.fault_entries);
     } else if (before == ABS_STATE_FAULT) {
-        abs_fw_clear_qualification(sup);
+        abs_supervisor_clear_qualification(sup, &cfg->supervisor);
     }
     if (after == ABS_STATE_ACTIVE) {
         abs_friction_reset(&s->friction, cfg->cal[0], (uint32_t)v_mm_s);
@@ -462,15 +523,14 @@ void abs_fw_core_outputs(const abs_fw_core_t *core, abs_fw_outputs_t *outputs)
  *
  * Scaling and overflow: see each module; torques within [0, torque_max_dnm <= 65535].
  */
-void abs_fw_core_step(abs_fw_core_t *core, const abs_fw_wheel_speeds_sample_t *sample,
-                      abs_fw_outputs_t *outputs)
+void abs_fw_core_step(abs_fw_core_t *core, const abs_sample_t *sample, abs_fw_outputs_t *outputs)
 {
     abs_fw_core_state_t *s = &core->state;
     abs_fw_core_config_t *cfg = &core->config;
     const abs_fw_calibration_t *fw = cfg->fw;
     const abs_calibration_t *cal = cfg->cal[0];
-    abs_fw_supervisor_state_t *sup = &s->supervisor;
-    int accepted = abs_fw_wheel_sample(sup, &cfg->supervisor, cal, fw, sample);
+    abs_supervisor_state_t *sup = &s->supervisor;
+    int accepted = abs_supervisor_step(sup, &cfg->supervisor, sample);
     int32_t v, share, front, rear;
     int32_t demand[4], torques[4];
     int32_t mask = 0, mu_split = 0;
@@ -478,13 +538,13 @@ void abs_fw_core_step(abs_fw_core_t *core, const abs_fw_wheel_speeds_sample_t *s
     int index;
     int i, k;
 
-    abs_fw_supervisor_tick(sup, &cfg->supervisor, accepted);
     for (i = 0; i < 4; i++) {
-        omega[i] = sup->omega_raw[i];
+        omega[i] = (uint16_t)sup->streams[WHEELS].values[i];
     }
     v = abs_reference_speed_step(&s->reference, &cfg->reference, fw, accepted ? omega : 0,
-                                 sup->accel_mm_s2, sup->yaw_raw, braking(sup));
-    share = abs_yaw_share_mm_s(sup->yaw_raw, fw->half_track_mm);
+                                 sup->streams[INERTIAL].values[0], sup->streams[INERTIAL].values[1],
+                                 braking(sup));
+    share = abs_yaw_share_mm_s(sup->streams[INERTIAL].values[1], fw->half_track_mm);
     for (i = 0; i < 4; i++) {
         int32_t ground = i % 2 == 0 ? v - share : v + share;
         int32_t omega_mrad = ((int32_t)omega[i] * 125 + 4) >> 3;
@@ -502,8 +562,8 @@ void abs_fw_core_step(abs_fw_core_t *core, const abs_fw_wheel_speeds_sample_t *s
         s->span_torque_sum[i] = sum;
         s->omega_history[i][index] = omega[i];
     }
-    front = abs_sat_range_i32(sup->front_dnm, 0, cal->torque_max_dnm);
-    rear = abs_sat_range_i32(sup->rear_dnm, 0, cal->torque_max_dnm);
+    front = abs_sat_range_i32(sup->streams[PEDAL].values[1], 0, cal->torque_max_dnm);
+    rear = abs_sat_range_i32(sup->streams[PEDAL].values[2], 0, cal->torque_max_dnm);
     demand[0] = demand[1] = front;
     demand[2] = demand[3] = rear;
     if (s->mode.state == ABS_STATE_ACTIVE) {
@@ -529,11 +589,16 @@ void abs_fw_core_watchdog(abs_fw_core_t *core, abs_fw_outputs_t *outputs)
     const abs_calibration_t *cal = core->config.cal[0];
     int32_t torques[4];
     int32_t front, rear;
-    if (abs_fw_wheel_timeout(&s->supervisor, cal)) {
-        transition(core, abs_reference_speed_mm_s(&s->reference), s->supervisor.omega_raw);
+    uint16_t omega[4];
+    int i;
+    for (i = 0; i < 4; i++) {
+        omega[i] = (uint16_t)s->supervisor.streams[WHEELS].values[i];
     }
-    front = abs_sat_range_i32(s->supervisor.front_dnm, 0, cal->torque_max_dnm);
-    rear = abs_sat_range_i32(s->supervisor.rear_dnm, 0, cal->torque_max_dnm);
+    if (abs_supervisor_wheel_timeout(&s->supervisor, &core->config.supervisor)) {
+        transition(core, abs_reference_speed_mm_s(&s->reference), omega);
+    }
+    front = abs_sat_range_i32(s->supervisor.streams[PEDAL].values[1], 0, cal->torque_max_dnm);
+    rear = abs_sat_range_i32(s->supervisor.streams[PEDAL].values[2], 0, cal->torque_max_dnm);
     torques[0] = torques[1] = front;
     torques[2] = torques[3] = rear;
     keep_outputs(core, torques, 0, 0);

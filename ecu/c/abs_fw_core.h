@@ -18,7 +18,7 @@
 #include "abs_friction.h"
 #include "abs_fuzzy_table.h"
 #include "abs_fw_calibration.h"
-#include "abs_fw_supervision.h"
+#include "abs_supervision.h"
 #include "abs_reference_speed.h"
 #include "abs_slip_target.h"
 #include "abs_state_machine.h"
@@ -58,12 +58,12 @@ typedef struct {
     uint8_t fault_code;
     uint8_t ref_state;
     uint8_t mu_split;
-    abs_fw_error_counters_t counters;
+    abs_error_counters_t counters;
 } abs_fw_outputs_t;
 
 /* Everything that changes at run time (the field names are the Python's). */
 typedef struct {
-    abs_fw_supervisor_state_t supervisor;
+    abs_supervisor_state_t supervisor;
     abs_mode_state_t mode;
     abs_reference_speed_state_t reference;
     abs_friction_state_t friction;
@@ -84,7 +84,7 @@ typedef struct {
     uint8_t last_active_mask;
     uint8_t last_mu_split;
     int16_t last_slips[4];
-    abs_fw_error_counters_t last_counters;
+    abs_error_counters_t last_counters;
 } abs_fw_core_state_t;
 
 /* Everything derived once. */
@@ -93,7 +93,7 @@ typedef struct {
     const abs_calibration_t *cal[2];  /* front, rear */
     const abs_controller_api_t *controller_api;  /* the controller (abs_controllers.h) */
     abs_controller_env_t controller[2];          /* what the front and rear ones run with */
-    abs_fw_supervisor_config_t supervisor;
+    abs_supervisor_config_t supervisor;
     abs_reference_speed_config_t reference;
     abs_friction_config_t friction;
     abs_slip_target_config_t targets;
@@ -118,10 +118,9 @@ int abs_fw_core_init(abs_fw_core_t *core, const abs_fw_calibration_t *fw,
                      const abs_calibration_t *front_cal, const abs_calibration_t *rear_cal,
                      const abs_fuzzy_table_q15_t *table, int32_t tick_us, int32_t variant,
                      int32_t z0_fixed_q15, int32_t adaptive, int32_t rear_axle);
-void abs_fw_core_pedal(abs_fw_core_t *core, const abs_fw_pedal_sample_t *sample);
-void abs_fw_core_inertial(abs_fw_core_t *core, const abs_fw_inertial_sample_t *sample);
-void abs_fw_core_step(abs_fw_core_t *core, const abs_fw_wheel_speeds_sample_t *sample,
-                      abs_fw_outputs_t *outputs);
+void abs_fw_core_pedal(abs_fw_core_t *core, const abs_sample_t *sample);
+void abs_fw_core_inertial(abs_fw_core_t *core, const abs_sample_t *sample);
+void abs_fw_core_step(abs_fw_core_t *core, const abs_sample_t *sample, abs_fw_outputs_t *outputs);
 void abs_fw_core_watchdog(abs_fw_core_t *core, abs_fw_outputs_t *outputs);
 void abs_fw_core_outputs(const abs_fw_core_t *core, abs_fw_outputs_t *outputs);
 /* cffi:end */

@@ -14,25 +14,14 @@ void abs_mode_init(abs_mode_state_t *mode)
 
 /*
  * Apply one tick's transition; returns the previous state (the new one is mode->state).
+ * ``latched``: the qualified fault is one only a power cycle clears (the supervisor's
+ * abs_supervisor_is_latched; AbsModeMachine's latched_faults).
  *
  * Scaling and overflow: comparisons only.
  */
-int abs_mode_update(abs_mode_state_t *mode, int qualified_fault, int braking, int32_t v_mm_s,
-                    int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
+int abs_mode_update(abs_mode_state_t *mode, int qualified_fault, int latched, int braking,
+                    int32_t v_mm_s, int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
                     int32_t recovery_ticks)
-{
-    return abs_mode_update_with(mode, qualified_fault, abs_fault_is_latched(qualified_fault),
-                                braking, v_mm_s, inputs_valid_ticks, low_speed_off_mm_s,
-                                recovery_ticks);
-}
-
-/*
- * The same, with whether the qualified fault latches given by the caller (the four-wheel
- * firmware's faults include the inertial sensor's; AbsModeMachine's latched_faults).
- */
-int abs_mode_update_with(abs_mode_state_t *mode, int qualified_fault, int latched, int braking,
-                         int32_t v_mm_s, int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
-                         int32_t recovery_ticks)
 {
     int before = mode->state;
     if (qualified_fault != ABS_FAULT_NONE) {

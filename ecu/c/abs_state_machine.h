@@ -11,17 +11,14 @@
 /* The state machine's memory (state_machine.py ModeState), 3 bytes. */
 typedef struct {
     uint8_t state;       /* ABS_STATE_* */
-    uint8_t fault_code;  /* ABS_FAULT_* */
+    uint8_t fault_code;  /* the vehicle's (its DBC value table), 0: none */
     uint8_t latched;
 } abs_mode_state_t;
 
 void abs_mode_init(abs_mode_state_t *mode);
-int abs_mode_update(abs_mode_state_t *mode, int qualified_fault, int braking, int32_t v_mm_s,
-                    int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
+int abs_mode_update(abs_mode_state_t *mode, int qualified_fault, int latched, int braking,
+                    int32_t v_mm_s, int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
                     int32_t recovery_ticks);
-int abs_mode_update_with(abs_mode_state_t *mode, int qualified_fault, int latched, int braking,
-                         int32_t v_mm_s, int32_t inputs_valid_ticks, int32_t low_speed_off_mm_s,
-                         int32_t recovery_ticks);
 
 /* cffi:end */
 

@@ -1,7 +1,10 @@
 /*
- * abs_supervision.h - input supervision: every received sample checked, every failure
- * debounced into a fault (mirror of ecu/supervision.py; its module docstring has the rules and
- * the fault-time table).
+ * abs_supervision.h - input supervision: a vehicle's streams, every received sample checked,
+ * every failure debounced into a fault (mirror of ecu/supervision.py; its module docstring has
+ * the rules, the counter rules and why each stream has its own, and the fault-time table).
+ *
+ * The vehicle describes its streams (abs_stream_config_t: fault codes, counter rule, check,
+ * timeout); one stream monitor written once runs them all.
  */
 #ifndef ABS_SUPERVISION_H
 #define ABS_SUPERVISION_H
@@ -13,83 +16,129 @@
 /* cffi:begin */
 #define ABS_COUNTER_MODULO 16
 #define ABS_ERROR_COUNTER_MAX 255
+#define ABS_STREAMS_MAX 3
+#define ABS_SAMPLE_VALUES_MAX 4
+#define ABS_NO_TIMEOUT -1
 
-/* One received WheelSpeed frame as the core sees it (supervision.py WheelSpeedSample). */
-typedef struct {
-    uint32_t omega_mrad_s;  /* <= 1000000 when rx is OK (the DBC range; 0 otherwise) */
-    uint32_t v_mm_s;        /* <= 100000 when rx is OK */
-    int8_t rx;              /* ABS_RX_* */
-    int8_t counter;         /* 0..15, or -1 when the frame carries none */
-} abs_wheel_speed_sample_t;
+/* CounterRule */
+#define ABS_COUNTER_GAP_COUNTED_ONCE 0
+#define ABS_COUNTER_GAP_COUNTED_PER_FRAME 1
+#define ABS_COUNTER_STEP_OF_ONE 2
 
-/* One received DriverBrakeDemand frame (supervision.py PedalSample). */
-typedef struct {
-    uint16_t demand_dnm;
-    int8_t rx;
-    int8_t counter;
-    uint8_t applied;
-} abs_pedal_sample_t;
+/* The checks (Check.c_kind) */
+#define ABS_CHECK_WHEEL_SPEED 0
+#define ABS_CHECK_PEDAL 1
+#define ABS_CHECK_INERTIAL 2
 
-/* Per-kind input error counters, uint8 each, saturating (the AbsErrorCounters frame). */
+/* One received frame of a stream (supervision.py Sample). */
 typedef struct {
-    uint8_t wheel_speed_crc;
-    uint8_t wheel_speed_counter;
-    uint8_t wheel_speed_length;
-    uint8_t wheel_speed_timeouts;
-    uint8_t wheel_speed_implausible;
-    uint8_t pedal_errors;
-    uint8_t pedal_timeouts;
+    int32_t values[ABS_SAMPLE_VALUES_MAX];  /* raw DBC units; 0 unless the frame's checks left values */
+    int8_t rx;       /* ABS_RX_* */
+    int8_t counter;  /* 0..15, or -1 when the frame carries none */
+} abs_sample_t;
+
+/* One stream's error counters, uint8 each, saturating (StreamCounters). */
+typedef struct {
+    uint8_t crc;
+    uint8_t counter;
+    uint8_t length;
+    uint8_t implausible;
+    uint8_t timeouts;
+} abs_stream_counters_t;
+
+/* The supervisor's counters (ErrorCounters). */
+typedef struct {
+    abs_stream_counters_t streams[ABS_STREAMS_MAX];
     uint8_t fault_entries;
     uint8_t total;
 } abs_error_counters_t;
 
-/* What the supervisor remembers between samples (supervision.py SupervisorState). */
+/* One stream's memory (StreamState). */
 typedef struct {
-    uint32_t omega_mrad_s;
-    uint32_t v_mm_s;
-    uint16_t ticks_since_accepted;
-    uint16_t pedal_demand_dnm;
-    uint16_t ticks_since_pedal;
+    int32_t values[ABS_SAMPLE_VALUES_MAX];  /* the last accepted sample's */
+    uint16_t ticks_since;
+    int8_t last_counter;
+    uint8_t started;
+    uint8_t bad_frames;
+    uint8_t debounce;
+    uint8_t kind;
+    uint8_t timed_out;
+} abs_stream_state_t;
+
+typedef struct {
+    abs_stream_state_t streams[ABS_STREAMS_MAX];
     uint16_t good_ticks;
-    uint8_t wheel_started;
-    int8_t wheel_last_counter;
-    uint8_t wheel_bad_frames;
-    uint8_t wheel_debounce;
-    uint8_t wheel_kind;
-    int8_t pedal_last_counter;
-    uint8_t pedal_debounce;
-    uint8_t pedal_kind;
-    uint8_t pedal_applied;
-    uint8_t pedal_seen;
-    uint8_t pedal_timed_out;
     abs_error_counters_t counters;
 } abs_supervisor_state_t;
 
-/* Constants derived once from the calibration and the tick (InputSupervisor.__init__). */
+/* The fault codes of one stream's failures (StreamFaults; the DBC's, abs_dbc_contract_gen.h). */
 typedef struct {
-    int32_t omega_step_mrad_s;
-    int32_t v_step_mm_s;
-    int32_t pedal_timeout_ticks;  /* clamped to 65535: ticks_since_pedal never exceeds it */
-    int32_t recovery_ticks;       /* clamped to 65536: good_ticks never reaches it */
+    uint8_t timeout;
+    uint8_t crc;
+    uint8_t counter;
+    uint8_t length;
+    uint8_t implausible;
+} abs_stream_faults_t;
+
+/* The checks' parameters (WheelSpeedCheck, PedalCheck, InertialCheck). */
+typedef struct {
+    int32_t step[ABS_SAMPLE_VALUES_MAX];
+    int32_t noise[ABS_SAMPLE_VALUES_MAX];
+    int32_t count;                  /* values checked */
+    int32_t overspeed_radius_mm;    /* 0: no measured speed to hold the wheel against */
+    int32_t overspeed_margin_mm_s;
+} abs_wheel_speed_check_t;
+
+typedef struct {
+    int32_t demands;
+    int32_t implausible_dnm;
+} abs_pedal_check_t;
+
+typedef struct {
+    int32_t accel_limit_mm_s2;
+    int32_t yaw_rate_limit_raw;
+    int32_t accel_step_max_mm_s2;
+} abs_inertial_check_t;
+
+/* What a vehicle says about one stream (StreamSpec). */
+typedef struct {
+    union {
+        abs_wheel_speed_check_t wheel_speed;
+        abs_pedal_check_t pedal;
+        abs_inertial_check_t inertial;
+    } check;
+    int32_t timeout_ticks;  /* ABS_NO_TIMEOUT: the node's watchdog; else <= 65535 */
+    abs_stream_faults_t faults;
+    uint8_t check_kind;     /* ABS_CHECK_* */
+    uint8_t counter_rule;   /* ABS_COUNTER_* */
+} abs_stream_config_t;
+
+typedef struct {
+    abs_stream_config_t streams[ABS_STREAMS_MAX];
+    int32_t count;
+    int32_t recovery_ticks;  /* clamped to 65536: good_ticks never reaches it */
+    int32_t debounce_increment;
+    int32_t debounce_decrement;
+    int32_t debounce_limit;
 } abs_supervisor_config_t;
 
+/* Returns 0, or -1 if the stream count is outside [1, ABS_STREAMS_MAX]. */
 int abs_supervisor_init(abs_supervisor_config_t *config, abs_supervisor_state_t *state,
-                        const abs_calibration_t *cal, int32_t tick_us);
+                        const abs_calibration_t *cal, int32_t tick_us, int32_t count);
+int abs_supervisor_take(abs_supervisor_state_t *state, const abs_supervisor_config_t *config,
+                        int32_t index, const abs_sample_t *sample);
+int abs_supervisor_step(abs_supervisor_state_t *state, const abs_supervisor_config_t *config,
+                        const abs_sample_t *sample);
+int abs_supervisor_wheel_timeout(abs_supervisor_state_t *state,
+                                 const abs_supervisor_config_t *config);
 int abs_supervisor_qualified_fault(const abs_supervisor_state_t *state,
-                                   const abs_supervisor_config_t *config,
-                                   const abs_calibration_t *cal);
-void abs_supervisor_clear_qualification(abs_supervisor_state_t *state);
-int abs_supervisor_wheel_sample(abs_supervisor_state_t *state,
-                                const abs_supervisor_config_t *config,
-                                const abs_calibration_t *cal,
-                                const abs_wheel_speed_sample_t *sample);
-int abs_supervisor_wheel_timeout(abs_supervisor_state_t *state, const abs_calibration_t *cal);
-int abs_supervisor_pedal_sample(abs_supervisor_state_t *state, const abs_calibration_t *cal,
-                                const abs_pedal_sample_t *sample);
-void abs_supervisor_tick(abs_supervisor_state_t *state, const abs_supervisor_config_t *config,
-                         int wheel_accepted);
+                                   const abs_supervisor_config_t *config);
+int abs_supervisor_is_latched(const abs_supervisor_config_t *config, int fault_code);
+void abs_supervisor_clear_qualification(abs_supervisor_state_t *state,
+                                        const abs_supervisor_config_t *config);
 uint8_t abs_sat_inc8(uint8_t value);
-
+uint8_t abs_stream_comm(const abs_stream_counters_t *counters);
+uint8_t abs_stream_errors(const abs_stream_counters_t *counters);
 /* cffi:end */
 
 #endif /* ABS_SUPERVISION_H */

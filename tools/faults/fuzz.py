@@ -168,6 +168,18 @@ class FrameMaker:
 # -- judging -----------------------------------------------------------------------------------
 
 
+#: The ECU's counter fields (its snapshot's, below ``core.state.supervisor.counters.``) that
+#: count each kind the fuzzer expects: the quarter car's pedal errors are its pedal stream's
+#: every error but timeouts.
+_COUNTER_FIELDS = {
+    "wheel_speed_crc": ("streams[0].crc",),
+    "wheel_speed_length": ("streams[0].length",),
+    "wheel_speed_implausible": ("streams[0].implausible",),
+    "pedal_errors": tuple(f"streams[1].{kind}" for kind in ("crc", "counter", "length",
+                                                             "implausible")),
+}
+
+
 def _chunks(frames: Sequence[Frame]) -> Iterator[Sequence[Frame]]:
     for start in range(0, len(frames), CHUNK_FRAMES):
         yield frames[start:start + CHUNK_FRAMES]
@@ -240,7 +252,8 @@ def fuzz_ecu_chunk(frames: Sequence[Frame], core: str, counts: FuzzCounts,
     snapshot = app.snapshot()
     counted = 0
     for key, want in expected.items():
-        got = snapshot[f"core.state.supervisor.counters.{key}"]
+        got = min(255, sum(snapshot[f"core.state.supervisor.counters.{field}"]
+                           for field in _COUNTER_FIELDS[key]))
         exact = key in ("wheel_speed_crc", "wheel_speed_length")
         if (got != want) if exact else (got < want):
             counts.fail(f"{target} counted {got} {key} for {want} such frames in a chunk")

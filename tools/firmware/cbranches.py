@@ -171,8 +171,10 @@ class Setup:
 
 
 #: Supervisor fields whose largest value over a stream :class:`Outcome` reports.
-PEAK_FIELDS = ("ticks_since_accepted", "ticks_since_pedal", "good_ticks", "wheel_bad_frames",
-               "wheel_debounce", "pedal_debounce")
+PEAK_FIELDS = {"ticks_since_accepted": "streams[0].ticks_since",
+               "ticks_since_pedal": "streams[1].ticks_since", "good_ticks": "good_ticks",
+               "wheel_bad_frames": "streams[0].bad_frames", "wheel_debounce": "streams[0].debounce",
+               "pedal_debounce": "streams[1].debounce"}
 
 
 @dataclass
@@ -277,9 +279,9 @@ def run(stream: Stream, setup: Setup | None = None, build: str = "release",
         outputs.append(app.core.outputs)
         if probe is not None:
             probes.append(probe(app))
-        supervised = app.core.supervisor.state
-        for name in PEAK_FIELDS:
-            value = int(getattr(supervised, name))
+        supervised = app.core.supervisor.snapshot("")
+        for name, field in PEAK_FIELDS.items():
+            value = supervised[field]
             if value > peaks[name]:
                 peaks[name] = value
 
@@ -427,9 +429,11 @@ def _corrupt_frames_past_255(w: StreamWriter) -> None:
 
 def _bad_pedal_frames_past_top(w: StreamWriter) -> None:
     _braking(w)
-    for _ in range(70):  # +increment each, far past the debounce counter's 255
+    for _ in range(300):  # +increment each, far past the debounce and error counters' 255
         w.pedal(corrupted(w.pedal_frame()))
         w.ticks(1, pedal=False)
+    # A counter error on top of 255 CRC errors: the pedal errors' sum saturates too.
+    w.pedal_counter = e2e.next_counter(w.pedal_counter)
     w.ticks(30)
 
 

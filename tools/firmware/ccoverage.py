@@ -45,7 +45,7 @@ def workload() -> int:
     from abs_ecu.calibration import default_calibration
     from abs_ecu.codes import RxCode
     from abs_ecu.core import EcuCore
-    from abs_ecu.supervision import PedalSample, WheelSpeedSample
+    from abs_ecu.supervision import Sample
     from abs_plant.driver import PedalProfile
     from abs_plant.road import SurfaceProfile
     from abs_plant.scenario import Scenario
@@ -85,19 +85,54 @@ def workload() -> int:
         for k in range(3000):
             demand = rng.choice((0, 40_000, rng.randrange(40_001)))
             if k % 10 == 0:
-                twin.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+                twin.pedal(Sample(RxCode.OK, (k // 10) % 16, (1 if demand else 0, demand)))
             v, slip = rng.randrange(0, 40_000), rng.randrange(32768)
-            twin.step(WheelSpeedSample(RxCode.OK, k % 16,
-                                       (v * (32768 - slip) >> 15) * 1000 // cdiff.RADIUS_MM, v))
+            omega = (v * (32768 - slip) >> 15) * 1000 // cdiff.RADIUS_MM
+            twin.step(Sample(RxCode.OK, k % 16, (omega, v)))
     for stream, setup in cbranches.plan():
         outcome = cbranches.run(stream, setup, build="coverage", snapshots=False)
         mismatches += outcome.mismatch is not None
+    return mismatches + _four_wheel_workload()
+
+
+def _four_wheel_workload() -> int:
+    """The four-wheel car's share: closed loops (μ-split, a μ-jump with the 3-channel brake and
+    the rear axle individual) and random streams of its three inputs, one of them with enough
+    corrupt frames to saturate its counters."""
+    from abs_bench.firmware import cdiff_four_wheel as fw
+    from abs_bench.reports.r13 import SENSORS
+    from abs_ecu.app import EcuApp
+    from abs_ecu.c_four_wheel import CFourWheelEcuApp
+    from abs_ecu.four_wheel_core import FourWheelCore
+    from abs_plant.driver import PedalProfile
+    from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
+
+    mismatches = 0
+    pedal = PedalProfile.parse("0@0,0@0.2,4000@0.2")
+    for road, controller, slip_target, rear_axle, channels in (
+            ("dry_asphalt/snow", "flc-vzlc", "adaptive", None, 4),
+            ("dry_asphalt,snow@8", "pid", "fixed", "individual", 3)):
+        left, right = parse_sides(road)
+        scenario = FourWheelScenario(initial_speed_m_s=13.9, road_left=left, road_right=right,
+                                     end_time_s=1.5, pedal=pedal, channels=channels, **SENSORS)
+        _t, mismatch, _same = fw.closed_loop_four_wheel(scenario, controller, slip_target,
+                                                        rear_axle, "coverage", snapshots=False)
+        mismatches += mismatch is not None
+    for seed, mix in ((1, fw.FourWheelStreamMix()), (2, fw.FourWheelStreamMix(crc=0.2)),
+                      (3, fw.FourWheelStreamMix(missing=0.0, silence=0.0, implausible=0.05))):
+        for controller in ("flc-vzlc", "bang-bang"):
+            events = fw.random_four_wheel_events(seed, 3000, mix)
+            _t, mismatch = fw.compare_four_wheel_apps(
+                events, EcuApp(FourWheelCore(controller=controller)),
+                CFourWheelEcuApp(controller=controller, variant="coverage"), snapshots=False)
+            mismatches += mismatch is not None
     return mismatches
 
 
 #: Configuration-time functions (init, domain checks) and helpers the control path does not
 #: call (the unclamped lag step, the plain CRC): their branches are the unit tests' business.
-NOT_CONTROL_PATH = re.compile(r"(_init(_q15)?|^check_domain|^controller_init|^abs_fuzzy_pi_config"
+NOT_CONTROL_PATH = re.compile(r"(_init(_q15)?|_streams|^check_domain|^controller_init"
+                              r"|^abs_fuzzy_pi_config"
                               r"|^abs_lag_step_q15|^abs_crc8_autosar)$")
 
 
@@ -139,21 +174,21 @@ _DBC_FIELD = ("the DBC range of {signal} ({range}) covers its {bits}-bit field, 
 #: The reviewed allow-list. Line and branch index are gcov's (see :class:`Branch`); each reason
 #: is the argument the comment at the branch in the C makes.
 UNREACHABLE: tuple[Unreachable, ...] = (
-    Unreachable("abs_app.c", 146, 1, "wheel_speed_crc_is_in_range",
+    Unreachable("abs_app.c", 145, 1, "wheel_speed_crc_is_in_range",
                 _DBC_FIELD.format(signal="WheelSpeed_CRC", range="0..255", bits=8)),
-    Unreachable("abs_app.c", 147, 1, "wheel_speed_counter_is_in_range",
+    Unreachable("abs_app.c", 146, 1, "wheel_speed_counter_is_in_range",
                 _DBC_FIELD.format(signal="WheelSpeed_Counter", range="0..15", bits=4)),
-    Unreachable("abs_app.c", 193, 1, "driver_brake_demand_crc_is_in_range",
+    Unreachable("abs_app.c", 191, 1, "driver_brake_demand_crc_is_in_range",
                 _DBC_FIELD.format(signal="DriverBrakeDemand_CRC", range="0..255", bits=8)),
-    Unreachable("abs_app.c", 195, 1, "driver_brake_demand_counter_is_in_range",
+    Unreachable("abs_app.c", 193, 1, "driver_brake_demand_counter_is_in_range",
                 _DBC_FIELD.format(signal="DriverBrakeDemand_Counter", range="0..15", bits=4)),
-    Unreachable("abs_app.c", 197, 1, "pedal_applied_is_in_range",
+    Unreachable("abs_app.c", 195, 1, "pedal_applied_is_in_range",
                 _DBC_FIELD.format(signal="PedalApplied", range="0..1", bits=1)),
-    Unreachable("abs_core.c", 155, 3, "sup->pedal_applied == 1 && sup->pedal_demand_dnm > 0",
+    Unreachable("abs_core.c", 207, 3, "sup->streams[1].values[0] == 1 && demand > 0",
                 "PedalApplied 1 with a zero demand is never stored: the supervisor keeps a pedal "
                 "sample only if it is consistent, and (1, 0) is implausible; the state starts "
                 "at (0, 0)"),
-    Unreachable("abs_state_machine.c", 62, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
+    Unreachable("abs_state_machine.c", 51, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
                 "the mode state only holds the four ABS_STATE_* values and the other three took "
                 "the earlier branches, so the state test of the last else-if is always true"),
     Unreachable("abs_controller_flc.c", 113, 1, "du < 1 ? 1 : du",

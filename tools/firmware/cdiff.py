@@ -32,7 +32,7 @@ from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp, CEcuCore
 from abs_ecu.calibration import Calibration
 from abs_ecu.core import CoreOutputs, EcuCore
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
 from abs_plant.scenario import Scenario
 
 WATCHDOG = "watchdog"
@@ -117,12 +117,12 @@ class TwinCore:
             field, va, vb = _snapshot_difference(sa, sb)
             raise AssertionError(Mismatch(self.calls, what, field, va, vb).describe())
 
-    def pedal(self, sample: PedalSample) -> None:
+    def pedal(self, sample: Sample) -> None:
         self.python.pedal(sample)
         self.c.pedal(sample)
         self._check(sample, self.python.outputs, self.c.outputs)
 
-    def step(self, sample: WheelSpeedSample) -> CoreOutputs:
+    def step(self, sample: Sample) -> CoreOutputs:
         a = self.python.step(sample)
         self._check(sample, a, self.c.step(sample))
         return a

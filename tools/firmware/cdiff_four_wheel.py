@@ -41,7 +41,8 @@ def _first_difference(a: dict[str, int], b: dict[str, int]) -> tuple[str, object
 
 
 def compare_four_wheel_apps(events: Sequence[Event], python: EcuApp[FourWheelCore],
-                            c: CFourWheelEcuApp) -> tuple[int, Mismatch | None]:
+                            c: CFourWheelEcuApp, snapshots: bool = True
+                            ) -> tuple[int, Mismatch | None]:
     """Feed both apps every event; returns (WheelSpeeds4W ticks, first mismatch or None)."""
     ws_id = default_codec().frame_id("WheelSpeeds4W")
     ticks = 0
@@ -56,6 +57,8 @@ def compare_four_wheel_apps(events: Sequence[Event], python: EcuApp[FourWheelCor
             ticks += event.arbitration_id == ws_id
         if a != b:
             return ticks, Mismatch(index, event, "frames", a, b)
+        if not snapshots:
+            continue
         sa, sb = python_snapshot(python.core), c.snapshot()
         if sa != sb:
             what, va, vb = _first_difference(sa, sb)
@@ -80,7 +83,8 @@ class _Tap:
 
 
 def closed_loop_four_wheel(scenario: FourWheelScenario, controller: str = "flc-vzlc",
-                           slip_target: str = "adaptive", rear_axle: str | None = None
+                           slip_target: str = "adaptive", rear_axle: str | None = None,
+                           variant: str = "release", snapshots: bool = True
                            ) -> tuple[int, Mismatch | None, bool]:
     """The Python app closed around the car, the C app fed the same frames and compared.
 
@@ -93,8 +97,9 @@ def closed_loop_four_wheel(scenario: FourWheelScenario, controller: str = "flc-v
     tap = _Tap(_python_app(options))
     python_run = run_inprocess(scenario, tap)
     ticks, mismatch = compare_four_wheel_apps(tap.inputs, _python_app(options),
-                                              CFourWheelEcuApp(**options))
-    c_run = run_inprocess(scenario, CFourWheelEcuApp(**options))
+                                              CFourWheelEcuApp(**options, variant=variant),
+                                              snapshots)
+    c_run = run_inprocess(scenario, CFourWheelEcuApp(**options, variant=variant))
     return ticks, mismatch, python_run.trace.tobytes() == c_run.trace.tobytes()
 
 
@@ -171,9 +176,12 @@ def random_four_wheel_events(seed: int, ticks: int,
             accel = -decel_mm_s2 + rng.randrange(-200, 201)
             if rng.random() < mix.implausible:
                 accel = rng.randrange(-32_768, 32_768)
+            yaw = rng.randrange(-500, 501)
+            if rng.random() < mix.implausible:
+                yaw = rng.randrange(-32_768, 32_768)
             data = codec.encode("InertialSensor", {
                 "InertialSensor_Counter": counter_of("InertialSensor"),
-                "LongitudinalAccel": accel, "YawRate": rng.randrange(-500, 501)}, scaling=False)
+                "LongitudinalAccel": accel, "YawRate": yaw}, scaling=False)
             events.append(Frame(ids["InertialSensor"], disturbed(data)))
         if rng.random() < mix.garbage:
             events.append(Frame(rng.randrange(0x800),
