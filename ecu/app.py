@@ -37,8 +37,7 @@ the core are otherwise the same.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, ClassVar, Generic, Protocol, cast, overload
+from typing import Any, Generic, Protocol, cast, overload
 
 from typing_extensions import TypeVar
 
@@ -62,9 +61,9 @@ _RX_CODES = {
 
 
 class Core(Protocol):
-    """What the app needs of a vehicle's core (the stream methods are found by role name)."""
+    """What the app needs of a core (:class:`~abs_ecu.core.EcuCore`, or the C firmware's)."""
 
-    vehicle: ClassVar[str]
+    vehicle: str
     tick_us: int
 
     @property
@@ -74,6 +73,8 @@ class Core(Protocol):
     def outputs(self) -> Any: ...
 
     def step(self, sample: Any) -> Any: ...
+
+    def receive(self, role: str, sample: Any) -> None: ...
 
     def watchdog(self) -> Any: ...
 
@@ -124,12 +125,12 @@ class EcuApp(Generic[CoreT]):
         self._ws_rx = c.message(ws, scaling=False)
         self._ws_id = self._ws_rx.frame_id
         self._ws_corners = wire.signals(ws)
-        #: Frame ID → (the stream's role, its raw codec, the core's method that takes it).
-        self._inputs: dict[int, tuple[str, Any, Callable[[Any], object]]] = {}
+        #: Frame ID → (the stream's role, its raw codec).
+        self._inputs: dict[int, tuple[str, Any]] = {}
         for role in channels.streams:
             if role != "wheel_speeds":
                 rx = c.message(wire.message(role), scaling=False)
-                self._inputs[rx.frame_id] = (role, rx, getattr(self.core, role))
+                self._inputs[rx.frame_id] = (role, rx)
         command = wire.message("command")
         self._cmd_tx = c.message(command, scaling=False)
         self._cmd_counter = self._cmd_tx.spec.counter_signal or f"{command}_Counter"
@@ -172,10 +173,11 @@ class EcuApp(Generic[CoreT]):
         if stream is None:
             self.frames_ignored += 1
             return []
-        role, rx, take = stream
+        role, rx = stream
         status, counter, values = rx.decode(data)
-        take(self.channel_set.sample(role, _RX_CODES.get(status, RxCode.CRC),
-                                     counter if counter is not None else -1, values, ()))
+        self.core.receive(role, self.channel_set.sample(
+            role, _RX_CODES.get(status, RxCode.CRC), counter if counter is not None else -1,
+            values, ()))
         return []
 
     def _on_wheel_speeds(self, data: bytes) -> list[Frame]:

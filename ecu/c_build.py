@@ -58,26 +58,28 @@ class CBuildError(EcuError, RuntimeError):
 #: Firmware sources, in ``ecu/c/`` (the cantools-generated ``abs_dbc.c`` is added at build time).
 FIRMWARE_SOURCES = (
     "abs_app.c",
+    "abs_quarter_car.c",
+    "abs_four_wheel.c",
+    "abs_core.c",
+    "abs_supervision.c",
+    "abs_state_machine.c",
+    "abs_speed_source.c",
+    "abs_reference_speed.c",
+    "abs_first_build.c",
+    "abs_pass_through.c",
+    "abs_yaw_delay.c",
+    "abs_friction.c",
+    "abs_slip_target.c",
+    "abs_wheel_friction.c",
     "abs_controller_bangbang.c",
     "abs_controller_flc.c",
     "abs_controller_pid.c",
     "abs_controllers.c",
-    "abs_core.c",
     "abs_e2e.c",
-    "abs_first_build.c",
-    "abs_friction.c",
     "abs_fuzzy_table.c",
     "abs_lag.c",
-    "abs_state_machine.c",
-    "abs_supervision.c",
     "abs_calibration_gen.c",
     "abs_fuzzy_table_gen.c",
-    # the four-wheel firmware
-    "abs_slip_target.c",
-    "abs_reference_speed.c",
-    "abs_wheel_friction.c",
-    "abs_fw_core.c",
-    "abs_fw_app.c",
 )
 #: Host-only helpers for the unit tests (not in the image).
 TEST_SOURCES = ("abs_testing.c",)
@@ -98,13 +100,13 @@ FIRMWARE_CDEF_HEADERS = (
     "abs_controllers.h",
     "abs_fw_calibration.h",
     "abs_slip_target.h",
+    "abs_reference_speed.h",
+    "abs_wheel_friction.h",
+    "abs_pass_through.h",
+    "abs_yaw_delay.h",
     "abs_core.h",
     "abs_e2e.h",
     "abs_app.h",
-    "abs_reference_speed.h",
-    "abs_wheel_friction.h",
-    "abs_fw_core.h",
-    "abs_fw_app.h",
 )
 #: The SIL library's: the firmware's and the host-only test helpers'.
 CDEF_HEADERS = (*FIRMWARE_CDEF_HEADERS, "abs_testing.h")
@@ -179,6 +181,7 @@ def contract_header() -> str:
         f"{{{ids('BrakeTorqueCmd')}}};",
         "",
         f"#define ABS_DBC_TORQUE_REQUEST_RAW_MAX {torque.raw_maximum}",
+        f"#define ABS_DBC_TORQUE_REQUEST_DNM_PER_RAW {round(torque.scale * 10)}",
         f"#define ABS_DBC_SLIP_ESTIMATE_RAW_MAX "
         f"{status.signals['SlipEstimate'].raw_maximum}",
         f"#define ABS_DBC_Z0_IN_USE_RAW_MAX {status.signals['Z0InUse'].raw_maximum}",
@@ -188,15 +191,31 @@ def contract_header() -> str:
         f"#define ABS_DBC_ABS_STATUS_CYCLE_US {cycle_ms * 1000}",
         "",
         *four_wheel_contract_lines(codec),
-        "/* The fault codes of each vehicle's status (its DBC value table). */",
-        *(f"#define ABS_DBC_{_snake(signal).upper()}_{name} {value}"
-          for message, signal in (("AbsStatus", "FaultCode"), ("AbsStatus4W", "FaultCode4W"))
-          for value, name in codec.value_table(message, signal).items()),
-        "",
+        *fault_code_lines(codec),
         "#endif",
         "",
     ]
     return "\n".join(lines)
+
+
+#: A stream's fault kinds, in abs_stream_faults_t's order.
+FAULT_KINDS = ("TIMEOUT", "CRC", "COUNTER", "LENGTH", "IMPLAUSIBLE")
+
+
+def fault_code_lines(codec: Any) -> list[str]:
+    """Each vehicle's fault codes (its status' DBC value table), and per stream the
+    ``abs_stream_faults_t`` initializer of its five (``ABS_DBC_FAULT_CODE_PEDAL_FAULTS``)."""
+    lines = ["/* The fault codes of each vehicle's status (its DBC value table). */"]
+    for message, signal in (("AbsStatus", "FaultCode"), ("AbsStatus4W", "FaultCode4W")):
+        table = {name: value for value, name in codec.value_table(message, signal).items()}
+        base = f"ABS_DBC_{_snake(signal).upper()}"
+        lines += [f"#define {base}_{name} {value}" for name, value in table.items()]
+        prefixes = dict.fromkeys(name.rsplit("_", 1)[0] for name in table
+                                 if name.endswith(FAULT_KINDS))
+        lines += [f"#define {base}_{prefix}_FAULTS "
+                  f"{{{', '.join(str(table[f'{prefix}_{kind}']) for kind in FAULT_KINDS)}}}"
+                  for prefix in prefixes]
+    return [*lines, ""]
 
 
 def four_wheel_contract_lines(codec: Any) -> list[str]:

@@ -1,12 +1,15 @@
 """The C firmware on the host (SIL): :class:`CEcuApp` and :class:`CEcuCore`, drop-in for Python's.
 
-:class:`CEcuApp` has :class:`~abs_ecu.app.EcuApp`'s interface (``on_frame(Frame) ->
-list[Frame]``, ``on_watchdog()``, ``hello()``, ``status_frames(outputs)``, ``core.outputs``,
-``ticks``, ``frames_ignored``), so the bench and the tests swap it in for the Python one;
-:class:`CEcuCore` has :class:`~abs_ecu.core.EcuCore`'s (``pedal``, ``step``, ``watchdog``,
-``outputs``). Both give ``snapshot()``: every field of the C state structs as ints, by the
-same names as the Python's :mod:`abs_ecu.snapshot`, so a differential test compares them with
-``==``.
+One binding for every vehicle: :class:`CEcuApp` has :class:`~abs_ecu.app.EcuApp`'s interface
+(``on_frame(Frame) -> list[Frame]``, ``on_watchdog()``, ``hello()``, ``status_frames(outputs)``,
+``core.outputs``, ``ticks``, ``frames_ignored``), so the bench and the tests swap it in for the
+Python one; :class:`CEcuCore` has :class:`~abs_ecu.core.EcuCore`'s (``receive``, ``pedal``,
+``step``, ``watchdog``, ``outputs``) and takes the same options. The vehicle is a name: the C
+firmware's own table (``abs_vehicle_by_name``) gives its ECU side, and the Python channel set
+(:meth:`~abs_ecu.channel_sets.ChannelSet.calibrations`) the calibrations it runs on. Both give
+``snapshot()``: every field of the C state the vehicle uses (its union members, its corners,
+channels and streams) as ints, by the same names as :meth:`abs_ecu.core.EcuCore.snapshot`, so a
+differential test compares them with ``==``.
 
 Binding: cffi in API mode, chosen by measurement over ctypes (``python -m
 abs_ecu.c_core --measure-binding`` prints both, in one run). API mode compiles a CPython
@@ -25,6 +28,8 @@ default; the tests also load ``coverage``, ``broken`` and ``ubsan``).
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import importlib.machinery
 import importlib.util
 import struct
@@ -41,11 +46,14 @@ from abs_dbc.secoc_nodes import EcuSecOC
 from abs_ecu import c_build
 from abs_ecu.c_calibration import c_calibration_values
 from abs_ecu.calibration import Calibration, default_calibration
-from abs_ecu.codes import AbsState, FaultCode
+from abs_ecu.channel_sets import SELECT_LOW, EcuOptions, channel_set
+from abs_ecu.codes import AbsState
 from abs_ecu.controller import FlcVzlcFixedSettings
 from abs_ecu.core import CoreOutputs
 from abs_ecu.errors import EcuError
+from abs_ecu.four_wheel_calibration import FourWheelCalibration
 from abs_ecu.settings import ControllerSettings
+from abs_ecu.slip_target import ADAPTIVE, FIXED
 from abs_ecu.supervision import ErrorCounters, Sample, StreamCounters
 from abs_ecu.variants import CONTROLLERS, controller_settings
 
@@ -102,7 +110,10 @@ _INIT_ERRORS = {
     6: "PID gains whose A0..A2 fit 2^28 and a speed reference <= 2^17",
     7: "a bang-bang rate within [1, 2^20]",
     8: "a known controller variant",
-    9: "T_max equal to the DBC's TorqueRequest maximum and a tick dividing the AbsStatus cycle",
+    9: "T_max equal to the DBC's command torque maximum and a tick dividing the status cycle",
+    10: "a four-wheel calibration inside the C domain (curves of 2..24 points, shifts within "
+        "[0, 8], a dead time of at most 32 ticks)",
+    11: "the vehicle calibration an adaptive slip target needs",
 }
 
 
@@ -142,40 +153,70 @@ def calibration_struct(ffi: Any, cal: Calibration,
     return struct
 
 
+def four_wheel_struct(ffi: Any, fw: FourWheelCalibration) -> Any:
+    """A new ``abs_fw_calibration_t`` holding ``fw``."""
+    struct = ffi.new("abs_fw_calibration_t *")
+    for f in dataclasses.fields(fw):
+        if f.name in ("source", "surface_curves", "surface_targets_q15"):
+            continue
+        setattr(struct, f.name, int(getattr(fw, f.name)))
+    for c, (curve, target) in enumerate(zip(fw.surface_curves, fw.surface_targets_q15,
+                                            strict=True)):
+        cls = struct.classes[c]
+        cls.count = len(curve)
+        for i, (slip, mu) in enumerate(curve):
+            cls.slip_q15[i] = slip
+            cls.mu_q14[i] = mu
+        cls.target_q15 = target
+    return struct
+
+
 _PRIMITIVE_FORMATS = {
     "uint8_t": "B", "int8_t": "b", "uint16_t": "H", "int16_t": "h", "uint32_t": "I",
     "int32_t": "i", "_Bool": "?",
 }
+#: The state's arrays sized for the largest vehicle, by field name, and what their entries
+#: count: a vehicle uses the first ``corners``, ``channels`` or ``streams`` of them.
+_SIZED_BY = {"streams": "streams", "targets": "corners", "slips_q15": "corners",
+             "torque_dnm": "corners", "slip_q15": "corners", "controllers": "channels",
+             "commands_dnm": "channels", "first_build": "channels", "channels": "channels"}
 
 
-#: Arrays sized for the largest vehicle, by field name: the entries a vehicle uses.
-_QUARTER_CAR_ARRAYS = {"streams": 2}
+@dataclass(frozen=True)
+class _Shape:
+    """What of ``abs_core_state_t`` a configured core uses: its union members and counts."""
+
+    members: tuple[tuple[str, str], ...]  # union field → member ("" : none)
+    counts: tuple[tuple[str, int], ...]  # corners, channels, streams
 
 
-def _leaves(ffi: Any, ctype: Any, base: int, prefix: str, union_member: str,
+def _leaves(ffi: Any, ctype: Any, base: int, prefix: str, shape: _Shape,
             out: list[tuple[str, int, str]]) -> None:
-    """(name, byte offset, struct format) of every primitive field below ``ctype``."""
+    """(name, byte offset, struct format) of every primitive field below ``ctype`` that the
+    core of ``shape`` uses."""
+    name = prefix[:-1].rsplit(".", 1)[-1]
     if ctype.kind == "array":
         item = ctype.item
         step = ffi.sizeof(item)
-        name = prefix[:-1].rsplit(".", 1)[-1]
-        for i in range(min(ctype.length, _QUARTER_CAR_ARRAYS.get(name, ctype.length))):
-            _leaves(ffi, item, base + i * step, f"{prefix[:-1]}[{i}].", union_member, out)
+        length = dict(shape.counts).get(_SIZED_BY.get(name, ""), ctype.length)
+        for i in range(length):
+            _leaves(ffi, item, base + i * step, f"{prefix[:-1]}[{i}].", shape, out)
         return
     if ctype.kind in ("struct", "union"):
-        for name, field in ctype.fields:
-            if ctype.kind == "union" and name != union_member:
+        member = dict(shape.members).get(name.split("[")[0])
+        for field_name, field in ctype.fields:
+            if ctype.kind == "union" and field_name != member:
                 continue
-            _leaves(ffi, field.type, base + field.offset, f"{prefix}{name}.", union_member, out)
+            _leaves(ffi, field.type, base + field.offset, f"{prefix}{field_name}.", shape, out)
         return
     out.append((prefix[:-1], base, _PRIMITIVE_FORMATS[ctype.cname]))
 
 
 @cache
-def _state_layout(ffi: Any, union_member: str) -> tuple[tuple[str, ...], struct.Struct]:
-    """Field names and one precompiled unpacker of ``abs_core_state_t`` for a variant."""
+def _state_layout(ffi: Any, shape: _Shape) -> tuple[tuple[str, ...], struct.Struct]:
+    """Field names and one precompiled unpacker of the ``abs_core_state_t`` of ``shape``."""
     leaves: list[tuple[str, int, str]] = []
-    _leaves(ffi, ffi.typeof("abs_core_state_t"), 0, "", union_member, leaves)
+    _leaves(ffi, ffi.typeof("abs_core_state_t"), 0, "", shape, leaves)
     leaves.sort(key=lambda leaf: leaf[1])
     fmt, position = "<", 0
     for _name, offset, code in leaves:
@@ -184,79 +225,28 @@ def _state_layout(ffi: Any, union_member: str) -> tuple[tuple[str, ...], struct.
     return tuple(name for name, _, _ in leaves), struct.Struct(fmt)
 
 
+def state_leaf_bytes(ffi: Any, core: Any) -> dict[str, int]:
+    """Bytes (C widths, no padding) of each used field of a C core's state, by name."""
+    leaves: list[tuple[str, int, str]] = []
+    _leaves(ffi, ffi.typeof("abs_core_state_t"), 0, "", _shape(ffi, core), leaves)
+    return {name: struct.calcsize("<" + code) for name, _, code in leaves}
+
+
+def _shape(ffi: Any, core: Any) -> _Shape:
+    cfg = core.config
+    members = (("controllers", ffi.string(cfg.controller_api.state_member).decode()),
+               ("speed", ffi.string(cfg.speed_api.state_member).decode()),
+               ("entry", ffi.string(cfg.entry_api.state_member).decode()),
+               ("observer", ffi.string(cfg.observer_api.state_member).decode()))
+    return _Shape(members, (("corners", cfg.corners), ("channels", cfg.channels),
+                            ("streams", cfg.supervisor.count)))
+
+
 def error_counters(k: Any, streams: int) -> ErrorCounters:
     """An ``abs_error_counters_t`` of ``streams`` streams as the Python record."""
     return ErrorCounters(
         [StreamCounters(s.crc, s.counter, s.length, s.implausible, s.timeouts)
          for s in k.streams[0:streams]], k.fault_entries, k.total)
-
-
-def _outputs(c: Any) -> CoreOutputs:
-    return CoreOutputs(
-        torque_dnm=c.torque_dnm, abs_active=c.abs_active, state=AbsState(c.state),
-        fault_code=FaultCode(c.fault_code), surface_class=c.surface_class,
-        slip_q15=c.slip_q15, z0_q15=c.z0_q15, friction_q14=c.friction_q14,
-        counters=error_counters(c.counters, 2),
-    )
-
-
-def _variant_config(
-    controller: str, calibration: Calibration | None,
-    settings: ControllerSettings | Mapping[str, int] | None,
-) -> tuple[int, int, ControllerSettings, bool]:
-    """(ABS_VARIANT_*, fixed zero or ABS_Z0_NONE, the variant's settings, whether the packaged
-    const calibration block holds them)."""
-    chosen_id = c_controller(controller).id
-    cal = calibration if calibration is not None else default_calibration()
-    chosen = (settings if isinstance(settings, ControllerSettings)
-              else controller_settings(controller, cal, settings))
-    z0 = -1
-    if isinstance(chosen, FlcVzlcFixedSettings) and chosen.z0_q15 is not None:
-        z0 = chosen.z0_q15
-    packaged = calibration is None and chosen.changed(
-        {"z0_q15": None} if z0 != -1 else {}, "the fixed zero") == controller_settings(
-            controller, cal)
-    return chosen_id, z0, chosen, packaged
-
-
-def _calibration_pointer(ffi: Any, lib: Any, controller: str, calibration: Calibration | None,
-                         settings: ControllerSettings, packaged: bool) -> Any:
-    """The packaged const block when it holds the configuration, else a struct filled here."""
-    if packaged:
-        return ffi.addressof(lib.abs_calibration_default)
-    cal = calibration if calibration is not None else default_calibration()
-    return calibration_struct(ffi, cal, {controller: settings})
-
-
-def _check_init(status: int, what: str) -> None:
-    if status != 0:
-        raise CCoreError(f"Expected {_INIT_ERRORS.get(status, 'a valid configuration')} for "
-                         f"the C {what}, but its init refused the configuration "
-                         f"(code {status}).")
-
-
-def set_slip_target(ffi: Any, lib: Any, core: Any, slip_target: str, tick_us: int) -> Any:
-    """Switch a C core to the adaptive slip target (fixed: leave it); returns the classes'
-    struct, which must live as long as the core (it is kept by pointer)."""
-    if slip_target == "fixed":
-        return None
-    if slip_target != "adaptive":
-        raise CCoreError(f"Expected a slip target fixed or adaptive, but got {slip_target!r}.")
-    from abs_ecu.c_four_wheel import four_wheel_struct
-    from abs_ecu.core import (
-        QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS,
-        QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS,
-        QUARTER_CAR_SLIP_TARGET_VOTES,
-    )
-    from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
-
-    fw = default_four_wheel_calibration()
-    block = four_wheel_struct(ffi, fw)
-    lib.abs_core_set_adaptive(core, block.classes,
-                              max(1, QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS * tick_us // 1000),
-                              QUARTER_CAR_SLIP_TARGET_VOTES, fw.wheel_friction_band_q15,
-                              QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS)
-    return block
 
 
 def c_sample(struct: Any, sample: Sample) -> Any:
@@ -268,27 +258,62 @@ def c_sample(struct: Any, sample: Sample) -> Any:
     return struct
 
 
+class _Configuration:
+    """The C structs a core is initialised from (kept alive as long as the core: it points to
+    them), built from the options as the Python channel set builds its parts."""
+
+    def __init__(self, ffi: Any, lib: Any, vehicle: str, options: EcuOptions) -> None:
+        if not isinstance(options.controller, str):
+            raise CCoreError("Expected a controller name for the C firmware, but got a ready "
+                             "Python controller.")
+        channels = channel_set(vehicle)
+        channels.check(options)
+        self.vehicle = lib.abs_vehicle_by_name(vehicle.encode())
+        if self.vehicle == ffi.NULL:
+            raise CCoreError(f"Expected a vehicle of the C firmware, but got {vehicle!r}.")
+        self.fault_codes = channels.fault_codes
+        controller = options.controller
+        chosen_id = c_controller(controller).id
+        cals = channels.calibrations(options)
+        front, rear = cals.front, cals.rear
+        slip_target = options.slip_target or channels.default_slip_target
+        chosen = (options.settings if isinstance(options.settings, ControllerSettings)
+                  else controller_settings(controller, front, options.settings))
+        z0 = -1
+        if isinstance(chosen, FlcVzlcFixedSettings) and chosen.z0_q15 is not None:
+            z0 = chosen.z0_q15
+        # The packaged const block when it holds the configuration, else a struct filled here.
+        packaged = front == default_calibration() and chosen.changed(
+            {"z0_q15": None} if z0 != -1 else {}, "the fixed zero") == controller_settings(
+            controller, front)
+        self.cal = (ffi.addressof(lib.abs_calibration_default) if packaged
+                    else calibration_struct(ffi, front, {controller: chosen}))
+        self.rear = self.cal if rear is front else calibration_struct(ffi, rear,
+                                                                      {controller: chosen})
+        self.fw = ffi.NULL if cals.vehicle is None else four_wheel_struct(ffi, cals.vehicle)
+        self.cals = ffi.new("abs_core_calibrations_t *", {
+            "cal": [self.cal, self.rear], "fw": self.fw,
+            "table": ffi.addressof(lib.abs_fuzzy_table_default)})
+        self.options = ffi.new("abs_core_options_t *", {
+            "tick_us": options.tick_us, "controller": chosen_id, "z0_fixed_q15": z0,
+            "adaptive": {ADAPTIVE: 1, FIXED: 0}[slip_target],
+            "rear_axle": {None: -1, SELECT_LOW: 1}.get(options.rear_axle, 0)})
+        self.calibration = front
+
+
+def _check_init(status: int, what: str) -> None:
+    if status != 0:
+        raise CCoreError(f"Expected {_INIT_ERRORS.get(status, 'a valid configuration')} for "
+                         f"the C {what}, but its init refused the configuration "
+                         f"(code {status}).")
+
+
 class CEcuCore:
     """The C core with :class:`~abs_ecu.core.EcuCore`'s interface (module docstring).
 
-    Parameters
-    ----------
-    calibration : Calibration or None
-        The packaged calibration by default (then the generated ``const`` block is used).
-    tick_us : int within [1, 10000] [µs]
-    controller : str
-        A variant name.
-    settings : ControllerSettings or mapping of str to int or None
-        The variant's settings, or overrides of the calibration's (as
-        :class:`~abs_ecu.core.EcuCore` takes them); they reach the C through the calibration
-        struct and, for ``flc-vzlc-fixed``'s zero, ``abs_core_init``'s argument.
-    slip_target : {"fixed", "adaptive"}
-        As :class:`~abs_ecu.core.EcuCore`'s (``abs_core_set_adaptive``, with the four-wheel
-        calibration's surface classes).
-    variant : str
-        The SIL build variant (:data:`abs_ecu.c_build.VARIANTS`).
-    core_pointer : cdata or None
-        Internal: view onto the core inside a :class:`CEcuApp`'s ``abs_app_t``.
+    Parameters are :class:`~abs_ecu.core.EcuCore`'s, and ``variant``: the SIL build variant
+    (:data:`abs_ecu.c_build.VARIANTS`). The settings reach the C through the calibration
+    struct and, for ``flc-vzlc-fixed``'s zero, the options.
     """
 
     def __init__(
@@ -297,63 +322,109 @@ class CEcuCore:
         tick_us: int = 1000,
         controller: str = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
+        slip_target: str | None = None,
         *,
-        slip_target: str = "fixed",
+        vehicle: str = "quarter-car",
+        rear_axle: str | None = None,
+        vehicle_calibration: Any = None,
         variant: str = "release",
         core_pointer: Any = None,
-        keepalive: tuple[Any, ...] = (),
+        configuration: _Configuration | None = None,
     ) -> None:
-        self.ffi, self.lib = load_sil(variant)
-        self.calibration = calibration if calibration is not None else default_calibration()
+        self.ffi, self.lib = ffi, lib = load_sil(variant)
+        self.vehicle = vehicle
         self.tick_us = tick_us
         self.controller_name = controller
-        self._keepalive = keepalive
+        if configuration is None:
+            configuration = _Configuration(ffi, lib, vehicle, EcuOptions(
+                calibration, tick_us, controller, settings, slip_target, rear_axle,
+                vehicle_calibration))
+        self._configuration = configuration
+        self.calibration = configuration.calibration
+        self.fault_codes = configuration.fault_codes
         if core_pointer is not None:
             self._core = core_pointer
         else:
-            variant_id, z0, chosen, packaged = _variant_config(controller, calibration, settings)
-            self._cal = _calibration_pointer(self.ffi, self.lib, controller, calibration,
-                                             chosen, packaged)
-            self._core = self.ffi.new("abs_core_t *")
-            _check_init(self.lib.abs_core_init(self._core, self._cal,
-                                               self.ffi.addressof(self.lib.abs_fuzzy_table_default),
-                                               tick_us, variant_id, z0), "core")
-            self._classes = set_slip_target(self.ffi, self.lib, self._core, slip_target,
-                                            tick_us)
-        self._ws = self.ffi.new("abs_sample_t *")
-        self._pedal = self.ffi.new("abs_sample_t *")
-        self._out = self.ffi.new("abs_core_outputs_t *")
+            self._core = ffi.new("abs_core_t *")
+            v = configuration.vehicle
+            _check_init(lib.abs_core_init(self._core, v.core_parts, v.input_count,
+                                          configuration.cals, configuration.options), "core")
+        self._roles = {role: i for i, role in enumerate(channel_set(vehicle).streams)}
+        self._sample = ffi.new("abs_sample_t *")
+        self._out = ffi.new("abs_core_outputs_t *")
+
+    def receive(self, role: str, sample: Sample) -> None:
+        """Take a frame of a stream other than the wheel speeds (between ticks)."""
+        self.lib.abs_core_receive(self._core, self._roles[role], c_sample(self._sample, sample))
 
     def pedal(self, sample: Sample) -> None:
-        """Take a DriverBrakeDemand sample (between ticks)."""
-        self.lib.abs_core_pedal(self._core, c_sample(self._pedal, sample))
+        """Take a driver demand sample (between ticks)."""
+        self.receive("pedal", sample)
 
     def step(self, sample: Sample) -> CoreOutputs:
         """One control tick."""
-        self.lib.abs_core_step(self._core, c_sample(self._ws, sample), self._out)
-        return _outputs(self._out)
+        self.lib.abs_core_step(self._core, c_sample(self._sample, sample), self._out)
+        return self._outputs()
 
     def watchdog(self) -> CoreOutputs:
         """The node's watchdog expired."""
         self.lib.abs_core_watchdog(self._core, self._out)
-        return _outputs(self._out)
+        return self._outputs()
 
     @property
     def outputs(self) -> CoreOutputs:
         """The latest outputs."""
         self.lib.abs_core_outputs(self._core, self._out)
-        return _outputs(self._out)
+        return self._outputs()
+
+    def _outputs(self) -> CoreOutputs:
+        c = self._out
+        cfg = self._core.config
+        corners = cfg.corners
+        return CoreOutputs(
+            torque_dnm=tuple(c.torque_dnm[0:corners]), active_mask=c.active_mask,
+            state=AbsState(c.state), fault_code=self.fault_codes(c.fault_code),
+            slip_q15=tuple(c.slip_q15[0:corners]),
+            slip_target_q15=tuple(c.slip_target_q15[0:corners]),
+            surface_class=tuple(c.surface_class[0:corners]),
+            wheel_mu_q14=tuple(c.wheel_mu_q14[0:corners]), vehicle_mu_q14=c.vehicle_mu_q14,
+            vehicle_surface_class=c.vehicle_surface_class, z0_q15=c.z0_q15,
+            ref_speed_mm_s=c.ref_speed_mm_s, ref_state=c.ref_state,
+            ref_age_ticks=c.ref_age_ticks, ref_decel_mm_s2=c.ref_decel_mm_s2,
+            mu_split=c.mu_split, counters=error_counters(c.counters, cfg.supervisor.count))
+
+    def c_outputs(self, outputs: CoreOutputs) -> Any:
+        """A new ``abs_core_outputs_t *`` holding ``outputs`` (the Python record)."""
+        c = self.ffi.new("abs_core_outputs_t *")
+        for name in ("torque_dnm", "slip_q15", "slip_target_q15", "surface_class",
+                     "wheel_mu_q14"):
+            for i, value in enumerate(getattr(outputs, name)):
+                getattr(c, name)[i] = value
+        for name in ("active_mask", "state", "fault_code", "vehicle_mu_q14",
+                     "vehicle_surface_class", "z0_q15", "ref_speed_mm_s", "ref_state",
+                     "ref_age_ticks", "ref_decel_mm_s2", "mu_split"):
+            setattr(c, name, int(getattr(outputs, name)))
+        k = outputs.counters
+        for i, record in enumerate(k.streams):
+            for name in record.__dataclass_fields__:
+                setattr(c.counters.streams[i], name, getattr(record, name))
+        c.counters.fault_entries, c.counters.total = k.fault_entries, k.total
+        return c
 
     @property
-    def fault_code(self) -> FaultCode:
+    def fault_code(self) -> enum.IntEnum:
         return self.outputs.fault_code
 
     def snapshot(self) -> dict[str, int]:
-        """Every field of the C state (``abs_core_state_t``) as ints, by the Python's names."""
-        member = self.ffi.string(self._core.config.controller_api.state_member).decode()
-        names, unpacker = _state_layout(self.ffi, member)
+        """Every used field of the C state (``abs_core_state_t``) as ints, by the Python's
+        names (:meth:`abs_ecu.core.EcuCore.snapshot`)."""
+        names, unpacker = _state_layout(self.ffi, _shape(self.ffi, self._core))
         raw = self.ffi.buffer(self.ffi.addressof(self._core.state))
         return dict(zip(names, unpacker.unpack_from(raw), strict=True))
+
+    def state_leaf_bytes(self) -> dict[str, int]:
+        """Bytes of each used field of the state (``tests/ecu/test_state_size.py``)."""
+        return state_leaf_bytes(self.ffi, self._core)
 
 
 class CEcuApp:
@@ -372,31 +443,33 @@ class CEcuApp:
         tick_us: int = 1000,
         controller: str = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
+        slip_target: str | None = None,
         *,
-        slip_target: str = "fixed",
+        vehicle: str = "quarter-car",
+        rear_axle: str | None = None,
+        vehicle_calibration: Any = None,
         variant: str = "release",
         secoc: EcuSecOC | None = None,
     ) -> None:
         self.secoc = secoc
         #: The SIL build variant this app runs (:data:`abs_ecu.c_build.VARIANTS`).
         self.variant = variant
+        self.vehicle = vehicle
         ffi, lib = self.ffi, self.lib = load_sil(variant)
-        variant_id, z0, chosen, packaged = _variant_config(controller, calibration, settings)
-        cal_pointer = _calibration_pointer(ffi, lib, controller, calibration, chosen, packaged)
+        configuration = _Configuration(ffi, lib, vehicle, EcuOptions(
+            calibration, tick_us, controller, settings, slip_target, rear_axle,
+            vehicle_calibration))
         self._app = ffi.new("abs_app_t *")
-        _check_init(lib.abs_app_init(self._app, cal_pointer,
-                                     ffi.addressof(lib.abs_fuzzy_table_default), tick_us,
-                                     variant_id, z0), "app")
-        classes = set_slip_target(ffi, lib, ffi.addressof(self._app.core), slip_target, tick_us)
-        self.core = CEcuCore(calibration, tick_us, controller, chosen, variant=variant,
-                             core_pointer=ffi.addressof(self._app.core),
-                             keepalive=(cal_pointer, self._app, classes))
-        self._cal_pointer = cal_pointer
-        self._out = ffi.new("abs_frame_t[3]")
+        _check_init(lib.abs_app_init(self._app, configuration.vehicle, configuration.cals,
+                                     configuration.options), "app")
+        self.core = CEcuCore(tick_us=tick_us, controller=controller, vehicle=vehicle,
+                             variant=variant, core_pointer=ffi.addressof(self._app.core),
+                             configuration=configuration)
+        self._out = ffi.new(f"abs_frame_t[{lib.ABS_APP_MAX_OUT}]")
         self._buffer = ffi.buffer
         self._on_frame = lib.abs_app_on_frame
         self.ticks = 0
-        self._ws_id = 0x100
+        self._ws_id = int(configuration.vehicle.inputs[0].frame_id)
 
     @property
     def status_every(self) -> int:
@@ -433,12 +506,9 @@ class CEcuApp:
     def _on_plain_frame(self, frame: Frame) -> list[Frame]:
         frame_id, data = frame
         count = self._on_frame(self._app, frame_id, data, len(data), self._out)
-        if count:
+        if frame_id == self._ws_id:
             self.ticks += 1
-            return self._frames(count)
-        if frame_id == self._ws_id:  # pragma: no cover - a WheelSpeed is always answered
-            self.ticks += 1
-        return []
+        return self._frames(count) if count else []
 
     def on_watchdog(self) -> list[Frame]:
         """The node's watchdog expired: status frames."""
@@ -451,18 +521,9 @@ class CEcuApp:
         return frames if self.secoc is None else self.secoc.idle(frames)
 
     def status_frames(self, outputs: CoreOutputs) -> list[Frame]:
-        """AbsStatus and AbsErrorCounters for the given outputs."""
-        c = self.ffi.new("abs_core_outputs_t *")
-        c.torque_dnm, c.abs_active, c.state, c.fault_code = (
-            outputs.torque_dnm, outputs.abs_active, int(outputs.state), int(outputs.fault_code))
-        c.surface_class, c.slip_q15, c.z0_q15, c.friction_q14 = (
-            outputs.surface_class, outputs.slip_q15, outputs.z0_q15, outputs.friction_q14)
-        k = outputs.counters
-        for i, record in enumerate(k.streams):
-            for name in record.__dataclass_fields__:
-                setattr(c.counters.streams[i], name, getattr(record, name))
-        c.counters.fault_entries, c.counters.total = k.fault_entries, k.total
-        return self._frames(self.lib.abs_app_status_frames(c, self._out))
+        """The status frames for the given outputs."""
+        return self._frames(self.lib.abs_app_status_frames(self._app, self.core.c_outputs(outputs),
+                                                           self._out))
 
     def snapshot(self) -> dict[str, int]:
         """Every field of ``abs_app_t``'s state as ints, by the Python's names."""
@@ -507,21 +568,29 @@ def measure_bindings(count: int = 20000) -> dict[str, float]:
         _fields_ = [("id", ctypes.c_uint32), ("len", ctypes.c_uint8),
                     ("data", ctypes.c_uint8 * 8)]
 
+    class CCalibrations(ctypes.Structure):
+        _fields_ = [("cal", ctypes.c_void_p * 2), ("fw", ctypes.c_void_p),
+                    ("table", ctypes.c_void_p)]
+
+    class COptions(ctypes.Structure):
+        _fields_ = [(name, ctypes.c_int32) for name in ("tick_us", "controller", "z0_fixed_q15",
+                                                        "adaptive", "rear_axle")]
+
     ffi, _lib = load_sil("release")
-    app_size = ffi.sizeof("abs_app_t")
-    app_buffer = ctypes.create_string_buffer(app_size)
-    clib.abs_app_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                                  ctypes.c_int32, ctypes.c_int32, ctypes.c_int32]
+    app_buffer = ctypes.create_string_buffer(ffi.sizeof("abs_app_t"))
+    clib.abs_app_init.argtypes = [ctypes.c_void_p] * 4
     clib.abs_app_on_frame.argtypes = [ctypes.c_void_p, ctypes.c_uint32, ctypes.c_char_p,
                                       ctypes.c_uint32, ctypes.POINTER(CFrame)]
     clib.abs_app_on_frame.restype = ctypes.c_uint32
-    cal = ctypes.c_void_p.in_dll(clib, "abs_calibration_default")
-    table = ctypes.c_void_p.in_dll(clib, "abs_fuzzy_table_default")
-    status = clib.abs_app_init(app_buffer, ctypes.addressof(cal), ctypes.addressof(table), 1000,
-                               0, -1)
+    cal = ctypes.addressof(ctypes.c_void_p.in_dll(clib, "abs_calibration_default"))
+    cals = CCalibrations((ctypes.c_void_p * 2)(cal, cal), None, ctypes.addressof(
+        ctypes.c_void_p.in_dll(clib, "abs_fuzzy_table_default")))
+    vehicle = ctypes.addressof(ctypes.c_void_p.in_dll(clib, "abs_vehicle_quarter_car"))
+    status = clib.abs_app_init(app_buffer, vehicle, ctypes.byref(cals),
+                               ctypes.byref(COptions(1000, 0, -1, 0, -1)))
     if status != 0:
         raise CCoreError(f"ctypes abs_app_init failed ({status})")
-    out = (CFrame * 3)()
+    out = (CFrame * 5)()
     on_frame = clib.abs_app_on_frame
 
     def via_ctypes() -> list[Frame]:

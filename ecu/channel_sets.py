@@ -7,13 +7,12 @@ says
 
 * which **streams** the ECU supervises (the wire map's roles: wheel speeds, pedal, inertial…)
   and how a decoded frame of each becomes the core's sample;
-* its **speed source** (``measured``: a signal of the wheel-speed frame; ``estimated``: the
-  reference-speed estimator from the wheels and the accelerometer), its **entry policy**
-  (``first-build``: the ECU builds the torque itself; ``pass-through``: the driver's demand
-  passes until a wheel shows the road's limit) and its **channel layouts** (1; 4, or 3 with the
-  rear axle select-low);
-* how the core is built from the options every vehicle takes (:class:`EcuOptions`), in Python
-  and in C;
+* the parts the one core (:class:`abs_ecu.core.EcuCore`) is composed of for the options every
+  vehicle takes (:class:`EcuOptions`, :meth:`ChannelSet.parts`): its **speed source** (measured,
+  or estimated from the wheels and the accelerometer), its **channel layouts** (1; 4, or 3 with
+  the rear axle select-low) and their **entry policy** (the first build; the pass-through
+  cycle), the **observers** of its slip targets, its controllers and targets
+  (:mod:`abs_ecu.policies`; the C firmware's ``ecu/c/abs_<vehicle>.c`` mirrors it);
 * what its command's flag signals and its status frames carry (the frames' and per-corner
   signals' names come from the wire map), and in which order a status tick sends status and
   command (:attr:`ChannelSet.status_first`).
@@ -23,32 +22,37 @@ Adding a vehicle's ECU side is its module and one entry in :data:`CHANNEL_SET_TA
 
 from __future__ import annotations
 
+import enum
 import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from abs_dbc import Frame, MessageCodec
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import UnknownVehicleError, vehicle
 from abs_ecu.calibration import Calibration
 from abs_ecu.codes import RxCode
+from abs_ecu.controller_interface import SlipController
 from abs_ecu.errors import ConfigurationError
 from abs_ecu.settings import ControllerSettings
+from abs_ecu.slip_target import SLIP_TARGET_MODES
+
+if TYPE_CHECKING:
+    from abs_ecu.core import CoreParts
+
+#: Rear-axle layouts (``--rear-axle``) of a brake with a choice.
+SELECT_LOW = "select-low"
+INDIVIDUAL = "individual"
+REAR_AXLE_MODES = (SELECT_LOW, INDIVIDUAL)
 
 #: Each vehicle's channel set, by the vehicle's name: the module and object that describe it.
 CHANNEL_SET_TABLE: dict[str, str] = {
     "quarter-car": "abs_ecu.quarter_car_ecu:CHANNEL_SET",
     "four-wheel": "abs_ecu.four_wheel_ecu:CHANNEL_SET",
 }
-
-MEASURED = "measured"
-ESTIMATED = "estimated"
-FIRST_BUILD = "first-build"
-PASS_THROUGH = "pass-through"
-
 
 @dataclass(frozen=True)
 class EcuOptions:
@@ -59,21 +63,44 @@ class EcuOptions:
     calibration : Calibration or None
         None: the packaged one.
     tick_us : int > 0 [µs]
-    controller : str
-        A name of :data:`abs_ecu.variants.CONTROLLERS`.
+    controller : str or SlipController
+        A name of :data:`abs_ecu.variants.CONTROLLERS`, or a ready instance (one channel).
     settings : ControllerSettings or mapping of str to int or None
     slip_target : {"fixed", "adaptive"} or None
         None: the vehicle's default (:attr:`ChannelSet.default_slip_target`).
     rear_axle : {"select-low", "individual"} or None
         The rear channels' layout, for a vehicle that has a choice (None: its calibration's).
+    vehicle_calibration : object or None
+        The vehicle's own calibration besides ``calibration`` (the four-wheel car's
+        :class:`~abs_ecu.four_wheel_calibration.FourWheelCalibration`); None: its packaged one.
     """
 
     calibration: Calibration | None = None
     tick_us: int = 1000
-    controller: str = "flc-vzlc"
+    controller: str | SlipController[Any] = "flc-vzlc"
     settings: ControllerSettings | Mapping[str, int] | None = None
     slip_target: str | None = None
     rear_axle: str | None = None
+    vehicle_calibration: Any = None
+
+
+@dataclass(frozen=True)
+class Calibrations:
+    """The calibrations a vehicle's core runs on (the C core is handed the same).
+
+    Attributes
+    ----------
+    front, rear : Calibration
+        The front and rear wheels' controllers' (the core's is the front's: supervision, mode,
+        friction estimate, torque window); the quarter car's one wheel has one.
+    vehicle : object or None
+        The vehicle's own calibration (the four-wheel car's, whose surface classes the quarter
+        car's adaptive slip target borrows); None: none needed.
+    """
+
+    front: Calibration
+    rear: Calibration
+    vehicle: Any = None
 
 
 class ChannelSet(ABC):
@@ -82,11 +109,11 @@ class ChannelSet(ABC):
     vehicle: ClassVar[str]
     #: The roles of the wire map the ECU takes frames of (``wheel_speeds`` drives the tick).
     streams: ClassVar[tuple[str, ...]]
-    speed_source: ClassVar[str]
-    entry_policy: ClassVar[str]
     #: The channel layouts the vehicle's brake may have (the first is the default).
     layouts: ClassVar[tuple[int, ...]]
     default_slip_target: ClassVar[str]
+    #: The fault codes of its status (its DBC value table).
+    fault_codes: ClassVar[type[enum.IntEnum]]
     #: On a status tick: the status frames before the command (True) or after it.
     status_first: ClassVar[bool]
 
@@ -94,6 +121,10 @@ class ChannelSet(ABC):
 
     def check(self, options: EcuOptions) -> None:
         """Refuse options this vehicle does not take (one line)."""
+        if options.slip_target is not None and options.slip_target not in SLIP_TARGET_MODES:
+            raise ConfigurationError(f"Expected a slip target among "
+                                     f"{', '.join(SLIP_TARGET_MODES)}, but got "
+                                     f"{options.slip_target!r}.")
         if options.rear_axle is not None and len(self.layouts) < 2:
             choosing = [name for name in CHANNEL_SET_TABLE if len(_load(name).layouts) > 1]
             raise ConfigurationError(
@@ -102,12 +133,12 @@ class ChannelSet(ABC):
                 f"{self.layouts[0]} channel.")
 
     @abstractmethod
-    def core(self, options: EcuOptions) -> Any:
-        """The Python core for ``options``."""
+    def calibrations(self, options: EcuOptions) -> Calibrations:
+        """The calibrations the core runs on for ``options``."""
 
     @abstractmethod
-    def c_app(self, options: EcuOptions, secoc: EcuSecOC | None, build: str) -> Any:
-        """The C firmware's app (SIL build ``build``) for ``options``."""
+    def parts(self, options: EcuOptions) -> CoreParts:
+        """What the core is composed of for ``options`` (checked by :meth:`check`)."""
 
     # -- frames in --------------------------------------------------------------------------
 
@@ -176,12 +207,19 @@ def make_app(vehicle_name: str, options: EcuOptions, *, core: str = "python",
     """
     from abs_dbc.vehicles import Capability
     from abs_ecu.app import EcuApp
+    from abs_ecu.core import EcuCore
 
     description = vehicle(vehicle_name)
     if secoc is not None:
         description.require(Capability.SECOC, "--secoc on")
-    chosen = channel_set(vehicle_name)
-    chosen.check(options)
+    channel_set(vehicle_name).check(options)
+    arguments = {"vehicle": vehicle_name, "rear_axle": options.rear_axle,
+                 "vehicle_calibration": options.vehicle_calibration}
     if core == "c":
-        return chosen.c_app(options, secoc, build)
-    return EcuApp(chosen.core(options), secoc=secoc)
+        from abs_ecu.c_core import CEcuApp
+
+        return CEcuApp(options.calibration, options.tick_us, str(options.controller),
+                       options.settings, options.slip_target, **arguments, variant=build,
+                       secoc=secoc)
+    return EcuApp(EcuCore(options.calibration, options.tick_us, options.controller,
+                          options.settings, options.slip_target, **arguments), secoc=secoc)

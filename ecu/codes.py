@@ -2,7 +2,7 @@
 
 The core works on plain integers, so the value tables of ``AbsStatus`` (AbsState, FaultCode,
 SurfaceClass) are mirrored here as :class:`enum.IntEnum`;
-``tests/test_ecu_app.py::test_codes_equal_the_dbc_value_tables`` checks that they equal the DBC's
+``tests/ecu/test_app.py::test_codes_equal_the_dbc_value_tables`` checks that they equal the DBC's
 tables name for name and value for value, so a change of the wire contract fails a test instead
 of a run. :class:`RxCode` is the firmware's own view of a received frame's
 checks (the codec's :class:`~abs_dbc.RxStatus` reduced to what the core needs).

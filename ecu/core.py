@@ -1,68 +1,67 @@
-"""The firmware core: one control tick from checked inputs to a brake torque, on integers only.
+"""The firmware core: one control tick over a vehicle's channels, on integers only.
 
-:class:`EcuCore` owns the input supervisor, the mode state machine, the friction estimate and a
-slip controller variant, and runs them in a fixed order each tick. It has no I/O and no clock:
-the application (:mod:`abs_ecu.app`) decodes frames into :class:`WheelSpeedSample` and
-:class:`PedalSample`, and the node tells it when its watchdog expired. Everything here is integer
-arithmetic in the raw units of the DBC: ω in mrad/s, v in mm/s, torques in 0.1 N·m; slip, error
-and z_0 in Q15, friction in Q14.
+:class:`EcuCore` runs every vehicle. What differs between vehicles is the channel set
+(:mod:`abs_ecu.channel_sets`): the streams it supervises, its speed source, its channels'
+layout, their entry policy and the observers of the slip targets (:mod:`abs_ecu.policies`).
+The core has no I/O and no clock: the application (:mod:`abs_ecu.app`) decodes frames into
+:class:`~abs_ecu.supervision.Sample`, and the node tells it when its watchdog expired.
+Everything here is integer arithmetic in the raw units of the DBC: ω as its frame carries it,
+v in mm/s, torques in 0.1 N·m; slip, error and z_0 in Q15, friction in Q14.
 
-One control tick (:meth:`EcuCore.step`, driven by a WheelSpeed frame)::
+One control tick (:meth:`EcuCore.step`, driven by a wheel-speed frame)::
 
-    supervise the sample (hold the last accepted one if bad) → pedal timeout book-keeping
-    → slip λ = (v − r·ω)/v → mode transition → in ACTIVE: friction estimate, z_0 schedule,
-    the first build (:mod:`abs_ecu.first_build`) until it hands over, then the controller;
-    otherwise the driver's demand → outputs
+    supervise the streams (hold the last accepted samples if bad; timeouts)
+    → the speed source: v and each corner's slip λ = (v − r·ω)/v
+    → the mode transition (:mod:`abs_ecu.state_machine`)
+    → the slip target observer's book-keeping
+    → in ACTIVE: each corner's slip target (:mod:`abs_ecu.slip_target`), the vehicle friction
+      estimate on the mean relative slip, the front axle's yaw-moment window
+      (:mod:`abs_ecu.yaw_delay`), then per brake channel (its wheels' largest slip against
+      their lowest target: select-low) the entry policy and the controller; the observer votes;
+      otherwise each corner's driver demand
+    → the commands' book-keeping (the last command per channel, the actuator models) → outputs
 
-Every variant that declares ``uses_first_build`` (all but bang-bang) gets the same first build:
-it ends by starting the variant from its last torque
-(:meth:`~abs_ecu.controller_interface.SlipController.start_from`), so the command has no step.
+The quarter car is the one-channel case with a measured speed and the first build
+(:mod:`abs_ecu.first_build`); the four-wheel car has four corners, an estimated speed, three or
+four channels and the pass-through cycle (:mod:`abs_ecu.pass_through`).
 
-Every variant gets the same :class:`~abs_ecu.controller_interface.ControlInputs`: slip, speed,
-the torque window and the friction estimator's published estimate
-(:class:`~abs_ecu.friction.FrictionEstimate`: μ̂, its class, the scheduled zero, "not snow"),
-from which each law reads what it needs.
+Every controller gets the same :class:`~abs_ecu.controller_interface.ControlInputs`: the slip
+relative to the calibration's λ_d (:func:`~abs_ecu.slip_target.shift_slip_q15`), the speed, the
+torque window and the vehicle friction estimate (:class:`~abs_ecu.friction.FrictionEstimate`).
 
-Slip target (``slip_target``): ``fixed`` (the default) is the calibration's λ_d = 0.1 and the
-core as it always was. ``adaptive`` chooses λ_d from the friction estimate at the slip it was
-used at (:mod:`abs_ecu.slip_target`, with the surface classes of the four-wheel calibration,
-the same tyre curves): each friction window that ends with a valid μ̂ and the slip within
-``wheel_friction_band_q15`` of λ_d votes for the class whose curve at that slip is nearest μ̂
-(:data:`QUARTER_CAR_SLIP_TARGET_VOTES` in a row change it, none in the
-:data:`QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS` after λ_d reached its target), λ_d ramps to that
-class's target, and the controller, the first build and the friction estimate are handed the
-slip relative to it (:func:`~abs_ecu.slip_target.shift_slip_q15`).
-
-The command never exceeds min(T_max, driver demand): outside ACTIVE it *is* that value, and in
-ACTIVE every variant clamps to it (``tests/test_ecu_core.py`` checks it with hypothesis over
-arbitrary input sequences).
+The command never exceeds min(T_max, the corner's driver demand): outside ACTIVE it *is* that
+value, and in ACTIVE every entry policy and controller clamps to it
+(``tests/ecu/test_core.py`` checks it with hypothesis over arbitrary input sequences).
 """
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
-from abs_ecu.calibration import Calibration, default_calibration
-from abs_ecu.codes import AbsState, FaultCode
-from abs_ecu.controller_interface import ControlInputs, SlipController
+from abs_ecu.calibration import Calibration
+from abs_ecu.codes import AbsState
+from abs_ecu.controller_interface import SlipController
 from abs_ecu.errors import ConfigurationError
-from abs_ecu.first_build import FirstBuild, FirstBuildState
 from abs_ecu.friction import FrictionEstimator, FrictionEstimatorState
+from abs_ecu.policies import EntryPolicy, SlipTargetObserver, SpeedSource
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_MAX, sat_range
 from abs_ecu.settings import ControllerSettings
-from abs_ecu.slip_target import (
-    ADAPTIVE,
-    FIXED,
-    SLIP_TARGET_MODES,
-    SlipTargetSelector,
-    shift_slip_q15,
-)
-from abs_ecu.snapshot import core_snapshot
+from abs_ecu.slip_target import SlipTargetSelector, SlipTargetState, shift_slip_q15
+from abs_ecu.snapshot import controller_snapshot, state_fields
 from abs_ecu.state_machine import AbsModeMachine, ModeInputs, ModeState
-from abs_ecu.supervision import ErrorCounters, Sample, Supervisor, sat_inc8
-from abs_ecu.variants import make_controller
+from abs_ecu.supervision import (
+    ErrorCounters,
+    Sample,
+    StreamCounters,
+    StreamSpec,
+    Supervisor,
+    counters_snapshot,
+    sat_inc8,
+)
+from abs_ecu.yaw_delay import YawMomentDelay
 
 
 def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int) -> int:
@@ -73,7 +72,7 @@ def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int
     omega_mrad_s : int within [0, 10⁶] [mrad/s]
         Wheel angular speed.
     v_mm_s : int within [0, 10⁵] [mm/s]
-        Vehicle speed.
+        The wheel's ground speed.
     radius_mm : int within [1, 2047] [mm]
         Wheel radius calibration.
     min_speed_mm_s : int > 0 [mm/s]
@@ -98,82 +97,129 @@ def slip_q15(omega_mrad_s: int, v_mm_s: int, radius_mm: int, min_speed_mm_s: int
     return Q15_MAX if lam > Q15_MAX else lam
 
 
-#: The quarter car's adaptive slip target (``slip_target="adaptive"``): the votes a change of
-#: class takes, and the friction windows that vote nothing once λ_d has reached its class's
-#: target. Its friction estimate (:mod:`abs_ecu.friction`) is low-passed, so right after λ_d
-#: moved it still reads the old working point and, on cobblestone, points to wet asphalt
-#: (the four-wheel car votes with its per-wheel torque-balance estimate and its own calibration).
-QUARTER_CAR_SLIP_TARGET_VOTES = 3
-QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS = 10
-#: The quarter car's largest move of λ_d [Q15 per ms]: 0.1 → 0.31 (cobblestone) in 70 ms. With
-#: the settle windows a faster ramp costs no wrong vote; twice this, the regulators lag it.
-QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS = 100
+@dataclass(frozen=True)
+class CoreParts:
+    """What a vehicle's channel set builds the core from (:meth:`ChannelSet.parts`).
+
+    Attributes
+    ----------
+    calibration : Calibration
+        Supervision, mode, vehicle friction estimate and torque window.
+    streams : tuple of StreamSpec
+        The supervised streams, the driving one (wheel speeds) first.
+    fault_codes : IntEnum type
+        The vehicle's fault code table (its status frame's).
+    channels : tuple of tuple of int
+        The layout: each brake channel's corners (one controller each; two corners: select-low).
+    corner_demands : tuple of int
+        Each corner's driver demand: its index among the pedal stream's values.
+    speed, entry, observer : the policies (:mod:`abs_ecu.policies`)
+    controllers : tuple of SlipController
+        One per channel.
+    targets : tuple of SlipTargetSelector
+        One per corner.
+    yaw : YawMomentDelay
+        The front axle's yaw-moment window (disabled without two front channels).
+    """
+
+    calibration: Calibration
+    streams: tuple[StreamSpec, ...]
+    fault_codes: type[enum.IntEnum]
+    channels: tuple[tuple[int, ...], ...]
+    corner_demands: tuple[int, ...]
+    speed: SpeedSource
+    entry: EntryPolicy
+    observer: SlipTargetObserver
+    controllers: tuple[SlipController[Any], ...]
+    targets: tuple[SlipTargetSelector, ...]
+    yaw: YawMomentDelay
 
 
 @dataclass(frozen=True, slots=True)
 class CoreOutputs:
-    """What one tick produces (integers and int enums only).
+    """What one tick produces (integers and int enums only; per-corner tuples in corner order).
 
     Attributes
     ----------
-    torque_dnm : int within [0, min(T_max, demand)] [0.1 N·m]
-        Brake torque command (the BrakeTorqueCmd TorqueRequest).
-    abs_active : int, 0 or 1
-        1 only in ACTIVE.
+    torque_dnm : tuple of int [0.1 N·m]
+        Each corner's command, within [0, min(T_max, its demand)].
+    active_mask : int
+        Bit i: corner i is under slip control.
     state : AbsState
-    fault_code : FaultCode
-    surface_class : int within [0, 4]
-        DBC SurfaceClass of the friction estimate (0 = UNKNOWN).
-    slip_q15 : int, Q15
-        Slip the ECU computed this tick.
+    fault_code : IntEnum
+        The vehicle's fault code (its DBC value table).
+    slip_q15, slip_target_q15 : tuple of int, Q15
+    surface_class : tuple of int
+        Each corner's slip target's surface class (0 = UNKNOWN).
+    wheel_mu_q14 : tuple of int, Q14
+        Each corner's own friction estimate (0 without one).
+    vehicle_mu_q14 : int, Q14
+        The vehicle friction estimate μ̂ (0 until valid).
+    vehicle_surface_class : int within [0, 4]
+        DBC SurfaceClass of μ̂.
     z0_q15 : int, Q15
-        Zero in use (0 for variants without a compensator).
-    friction_q14 : int, Q14
-        Friction estimate μ̂ (0 until valid).
+        The first channel's zero in use (0 for controllers without a compensator).
+    ref_speed_mm_s, ref_state, ref_age_ticks, ref_decel_mm_s2 : int
+        The speed source's speed and, for an estimate, how it is known.
+    mu_split : int, 0 or 1
+        The yaw-moment window held a front wheel back this tick.
     counters : ErrorCounters
-        A snapshot of the error counters.
+        A copy of the error counters.
     """
 
-    torque_dnm: int
-    abs_active: int
+    torque_dnm: tuple[int, ...]
+    active_mask: int
     state: AbsState
-    fault_code: FaultCode
-    surface_class: int
-    slip_q15: int
+    fault_code: enum.IntEnum
+    slip_q15: tuple[int, ...]
+    slip_target_q15: tuple[int, ...]
+    surface_class: tuple[int, ...]
+    wheel_mu_q14: tuple[int, ...]
+    vehicle_mu_q14: int
+    vehicle_surface_class: int
     z0_q15: int
-    friction_q14: int
+    ref_speed_mm_s: int
+    ref_state: int
+    ref_age_ticks: int
+    ref_decel_mm_s2: int
+    mu_split: int
     counters: ErrorCounters
 
 
 class EcuCore:
-    """The ABS firmware core (see the module docstring).
+    """The ABS firmware core of a vehicle (see the module docstring).
 
     Parameters
     ----------
     calibration : Calibration or None
-        The packaged calibration by default.
+        The packaged calibration by default (the four-wheel car derives its wheels' from it).
     tick_us : int > 0 [µs]
         Control tick; must equal the plant's (``abs-ecu --tick-ms``).
     controller : str or SlipController
-        A variant name of :data:`abs_ecu.variants.CONTROLLERS` or a ready instance.
+        A name of :data:`abs_ecu.variants.CONTROLLERS` (one instance per channel), or a ready
+        instance for a one-channel vehicle.
     settings : ControllerSettings or mapping of str to int or None
-        With a variant name: its settings, or overrides of the calibration's section for it
+        With a controller name: its settings, or overrides of the calibration's section for it
         (:func:`abs_ecu.variants.controller_settings`), e.g. ``{"z0_q15": 29491}`` for
         ``flc-vzlc-fixed``.
-    slip_target : {"fixed", "adaptive"}
-        The calibration's λ_d (default), or λ_d chosen from the road (module docstring).
+    slip_target : {"fixed", "adaptive"} or None
+        The calibration's λ_d, or λ_d chosen from the road (:mod:`abs_ecu.slip_target`); None:
+        the vehicle's default.
+    vehicle : str
+        A vehicle of :mod:`abs_ecu.channel_sets`.
+    rear_axle : {"select-low", "individual"} or None
+        The rear channels' layout, for a vehicle with a choice (None: its calibration's).
+    vehicle_calibration : object or None
+        The vehicle's own calibration (:class:`~abs_ecu.channel_sets.EcuOptions`).
 
     Raises
     ------
     ConfigurationError
-        ``tick_us <= 0``, settings given with a ready controller instance, or an unknown
-        slip-target mode.
+        ``tick_us <= 0``, settings given with a ready controller instance, or options the
+        vehicle refuses.
     UnknownControllerError, SettingsError
         From :func:`abs_ecu.variants.make_controller`.
     """
-
-    #: The vehicle this core is written for (its channel set, :mod:`abs_ecu.channel_sets`).
-    vehicle: ClassVar[str] = "quarter-car"
 
     def __init__(
         self,
@@ -181,166 +227,180 @@ class EcuCore:
         tick_us: int = 1000,
         controller: str | SlipController[Any] = "flc-vzlc",
         settings: ControllerSettings | Mapping[str, int] | None = None,
-        slip_target: str = FIXED,
+        slip_target: str | None = None,
+        *,
+        vehicle: str = "quarter-car",
+        rear_axle: str | None = None,
+        vehicle_calibration: Any = None,
     ) -> None:
-        cal = calibration if calibration is not None else default_calibration()
-        if slip_target not in SLIP_TARGET_MODES:
-            raise ConfigurationError(f"Expected a slip target among "
-                                     f"{', '.join(SLIP_TARGET_MODES)}, but got {slip_target!r}.")
+        from abs_ecu.channel_sets import EcuOptions, channel_set
+
         if tick_us <= 0:
             raise ConfigurationError(f"Expected tick_us > 0, but got {tick_us}.")
         if settings is not None and not isinstance(controller, str):
             raise ConfigurationError("Expected settings only with a controller name; a ready "
                                      "controller brings its own.")
-        self.calibration = cal
+        self.vehicle = vehicle
+        self.channel_set = chosen = channel_set(vehicle)
+        options = EcuOptions(calibration, tick_us, controller, settings, slip_target, rear_axle,
+                             vehicle_calibration)
+        chosen.check(options)
+        parts = chosen.parts(options)
+        self.parts = parts
+        self.calibration = cal = parts.calibration
         self.tick_us = tick_us
-        from abs_ecu.quarter_car_ecu import quarter_car_streams
-
-        self.supervisor = Supervisor(cal, quarter_car_streams(cal, tick_us), tick_us)
+        self.supervisor = Supervisor(cal, parts.streams, tick_us)
+        self._pedal = self.supervisor.streams[self.supervisor.roles["pedal"]].state
+        self.fault_codes = parts.fault_codes
         self.modes = AbsModeMachine(cal.low_speed_off_mm_s, self.supervisor.recovery_ticks,
                                     self.supervisor.latched_faults)
         self.friction = FrictionEstimator(cal, tick_us)
-        self.first_build = FirstBuild(cal, tick_us)
-        self.controller: SlipController[Any] = (
-            make_controller(controller, cal, tick_us, settings)
-            if isinstance(controller, str)
-            else controller
-        )
-        #: The adaptive slip target's selector (None: the calibration's λ_d, fixed).
-        self.slip_target: SlipTargetSelector | None = None
-        if slip_target == ADAPTIVE:
-            # Imported here: the four-wheel calibration holds the surface classes' curves, and
-            # the fixed core (the paper's) never needs it.
-            from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
-
-            fw = default_four_wheel_calibration()
-            self.slip_target = SlipTargetSelector(
-                fw.surface_classes(), cal.slip_target_q15,
-                max(1, QUARTER_CAR_SLIP_TARGET_RATE_Q15_PER_MS * tick_us // 1000),
-                QUARTER_CAR_SLIP_TARGET_VOTES, adaptive=True,
-                settle_windows=QUARTER_CAR_SLIP_TARGET_SETTLE_WINDOWS)
-            self._slip_target_band_q15 = fw.wheel_friction_band_q15
+        self.channels = parts.channels
+        self.corner_demands = parts.corner_demands
+        self._demand_values = tuple(sorted(set(parts.corner_demands)))
+        corners = len(parts.corner_demands)
+        if corners & (corners - 1) or len(parts.targets) != corners:
+            raise ConfigurationError(f"Expected a power of two of corners, each with its slip "
+                                     f"target, but got {corners} and {len(parts.targets)}.")
+        #: log2 of the corners: the mean of their slips is a shift.
+        self.corner_shift = corners.bit_length() - 1
+        #: Each corner's channel.
+        self.channel_of = tuple(next(c for c, wheels in enumerate(parts.channels)
+                                     if corner in wheels) for corner in range(corners))
+        self.speed = parts.speed
+        self.entry = parts.entry
+        self.observer = parts.observer
+        self.yaw = parts.yaw
+        self.controllers = list(parts.controllers)
+        self.targets = list(parts.targets)
+        #: Each corner's slip this tick, Q15 (int16).
+        self.slips = [0] * corners
+        #: Each channel's last command [0.1 N·m] (uint16).
+        self.commands_dnm = [0] * len(parts.channels)
         self.ticks = 0
-        self._outputs = self._make_outputs(0, 0, 0)
+        self._outputs = self._make_outputs([0] * corners, 0, 0)
 
     # -- inputs ----------------------------------------------------------------------------
 
+    def receive(self, role: str, sample: Sample) -> None:
+        """Take a frame of a stream other than the wheel speeds (between ticks; it acts from
+        the next tick)."""
+        self.supervisor.take(self.supervisor.roles[role], sample)
+
     def pedal(self, sample: Sample) -> None:
-        """Take a DriverBrakeDemand frame (between ticks; it acts from the next tick)."""
-        self.supervisor.take(1, sample)
+        """Take a driver demand frame (:meth:`receive` of the pedal stream)."""
+        self.receive("pedal", sample)
 
     def step(self, sample: Sample) -> CoreOutputs:
-        """One control tick, driven by a WheelSpeed frame (valid or not).
+        """One control tick, driven by a wheel-speed frame (valid or not).
 
         Returns
         -------
         CoreOutputs
-            Its torque answers this frame.
+            Its torques answer this frame.
         """
-        sup = self.supervisor
-        cal = self.calibration
-        sup.step(sample)
+        accepted = self.supervisor.step(sample)
         self.ticks += 1
-        omega, v = sup.values("wheel_speeds")[:2]
-        lam = slip_q15(omega, v, cal.wheel_radius_mm, cal.slip_min_speed_mm_s)
+        v = self.speed.step(self, accepted, self._braking())
         self._transition(v)
-        demand = sup.values("pedal")[1]
-        limit = sat_range(demand, 0, cal.torque_max_dnm)
+        self.observer.begin_tick(self)
+        demand = self._demands()
         if self.modes.state is AbsState.ACTIVE:
-            selector = self.slip_target
-            fed = lam
-            if selector is None:
-                self.friction.step(v, lam)
-            else:
-                target = selector.step()
-                fed = shift_slip_q15(lam, target, cal.slip_target_q15)
-                self.friction.step(v, fed)
-                estimate = self.friction.estimate
-                # A window votes only with the tyre at its working point (as the four-wheel
-                # car's torque balance does): in a transient μ̂ lags the slip.
-                if (self.friction.state.window_tick == 0 and estimate.valid
-                        and abs(lam - target) <= self._slip_target_band_q15):
-                    selector.observe(estimate.mu_q14, lam)
-            # The first build and the regulator see the slip relative to λ_d (``fed``: the
-            # slip itself with the fixed target).
-            if self.first_build.running() and self.controller.uses_first_build:
-                torque = self.first_build.step(fed, v, limit)
-                if not self.first_build.running():
-                    self.controller.start_from(limit, torque)
-            else:
-                torque = sat_range(self.controller.step(ControlInputs(
-                    fed, v, limit, self.friction.estimate)), 0, limit)
-                if self.controller.uses_first_build:
-                    self.first_build.track(fed, torque)
-                    if fed >= cal.first_build_rearm_slip_q15:
-                        self.first_build.rearm()
-            # Belt and braces: whatever a variant does, the window holds.
-            torque = sat_range(torque, 0, limit)
-            active = 1
+            torques, mask, mu_split = self._control(v, demand)
         else:
-            torque, active = limit, 0
-        self._outputs = self._make_outputs(torque, active, lam)
+            torques, mask, mu_split = demand, 0, 0
+        for channel, wheels in enumerate(self.channels):
+            self.commands_dnm[channel] = torques[wheels[0]]
+        self.observer.end_tick(self, torques)
+        self._outputs = self._make_outputs(torques, mask, mu_split)
         return self._outputs
 
     def watchdog(self) -> CoreOutputs:
-        """The node's watchdog expired: no WheelSpeed frame for its timeout.
+        """The node's watchdog expired: no wheel-speed frame for its timeout.
 
         Returns
         -------
         CoreOutputs
             Status after the timeout (FAULT once a first frame had been seen). There is no
-            frame to answer, so the torque is informative only.
+            frame to answer, so the torques are informative only.
         """
-        sup = self.supervisor
-        if sup.wheel_timeout():
-            self._transition(sup.values("wheel_speeds")[1])
-        limit = sat_range(sup.values("pedal")[1], 0, self.calibration.torque_max_dnm)
-        self._outputs = self._make_outputs(limit, 0, self._outputs.slip_q15)
+        if self.supervisor.wheel_timeout():
+            self._transition(self.speed.v_mm_s(self))
+        self._outputs = self._make_outputs(self._demands(), 0, 0)
         return self._outputs
 
-    # -- internals -------------------------------------------------------------------------
+    # -- the tick --------------------------------------------------------------------------
+
+    def _braking(self) -> bool:
+        """PedalApplied and a demand above 0 in the last valid pedal frame."""
+        values = self._pedal.values
+        return values[0] == 1 and max(values[k] for k in self._demand_values) > 0
+
+    def _demands(self) -> list[int]:
+        """Each corner's torque window top: min(T_max, its demand)."""
+        values, t_max = self._pedal.values, self.calibration.torque_max_dnm
+        return [sat_range(values[k], 0, t_max) for k in self.corner_demands]
+
+    def _control(self, v: int, demand: list[int]) -> tuple[list[int], int, int]:
+        """The ACTIVE tick: targets, vehicle friction, the yaw window, each channel."""
+        default = self.calibration.slip_target_q15
+        slips = self.slips
+        targets = [selector.step() for selector in self.targets]
+        fed = [shift_slip_q15(slips[i], targets[i], default) for i in range(len(slips))]
+        self.friction.step(v, sum(fed) >> self.corner_shift)
+        estimate = self.friction.estimate
+        limits = self.yaw.limits(self, demand)
+        torques = [0] * len(slips)
+        mask = 0
+        for channel, wheels in enumerate(self.channels):
+            slip = max(slips[w] for w in wheels)
+            target = min(targets[w] for w in wheels)
+            torque, controlled = self.entry.step(self, channel, wheels, slip, target, v,
+                                                 limits[wheels[0]], estimate)
+            for w in wheels:
+                torques[w] = torque
+                if controlled:
+                    mask |= 1 << w
+        mu_split = self.yaw.held(self, torques, limits, demand)
+        self.observer.observe(self, targets)
+        return torques, mask, mu_split
 
     def _transition(self, v_mm_s: int) -> None:
         sup = self.supervisor
-        applied, demand = sup.values("pedal")[:2]
-        braking = applied == 1 and demand > 0
-        before, after = self.modes.update(
-            ModeInputs(
-                qualified_fault=sup.qualified_fault(),
-                braking=braking,
-                v_mm_s=v_mm_s,
-                inputs_valid_ticks=sup.good_ticks,
-            )
-        )
+        before, after = self.modes.update(ModeInputs(
+            qualified_fault=sup.qualified_fault(), braking=self._braking(), v_mm_s=v_mm_s,
+            inputs_valid_ticks=sup.good_ticks))
         if after is before:
             return
         if after is AbsState.FAULT:
-            c = sup.counters
-            c.fault_entries = sat_inc8(c.fault_entries)
+            sup.counters.fault_entries = sat_inc8(sup.counters.fault_entries)
         elif before is AbsState.FAULT:
             sup.clear_qualification()
         if after is AbsState.ACTIVE:
-            limit = sat_range(demand, 0, self.calibration.torque_max_dnm)
-            self.controller.reset(limit)
             self.friction.reset(v_mm_s)
-            if self.slip_target is not None:
-                self.slip_target.reset()
-            self.first_build.reset()
+            for selector in self.targets:
+                selector.reset()
+            self.entry.reset(self, self._demands())
+            self.observer.reset(self)
+            self.yaw.reset()
 
-    def _make_outputs(self, torque_dnm: int, abs_active: int, lam_q15: int) -> CoreOutputs:
-        snapshot = self.supervisor.counters.copy()
+    def _make_outputs(self, torques: list[int], mask: int, mu_split: int) -> CoreOutputs:
         estimate = self.friction.estimate
+        speed = self.speed
+        corners = range(len(self.slips))
         return CoreOutputs(
-            torque_dnm=torque_dnm,
-            abs_active=abs_active,
-            state=self.modes.state,
-            fault_code=FaultCode(self.modes.fault_code),
-            surface_class=estimate.surface_class,
-            slip_q15=lam_q15,
-            z0_q15=self.controller.z0_in_use_q15,
-            friction_q14=estimate.mu_q14,
-            counters=snapshot,
-        )
+            torque_dnm=tuple(torques), active_mask=mask, state=self.modes.state,
+            fault_code=self.fault_codes(self.modes.fault_code), slip_q15=tuple(self.slips),
+            slip_target_q15=tuple(t.target_q15 for t in self.targets),
+            surface_class=tuple(t.surface_class for t in self.targets),
+            wheel_mu_q14=tuple(self.observer.wheel_mu_q14(i) for i in corners),
+            vehicle_mu_q14=estimate.mu_q14, vehicle_surface_class=estimate.surface_class,
+            z0_q15=self.controllers[0].z0_in_use_q15, ref_speed_mm_s=speed.v_mm_s(self),
+            ref_state=speed.ref_state, ref_age_ticks=speed.ref_age_ticks,
+            ref_decel_mm_s2=speed.ref_decel_mm_s2, mu_split=mu_split,
+            counters=self.supervisor.counters.copy())
+
+    # -- views -----------------------------------------------------------------------------
 
     @property
     def outputs(self) -> CoreOutputs:
@@ -348,19 +408,51 @@ class EcuCore:
         return self._outputs
 
     @property
-    def fault_code(self) -> FaultCode:
-        return FaultCode(self.modes.fault_code)
+    def fault_code(self) -> enum.IntEnum:
+        return self.fault_codes(self.modes.fault_code)
 
     def snapshot(self) -> dict[str, int]:
-        """Every state field as an int, named as the C firmware's (:mod:`abs_ecu.snapshot`)."""
-        return core_snapshot(self)
+        """Every state field as an int, named as the C firmware's (``abs_core_state_t``)."""
+        out = self.supervisor.snapshot("supervisor.")
+        out.update(state_fields("mode.", self.modes.mode))
+        out.update(state_fields("friction.", self.friction.state))
+        for i, selector in enumerate(self.targets):
+            out.update(state_fields(f"targets[{i}].", selector.state))
+        for c, controller in enumerate(self.controllers):
+            for key, value in controller_snapshot(controller).items():
+                out[key.replace("controller.", f"controllers[{c}].", 1)] = value
+        for name, policy in (("speed", self.speed), ("entry", self.entry),
+                             ("observer", self.observer)):
+            if policy.c_member:
+                out.update(policy.snapshot(f"{name}.{policy.c_member}."))
+        out.update(self.yaw.snapshot("yaw."))
+        out.update({f"commands_dnm[{c}]": v for c, v in enumerate(self.commands_dnm)})
+        out.update({f"slips_q15[{i}]": v for i, v in enumerate(self.slips)})
+        last = self._outputs
+        out.update({f"last.torque_dnm[{i}]": v for i, v in enumerate(last.torque_dnm)})
+        out.update({f"last.slip_q15[{i}]": v for i, v in enumerate(last.slip_q15)})
+        out["last.active_mask"] = last.active_mask
+        out["last.mu_split"] = last.mu_split
+        out.update(counters_snapshot("last.counters.", last.counters))
+        return out
 
     def state_c_size_bytes(self) -> dict[str, int]:
-        """Bytes of each part's state as an MCU would hold it (C struct widths, no padding)."""
+        """Bytes of each part's state as an MCU holds it (C struct widths, no padding), by the
+        C state's members (``tests/ecu/test_state_size.py`` holds them to the C structs)."""
+        corners, channels = len(self.slips), len(self.channels)
+        counters = len(self.supervisor.streams) * StreamCounters.C_SIZE_BYTES + 2
         return {
-            "controller": self.controller.state_c_size_bytes,
-            "friction_estimate": FrictionEstimatorState.C_SIZE_BYTES,
-            "first_build": FirstBuildState.C_SIZE_BYTES,
-            "supervision": self.supervisor.state_c_size_bytes,
+            "supervisor": self.supervisor.state_c_size_bytes,
             "mode": ModeState.C_SIZE_BYTES,
+            "friction": FrictionEstimatorState.C_SIZE_BYTES,
+            "targets": corners * SlipTargetState.C_SIZE_BYTES,
+            "controllers": sum(c.state_c_size_bytes for c in self.controllers),
+            "speed": self.speed.state_c_size_bytes,
+            "entry": self.entry.state_c_size_bytes,
+            "observer": self.observer.state_c_size_bytes,
+            "yaw": self.yaw.state_c_size_bytes,
+            "commands_dnm": 2 * channels,
+            "slips_q15": 2 * corners,
+            # uint16 torques and int16 slips per corner, uint8 mask and split flag, counters.
+            "last": 2 * corners + 2 * corners + 1 + 1 + counters,
         }

@@ -53,10 +53,19 @@ previous slip and the filtered slip rate.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from abs_ecu.calibration import Calibration
+from abs_ecu.controller_interface import ControlInputs
 from abs_ecu.intmath import div_round
+from abs_ecu.policies import EntryPolicy
 from abs_ecu.q15 import Q15_FRAC_BITS, rshift_round, sat_range, ssat16
+from abs_ecu.slip_target import shift_slip_q15
+from abs_ecu.snapshot import state_fields
+
+if TYPE_CHECKING:
+    from abs_ecu.core import EcuCore
+    from abs_ecu.friction import FrictionEstimate
 
 DEAD_TIME_STAGES = 4
 """First-order stages the brake model's dead time is split into (D/n each)."""
@@ -259,3 +268,70 @@ class FirstBuild:
             y += rshift_round((x - y) * self.stage_alpha_q15[i], Q15_FRAC_BITS)
             s.model_dnm[i] = y
             x = y
+
+
+class FirstBuildEntry(EntryPolicy):
+    """The quarter car's entry policy: each channel's first build, then its controller.
+
+    Every controller that declares ``uses_first_build`` (all but bang-bang) gets the same
+    first build (module docstring): it ends by starting the controller from its last torque
+    (:meth:`~abs_ecu.controller_interface.SlipController.start_from`), so the command has no
+    step; while the controller runs, the build keeps tracking and rearms on a slip beyond
+    ``first_build_rearm_slip_q15``. The channel is under slip control from the entry into
+    ACTIVE on.
+
+    Parameters
+    ----------
+    calibration : Calibration
+    tick_us : int > 0 [µs]
+    channels : int >= 1
+    """
+
+    c_member = "first_build"
+
+    def __init__(self, calibration: Calibration, tick_us: int, channels: int) -> None:
+        self.builds = [FirstBuild(calibration, tick_us) for _ in range(channels)]
+        self.default_q15 = calibration.slip_target_q15
+        self.rearm_slip_q15 = calibration.first_build_rearm_slip_q15
+
+    @property
+    def state_c_size_bytes(self) -> int:
+        return len(self.builds) * FirstBuildState.C_SIZE_BYTES
+
+    def snapshot(self, prefix: str) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for c, build in enumerate(self.builds):
+            out.update(state_fields(f"{prefix[:-1]}[{c}].", build.state))
+        return out
+
+    def reset(self, core: EcuCore, limits: list[int]) -> None:
+        for c, build in enumerate(self.builds):
+            core.controllers[c].reset(limits[core.channels[c][0]])
+            build.reset()
+
+    def step(self, core: EcuCore, channel: int, wheels: tuple[int, ...], slip_q15: int,
+             target_q15: int, v_mm_s: int, limit_dnm: int,
+             estimate: FrictionEstimate) -> tuple[int, bool]:
+        # The first build and the regulator see the slip relative to λ_d.
+        fed = shift_slip_q15(slip_q15, target_q15, self.default_q15)
+        build = self.builds[channel]
+        controller = core.controllers[channel]
+        if build.running() and controller.uses_first_build:
+            torque = build.step(fed, v_mm_s, limit_dnm)
+            if not build.running():
+                controller.start_from(limit_dnm, torque)
+        else:
+            torque = sat_range(controller.step(ControlInputs(fed, v_mm_s, limit_dnm, estimate)),
+                               0, limit_dnm)
+            if controller.uses_first_build:
+                build.track(fed, torque)
+                if fed >= self.rearm_slip_q15:
+                    build.rearm()
+        # Belt and braces: whatever a controller does, the window holds.
+        return sat_range(torque, 0, limit_dnm), True
+
+    def controlled(self, channel: int) -> bool:
+        return True
+
+    def entered(self, channel: int) -> bool:
+        return not self.builds[channel].running()

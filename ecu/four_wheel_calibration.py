@@ -128,7 +128,7 @@ class FourWheelCalibration:
         A wheel under control whose slip exceeds its target by this share of the target
         (32767: about 1, i.e. twice the target) has met a slipperier road than its controller
         holds (a μ-jump, a patch of ice): it starts over at once, from the bottom
-        (:meth:`abs_ecu.four_wheel_core.FourWheelCore._dump`).
+        (:meth:`abs_ecu.pass_through.PassThroughEntry._dump`).
     reentry_hold_ms : int > 0 [ms]
         After a start, no new start for this long (80: the dead time and lag have passed and
         the first cycle's overshoot, which the pipeline of commands sent before the decision
@@ -295,7 +295,7 @@ class FourWheelCalibration:
 
         The packaged one with this car's wheel radius and drag, and the pre-fill at T_max: a
         wheel's controller is started (``reset(limit)``) from the torque the first cycle
-        reached, which the pre-fill must not cap (see :mod:`abs_ecu.four_wheel_core`). A rear
+        reached, which the pre-fill must not cap (see :mod:`abs_ecu.pass_through`). A rear
         wheel's has its torque gains scaled by ``rear_gain_share_q15``.
 
         Notes

@@ -2,7 +2,7 @@
 
 As :mod:`abs_ecu.codes` does for the quarter car: the core works on plain integers, the tables of
 ``AbsStatus4W`` (AbsState4W, FaultCode4W, RefSpeedState) are mirrored here as
-:class:`enum.IntEnum`, and ``tests/test_four_wheel_ecu.py`` checks them against the DBC name for
+:class:`enum.IntEnum`, and ``tests/ecu/test_app.py`` checks them against the DBC name for
 name and value for value. The fault codes 0–10 mean what they mean for the quarter car (the
 wheel-speed ones now for the four-wheel frame); 11–15 are the inertial sensor's.
 """

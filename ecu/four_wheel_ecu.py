@@ -3,10 +3,14 @@
 No speed sensor: the ECU estimates the reference speed from the four wheel speeds and the
 inertial sensor's accelerometer (:mod:`abs_ecu.reference_speed`); the driver's demand comes per
 axle; in ACTIVE each channel passes the driver's demand through until its wheel shows the
-road's limit (:mod:`abs_ecu.four_wheel_core`). The brake has 4 channels, or 3 with the rear
-axle select-low. Its status frames are AbsStatus4W, AbsWheelStatus4W, AbsEstimates4W and
-AbsErrorCounters4W; on a status tick it sends them *before* the command (:attr:`status_first`),
-so that a lockstep plant that decodes them has read them when the command ends its wait.
+road's limit (:mod:`abs_ecu.pass_through`, with the yaw-moment build-up delay on the front
+axle, :mod:`abs_ecu.yaw_delay`); each wheel's torque balance and the ECU's model of its brake
+channel (:mod:`abs_ecu.wheel_friction`) classify its road and vote for its slip target. The
+brake has 4 channels, or 3 with the rear axle select-low (one controller on the larger of the
+two rear slips, both rear wheels get its torque). Its status frames are AbsStatus4W,
+AbsWheelStatus4W, AbsEstimates4W and AbsErrorCounters4W; on a status tick it sends them *before*
+the command (:attr:`status_first`), so that a lockstep plant that decodes them has read them
+when the command ends its wait.
 """
 
 from __future__ import annotations
@@ -15,14 +19,23 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from abs_dbc import Frame, MessageCodec
-from abs_dbc.secoc_nodes import EcuSecOC
-from abs_ecu.calibration import Calibration
-from abs_ecu.channel_sets import ESTIMATED, PASS_THROUGH, ChannelSet, EcuOptions
+from abs_ecu.calibration import Calibration, default_calibration
+from abs_ecu.channel_sets import (
+    REAR_AXLE_MODES,
+    SELECT_LOW,
+    Calibrations,
+    ChannelSet,
+    EcuOptions,
+)
 from abs_ecu.codes import RxCode
-from abs_ecu.four_wheel_calibration import FourWheelCalibration
-from abs_ecu.four_wheel_core import FourWheelCore, FourWheelOutputs
+from abs_ecu.core import CoreOutputs, CoreParts
+from abs_ecu.errors import ConfigurationError
+from abs_ecu.four_wheel_calibration import FourWheelCalibration, default_four_wheel_calibration
+from abs_ecu.four_wheel_codes import FaultCode4W, RefSpeedState
+from abs_ecu.pass_through import PassThroughEntry
 from abs_ecu.q15 import sat_range
-from abs_ecu.slip_target import ADAPTIVE
+from abs_ecu.slip_target import ADAPTIVE, SlipTargetSelector
+from abs_ecu.speed_source import EstimatedSpeed
 from abs_ecu.supervision import (
     CounterRule,
     InertialCheck,
@@ -32,6 +45,9 @@ from abs_ecu.supervision import (
     StreamSpec,
     WheelSpeedCheck,
 )
+from abs_ecu.variants import make_controller
+from abs_ecu.wheel_friction import TorqueBalance
+from abs_ecu.yaw_delay import YawMomentDelay
 
 
 def four_wheel_streams(cal: Calibration, fw: FourWheelCalibration,
@@ -61,25 +77,49 @@ def four_wheel_streams(cal: Calibration, fw: FourWheelCalibration,
 class FourWheelChannels(ChannelSet):
     vehicle = "four-wheel"
     streams = ("wheel_speeds", "inertial", "pedal")
-    speed_source = ESTIMATED
-    entry_policy = PASS_THROUGH
     layouts = (4, 3)
     default_slip_target = ADAPTIVE
+    fault_codes = FaultCode4W
     status_first = True
 
-    def _options(self, options: EcuOptions) -> dict[str, Any]:
-        return {"calibration": options.calibration, "tick_us": options.tick_us,
-                "controller": options.controller, "settings": options.settings,
-                "slip_target": options.slip_target or ADAPTIVE,
-                "rear_axle": options.rear_axle}
+    def check(self, options: EcuOptions) -> None:
+        super().check(options)
+        if options.rear_axle is not None and options.rear_axle not in REAR_AXLE_MODES:
+            raise ConfigurationError(f"Expected a rear axle among {', '.join(REAR_AXLE_MODES)}, "
+                                     f"but got {options.rear_axle!r}.")
+        if not isinstance(options.controller, str):
+            raise ConfigurationError("Expected a controller name for the four-wheel car (one "
+                                     "instance per channel), but got a ready controller.")
 
-    def core(self, options: EcuOptions) -> FourWheelCore:
-        return FourWheelCore(**self._options(options))
+    def calibrations(self, options: EcuOptions) -> Calibrations:
+        fw = (options.vehicle_calibration if options.vehicle_calibration is not None
+              else default_four_wheel_calibration())
+        base = options.calibration if options.calibration is not None else default_calibration()
+        return Calibrations(fw.wheel_calibration(base), fw.wheel_calibration(base, rear=True), fw)
 
-    def c_app(self, options: EcuOptions, secoc: EcuSecOC | None, build: str) -> Any:
-        from abs_ecu.c_four_wheel import CFourWheelEcuApp
-
-        return CFourWheelEcuApp(**self._options(options), variant=build)
+    def parts(self, options: EcuOptions) -> CoreParts:
+        cals = self.calibrations(options)
+        fw, cal, rear = cals.vehicle, cals.front, cals.rear
+        tick_us = options.tick_us
+        select_low = ((fw.rear_select_low == 1) if options.rear_axle is None
+                      else options.rear_axle == SELECT_LOW)
+        channels = ((0,), (1,), (2, 3)) if select_low else ((0,), (1,), (2,), (3,))
+        name = str(options.controller)
+        adaptive = (options.slip_target or ADAPTIVE) == ADAPTIVE
+        classes = fw.surface_classes()
+        rate = max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000)
+        return CoreParts(
+            calibration=cal, streams=four_wheel_streams(cal, fw, tick_us),
+            fault_codes=FaultCode4W, channels=channels, corner_demands=(1, 1, 2, 2),
+            speed=EstimatedSpeed(fw, tick_us, cal.slip_min_speed_mm_s, inertial=1),
+            entry=PassThroughEntry(fw, cal, tick_us, len(channels)),
+            observer=TorqueBalance(fw, tick_us),
+            controllers=tuple(make_controller(name, cal if wheels[0] < 2 else rear, tick_us,
+                                              options.settings) for wheels in channels),
+            targets=tuple(SlipTargetSelector(classes, cal.slip_target_q15, rate,
+                                             fw.slip_target_votes, adaptive) for _ in range(4)),
+            yaw=YawMomentDelay(fw.gma_base_dnm, fw.gma_rate_dnm_per_ms * tick_us // 1000,
+                               cal.torque_max_dnm))
 
     def sample(self, role: str, rx: RxCode, counter: int, values: Any,
                corners: Sequence[int]) -> Sample:
@@ -91,21 +131,21 @@ class FourWheelChannels(ChannelSet):
         return Sample(rx, counter, (0, 0, 0) if values is None else (
             values.PedalApplied4W, values.FrontTorqueDemand, values.RearTorqueDemand))
 
-    def torques_dnm(self, outputs: FourWheelOutputs) -> tuple[int, ...]:
+    def torques_dnm(self, outputs: CoreOutputs) -> tuple[int, ...]:
         return outputs.torque_dnm
 
-    def command_flags(self, outputs: FourWheelOutputs) -> dict[str, int]:
+    def command_flags(self, outputs: CoreOutputs) -> dict[str, int]:
         return {"AbsActiveMask": outputs.active_mask}
 
     def status_encoder(self, status: Sequence[MessageCodec],
-                       tick_us: int) -> Callable[[FourWheelOutputs], list[Frame]]:
+                       tick_us: int) -> Callable[[CoreOutputs], list[Frame]]:
         return _Status(status, tick_us)
 
-    def log_line(self, outputs: FourWheelOutputs) -> str:
+    def log_line(self, outputs: CoreOutputs) -> str:
         torques = " ".join(f"{t / 10:.0f}" for t in outputs.torque_dnm)
         return (f"state={outputs.state.name} fault={outputs.fault_code.name} "
                 f"torque={torques}Nm ref={outputs.ref_speed_mm_s / 1000:.3f}m/s "
-                f"({outputs.ref_state.name}) mu_split={outputs.mu_split} "
+                f"({RefSpeedState(outputs.ref_state).name}) mu_split={outputs.mu_split} "
                 f"errors={outputs.counters.total}")
 
 
@@ -142,7 +182,7 @@ class _Status:
         self.friction_per_unit = round(1.0 / friction.scale)
         self.friction_raw_max = friction.raw_maximum
 
-    def __call__(self, outputs: FourWheelOutputs) -> list[Frame]:
+    def __call__(self, outputs: CoreOutputs) -> list[Frame]:
         c = outputs.counters
         age_raw = sat_range(outputs.ref_age_ticks * self.tick_us // self.age_us_per_raw, 0,
                             self.age_raw_max)

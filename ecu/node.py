@@ -56,9 +56,8 @@ from abs_dbc.secoc_keys import add_secoc_arguments
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES, Capability, vehicle
 from abs_ecu.calibration import default_calibration, load_calibration
-from abs_ecu.channel_sets import ChannelSet, EcuOptions, channel_set, make_app
+from abs_ecu.channel_sets import REAR_AXLE_MODES, ChannelSet, EcuOptions, channel_set, make_app
 from abs_ecu.errors import EcuError, SettingsError
-from abs_ecu.four_wheel_core import REAR_AXLE_MODES
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_ecu.variants import CONTROLLERS, settings_types

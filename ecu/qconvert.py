@@ -11,7 +11,7 @@ exact ties, which no generated value of this project hits (``lutgen --check`` an
 --check`` regenerate the packaged files through this module).
 
 This module is on the configuration side, not the control path: it uses floats, and no module of
-the control path imports it (``tests/test_ecu_nofloat.py`` checks both).
+the control path imports it (``tests/ecu/test_nofloat.py`` checks both).
 """
 
 from __future__ import annotations

@@ -3,8 +3,11 @@
 The paper's car: the WheelSpeed frame carries the wheel's speed (its one corner) and the
 vehicle's measured speed (:data:`MEASURED_SPEED_SIGNAL`), the driver's demand comes as one
 torque, and the ECU builds the first brake torque itself (:mod:`abs_ecu.first_build`) before it
-hands over to the controller. Its status frames are AbsStatus and AbsErrorCounters; on a status
-tick it sends the command first.
+hands over to the controller. Its slip target is the calibration's λ_d, or (``adaptive``) chosen
+from the road: each window of the vehicle friction estimate at the target's working point
+votes for the surface class of its point (λ, μ̂), with the four-wheel calibration's classes
+(the same tyre curves; :class:`~abs_ecu.slip_target.FrictionVotes`). Its status frames are
+AbsStatus and AbsErrorCounters; on a status tick it sends the command first.
 """
 
 from __future__ import annotations
@@ -13,14 +16,16 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from abs_dbc import Frame, MessageCodec
-from abs_dbc.secoc_nodes import EcuSecOC
-from abs_ecu.calibration import Calibration
-from abs_ecu.channel_sets import FIRST_BUILD, MEASURED, ChannelSet, EcuOptions
-from abs_ecu.codes import RxCode
-from abs_ecu.core import CoreOutputs, EcuCore
+from abs_ecu.calibration import Calibration, default_calibration
+from abs_ecu.channel_sets import Calibrations, ChannelSet, EcuOptions
+from abs_ecu.codes import FaultCode, RxCode
+from abs_ecu.controller_interface import SlipController
+from abs_ecu.core import CoreOutputs, CoreParts
+from abs_ecu.first_build import FirstBuildEntry
 from abs_ecu.friction import MU_Q14_ONE
 from abs_ecu.q15 import sat_range
-from abs_ecu.slip_target import FIXED
+from abs_ecu.slip_target import ADAPTIVE, FIXED, FrictionVotes, SlipTargetSelector
+from abs_ecu.speed_source import MeasuredSpeed
 from abs_ecu.supervision import (
     CounterRule,
     PedalCheck,
@@ -29,9 +34,21 @@ from abs_ecu.supervision import (
     StreamSpec,
     WheelSpeedCheck,
 )
+from abs_ecu.variants import make_controller
+from abs_ecu.yaw_delay import YawMomentDelay
 
 #: The signal of the wheel-speed frame that carries the measured vehicle speed [mm/s].
 MEASURED_SPEED_SIGNAL = "VehicleSpeed"
+#: The adaptive slip target (``slip_target="adaptive"``): the votes a change of class takes,
+#: and the friction windows that vote nothing once λ_d has reached its class's target. Its
+#: friction estimate (:mod:`abs_ecu.friction`) is low-passed, so right after λ_d moved it still
+#: reads the old working point and, on cobblestone, points to wet asphalt (the four-wheel car
+#: votes with its per-wheel torque-balance estimate and its own calibration).
+SLIP_TARGET_VOTES = 3
+SLIP_TARGET_SETTLE_WINDOWS = 10
+#: The largest move of λ_d [Q15 per ms]: 0.1 → 0.31 (cobblestone) in 70 ms. With the settle
+#: windows a faster ramp costs no wrong vote; twice this, the regulators lag it.
+SLIP_TARGET_RATE_Q15_PER_MS = 100
 
 
 def quarter_car_streams(cal: Calibration, tick_us: int) -> tuple[StreamSpec, ...]:
@@ -54,22 +71,44 @@ def quarter_car_streams(cal: Calibration, tick_us: int) -> tuple[StreamSpec, ...
 class QuarterCarChannels(ChannelSet):
     vehicle = "quarter-car"
     streams = ("wheel_speeds", "pedal")
-    speed_source = MEASURED
-    entry_policy = FIRST_BUILD
     layouts = (1,)
     default_slip_target = FIXED
+    fault_codes = FaultCode
     status_first = False
 
-    def core(self, options: EcuOptions) -> EcuCore:
-        return EcuCore(options.calibration, options.tick_us, options.controller,
-                       options.settings, slip_target=options.slip_target or FIXED)
+    def calibrations(self, options: EcuOptions) -> Calibrations:
+        cal = options.calibration if options.calibration is not None else default_calibration()
+        fw = None
+        if (options.slip_target or FIXED) == ADAPTIVE:
+            # Imported here: the four-wheel calibration holds the surface classes' curves, and
+            # the fixed core (the paper's) never needs it.
+            from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
 
-    def c_app(self, options: EcuOptions, secoc: EcuSecOC | None, build: str) -> Any:
-        from abs_ecu.c_core import CEcuApp
+            fw = (options.vehicle_calibration if options.vehicle_calibration is not None
+                  else default_four_wheel_calibration())
+        return Calibrations(cal, cal, fw)
 
-        return CEcuApp(options.calibration, options.tick_us, options.controller,
-                       options.settings, slip_target=options.slip_target or FIXED,
-                       variant=build, secoc=secoc)
+    def parts(self, options: EcuOptions) -> CoreParts:
+        cals = self.calibrations(options)
+        cal, fw = cals.front, cals.vehicle
+        tick_us = options.tick_us
+        controller = (options.controller if isinstance(options.controller, SlipController)
+                      else make_controller(options.controller, cal, tick_us, options.settings))
+        if fw is not None:
+            target = SlipTargetSelector(
+                fw.surface_classes(), cal.slip_target_q15,
+                max(1, SLIP_TARGET_RATE_Q15_PER_MS * tick_us // 1000), SLIP_TARGET_VOTES,
+                adaptive=True, settle_windows=SLIP_TARGET_SETTLE_WINDOWS)
+            band_q15 = fw.wheel_friction_band_q15
+        else:
+            target = SlipTargetSelector((), cal.slip_target_q15, 1, 1, adaptive=False)
+            band_q15 = 0
+        return CoreParts(
+            calibration=cal, streams=quarter_car_streams(cal, tick_us), fault_codes=FaultCode,
+            channels=((0,),), corner_demands=(1,),
+            speed=MeasuredSpeed(cal.wheel_radius_mm, cal.slip_min_speed_mm_s),
+            entry=FirstBuildEntry(cal, tick_us, 1), observer=FrictionVotes(band_q15),
+            controllers=(controller,), targets=(target,), yaw=YawMomentDelay.disabled())
 
     def sample(self, role: str, rx: RxCode, counter: int, values: Any,
                corners: Sequence[int]) -> Sample:
@@ -81,11 +120,11 @@ class QuarterCarChannels(ChannelSet):
             return Sample(rx, counter, (0, 0))
         return Sample(rx, counter, (values.PedalApplied, values.PedalTorqueDemand))
 
-    def torques_dnm(self, outputs: CoreOutputs) -> tuple[int]:
-        return (outputs.torque_dnm,)
+    def torques_dnm(self, outputs: CoreOutputs) -> tuple[int, ...]:
+        return outputs.torque_dnm
 
     def command_flags(self, outputs: CoreOutputs) -> dict[str, int]:
-        return {"AbsActive": outputs.abs_active}
+        return {"AbsActive": outputs.active_mask}
 
     def status_encoder(self, status: Sequence[MessageCodec],
                        tick_us: int) -> Callable[[CoreOutputs], list[Frame]]:
@@ -93,9 +132,10 @@ class QuarterCarChannels(ChannelSet):
 
     def log_line(self, outputs: CoreOutputs) -> str:
         return (f"state={outputs.state.name} fault={outputs.fault_code.name} "
-                f"torque={outputs.torque_dnm / 10:.1f}Nm slip={outputs.slip_q15 / 32768:.4f} "
-                f"z0={outputs.z0_q15 / 32768:.4f} mu={outputs.friction_q14 / 16384:.3f} "
-                f"surface={outputs.surface_class} errors={outputs.counters.total}")
+                f"torque={outputs.torque_dnm[0] / 10:.1f}Nm "
+                f"slip={outputs.slip_q15[0] / 32768:.4f} z0={outputs.z0_q15 / 32768:.4f} "
+                f"mu={outputs.vehicle_mu_q14 / 16384:.3f} "
+                f"surface={outputs.vehicle_surface_class} errors={outputs.counters.total}")
 
 
 class _Status:
@@ -125,11 +165,11 @@ class _Status:
         c = outputs.counters
         status = self.status.frame(
             AbsState=int(outputs.state),
-            SurfaceClass=outputs.surface_class,
+            SurfaceClass=outputs.vehicle_surface_class,
             FaultCode=int(outputs.fault_code),
-            SlipEstimate=sat_range(outputs.slip_q15, 0, self.slip_raw_max),
+            SlipEstimate=sat_range(outputs.slip_q15[0], 0, self.slip_raw_max),
             Z0InUse=sat_range(outputs.z0_q15, 0, self.z0_raw_max),
-            FrictionEstimate=self.friction_raw(outputs.friction_q14),
+            FrictionEstimate=self.friction_raw(outputs.vehicle_mu_q14),
             ErrorCountTotal=c.total,
         )
         wheel, pedal = c.streams

@@ -32,10 +32,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from abs_ecu.errors import ConfigurationError
 from abs_ecu.intmath import pwl_interpolate
+from abs_ecu.policies import SlipTargetObserver
 from abs_ecu.q15 import Q15_MAX, sat_range
+
+if TYPE_CHECKING:
+    from abs_ecu.core import EcuCore
 
 #: Slip-target modes (``--slip-target``).
 FIXED = "fixed"
@@ -153,8 +158,9 @@ class SlipTargetSelector:
     def __init__(self, classes: Sequence[SurfaceCurve], default_q15: int,
                  rate_q15_per_tick: int, votes_needed: int, adaptive: bool,
                  settle_windows: int = 0) -> None:
-        if not classes:
-            raise ConfigurationError("Expected at least one surface class, but got none.")
+        if adaptive and not classes:
+            raise ConfigurationError("Expected at least one surface class for an adaptive "
+                                     "target, but got none.")
         if not 1 <= default_q15 <= Q15_MAX or rate_q15_per_tick < 1 or votes_needed < 1:
             raise ConfigurationError(
                 f"Expected a default slip target within [1, {Q15_MAX}], a rate >= 1 and votes "
@@ -192,7 +198,7 @@ class SlipTargetSelector:
         """Take ``surface_class`` at once, and (adaptive) its target without the ramp.
 
         For the first cycle, before the wheel's controller starts: there is no controller yet
-        for a step in λ_d to disturb (:mod:`abs_ecu.four_wheel_core`).
+        for a step in λ_d to disturb (:mod:`abs_ecu.pass_through`).
         """
         s = self.state
         s.surface_class = surface_class
@@ -247,3 +253,23 @@ class SlipTargetSelector:
         rate = self.rate_q15_per_tick
         s.target_q15 += sat_range(goal - s.target_q15, -rate, rate)
         return s.target_q15
+
+
+class FrictionVotes(SlipTargetObserver):
+    """The quarter car's observer: each window of the vehicle friction estimate that ends with a
+    valid μ̂ votes for the class of (λ, μ̂), for every adaptive target whose slip is within
+    ``band_q15`` of it (a window votes only with the tyre at its working point, as the
+    four-wheel car's torque balance does: in a transient μ̂ lags the slip)."""
+
+    def __init__(self, band_q15: int) -> None:
+        self.band_q15 = band_q15
+
+    def observe(self, core: EcuCore, targets: list[int]) -> None:
+        friction = core.friction
+        estimate = friction.estimate
+        if friction.state.window_tick != 0 or not estimate.valid:
+            return
+        for i, selector in enumerate(core.targets):
+            slip = core.slips[i]
+            if selector.adaptive and abs(slip - targets[i]) <= self.band_q15:
+                selector.observe(estimate.mu_q14, slip)

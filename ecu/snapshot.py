@@ -1,17 +1,18 @@
 """Every state field of the Python firmware as ints, named as the C firmware's struct fields.
 
-Read-only and behaviour-neutral: :func:`core_snapshot` and :func:`app_snapshot` only read
-attributes. The names are the paths of the C structs (``ecu/c/abs_core.h``, ``abs_app.h``)
-below ``abs_core_state_t``/``abs_app_t``, e.g. ``supervisor.counters.total``,
-``controller.flc_vzlc.lag.s_dnm_q8``, so the differential tests compare the Python core and the
-C core field by field (:meth:`abs_ecu.c_core.CEcuCore.snapshot` walks the C structs).
+Read-only and behaviour-neutral: :func:`state_fields`, :func:`controller_snapshot` and
+:func:`app_snapshot` only read attributes. The names are the paths of the C structs
+(``ecu/c/abs_core.h``, ``abs_app.h``) below ``abs_core_state_t``/``abs_app_t``, e.g.
+``supervisor.counters.total``, ``controllers[0].flc_vzlc.lag.s_dnm_q8``, so the differential
+tests compare the Python core (:meth:`abs_ecu.core.EcuCore.snapshot`) and the C core
+(:meth:`abs_ecu.c_core.CEcuCore.snapshot`, which walks the C structs) field by field.
 
 What the C keeps elsewhere, and so is not here: constants derived once (the PID's A0..A2, the
 bang-bang step, the first build's model coefficients, the hand-set per-tick gains: the C's
-configuration),
-the fuzzy PI's per-tick gains of the scheduled variant (a function of the tick's μ̂, derived when
-used), the gain set in calibration units (likewise), and ``EcuCore.ticks`` (no output depends
-on it). ``last.*`` is the part of ``EcuCore.outputs`` that is not read from the live state.
+configuration), the fuzzy PI's per-tick gains of the scheduled variant (a function of the
+tick's μ̂, derived when used), the gain set in calibration units (likewise), and
+``EcuCore.ticks`` (no output depends on it). ``last.*`` is the part of ``EcuCore.outputs`` that
+is not read from the live state.
 """
 
 from __future__ import annotations
@@ -23,25 +24,26 @@ from abs_ecu.controller import FlcController, FlcVzlcBase, FuzzyPi
 from abs_ecu.controller_bangbang import BangBangController
 from abs_ecu.controller_pid import PidController
 from abs_ecu.errors import NoCMirrorError
-from abs_ecu.supervision import counters_snapshot
 
 if TYPE_CHECKING:
     from abs_ecu.app import EcuApp
-    from abs_ecu.core import EcuCore
 
 
-def _fields(prefix: str, record: Any, skip: tuple[str, ...] = ()) -> dict[str, int]:
+def state_fields(prefix: str, record: Any) -> dict[str, int]:
+    """Every field of a state record (a dataclass) as an int below ``prefix``; list fields
+    (nested lists too) by index, as C arrays."""
     out: dict[str, int] = {}
     for f in dataclasses.fields(record):
-        if f.name in skip:
-            continue
-        value = getattr(record, f.name)
-        if isinstance(value, list):
-            for i, item in enumerate(value):
-                out[f"{prefix}{f.name}[{i}]"] = int(item)
-        else:
-            out[f"{prefix}{f.name}"] = int(value)
+        _put(out, f"{prefix}{f.name}", getattr(record, f.name))
     return out
+
+
+def _put(out: dict[str, int], name: str, value: Any) -> None:
+    if isinstance(value, list):
+        for i, item in enumerate(value):
+            _put(out, f"{name}[{i}]", item)
+    else:
+        out[name] = int(value)
 
 
 def _fuzzy(prefix: str, pi: FuzzyPi) -> dict[str, int]:
@@ -84,31 +86,6 @@ def controller_snapshot(controller: object) -> dict[str, int]:
         return {"controller.bangbang.torque_dnm": controller.torque_dnm}
     raise NoCMirrorError(f"Expected a controller variant the C firmware mirrors, but got "
                          f"{type(controller).__name__}.")
-
-
-def core_snapshot(core: EcuCore) -> dict[str, int]:
-    """Every state field of ``core`` (see the module docstring)."""
-    out = {
-        **core.supervisor.snapshot("supervisor."),
-        **_fields("friction.", core.friction.state),
-        **_fields("first_build.", core.first_build.state),
-        **controller_snapshot(core.controller),
-        **_fields("mode.", core.modes.mode),
-    }
-    # The adaptive slip target's selector; with the fixed target the C keeps it at the default.
-    selector = core.slip_target
-    if selector is None:
-        out.update({"slip_target.target_q15": core.calibration.slip_target_q15,
-                    "slip_target.surface_class": 0, "slip_target.candidate": 0,
-                    "slip_target.votes": 0, "slip_target.settle": 0})
-    else:
-        out.update(_fields("slip_target.", selector.state))
-    outputs = core.outputs
-    out["last.torque_dnm"] = outputs.torque_dnm
-    out["last.slip_q15"] = outputs.slip_q15
-    out["last.abs_active"] = outputs.abs_active
-    out.update(counters_snapshot("last.counters.", outputs.counters))
-    return out
 
 
 def app_snapshot(app: EcuApp[Any]) -> dict[str, int]:

@@ -65,10 +65,11 @@ import enum
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from abs_ecu.calibration import Calibration
 from abs_ecu.codes import RxCode
+from abs_ecu.snapshot import state_fields
 
 COUNTER_MODULO = 16
 ERROR_COUNTER_MAX = 0xFF
@@ -488,7 +489,7 @@ class Supervisor:
         """Every state field as an int, under the C struct's names below ``prefix``."""
         out: dict[str, int] = {}
         for i, monitor in enumerate(self.streams):
-            out.update(_fields(f"{prefix}streams[{i}].", monitor.state))
+            out.update(state_fields(f"{prefix}streams[{i}].", monitor.state))
         out[f"{prefix}good_ticks"] = self.good_ticks
         out.update(counters_snapshot(f"{prefix}counters.", self.counters))
         return out
@@ -498,18 +499,8 @@ def counters_snapshot(prefix: str, counters: ErrorCounters) -> dict[str, int]:
     """The counters under the C struct's names below ``prefix``."""
     out: dict[str, int] = {}
     for i, record in enumerate(counters.streams):
-        out.update(_fields(f"{prefix}streams[{i}].", record))
+        out.update(state_fields(f"{prefix}streams[{i}].", record))
     out[f"{prefix}fault_entries"] = counters.fault_entries
     out[f"{prefix}total"] = counters.total
     return out
 
-
-def _fields(prefix: str, record: Any) -> dict[str, int]:
-    out: dict[str, int] = {}
-    for name in record.__dataclass_fields__:
-        value = getattr(record, name)
-        if isinstance(value, list):
-            out.update({f"{prefix}{name}[{i}]": int(item) for i, item in enumerate(value)})
-        else:
-            out[f"{prefix}{name}"] = int(value)
-    return out

@@ -21,11 +21,17 @@ transient), and the counted windows are low-passed. Each counted window is also 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from abs_ecu.errors import ConfigurationError
 from abs_ecu.four_wheel_calibration import FourWheelCalibration
 from abs_ecu.friction import MU_GUARD_BITS, MU_Q14_MAX
+from abs_ecu.policies import SlipTargetObserver
 from abs_ecu.q15 import rshift_round, sat_range
+from abs_ecu.snapshot import state_fields
+
+if TYPE_CHECKING:
+    from abs_ecu.core import EcuCore
 
 #: Longest dead time the delay line holds [ticks].
 ACTUATOR_DELAY_MAX_TICKS = 32
@@ -299,3 +305,107 @@ def hold_torque_dnm(calibration: FourWheelCalibration, mu_q14: int, load_n: int)
     """
     product = mu_q14 * calibration.wheel_radius_mm * load_n
     return (product + (100 << 13)) // (100 << 14)
+
+
+#: Ticks of wheel-speed history the entry's torque balance differentiates over.
+ENTRY_SPAN_TICKS = 4
+
+
+@dataclass(slots=True)
+class TorqueBalanceState:
+    """The observer's histories (C widths in the comments): each wheel's last
+    ENTRY_SPAN_TICKS accepted speeds and modelled torques at the end of those ticks, and what
+    the entry reads of them this tick."""
+
+    omega_history: list[list[int]] = field(
+        default_factory=lambda: [[0] * ENTRY_SPAN_TICKS for _ in range(4)])  # uint16 rings
+    torque_history: list[list[int]] = field(
+        default_factory=lambda: [[0] * ENTRY_SPAN_TICKS for _ in range(4)])  # uint16 rings
+    span_torque_sum: list[int] = field(default_factory=lambda: [0] * 4)  # int32
+    span_ago: list[int] = field(default_factory=lambda: [0] * 4)  # uint16: ω a span ago
+    index: int = 0  # uint8: the rings' position
+
+    C_SIZE_BYTES = 2 * 4 * ENTRY_SPAN_TICKS * 2 + 4 * 4 + 4 * 2 + 1
+
+
+class TorqueBalance(SlipTargetObserver):
+    """Each wheel's friction from its torque balance votes for its slip target (module
+    docstring); the actuator models and the histories the pass-through's entry reads.
+
+    Parameters
+    ----------
+    calibration : FourWheelCalibration
+    tick_us : int > 0 [µs]
+    """
+
+    c_member = "torque_balance"
+
+    def __init__(self, calibration: FourWheelCalibration, tick_us: int) -> None:
+        cal = calibration
+        self.calibration = cal
+        self.band_q15 = cal.wheel_friction_band_q15
+        self.span_us = ENTRY_SPAN_TICKS * tick_us
+        self.estimators = [WheelFrictionEstimator(cal, tick_us, front=i < 2) for i in range(4)]
+        self.actuators = [ActuatorModel(cal.hydraulic_dead_time_us, cal.hydraulic_lag_us, tick_us)
+                          for _ in range(4)]
+        self.state = TorqueBalanceState()
+
+    @property
+    def state_c_size_bytes(self) -> int:
+        return (4 * (WheelFrictionState.C_SIZE_BYTES + ActuatorModelState.C_SIZE_BYTES)
+                + TorqueBalanceState.C_SIZE_BYTES)
+
+    def snapshot(self, prefix: str) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for i in range(4):
+            out.update(state_fields(f"{prefix}wheel_friction[{i}].", self.estimators[i].state))
+            out.update(state_fields(f"{prefix}actuators[{i}].", self.actuators[i].state))
+        out.update(state_fields(prefix, self.state))
+        return out
+
+    def reset(self, core: EcuCore) -> None:
+        omega = core.supervisor.streams[0].state.values
+        for i, estimator in enumerate(self.estimators):
+            estimator.reset(omega[i])
+
+    def begin_tick(self, core: EcuCore) -> None:
+        """The span the entry differentiates over ends now.
+
+        Notes
+        -----
+        Scaling and overflow: the torques that acted over the span, the model's at the end of
+        each of the last ENTRY_SPAN_TICKS ticks: Σ ≤ 4·65535 (int32).
+        """
+        s = self.state
+        omega = core.supervisor.streams[0].state.values
+        index = s.index
+        for i in range(4):
+            s.span_ago[i] = s.omega_history[i][index]
+            s.span_torque_sum[i] = sum(s.torque_history[i])
+            s.omega_history[i][index] = omega[i]
+
+    def observe(self, core: EcuCore, targets: list[int]) -> None:
+        omega = core.supervisor.streams[0].state.values
+        accel = core.speed.accel_mm_s2
+        for i, estimator in enumerate(self.estimators):
+            at_point = (core.entry.controlled(core.channel_of[i])
+                        and abs(core.slips[i] - targets[i]) <= self.band_q15)
+            mu = estimator.step(self.actuators[i].torque_dnm, omega[i], accel, at_point)
+            if mu is not None and estimator.valid:
+                core.targets[i].observe(estimator.mu_q14, targets[i])
+
+    def end_tick(self, core: EcuCore, torques: list[int]) -> None:
+        s = self.state
+        index = s.index
+        for i in range(4):
+            s.torque_history[i][index] = self.actuators[i].step(torques[i])
+        s.index = 0 if index + 1 >= ENTRY_SPAN_TICKS else index + 1
+
+    def wheel_mu_q14(self, corner: int) -> int:
+        return self.estimators[corner].mu_q14
+
+    def road_torques_dnm(self, omega_raw: list[int]) -> list[int]:
+        """Each wheel's road torque over the span that ends now (:func:`road_torque_dnm`)."""
+        s = self.state
+        return [road_torque_dnm(self.calibration, s.span_torque_sum[i] // ENTRY_SPAN_TICKS,
+                                omega_raw[i] - s.span_ago[i], self.span_us) for i in range(4)]

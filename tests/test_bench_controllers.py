@@ -134,7 +134,7 @@ def test_the_bench_runs_a_variant_with_its_settings_in_process_and_as_a_node() -
     spec = ecu_spec("pid", settings={"kp_dnm": 50000})
     assert spec is not None
     app = spec.make_app(0.001)
-    assert isinstance(app, EcuApp) and app.core.controller.settings == PidSettings(kp_dnm=50000)
+    assert isinstance(app, EcuApp) and app.core.controllers[0].settings == PidSettings(kp_dnm=50000)
     args = node.build_parser().parse_args(spec.node_command[1:])
     assert node.SETTINGS_OPTIONS.overrides(args, "pid") == {"kp_dnm": 50000}
     c_app = make_ecu_app("bang-bang", 0.001, "c", {"rate_dnm_per_ms": 80})

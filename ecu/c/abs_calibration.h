@@ -20,6 +20,9 @@
 #include <stdint.h>
 
 /* cffi:begin */
+/* The largest vehicle's corners and brake channels: the state is sized for them. */
+#define ABS_CORNERS_MAX 4
+#define ABS_CHANNELS_MAX 4
 #define ABS_SURFACE_CLASS_COUNT 4
 #define ABS_Z0_SCHEDULE_MAX 8
 #define ABS_GAIN_SCHEDULE_MAX 8

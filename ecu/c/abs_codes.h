@@ -2,7 +2,7 @@
  * abs_codes.h - the integer codes the firmware reports (mirror of ecu/codes.py).
  *
  * AbsState and SurfaceClass are the DBC's AbsStatus value tables; the Python mirror is tested
- * against the DBC (tests/test_ecu_app.py) and tests/test_c_units.py holds these to the Python
+ * against the DBC (tests/ecu/test_app.py) and tests/equivalence/test_units.py holds these to the Python
  * enums, so a change of the wire contract fails a test, not a run.
  * RxCode is the firmware's own view of a received frame's stateless checks.
  */

@@ -93,6 +93,12 @@ static int32_t bangbang_z0(const abs_controller_state_t *state)
 }
 
 const abs_controller_api_t abs_controller_bangbang = {
-    "bang-bang", "bangbang", 0, bangbang_init, bangbang_reset, bangbang_start_from,
-    bangbang_step, bangbang_z0,
+    .name = "bang-bang",
+    .state_member = "bangbang",
+    .uses_first_build = 0,
+    .init = bangbang_init,
+    .reset = bangbang_reset,
+    .start_from = bangbang_start_from,
+    .step = bangbang_step,
+    .z0_in_use_q15 = bangbang_z0,
 };

@@ -440,13 +440,32 @@ static int32_t flc_step(abs_controller_state_t *state, const abs_controller_env_
 }
 
 const abs_controller_api_t abs_controller_flc_vzlc = {
-    "flc-vzlc", "flc_vzlc", 1, flc_vzlc_init, flc_vzlc_reset, flc_vzlc_start_from,
-    flc_vzlc_step, flc_vzlc_z0_in_use,
+    .name = "flc-vzlc",
+    .state_member = "flc_vzlc",
+    .uses_first_build = 1,
+    .init = flc_vzlc_init,
+    .reset = flc_vzlc_reset,
+    .start_from = flc_vzlc_start_from,
+    .step = flc_vzlc_step,
+    .z0_in_use_q15 = flc_vzlc_z0_in_use,
 };
 const abs_controller_api_t abs_controller_flc_vzlc_fixed = {
-    "flc-vzlc-fixed", "flc_vzlc", 1, flc_vzlc_fixed_init, flc_vzlc_reset, flc_vzlc_start_from,
-    flc_vzlc_step, flc_vzlc_z0_in_use,
+    .name = "flc-vzlc-fixed",
+    .state_member = "flc_vzlc",
+    .uses_first_build = 1,
+    .init = flc_vzlc_fixed_init,
+    .reset = flc_vzlc_reset,
+    .start_from = flc_vzlc_start_from,
+    .step = flc_vzlc_step,
+    .z0_in_use_q15 = flc_vzlc_z0_in_use,
 };
 const abs_controller_api_t abs_controller_flc = {
-    "flc", "flc", 1, flc_init, flc_reset, flc_start_from, flc_step, no_z0,
+    .name = "flc",
+    .state_member = "flc",
+    .uses_first_build = 1,
+    .init = flc_init,
+    .reset = flc_reset,
+    .start_from = flc_start_from,
+    .step = flc_step,
+    .z0_in_use_q15 = no_z0,
 };

@@ -133,5 +133,12 @@ static int32_t pid_z0(const abs_controller_state_t *state)
 }
 
 const abs_controller_api_t abs_controller_pid = {
-    "pid", "pid", 1, pid_init, pid_reset, pid_start_from, pid_step, pid_z0,
+    .name = "pid",
+    .state_member = "pid",
+    .uses_first_build = 1,
+    .init = pid_init,
+    .reset = pid_reset,
+    .start_from = pid_start_from,
+    .step = pid_step,
+    .z0_in_use_q15 = pid_z0,
 };

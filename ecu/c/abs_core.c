@@ -1,13 +1,12 @@
 /*
- * abs_core.c - supervise, slip, mode transition, friction estimate, controller, outputs
- * (mirror of ecu/core.py).
+ * abs_core.c - supervise, the speed source, the mode transition, and in ACTIVE per channel the
+ * entry policy and the controller (mirror of ecu/core.py, method by method).
  */
 #include "abs_core.h"
 
 #include <string.h>
 
 #include "abs_codes.h"
-#include "abs_dbc_contract_gen.h"
 #include "abs_q15.h"
 
 /*
@@ -52,146 +51,144 @@ static int check_domain(const abs_calibration_t *cal, int32_t tick_us)
     return ABS_INIT_OK;
 }
 
-/*
- * The quarter car's streams: WheelSpeed (omega, v) and DriverBrakeDemand (applied, demand)
- * (quarter_car_ecu.py quarter_car_streams).  Returns 0, or -1 if a per-tick step does not fit
- * its int32.
- *
- * Scaling and overflow: the per-tick steps are rounded up, ceil(a * tick / d) with a <= 2^30
- * and tick <= 10^4: products < 2^44 in int64; Python's -(-x // d) on positive x is
- * (x + d - 1) / d.  Durations: ms * 1000 < 2^40, int64 (abs_calibration_ticks).
- */
-static int quarter_car_streams(abs_supervisor_config_t *config, const abs_calibration_t *cal,
-                               int32_t tick_us)
-{
-    abs_stream_config_t *wheel = &config->streams[0];
-    abs_stream_config_t *pedal = &config->streams[1];
-    int64_t omega_step = ((int64_t)cal->omega_accel_max_rad_s2 * tick_us + 999) / 1000;
-    int64_t v_step = ((int64_t)cal->vehicle_accel_max_mm_s2 * tick_us + 999999) / 1000000;
-    int64_t pedal_timeout = abs_calibration_ticks((int64_t)cal->pedal_timeout_ms * 1000, tick_us);
-    if (omega_step > ABS_Q31_MAX || v_step > ABS_Q31_MAX) {
-        return -1;
-    }
-    wheel->check_kind = ABS_CHECK_WHEEL_SPEED;
-    wheel->counter_rule = ABS_COUNTER_GAP_COUNTED_ONCE;
-    wheel->timeout_ticks = ABS_NO_TIMEOUT;
-    wheel->check.wheel_speed.count = 2;
-    wheel->check.wheel_speed.step[0] = (int32_t)omega_step;
-    wheel->check.wheel_speed.step[1] = (int32_t)v_step;
-    wheel->check.wheel_speed.noise[0] = cal->omega_noise_mrad_s;
-    wheel->check.wheel_speed.noise[1] = cal->vehicle_noise_mm_s;
-    wheel->check.wheel_speed.overspeed_radius_mm = cal->wheel_radius_mm;
-    wheel->check.wheel_speed.overspeed_margin_mm_s = cal->wheel_overspeed_mm_s;
-    wheel->faults.timeout = ABS_DBC_FAULT_CODE_WHEEL_SPEED_TIMEOUT;
-    wheel->faults.crc = ABS_DBC_FAULT_CODE_WHEEL_SPEED_CRC;
-    wheel->faults.counter = ABS_DBC_FAULT_CODE_WHEEL_SPEED_COUNTER;
-    wheel->faults.length = ABS_DBC_FAULT_CODE_WHEEL_SPEED_LENGTH;
-    wheel->faults.implausible = ABS_DBC_FAULT_CODE_WHEEL_SPEED_IMPLAUSIBLE;
-    pedal->check_kind = ABS_CHECK_PEDAL;
-    pedal->counter_rule = ABS_COUNTER_STEP_OF_ONE;
-    /* Clamped to 65535: ticks_since never exceeds it. */
-    pedal->timeout_ticks = (int32_t)(pedal_timeout > 0xFFFF ? 0xFFFF : pedal_timeout);
-    pedal->check.pedal.demands = 1;
-    pedal->check.pedal.implausible_dnm = cal->pedal_implausible_dnm;
-    pedal->faults.timeout = ABS_DBC_FAULT_CODE_PEDAL_TIMEOUT;
-    pedal->faults.crc = ABS_DBC_FAULT_CODE_PEDAL_CRC;
-    pedal->faults.counter = ABS_DBC_FAULT_CODE_PEDAL_COUNTER;
-    pedal->faults.length = ABS_DBC_FAULT_CODE_PEDAL_LENGTH;
-    pedal->faults.implausible = ABS_DBC_FAULT_CODE_PEDAL_IMPLAUSIBLE;
-    return 0;
-}
+/* -- outputs ---------------------------------------------------------------------------------- */
 
 /* Keep this tick's results and the counters (EcuCore._make_outputs). */
-static void make_outputs(abs_core_t *core, int32_t torque_dnm, int32_t abs_active,
-                         int32_t lam_q15)
+static void keep_outputs(abs_core_t *core, const int32_t torques[], int32_t mask, int32_t mu_split)
 {
-    abs_core_last_t *last = &core->state.last;
-    last->counters = core->state.supervisor.counters;
-    last->torque_dnm = (uint16_t)torque_dnm;
-    last->abs_active = (uint8_t)abs_active;
-    last->slip_q15 = (int16_t)lam_q15;
+    abs_core_state_t *s = &core->state;
+    int32_t i;
+    for (i = 0; i < core->config.corners; i++) {
+        s->last.torque_dnm[i] = (uint16_t)torques[i];
+        s->last.slip_q15[i] = s->slips_q15[i];
+    }
+    s->last.active_mask = (uint8_t)mask;
+    s->last.mu_split = (uint8_t)mu_split;
+    s->last.counters = s->supervisor.counters;
 }
 
 /* The latest outputs (EcuCore.outputs): the kept results and the live state. */
 void abs_core_outputs(const abs_core_t *core, abs_core_outputs_t *outputs)
 {
     const abs_core_state_t *s = &core->state;
-    int valid = abs_friction_valid(&s->friction, core->config.cal);
+    const abs_core_config_t *cfg = &core->config;
+    int32_t i;
+    memset(outputs, 0, sizeof *outputs);
+    for (i = 0; i < cfg->corners; i++) {
+        outputs->torque_dnm[i] = s->last.torque_dnm[i];
+        outputs->slip_q15[i] = s->last.slip_q15[i];
+        outputs->slip_target_q15[i] = s->targets[i].target_q15;
+        outputs->surface_class[i] = s->targets[i].surface_class;
+        outputs->wheel_mu_q14[i] = (int16_t)cfg->observer_api->observer_wheel_mu(core, i);
+    }
+    outputs->active_mask = s->last.active_mask;
+    outputs->mu_split = s->last.mu_split;
     outputs->counters = s->last.counters;
-    outputs->torque_dnm = s->last.torque_dnm;
-    outputs->abs_active = s->last.abs_active;
-    outputs->slip_q15 = s->last.slip_q15;
     outputs->state = s->mode.state;
     outputs->fault_code = s->mode.fault_code;
-    outputs->surface_class = s->friction.surface_class;
-    outputs->z0_q15 = (int16_t)core->config.controller_api->z0_in_use_q15(&s->controller);
-    outputs->friction_q14 = (int16_t)(valid ? abs_friction_mu_q14(&s->friction) : 0);
+    outputs->vehicle_mu_q14 = (int16_t)(abs_friction_valid(&s->friction, cfg->cal)
+                                        ? abs_friction_mu_q14(&s->friction) : 0);
+    outputs->vehicle_surface_class = s->friction.surface_class;
+    outputs->z0_q15 = (int16_t)cfg->controller_api->z0_in_use_q15(&s->controllers[0]);
+    outputs->ref_speed_mm_s = cfg->speed_api->speed_now(core);
+    cfg->speed_api->speed_outputs(core, outputs);
 }
 
+/* -- init ------------------------------------------------------------------------------------- */
+
 /*
- * Build the core: calibration (kept by pointer, as a const block in flash), table, tick,
- * controller id (abs_controllers.c) and the fixed zero (ABS_Z0_NONE: none).  Returns
- * ABS_INIT_OK or the first check that failed (abs_core.h, "Domain").
+ * Build the core: the vehicle's parts (``core_parts``, its channel set's), ``streams`` supervised,
+ * the calibrations (kept by pointer) and the options.  Returns ABS_INIT_OK or the first check
+ * that failed (abs_core.h, "Domain").
  */
-int abs_core_init(abs_core_t *core, const abs_calibration_t *cal,
-                  const abs_fuzzy_table_q15_t *table, int32_t tick_us, int32_t variant,
-                  int32_t z0_fixed_q15)
+int abs_core_init(abs_core_t *core, abs_core_parts_fn core_parts, int32_t streams,
+                  const abs_core_calibrations_t *cals, const abs_core_options_t *options)
 {
     abs_core_config_t *cfg = &core->config;
-    int status = check_domain(cal, tick_us);
+    abs_core_state_t *s = &core->state;
+    const abs_calibration_t *cal = cals->cal[0];
+    int32_t i;
+    int status = check_domain(cal, options->tick_us);
+    int32_t torques[ABS_CORNERS_MAX] = {0};
     memset(core, 0, sizeof *core);
     if (status != ABS_INIT_OK) {
         return status;
     }
-    cfg->controller_api = abs_controller_by_id(variant);
+    cfg->controller_api = abs_controller_by_id(options->controller);
     if (cfg->controller_api == NULL) {
         return ABS_INIT_VARIANT;
     }
     cfg->cal = cal;
-    cfg->tick_us = tick_us;
-    cfg->variant = (uint8_t)variant;
-    abs_controller_env_init(&cfg->controller, cal, table, tick_us, z0_fixed_q15);
-    if (abs_supervisor_init(&cfg->supervisor, &core->state.supervisor, cal, tick_us, 2) != 0
-        || quarter_car_streams(&cfg->supervisor, cal, tick_us) != 0) {
+    cfg->fw = cals->fw;
+    cfg->tick_us = options->tick_us;
+    cfg->variant = (uint8_t)options->controller;
+    for (i = 0; i < 2; i++) {
+        abs_controller_env_init(&cfg->controller[i], cals->cal[i], cals->table, options->tick_us,
+                                options->z0_fixed_q15);
+    }
+    if (abs_supervisor_init(&cfg->supervisor, &s->supervisor, cal, options->tick_us,
+                            streams) != 0) {
         return ABS_INIT_SUPERVISOR;
     }
-    abs_mode_init(&core->state.mode);
-    if (abs_friction_init(&cfg->friction, &core->state.friction, cal, tick_us) != 0) {
+    abs_mode_init(&s->mode);
+    if (abs_friction_init(&cfg->friction, &s->friction, cal, options->tick_us) != 0) {
         return ABS_INIT_FRICTION;
     }
-    abs_first_build_config(&cfg->first_build, cal, tick_us);
-    core->state.first_build.ticks = ABS_FIRST_BUILD_DONE;  /* FirstBuildState(): not active */
-    status = cfg->controller_api->init(&cfg->controller, &core->state.controller);
+    status = core_parts(core, cals, options);
     if (status != ABS_INIT_OK) {
         return status;
     }
-    cfg->slip_target.default_q15 = cal->slip_target_q15;
-    cfg->slip_target.rate_q15_per_tick = 1;
-    cfg->slip_target.votes_needed = 1;
-    abs_slip_target_reset(&core->state.slip_target, &cfg->slip_target);
-    make_outputs(core, 0, 0, 0);
+    for (i = 0; i < cfg->channels; i++) {
+        status = cfg->controller_api->init(&cfg->controller[cfg->channel_env[i]],
+                                           &s->controllers[i]);
+        if (status != ABS_INIT_OK) {
+            return status;
+        }
+    }
+    for (i = 0; i < cfg->corners; i++) {
+        abs_slip_target_reset(&s->targets[i], &cfg->targets);
+    }
+    keep_outputs(core, torques, 0, 0);
     return ABS_INIT_OK;
 }
 
-void abs_core_set_adaptive(abs_core_t *core, const abs_fw_surface_class_t *classes,
-                           int32_t rate_q15_per_tick, int32_t votes_needed, int32_t band_q15,
-                           int32_t settle_windows)
+/* -- inputs ----------------------------------------------------------------------------------- */
+
+/* Take a frame of a stream other than the wheel speeds (EcuCore.receive). */
+void abs_core_receive(abs_core_t *core, int32_t stream, const abs_sample_t *sample)
 {
-    abs_slip_target_config_t *c = &core->config.slip_target;
-    core->config.slip_target_band_q15 = band_q15;
-    c->classes = classes;
-    c->rate_q15_per_tick = rate_q15_per_tick;
-    c->votes_needed = votes_needed;
-    c->settle_windows = settle_windows;
-    c->adaptive = 1;
-    core->config.adaptive = 1;
-    abs_slip_target_reset(&core->state.slip_target, c);
+    (void)abs_supervisor_take(&core->state.supervisor, &core->config.supervisor, stream, sample);
 }
 
-/* Take a DriverBrakeDemand frame (between ticks; it acts from the next tick). */
-void abs_core_pedal(abs_core_t *core, const abs_sample_t *sample)
+/* -- the tick --------------------------------------------------------------------------------- */
+
+/* PedalApplied and a demand above 0 in the last valid pedal frame (EcuCore._braking). */
+static int braking(const abs_core_t *core)
 {
-    (void)abs_supervisor_take(&core->state.supervisor, &core->config.supervisor, 1, sample);
+    const abs_core_config_t *cfg = &core->config;
+    const int32_t *values = core->state.supervisor.streams[cfg->pedal_stream].values;
+    int32_t demand = 0;
+    int32_t i;
+    for (i = 0; i < cfg->corners; i++) {
+        int32_t value = values[cfg->corner_demands[i]];
+        demand = value > demand ? value : demand;
+    }
+    /* The demand test cannot fail once PedalApplied is 1: the supervisor stores a pedal sample
+     * only if it is consistent, and (applied 1, no demand) is not (supervision.py PedalCheck;
+     * the state starts at zeros).  Kept as the Python's expression (ccoverage UNREACHABLE). */
+    return values[0] == 1 && demand > 0;
+}
+
+/* Each corner's torque window top: min(T_max, its demand) (EcuCore._demands). */
+static void demands(const abs_core_t *core, int32_t demand[])
+{
+    const abs_core_config_t *cfg = &core->config;
+    const int32_t *values = core->state.supervisor.streams[cfg->pedal_stream].values;
+    int32_t i;
+    for (i = 0; i < cfg->corners; i++) {
+        demand[i] = abs_sat_range_i32(values[cfg->corner_demands[i]], 0,
+                                      cfg->cal->torque_max_dnm);
+    }
 }
 
 /* The mode transition and what entering or leaving a state implies (EcuCore._transition). */
@@ -200,16 +197,14 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
     abs_core_state_t *s = &core->state;
     abs_core_config_t *cfg = &core->config;
     abs_supervisor_state_t *sup = &s->supervisor;
-    /* The demand test cannot fail once PedalApplied is 1: the supervisor stores a pedal sample
-     * only if it is consistent, and (applied 1, demand 0) is not (supervision.py PedalCheck;
-     * the state starts at (0, 0)).  Kept as the Python's expression (ccoverage UNREACHABLE). */
-    int32_t demand = sup->streams[1].values[1];
-    int braking = sup->streams[1].values[0] == 1 && demand > 0;
     int fault = abs_supervisor_qualified_fault(sup, &cfg->supervisor);
-    int before = abs_mode_update(&s->mode, fault, abs_supervisor_is_latched(&cfg->supervisor, fault),
-                                 braking, v_mm_s, sup->good_ticks, cfg->cal->low_speed_off_mm_s,
+    int latched = abs_supervisor_is_latched(&cfg->supervisor, fault);
+    int before = abs_mode_update(&s->mode, fault, latched, braking(core), v_mm_s,
+                                 sup->good_ticks, cfg->cal->low_speed_off_mm_s,
                                  cfg->supervisor.recovery_ticks);
     int after = s->mode.state;
+    int32_t limits[ABS_CORNERS_MAX];
+    int32_t i;
     if (after == before) {
         return;
     }
@@ -219,102 +214,118 @@ static void transition(abs_core_t *core, int32_t v_mm_s)
         abs_supervisor_clear_qualification(sup, &cfg->supervisor);
     }
     if (after == ABS_STATE_ACTIVE) {
-        int32_t limit = abs_sat_range_i32(demand, 0, cfg->cal->torque_max_dnm);
-        cfg->controller_api->reset(&s->controller, &cfg->controller, limit);
         abs_friction_reset(&s->friction, cfg->cal, (uint32_t)v_mm_s);
-        if (cfg->adaptive) {
-            abs_slip_target_reset(&s->slip_target, &cfg->slip_target);
+        for (i = 0; i < cfg->corners; i++) {
+            abs_slip_target_reset(&s->targets[i], &cfg->targets);
         }
-        abs_first_build_reset(&s->first_build, &cfg->first_build);
+        demands(core, limits);
+        cfg->entry_api->entry_reset(core, limits);
+        cfg->observer_api->observer_reset(core);
+        abs_yaw_delay_reset(&s->yaw, &cfg->yaw);
     }
 }
 
 /*
- * One control tick, driven by a WheelSpeed frame (valid or not) (EcuCore.step).
+ * The ACTIVE tick: targets, vehicle friction, the yaw window, each channel (EcuCore._control).
  *
- * Scaling and overflow: v <= 10^5 and omega <= 10^6 (accepted samples only), torques within
- * [0, torque_max_dnm <= 65535]; see each module.
+ * Scaling and overflow: the relative slips are Q15 within [0, ABS_Q15_MAX]: their sum over 4
+ * corners < 2^17 (int32), non-negative, shifted right by log2(corners).
+ */
+static void control(abs_core_t *core, int32_t v, const int32_t demand[], int32_t torques[],
+                    int32_t *mask_out, int32_t *mu_split_out)
+{
+    abs_core_state_t *s = &core->state;
+    abs_core_config_t *cfg = &core->config;
+    int32_t targets[ABS_CORNERS_MAX];
+    int32_t limits[ABS_CORNERS_MAX];
+    int32_t fed = 0;
+    int32_t mask = 0;
+    abs_control_inputs_t inputs;
+    int32_t i;
+    int32_t c;
+    for (i = 0; i < cfg->corners; i++) {
+        targets[i] = abs_slip_target_step(&s->targets[i], &cfg->targets);
+    }
+    for (i = 0; i < cfg->corners; i++) {
+        fed += abs_shift_slip_q15(s->slips_q15[i], targets[i], cfg->cal->slip_target_q15);
+    }
+    abs_friction_step(&s->friction, &cfg->friction, cfg->cal, (uint32_t)v,
+                      fed >> cfg->corner_shift);
+    inputs.z0_q15 = s->friction.z0_q15;
+    inputs.mu_q14 = abs_friction_valid(&s->friction, cfg->cal) ? abs_friction_mu_q14(&s->friction)
+                                                                : 0;
+    abs_yaw_delay_limits(core, demand, limits);
+    for (c = 0; c < cfg->channels; c++) {
+        const uint8_t *wheels = cfg->channel_wheels[c];
+        int32_t count = cfg->channel_wheel_count[c];
+        int32_t slip = s->slips_q15[wheels[0]];
+        int32_t target = targets[wheels[0]];
+        int32_t torque;
+        int controlled = 0;
+        int32_t w;
+        if (count == 2) {
+            slip = s->slips_q15[wheels[1]] > slip ? s->slips_q15[wheels[1]] : slip;
+            target = targets[wheels[1]] < target ? targets[wheels[1]] : target;
+        }
+        torque = cfg->entry_api->entry_step(core, c, slip, target, v, limits[wheels[0]], &inputs,
+                                            &controlled);
+        for (w = 0; w < count; w++) {
+            torques[wheels[w]] = torque;
+            if (controlled) {
+                mask |= 1 << wheels[w];
+            }
+        }
+    }
+    *mu_split_out = abs_yaw_delay_held(core, torques, limits, demand);
+    cfg->observer_api->observer_observe(core, targets);
+    *mask_out = mask;
+}
+
+/*
+ * One control tick, driven by a wheel-speed frame (valid or not) (EcuCore.step).
+ *
+ * Scaling and overflow: torques within [0, torque_max_dnm <= 65535]; see each module.
  */
 void abs_core_step(abs_core_t *core, const abs_sample_t *sample, abs_core_outputs_t *outputs)
 {
     abs_core_state_t *s = &core->state;
     abs_core_config_t *cfg = &core->config;
-    const abs_calibration_t *cal = cfg->cal;
-    int32_t v;
-    int32_t lam;
-    int32_t limit;
-    int32_t torque;
-    int32_t active;
-    (void)abs_supervisor_step(&s->supervisor, &cfg->supervisor, sample);
-    v = s->supervisor.streams[0].values[1];
-    lam = abs_slip_q15(s->supervisor.streams[0].values[0], v, cal->wheel_radius_mm,
-                       cal->slip_min_speed_mm_s);
+    int accepted = abs_supervisor_step(&s->supervisor, &cfg->supervisor, sample);
+    int32_t demand[ABS_CORNERS_MAX];
+    int32_t torques[ABS_CORNERS_MAX];
+    int32_t mask = 0;
+    int32_t mu_split = 0;
+    int32_t v = cfg->speed_api->speed_step(core, accepted, braking(core));
+    int32_t i;
     transition(core, v);
-    limit = abs_sat_range_i32(s->supervisor.streams[1].values[1], 0, cal->torque_max_dnm);
+    cfg->observer_api->observer_begin(core);
+    demands(core, demand);
     if (s->mode.state == ABS_STATE_ACTIVE) {
-        abs_control_inputs_t inputs;
-        int valid;
-        int32_t fed = lam;
-        int32_t target = 0;
-        if (cfg->adaptive) {
-            /* EcuCore's adaptive slip target: the slip relative to lambda_d (slip_target.py) */
-            target = abs_slip_target_step(&s->slip_target, &cfg->slip_target);
-            fed = abs_shift_slip_q15(lam, target, cal->slip_target_q15);
-        }
-        abs_friction_step(&s->friction, &cfg->friction, cal, (uint32_t)v, fed);
-        valid = abs_friction_valid(&s->friction, cal);
-        if (cfg->adaptive && s->friction.window_tick == 0 && valid
-            && (lam - target < 0 ? target - lam : lam - target) <= cfg->slip_target_band_q15) {
-            abs_slip_target_observe(&s->slip_target, &cfg->slip_target,
-                                    abs_friction_mu_q14(&s->friction), lam);
-        }
-        inputs.slip_q15 = fed;
-        inputs.v_mm_s = v;
-        inputs.limit_dnm = limit;
-        inputs.z0_q15 = s->friction.z0_q15;
-        inputs.mu_q14 = valid ? abs_friction_mu_q14(&s->friction) : 0;
-        /* bang-bang builds the torque itself (BangBangController.uses_first_build); the first
-         * build and the regulator see the slip relative to lambda_d (fed) */
-        if (s->first_build.ticks != ABS_FIRST_BUILD_DONE
-            && cfg->controller_api->uses_first_build) {
-            torque = abs_first_build_step(&s->first_build, &cfg->first_build, cal, fed, v, limit);
-            if (s->first_build.ticks == ABS_FIRST_BUILD_DONE) {
-                cfg->controller_api->start_from(&s->controller, &cfg->controller, limit, torque);
-            }
-        } else {
-            torque = abs_sat_range_i32(
-                cfg->controller_api->step(&s->controller, &cfg->controller, &inputs), 0, limit);
-            if (cfg->controller_api->uses_first_build) {
-                abs_first_build_track(&s->first_build, &cfg->first_build, cal, fed, torque);
-                if (fed >= cal->first_build_rearm_slip_q15) {
-                    abs_first_build_rearm(&s->first_build, &cfg->first_build);
-                }
-            }
-        }
-        /* Belt and braces: whatever a variant does, the window holds. */
-        torque = abs_sat_range_i32(torque, 0, limit);
-        active = 1;
+        control(core, v, demand, torques, &mask, &mu_split);
     } else {
-        torque = limit;
-        active = 0;
+        for (i = 0; i < cfg->corners; i++) {
+            torques[i] = demand[i];
+        }
     }
-    make_outputs(core, torque, active, lam);
+    for (i = 0; i < cfg->channels; i++) {
+        s->commands_dnm[i] = (uint16_t)torques[cfg->channel_wheels[i][0]];
+    }
+    cfg->observer_api->observer_end(core, torques);
+    keep_outputs(core, torques, mask, mu_split);
     abs_core_outputs(core, outputs);
 }
 
 /*
- * The node's watchdog expired: no WheelSpeed frame for its timeout (EcuCore.watchdog).  The
- * torque is informative only (there is no frame to answer).
+ * The node's watchdog expired: no wheel-speed frame for its timeout (EcuCore.watchdog).  The
+ * torques are informative only (there is no frame to answer).
  */
 void abs_core_watchdog(abs_core_t *core, abs_core_outputs_t *outputs)
 {
-    abs_core_state_t *s = &core->state;
-    const abs_calibration_t *cal = core->config.cal;
-    int32_t limit;
-    if (abs_supervisor_wheel_timeout(&s->supervisor, &core->config.supervisor)) {
-        transition(core, s->supervisor.streams[0].values[1]);
+    int32_t demand[ABS_CORNERS_MAX];
+    if (abs_supervisor_wheel_timeout(&core->state.supervisor, &core->config.supervisor)) {
+        transition(core, core->config.speed_api->speed_now(core));
     }
-    limit = abs_sat_range_i32(s->supervisor.streams[1].values[1], 0, cal->torque_max_dnm);
-    make_outputs(core, limit, 0, s->last.slip_q15);
+    demands(core, demand);
+    keep_outputs(core, demand, 0, 0);
     abs_core_outputs(core, outputs);
 }

@@ -4,6 +4,8 @@
  */
 #include "abs_first_build.h"
 
+#include "abs_core.h"
+
 #include "abs_q15.h"
 
 #if ABS_FIRST_BUILD_STAGES != ABS_FIRST_BUILD_DEAD_TIME_STAGES + 1
@@ -174,3 +176,70 @@ int32_t abs_first_build_step(abs_first_build_state_t *state,
     state->ticks = (uint16_t)ticks;
     return torque;
 }
+
+/* -- FirstBuildEntry: the quarter car's entry policy (first_build.py) ----------------------- */
+
+static void first_build_entry_reset(abs_core_t *core, const int32_t limits[])
+{
+    int32_t c;
+    for (c = 0; c < core->config.channels; c++) {
+        abs_core_controller_reset(core, c, limits[core->config.channel_wheels[c][0]]);
+        abs_first_build_reset(&core->state.entry.first_build[c], &core->config.first_build);
+    }
+}
+
+static int32_t first_build_entry_step(abs_core_t *core, int32_t channel, int32_t slip_q15,
+                                      int32_t target_q15, int32_t v_mm_s, int32_t limit_dnm,
+                                      abs_control_inputs_t *inputs, int *controlled)
+{
+    abs_core_config_t *cfg = &core->config;
+    const abs_calibration_t *cal = cfg->cal;
+    abs_first_build_state_t *build = &core->state.entry.first_build[channel];
+    const abs_controller_api_t *controller_api = cfg->controller_api;
+    /* the first build and the regulator see the slip relative to lambda_d */
+    int32_t fed = abs_shift_slip_q15(slip_q15, target_q15, cal->slip_target_q15);
+    int32_t torque;
+    /* bang-bang builds the torque itself (BangBangController.uses_first_build) */
+    if (build->ticks != ABS_FIRST_BUILD_DONE && controller_api->uses_first_build) {
+        torque = abs_first_build_step(build, &cfg->first_build, cal, fed, v_mm_s, limit_dnm);
+        if (build->ticks == ABS_FIRST_BUILD_DONE) {
+            controller_api->start_from(&core->state.controllers[channel],
+                                       &cfg->controller[cfg->channel_env[channel]], limit_dnm,
+                                       torque);
+        }
+    } else {
+        inputs->slip_q15 = fed;
+        inputs->v_mm_s = v_mm_s;
+        inputs->limit_dnm = limit_dnm;
+        torque = abs_sat_range_i32(abs_core_controller_step(core, channel, inputs), 0, limit_dnm);
+        if (controller_api->uses_first_build) {
+            abs_first_build_track(build, &cfg->first_build, cal, fed, torque);
+            if (fed >= cal->first_build_rearm_slip_q15) {
+                abs_first_build_rearm(build, &cfg->first_build);
+            }
+        }
+    }
+    *controlled = 1;
+    /* Belt and braces: whatever a controller does, the window holds. */
+    return abs_sat_range_i32(torque, 0, limit_dnm);
+}
+
+static int first_build_entry_controlled(const abs_core_t *core, int32_t channel)
+{
+    (void)core;
+    (void)channel;
+    return 1;
+}
+
+static int first_build_entry_entered(const abs_core_t *core, int32_t channel)
+{
+    return core->state.entry.first_build[channel].ticks == ABS_FIRST_BUILD_DONE;
+}
+
+const abs_entry_api_t abs_entry_first_build = {
+    .state_member = "first_build",
+    .entry_reset = first_build_entry_reset,
+    .entry_step = first_build_entry_step,
+    .entry_controlled = first_build_entry_controlled,
+    .entry_entered = first_build_entry_entered,
+};

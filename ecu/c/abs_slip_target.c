@@ -4,6 +4,7 @@
  */
 #include "abs_slip_target.h"
 
+#include "abs_core.h"
 #include "abs_q15.h"
 
 /*
@@ -132,3 +133,56 @@ int32_t abs_slip_target_step(abs_slip_target_state_t *s, const abs_slip_target_c
                                                                  c->rate_q15_per_tick));
     return s->target_q15;
 }
+
+/* -- FrictionVotes: the quarter car's observer (slip_target.py) ------------------------------ */
+
+static void votes_reset(abs_core_t *core)
+{
+    (void)core;
+}
+
+static void votes_begin(abs_core_t *core)
+{
+    (void)core;
+}
+
+/* A window of the vehicle friction estimate that ends valid votes for every adaptive target
+ * whose slip is near it (FrictionVotes.observe). */
+static void votes_observe(abs_core_t *core, const int32_t targets[])
+{
+    abs_core_state_t *s = &core->state;
+    const abs_core_config_t *cfg = &core->config;
+    int32_t i;
+    if (s->friction.window_tick != 0 || !abs_friction_valid(&s->friction, cfg->cal)) {
+        return;
+    }
+    for (i = 0; i < cfg->corners; i++) {
+        int32_t gap = s->slips_q15[i] - targets[i];
+        if (cfg->targets.adaptive && (gap < 0 ? -gap : gap) <= cfg->votes_band_q15) {
+            abs_slip_target_observe(&s->targets[i], &cfg->targets,
+                                    abs_friction_mu_q14(&s->friction), s->slips_q15[i]);
+        }
+    }
+}
+
+static void votes_end(abs_core_t *core, const int32_t torques[])
+{
+    (void)core;
+    (void)torques;
+}
+
+static int32_t votes_wheel_mu(const abs_core_t *core, int32_t corner)
+{
+    (void)core;
+    (void)corner;
+    return 0;
+}
+
+const abs_observer_api_t abs_observer_friction_votes = {
+    .state_member = "",
+    .observer_reset = votes_reset,
+    .observer_begin = votes_begin,
+    .observer_observe = votes_observe,
+    .observer_end = votes_end,
+    .observer_wheel_mu = votes_wheel_mu,
+};

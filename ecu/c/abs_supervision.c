@@ -189,8 +189,8 @@ static void count_error(abs_supervisor_state_t *state, uint8_t *counter, int32_t
     }
 }
 
-static void bad(abs_supervisor_state_t *state, const abs_supervisor_config_t *config,
-                int32_t index, uint8_t *counter, int code, int32_t samples, int32_t errors)
+static void bad(abs_supervisor_state_t *state, const abs_supervisor_config_t *config, int32_t index,
+                uint8_t *counter, int code, int32_t samples, int32_t errors)
 {
     count_error(state, counter, errors);
     stream_bad(&state->streams[index], config, code, samples);

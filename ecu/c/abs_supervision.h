@@ -32,7 +32,7 @@
 
 /* One received frame of a stream (supervision.py Sample). */
 typedef struct {
-    int32_t values[ABS_SAMPLE_VALUES_MAX];  /* raw DBC units; 0 unless the frame's checks left values */
+    int32_t values[ABS_SAMPLE_VALUES_MAX];  /* raw DBC units (0 where the checks left none) */
     int8_t rx;       /* ABS_RX_* */
     int8_t counter;  /* 0..15, or -1 when the frame carries none */
 } abs_sample_t;

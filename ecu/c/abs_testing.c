@@ -1,6 +1,6 @@
 /*
  * abs_testing.c - out-of-line copies of abs_q15.h's inline helpers, compiled into the host
- * (SIL) library only, so tests/test_c_units.py can hold each Python/C trap helper (flooring
+ * (SIL) library only, so tests/equivalence/test_units.py can hold each Python/C trap helper (flooring
  * shifts and divisions, shifts of negative numbers, saturation) to the Python it mirrors.
  * Not part of the firmware image.
  */

@@ -5,6 +5,7 @@
 #include "abs_wheel_friction.h"
 
 #include "abs_calibration.h"
+#include "abs_core.h"
 #include "abs_friction.h"
 #include "abs_q15.h"
 
@@ -197,3 +198,118 @@ int32_t abs_wheel_friction_step(abs_wheel_friction_state_t *state,
     state->last_mu_q14 = (int16_t)mu;
     return mu;
 }
+
+/* -- TorqueBalance: the four-wheel car's observer (wheel_friction.py) ----------------------- */
+
+/* The estimators, the actuator models and empty histories.  Returns 0, or -1 outside the C
+ * domain (a window over 255 ticks, a dead time over the delay line). */
+int abs_torque_balance_init(abs_torque_balance_config_t *config,
+                            abs_torque_balance_state_t *state, const abs_fw_calibration_t *cal,
+                            int32_t tick_us)
+{
+    int32_t i;
+    config->span_us = ABS_ENTRY_SPAN_TICKS * tick_us;
+    config->band_q15 = cal->wheel_friction_band_q15;
+    for (i = 0; i < 4; i++) {
+        if (abs_wheel_friction_init(&config->wheel_friction[i], &state->wheel_friction[i], cal,
+                                    tick_us, i < 2) != 0
+            || abs_actuator_model_init(&config->actuator, &state->actuators[i],
+                                       cal->hydraulic_dead_time_us, cal->hydraulic_lag_us,
+                                       tick_us) != 0) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* A wheel's road torque over the span that ends now (TorqueBalance.road_torques_dnm). */
+int32_t abs_torque_balance_road_dnm(const abs_torque_balance_config_t *config,
+                                    const abs_torque_balance_state_t *state,
+                                    const abs_fw_calibration_t *cal, int32_t wheel,
+                                    int32_t omega_raw)
+{
+    return abs_road_torque_dnm(cal, state->span_torque_sum[wheel] / ABS_ENTRY_SPAN_TICKS,
+                               omega_raw - state->span_ago[wheel], config->span_us);
+}
+
+static void balance_reset(abs_core_t *core)
+{
+    const int32_t *omega = core->state.supervisor.streams[0].values;
+    int32_t i;
+    for (i = 0; i < 4; i++) {
+        abs_wheel_friction_reset(&core->state.observer.torque_balance.wheel_friction[i], omega[i]);
+    }
+}
+
+/*
+ * The span the entry differentiates over ends now (TorqueBalance.begin_tick).
+ *
+ * Scaling and overflow: the span's torques, 4 x uint16: < 2^18 (int32).
+ */
+static void balance_begin(abs_core_t *core)
+{
+    abs_torque_balance_state_t *s = &core->state.observer.torque_balance;
+    const int32_t *omega = core->state.supervisor.streams[0].values;
+    int32_t index = s->index;
+    int32_t i;
+    int32_t k;
+    for (i = 0; i < 4; i++) {
+        int32_t sum = 0;
+        s->span_ago[i] = s->omega_history[i][index];
+        for (k = 0; k < ABS_ENTRY_SPAN_TICKS; k++) {
+            sum += s->torque_history[i][k];
+        }
+        s->span_torque_sum[i] = sum;
+        s->omega_history[i][index] = (uint16_t)omega[i];
+    }
+}
+
+static void balance_observe(abs_core_t *core, const int32_t targets[])
+{
+    abs_torque_balance_state_t *s = &core->state.observer.torque_balance;
+    const abs_core_config_t *cfg = &core->config;
+    const int32_t *omega = core->state.supervisor.streams[0].values;
+    int32_t accel = cfg->speed_api->speed_accel(core);
+    int32_t i;
+    for (i = 0; i < 4; i++) {
+        int32_t gap = core->state.slips_q15[i] - targets[i];
+        int at_point = cfg->entry_api->entry_controlled(core, cfg->channel_of[i])
+                       && (gap < 0 ? -gap : gap) <= cfg->torque_balance.band_q15;
+        int32_t mu = abs_wheel_friction_step(&s->wheel_friction[i],
+                                             &cfg->torque_balance.wheel_friction[i], cfg->fw,
+                                             abs_actuator_model_torque_dnm(&s->actuators[i]),
+                                             omega[i], accel, at_point);
+        if (mu >= 0 && abs_wheel_friction_valid(&s->wheel_friction[i], cfg->fw)) {
+            abs_slip_target_observe(&core->state.targets[i], &cfg->targets,
+                                    abs_wheel_friction_mu_q14(&s->wheel_friction[i], cfg->fw),
+                                    targets[i]);
+        }
+    }
+}
+
+static void balance_end(abs_core_t *core, const int32_t torques[])
+{
+    abs_torque_balance_state_t *s = &core->state.observer.torque_balance;
+    int32_t index = s->index;
+    int32_t i;
+    for (i = 0; i < 4; i++) {
+        s->torque_history[i][index] = (uint16_t)abs_actuator_model_step(
+            &s->actuators[i], &core->config.torque_balance.actuator, torques[i]);
+    }
+    s->index = (uint8_t)(index + 1 >= ABS_ENTRY_SPAN_TICKS ? 0 : index + 1);
+}
+
+static int32_t balance_wheel_mu(const abs_core_t *core, int32_t corner)
+{
+    return abs_wheel_friction_mu_q14(&core->state.observer.torque_balance.wheel_friction[corner],
+                                     core->config.fw);
+}
+
+const abs_observer_api_t abs_observer_torque_balance = {
+    .state_member = "torque_balance",
+    .observer_reset = balance_reset,
+    .observer_begin = balance_begin,
+    .observer_observe = balance_observe,
+    .observer_end = balance_end,
+    .observer_wheel_mu = balance_wheel_mu,
+};

@@ -55,6 +55,34 @@ int32_t abs_hold_torque_dnm(const abs_fw_calibration_t *cal, int32_t mu_q14, int
 int32_t abs_braking_accel_mm_s2(const abs_fw_calibration_t *cal, int32_t road_dnm_sum,
                                 int32_t gravity_mm_s2);
 
+#define ABS_ENTRY_SPAN_TICKS 4
+
+/* The torque-balance observer (wheel_friction.py TorqueBalance): its estimators, the actuator
+ * models and the histories the pass-through's entry reads. */
+typedef struct {
+    abs_wheel_friction_state_t wheel_friction[4];
+    abs_actuator_model_state_t actuators[4];
+    uint16_t omega_history[4][ABS_ENTRY_SPAN_TICKS];
+    uint16_t torque_history[4][ABS_ENTRY_SPAN_TICKS];
+    int32_t span_torque_sum[4];
+    uint16_t span_ago[4];
+    uint8_t index;
+} abs_torque_balance_state_t;
+
+typedef struct {
+    abs_wheel_friction_config_t wheel_friction[4];
+    abs_actuator_model_config_t actuator;
+    int32_t span_us;
+    int32_t band_q15;
+} abs_torque_balance_config_t;
+
+int abs_torque_balance_init(abs_torque_balance_config_t *config,
+                            abs_torque_balance_state_t *state, const abs_fw_calibration_t *cal,
+                            int32_t tick_us);
+int32_t abs_torque_balance_road_dnm(const abs_torque_balance_config_t *config,
+                                    const abs_torque_balance_state_t *state,
+                                    const abs_fw_calibration_t *cal, int32_t wheel,
+                                    int32_t omega_raw);
 int abs_wheel_friction_init(abs_wheel_friction_config_t *config,
                             abs_wheel_friction_state_t *state, const abs_fw_calibration_t *cal,
                             int32_t tick_us, int front);

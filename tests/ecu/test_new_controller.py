@@ -20,7 +20,6 @@ from abs_dbc import Frame, default_codec
 from abs_ecu import variants
 from abs_ecu.app import EcuApp
 from abs_ecu.core import EcuCore
-from abs_ecu.four_wheel_core import FourWheelCore
 from abs_plant.driver import PedalProfile
 from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
 from abs_plant.road import SurfaceProfile
@@ -60,7 +59,7 @@ def test_the_new_controller_brakes_the_quarter_car() -> None:
     result = run_inprocess(Scenario(road=SurfaceProfile.uniform("dry_asphalt")), app,
                            listener=commands)
     trace = result.trace
-    assert type(app.core.controller).__name__ == "IntegralSlipController"
+    assert type(app.core.controllers[0]).__name__ == "IntegralSlipController"
     assert sum(commands.active) > 1000  # the new law was in control for most of the stop
     # It brakes (the car slows from 30 m/s to below a third of it) without locking the wheel.
     assert trace["vehicle_speed_m_s"][-1] < 10.0
@@ -75,7 +74,7 @@ def test_the_new_controller_brakes_the_four_wheel_car() -> None:
     left, right = parse_sides("wet_asphalt")
     scenario = FourWheelScenario(initial_speed_m_s=13.9, road_left=left, road_right=right,
                                  end_time_s=1.5, pedal=PedalProfile.parse("4000@0"))
-    app = EcuApp(FourWheelCore(controller=NAME))
+    app = EcuApp(EcuCore(controller=NAME, vehicle="four-wheel"))
     commands = _Commands("BrakeTorqueCmd4W", "AbsActiveMask")
     run_inprocess(scenario, app, listener=commands)
     assert all(type(c).__name__ == "IntegralSlipController" for c in app.core.controllers)

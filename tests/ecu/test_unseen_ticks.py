@@ -17,14 +17,12 @@ from abs_dbc import Frame, default_codec
 from abs_dbc.vehicles import VEHICLES, vehicle
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
-from abs_ecu.c_four_wheel import CFourWheelEcuApp
-from abs_ecu.four_wheel_core import FourWheelCore
+from abs_ecu.core import EcuCore
 
 CODEC = default_codec()
-APPS: dict[tuple[str, str], Callable[[], Any]] = {
-    ("quarter-car", "python"): EcuApp, ("quarter-car", "c"): CEcuApp,
-    ("four-wheel", "python"): lambda: EcuApp(FourWheelCore()),
-    ("four-wheel", "c"): CFourWheelEcuApp,
+APPS: dict[str, Callable[[str], Any]] = {
+    "python": lambda name: EcuApp(EcuCore(vehicle=name)),
+    "c": lambda name: CEcuApp(vehicle=name),
 }
 
 
@@ -55,7 +53,7 @@ def _commands(name: str, frames: list[Frame]) -> list[int]:
 @pytest.mark.parametrize("core", ["python", "c"])
 @pytest.mark.parametrize("name", list(VEHICLES))
 def test_a_frame_too_short_for_a_counter_gets_no_command(name: str, core: str) -> None:
-    app = APPS[name, core]()
+    app = APPS[core](name)
     frame_id = CODEC.frame_id(vehicle(name).wire.message("wheel_speeds"))
     assert _commands(name, app.on_frame(_wheel_speeds(name, 3))) == [3]
     ticks_before = app.ticks
@@ -85,6 +83,6 @@ def _error_total(name: str, frames: list[Frame]) -> int:
 @pytest.mark.parametrize("name", list(VEHICLES))
 def test_a_two_byte_frame_is_answered_with_the_tick_it_names(name: str, core: str) -> None:
     """Long enough to carry a counter: answered with that nibble (the plant matches by it)."""
-    app = APPS[name, core]()
+    app = APPS[core](name)
     frame_id = CODEC.frame_id(vehicle(name).wire.message("wheel_speeds"))
     assert _commands(name, app.on_frame(Frame(frame_id, b"\x00\x07"))) == [7]

@@ -34,7 +34,7 @@ from abs_bench.runs.controllers import controller_names, tick_us_of
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.oracles import QuarterCarEcus, four_wheel_ecu_with_true_speed
 from abs_ecu.app import EcuApp
-from abs_ecu.four_wheel_core import FourWheelCore
+from abs_ecu.core import EcuCore
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.output_paths import writable_directory
 
@@ -46,7 +46,7 @@ def _ecu(label: str, controller: str, tick_s: float) -> Any:
     """The ECU factory for ``label`` (the in-process runner builds it from the plant)."""
     tick_us = tick_us_of(tick_s)
     if label == r13.ECU_FOUR_WHEEL:
-        return EcuApp(FourWheelCore(tick_us=tick_us, controller=controller))
+        return EcuApp(EcuCore(tick_us=tick_us, controller=controller, vehicle="four-wheel"))
     if label == r13.ECU_FOUR_WHEEL_TRUE:
         return lambda plant: four_wheel_ecu_with_true_speed(plant, tick_us,
                                                             controller=controller)

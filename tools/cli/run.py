@@ -89,7 +89,7 @@ from abs_bench.runs.run_dir import prepare_run_dir
 from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
-from abs_ecu.four_wheel_core import REAR_AXLE_MODES
+from abs_ecu.channel_sets import REAR_AXLE_MODES
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_ecu.variants import settings_types

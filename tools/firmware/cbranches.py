@@ -11,7 +11,7 @@ DriverBrakeDemand per its DBC cycle, counters advancing) and departs from it in 
 way. :func:`run` feeds a stream to the Python and the C app with
 :func:`~abs_bench.firmware.cdiff.compare_apps` (every output frame and every state field
 compared after every event) and reports what the Python side went through, so the tests
-(``tests/test_c_branches.py``) can also check that the stream did reach its condition.
+(``tests/equivalence/test_branches.py``) can also check that the stream did reach its condition.
 
 :mod:`abs_bench.firmware.ccoverage` runs every stream of :data:`STREAMS` over the coverage
 build, next to the random and closed-loop workload; the branches no input can reach are listed,
@@ -33,6 +33,7 @@ from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode
 from abs_ecu.controller import FlcVzlcBase
 from abs_ecu.core import CoreOutputs, EcuCore
+from abs_ecu.first_build import FirstBuild, FirstBuildEntry
 from abs_ecu.lag import Z0_MAX_Q15, Z0_MIN_Q15, LagStateQ15
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_ONE
 
@@ -210,7 +211,7 @@ class Outcome:
     @property
     def states(self) -> list[tuple[AbsState, FaultCode]]:
         """The Python core's state and fault code after each event."""
-        return [(o.state, o.fault_code) for o in self.outputs]
+        return [(o.state, FaultCode(o.fault_code)) for o in self.outputs]
 
     def entered(self, sequence: Sequence[AbsState]) -> bool:
         """Whether the states went through ``sequence`` in this order (others between)."""
@@ -505,9 +506,15 @@ PEDAL_EASED_DNM = 100
 """The eased pedal's demand in :func:`_pedal_drop_while_regulating` [0.1 N·m]: 10 N·m."""
 
 
+def _first_build(app: EcuApp) -> FirstBuild:
+    entry = app.core.entry
+    assert isinstance(entry, FirstBuildEntry), "the first build is the quarter car's entry"
+    return entry.builds[0]
+
+
 def _first_build_ticks(app: EcuApp) -> object:
     """The first build's tick count (FIRST_BUILD_DONE once it has handed over)."""
-    return app.core.first_build.state.ticks
+    return _first_build(app).state.ticks
 
 
 @dataclass(frozen=True)
@@ -533,15 +540,15 @@ class LagSnapshot:
 
 
 def _lag_snapshot(app: EcuApp) -> object:
-    ctl = app.core.controller
+    ctl = app.core.controllers[0]
     assert isinstance(ctl, FlcVzlcBase), "the lag probe is for the FLC-VZLC variants"
-    return LagSnapshot(app.core.first_build.running(), copy.copy(ctl.lag), ctl.integrator_dnm,
+    return LagSnapshot(_first_build(app).running(), copy.copy(ctl.lag), ctl.integrator_dnm,
                        ctl.output_dnm)
 
 
 def _zero_in_use(app: EcuApp) -> object:
     """The lag compensator's zero now in force, Q15 (None for a variant without one)."""
-    lag = getattr(app.core.controller, "lag", None)
+    lag = getattr(app.core.controllers[0], "lag", None)
     return None if lag is None else lag.z0_q15
 
 

@@ -2,15 +2,17 @@
 abs_bench.firmware.ccoverage``).
 
 Builds the ``coverage`` variant of the host library (``--coverage``), runs the differential
-workload (:func:`workload`: closed loops on the four surfaces with and without noise, every
-variant, fault streams, random frame streams, the calibrations the ECU tests use, and every
-targeted stream of :mod:`abs_bench.firmware.cbranches`) in a fresh process, so that the
+workload (:func:`workload`: the quarter car's closed loops on the four surfaces with and
+without noise, every variant, fault streams, random frame streams, the calibrations the ECU
+tests use, every targeted stream of :mod:`abs_bench.firmware.cbranches`; the four-wheel car's
+closed loops with both layouts and its random streams) in a fresh process, so that the
 counters are written when it exits, and reads ``gcov -b -c`` per source file: lines executed
 and branches taken. Every figure is measured.
 
 The rule for the control path (:data:`CONTROL_PATH`, less :data:`NOT_CONTROL_PATH`): every
 branch is taken, or it is on :data:`UNREACHABLE`, the reviewed list of branches no input can
-take, each with the reason. :func:`verdict` holds the figures to it both ways: a branch not
+take, each with the reason. The four-wheel car's own policies (:data:`REPORTED_ONLY`) are
+measured and reported beside it. :func:`verdict` holds the figures to it both ways: a branch not
 taken and not listed fails, and so does a listed branch that was taken (or that no longer
 exists where the list says), so the list cannot outlive its reasons. The command prints the
 report and the verdict and exits 1 if the verdict names a problem.
@@ -31,10 +33,16 @@ from typing import Any
 from abs_ecu import c_build
 
 #: The control path: every branch here must be reached by the differential tests.
-CONTROL_PATH = ("abs_app.c", "abs_core.c", "abs_supervision.c", "abs_state_machine.c",
-                "abs_friction.c", "abs_controller_flc.c", "abs_controller_pid.c",
-                "abs_controller_bangbang.c", "abs_lag.c", "abs_fuzzy_table.c", "abs_e2e.c",
-                "abs_first_build.c")
+CONTROL_PATH = ("abs_app.c", "abs_quarter_car.c", "abs_four_wheel.c", "abs_core.c",
+                "abs_supervision.c", "abs_state_machine.c", "abs_speed_source.c",
+                "abs_friction.c", "abs_first_build.c", "abs_controller_flc.c",
+                "abs_controller_pid.c", "abs_controller_bangbang.c", "abs_lag.c",
+                "abs_fuzzy_table.c", "abs_e2e.c")
+#: The four-wheel car's own policies (reference speed, pass-through cycle, yaw window, slip
+#: targets, torque balance): measured and reported, not yet held to the rule (their saturation
+#: and calibration-edge branches want targeted streams of their own).
+REPORTED_ONLY = ("abs_reference_speed.c", "abs_pass_through.c", "abs_yaw_delay.c",
+                 "abs_slip_target.c", "abs_wheel_friction.c")
 
 
 def workload() -> int:
@@ -99,11 +107,11 @@ def _four_wheel_workload() -> int:
     """The four-wheel car's share: closed loops (μ-split, a μ-jump with the 3-channel brake and
     the rear axle individual) and random streams of its three inputs, one of them with enough
     corrupt frames to saturate its counters."""
-    from abs_bench.firmware import cdiff_four_wheel as fw
+    from abs_bench.firmware import cdiff
     from abs_bench.reports.r13 import SENSORS
     from abs_ecu.app import EcuApp
-    from abs_ecu.c_four_wheel import CFourWheelEcuApp
-    from abs_ecu.four_wheel_core import FourWheelCore
+    from abs_ecu.c_core import CEcuApp
+    from abs_ecu.core import EcuCore
     from abs_plant.driver import PedalProfile
     from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
 
@@ -115,23 +123,26 @@ def _four_wheel_workload() -> int:
         left, right = parse_sides(road)
         scenario = FourWheelScenario(initial_speed_m_s=13.9, road_left=left, road_right=right,
                                      end_time_s=1.5, pedal=pedal, channels=channels, **SENSORS)
-        _t, mismatch, _same = fw.closed_loop_four_wheel(scenario, controller, slip_target,
-                                                        rear_axle, "coverage", snapshots=False)
+        _e, _t, mismatch, _same = cdiff.closed_loop(
+            scenario, controller, "coverage", snapshots=False, vehicle="four-wheel",
+            slip_target=slip_target, rear_axle=rear_axle)
         mismatches += mismatch is not None
-    for seed, mix in ((1, fw.FourWheelStreamMix()), (2, fw.FourWheelStreamMix(crc=0.2)),
-                      (3, fw.FourWheelStreamMix(missing=0.0, silence=0.0, implausible=0.05))):
+    for seed, mix in ((1, cdiff.FourWheelStreamMix()), (2, cdiff.FourWheelStreamMix(crc=0.2)),
+                      (3, cdiff.FourWheelStreamMix(missing=0.0, silence=0.0, implausible=0.05))):
         for controller in ("flc-vzlc", "bang-bang"):
-            events = fw.random_four_wheel_events(seed, 3000, mix)
-            _t, mismatch = fw.compare_four_wheel_apps(
-                events, EcuApp(FourWheelCore(controller=controller)),
-                CFourWheelEcuApp(controller=controller, variant="coverage"), snapshots=False)
+            events = cdiff.random_four_wheel_events(seed, 3000, mix)
+            _c, _t, mismatch = cdiff.compare_apps(
+                events, EcuApp(EcuCore(controller=controller, vehicle="four-wheel")),
+                CEcuApp(controller=controller, vehicle="four-wheel", variant="coverage"),
+                snapshots=False)
             mismatches += mismatch is not None
     return mismatches
 
 
 #: Configuration-time functions (init, domain checks) and helpers the control path does not
 #: call (the unclamped lag step, the plain CRC): their branches are the unit tests' business.
-NOT_CONTROL_PATH = re.compile(r"(_init(_q15)?|_streams|^check_domain|^controller_init"
+NOT_CONTROL_PATH = re.compile(r"(_init(_q15)?|_streams|_parts|^abs_vehicle_by_name"
+                              r"|^check_domain|^controller_init"
                               r"|^abs_fuzzy_pi_config"
                               r"|^abs_lag_step_q15|^abs_crc8_autosar)$")
 
@@ -174,20 +185,32 @@ _DBC_FIELD = ("the DBC range of {signal} ({range}) covers its {bits}-bit field, 
 #: The reviewed allow-list. Line and branch index are gcov's (see :class:`Branch`); each reason
 #: is the argument the comment at the branch in the C makes.
 UNREACHABLE: tuple[Unreachable, ...] = (
-    Unreachable("abs_app.c", 145, 1, "wheel_speed_crc_is_in_range",
+    Unreachable("abs_quarter_car.c", 109, 1, "wheel_speed_crc_is_in_range",
                 _DBC_FIELD.format(signal="WheelSpeed_CRC", range="0..255", bits=8)),
-    Unreachable("abs_app.c", 146, 1, "wheel_speed_counter_is_in_range",
+    Unreachable("abs_quarter_car.c", 110, 1, "wheel_speed_counter_is_in_range",
                 _DBC_FIELD.format(signal="WheelSpeed_Counter", range="0..15", bits=4)),
-    Unreachable("abs_app.c", 191, 1, "driver_brake_demand_crc_is_in_range",
+    Unreachable("abs_quarter_car.c", 130, 1, "driver_brake_demand_crc_is_in_range",
                 _DBC_FIELD.format(signal="DriverBrakeDemand_CRC", range="0..255", bits=8)),
-    Unreachable("abs_app.c", 193, 1, "driver_brake_demand_counter_is_in_range",
+    Unreachable("abs_quarter_car.c", 132, 1, "driver_brake_demand_counter_is_in_range",
                 _DBC_FIELD.format(signal="DriverBrakeDemand_Counter", range="0..15", bits=4)),
-    Unreachable("abs_app.c", 195, 1, "pedal_applied_is_in_range",
+    Unreachable("abs_quarter_car.c", 134, 1, "pedal_applied_is_in_range",
                 _DBC_FIELD.format(signal="PedalApplied", range="0..1", bits=1)),
-    Unreachable("abs_core.c", 207, 3, "sup->streams[1].values[0] == 1 && demand > 0",
-                "PedalApplied 1 with a zero demand is never stored: the supervisor keeps a pedal "
-                "sample only if it is consistent, and (1, 0) is implausible; the state starts "
-                "at (0, 0)"),
+    *(Unreachable("abs_four_wheel.c", 139 + i, 0 if i == 3 else 1,
+                  f"wheel_speed_{corner}_is_in_range",
+                  _DBC_FIELD.format(signal=f"WheelSpeed{corner.upper()}", range="0..8191",
+                                    bits=13))
+      for i, corner in enumerate(("fl", "fr", "rl", "rr"))),
+    Unreachable("abs_four_wheel.c", 161, 1, "longitudinal_accel_is_in_range",
+                _DBC_FIELD.format(signal="LongitudinalAccel", range="-32768..32767",
+                                  bits=16)),
+    Unreachable("abs_four_wheel.c", 162, 0, "yaw_rate_is_in_range",
+                _DBC_FIELD.format(signal="YawRate", range="-32768..32767", bits=16)),
+    Unreachable("abs_four_wheel.c", 178, 1, "pedal_applied4_w_is_in_range",
+                _DBC_FIELD.format(signal="PedalApplied4W", range="0..1", bits=1)),
+    Unreachable("abs_core.c", 179, 3, "values[0] == 1 && demand > 0",
+                "PedalApplied 1 with no demand is never stored: the supervisor keeps a pedal "
+                "sample only if it is consistent (PedalCheck), and (1, 0) is implausible; the "
+                "state starts at zeros"),
     Unreachable("abs_state_machine.c", 51, 1, "before == ABS_STATE_LOW_SPEED_OFF && !braking",
                 "the mode state only holds the four ABS_STATE_* values and the other three took "
                 "the earlier branches, so the state test of the last else-if is always true"),
@@ -251,7 +274,7 @@ def measure() -> dict[str, Coverage]:
         raise c_build.CBuildError(f"the coverage workload failed: {done.stderr[-500:]}")
     figures: dict[str, Coverage] = {}
     src = c_build.source_dir()
-    for name in CONTROL_PATH:
+    for name in (*CONTROL_PATH, *REPORTED_ONLY):
         obj = build.directory / (Path(name).stem + ".o")
         out = subprocess.run(["gcov", "-b", "-c", "-j", "-t", "-o", str(obj), str(src / name)],
                              capture_output=True, text=True, check=False, cwd=build.directory)
@@ -290,7 +313,9 @@ def verdict(figures: Mapping[str, Coverage], source_dir: Path | None = None,
         elif count > 0:
             problems.append(f"allow-list entry {where} was taken {count} times: it is reachable "
                             f"(remove it from UNREACHABLE and the comment in the C)")
-    for cov in figures.values():
+    for name, cov in figures.items():
+        if name in REPORTED_ONLY:
+            continue
         for branch in cov.untaken:
             if (branch.file, branch.line, branch.index) not in listed:
                 problems.append(f"not taken and not on the allow-list: {branch}")
@@ -341,6 +366,7 @@ def format_report(figures: Mapping[str, Coverage]) -> str:
                 f"(unreachable): {sum((b.file, b.line, b.index) in listed for b in untaken)}")
     rows.extend(f"  not taken: {b}"
                 f"{' [allow-list: unreachable]' if (b.file, b.line, b.index) in listed else ''}"
+                f"{' [reported only]' if b.file in REPORTED_ONLY else ''}"
                 for b in untaken)
     return "\n".join(rows)
 

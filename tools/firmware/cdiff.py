@@ -1,8 +1,8 @@
 """Differential checks: the Python firmware against the C firmware, tick by tick, field by field.
 
 The Python core is the executable specification; the C must equal it at every tick in every
-output frame and every state field (absolute tolerance 0). The drivers here feed both the same
-inputs and stop at the first difference, naming it:
+output frame and every state field (absolute tolerance 0), for every vehicle. The drivers here
+feed both the same inputs and stop at the first difference, naming it:
 
 * :func:`compare_apps` — :class:`~abs_ecu.app.EcuApp` and :class:`~abs_ecu.c_core.CEcuApp`
   over a list of events (frames, watchdog, hello): the frames each returns and the state
@@ -12,11 +12,14 @@ inputs and stop at the first difference, naming it:
 * :func:`closed_loop` — both apps closed around the plant by
   :func:`abs_bench.runs.inprocess.run_inprocess`, the C app's inputs being the plant's frames of the
   Python run, so the first difference is found even though the loops would diverge after it;
-* :func:`random_events` — seeded sequences of frames a bus could deliver: valid streams with
-  speed and pedal changes, corrupt CRCs, wrong lengths, out-of-range values, counter repeats and
-  jumps, implausible steps, garbage IDs, silences (watchdog), hellos.
+* :data:`RANDOM_EVENTS` — per vehicle, seeded sequences of the frames a bus could deliver to
+  its ECU (:func:`random_events`: the quarter car's; :func:`random_four_wheel_events`: the
+  four-wheel car's three inputs): valid streams with speed and pedal changes, corrupt CRCs,
+  wrong lengths, out-of-range values (where the DBC's range leaves room in the field), counter
+  repeats and jumps, implausible steps, missing frames, garbage IDs, silences (watchdog),
+  hellos.
 
-The tests (``tests/test_c_*.py``) and the coverage measurement
+The tests (``tests/equivalence/``) and the coverage measurement
 (:mod:`abs_bench.firmware.ccoverage`) use the same drivers.
 """
 
@@ -25,15 +28,16 @@ from __future__ import annotations
 import random
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import Frame, default_codec, e2e
+from abs_dbc.vehicles import vehicle as description
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp, CEcuCore
 from abs_ecu.calibration import Calibration
 from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.supervision import Sample
-from abs_plant.scenario import Scenario
 
 WATCHDOG = "watchdog"
 HELLO = "hello"
@@ -64,15 +68,19 @@ def _snapshot_difference(a: dict[str, int], b: dict[str, int]) -> tuple[str, obj
     raise AssertionError("unreachable: the snapshots differ")  # pragma: no cover
 
 
+def _wheel_speeds_id(vehicle: str) -> int:
+    return default_codec().frame_id(description(vehicle).wire.message("wheel_speeds"))
+
+
 def compare_apps(events: Iterable[Event], python: EcuApp, c: CEcuApp,
                  snapshots: bool = True, observe: Callable[[EcuApp], None] | None = None
                  ) -> tuple[int, int, Mismatch | None]:
-    """Feed both apps; returns (events, WheelSpeed ticks, first mismatch or None).
+    """Feed both apps; returns (events, wheel-speed ticks, first mismatch or None).
 
     ``observe(python)`` is called after each event that compared equal (the targeted streams
     of :mod:`abs_bench.firmware.cbranches` record what the Python side went through).
     """
-    ws_id = default_codec().frame_id("WheelSpeed")
+    ws_id = _wheel_speeds_id(python.core.vehicle)
     count = ticks = 0
     for index, event in enumerate(events):
         if event == WATCHDOG:
@@ -103,9 +111,10 @@ class TwinCore:
     """
 
     def __init__(self, calibration: Calibration | None = None, controller: str = "flc-vzlc",
-                 settings: Mapping[str, int] | None = None, variant: str = "release") -> None:
-        self.python = EcuCore(calibration, 1000, controller, settings)
-        self.c = CEcuCore(calibration, 1000, controller, settings, variant=variant)
+                 settings: Mapping[str, int] | None = None, variant: str = "release",
+                 **options: Any) -> None:
+        self.python = EcuCore(calibration, 1000, controller, settings, **options)
+        self.c = CEcuCore(calibration, 1000, controller, settings, variant=variant, **options)
         self.calls = 0
 
     def _check(self, what: object, a: CoreOutputs | None, b: CoreOutputs | None) -> None:
@@ -145,22 +154,26 @@ class _Tap:
         return self.app.on_frame(frame)
 
 
-def closed_loop(scenario: Scenario, controller: str, variant: str = "release",
-                snapshots: bool = True, slip_target: str = "fixed"
-                ) -> tuple[int, int, Mismatch | None, bool]:
+def closed_loop(scenario: Any, controller: str, variant: str = "release",
+                snapshots: bool = True, **options: Any) -> tuple[int, int, Mismatch | None, bool]:
     """Python app closed around the plant, the C app fed the same frames and compared.
 
     Returns (events, ticks, first mismatch, whether a closed loop with the C app gives a
-    byte-identical trace). ``slip_target``: the cores' (``fixed`` or ``adaptive``).
+    byte-identical trace). ``options``: the cores' (``vehicle``, ``slip_target``,
+    ``rear_axle``); the tick is the scenario's.
     """
-    tap = _Tap(EcuApp(EcuCore(controller=controller, slip_target=slip_target)))
+    tick_us = round(scenario.control_tick_s * 1e6)
+
+    def python() -> EcuApp:
+        return EcuApp(EcuCore(tick_us=tick_us, controller=controller, **options))
+
+    def c() -> CEcuApp:
+        return CEcuApp(tick_us=tick_us, controller=controller, variant=variant, **options)
+
+    tap = _Tap(python())
     python_run = run_inprocess(scenario, tap)
-    count, ticks, mismatch = compare_apps(
-        tap.inputs, EcuApp(EcuCore(controller=controller, slip_target=slip_target)),
-        CEcuApp(controller=controller, variant=variant, slip_target=slip_target), snapshots)
-    c_run = run_inprocess(scenario, CEcuApp(controller=controller, variant=variant,
-                                            slip_target=slip_target))
-    same_trace = python_run.trace.tobytes() == c_run.trace.tobytes()
+    count, ticks, mismatch = compare_apps(tap.inputs, python(), c(), snapshots)
+    same_trace = python_run.trace.tobytes() == run_inprocess(scenario, c()).trace.tobytes()
     return count, ticks, mismatch, same_trace
 
 
@@ -266,7 +279,141 @@ def random_events(seed: int, ticks: int, mix: StreamMix = StreamMix()) -> list[E
     return events
 
 
-def wheel_speed_ticks(events: Sequence[Event]) -> int:
-    """How many WheelSpeed frames (control ticks) a stream holds."""
-    ws_id = default_codec().frame_id("WheelSpeed")
+def wheel_speed_ticks(events: Sequence[Event], vehicle: str = "quarter-car") -> int:
+    """How many wheel-speed frames (control ticks) a stream holds."""
+    ws_id = _wheel_speeds_id(vehicle)
     return sum(isinstance(e, Frame) and e.arbitration_id == ws_id for e in events)
+
+
+@dataclass(frozen=True)
+class FourWheelStreamMix:
+    """Probabilities of each disturbance in :func:`random_four_wheel_events` (per frame)."""
+
+    crc: float = 0.01
+    length: float = 0.005
+    counter_repeat: float = 0.005
+    counter_jump: float = 0.005
+    implausible: float = 0.003
+    missing: float = 0.02
+    garbage: float = 0.01
+    silence: float = 0.002
+    hello: float = 0.002
+    pedal_change: float = 0.01
+    out_of_range: float = 0.003
+
+
+def _beyond_range(rng: random.Random, message: str, signal: str, data: bytes) -> bytes:
+    """``data`` with ``signal`` (unsigned, little-endian) set beyond its DBC range, resealed."""
+    spec = default_codec().spec(message)
+    field = spec.signals[signal]
+    raw = rng.randrange(field.raw_maximum + 1, 1 << field.length)
+    mask = ((1 << field.length) - 1) << field.start_bit
+    word = int.from_bytes(data, "little") & ~mask | (raw << field.start_bit)
+    sealed = bytearray(word.to_bytes(len(data), "little"))
+    assert spec.e2e_data_ids is not None
+    e2e.protect(sealed, bytes(spec.e2e_data_ids))
+    return bytes(sealed)
+
+
+def random_four_wheel_events(seed: int, ticks: int,
+                             mix: FourWheelStreamMix = FourWheelStreamMix()) -> list[Event]:
+    """A seeded stream of ``ticks`` WheelSpeeds4W frames and the inertial and pedal frames.
+
+    A braking car in raw DBC units: the speed falls by up to about 1 g, each wheel's slip
+    wanders (and sometimes jumps), the accelerometer follows the deceleration, the demand
+    sometimes changes (front and rear alike, PedalApplied consistent with it unless disturbed).
+    """
+    rng = random.Random(seed)
+    codec = default_codec()
+    ids = {name: codec.frame_id(name)
+           for name in ("WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W")}
+    counters = {name: rng.randrange(16) for name in ids}
+    events: list[Event] = []
+    v_mm_s = rng.randrange(2_000, 40_000)
+    slips = [rng.random() * 0.3 for _ in range(4)]
+    demand = rng.choice((0, 40_000, rng.randrange(0, 40_001)))
+    radius_mm = 320
+
+    def corrupt(data: bytes) -> bytes:
+        raw = bytearray(data)
+        raw[rng.randrange(len(raw))] ^= 1 << rng.randrange(8)
+        return bytes(raw)
+
+    def counter_of(name: str) -> int:
+        counter = counters[name]
+        if rng.random() < mix.counter_repeat:
+            counter = (counter - 1) % 16
+        elif rng.random() < mix.counter_jump:
+            counter = (counter + rng.randrange(1, 15)) % 16
+        counters[name] = e2e.next_counter(counter)
+        return counter
+
+    def disturbed(data: bytes) -> bytes:
+        if rng.random() < mix.crc:
+            return corrupt(data)
+        if rng.random() < mix.length:
+            return data[:rng.randrange(len(data))] if rng.random() < 0.8 else data + b"\x00"
+        return data
+
+    decel_mm_s2 = 0
+    for k in range(ticks):
+        if k % 10 == 0 and rng.random() >= mix.missing:
+            if rng.random() < mix.pedal_change:
+                demand = rng.choice((0, 40_000, rng.randrange(0, 40_001)))
+            applied = 1 if demand > 0 else 0
+            if rng.random() < mix.implausible:
+                applied = 1 - applied
+            data = codec.encode("DriverBrakeDemand4W", {
+                "DriverBrakeDemand4W_Counter": counter_of("DriverBrakeDemand4W"),
+                "PedalApplied4W": applied, "FrontTorqueDemand": demand,
+                "RearTorqueDemand": demand // 2}, scaling=False)
+            if rng.random() < mix.out_of_range:
+                data = _beyond_range(rng, "DriverBrakeDemand4W",
+                                     rng.choice(("FrontTorqueDemand", "RearTorqueDemand")), data)
+            events.append(Frame(ids["DriverBrakeDemand4W"], disturbed(data)))
+        if k % 10 == 5 and rng.random() >= mix.missing:
+            accel = -decel_mm_s2 + rng.randrange(-200, 201)
+            if rng.random() < mix.implausible:
+                accel = rng.randrange(-32_768, 32_768)
+            yaw = rng.randrange(-500, 501)
+            if rng.random() < mix.implausible:
+                yaw = rng.randrange(-32_768, 32_768)
+            data = codec.encode("InertialSensor", {
+                "InertialSensor_Counter": counter_of("InertialSensor"),
+                "LongitudinalAccel": accel, "YawRate": yaw}, scaling=False)
+            events.append(Frame(ids["InertialSensor"], disturbed(data)))
+        if rng.random() < mix.garbage:
+            events.append(Frame(rng.randrange(0x800),
+                                bytes(rng.randrange(256) for _ in range(rng.randrange(9)))))
+        if rng.random() < mix.silence:
+            events.append(WATCHDOG)
+        if rng.random() < mix.hello:
+            events.append(HELLO)
+        step = rng.randrange(0, 11)
+        decel_mm_s2 = step * 1000
+        v_mm_s = max(0, min(60_000, v_mm_s - step + rng.randrange(-3, 4)))
+        if rng.random() < 0.0005:
+            v_mm_s = rng.randrange(0, 40_000)
+        raw = []
+        for i in range(4):
+            slips[i] = min(1.0, max(-0.05, slips[i] + rng.gauss(0.0, 0.01)))
+            if rng.random() < 0.002:
+                slips[i] = rng.random()
+            omega_raw = round(v_mm_s * (1.0 - slips[i]) / radius_mm * 64)
+            if rng.random() < mix.implausible:
+                omega_raw += rng.randrange(500, 4000)
+            raw.append(max(0, min(8191, omega_raw)))
+        if k % 10 != 0 or rng.random() >= mix.missing:
+            data = codec.encode("WheelSpeeds4W", {
+                "WheelSpeeds4W_Counter": counter_of("WheelSpeeds4W"), "WheelSpeedFL": raw[0],
+                "WheelSpeedFR": raw[1], "WheelSpeedRL": raw[2], "WheelSpeedRR": raw[3]},
+                scaling=False)
+            events.append(Frame(ids["WheelSpeeds4W"], disturbed(data)))
+    return events
+
+
+#: Each vehicle's random streams, by its name (the mixes' defaults).
+RANDOM_EVENTS: dict[str, Callable[[int, int], list[Event]]] = {
+    "quarter-car": random_events,
+    "four-wheel": random_four_wheel_events,
+}

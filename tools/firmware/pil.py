@@ -274,15 +274,29 @@ def flash_bytes(image: Image) -> dict[str, int]:
 
 
 _CI_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "[^"]*\\n[^"]*\\n(\d+) bytes')
-_CI_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+_CI_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)" label: "([^"]+)"')
 
 
 #: GCC's target of a call through a function pointer.
 _INDIRECT_CALL = "__indirect_call"
-#: The firmware's only calls through function pointers are the controller interface's
-#: (``ecu/c/abs_controllers.h``): such a call is taken to reach any function defined in a
-#: controller's source, an upper bound of the functions its API objects point to.
-_INDIRECT_TARGETS = "abs_controller_"
+#: A designated initializer of an interface's API object: ``.member = function``.
+_INITIALIZER = re.compile(r"\.(\w+)\s*=\s*(\w+)\s*[,}]")
+#: The callee a call site names: the member (or parameter) right before its argument list.
+_CALLEE = re.compile(r"(\w+)\s*\(")
+
+
+def indirect_targets(sources: Iterable[Path]) -> dict[str, set[tuple[str, str]]]:
+    """Each function-pointer member of the firmware's interfaces and the functions its API
+    objects assign to it (every ``.member = function`` of the sources), as (source, function).
+
+    Each interface names its members apart (the controllers' ``step``, the entry policies'
+    ``entry_step``, the observers' ``observer_observe``, the vehicles' ``core_parts``…), so the
+    member a call site names says which interface it calls through."""
+    targets: dict[str, set[tuple[str, str]]] = {}
+    for source in sources:
+        for member, function in _INITIALIZER.findall(source.read_text(encoding="utf-8")):
+            targets.setdefault(member, set()).add((source.name, function))
+    return targets
 
 
 def worst_stack_bytes(image: Image) -> tuple[int, list[str]]:
@@ -290,33 +304,57 @@ def worst_stack_bytes(image: Image) -> tuple[int, list[str]]:
 
     Returns (bytes, the path). Calls to functions without stack information (picolibc's
     memset/memcpy, leaf routines) count 0; a call through a function pointer counts as a call
-    of any function of the controllers' sources (:data:`_INDIRECT_TARGETS`); recursion does
-    not occur (checked: a cycle raises).
+    of any function the image links that an API object assigns to the member the call site
+    names (:func:`indirect_targets`; GCC's call graph gives the call site's line and column);
+    recursion does not occur (checked: a cycle raises).
     """
     usage: dict[str, int] = {}
     calls: dict[str, set[str]] = {}
+    sites: dict[tuple[str, str], list[str]] = {}
     for ci in image.directory.glob("*.ci"):
         text = ci.read_text(encoding="utf-8", errors="replace")
         for title, size in _CI_NODE.findall(text):
             usage[title] = max(usage.get(title, 0), int(size))
-        for source, target in _CI_EDGE.findall(text):
+        for source, target, label in _CI_EDGE.findall(text):
             calls.setdefault(source, set()).add(target)
+            if target.split(":")[-1] == _INDIRECT_CALL:
+                sites.setdefault((source, target), []).append(label)
 
     def key(name: str) -> str:
         # Titles are "file.c:function" for defined functions and "function" for external ones.
         return name.split(":")[-1]
 
     by_name: dict[str, str] = {key(t): t for t in usage}
-    indirect = sorted(t for t in usage
-                      if ":" in t and Path(t.split(":")[0]).name.startswith(_INDIRECT_TARGETS))
+    by_place = {(Path(t.split(":")[0]).name, key(t)): t for t in usage if ":" in t}
+    members = indirect_targets(c_build.source_dir() / name for name in c_build.FIRMWARE_SOURCES)
+    # Only what the image links can be called (an API object --gc-sections dropped is never
+    # reached: the four-wheel car's parts in the quarter car's image).
+    linked = set(subprocess.run([_need("arm-none-eabi-nm"), str(image.elf)], capture_output=True,
+                                text=True, check=True).stdout.split())
+
+    def resolved_indirect(source: str, target: str) -> list[str]:
+        found: set[str] = set()
+        for label in sites.get((source, target), []):
+            path, line, column = label.rsplit(":", 2)
+            text = Path(path).read_text(encoding="utf-8").splitlines()[int(line) - 1]
+            # The site's column is where its expression starts (an enclosing call's, for a
+            # nested one): every interface member called from there on counts.
+            named = [m for m in _CALLEE.findall(text, int(column) - 1) if m in members]
+            if not named:
+                raise BenchError(f"Expected a call through an interface's member at {label}, "
+                                 f"but it reads {text.strip()!r}.")
+            found |= {by_place[place] for m in named for place in members[m]
+                      if place in by_place and place[1] in linked}
+        return sorted(found)
 
     def deepest(node: str, seen: tuple[str, ...]) -> tuple[int, list[str]]:
         if node in seen:
             raise BenchError(f"Expected no recursion in the firmware, but {node} recurses.")
         best, path = 0, []
         for target in calls.get(node, ()):
-            for resolved in (indirect if key(target) == _INDIRECT_CALL
-                             else [by_name.get(key(target), target)]):
+            for resolved in (resolved_indirect(node, target) if key(target) == _INDIRECT_CALL
+                             else [target if target in usage
+                                   else by_name.get(key(target), target)]):
                 depth, sub = deepest(resolved, (*seen, node))
                 if depth > best:
                     best, path = depth, sub

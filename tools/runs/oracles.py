@@ -17,7 +17,7 @@ four-wheel frames on the plant's side, so the plant cannot tell them from the re
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec, e2e
 from abs_ecu.app import EcuApp
@@ -25,8 +25,8 @@ from abs_ecu.calibration import default_calibration
 from abs_ecu.core import EcuCore
 from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
 from abs_ecu.four_wheel_codes import RefSpeedState
-from abs_ecu.four_wheel_core import FourWheelCore
 from abs_ecu.reference_speed import REF_FRAC_BITS, ReferenceSpeedEstimator
+from abs_ecu.speed_source import EstimatedSpeed
 from abs_plant.four_wheel_app import FourWheelPlantApp
 
 
@@ -122,8 +122,8 @@ class TrueReference(ReferenceSpeedEstimator):
 
 
 def four_wheel_ecu_with_true_speed(plant: FourWheelPlantApp, tick_us: int,
-                                   **core_options: Any) -> EcuApp[FourWheelCore]:
+                                   **core_options: Any) -> EcuApp[EcuCore]:
     """The four-wheel ECU with the truth for its reference speed (module docstring)."""
-    core = FourWheelCore(tick_us=tick_us, **core_options)
-    core.reference = TrueReference(plant, tick_us)
+    core = EcuCore(tick_us=tick_us, vehicle="four-wheel", **core_options)
+    cast(EstimatedSpeed, core.speed).reference = TrueReference(plant, tick_us)
     return EcuApp(core)

@@ -1,5 +1,5 @@
 /*
- * abs_harness.c - runs the ECU app over a recorded stream of input events and writes its
+ * abs_harness.c - runs the quarter car's ECU app over a recorded stream of input events and writes its
  * frames: the same program natively (the sanitizer build) and on the Cortex-M4 under QEMU
  * (PIL).  No CAN controller: the frames come from a file, as a bus would deliver them.
  *
@@ -92,6 +92,8 @@ int main(int argc, char **argv)
     abs_frame_t frames[ABS_APP_MAX_OUT];
     uint32_t events = 0;
     uint8_t *stack_top;
+    abs_core_calibrations_t cals;
+    abs_core_options_t options;
     int status;
     abs_platform_init();
     in = abs_platform_open(argc, argv, 0);
@@ -101,9 +103,15 @@ int main(int argc, char **argv)
         abs_platform_exit(2);
         return 2;
     }
-    status = abs_app_init(&app, &abs_calibration_default, &abs_fuzzy_table_default,
-                          (int32_t)(header[8] | (header[9] << 8)), header[5],
-                          (int16_t)(header[6] | (header[7] << 8)));
+    cals.cal[0] = cals.cal[1] = &abs_calibration_default;
+    cals.fw = NULL;
+    cals.table = &abs_fuzzy_table_default;
+    options.tick_us = (int32_t)(header[8] | (header[9] << 8));
+    options.controller = header[5];
+    options.z0_fixed_q15 = (int16_t)(header[6] | (header[7] << 8));
+    options.adaptive = 0;
+    options.rear_axle = -1;
+    status = abs_app_init(&app, &abs_vehicle_quarter_car, &cals, &options);
     if (status != ABS_INIT_OK) {
         abs_platform_exit(3);
         return 3;

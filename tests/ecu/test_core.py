@@ -93,24 +93,24 @@ def test_standby_without_demand_passes_zero() -> None:
     drv = Driver(core, pedal_dnm=0)
     for out in drv.run(30):
         assert out.state is AbsState.STANDBY  # type: ignore[attr-defined]
-        assert out.torque_dnm == 0 and out.abs_active == 0  # type: ignore[attr-defined]
+        assert out.torque_dnm[0] == 0 and out.active_mask == 0  # type: ignore[attr-defined]
 
 
 def test_active_then_standby_on_release_then_low_speed_off() -> None:
     _core, drv = active_core()
     out = drv.tick()
-    assert out.abs_active == 1
+    assert out.active_mask == 1
     drv.pedal_dnm = 0
     outs = list(drv.run(20))
     assert outs[-1].state is AbsState.STANDBY  # type: ignore[attr-defined]
-    assert outs[-1].torque_dnm == 0  # type: ignore[attr-defined]
+    assert outs[-1].torque_dnm[0] == 0  # type: ignore[attr-defined]
     # Braking from below the 1.11 m/s cut-out (a fresh core: a jump there is implausible).
     slow = Driver(EcuCore(default_calibration(), 1000))
     slow.v, slow.omega = 1100, 1100 * 1000 // RADIUS_MM
     outs = list(slow.run(20))
     assert outs[-1].state is AbsState.LOW_SPEED_OFF  # type: ignore[attr-defined]
-    assert outs[-1].torque_dnm == FULL_PEDAL_DNM  # type: ignore[attr-defined]
-    assert outs[-1].abs_active == 0  # type: ignore[attr-defined]
+    assert outs[-1].torque_dnm[0] == FULL_PEDAL_DNM  # type: ignore[attr-defined]
+    assert outs[-1].active_mask == 0  # type: ignore[attr-defined]
 
 
 def test_active_goes_low_speed_off_at_cut_out_and_stays_until_release() -> None:
@@ -151,7 +151,7 @@ def test_wheel_speed_frame_errors_fault_on_third_tick(rx: RxCode, code: FaultCod
     assert ticks_to_fault(drv, rx=rx) == 3
     assert core.fault_code is code
     out = drv.tick(rx=rx)
-    assert out.torque_dnm == FULL_PEDAL_DNM and out.abs_active == 0  # passive: demand passes
+    assert out.torque_dnm[0] == FULL_PEDAL_DNM and out.active_mask == 0  # passive: demand passes
 
 
 def test_repeated_counter_faults_on_third_tick() -> None:
@@ -314,9 +314,9 @@ def test_command_never_exceeds_demand_or_t_max(controller: str, steps: list) -> 
             core.pedal(maybe_pedal)
         out = core.step(ws)
         demand = core.supervisor.values("pedal")[1]
-        assert 0 <= out.torque_dnm <= min(40_000, demand)
-        assert isinstance(out.torque_dnm, int)
-        assert out.abs_active == (1 if out.state is AbsState.ACTIVE else 0)
+        assert 0 <= out.torque_dnm[0] <= min(40_000, demand)
+        assert isinstance(out.torque_dnm[0], int)
+        assert out.active_mask == (1 if out.state is AbsState.ACTIVE else 0)
 
 
 @settings(max_examples=60, deadline=None)
@@ -334,7 +334,7 @@ def test_controller_output_within_window_over_arbitrary_slip_and_demand(steps: l
         omega = (v * (32768 - slip) >> 15) * 1000 // RADIUS_MM
         out = core.step(Sample(RxCode.OK, counter, (omega, v)))
         counter = (counter + 1) % 16
-        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.values("pedal")[1])
+        assert 0 <= out.torque_dnm[0] <= min(40_000, core.supervisor.values("pedal")[1])
 
 
 # -- input filters and gain schedule of the fuzzy PI ---------------------------------------
@@ -504,8 +504,8 @@ def test_without_first_build_the_core_starts_from_the_prefill() -> None:
     omega = V_MM_S * 1000 // RADIUS_MM
     out = core.step(Sample(RxCode.OK, 0, (omega, V_MM_S)))
     assert out.state is AbsState.ACTIVE
-    assert not core.first_build.running()
-    assert abs(out.torque_dnm - cal.prefill_dnm) <= 60  # the pre-fill plus one increment
+    assert not core.entry.builds[0].running()
+    assert abs(out.torque_dnm[0] - cal.prefill_dnm) <= 60  # the pre-fill plus one increment
 
 
 @pytest.mark.parametrize("variant", ["flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid"])
@@ -567,4 +567,4 @@ def test_core_command_within_window_with_the_first_build_throughout(steps: list)
         omega = (v * (32768 - slip) >> 15) * 1000 // RADIUS_MM
         out = core.step(Sample(RxCode.OK, counter, (omega, v)))
         counter = (counter + 1) % 16
-        assert 0 <= out.torque_dnm <= min(40_000, core.supervisor.values("pedal")[1])
+        assert 0 <= out.torque_dnm[0] <= min(40_000, core.supervisor.values("pedal")[1])

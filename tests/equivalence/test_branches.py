@@ -202,7 +202,7 @@ def _(o: cbranches.Outcome) -> None:
 
 @reaches("stop-without-input-lowpass")
 def _(o: cbranches.Outcome) -> None:
-    fuzzy = o.python.core.controller.fuzzy  # type: ignore[attr-defined]
+    fuzzy = o.python.core.controllers[0].fuzzy  # type: ignore[attr-defined]
     assert fuzzy.slip_lpf_shift == 0 and fuzzy.ce_lpf_shift == 0
     assert all(out.state is AbsState.ACTIVE for out in o.outputs[2:])
 
@@ -211,8 +211,8 @@ def _(o: cbranches.Outcome) -> None:
 def _(o: cbranches.Outcome) -> None:
     tick_us = o.python.core.tick_us
     assert div_round(1 * 1000, tick_us) == 0  # rounds to 0 per tick, held at 1:
-    assert o.python.core.controller.fuzzy.ce_gain_q8 == 1  # type: ignore[attr-defined]
-    assert o.outputs[-1].friction_q14 > 0  # the scheduled gains were in force too
+    assert o.python.core.controllers[0].fuzzy.ce_gain_q8 == 1  # type: ignore[attr-defined]
+    assert o.outputs[-1].vehicle_mu_q14 > 0  # the scheduled gains were in force too
 
 
 def _active(o: cbranches.Outcome) -> list[int]:
@@ -223,12 +223,12 @@ def _active(o: cbranches.Outcome) -> list[int]:
 @reaches("stop-with-first-build-off")
 def _(o: cbranches.Outcome) -> None:
     cal = o.python.core.calibration
-    assert cal.first_build_max_ms == 0 and not o.python.core.first_build.enabled
+    assert cal.first_build_max_ms == 0 and not o.python.core.entry.builds[0].enabled
     active = _active(o)
     assert active and active[0] == 1 and active[-1] == len(o.outputs) - 1
     # The slip went past the re-entry slip while regulating (rearm was called) and the phase
     # never ran: its tick count stayed at the DONE marker throughout.
-    assert any(o.outputs[i].slip_q15 >= cal.first_build_rearm_slip_q15 for i in active)
+    assert any(o.outputs[i].slip_q15[0] >= cal.first_build_rearm_slip_q15 for i in active)
     assert set(o.probes) == {FIRST_BUILD_DONE}
 
 
@@ -240,23 +240,23 @@ def _(o: cbranches.Outcome) -> None:
     # The phase's first tick: the brake model and the slip rate at 0 (reset, first tick), so
     # the hold torque max(m_c - spin, pre-fill) is 0, with the slip in the secant's range.
     assert o.probes[entry - 1] == FIRST_BUILD_DONE and o.probes[entry] == 1
-    assert cal.first_build_secant_min_slip_q15 <= o.outputs[entry].slip_q15 \
+    assert cal.first_build_secant_min_slip_q15 <= o.outputs[entry].slip_q15[0] \
         < cal.slip_target_q15
 
 
 @reaches("stop-with-empty-gain-schedule")
 def _(o: cbranches.Outcome) -> None:
     cal = o.python.core.calibration
-    controller = o.python.core.controller
+    controller = o.python.core.controllers[0]
     assert cal.gain_schedule == () and controller.gains_scheduled  # type: ignore[attr-defined]
-    assert any(o.outputs[i].friction_q14 > 0 for i in _active(o))  # a valid estimate
+    assert any(o.outputs[i].vehicle_mu_q14 > 0 for i in _active(o))  # a valid estimate
     assert controller.gains == (  # type: ignore[attr-defined]
         cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)
 
 
 @reaches("stop-with-moving-zero")
 def _(o: cbranches.Outcome) -> None:
-    assert o.python.core.controller.z0_scheduled  # type: ignore[attr-defined]
+    assert o.python.core.controllers[0].z0_scheduled  # type: ignore[attr-defined]
     active = _active(o)
     # The zero changed between two ticks of one ABS cycle (ACTIVE throughout).
     assert active == list(range(active[0], len(o.outputs)))
@@ -288,7 +288,7 @@ def test_bang_bang_never_hands_over_from_a_first_build(monkeypatch: pytest.Monke
     """abs_controller_bangbang.c bangbang_start_from: no core calls it (no first build)."""
     app = EcuApp(EcuCore(controller="bang-bang"))
     calls: list[tuple[int, int]] = []
-    monkeypatch.setattr(app.core.controller, "start_from",
+    monkeypatch.setattr(app.core.controllers[0], "start_from",
                         lambda limit, torque: calls.append((limit, torque)))
     writer = cbranches.StreamWriter()
     for k in range(1000):
@@ -298,7 +298,7 @@ def test_bang_bang_never_hands_over_from_a_first_build(monkeypatch: pytest.Monke
     for event in writer.events:
         assert isinstance(event, Frame)
         app.on_frame(event)
-    assert not type(app.core.controller).uses_first_build
+    assert not type(app.core.controllers[0]).uses_first_build
     assert app.core.outputs.state is AbsState.ACTIVE and calls == []
 
 
@@ -345,6 +345,12 @@ def test_sealed_frames_carry_out_of_range_values_behind_an_intact_crc() -> None:
     ("WheelSpeed", "WheelAngularSpeed", False),  # these three can be out of range: reached
     ("WheelSpeed", "VehicleSpeed", False),
     ("DriverBrakeDemand", "PedalTorqueDemand", False),
+    *(("WheelSpeeds4W", f"WheelSpeed{corner}", True) for corner in ("FL", "FR", "RL", "RR")),
+    ("InertialSensor", "LongitudinalAccel", True),
+    ("InertialSensor", "YawRate", True),
+    ("DriverBrakeDemand4W", "PedalApplied4W", True),
+    ("DriverBrakeDemand4W", "FrontTorqueDemand", False),  # reached by the random streams
+    ("DriverBrakeDemand4W", "RearTorqueDemand", False),
 ])
 def test_range_checks_on_the_allow_list_are_those_whose_range_covers_the_field(
         message: str, signal: str, covers: bool) -> None:

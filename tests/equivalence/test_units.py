@@ -134,7 +134,7 @@ def test_codes_equal_the_python_enums(enum: Any, prefix: str) -> None:
                                               (FaultCode4W, "ABS_DBC_FAULT_CODE4_W_")])
 def test_the_c_fault_codes_are_the_dbc_value_tables(enum: Any, prefix: str) -> None:
     defined = dict(line.split()[1:3] for line in c_build.contract_header().splitlines()
-                   if line.startswith(f"#define {prefix}"))
+                   if line.startswith(f"#define {prefix}") and not line.endswith("}"))
     assert defined == {prefix + member.name: str(member.value) for member in enum}
 
 
@@ -210,10 +210,16 @@ def test_configurations_outside_the_c_domain_are_refused_with_a_reason() -> None
                    "flc_vzlc_fixed_gain_schedule"):
         cal = calibration_struct(FFI, default_calibration())
         setattr(cal, switch, 2)
+        cals = FFI.new("abs_core_calibrations_t *", {
+            "cal": [cal, cal], "fw": FFI.NULL,
+            "table": FFI.addressof(LIB.abs_fuzzy_table_default)})
+        options = FFI.new("abs_core_options_t *", {
+            "tick_us": 1000, "controller": c_controller("flc-vzlc").id,
+            "z0_fixed_q15": LIB.ABS_Z0_NONE, "adaptive": 0, "rear_axle": -1})
+        vehicle = LIB.abs_vehicle_by_name(b"quarter-car")
         core = FFI.new("abs_core_t *")
-        assert LIB.abs_core_init(core, cal, FFI.addressof(LIB.abs_fuzzy_table_default), 1000,
-                                 c_controller("flc-vzlc").id, LIB.ABS_Z0_NONE) == \
-            LIB.ABS_INIT_CALIBRATION
+        assert LIB.abs_core_init(core, vehicle.core_parts, vehicle.input_count, cals,
+                                 options) == LIB.ABS_INIT_CALIBRATION
 
 
 def test_state_matches_the_python_field_names() -> None:

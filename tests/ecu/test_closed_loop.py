@@ -147,7 +147,7 @@ class PhaseRecordingCore(EcuCore):
 
     def step(self, sample: Sample) -> CoreOutputs:
         out = super().step(sample)
-        self.phases.append(self.first_build.running())
+        self.phases.append(self.entry.builds[0].running())  # type: ignore[attr-defined]
         return out
 
 

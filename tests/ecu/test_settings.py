@@ -174,7 +174,7 @@ def test_settings_come_from_defaults_then_the_calibration_then_the_caller() -> N
     assert controller_settings("pid", cal, {"kd_dnm_us": 7}) == PidSettings(kp_dnm=50000,
                                                                              kd_dnm_us=7)
     core = EcuCore(cal, 1000, "pid", {"kd_dnm_us": 7})
-    assert core.controller.settings == PidSettings(kp_dnm=50000, kd_dnm_us=7)
+    assert core.controllers[0].settings == PidSettings(kp_dnm=50000, kd_dnm_us=7)
 
 
 @pytest.mark.parametrize(("sections", "overrides", "match"), [
@@ -308,8 +308,8 @@ def test_the_zero_and_the_gain_schedule_switch_separately() -> None:
         outputs = []
         for out in _dry_stop(core):
             outputs.append(out)
-            gains_seen.add(core.controller.gains)  # type: ignore[attr-defined]
-        assert any(o.state is AbsState.ACTIVE and o.friction_q14 for o in outputs)
+            gains_seen.add(core.controllers[0].gains)  # type: ignore[attr-defined]
+        assert any(o.state is AbsState.ACTIVE and o.vehicle_mu_q14 for o in outputs)
         zeros = {o.z0_q15 for o in outputs if o.state is AbsState.ACTIVE}
         runs[tuple(sorted(values.items()))] = outputs
         hand_set = (cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)

@@ -1,11 +1,14 @@
 """Python firmware ≡ C firmware on the host: every output and every state field at every tick.
 
-Four surfaces closed around the plant (noise-free and with sensor noise), every variant; the
-fault scenarios of ``tests/test_ecu_core.py`` and ``tests/test_ecu_app.py`` on the core and the
-app; hypothesis-generated frame streams (garbage, counter jumps, silences, pedal changes) of at
-least 10⁵ ticks per variant; and core-level hypothesis inputs on the calibrations the ECU tests
-use. Sizes: each random stream example is 2500 ticks and 40 run per variant (10⁵ ticks); the
-whole file takes about a minute on a 2-core machine.
+For every vehicle, every controller and every layout: closed loops around the car (the quarter
+car on four surfaces, noise-free and with sensor noise; the four-wheel car on μ-split, μ-jump
+and cobblestone with its sensors' noise and bias, the 4-channel brake and the 3-channel one
+with the rear axle select-low or individual, the adaptive and the fixed slip target) and
+seeded random streams of each vehicle's supervised inputs (every disturbance the supervision
+handles). For the quarter car besides: the fault scenarios of ``tests/ecu/test_core.py`` and
+``tests/ecu/test_app.py`` on the core and the app; hypothesis-generated frame streams (garbage,
+counter jumps, silences, pedal changes) of at least 10⁵ ticks per controller; and core-level
+hypothesis inputs on the calibrations the ECU tests use.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from abs_bench.firmware import cdiff
+from abs_bench.reports.r13 import SENSORS
 from abs_bench.runs.inprocess import run_inprocess
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
@@ -24,6 +28,8 @@ from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, RxCode
 from abs_ecu.core import EcuCore
 from abs_ecu.supervision import Sample
+from abs_plant.driver import PedalProfile
+from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 
@@ -68,8 +74,8 @@ def test_closed_loop_other_variants(variant: str, surface: str) -> None:
 
 
 def test_closed_loop_with_a_pedal_release_and_reapply() -> None:
-    scenario = Scenario(pedal=__import__("abs_plant.driver", fromlist=["PedalProfile"])
-                        .PedalProfile.parse("4000@0,0@0.6,2500@1.0,4000@1.5"), end_time_s=2.5)
+    scenario = Scenario(pedal=PedalProfile.parse("4000@0,0@0.6,2500@1.0,4000@1.5"),
+                        end_time_s=2.5)
     _events, _ticks, mismatch, same_trace = cdiff.closed_loop(scenario, "flc-vzlc")
     assert mismatch is None, mismatch.describe()
     assert same_trace
@@ -82,7 +88,7 @@ OMEGA_ROLLING = V_MM_S * 1000 // cdiff.RADIUS_MM
 
 
 class Driver:
-    """tests/test_ecu_core.py's driver, feeding a :class:`cdiff.TwinCore`."""
+    """tests/ecu/test_core.py's driver, feeding a :class:`cdiff.TwinCore`."""
 
     def __init__(self, twin: cdiff.TwinCore, pedal_dnm: int = 40_000) -> None:
         self.twin, self.pedal_dnm, self.k = twin, pedal_dnm, 0
@@ -200,7 +206,7 @@ def test_slow_speed_and_low_speed_off() -> None:
         drv.tick()
 
 
-# -- app level: the frame tests of tests/test_ecu_app.py -----------------------------------
+# -- app level: the frame tests of tests/ecu/test_app.py -----------------------------------
 
 
 def test_garbage_and_corrupt_frames_at_the_app() -> None:
@@ -330,3 +336,80 @@ def test_variant_settings_reach_the_c_core(controller: str, values: dict[str, in
     drv = Driver(cdiff.TwinCore(controller=controller, settings=values))
     for _ in range(300):
         drv.tick()
+
+
+# -- every vehicle, every controller, every layout --------------------------------------------
+
+VEHICLES = ("quarter-car", "four-wheel")
+PEDAL_STEP = PedalProfile.parse("0@0,0@0.2,4000@0.2")
+
+
+def four_wheel_scenario(road: str, channels: int = 4) -> FourWheelScenario:
+    left, right = parse_sides(road)
+    return FourWheelScenario(initial_speed_m_s=13.9, road_left=left, road_right=right,
+                             end_time_s=1.5, pedal=PEDAL_STEP, channels=channels, **SENSORS)
+
+
+@pytest.mark.parametrize("controller", VARIANTS)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_every_controller_on_every_vehicle(vehicle: str, controller: str) -> None:
+    scenario = (four_wheel_scenario("dry_asphalt/snow") if vehicle == "four-wheel" else
+                Scenario(road=SurfaceProfile.parse("wet_asphalt,snow@15"), end_time_s=2.0,
+                         wheel_speed_noise_rad_s=0.05, vehicle_speed_noise_m_s=0.01,
+                         noise_seed=3))
+    _events, ticks, mismatch, same_trace = cdiff.closed_loop(scenario, controller,
+                                                             vehicle=vehicle)
+    assert mismatch is None, mismatch.describe()
+    assert ticks > 1000 and same_trace
+
+
+@pytest.mark.parametrize(("road", "controller", "slip_target", "rear_axle", "channels"), [
+    ("dry_asphalt/snow", "flc-vzlc", "adaptive", "individual", 4),
+    ("dry_asphalt,snow@8", "pid", "fixed", "individual", 3),
+    ("dry_asphalt,snow@8", "flc-vzlc", "adaptive", "select-low", 3),
+    ("cobblestone", "flc-vzlc", "fixed", None, 4),
+])
+def test_four_wheel_layouts_and_slip_targets(road: str, controller: str, slip_target: str,
+                                             rear_axle: str | None, channels: int) -> None:
+    _events, ticks, mismatch, same_trace = cdiff.closed_loop(
+        four_wheel_scenario(road, channels), controller, vehicle="four-wheel",
+        slip_target=slip_target, rear_axle=rear_axle)
+    assert mismatch is None, mismatch.describe()
+    assert ticks == 1500 and same_trace
+
+
+@pytest.mark.parametrize(("surface", "controller"), [
+    ("cobblestone", "flc-vzlc"), ("dry_asphalt", "pid"), ("wet_asphalt,snow@20", "flc-vzlc"),
+])
+def test_quarter_car_adaptive_slip_target(surface: str, controller: str) -> None:
+    scenario = Scenario(road=SurfaceProfile.parse(surface), end_time_s=2.0,
+                        wheel_speed_noise_rad_s=0.05, vehicle_speed_noise_m_s=0.01, noise_seed=7)
+    python = EcuApp(EcuCore(controller=controller, slip_target="adaptive"))
+    run_inprocess(scenario, python)
+    _events, ticks, mismatch, same_trace = cdiff.closed_loop(scenario, controller,
+                                                             slip_target="adaptive")
+    assert mismatch is None, mismatch.describe()
+    assert ticks > 1000 and same_trace
+    # The target did move (else this would test the fixed one again).
+    assert python.core.targets[0].surface_class != 0
+
+
+#: Rare disturbances: the stream stays in ACTIVE long enough to exercise the control path.
+RARE = cdiff.FourWheelStreamMix(crc=0.001, length=0.0005, counter_repeat=0.0005,
+                                counter_jump=0.0005, implausible=0.0003, missing=0.002,
+                                garbage=0.005, silence=0.0002, hello=0.001)
+
+
+@pytest.mark.parametrize("rear_axle", [None, "individual"])
+@pytest.mark.parametrize("controller", ["flc-vzlc", "pid", "bang-bang"])
+@pytest.mark.parametrize("mix", [cdiff.FourWheelStreamMix(), RARE], ids=["frequent", "rare"])
+def test_four_wheel_random_frame_streams(controller: str, mix: cdiff.FourWheelStreamMix,
+                                         rear_axle: str | None) -> None:
+    seed = ({"flc-vzlc": 1, "pid": 2, "bang-bang": 3}[controller] + (10 if mix is RARE else 0)
+            + (20 if rear_axle else 0))
+    events = cdiff.random_four_wheel_events(seed, 2000, mix)
+    options = {"controller": controller, "vehicle": "four-wheel", "rear_axle": rear_axle}
+    _count, ticks, mismatch = cdiff.compare_apps(events, EcuApp(EcuCore(**options)),
+                                                 CEcuApp(**options))
+    assert mismatch is None, mismatch.describe()
+    assert ticks > 1900

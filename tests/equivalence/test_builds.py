@@ -141,15 +141,19 @@ def test_pil_random_streams_equal_python(variant: str) -> None:
 @pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 def test_pil_flash_counts_only_what_the_image_links() -> None:
     """The link map lists what --gc-sections dropped before the memory map; only the memory map
-    counts. The quarter car's harness calls no four-wheel function, so those objects are 0 and
-    none of their functions is in the ELF, while the quarter car's own modules are counted."""
+    counts. The quarter car's harness builds the quarter car's app (abs_vehicle_quarter_car), so
+    the four-wheel car's own objects are 0 and none of its parts is in the ELF, while the
+    quarter car's own modules are counted."""
     import subprocess
 
     image = pil.build_image()
     flash = pil.flash_bytes(image)
     symbols = subprocess.run(["arm-none-eabi-nm", str(image.elf)],
                              capture_output=True, text=True, check=True).stdout
-    assert flash["abs_fw_core"] == 0 and flash["abs_fw_app"] == 0
-    assert not re.search(r"\babs_fw_\w+", symbols)
+    for four_wheel in ("abs_four_wheel", "abs_pass_through", "abs_reference_speed",
+                       "abs_wheel_friction"):
+        assert flash[four_wheel] == 0, four_wheel
+    assert not re.search(r"\b(abs_vehicle_four_wheel|abs_entry_pass_through|"
+                         r"abs_observer_torque_balance|abs_speed_estimated)\b", symbols)
     assert flash["abs_core"] > 0 and flash["abs_controller_flc"] > 0
     assert re.search(r"\babs_core_step\b", symbols)

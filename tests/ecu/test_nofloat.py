@@ -27,24 +27,22 @@ from abs_ecu.codes import AbsState, RxCode
 from abs_ecu.controller import FlcController, FlcVzlcController, FlcVzlcFixedController
 from abs_ecu.core import EcuCore
 from abs_ecu.four_wheel_calibration import FourWheelCalibration, default_four_wheel_calibration
-from abs_ecu.four_wheel_core import FourWheelCore
 from abs_ecu.fuzzy_table import FuzzyTableQ15, default_fuzzy_table
 from abs_ecu.supervision import Sample
 
-CONTROL_PATH_MODULES = (
-    "core.py", "controller.py", "supervision.py", "state_machine.py", "friction.py",
-    "intmath.py", "q15.py", "lag.py", "fuzzy_table.py", "codes.py",
-    # The bench's baseline variants are firmware too, held to the same discipline.
-    "controller_bangbang.py", "controller_pid.py",
-    # The interface every variant implements, their settings and the registry.
-    "controller_interface.py", "settings.py", "variants.py",
-    # The first torque build (issue 14): a phase of every variant's ABS cycle.
-    "first_build.py",
-    # The four-wheel firmware (issue 12): its core, supervision, reference speed, per-wheel
-    # friction and actuator model, adaptive slip target, codes and calibration record.
-    "four_wheel_core.py", "four_wheel_codes.py",
-    "four_wheel_calibration.py", "reference_speed.py", "wheel_friction.py", "slip_target.py",
-)
+#: The host side of the package: frames (the DBC codec scales floats), bindings, builds,
+#: the command line and the conversions of its float arguments, snapshots and errors. Every
+#: other module of ``abs_ecu`` is firmware, on the control path or its configuration, and is
+#: scanned (:func:`test_control_path_source_has_no_float_construct`).
+HOST_SIDE_MODULES = frozenset({
+    "__init__.py", "app.py", "channel_sets.py", "quarter_car_ecu.py", "four_wheel_ecu.py",
+    "node.py", "settings_cli.py", "qconvert.py", "c_build.py", "c_core.py", "c_calibration.py",
+    "snapshot.py", "errors.py", "datafile.py",
+})
+CONTROL_PATH_MODULES = tuple(sorted(
+    p.name for p in resources.files("abs_ecu").iterdir()  # type: ignore[attr-defined]
+    if p.name.endswith(".py") and p.name not in HOST_SIDE_MODULES))
+
 
 #: The FLC variants, the ones that take the (tainted) fuzzy table.
 FLC_VARIANTS = {cls.name: cls for cls in (FlcVzlcController, FlcVzlcFixedController,
@@ -153,11 +151,11 @@ def test_core_runs_a_braking_sequence_on_tainted_integers(controller: str) -> No
     active = [o for o in outputs if o.state is AbsState.ACTIVE]
     # A clamp may return its literal 0 bound; every other torque must have come through the
     # tainted path.
-    assert all(isinstance(o.torque_dnm, StrictInt) or o.torque_dnm == 0 for o in active)
-    assert sum(isinstance(o.torque_dnm, StrictInt) for o in active) > len(active) // 2
-    assert all(isinstance(o.slip_q15, StrictInt) for o in outputs)
+    assert all(isinstance(o.torque_dnm[0], StrictInt) or o.torque_dnm[0] == 0 for o in active)
+    assert sum(isinstance(o.torque_dnm[0], StrictInt) for o in active) > len(active) // 2
+    assert all(isinstance(o.slip_q15[0], StrictInt) for o in outputs)
     if controller == "flc-vzlc":
-        assert any(o.friction_q14 != 0 for o in outputs)  # the estimator ran, tainted
+        assert any(o.vehicle_mu_q14 != 0 for o in outputs)  # the estimator ran, tainted
         assert isinstance(outputs[-1].z0_q15, StrictInt)
 
 
@@ -171,8 +169,8 @@ def tainted_four_wheel_calibration() -> FourWheelCalibration:
 @pytest.mark.parametrize("slip_target", ["adaptive", "fixed"])
 def test_four_wheel_core_runs_a_stop_on_tainted_integers(controller: str,
                                                          slip_target: str) -> None:
-    core = FourWheelCore(tainted_four_wheel_calibration(), tainted_calibration(),
-                         StrictInt(1000), controller, slip_target=slip_target)
+    core = EcuCore(tainted_calibration(), StrictInt(1000), controller, slip_target=slip_target,
+                   vehicle="four-wheel", vehicle_calibration=tainted_four_wheel_calibration())
     # A synthetic stop: v falls at 9 m/s², each wheel's slip a triangle of its own phase, the
     # accelerometer and the yaw-rate sensor reading along, a few corrupt frames: supervision,
     # reference speed, friction estimates, slip targets, channels and controllers all run.
@@ -182,7 +180,7 @@ def test_four_wheel_core_runs_a_stop_on_tainted_integers(controller: str,
             core.pedal(Sample(RxCode.OK, StrictInt((k // 10) % 16),
                               (StrictInt(1), StrictInt(40_000), StrictInt(20_000))))
         if k % 10 == 5:
-            core.inertial(Sample(RxCode.OK, StrictInt((k // 10) % 16),
+            core.receive("inertial", Sample(RxCode.OK, StrictInt((k // 10) % 16),
                                  (StrictInt(-9000 + (k % 7) * 10), StrictInt(k % 5 - 2))))
         omega = tuple(StrictInt(v * (32768 - abs((k * 7 + 2500 * i) % 18000 - 9000)) // 32768
                                 * 64 // 320) for i in range(4))

@@ -4,7 +4,7 @@ Every input the four-wheel firmware takes (WheelSpeeds4W every tick, InertialSen
 DriverBrakeDemand4W every 10 ms) and every failure its supervision handles: a persistent failure
 qualifies into FAULT with its own fault code (the driver's demand then passes through), an
 isolated one does not, and each is counted. The frames go in through the app as the bus
-delivers them. Also: the state sizes the Python core states are the C struct's, part by part.
+delivers them.
 """
 
 from __future__ import annotations
@@ -15,10 +15,9 @@ import pytest
 
 from abs_dbc import Frame, default_codec, e2e
 from abs_ecu.app import EcuApp
-from abs_ecu.c_core import c_controller, load_sil
 from abs_ecu.codes import AbsState
+from abs_ecu.core import EcuCore
 from abs_ecu.four_wheel_codes import FaultCode4W
-from abs_ecu.four_wheel_core import FourWheelCore
 
 CODEC = default_codec()
 STREAMS = ("WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W")
@@ -29,7 +28,7 @@ RADIUS_MM = 320
 class Road:
     """A healthy stream of the three inputs at a steady 20 m/s, with one stream disturbed."""
 
-    app: EcuApp[FourWheelCore]
+    app: EcuApp[EcuCore]
     v_mm_s: int = 20_000
     demand_dnm: int = 0
     counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(STREAMS, 0))
@@ -88,7 +87,7 @@ KINDS = {"crc": "CRC", "length": "LENGTH", "counter": "COUNTER", "implausible": 
 
 
 def _road() -> Road:
-    road = Road(EcuApp(FourWheelCore()), demand_dnm=20_000)
+    road = Road(EcuApp(EcuCore(vehicle="four-wheel")), demand_dnm=20_000)
     road.run(300)
     assert road.app.core.modes.mode.state is not AbsState.FAULT
     assert road.app.core.outputs.counters.total == 0
@@ -126,45 +125,3 @@ def test_an_isolated_bad_frame_is_counted_but_does_not_fault(stream: str, fault:
     road.run(300)
     assert road.app.core.modes.mode.state is not AbsState.FAULT
     assert road.app.core.outputs.counters.total >= 1
-
-
-def _packed_bytes(ffi: object, ctype: object, member: str) -> int:
-    """The bytes of a C type's fields without padding (a union: the variant's member)."""
-    kind = ctype.kind  # type: ignore[attr-defined]
-    if kind == "array":
-        return ctype.length * _packed_bytes(ffi, ctype.item, member)  # type: ignore[attr-defined]
-    if kind == "struct":
-        return sum(_packed_bytes(ffi, f.type, member)
-                   for _n, f in ctype.fields)  # type: ignore[attr-defined]
-    if kind == "union":
-        return _packed_bytes(ffi, dict(ctype.fields)[member].type,  # type: ignore[attr-defined]
-                             member)
-    return int(ffi.sizeof(ctype))  # type: ignore[attr-defined]
-
-
-#: The Python statement's parts and the C state struct's fields they stand for.
-PARTS = {
-    "reference_speed": ("reference",), "vehicle_friction": ("friction",),
-    "wheel_friction (4)": ("wheel_friction",), "actuator_models (4)": ("actuators",),
-    "slip_targets (4)": ("targets",), "channels (4) + yaw allowance": ("channels",
-                                                                       "gma_allowance_dnm"),
-    "supervision": ("supervisor",), "mode": ("mode",),
-    "entry histories (4)": ("omega_history", "torque_history", "span_torque_sum", "slips",
-                            "span_ago", "omega_history_index"),
-    "latest outputs": ("last_torque_dnm", "last_active_mask", "last_mu_split", "last_slips",
-                       "last_counters"),
-}
-
-
-@pytest.mark.parametrize("controller", ["flc-vzlc", "pid"])
-def test_stated_state_sizes_are_the_c_structs(controller: str) -> None:
-    ffi, _lib = load_sil()
-    state = ffi.typeof("abs_fw_core_state_t")
-    member = c_controller(controller).state_member
-    c_fields = {name: _packed_bytes(ffi, f.type, member) for name, f in state.fields}
-    stated = FourWheelCore(controller=controller).state_c_size_bytes()
-    assert set(stated) == set(PARTS) | {"controllers (4)"}
-    covered = {name for names in PARTS.values() for name in names} | {"controllers"}
-    assert covered == set(c_fields)  # every C field is in a stated part
-    for part, names in PARTS.items():
-        assert stated[part] == sum(c_fields[n] for n in names), part

@@ -10,6 +10,7 @@ import pytest
 from abs_dbc import Frame, default_codec
 from abs_ecu.app import EcuApp
 from abs_ecu.codes import AbsState, FaultCode, SurfaceClass
+from abs_ecu.four_wheel_codes import FaultCode4W, RefSpeedState
 
 CODEC = default_codec()
 WS_ID = CODEC.frame_id("WheelSpeed")
@@ -37,12 +38,13 @@ def decode(frame: Frame) -> dict[str, float | int]:
     return dict(rx.signals)
 
 
-@pytest.mark.parametrize(("enum", "signal"), [
-    (AbsState, "AbsState"), (FaultCode, "FaultCode"),
-    (SurfaceClass, "SurfaceClass")])
-def test_codes_equal_the_dbc_value_tables(enum: type, signal: str) -> None:
-    message = CODEC.database.get_message_by_name("AbsStatus")
-    choices = message.get_signal_by_name(signal).choices
+@pytest.mark.parametrize(("enum", "message", "signal"), [
+    (AbsState, "AbsStatus", "AbsState"), (FaultCode, "AbsStatus", "FaultCode"),
+    (SurfaceClass, "AbsStatus", "SurfaceClass"), (AbsState, "AbsStatus4W", "AbsState4W"),
+    (FaultCode4W, "AbsStatus4W", "FaultCode4W"),
+    (RefSpeedState, "AbsStatus4W", "RefSpeedState")])
+def test_codes_equal_the_dbc_value_tables(enum: type, message: str, signal: str) -> None:
+    choices = CODEC.database.get_message_by_name(message).get_signal_by_name(signal).choices
     assert {int(k): str(v) for k, v in choices.items()} == {m.value: m.name for m in enum}
 
 

@@ -1,0 +1,209 @@
+/*
+ * abs_pass_through.c - the four-wheel car's entry policy: each channel's pass-through, enter,
+ * dump and exit cycle (mirror of ecu/pass_through.py, method by method).
+ */
+#include "abs_pass_through.h"
+
+#include "abs_core.h"
+#include "abs_q15.h"
+
+void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calibration_t *fw,
+                           const abs_calibration_t *cal, int32_t tick_us)
+{
+    int32_t front_rate = fw->pass_build_dnm_per_ms > 0 ? fw->pass_build_dnm_per_ms * tick_us / 1000
+                                                       : cal->torque_max_dnm;
+    config->pass_rate_per_tick[0] = front_rate;
+    config->pass_rate_per_tick[1] = (int32_t)(((int64_t)front_rate * fw->rear_gain_share_q15)
+                                              >> ABS_Q15_FRAC_BITS);
+    if (config->pass_rate_per_tick[1] < 1) {
+        config->pass_rate_per_tick[1] = 1;
+    }
+    config->reentry_hold_ticks = (int32_t)abs_calibration_ticks((int64_t)fw->reentry_hold_ms * 1000,
+                                                                tick_us);
+    if (config->reentry_hold_ticks > 255) {
+        config->reentry_hold_ticks = 255;
+    }
+    config->exit_ticks = (int32_t)abs_calibration_ticks((int64_t)fw->exit_ms * 1000, tick_us);
+    if (config->exit_ticks > 255) {
+        config->exit_ticks = 255;
+    }
+}
+
+static void pass_through_reset(abs_core_t *core, const int32_t limits[])
+{
+    int32_t c;
+    (void)limits;
+    for (c = 0; c < core->config.channels; c++) {
+        abs_pass_through_channel_t *channel = &core->state.entry.pass_through.channels[c];
+        channel->phase = ABS_PHASE_PASS_THROUGH;
+        channel->ramp_dnm = 0;
+        channel->hold_off = 0;
+        channel->low_ticks = 0;
+        channel->last_slip_q15 = 0;
+        channel->entered = 0;
+    }
+}
+
+static int pass_through_controlled(const abs_core_t *core, int32_t channel)
+{
+    return core->state.entry.pass_through.channels[channel].phase == ABS_PHASE_CONTROL;
+}
+
+static int pass_through_entered(const abs_core_t *core, int32_t channel)
+{
+    return core->state.entry.pass_through.channels[channel].entered == 1;
+}
+
+static int32_t min_target(const abs_core_t *core, int32_t channel)
+{
+    const abs_core_config_t *cfg = &core->config;
+    const uint8_t *wheels = cfg->channel_wheels[channel];
+    int32_t target = core->state.targets[wheels[0]].target_q15;
+    if (cfg->channel_wheel_count[channel] == 2
+        && core->state.targets[wheels[1]].target_q15 < target) {
+        target = core->state.targets[wheels[1]].target_q15;
+    }
+    return target;
+}
+
+/*
+ * The torque that holds mu at a wheel's load once the car decelerates at mu*g
+ * (PassThroughEntry._predicted_hold_dnm).
+ *
+ * Scaling and overflow: mu (Q14 <= 2^15) x g (<= 10^4) < 2^29 (int32), rounded right by 14.
+ */
+static int32_t predicted_hold_dnm(const abs_core_t *core, int32_t wheel, int32_t mu_q14)
+{
+    const abs_core_config_t *cfg = &core->config;
+    int32_t accel = -(int32_t)((mu_q14 * cfg->cal->gravity_mm_s2 + (1 << 13)) >> 14);
+    return abs_hold_torque_dnm(cfg->fw, mu_q14,
+                               abs_wheel_normal_load_n(&cfg->torque_balance.wheel_friction[wheel],
+                                                       cfg->fw, accel));
+}
+
+/* PassThroughEntry._enter: classify the road from the torque balance, start the controller. */
+static int32_t enter(abs_core_t *core, int32_t channel, int32_t limit)
+{
+    abs_core_state_t *s = &core->state;
+    const abs_core_config_t *cfg = &core->config;
+    const abs_fw_calibration_t *fw = cfg->fw;
+    const uint8_t *wheels = cfg->channel_wheels[channel];
+    int32_t count = cfg->channel_wheel_count[channel];
+    int32_t wheel = (count == 1 || s->slips_q15[wheels[0]] >= s->slips_q15[wheels[1]])
+                    ? wheels[0] : wheels[1];
+    const int32_t *omega = s->supervisor.streams[0].values;
+    int32_t roads[4];
+    int32_t accel_now, mu, surface, target, start;
+    int32_t i;
+    for (i = 0; i < 4; i++) {
+        roads[i] = abs_torque_balance_road_dnm(&cfg->torque_balance,
+                                               &s->observer.torque_balance, fw, i, omega[i]);
+    }
+    accel_now = abs_braking_accel_mm_s2(fw, roads[0] + roads[1] + roads[2] + roads[3],
+                                        cfg->cal->gravity_mm_s2);
+    mu = abs_friction_from_torque_q14(
+        fw, roads[wheel],
+        abs_wheel_normal_load_n(&cfg->torque_balance.wheel_friction[wheel], fw, accel_now));
+    surface = abs_nearest_class(mu, s->slips_q15[wheel], fw->classes);
+    for (i = 0; i < count; i++) {
+        abs_slip_target_force_class(&s->targets[wheels[i]], &cfg->targets, surface);
+    }
+    target = min_target(core, channel);
+    start = (int32_t)(((int64_t)predicted_hold_dnm(
+                           core, wheel, abs_class_mu_q14(&fw->classes[surface - 1], target))
+                       * fw->entry_torque_share_q15) >> ABS_Q15_FRAC_BITS);
+    abs_core_controller_reset(core, channel, start < limit ? start : limit);
+    abs_pass_through_channel_t *state = &s->entry.pass_through.channels[channel];
+    state->hold_off = (uint8_t)cfg->pass_through.reentry_hold_ticks;
+    state->low_ticks = 0;
+    state->entered = 1;
+    return target;
+}
+
+/* PassThroughEntry._dump: restart the controller from the slipperiest class's hold torque. */
+static int32_t dump(abs_core_t *core, int32_t channel, int32_t limit)
+{
+    const abs_core_config_t *cfg = &core->config;
+    const abs_fw_surface_class_t *lowest = &cfg->fw->classes[ABS_FW_CLASSES - 1];
+    int32_t target = min_target(core, channel);
+    int32_t mu = abs_class_mu_q14(lowest, lowest->target_q15);
+    int32_t start = (int32_t)(((int64_t)predicted_hold_dnm(core, cfg->channel_wheels[channel][0],
+                                                            mu)
+                               * cfg->fw->entry_torque_share_q15) >> ABS_Q15_FRAC_BITS);
+    abs_core_controller_reset(core, channel, start < limit ? start : limit);
+    core->state.entry.pass_through.channels[channel].hold_off =
+        (uint8_t)cfg->pass_through.reentry_hold_ticks;
+    core->state.entry.pass_through.channels[channel].low_ticks = 0;
+    return target;
+}
+
+/*
+ * One ACTIVE tick of a channel (PassThroughEntry.step).
+ *
+ * Scaling and overflow: slip << 15 < 2^30 against target x share < 2^30, in int64.
+ */
+static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip, int32_t target,
+                                 int32_t v, int32_t limit, abs_control_inputs_t *inputs,
+                                 int *controlled)
+{
+    abs_core_config_t *cfg = &core->config;
+    const abs_fw_calibration_t *fw = cfg->fw;
+    const abs_calibration_t *cal = cfg->cal;
+    abs_pass_through_channel_t *state = &core->state.entry.pass_through.channels[channel];
+    const uint8_t *wheels = cfg->channel_wheels[channel];
+    int32_t w;
+    if (state->phase == ABS_PHASE_PASS_THROUGH) {
+        int32_t rate = cfg->pass_through.pass_rate_per_tick[wheels[0] >> 1];
+        int32_t ramp;
+        if (state->entered) {
+            rate = (int32_t)(((int64_t)rate * fw->rebuild_share_q15) >> ABS_Q15_FRAC_BITS);
+            if (rate < 1) {
+                rate = 1;
+            }
+        }
+        ramp = state->ramp_dnm + rate;
+        state->ramp_dnm = (uint16_t)(ramp < cal->torque_max_dnm ? ramp : cal->torque_max_dnm);
+        if (((int64_t)slip << ABS_Q15_FRAC_BITS) >= (int64_t)target * fw->entry_slip_share_q15) {
+            state->phase = ABS_PHASE_CONTROL;
+            target = enter(core, channel, limit);
+        }
+    } else if (state->hold_off > 0) {
+        state->hold_off--;
+    } else if (((int64_t)(slip - target) << ABS_Q15_FRAC_BITS)
+                   >= (int64_t)target * fw->reentry_share_q15
+               && (slip > state->last_slip_q15 || slip >= ABS_LOCKING_SLIP_Q15)) {
+        target = dump(core, channel, limit);
+    } else if (((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15
+               && v > fw->exit_min_speed_mm_s) {
+        state->low_ticks++;
+        if (state->low_ticks >= cfg->pass_through.exit_ticks) {
+            state->phase = ABS_PHASE_PASS_THROUGH;
+            state->ramp_dnm = core->state.commands_dnm[channel];
+            state->low_ticks = 0;
+            for (w = 0; w < cfg->channel_wheel_count[channel]; w++) {
+                abs_slip_target_reset(&core->state.targets[wheels[w]], &cfg->targets);
+            }
+            target = cal->slip_target_q15;
+        }
+    } else {
+        state->low_ticks = 0;
+    }
+    state->last_slip_q15 = (int16_t)slip;
+    if (state->phase == ABS_PHASE_CONTROL) {
+        inputs->slip_q15 = abs_shift_slip_q15(slip, target, cal->slip_target_q15);
+        inputs->v_mm_s = v;
+        inputs->limit_dnm = limit;
+        *controlled = 1;
+        return abs_sat_range_i32(abs_core_controller_step(core, channel, inputs), 0, limit);
+    }
+    *controlled = 0;
+    return limit < state->ramp_dnm ? limit : state->ramp_dnm;
+}
+
+const abs_entry_api_t abs_entry_pass_through = {
+    .state_member = "pass_through",
+    .entry_reset = pass_through_reset,
+    .entry_step = pass_through_step,
+    .entry_controlled = pass_through_controlled,
+    .entry_entered = pass_through_entered,
+};

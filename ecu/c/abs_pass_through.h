@@ -1,0 +1,42 @@
+/*
+ * abs_pass_through.h - the four-wheel car's entry policy: each channel's pass-through, enter,
+ * dump and exit cycle (mirror of ecu/pass_through.py; its module docstring has the cycle).
+ */
+#ifndef ABS_PASS_THROUGH_H
+#define ABS_PASS_THROUGH_H
+
+#include <stdint.h>
+
+#include "abs_calibration.h"
+#include "abs_fw_calibration.h"
+
+/* cffi:begin */
+#define ABS_PHASE_PASS_THROUGH 0
+#define ABS_PHASE_CONTROL 1
+#define ABS_LOCKING_SLIP_Q15 29491
+
+/* One channel's cycle (ChannelState). */
+typedef struct {
+    uint16_t ramp_dnm;
+    int16_t last_slip_q15;
+    uint8_t phase;
+    uint8_t hold_off;
+    uint8_t low_ticks;
+    uint8_t entered;
+} abs_pass_through_channel_t;
+
+typedef struct {
+    abs_pass_through_channel_t channels[ABS_CHANNELS_MAX];
+} abs_pass_through_state_t;
+
+typedef struct {
+    int32_t pass_rate_per_tick[2];  /* front, rear */
+    int32_t reentry_hold_ticks;
+    int32_t exit_ticks;
+} abs_pass_through_config_t;
+
+void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calibration_t *fw,
+                           const abs_calibration_t *cal, int32_t tick_us);
+/* cffi:end */
+
+#endif /* ABS_PASS_THROUGH_H */

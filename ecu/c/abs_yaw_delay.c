@@ -1,0 +1,65 @@
+/*
+ * abs_yaw_delay.c - the front axle's yaw-moment window (mirror of ecu/yaw_delay.py).
+ */
+#include "abs_yaw_delay.h"
+
+#include "abs_core.h"
+
+#define FL 0
+#define FR 1
+
+void abs_yaw_delay_reset(abs_yaw_delay_state_t *state, const abs_yaw_delay_config_t *config)
+{
+    if (config->enabled) {
+        state->allowance_dnm = (uint16_t)config->base_dnm;
+        state->held[FL] = 0;
+        state->held[FR] = 0;
+    }
+}
+
+/*
+ * Each corner's torque window top this tick (YawMomentDelay.limits).
+ *
+ * Scaling and overflow: uint16 command + allowance <= 2 x 65535 (int32), min with the demand.
+ */
+void abs_yaw_delay_limits(abs_core_t *core, const int32_t demand[], int32_t limits[])
+{
+    abs_yaw_delay_state_t *s = &core->state.yaw;
+    const abs_yaw_delay_config_t *c = &core->config.yaw;
+    const abs_entry_api_t *entry = core->config.entry_api;
+    int32_t i;
+    for (i = 0; i < core->config.corners; i++) {
+        limits[i] = demand[i];
+    }
+    if (!c->enabled) {
+        return;
+    }
+    if (entry->entry_entered(core, FL) || entry->entry_entered(core, FR)) {
+        int32_t grown = s->allowance_dnm + c->rate_per_tick;
+        s->allowance_dnm = (uint16_t)(grown < c->torque_max_dnm ? grown : c->torque_max_dnm);
+    }
+    for (i = FL; i <= FR; i++) {
+        int32_t other = i == FL ? FR : FL;
+        if (entry->entry_entered(core, other)) {
+            int32_t bound = core->state.commands_dnm[other] + s->allowance_dnm;
+            limits[i] = bound < limits[i] ? bound : limits[i];
+        }
+    }
+}
+
+/* Which front wheel the window held back; returns MuSplit (YawMomentDelay.held). */
+int32_t abs_yaw_delay_held(abs_core_t *core, const int32_t torques[], const int32_t limits[],
+                           const int32_t demand[])
+{
+    int32_t mu_split = 0;
+    int32_t i;
+    if (!core->config.yaw.enabled) {
+        return 0;
+    }
+    for (i = FL; i <= FR; i++) {
+        uint8_t held = (uint8_t)(torques[i] >= limits[i] && limits[i] < demand[i]);
+        core->state.yaw.held[i] = held;
+        mu_split |= held;
+    }
+    return mu_split;
+}

@@ -1,0 +1,33 @@
+/*
+ * abs_yaw_delay.h - the front axle's yaw-moment build-up delay (mirror of ecu/yaw_delay.py; its
+ * module docstring explains it).
+ */
+#ifndef ABS_YAW_DELAY_H
+#define ABS_YAW_DELAY_H
+
+#include <stdint.h>
+
+/* cffi:begin */
+typedef struct {
+    uint16_t allowance_dnm;
+    uint8_t held[2];
+} abs_yaw_delay_state_t;
+
+typedef struct {
+    int32_t base_dnm;
+    int32_t rate_per_tick;
+    int32_t torque_max_dnm;
+    uint8_t enabled;  /* 0: the window is the demand (no two front channels) */
+} abs_yaw_delay_config_t;
+
+void abs_yaw_delay_reset(abs_yaw_delay_state_t *state, const abs_yaw_delay_config_t *config);
+/* cffi:end */
+
+struct abs_core;
+/* Each corner's torque window top (YawMomentDelay.limits), and which front wheel it held back:
+ * MuSplit (YawMomentDelay.held). */
+void abs_yaw_delay_limits(struct abs_core *core, const int32_t demand[], int32_t limits[]);
+int32_t abs_yaw_delay_held(struct abs_core *core, const int32_t torques[], const int32_t limits[],
+                           const int32_t demand[]);
+
+#endif /* ABS_YAW_DELAY_H */

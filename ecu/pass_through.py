@@ -1,0 +1,236 @@
+"""The four-wheel car's entry policy: each channel's pass-through, enter, dump and exit cycle.
+
+A production ABS does not build the brake pressure itself: the driver's pressure passes through
+until a wheel shows that the road cannot take it. So in ACTIVE each channel starts in
+*pass-through* (command = the driver's demand, within the yaw window, ramped at
+``pass_build_dnm_per_ms``) and **enters** *control* once its slip reaches ``entry_slip_share`` of
+its target (:meth:`PassThroughEntry._enter`: the road classified from the wheel's torque
+balance, the controller started from ``entry_torque_share`` of the torque that holds that road).
+Under control it **dumps** (:meth:`PassThroughEntry._dump`) when the slip runs far past its target
+and still rises, and **exits** back to the pass-through ramp when the slip stays far below its
+target for ``exit_ms`` (a grippier road); after an entry or a dump it holds off another for
+``reentry_hold_ms``.
+
+The entry reads each wheel's torque balance from the observer
+(:class:`abs_ecu.wheel_friction.TorqueBalance`), which this policy therefore needs. The
+controllers regulate to the calibration's λ_d; the slip they are handed is shifted by the
+adaptive target (:func:`abs_ecu.slip_target.shift_slip_q15`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
+
+from abs_ecu.calibration import Calibration
+from abs_ecu.controller_interface import ControlInputs
+from abs_ecu.four_wheel_calibration import FourWheelCalibration
+from abs_ecu.intmath import pwl_interpolate
+from abs_ecu.policies import EntryPolicy
+from abs_ecu.q15 import Q15_FRAC_BITS, sat_range
+from abs_ecu.slip_target import nearest_class, shift_slip_q15
+from abs_ecu.snapshot import state_fields
+from abs_ecu.wheel_friction import TorqueBalance, braking_accel_mm_s2, friction_q14, hold_torque_dnm
+
+if TYPE_CHECKING:
+    from abs_ecu.core import EcuCore
+    from abs_ecu.friction import FrictionEstimate
+
+#: A channel's phase in an ABS cycle.
+PASS_THROUGH = 0
+CONTROL = 1
+#: A slip this deep (0.9) counts as locking, whether it still rises or not.
+LOCKING_SLIP_Q15 = 29491
+
+
+@dataclass(slots=True)
+class ChannelState:
+    """One channel's cycle (C widths in the comments)."""
+
+    phase: int = PASS_THROUGH  # uint8
+    ramp_dnm: int = 0  # uint16: the pass-through ramp
+    hold_off: int = 0  # uint8: ticks before another start may happen
+    low_ticks: int = 0  # uint8: ticks the slip has stayed far below its target
+    last_slip_q15: int = 0  # int16: the channel's slip the tick before
+    entered: int = 0  # uint8: has been under control in this ABS cycle
+
+    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1
+
+
+class PassThroughEntry(EntryPolicy):
+    """The pass-through cycle of every channel (module docstring).
+
+    Parameters
+    ----------
+    four_wheel : FourWheelCalibration
+    calibration : Calibration
+        The wheels' (front) calibration: T_max, λ_d, gravity.
+    tick_us : int > 0 [µs]
+    channels : int >= 1
+    """
+
+    c_member = "pass_through"
+
+    def __init__(self, four_wheel: FourWheelCalibration, calibration: Calibration, tick_us: int,
+                 channels: int) -> None:
+        fw = four_wheel
+        self.four_wheel = fw
+        self.calibration = calibration
+        self.classes = fw.surface_classes()
+        front_rate = (fw.pass_build_dnm_per_ms * tick_us // 1000 if fw.pass_build_dnm_per_ms > 0
+                      else calibration.torque_max_dnm)
+        #: The pass-through ramp per tick, front and rear (the rear's scaled as its gains).
+        self.pass_rate_per_tick = (
+            front_rate, max(1, (front_rate * fw.rear_gain_share_q15) >> Q15_FRAC_BITS))
+        self.reentry_hold_ticks = min(255, fw.ticks(fw.reentry_hold_ms * 1000, tick_us))
+        self.exit_ticks = min(255, fw.ticks(fw.exit_ms * 1000, tick_us))
+        self.channels = [ChannelState() for _ in range(channels)]
+
+    @property
+    def state_c_size_bytes(self) -> int:
+        return len(self.channels) * ChannelState.C_SIZE_BYTES
+
+    def snapshot(self, prefix: str) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for c, channel in enumerate(self.channels):
+            out.update(state_fields(f"{prefix}channels[{c}].", channel))
+        return out
+
+    def reset(self, core: EcuCore, limits: list[int]) -> None:
+        for channel in self.channels:
+            channel.phase = PASS_THROUGH
+            channel.ramp_dnm = 0
+            channel.hold_off = 0
+            channel.low_ticks = 0
+            channel.last_slip_q15 = 0
+            channel.entered = 0
+
+    def controlled(self, channel: int) -> bool:
+        return self.channels[channel].phase == CONTROL
+
+    def entered(self, channel: int) -> bool:
+        return self.channels[channel].entered == 1
+
+    def step(self, core: EcuCore, channel: int, wheels: tuple[int, ...], slip_q15: int,
+             target_q15: int, v_mm_s: int, limit_dnm: int,
+             estimate: FrictionEstimate) -> tuple[int, bool]:
+        """Notes
+        -----
+        Scaling and overflow: slip << 15 < 2³⁰ against target × share < 2³⁰ (int32 in C: int64
+        where a product of two Q15 values meets a shift).
+        """
+        fw = self.four_wheel
+        cal = self.calibration
+        state = self.channels[channel]
+        slip, target = slip_q15, target_q15
+        if state.phase == PASS_THROUGH:
+            rate = self.pass_rate_per_tick[wheels[0] >> 1]
+            if state.entered:
+                rate = max(1, (rate * fw.rebuild_share_q15) >> Q15_FRAC_BITS)
+            state.ramp_dnm = min(cal.torque_max_dnm, state.ramp_dnm + rate)
+            if (slip << Q15_FRAC_BITS) >= target * fw.entry_slip_share_q15:
+                state.phase = CONTROL
+                target = self._enter(core, channel, wheels, limit_dnm)
+        elif state.hold_off > 0:
+            state.hold_off -= 1
+        elif ((slip - target) << Q15_FRAC_BITS >= target * fw.reentry_share_q15
+              and (slip > state.last_slip_q15 or slip >= LOCKING_SLIP_Q15)):
+            # Far past the target and still slipping further: not the first cycle's
+            # overshoot dying away, a road that holds less than the controller asks.
+            target = self._dump(core, channel, wheels, limit_dnm)
+        elif ((slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
+              and v_mm_s > fw.exit_min_speed_mm_s):
+            state.low_ticks += 1
+            if state.low_ticks >= self.exit_ticks:
+                # A grippier road: start over as at the first cycle, from this command, with
+                # the target the entry will classify again.
+                state.phase = PASS_THROUGH
+                state.ramp_dnm = core.commands_dnm[channel]
+                state.low_ticks = 0
+                for wheel in wheels:
+                    core.targets[wheel].reset()
+                target = cal.slip_target_q15
+        else:
+            state.low_ticks = 0
+        state.last_slip_q15 = slip
+        if state.phase == CONTROL:
+            fed = shift_slip_q15(slip, target, cal.slip_target_q15)
+            torque = core.controllers[channel].step(ControlInputs(fed, v_mm_s, limit_dnm,
+                                                                  estimate))
+            return sat_range(torque, 0, limit_dnm), True
+        return min(limit_dnm, state.ramp_dnm), False
+
+    def _balance(self, core: EcuCore) -> TorqueBalance:
+        # The channel set pairs this policy with the torque-balance observer.
+        return cast(TorqueBalance, core.observer)
+
+    def _predicted_hold_dnm(self, core: EcuCore, wheel: int, mu_q14: int) -> int:
+        """The torque that holds μ at the wheel's load once the car decelerates at μ·g (the
+        accelerometer still lags the brake's build-up).
+
+        Notes
+        -----
+        Scaling and overflow: μ (Q14 ≤ 2¹⁵) × g (≤ 10⁴) < 2²⁹ (int32), rounded right by 14.
+        """
+        accel = -((mu_q14 * core.calibration.gravity_mm_s2 + (1 << 13)) >> 14)
+        load = self._balance(core).estimators[wheel].normal_load_n(accel)
+        return hold_torque_dnm(self.four_wheel, mu_q14, load)
+
+    def _enter(self, core: EcuCore, channel: int, wheels: tuple[int, ...], limit: int) -> int:
+        """A channel leaves the pass-through: classify its road, start its controller.
+
+        The wheel that triggered it (the one with the larger slip on a select-low axle) has
+        just shown what its road takes: its torque balance over the observer's span (the
+        actuator model's mean torque over the span and the wheel's deceleration over it), over
+        its load at the deceleration the four torque balances make, is a point (λ, μ) of its
+        friction curve. Its nearest class sets the wheels' slip target at once (adaptive) and
+        the start: ``entry_torque_share`` of the torque that holds that class's μ(λ_d) at the
+        wheel's load. Returns the channel's slip target.
+        """
+        fw = self.four_wheel
+        slips = core.slips
+        wheel = wheels[0] if len(wheels) == 1 or slips[wheels[0]] >= slips[wheels[1]] else wheels[1]
+        balance = self._balance(core)
+        roads = balance.road_torques_dnm(core.supervisor.streams[0].state.values)
+        # The load now follows from the deceleration the four wheels make now (the
+        # accelerometer's frame lags the brake's build-up by up to a cycle).
+        accel_now = braking_accel_mm_s2(fw, roads[0] + roads[1] + roads[2] + roads[3],
+                                        core.calibration.gravity_mm_s2)
+        mu = friction_q14(fw, roads[wheel], balance.estimators[wheel].normal_load_n(accel_now))
+        surface = nearest_class(mu, slips[wheel], self.classes)
+        for w in wheels:
+            core.targets[w].force_class(surface)
+        target = min(core.targets[w].target_q15 for w in wheels)
+        mu_target = pwl_interpolate(target, self.classes[surface - 1].curve)[0]
+        start = (self._predicted_hold_dnm(core, wheel, mu_target)
+                 * fw.entry_torque_share_q15) >> Q15_FRAC_BITS
+        core.controllers[channel].reset(min(start, limit))
+        state = self.channels[channel]
+        state.hold_off = self.reentry_hold_ticks
+        state.low_ticks = 0
+        state.entered = 1
+        return target
+
+    def _dump(self, core: EcuCore, channel: int, wheels: tuple[int, ...], limit: int) -> int:
+        """A channel under control slipped far past its target: start over from the bottom.
+
+        A wheel that has met a slipperier road than its controller holds is decelerating too
+        fast, or already stopped, for its torque balance to say how slippery: once ω reaches 0
+        the brake's excess is taken by static friction and the balance reads only an upper
+        bound. So the controller restarts from what the slipperiest class holds at its target
+        (as a production ABS dumps the pressure), and the channel finds its road again from
+        there: the wheel's friction windows reclassify it, and if it is grippier the slip falls
+        far below the target and the channel goes back to the pass-through ramp, whose next
+        entry classifies it at once. The slip target stays. Returns it.
+        """
+        fw = self.four_wheel
+        lowest = self.classes[-1]
+        target = min(core.targets[w].target_q15 for w in wheels)
+        mu = pwl_interpolate(lowest.target_q15, lowest.curve)[0]
+        start = (self._predicted_hold_dnm(core, wheels[0], mu)
+                 * fw.entry_torque_share_q15) >> Q15_FRAC_BITS
+        core.controllers[channel].reset(min(start, limit))
+        state = self.channels[channel]
+        state.hold_off = self.reentry_hold_ticks
+        state.low_ticks = 0
+        return target

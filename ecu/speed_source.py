@@ -1,0 +1,122 @@
+"""Where the vehicle's speed comes from, and each corner's slip against it.
+
+* :class:`MeasuredSpeed` — the quarter car's: its wheel-speed frame carries the wheel's speed
+  [mrad/s] and the vehicle's measured speed [mm/s]; the one corner's slip is against it.
+* :class:`EstimatedSpeed` — a car without a speed sensor: the reference speed estimated from the
+  wheels [1/64 rad/s] and the accelerometer (:mod:`abs_ecu.reference_speed`), each wheel's
+  ground speed from it and the yaw rate (the inner wheels run slower in a turn), each wheel's
+  slip against its own ground speed.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from abs_ecu.core import slip_q15
+from abs_ecu.four_wheel_calibration import FourWheelCalibration
+from abs_ecu.policies import SpeedSource
+from abs_ecu.reference_speed import ReferenceSpeedEstimator, ReferenceSpeedState, yaw_share_mm_s
+from abs_ecu.snapshot import state_fields
+
+if TYPE_CHECKING:
+    from abs_ecu.core import EcuCore
+
+
+class MeasuredSpeed(SpeedSource):
+    """The wheel-speed stream's values (ω [mrad/s], v [mm/s]): one corner.
+
+    Parameters
+    ----------
+    radius_mm : int within [1, 2047] [mm]
+    min_speed_mm_s : int > 0 [mm/s]
+        Below it the slip is 0.
+    """
+
+    def __init__(self, radius_mm: int, min_speed_mm_s: int) -> None:
+        self.radius_mm = radius_mm
+        self.min_speed_mm_s = min_speed_mm_s
+
+    def step(self, core: EcuCore, accepted: bool, braking: bool) -> int:
+        omega, v = core.supervisor.streams[0].state.values[:2]
+        core.slips[0] = slip_q15(omega, v, self.radius_mm, self.min_speed_mm_s)
+        return v
+
+    def v_mm_s(self, core: EcuCore) -> int:
+        return core.supervisor.streams[0].state.values[1]
+
+
+def omega_mrad_s(raw: int) -> int:
+    """ω [mrad/s] from the DBC's 1/64 rad/s: raw·1000/64, rounded.
+
+    Notes
+    -----
+    Scaling and overflow: raw ≤ 8191 × 125 < 2²⁰ (int32), rounded right by 3.
+    """
+    return (raw * 125 + 4) >> 3
+
+
+class EstimatedSpeed(SpeedSource):
+    """The reference speed from four wheels [1/64 rad/s] and the inertial stream (a_x, ψ̇).
+
+    Parameters
+    ----------
+    calibration : FourWheelCalibration
+    tick_us : int > 0 [µs]
+    min_speed_mm_s : int > 0 [mm/s]
+        Below it a wheel's slip is 0.
+    inertial : int
+        The inertial stream's index among the supervised streams.
+    """
+
+    c_member = "estimated"
+
+    def __init__(self, calibration: FourWheelCalibration, tick_us: int, min_speed_mm_s: int,
+                 inertial: int) -> None:
+        self.calibration = calibration
+        self.min_speed_mm_s = min_speed_mm_s
+        self.inertial = inertial
+        self.reference = ReferenceSpeedEstimator(calibration, tick_us)
+
+    @property
+    def state_c_size_bytes(self) -> int:
+        return ReferenceSpeedState.C_SIZE_BYTES
+
+    def snapshot(self, prefix: str) -> dict[str, int]:
+        return state_fields(prefix, self.reference.state)
+
+    def step(self, core: EcuCore, accepted: bool, braking: bool) -> int:
+        """Notes
+        -----
+        Scaling and overflow: v ± the yaw share within ±2¹⁸ (int32), held ≥ 0.
+        """
+        sup = core.supervisor
+        cal = self.calibration
+        w = sup.streams[0].state.values
+        omega = (w[0], w[1], w[2], w[3])
+        accel, yaw = sup.streams[self.inertial].state.values[:2]
+        v = self.reference.step(omega if accepted else None, accel, yaw, braking)
+        share = yaw_share_mm_s(yaw, cal.half_track_mm)
+        for i in range(4):
+            ground = v - share if i % 2 == 0 else v + share
+            core.slips[i] = slip_q15(omega_mrad_s(omega[i]), max(0, ground), cal.wheel_radius_mm,
+                                     self.min_speed_mm_s)
+        return v
+
+    def v_mm_s(self, core: EcuCore) -> int:
+        return self.reference.v_mm_s
+
+    @property
+    def accel_mm_s2(self) -> int:
+        return self.reference.state.accel_eff_mm_s2
+
+    @property
+    def ref_state(self) -> int:
+        return int(self.reference.ref_state)
+
+    @property
+    def ref_age_ticks(self) -> int:
+        return self.reference.state.age_ticks
+
+    @property
+    def ref_decel_mm_s2(self) -> int:
+        return self.reference.decel_mm_s2
