@@ -1,7 +1,8 @@
 """Integer codes the firmware reports, mirroring the DBC's value tables.
 
 The core works on plain integers, so the value tables of ``AbsStatus`` (AbsState, FaultCode,
-SurfaceClass) are mirrored here as :class:`enum.IntEnum`;
+SurfaceClass) and of the four-wheel car's ``AbsStatus4W`` (FaultCode4W: 0–10 as the quarter
+car's, 11–15 the inertial sensor's; RefSpeedState) are mirrored here as :class:`enum.IntEnum`;
 ``tests/ecu/test_app.py::test_codes_equal_the_dbc_value_tables`` checks that they equal the DBC's
 tables name for name and value for value, so a change of the wire contract fails a test instead
 of a run. :class:`RxCode` is the firmware's own view of a received frame's
@@ -46,6 +47,36 @@ class SurfaceClass(enum.IntEnum):
     WET_ASPHALT = 2
     COBBLESTONE = 3
     SNOW = 4
+
+
+class FaultCode4W(enum.IntEnum):
+    """DBC ``AbsStatus4W.FaultCode4W``."""
+
+    NONE = 0
+    WHEEL_SPEED_TIMEOUT = 1
+    WHEEL_SPEED_CRC = 2
+    WHEEL_SPEED_COUNTER = 3
+    WHEEL_SPEED_LENGTH = 4
+    WHEEL_SPEED_IMPLAUSIBLE = 5
+    PEDAL_TIMEOUT = 6
+    PEDAL_CRC = 7
+    PEDAL_COUNTER = 8
+    PEDAL_LENGTH = 9
+    PEDAL_IMPLAUSIBLE = 10
+    INERTIAL_TIMEOUT = 11
+    INERTIAL_CRC = 12
+    INERTIAL_COUNTER = 13
+    INERTIAL_LENGTH = 14
+    INERTIAL_IMPLAUSIBLE = 15
+
+
+class RefSpeedState(enum.IntEnum):
+    """DBC ``AbsStatus4W.RefSpeedState``: how the reference speed is known."""
+
+    INVALID = 0
+    WHEELS = 1
+    FUSED = 2
+    EXTRAPOLATED = 3
 
 
 class RxCode(enum.IntEnum):

@@ -27,11 +27,10 @@ from abs_ecu.channel_sets import (
     ChannelSet,
     EcuOptions,
 )
-from abs_ecu.codes import RxCode
+from abs_ecu.codes import FaultCode4W, RefSpeedState, RxCode
 from abs_ecu.core import CoreOutputs, CoreParts
 from abs_ecu.errors import ConfigurationError
 from abs_ecu.four_wheel_calibration import FourWheelCalibration, default_four_wheel_calibration
-from abs_ecu.four_wheel_codes import FaultCode4W, RefSpeedState
 from abs_ecu.pass_through import PassThroughEntry
 from abs_ecu.q15 import sat_range
 from abs_ecu.slip_target import ADAPTIVE, SlipTargetSelector

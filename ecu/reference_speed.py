@@ -33,8 +33,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from abs_ecu.codes import RefSpeedState
 from abs_ecu.four_wheel_calibration import FourWheelCalibration
-from abs_ecu.four_wheel_codes import RefSpeedState
 from abs_ecu.q15 import rshift_round, sat_range
 
 #: Fraction bits of the speed and bias states.

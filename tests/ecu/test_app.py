@@ -9,8 +9,7 @@ import pytest
 
 from abs_dbc import Frame, default_codec
 from abs_ecu.app import EcuApp
-from abs_ecu.codes import AbsState, FaultCode, SurfaceClass
-from abs_ecu.four_wheel_codes import FaultCode4W, RefSpeedState
+from abs_ecu.codes import AbsState, FaultCode, FaultCode4W, RefSpeedState, SurfaceClass
 
 CODEC = default_codec()
 WS_ID = CODEC.frame_id("WheelSpeed")

@@ -15,9 +15,8 @@ import pytest
 
 from abs_dbc import Frame, default_codec, e2e
 from abs_ecu.app import EcuApp
-from abs_ecu.codes import AbsState
+from abs_ecu.codes import AbsState, FaultCode4W
 from abs_ecu.core import EcuCore
-from abs_ecu.four_wheel_codes import FaultCode4W
 
 CODEC = default_codec()
 STREAMS = ("WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W")

@@ -22,11 +22,10 @@ from abs_bench.generators import cgen
 from abs_ecu import c_build, lag, q15
 from abs_ecu.c_core import CCoreError, CEcuApp, c_controller, calibration_struct, load_sil
 from abs_ecu.calibration import default_calibration
-from abs_ecu.codes import AbsState, FaultCode, RxCode
+from abs_ecu.codes import AbsState, FaultCode, FaultCode4W, RxCode
 from abs_ecu.controller import lpf_shift_for, scheduled_gains
 from abs_ecu.core import slip_q15
 from abs_ecu.errors import SettingsError
-from abs_ecu.four_wheel_codes import FaultCode4W
 from abs_ecu.friction import FrictionEstimator, surface_class_of, z0_schedule_q15
 from abs_ecu.fuzzy_table import canonical_table_bytes, default_fuzzy_table, fuzzy_lookup_q15
 from abs_ecu.intmath import div_round, pwl_interpolate

@@ -22,9 +22,9 @@ from typing import Any, cast
 from abs_dbc import Codec, Frame, RxStatus, default_codec, e2e
 from abs_ecu.app import EcuApp
 from abs_ecu.calibration import default_calibration
+from abs_ecu.codes import RefSpeedState
 from abs_ecu.core import EcuCore
 from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
-from abs_ecu.four_wheel_codes import RefSpeedState
 from abs_ecu.reference_speed import REF_FRAC_BITS, ReferenceSpeedEstimator
 from abs_ecu.speed_source import EstimatedSpeed
 from abs_plant.four_wheel_app import FourWheelPlantApp
