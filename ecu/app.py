@@ -37,14 +37,11 @@ the core are otherwise the same.
 
 from __future__ import annotations
 
-from typing import Any, Generic, Protocol, cast, overload
-
-from typing_extensions import TypeVar
+from typing import Any
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec, e2e
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import vehicle
-from abs_ecu.calibration import Calibration
 from abs_ecu.channel_sets import channel_set
 from abs_ecu.codes import RxCode
 from abs_ecu.core import EcuCore
@@ -60,36 +57,12 @@ _RX_CODES = {
 }
 
 
-class Core(Protocol):
-    """What the app needs of a core (:class:`~abs_ecu.core.EcuCore`, or the C firmware's)."""
-
-    vehicle: str
-    tick_us: int
-
-    @property
-    def calibration(self) -> Calibration: ...
-
-    @property
-    def outputs(self) -> Any: ...
-
-    def step(self, sample: Any) -> Any: ...
-
-    def receive(self, role: str, sample: Any) -> None: ...
-
-    def watchdog(self) -> Any: ...
-
-    def snapshot(self) -> dict[str, int]: ...
-
-
-CoreT = TypeVar("CoreT", bound=Core, default=EcuCore)
-
-
-class EcuApp(Generic[CoreT]):
+class EcuApp:
     """The ECU node's logic (see the module docstring).
 
     Parameters
     ----------
-    core : a vehicle's core or None
+    core : EcuCore or None
         The firmware core (its ``vehicle`` names its channel set); a default quarter-car one
         (packaged calibration, ``flc-vzlc``) if None.
     codec : Codec or None
@@ -104,19 +77,11 @@ class EcuApp(Generic[CoreT]):
         not divide the status cycle.
     """
 
-    @overload
-    def __init__(self: EcuApp[EcuCore], core: None = None, codec: Codec | None = None,
-                 secoc: EcuSecOC | None = None) -> None: ...
-
-    @overload
-    def __init__(self, core: CoreT, codec: Codec | None = None,
-                 secoc: EcuSecOC | None = None) -> None: ...
-
-    def __init__(self, core: Any = None, codec: Codec | None = None,
+    def __init__(self, core: EcuCore | None = None, codec: Codec | None = None,
                  secoc: EcuSecOC | None = None) -> None:
         self.codec = c = codec or default_codec()
         self.secoc = secoc
-        self.core: CoreT = core if core is not None else cast(CoreT, EcuCore())
+        self.core = core if core is not None else EcuCore()
         self.channel_set = channels = channel_set(self.core.vehicle)
         wire = vehicle(channels.vehicle).wire
         tick_us = self.core.tick_us

@@ -54,6 +54,7 @@ CHANNEL_SET_TABLE: dict[str, str] = {
     "four-wheel": "abs_ecu.four_wheel_ecu:CHANNEL_SET",
 }
 
+
 @dataclass(frozen=True)
 class EcuOptions:
     """What every vehicle's ECU is built from (``abs-ecu``'s options).

@@ -386,7 +386,7 @@ class EcuCore:
 
     def _make_outputs(self, torques: list[int], mask: int, mu_split: int) -> CoreOutputs:
         estimate = self.friction.estimate
-        speed = self.speed
+        ref_state, ref_age, ref_decel = self.speed.reference_fields()
         corners = range(len(self.slips))
         return CoreOutputs(
             torque_dnm=tuple(torques), active_mask=mask, state=self.modes.state,
@@ -395,9 +395,9 @@ class EcuCore:
             surface_class=tuple(t.surface_class for t in self.targets),
             wheel_mu_q14=tuple(self.observer.wheel_mu_q14(i) for i in corners),
             vehicle_mu_q14=estimate.mu_q14, vehicle_surface_class=estimate.surface_class,
-            z0_q15=self.controllers[0].z0_in_use_q15, ref_speed_mm_s=speed.v_mm_s(self),
-            ref_state=speed.ref_state, ref_age_ticks=speed.ref_age_ticks,
-            ref_decel_mm_s2=speed.ref_decel_mm_s2, mu_split=mu_split,
+            z0_q15=self.controllers[0].z0_in_use_q15, ref_speed_mm_s=self.speed.v_mm_s(self),
+            ref_state=ref_state, ref_age_ticks=ref_age, ref_decel_mm_s2=ref_decel,
+            mu_split=mu_split,
             counters=self.supervisor.counters.copy())
 
     # -- views -----------------------------------------------------------------------------

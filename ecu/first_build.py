@@ -291,12 +291,9 @@ class FirstBuildEntry(EntryPolicy):
 
     def __init__(self, calibration: Calibration, tick_us: int, channels: int) -> None:
         self.builds = [FirstBuild(calibration, tick_us) for _ in range(channels)]
+        self.state_c_size_bytes = channels * FirstBuildState.C_SIZE_BYTES
         self.default_q15 = calibration.slip_target_q15
         self.rearm_slip_q15 = calibration.first_build_rearm_slip_q15
-
-    @property
-    def state_c_size_bytes(self) -> int:
-        return len(self.builds) * FirstBuildState.C_SIZE_BYTES
 
     def snapshot(self, prefix: str) -> dict[str, int]:
         out: dict[str, int] = {}

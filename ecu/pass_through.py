@@ -85,10 +85,7 @@ class PassThroughEntry(EntryPolicy):
         self.reentry_hold_ticks = min(255, fw.ticks(fw.reentry_hold_ms * 1000, tick_us))
         self.exit_ticks = min(255, fw.ticks(fw.exit_ms * 1000, tick_us))
         self.channels = [ChannelState() for _ in range(channels)]
-
-    @property
-    def state_c_size_bytes(self) -> int:
-        return len(self.channels) * ChannelState.C_SIZE_BYTES
+        self.state_c_size_bytes = channels * ChannelState.C_SIZE_BYTES
 
     def snapshot(self, prefix: str) -> dict[str, int]:
         out: dict[str, int] = {}

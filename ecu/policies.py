@@ -33,11 +33,8 @@ class Policy:
     """What every policy offers besides its role: its C state member, size and snapshot."""
 
     c_member: ClassVar[str] = ""
-
-    @property
-    def state_c_size_bytes(self) -> int:
-        """Bytes of its state as an MCU holds it (C struct widths, no padding)."""
-        return 0
+    #: Bytes of its state as an MCU holds it (C struct widths, no padding).
+    state_c_size_bytes = 0
 
     def snapshot(self, prefix: str) -> dict[str, int]:
         """Every state field as an int, under the C struct's names below ``prefix``."""
@@ -64,18 +61,10 @@ class SpeedSource(Policy, ABC):
         """The vehicle's acceleration as the source knows it [mm/s²] (0: not estimated)."""
         return 0
 
-    @property
-    def ref_state(self) -> int:
-        """How the speed is known (the DBC's RefSpeedState; 0 when it is measured)."""
-        return 0
-
-    @property
-    def ref_age_ticks(self) -> int:
-        return 0
-
-    @property
-    def ref_decel_mm_s2(self) -> int:
-        return 0
+    def reference_fields(self) -> tuple[int, int, int]:
+        """How the speed is known: the DBC's RefSpeedState, its age [ticks] and the deceleration
+        it follows [mm/s²] (zeros for a measured speed)."""
+        return 0, 0, 0
 
 
 class EntryPolicy(Policy, ABC):

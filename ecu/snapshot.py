@@ -88,7 +88,7 @@ def controller_snapshot(controller: object) -> dict[str, int]:
                          f"{type(controller).__name__}.")
 
 
-def app_snapshot(app: EcuApp[Any]) -> dict[str, int]:
+def app_snapshot(app: EcuApp) -> dict[str, int]:
     """Every state field of ``app``: its core's and the frame layer's."""
     return {
         **{f"core.state.{k}": v for k, v in app.core.snapshot().items()},

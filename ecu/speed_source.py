@@ -77,9 +77,7 @@ class EstimatedSpeed(SpeedSource):
         self.inertial = inertial
         self.reference = ReferenceSpeedEstimator(calibration, tick_us)
 
-    @property
-    def state_c_size_bytes(self) -> int:
-        return ReferenceSpeedState.C_SIZE_BYTES
+    state_c_size_bytes = ReferenceSpeedState.C_SIZE_BYTES
 
     def snapshot(self, prefix: str) -> dict[str, int]:
         return state_fields(prefix, self.reference.state)
@@ -109,14 +107,6 @@ class EstimatedSpeed(SpeedSource):
     def accel_mm_s2(self) -> int:
         return self.reference.state.accel_eff_mm_s2
 
-    @property
-    def ref_state(self) -> int:
-        return int(self.reference.ref_state)
-
-    @property
-    def ref_age_ticks(self) -> int:
-        return self.reference.state.age_ticks
-
-    @property
-    def ref_decel_mm_s2(self) -> int:
-        return self.reference.decel_mm_s2
+    def reference_fields(self) -> tuple[int, int, int]:
+        r = self.reference
+        return int(r.ref_state), r.state.age_ticks, r.decel_mm_s2

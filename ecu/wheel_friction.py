@@ -350,10 +350,8 @@ class TorqueBalance(SlipTargetObserver):
                           for _ in range(4)]
         self.state = TorqueBalanceState()
 
-    @property
-    def state_c_size_bytes(self) -> int:
-        return (4 * (WheelFrictionState.C_SIZE_BYTES + ActuatorModelState.C_SIZE_BYTES)
-                + TorqueBalanceState.C_SIZE_BYTES)
+    state_c_size_bytes = (4 * (WheelFrictionState.C_SIZE_BYTES + ActuatorModelState.C_SIZE_BYTES)
+                          + TorqueBalanceState.C_SIZE_BYTES)
 
     def snapshot(self, prefix: str) -> dict[str, int]:
         out: dict[str, int] = {}

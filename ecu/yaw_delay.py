@@ -50,6 +50,8 @@ class YawMomentDelay:
         False: the window is the demand (a layout without two front channels).
     """
 
+    state_c_size_bytes = YawDelayState.C_SIZE_BYTES
+
     def __init__(self, base_dnm: int, rate_per_tick: int, torque_max_dnm: int,
                  enabled: bool = True) -> None:
         self.base_dnm = base_dnm
@@ -61,10 +63,6 @@ class YawMomentDelay:
     @classmethod
     def disabled(cls) -> YawMomentDelay:
         return cls(0, 0, 0, enabled=False)
-
-    @property
-    def state_c_size_bytes(self) -> int:
-        return YawDelayState.C_SIZE_BYTES
 
     def snapshot(self, prefix: str) -> dict[str, int]:
         return state_fields(prefix, self.state)

@@ -2,8 +2,8 @@
  * abs_codes.h - the integer codes the firmware reports (mirror of ecu/codes.py).
  *
  * AbsState and SurfaceClass are the DBC's AbsStatus value tables; the Python mirror is tested
- * against the DBC (tests/ecu/test_app.py) and tests/equivalence/test_units.py holds these to the Python
- * enums, so a change of the wire contract fails a test, not a run.
+ * against the DBC (tests/ecu/test_app.py) and tests/equivalence/test_units.py holds these to the
+ * Python enums, so a change of the wire contract fails a test, not a run.
  * RxCode is the firmware's own view of a received frame's stateless checks.
  */
 #ifndef ABS_CODES_H

@@ -55,7 +55,7 @@ int32_t abs_fuzzy_lookup_q15(int32_t e_q15, int32_t ce_q15, const abs_fuzzy_tabl
     int32_t row1 = (int32_t)abs_rshift_round_i64(v10 * (one - f_ce) + v11 * f_ce, shift1);
     int32_t acc = row0 * (one - f_e) + row1 * f_e;
 #ifdef ABS_BREAK_ROUNDING
-    /* Deliberately broken build for tests/equivalence/test_builds.py: truncate instead of rounding. */
+    /* Deliberately broken build (tests/equivalence/test_builds.py): truncate, not round. */
     return abs_ssat16(abs_asr_i64(acc, ABS_LOOKUP_FRAC_BITS + ABS_LOOKUP_GUARD_BITS));
 #else
     return abs_ssat16(abs_rshift_round_i64(acc, ABS_LOOKUP_FRAC_BITS + ABS_LOOKUP_GUARD_BITS));

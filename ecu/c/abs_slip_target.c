@@ -41,7 +41,8 @@ int32_t abs_class_mu_q14(const abs_fw_surface_class_t *surface, int32_t slip_q15
     return surface->mu_q14[surface->count - 1];
 }
 
-/* The class (1-based) whose curve at slip_q15 is nearest mu_q14; ties: the lower (nearest_class). */
+/* The class (1-based) whose curve at slip_q15 is nearest mu_q14; ties: the lower
+ * (nearest_class). */
 int32_t abs_nearest_class(int32_t mu_q14, int32_t slip_q15,
                           const abs_fw_surface_class_t classes[])
 {

@@ -1,7 +1,8 @@
 /*
  * abs_testing.c - out-of-line copies of abs_q15.h's inline helpers, compiled into the host
- * (SIL) library only, so tests/equivalence/test_units.py can hold each Python/C trap helper (flooring
- * shifts and divisions, shifts of negative numbers, saturation) to the Python it mirrors.
+ * (SIL) library only, so tests/equivalence/test_units.py can hold each Python/C trap helper
+ * (flooring shifts and divisions, shifts of negative numbers, saturation) to the Python it
+ * mirrors.
  * Not part of the firmware image.
  */
 #include "abs_testing.h"

@@ -6,12 +6,11 @@ no plant), so each test pins one rule of the supervision or the mode machine.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from abs_bench.firmware import cdiff
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode, RxCode
 from abs_ecu.core import EcuCore, slip_q15
@@ -23,40 +22,7 @@ OMEGA_ROLLING = V_MM_S * 1000 // RADIUS_MM  # mrad/s of a free-rolling wheel at 
 FULL_PEDAL_DNM = 40_000
 
 
-class Driver:
-    """Feeds a core like the plant does: a pedal frame every 10 ticks, then the wheel speed."""
-
-    def __init__(self, core: EcuCore, pedal_dnm: int = FULL_PEDAL_DNM) -> None:
-        self.core = core
-        self.pedal_dnm = pedal_dnm
-        self.k = 0
-        self.ws_counter = 0
-        self.pedal_counter = 0
-        self.omega = OMEGA_ROLLING
-        self.v = V_MM_S
-
-    def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
-              counter: int | None = None) -> None:
-        demand = self.pedal_dnm
-        flag = (1 if demand > 0 else 0) if applied is None else applied
-        self.core.pedal(Sample(rx, self.pedal_counter if counter is None else counter,
-                               (flag, demand)))
-        self.pedal_counter = (self.pedal_counter + 1) % 16
-
-    def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, *, pedal: bool = True,
-             omega: int | None = None, v: int | None = None):  # type: ignore[no-untyped-def]
-        if pedal and self.k % 10 == 0:
-            self.pedal()
-        c = self.ws_counter if counter is None else counter
-        out = self.core.step(Sample(rx, c, (self.omega if omega is None else omega,
-                                            self.v if v is None else v)))
-        self.ws_counter = (c + 1) % 16
-        self.k += 1
-        return out
-
-    def run(self, n: int, **kw: object) -> Iterator[object]:
-        for _ in range(n):
-            yield self.tick(**kw)  # type: ignore[arg-type]
+Driver = cdiff.Driver
 
 
 def active_core(controller: str = "flc-vzlc") -> tuple[EcuCore, Driver]:

@@ -27,7 +27,7 @@ RADIUS_MM = 320
 class Road:
     """A healthy stream of the three inputs at a steady 20 m/s, with one stream disturbed."""
 
-    app: EcuApp[EcuCore]
+    app: EcuApp
     v_mm_s: int = 20_000
     demand_dnm: int = 0
     counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(STREAMS, 0))

@@ -83,48 +83,21 @@ def test_closed_loop_with_a_pedal_release_and_reapply() -> None:
 
 # -- fault scenarios of the ECU tests, on the core ------------------------------------------
 
-V_MM_S = 30_000
+V_MM_S = cdiff.V_MM_S
 OMEGA_ROLLING = V_MM_S * 1000 // cdiff.RADIUS_MM
-
-
-class Driver:
-    """tests/ecu/test_core.py's driver, feeding a :class:`cdiff.TwinCore`."""
-
-    def __init__(self, twin: cdiff.TwinCore, pedal_dnm: int = 40_000) -> None:
-        self.twin, self.pedal_dnm, self.k = twin, pedal_dnm, 0
-        self.ws_counter = self.pedal_counter = 0
-        self.omega, self.v = OMEGA_ROLLING, V_MM_S
-
-    def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
-              counter: int | None = None) -> None:
-        demand = self.pedal_dnm
-        flag = (1 if demand > 0 else 0) if applied is None else applied
-        self.twin.pedal(Sample(rx, self.pedal_counter if counter is None else counter,
-                               (flag, demand)))
-        self.pedal_counter = (self.pedal_counter + 1) % 16
-
-    def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, pedal: bool = True,
-             omega: int | None = None, v: int | None = None) -> AbsState:
-        if pedal and self.k % 10 == 0:
-            self.pedal()
-        c = self.ws_counter if counter is None else counter
-        out = self.twin.step(Sample(rx, c, (self.omega if omega is None else omega,
-                                            self.v if v is None else v)))
-        self.ws_counter = (c + 1) % 16
-        self.k += 1
-        return out.state
+Driver = cdiff.Driver
 
 
 def active(controller: str = "flc-vzlc") -> Driver:
     drv = Driver(cdiff.TwinCore(controller=controller))
-    assert drv.tick() is AbsState.ACTIVE
+    assert drv.tick().state is AbsState.ACTIVE
     return drv
 
 
 @pytest.mark.parametrize("rx", [RxCode.CRC, RxCode.LENGTH, RxCode.RANGE])
 def test_wheel_speed_frame_errors_to_fault(rx: RxCode) -> None:
     drv = active()
-    states = [drv.tick(rx=rx) for _ in range(5)]
+    states = [drv.tick(rx=rx).state for _ in range(5)]
     assert states[2] is AbsState.FAULT
 
 
@@ -153,7 +126,7 @@ def test_watchdog_before_and_after_the_first_frame() -> None:
     twin = cdiff.TwinCore()
     assert twin.watchdog().state is AbsState.STANDBY
     drv = active()
-    assert drv.twin.watchdog().state is AbsState.FAULT
+    assert drv.core.watchdog().state is AbsState.FAULT
     for _ in range(20):
         drv.tick()
 
@@ -188,7 +161,7 @@ def test_recovery_after_one_second_and_latched_faults(controller: str) -> None:
     for _ in range(1100):
         drv.tick()
     drv.pedal_dnm = 40_000
-    states = [drv.tick() for _ in range(30)]
+    states = [drv.tick().state for _ in range(30)]
     assert AbsState.ACTIVE in states
     for _ in range(3):
         drv.tick(omega=OMEGA_ROLLING * 2)

@@ -26,7 +26,7 @@ The tests (``tests/equivalence/``) and the coverage measurement
 from __future__ import annotations
 
 import random
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,6 +36,7 @@ from abs_dbc.vehicles import vehicle as description
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp, CEcuCore
 from abs_ecu.calibration import Calibration
+from abs_ecu.codes import RxCode
 from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.supervision import Sample
 
@@ -44,6 +45,7 @@ HELLO = "hello"
 Event = Frame | str
 
 RADIUS_MM = 320
+V_MM_S = 30_000
 
 
 @dataclass(frozen=True)
@@ -140,6 +142,41 @@ class TwinCore:
         a = self.python.watchdog()
         self._check("watchdog", a, self.c.watchdog())
         return a
+
+
+class Driver:
+    """Feeds a quarter car's core (:class:`EcuCore`, :class:`CEcuCore` or a :class:`TwinCore`)
+    like the plant does: a pedal frame every 10 ticks, then the wheel speed; a free-rolling
+    wheel at 30 m/s and a full pedal unless told otherwise."""
+
+    def __init__(self, core: Any, pedal_dnm: int = 40_000) -> None:
+        self.core, self.pedal_dnm, self.k = core, pedal_dnm, 0
+        self.ws_counter = self.pedal_counter = 0
+        self.v = V_MM_S
+        self.omega = V_MM_S * 1000 // RADIUS_MM
+
+    def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
+              counter: int | None = None) -> None:
+        demand = self.pedal_dnm
+        flag = (1 if demand > 0 else 0) if applied is None else applied
+        self.core.pedal(Sample(rx, self.pedal_counter if counter is None else counter,
+                               (flag, demand)))
+        self.pedal_counter = (self.pedal_counter + 1) % 16
+
+    def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, *, pedal: bool = True,
+             omega: int | None = None, v: int | None = None) -> CoreOutputs:
+        if pedal and self.k % 10 == 0:
+            self.pedal()
+        c = self.ws_counter if counter is None else counter
+        out: CoreOutputs = self.core.step(Sample(rx, c, (self.omega if omega is None else omega,
+                                                         self.v if v is None else v)))
+        self.ws_counter = (c + 1) % 16
+        self.k += 1
+        return out
+
+    def run(self, n: int, **kw: Any) -> Iterator[CoreOutputs]:
+        for _ in range(n):
+            yield self.tick(**kw)
 
 
 class _Tap:

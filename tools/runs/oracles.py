@@ -122,7 +122,7 @@ class TrueReference(ReferenceSpeedEstimator):
 
 
 def four_wheel_ecu_with_true_speed(plant: FourWheelPlantApp, tick_us: int,
-                                   **core_options: Any) -> EcuApp[EcuCore]:
+                                   **core_options: Any) -> EcuApp:
     """The four-wheel ECU with the truth for its reference speed (module docstring)."""
     core = EcuCore(tick_us=tick_us, vehicle="four-wheel", **core_options)
     cast(EstimatedSpeed, core.speed).reference = TrueReference(plant, tick_us)
