@@ -74,7 +74,6 @@ class QuarterCarChannels(ChannelSet):
     layouts = (1,)
     default_slip_target = FIXED
     fault_codes = FaultCode
-    status_first = False
 
     def calibrations(self, options: EcuOptions) -> Calibrations:
         cal = options.calibration if options.calibration is not None else default_calibration()
