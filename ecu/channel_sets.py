@@ -96,11 +96,15 @@ class Calibrations:
     vehicle : object or None
         The vehicle's own calibration (the four-wheel car's, whose surface classes the quarter
         car's adaptive slip target borrows); None: none needed.
+    sources : tuple of calibration records
+        The records as given (before the wheels' are derived), what ``abs-bench replay``
+        checks a digest of: two runs with the same records ran the same calibration.
     """
 
     front: Calibration
     rear: Calibration
     vehicle: Any = None
+    sources: tuple[Any, ...] = ()
 
 
 class ChannelSet(ABC):
@@ -130,9 +134,15 @@ class ChannelSet(ABC):
                 f"with a choice of rear layouts), but the {self.vehicle} car has "
                 f"{self.layouts[0]} channel.")
 
+    def rear_axle_as_run(self, options: EcuOptions) -> str | None:
+        """The rear axle as the ECU runs it for ``options`` (None: no choice of rear
+        layouts)."""
+        return None
+
     @abstractmethod
     def calibrations(self, options: EcuOptions) -> Calibrations:
-        """The calibrations the core runs on for ``options``."""
+        """The calibrations the core runs on for ``options`` (and the records they come
+        from, :attr:`Calibrations.sources`)."""
 
     @abstractmethod
     def parts(self, options: EcuOptions) -> CoreParts:

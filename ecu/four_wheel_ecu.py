@@ -19,6 +19,7 @@ from typing import Any
 from abs_dbc import Frame, MessageCodec
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.channel_sets import (
+    INDIVIDUAL,
     REAR_AXLE_MODES,
     SELECT_LOW,
     Calibrations,
@@ -91,14 +92,19 @@ class FourWheelChannels(ChannelSet):
         fw = (options.vehicle_calibration if options.vehicle_calibration is not None
               else default_four_wheel_calibration())
         base = options.calibration if options.calibration is not None else default_calibration()
-        return Calibrations(fw.wheel_calibration(base), fw.wheel_calibration(base, rear=True), fw)
+        return Calibrations(fw.wheel_calibration(base), fw.wheel_calibration(base, rear=True), fw,
+                            sources=(base, fw))
+
+    def rear_axle_as_run(self, options: EcuOptions) -> str | None:
+        if options.rear_axle is not None:
+            return options.rear_axle
+        return SELECT_LOW if self.calibrations(options).vehicle.rear_select_low else INDIVIDUAL
 
     def parts(self, options: EcuOptions) -> CoreParts:
         cals = self.calibrations(options)
         fw, cal, rear = cals.vehicle, cals.front, cals.rear
         tick_us = options.tick_us
-        select_low = ((fw.rear_select_low == 1) if options.rear_axle is None
-                      else options.rear_axle == SELECT_LOW)
+        select_low = self.rear_axle_as_run(options) == SELECT_LOW
         channels = ((0,), (1,), (2, 3)) if select_low else ((0,), (1,), (2,), (3,))
         name = str(options.controller)
         adaptive = (options.slip_target or ADAPTIVE) == ADAPTIVE

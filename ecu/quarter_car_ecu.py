@@ -85,7 +85,7 @@ class QuarterCarChannels(ChannelSet):
 
             fw = (options.vehicle_calibration if options.vehicle_calibration is not None
                   else default_four_wheel_calibration())
-        return Calibrations(cal, cal, fw)
+        return Calibrations(cal, cal, fw, sources=(cal,) if fw is None else (cal, fw))
 
     def parts(self, options: EcuOptions) -> CoreParts:
         cals = self.calibrations(options)

@@ -20,9 +20,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from abs_bench.campaigns.spec import RunSpec
+from abs_bench.runs.controllers import NONE
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.variants import settings_types
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.scenario import Scenario
 
 _SETTINGS_OPTIONS = SettingsOptions(settings_types())
@@ -67,11 +70,15 @@ def reproduce_command(parameters: Mapping[str, Any], out: str, scenario_dir: Pat
     """
     scenario = Scenario.from_mapping(parameters["scenario"])
     options = _scenario_options(parameters["scenario"])
+    controller = str(parameters["controller"])
+    settings = dict(parameters["settings"])
     words = ["abs-bench", "run", "--bus",
              "inprocess" if parameters["bus"] == "inprocess" else "auto",
-             "--core", str(parameters["core"]), "--controller", str(parameters["controller"]),
-             *_SETTINGS_OPTIONS.arguments(str(parameters["controller"]),
-                                          dict(parameters["settings"]))]
+             "--core", str(parameters["core"]), "--controller", controller]
+    if controller == NONE:
+        words += ["--torque-nm", f"{RunSpec.from_parameters(parameters).open_loop_torque_nm:g}"]
+    else:
+        words += _SETTINGS_OPTIONS.arguments(controller, settings)
     if parameters.get("secoc", "off") == "on":
         words += ["--secoc", "on"]
     for text in parameters.get("faults", ()):
@@ -81,7 +88,7 @@ def reproduce_command(parameters: Mapping[str, Any], out: str, scenario_dir: Pat
     else:
         scenario_dir.mkdir(parents=True, exist_ok=True)
         path = scenario_dir / f"{run_key}.json"
-        path.write_text(json.dumps(parameters["scenario"], indent=2, sort_keys=True) + "\n",
-                        encoding="utf-8")
+        write_text_replacing(path, json.dumps(parameters["scenario"], indent=2,
+                                              sort_keys=True) + "\n")
         words += ["--scenario", str(path)]
     return shlex.join([*words, "--out", out])

@@ -17,6 +17,9 @@ and the ``abs-ecu`` command line carries them as the options the variant declare
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -28,10 +31,11 @@ from abs_dbc.errors import AbsDbcError
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import DEFAULT_VEHICLE, Capability
 from abs_dbc.vehicles import vehicle as description
+from abs_ecu.calibration import default_calibration
 from abs_ecu.channel_sets import EcuOptions, channel_set, make_app
 from abs_ecu.errors import EcuError
 from abs_ecu.settings_cli import SettingsOptions
-from abs_ecu.variants import CONTROLLERS, settings_types
+from abs_ecu.variants import CONTROLLERS, controller_settings, settings_types
 
 _SETTINGS_OPTIONS = SettingsOptions(settings_types())
 
@@ -65,6 +69,39 @@ QUARTER_CAR = DEFAULT_VEHICLE
 def default_slip_target(vehicle: str) -> str:
     """The slip-target mode a vehicle's ECU runs by default (its channel set's)."""
     return channel_set(vehicle).default_slip_target
+
+
+def calibration_sha256(vehicle: str = QUARTER_CAR) -> str:
+    """SHA-256 (hex) of the calibration values the vehicle's ECU runs with (without their
+    source, :attr:`~abs_ecu.channel_sets.Calibrations.sources`): two runs with the same
+    digest ran the same calibration."""
+    values = [{k: v for k, v in dataclasses.asdict(c).items() if k != "source"}
+              for c in channel_set(vehicle).calibrations(EcuOptions()).sources]
+    return hashlib.sha256(json.dumps(values, sort_keys=True, default=list).encode()).hexdigest()
+
+
+def ecu_identity(name: str, settings: Mapping[str, int] | None = None, *,
+                 vehicle: str = QUARTER_CAR, rear_axle: str | None = None) -> dict[str, Any]:
+    """What besides its input frames determines the commands of ``name``'s ECU, as
+    ``summary.json`` records it for ``abs-bench replay``: every setting of the variant as it
+    ran (defaults, the calibration's section, then ``settings``; a setting the calibration
+    supplies elsewhere left out), the rear axle as it ran (None for a vehicle without a choice
+    of rear layouts), and the calibration's digest. Empty for ``none`` (open loop).
+
+    Raises
+    ------
+    BenchError
+        Settings the variant refuses.
+    """
+    if name == NONE:
+        return {}
+    try:
+        resolved = controller_settings(name, default_calibration(), settings).values()
+    except EcuError as err:
+        raise BenchError(str(err)) from err
+    as_run = channel_set(vehicle).rear_axle_as_run(EcuOptions(rear_axle=rear_axle))
+    return {"ecu_settings": {k: v for k, v in resolved.items() if v is not None},
+            "rear_axle": as_run, "calibration_sha256": calibration_sha256(vehicle)}
 
 
 def make_ecu_app(name: str, tick_s: float, core: str = DEFAULT_CORE,
