@@ -14,8 +14,8 @@ carries the vehicle speed to the ECU: only the truth frames have it.
 
 It also reads what the ECU says of itself (``AbsStatus4W``, ``AbsWheelStatus4W``) into the
 trace: the reference speed the ECU estimated, its state and the slip targets, with the tick
-they arrived at. (The four-wheel ECU sends its status frames before the tick's command, so a
-lockstep run reads them within the same tick on any transport.)
+they arrived at. (The ECU sends a status tick's frames after its command, which ends the
+tick's wait, so a lockstep run reads them at the next tick, on any transport alike.)
 """
 
 from __future__ import annotations
