@@ -153,19 +153,11 @@ def run_tool(argv: list[str], what: str) -> None:
 
 
 def contract_header() -> str:
-    """``abs_dbc_contract_gen.h``: what the C app needs from the DBC beyond cantools' output."""
+    """``abs_dbc_contract_gen.h``: what the C app needs from the DBC beyond cantools' output
+    (each vehicle's part from its channel set, :meth:`ChannelSet.c_contract_lines`)."""
+    from abs_ecu.channel_sets import CHANNEL_SET_TABLE, channel_set
+
     codec = default_codec()
-
-    def ids(message: str) -> str:
-        data_ids = codec.spec(message).e2e_data_ids
-        if data_ids is None:
-            raise CBuildError(f"Expected {message} to be E2E protected in the DBC.")
-        return ", ".join(f"0x{i:02X}u" for i in data_ids)
-
-    status = codec.spec("AbsStatus")
-    friction = status.signals["FrictionEstimate"]
-    torque = codec.spec("BrakeTorqueCmd").signals["TorqueRequest"]
-    cycle_ms = status.cycle_time_ms or 10
     lines = [
         "/* Generated at build time by abs_ecu.c_build from dbc/abs_bench.dbc; do not edit. */",
         "#ifndef ABS_DBC_CONTRACT_GEN_H",
@@ -173,29 +165,21 @@ def contract_header() -> str:
         "",
         "#include <stdint.h>",
         "",
-        "/* E2E profile 2 data IDs per alive counter value (E2EDataIDList). */",
-        f"static const uint8_t abs_dbc_wheel_speed_data_ids[16] = {{{ids('WheelSpeed')}}};",
-        "static const uint8_t abs_dbc_driver_brake_demand_data_ids[16] = "
-        f"{{{ids('DriverBrakeDemand')}}};",
-        "static const uint8_t abs_dbc_brake_torque_cmd_data_ids[16] = "
-        f"{{{ids('BrakeTorqueCmd')}}};",
-        "",
-        f"#define ABS_DBC_TORQUE_REQUEST_RAW_MAX {torque.raw_maximum}",
-        f"#define ABS_DBC_TORQUE_REQUEST_DNM_PER_RAW {round(torque.scale * 10)}",
-        f"#define ABS_DBC_SLIP_ESTIMATE_RAW_MAX "
-        f"{status.signals['SlipEstimate'].raw_maximum}",
-        f"#define ABS_DBC_Z0_IN_USE_RAW_MAX {status.signals['Z0InUse'].raw_maximum}",
-        f"#define ABS_DBC_FRICTION_ESTIMATE_RAW_MAX {friction.raw_maximum}",
-        "/* Raw units per 1.0 of the estimate (the DBC's 0.01 step). */",
-        f"#define ABS_DBC_FRICTION_ESTIMATE_PER_UNIT {round(1.0 / friction.scale)}",
-        f"#define ABS_DBC_ABS_STATUS_CYCLE_US {cycle_ms * 1000}",
-        "",
-        *four_wheel_contract_lines(codec),
+        *(line for name in CHANNEL_SET_TABLE
+          for line in channel_set(name).c_contract_lines(codec)),
         *fault_code_lines(codec),
         "#endif",
         "",
     ]
     return "\n".join(lines)
+
+
+def e2e_data_ids_c(codec: Any, message: str) -> str:
+    """The E2E data IDs of ``message`` as a C initializer's items (``0x12u, …``)."""
+    data_ids = codec.spec(message).e2e_data_ids
+    if data_ids is None:
+        raise CBuildError(f"Expected {message} to be E2E protected in the DBC.")
+    return ", ".join(f"0x{i:02X}u" for i in data_ids)
 
 
 #: A stream's fault kinds, in abs_stream_faults_t's order.
@@ -208,7 +192,7 @@ def fault_code_lines(codec: Any) -> list[str]:
     lines = ["/* The fault codes of each vehicle's status (its DBC value table). */"]
     for message, signal in (("AbsStatus", "FaultCode"), ("AbsStatus4W", "FaultCode4W")):
         table = {name: value for value, name in codec.value_table(message, signal).items()}
-        base = f"ABS_DBC_{_snake(signal).upper()}"
+        base = f"ABS_DBC_{snake_case(signal).upper()}"
         lines += [f"#define {base}_{name} {value}" for name, value in table.items()]
         prefixes = dict.fromkeys(name.rsplit("_", 1)[0] for name in table
                                  if name.endswith(FAULT_KINDS))
@@ -218,49 +202,7 @@ def fault_code_lines(codec: Any) -> list[str]:
     return [*lines, ""]
 
 
-def four_wheel_contract_lines(codec: Any) -> list[str]:
-    """The four-wheel firmware's part of ``abs_dbc_contract_gen.h``: data IDs, scales, maxima.
-
-    Every figure is the DBC's, turned into the integer the C divides or multiplies by (the
-    Python app, :class:`abs_ecu.app.EcuApp`, derives the same at start-up).
-    """
-    def ids(message: str) -> str:
-        data_ids = codec.spec(message).e2e_data_ids
-        if data_ids is None:
-            raise CBuildError(f"Expected {message} to be E2E protected in the DBC.")
-        return ", ".join(f"0x{i:02X}u" for i in data_ids)
-
-    torque = codec.spec("BrakeTorqueCmd4W").signals["TorqueFL"]
-    status = codec.spec("AbsStatus4W")
-    sig = status.signals
-    wheel = codec.spec("AbsWheelStatus4W").signals
-    friction = codec.spec("AbsEstimates4W").signals["FrictionFL"]
-    lines = ["/* The four-wheel car's messages. */"]
-    for message in ("WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W", "BrakeTorqueCmd4W"):
-        lines.append(f"static const uint8_t abs_dbc_{_snake(message)}_data_ids[16] = "
-                     f"{{{ids(message)}}};")
-    lines += [
-        f"#define ABS_DBC_FW_TORQUE_RAW_MAX {torque.raw_maximum}",
-        f"#define ABS_DBC_FW_TORQUE_DNM_PER_RAW {round(torque.scale * 10)}",
-        f"#define ABS_DBC_FW_STATUS_CYCLE_US {(status.cycle_time_ms or 10) * 1000}",
-        f"#define ABS_DBC_FW_SPEED_MM_PER_RAW {round(sig['RefSpeed'].scale * 1000)}",
-        f"#define ABS_DBC_FW_SPEED_RAW_MAX {sig['RefSpeed'].raw_maximum}",
-        f"#define ABS_DBC_FW_AGE_US_PER_RAW {round(sig['RefSpeedAge'].scale * 1_000_000)}",
-        f"#define ABS_DBC_FW_AGE_RAW_MAX {sig['RefSpeedAge'].raw_maximum}",
-        f"#define ABS_DBC_FW_DECEL_MM_PER_RAW {round(sig['RefDecel'].scale * 1000)}",
-        f"#define ABS_DBC_FW_DECEL_RAW_MAX {sig['RefDecel'].raw_maximum}",
-        f"#define ABS_DBC_FW_SLIP_PER_UNIT {round(1.0 / wheel['SlipFL'].scale)}",
-        f"#define ABS_DBC_FW_SLIP_RAW_MAX {wheel['SlipFL'].raw_maximum}",
-        f"#define ABS_DBC_FW_TARGET_PER_UNIT {round(1.0 / wheel['SlipTargetFL'].scale)}",
-        f"#define ABS_DBC_FW_TARGET_RAW_MAX {wheel['SlipTargetFL'].raw_maximum}",
-        f"#define ABS_DBC_FW_FRICTION_PER_UNIT {round(1.0 / friction.scale)}",
-        f"#define ABS_DBC_FW_FRICTION_RAW_MAX {friction.raw_maximum}",
-        "",
-    ]
-    return lines
-
-
-def _snake(message: str) -> str:
+def snake_case(message: str) -> str:
     """cantools' C name of a message: ``WheelSpeeds4W`` → ``wheel_speeds4_w``."""
     from cantools.database.can.c_source import camel_to_snake_case
 

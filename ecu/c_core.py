@@ -153,8 +153,9 @@ def calibration_struct(ffi: Any, cal: Calibration,
     return struct
 
 
-def four_wheel_struct(ffi: Any, fw: FourWheelCalibration) -> Any:
-    """A new ``abs_fw_calibration_t`` holding ``fw``."""
+def vehicle_calibration_struct(ffi: Any, fw: FourWheelCalibration) -> Any:
+    """A new ``abs_fw_calibration_t`` holding ``fw``, the vehicle's own calibration
+    (:attr:`~abs_ecu.channel_sets.Calibrations.vehicle`)."""
     struct = ffi.new("abs_fw_calibration_t *")
     for f in dataclasses.fields(fw):
         if f.name in ("source", "surface_curves", "surface_targets_q15"):
@@ -290,7 +291,8 @@ class _Configuration:
                     else calibration_struct(ffi, front, {controller: chosen}))
         self.rear = self.cal if rear is front else calibration_struct(ffi, rear,
                                                                       {controller: chosen})
-        self.fw = ffi.NULL if cals.vehicle is None else four_wheel_struct(ffi, cals.vehicle)
+        self.fw = (ffi.NULL if cals.vehicle is None
+                   else vehicle_calibration_struct(ffi, cals.vehicle))
         self.cals = ffi.new("abs_core_calibrations_t *", {
             "cal": [self.cal, self.rear], "fw": self.fw,
             "table": ffi.addressof(lib.abs_fuzzy_table_default)})

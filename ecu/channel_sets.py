@@ -148,6 +148,13 @@ class ChannelSet(ABC):
     def parts(self, options: EcuOptions) -> CoreParts:
         """What the core is composed of for ``options`` (checked by :meth:`check`)."""
 
+    def c_contract_lines(self, codec: Any) -> list[str]:
+        """Its part of the C firmware's ``abs_dbc_contract_gen.h`` (:mod:`abs_ecu.c_build`):
+        the E2E data IDs, raw maxima, scales and cycle of its messages that
+        ``ecu/c/abs_<vehicle>.c`` needs, each the DBC's figure turned into the integer the C
+        divides or multiplies by (the Python app derives the same at start-up)."""
+        return []
+
     # -- frames in --------------------------------------------------------------------------
 
     @abstractmethod

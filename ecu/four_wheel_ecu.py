@@ -88,6 +88,39 @@ class FourWheelChannels(ChannelSet):
             raise ConfigurationError("Expected a controller name for the four-wheel car (one "
                                      "instance per channel), but got a ready controller.")
 
+    def c_contract_lines(self, codec: Any) -> list[str]:
+        from abs_ecu.c_build import e2e_data_ids_c, snake_case
+
+        torque = codec.spec("BrakeTorqueCmd4W").signals["TorqueFL"]
+        status = codec.spec("AbsStatus4W")
+        sig = status.signals
+        wheel = codec.spec("AbsWheelStatus4W").signals
+        friction = codec.spec("AbsEstimates4W").signals["FrictionFL"]
+        lines = ["/* The four-wheel car's messages. */"]
+        for message in ("WheelSpeeds4W", "InertialSensor", "DriverBrakeDemand4W",
+                        "BrakeTorqueCmd4W"):
+            lines.append(f"static const uint8_t abs_dbc_{snake_case(message)}_data_ids[16] = "
+                         f"{{{e2e_data_ids_c(codec, message)}}};")
+        lines += [
+            f"#define ABS_DBC_FW_TORQUE_RAW_MAX {torque.raw_maximum}",
+            f"#define ABS_DBC_FW_TORQUE_DNM_PER_RAW {round(torque.scale * 10)}",
+            f"#define ABS_DBC_FW_STATUS_CYCLE_US {(status.cycle_time_ms or 10) * 1000}",
+            f"#define ABS_DBC_FW_SPEED_MM_PER_RAW {round(sig['RefSpeed'].scale * 1000)}",
+            f"#define ABS_DBC_FW_SPEED_RAW_MAX {sig['RefSpeed'].raw_maximum}",
+            f"#define ABS_DBC_FW_AGE_US_PER_RAW {round(sig['RefSpeedAge'].scale * 1_000_000)}",
+            f"#define ABS_DBC_FW_AGE_RAW_MAX {sig['RefSpeedAge'].raw_maximum}",
+            f"#define ABS_DBC_FW_DECEL_MM_PER_RAW {round(sig['RefDecel'].scale * 1000)}",
+            f"#define ABS_DBC_FW_DECEL_RAW_MAX {sig['RefDecel'].raw_maximum}",
+            f"#define ABS_DBC_FW_SLIP_PER_UNIT {round(1.0 / wheel['SlipFL'].scale)}",
+            f"#define ABS_DBC_FW_SLIP_RAW_MAX {wheel['SlipFL'].raw_maximum}",
+            f"#define ABS_DBC_FW_TARGET_PER_UNIT {round(1.0 / wheel['SlipTargetFL'].scale)}",
+            f"#define ABS_DBC_FW_TARGET_RAW_MAX {wheel['SlipTargetFL'].raw_maximum}",
+            f"#define ABS_DBC_FW_FRICTION_PER_UNIT {round(1.0 / friction.scale)}",
+            f"#define ABS_DBC_FW_FRICTION_RAW_MAX {friction.raw_maximum}",
+            "",
+        ]
+        return lines
+
     def calibrations(self, options: EcuOptions) -> Calibrations:
         fw = (options.vehicle_calibration if options.vehicle_calibration is not None
               else default_four_wheel_calibration())

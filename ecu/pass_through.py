@@ -62,7 +62,8 @@ class PassThroughEntry(EntryPolicy):
 
     Parameters
     ----------
-    four_wheel : FourWheelCalibration
+    fw : FourWheelCalibration
+        The vehicle's own calibration: the pass-through cycle's figures, the surface classes.
     calibration : Calibration
         The wheels' (front) calibration: T_max, λ_d, gravity.
     tick_us : int > 0 [µs]
@@ -71,10 +72,9 @@ class PassThroughEntry(EntryPolicy):
 
     c_member = "pass_through"
 
-    def __init__(self, four_wheel: FourWheelCalibration, calibration: Calibration, tick_us: int,
+    def __init__(self, fw: FourWheelCalibration, calibration: Calibration, tick_us: int,
                  channels: int) -> None:
-        fw = four_wheel
-        self.four_wheel = fw
+        self.fw = fw
         self.calibration = calibration
         self.classes = fw.surface_classes()
         front_rate = (fw.pass_build_dnm_per_ms * tick_us // 1000 if fw.pass_build_dnm_per_ms > 0
@@ -116,7 +116,7 @@ class PassThroughEntry(EntryPolicy):
         Scaling and overflow: slip << 15 < 2³⁰ against target × share < 2³⁰ (int32 in C: int64
         where a product of two Q15 values meets a shift).
         """
-        fw = self.four_wheel
+        fw = self.fw
         cal = self.calibration
         state = self.channels[channel]
         slip, target = slip_q15, target_q15
@@ -171,7 +171,7 @@ class PassThroughEntry(EntryPolicy):
         """
         accel = -((mu_q14 * core.calibration.gravity_mm_s2 + (1 << 13)) >> 14)
         load = self._balance(core).estimators[wheel].normal_load_n(accel)
-        return hold_torque_dnm(self.four_wheel, mu_q14, load)
+        return hold_torque_dnm(self.fw, mu_q14, load)
 
     def _enter(self, core: EcuCore, channel: int, wheels: tuple[int, ...], limit: int) -> int:
         """A channel leaves the pass-through: classify its road, start its controller.
@@ -184,7 +184,7 @@ class PassThroughEntry(EntryPolicy):
         the start: ``entry_torque_share`` of the torque that holds that class's μ(λ_d) at the
         wheel's load. Returns the channel's slip target.
         """
-        fw = self.four_wheel
+        fw = self.fw
         slips = core.slips
         wheel = wheels[0] if len(wheels) == 1 or slips[wheels[0]] >= slips[wheels[1]] else wheels[1]
         balance = self._balance(core)
@@ -220,7 +220,7 @@ class PassThroughEntry(EntryPolicy):
         far below the target and the channel goes back to the pass-through ramp, whose next
         entry classifies it at once. The slip target stays. Returns it.
         """
-        fw = self.four_wheel
+        fw = self.fw
         lowest = self.classes[-1]
         target = min(core.targets[w].target_q15 for w in wheels)
         mu = pwl_interpolate(lowest.target_q15, lowest.curve)[0]

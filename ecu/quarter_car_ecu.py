@@ -75,6 +75,36 @@ class QuarterCarChannels(ChannelSet):
     default_slip_target = FIXED
     fault_codes = FaultCode
 
+    def c_contract_lines(self, codec: Any) -> list[str]:
+        from abs_ecu.c_build import e2e_data_ids_c
+
+        def ids(message: str) -> str:
+            return e2e_data_ids_c(codec, message)
+
+        status = codec.spec("AbsStatus")
+        friction = status.signals["FrictionEstimate"]
+        torque = codec.spec("BrakeTorqueCmd").signals["TorqueRequest"]
+        cycle_ms = status.cycle_time_ms or 10
+        return [
+            "/* E2E profile 2 data IDs per alive counter value (E2EDataIDList). */",
+            f"static const uint8_t abs_dbc_wheel_speed_data_ids[16] = {{{ids('WheelSpeed')}}};",
+            "static const uint8_t abs_dbc_driver_brake_demand_data_ids[16] = "
+            f"{{{ids('DriverBrakeDemand')}}};",
+            "static const uint8_t abs_dbc_brake_torque_cmd_data_ids[16] = "
+            f"{{{ids('BrakeTorqueCmd')}}};",
+            "",
+            f"#define ABS_DBC_TORQUE_REQUEST_RAW_MAX {torque.raw_maximum}",
+            f"#define ABS_DBC_TORQUE_REQUEST_DNM_PER_RAW {round(torque.scale * 10)}",
+            f"#define ABS_DBC_SLIP_ESTIMATE_RAW_MAX "
+            f"{status.signals['SlipEstimate'].raw_maximum}",
+            f"#define ABS_DBC_Z0_IN_USE_RAW_MAX {status.signals['Z0InUse'].raw_maximum}",
+            f"#define ABS_DBC_FRICTION_ESTIMATE_RAW_MAX {friction.raw_maximum}",
+            "/* Raw units per 1.0 of the estimate (the DBC's 0.01 step). */",
+            f"#define ABS_DBC_FRICTION_ESTIMATE_PER_UNIT {round(1.0 / friction.scale)}",
+            f"#define ABS_DBC_ABS_STATUS_CYCLE_US {cycle_ms * 1000}",
+            "",
+        ]
+
     def calibrations(self, options: EcuOptions) -> Calibrations:
         cal = options.calibration if options.calibration is not None else default_calibration()
         fw = None

@@ -2,9 +2,10 @@
  * abs_fw_calibration.h - the four-wheel firmware's calibration block (mirror of
  * ecu/four_wheel_calibration.py FourWheelCalibration, same names, same units).
  *
- * The host fills it from the Python calibration (abs_ecu.c_core four_wheel_struct); the firmware
- * reads it and never writes it.  Field widths: int32_t for every scalar (the Python validates
- * them within [0, 2^20]), the surface curves as fixed-size arrays with a count per class.
+ * The host fills it from the Python calibration (abs_ecu.c_core vehicle_calibration_struct);
+ * the firmware reads it and never writes it.  Field widths: int32_t for every scalar (the
+ * Python validates them within [0, 2^20]), the surface curves as fixed-size arrays with a count
+ * per class.
  */
 #ifndef ABS_FW_CALIBRATION_H
 #define ABS_FW_CALIBRATION_H
