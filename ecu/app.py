@@ -14,8 +14,8 @@ outputs the same way. Per frame:
   counted, its tick supervised) but gets no command: a reply names the tick it answers, and such
   a frame names none (answering it with a guessed counter would be a command for a tick the ECU
   has not seen). Every status cycle (the first status message's cycle time over the tick) the
-  tick also sends the status frames, after the command or before it as the channel set says
-  (:attr:`~abs_ecu.channel_sets.ChannelSet.status_first`).
+  tick also sends the status frames, after the command: the command ends the plant's wait, so
+  it goes first.
 * the other supervised streams (pedal, inertial) → into the core (supervised there); no reply.
 * anything else → ignored.
 
@@ -37,15 +37,11 @@ the core are otherwise the same.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, ClassVar, Generic, Protocol, cast, overload
-
-from typing_extensions import TypeVar
+from typing import Any
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec, e2e
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import vehicle
-from abs_ecu.calibration import Calibration
 from abs_ecu.channel_sets import channel_set
 from abs_ecu.codes import RxCode
 from abs_ecu.core import EcuCore
@@ -61,34 +57,12 @@ _RX_CODES = {
 }
 
 
-class Core(Protocol):
-    """What the app needs of a vehicle's core (the stream methods are found by role name)."""
-
-    vehicle: ClassVar[str]
-    tick_us: int
-
-    @property
-    def calibration(self) -> Calibration: ...
-
-    @property
-    def outputs(self) -> Any: ...
-
-    def step(self, sample: Any) -> Any: ...
-
-    def watchdog(self) -> Any: ...
-
-    def snapshot(self) -> dict[str, int]: ...
-
-
-CoreT = TypeVar("CoreT", bound=Core, default=EcuCore)
-
-
-class EcuApp(Generic[CoreT]):
+class EcuApp:
     """The ECU node's logic (see the module docstring).
 
     Parameters
     ----------
-    core : a vehicle's core or None
+    core : EcuCore or None
         The firmware core (its ``vehicle`` names its channel set); a default quarter-car one
         (packaged calibration, ``flc-vzlc``) if None.
     codec : Codec or None
@@ -103,19 +77,11 @@ class EcuApp(Generic[CoreT]):
         not divide the status cycle.
     """
 
-    @overload
-    def __init__(self: EcuApp[EcuCore], core: None = None, codec: Codec | None = None,
-                 secoc: EcuSecOC | None = None) -> None: ...
-
-    @overload
-    def __init__(self, core: CoreT, codec: Codec | None = None,
-                 secoc: EcuSecOC | None = None) -> None: ...
-
-    def __init__(self, core: Any = None, codec: Codec | None = None,
+    def __init__(self, core: EcuCore | None = None, codec: Codec | None = None,
                  secoc: EcuSecOC | None = None) -> None:
         self.codec = c = codec or default_codec()
         self.secoc = secoc
-        self.core: CoreT = core if core is not None else cast(CoreT, EcuCore())
+        self.core = core if core is not None else EcuCore()
         self.channel_set = channels = channel_set(self.core.vehicle)
         wire = vehicle(channels.vehicle).wire
         tick_us = self.core.tick_us
@@ -124,12 +90,12 @@ class EcuApp(Generic[CoreT]):
         self._ws_rx = c.message(ws, scaling=False)
         self._ws_id = self._ws_rx.frame_id
         self._ws_corners = wire.signals(ws)
-        #: Frame ID → (the stream's role, its raw codec, the core's method that takes it).
-        self._inputs: dict[int, tuple[str, Any, Callable[[Any], object]]] = {}
+        #: Frame ID → (the stream's role, its raw codec).
+        self._inputs: dict[int, tuple[str, Any]] = {}
         for role in channels.streams:
             if role != "wheel_speeds":
                 rx = c.message(wire.message(role), scaling=False)
-                self._inputs[rx.frame_id] = (role, rx, getattr(self.core, role))
+                self._inputs[rx.frame_id] = (role, rx)
         command = wire.message("command")
         self._cmd_tx = c.message(command, scaling=False)
         self._cmd_counter = self._cmd_tx.spec.counter_signal or f"{command}_Counter"
@@ -152,7 +118,6 @@ class EcuApp(Generic[CoreT]):
         #: Control ticks per status cycle.
         self.status_every = cycle_us // tick_us
         self._status = channels.status_encoder(status, tick_us)
-        self._status_first = channels.status_first
         self.ticks = 0
         self.frames_ignored = 0
 
@@ -172,10 +137,11 @@ class EcuApp(Generic[CoreT]):
         if stream is None:
             self.frames_ignored += 1
             return []
-        role, rx, take = stream
+        role, rx = stream
         status, counter, values = rx.decode(data)
-        take(self.channel_set.sample(role, _RX_CODES.get(status, RxCode.CRC),
-                                     counter if counter is not None else -1, values, ()))
+        self.core.receive(role, self.channel_set.sample(
+            role, _RX_CODES.get(status, RxCode.CRC), counter if counter is not None else -1,
+            values, ()))
         return []
 
     def _on_wheel_speeds(self, data: bytes) -> list[Frame]:
@@ -196,8 +162,6 @@ class EcuApp(Generic[CoreT]):
         self.ticks = ticks + 1
         if ticks % self.status_every:
             return reply
-        if self._status_first:
-            return [*self._status(outputs), *reply]
         return [*reply, *self._status(outputs)]
 
     def on_watchdog(self) -> list[Frame]:

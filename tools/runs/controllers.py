@@ -73,10 +73,10 @@ def default_slip_target(vehicle: str) -> str:
 
 def calibration_sha256(vehicle: str = QUARTER_CAR) -> str:
     """SHA-256 (hex) of the calibration values the vehicle's ECU runs with (without their
-    source, :meth:`~abs_ecu.channel_sets.ChannelSet.calibrations`): two runs with the same
+    source, :attr:`~abs_ecu.channel_sets.Calibrations.sources`): two runs with the same
     digest ran the same calibration."""
     values = [{k: v for k, v in dataclasses.asdict(c).items() if k != "source"}
-              for c in channel_set(vehicle).calibrations(EcuOptions())]
+              for c in channel_set(vehicle).calibrations(EcuOptions()).sources]
     return hashlib.sha256(json.dumps(values, sort_keys=True, default=list).encode()).hexdigest()
 
 

@@ -49,7 +49,7 @@ from abs_ecu.node import build_parser
 from abs_ecu.qconvert import fixed_from_float, q15_from_float, round_half_up
 from abs_ecu.settings import ControllerSettings, setting
 from abs_ecu.settings_cli import SettingsOptions
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
 from abs_ecu.variants import (
     CONTROLLERS,
     controller_settings,
@@ -174,7 +174,7 @@ def test_settings_come_from_defaults_then_the_calibration_then_the_caller() -> N
     assert controller_settings("pid", cal, {"kd_dnm_us": 7}) == PidSettings(kp_dnm=50000,
                                                                              kd_dnm_us=7)
     core = EcuCore(cal, 1000, "pid", {"kd_dnm_us": 7})
-    assert core.controller.settings == PidSettings(kp_dnm=50000, kd_dnm_us=7)
+    assert core.controllers[0].settings == PidSettings(kp_dnm=50000, kd_dnm_us=7)
 
 
 @pytest.mark.parametrize(("sections", "overrides", "match"), [
@@ -282,10 +282,10 @@ def _dry_stop(core: EcuCore, ticks: int = 1500) -> list[Any]:
     v, counter, out = 30_000, 0, []
     for k in range(ticks):
         if k % 10 == 0:
-            core.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1, 40_000))
+            core.pedal(Sample(RxCode.OK, (k // 10) % 16, (1, 40_000)))
         slip = 3500 + (k * 37) % 600
         omega = (v * (32768 - slip) // 32768) * 1000 // CAL.wheel_radius_mm
-        out.append(core.step(WheelSpeedSample(RxCode.OK, counter, omega, v)))
+        out.append(core.step(Sample(RxCode.OK, counter, (omega, v))))
         counter = (counter + 1) % 16
         v -= 10
     return out
@@ -308,8 +308,8 @@ def test_the_zero_and_the_gain_schedule_switch_separately() -> None:
         outputs = []
         for out in _dry_stop(core):
             outputs.append(out)
-            gains_seen.add(core.controller.gains)  # type: ignore[attr-defined]
-        assert any(o.state is AbsState.ACTIVE and o.friction_q14 for o in outputs)
+            gains_seen.add(core.controllers[0].gains)  # type: ignore[attr-defined]
+        assert any(o.state is AbsState.ACTIVE and o.vehicle_mu_q14 for o in outputs)
         zeros = {o.z0_q15 for o in outputs if o.state is AbsState.ACTIVE}
         runs[tuple(sorted(values.items()))] = outputs
         hand_set = (cal.e_gain_q8, cal.ce_gain_q8, cal.du_gain_dnm_per_ms)

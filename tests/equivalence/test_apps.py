@@ -1,11 +1,14 @@
 """Python firmware ≡ C firmware on the host: every output and every state field at every tick.
 
-Four surfaces closed around the plant (noise-free and with sensor noise), every variant; the
-fault scenarios of ``tests/test_ecu_core.py`` and ``tests/test_ecu_app.py`` on the core and the
-app; hypothesis-generated frame streams (garbage, counter jumps, silences, pedal changes) of at
-least 10⁵ ticks per variant; and core-level hypothesis inputs on the calibrations the ECU tests
-use. Sizes: each random stream example is 2500 ticks and 40 run per variant (10⁵ ticks); the
-whole file takes about a minute on a 2-core machine.
+For every vehicle, every controller and every layout: closed loops around the car (the quarter
+car on four surfaces, noise-free and with sensor noise; the four-wheel car on μ-split, μ-jump
+and cobblestone with its sensors' noise and bias, the 4-channel brake and the 3-channel one
+with the rear axle select-low or individual, the adaptive and the fixed slip target) and
+seeded random streams of each vehicle's supervised inputs (every disturbance the supervision
+handles). For the quarter car besides: the fault scenarios of ``tests/ecu/test_core.py`` and
+``tests/ecu/test_app.py`` on the core and the app; hypothesis-generated frame streams (garbage,
+counter jumps, silences, pedal changes) of at least 10⁵ ticks per controller; and core-level
+hypothesis inputs on the calibrations the ECU tests use.
 """
 
 from __future__ import annotations
@@ -17,13 +20,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from abs_bench.firmware import cdiff
+from abs_bench.reports.r13 import SENSORS
 from abs_bench.runs.inprocess import run_inprocess
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
 from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, RxCode
 from abs_ecu.core import EcuCore
-from abs_ecu.supervision import PedalSample, WheelSpeedSample
+from abs_ecu.supervision import Sample
+from abs_plant.driver import PedalProfile
+from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 
@@ -68,8 +74,8 @@ def test_closed_loop_other_variants(variant: str, surface: str) -> None:
 
 
 def test_closed_loop_with_a_pedal_release_and_reapply() -> None:
-    scenario = Scenario(pedal=__import__("abs_plant.driver", fromlist=["PedalProfile"])
-                        .PedalProfile.parse("4000@0,0@0.6,2500@1.0,4000@1.5"), end_time_s=2.5)
+    scenario = Scenario(pedal=PedalProfile.parse("4000@0,0@0.6,2500@1.0,4000@1.5"),
+                        end_time_s=2.5)
     _events, _ticks, mismatch, same_trace = cdiff.closed_loop(scenario, "flc-vzlc")
     assert mismatch is None, mismatch.describe()
     assert same_trace
@@ -77,48 +83,21 @@ def test_closed_loop_with_a_pedal_release_and_reapply() -> None:
 
 # -- fault scenarios of the ECU tests, on the core ------------------------------------------
 
-V_MM_S = 30_000
+V_MM_S = cdiff.V_MM_S
 OMEGA_ROLLING = V_MM_S * 1000 // cdiff.RADIUS_MM
-
-
-class Driver:
-    """tests/test_ecu_core.py's driver, feeding a :class:`cdiff.TwinCore`."""
-
-    def __init__(self, twin: cdiff.TwinCore, pedal_dnm: int = 40_000) -> None:
-        self.twin, self.pedal_dnm, self.k = twin, pedal_dnm, 0
-        self.ws_counter = self.pedal_counter = 0
-        self.omega, self.v = OMEGA_ROLLING, V_MM_S
-
-    def pedal(self, rx: RxCode = RxCode.OK, applied: int | None = None,
-              counter: int | None = None) -> None:
-        demand = self.pedal_dnm
-        self.twin.pedal(PedalSample(rx, self.pedal_counter if counter is None else counter,
-                                    (1 if demand > 0 else 0) if applied is None else applied,
-                                    demand))
-        self.pedal_counter = (self.pedal_counter + 1) % 16
-
-    def tick(self, rx: RxCode = RxCode.OK, counter: int | None = None, pedal: bool = True,
-             omega: int | None = None, v: int | None = None) -> AbsState:
-        if pedal and self.k % 10 == 0:
-            self.pedal()
-        c = self.ws_counter if counter is None else counter
-        out = self.twin.step(WheelSpeedSample(rx, c, self.omega if omega is None else omega,
-                                              self.v if v is None else v))
-        self.ws_counter = (c + 1) % 16
-        self.k += 1
-        return out.state
+Driver = cdiff.Driver
 
 
 def active(controller: str = "flc-vzlc") -> Driver:
     drv = Driver(cdiff.TwinCore(controller=controller))
-    assert drv.tick() is AbsState.ACTIVE
+    assert drv.tick().state is AbsState.ACTIVE
     return drv
 
 
 @pytest.mark.parametrize("rx", [RxCode.CRC, RxCode.LENGTH, RxCode.RANGE])
 def test_wheel_speed_frame_errors_to_fault(rx: RxCode) -> None:
     drv = active()
-    states = [drv.tick(rx=rx) for _ in range(5)]
+    states = [drv.tick(rx=rx).state for _ in range(5)]
     assert states[2] is AbsState.FAULT
 
 
@@ -147,7 +126,7 @@ def test_watchdog_before_and_after_the_first_frame() -> None:
     twin = cdiff.TwinCore()
     assert twin.watchdog().state is AbsState.STANDBY
     drv = active()
-    assert drv.twin.watchdog().state is AbsState.FAULT
+    assert drv.core.watchdog().state is AbsState.FAULT
     for _ in range(20):
         drv.tick()
 
@@ -182,7 +161,7 @@ def test_recovery_after_one_second_and_latched_faults(controller: str) -> None:
     for _ in range(1100):
         drv.tick()
     drv.pedal_dnm = 40_000
-    states = [drv.tick() for _ in range(30)]
+    states = [drv.tick().state for _ in range(30)]
     assert AbsState.ACTIVE in states
     for _ in range(3):
         drv.tick(omega=OMEGA_ROLLING * 2)
@@ -200,7 +179,7 @@ def test_slow_speed_and_low_speed_off() -> None:
         drv.tick()
 
 
-# -- app level: the frame tests of tests/test_ecu_app.py -----------------------------------
+# -- app level: the frame tests of tests/ecu/test_app.py -----------------------------------
 
 
 def test_garbage_and_corrupt_frames_at_the_app() -> None:
@@ -266,25 +245,23 @@ def test_core_over_arbitrary_slip_and_demand(calibration: Calibration, variant: 
     twin = cdiff.TwinCore(calibration, variant)
     for k, (demand, slip, v) in enumerate(steps):
         if k % 10 == 0:
-            twin.pedal(PedalSample(RxCode.OK, (k // 10) % 16, 1 if demand else 0, demand))
+            twin.pedal(Sample(RxCode.OK, (k // 10) % 16, (1 if demand else 0, demand)))
         omega = (v * (32768 - slip) >> 15) * 1000 // cdiff.RADIUS_MM
-        twin.step(WheelSpeedSample(RxCode.OK, k % 16, omega, v))
+        twin.step(Sample(RxCode.OK, k % 16, (omega, v)))
 
 
-sample = st.builds(WheelSpeedSample, rx=st.sampled_from(list(RxCode)),
-                   counter=st.integers(-1, 15), omega_mrad_s=st.integers(0, 1_000_000),
-                   v_mm_s=st.integers(0, 100_000))
-pedal = st.builds(PedalSample, rx=st.sampled_from(list(RxCode)), counter=st.integers(-1, 15),
-                  applied=st.integers(0, 1), demand_dnm=st.integers(0, 40_000))
+sample = st.builds(Sample, rx=st.sampled_from(list(RxCode)), counter=st.integers(-1, 15),
+                   values=st.tuples(st.integers(0, 1_000_000), st.integers(0, 100_000)))
+pedal = st.builds(Sample, rx=st.sampled_from(list(RxCode)), counter=st.integers(-1, 15),
+                  values=st.tuples(st.integers(0, 1), st.integers(0, 40_000)))
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
 @settings(max_examples=30, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(st.one_of(st.none(), pedal), sample, st.booleans()),
                 min_size=1, max_size=300))
-def test_core_over_arbitrary_samples(variant: str, steps: list[tuple[PedalSample | None,
-                                                                     WheelSpeedSample, bool]]
-                                     ) -> None:
+def test_core_over_arbitrary_samples(variant: str,
+                                     steps: list[tuple[Sample | None, Sample, bool]]) -> None:
     twin = cdiff.TwinCore(controller=variant)
     for maybe_pedal, ws, watchdog in steps:
         if maybe_pedal is not None:
@@ -332,3 +309,80 @@ def test_variant_settings_reach_the_c_core(controller: str, values: dict[str, in
     drv = Driver(cdiff.TwinCore(controller=controller, settings=values))
     for _ in range(300):
         drv.tick()
+
+
+# -- every vehicle, every controller, every layout --------------------------------------------
+
+VEHICLES = ("quarter-car", "four-wheel")
+PEDAL_STEP = PedalProfile.parse("0@0,0@0.2,4000@0.2")
+
+
+def four_wheel_scenario(road: str, channels: int = 4) -> FourWheelScenario:
+    left, right = parse_sides(road)
+    return FourWheelScenario(initial_speed_m_s=13.9, road_left=left, road_right=right,
+                             end_time_s=1.5, pedal=PEDAL_STEP, channels=channels, **SENSORS)
+
+
+@pytest.mark.parametrize("controller", VARIANTS)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_every_controller_on_every_vehicle(vehicle: str, controller: str) -> None:
+    scenario = (four_wheel_scenario("dry_asphalt/snow") if vehicle == "four-wheel" else
+                Scenario(road=SurfaceProfile.parse("wet_asphalt,snow@15"), end_time_s=2.0,
+                         wheel_speed_noise_rad_s=0.05, vehicle_speed_noise_m_s=0.01,
+                         noise_seed=3))
+    _events, ticks, mismatch, same_trace = cdiff.closed_loop(scenario, controller,
+                                                             vehicle=vehicle)
+    assert mismatch is None, mismatch.describe()
+    assert ticks > 1000 and same_trace
+
+
+@pytest.mark.parametrize(("road", "controller", "slip_target", "rear_axle", "channels"), [
+    ("dry_asphalt/snow", "flc-vzlc", "adaptive", "individual", 4),
+    ("dry_asphalt,snow@8", "pid", "fixed", "individual", 3),
+    ("dry_asphalt,snow@8", "flc-vzlc", "adaptive", "select-low", 3),
+    ("cobblestone", "flc-vzlc", "fixed", None, 4),
+])
+def test_four_wheel_layouts_and_slip_targets(road: str, controller: str, slip_target: str,
+                                             rear_axle: str | None, channels: int) -> None:
+    _events, ticks, mismatch, same_trace = cdiff.closed_loop(
+        four_wheel_scenario(road, channels), controller, vehicle="four-wheel",
+        slip_target=slip_target, rear_axle=rear_axle)
+    assert mismatch is None, mismatch.describe()
+    assert ticks == 1500 and same_trace
+
+
+@pytest.mark.parametrize(("surface", "controller"), [
+    ("cobblestone", "flc-vzlc"), ("dry_asphalt", "pid"), ("wet_asphalt,snow@20", "flc-vzlc"),
+])
+def test_quarter_car_adaptive_slip_target(surface: str, controller: str) -> None:
+    scenario = Scenario(road=SurfaceProfile.parse(surface), end_time_s=2.0,
+                        wheel_speed_noise_rad_s=0.05, vehicle_speed_noise_m_s=0.01, noise_seed=7)
+    python = EcuApp(EcuCore(controller=controller, slip_target="adaptive"))
+    run_inprocess(scenario, python)
+    _events, ticks, mismatch, same_trace = cdiff.closed_loop(scenario, controller,
+                                                             slip_target="adaptive")
+    assert mismatch is None, mismatch.describe()
+    assert ticks > 1000 and same_trace
+    # The target did move (else this would test the fixed one again).
+    assert python.core.targets[0].surface_class != 0
+
+
+#: Rare disturbances: the stream stays in ACTIVE long enough to exercise the control path.
+RARE = cdiff.FourWheelStreamMix(crc=0.001, length=0.0005, counter_repeat=0.0005,
+                                counter_jump=0.0005, implausible=0.0003, missing=0.002,
+                                garbage=0.005, silence=0.0002, hello=0.001)
+
+
+@pytest.mark.parametrize("rear_axle", [None, "individual"])
+@pytest.mark.parametrize("controller", ["flc-vzlc", "pid", "bang-bang"])
+@pytest.mark.parametrize("mix", [cdiff.FourWheelStreamMix(), RARE], ids=["frequent", "rare"])
+def test_four_wheel_random_frame_streams(controller: str, mix: cdiff.FourWheelStreamMix,
+                                         rear_axle: str | None) -> None:
+    seed = ({"flc-vzlc": 1, "pid": 2, "bang-bang": 3}[controller] + (10 if mix is RARE else 0)
+            + (20 if rear_axle else 0))
+    events = cdiff.random_four_wheel_events(seed, 2000, mix)
+    options = {"controller": controller, "vehicle": "four-wheel", "rear_axle": rear_axle}
+    _count, ticks, mismatch = cdiff.compare_apps(events, EcuApp(EcuCore(**options)),
+                                                 CEcuApp(**options))
+    assert mismatch is None, mismatch.describe()
+    assert ticks > 1900

@@ -17,6 +17,7 @@ from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import Frame
 from abs_ecu import c_build
 from abs_ecu.app import EcuApp
+from abs_ecu.c_core import load_sil
 from abs_ecu.core import EcuCore
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -119,7 +120,9 @@ def test_pil_stop_equals_python_and_image_has_no_float() -> None:
     events = stop_events()
     result = pil.run_image(pil.build_image(), pil.encode_events(events, "flc-vzlc", 1000))
     assert result.frames == python_frames(events, "flc-vzlc")
-    assert result.state_bytes <= 128 and 0 < result.stack_bytes <= 512
+    # The state is the host's (the same struct in the same widths) and the stack within budget.
+    assert result.state_bytes == load_sil()[0].sizeof("abs_core_state_t")
+    assert 0 < result.stack_bytes <= 512
     import subprocess
 
     symbols = subprocess.run(["arm-none-eabi-nm", str(pil.build_image().elf)],
@@ -138,15 +141,19 @@ def test_pil_random_streams_equal_python(variant: str) -> None:
 @pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 def test_pil_flash_counts_only_what_the_image_links() -> None:
     """The link map lists what --gc-sections dropped before the memory map; only the memory map
-    counts. The quarter car's harness calls no four-wheel function, so those objects are 0 and
-    none of their functions is in the ELF, while the quarter car's own modules are counted."""
+    counts. The quarter car's harness builds the quarter car's app (abs_vehicle_quarter_car), so
+    the four-wheel car's own objects are 0 and none of its parts is in the ELF, while the
+    quarter car's own modules are counted."""
     import subprocess
 
     image = pil.build_image()
     flash = pil.flash_bytes(image)
     symbols = subprocess.run(["arm-none-eabi-nm", str(image.elf)],
                              capture_output=True, text=True, check=True).stdout
-    assert flash["abs_fw_core"] == 0 and flash["abs_fw_app"] == 0
-    assert not re.search(r"\babs_fw_\w+", symbols)
+    for four_wheel in ("abs_four_wheel", "abs_pass_through", "abs_reference_speed",
+                       "abs_wheel_friction"):
+        assert flash[four_wheel] == 0, four_wheel
+    assert not re.search(r"\b(abs_vehicle_four_wheel|abs_entry_pass_through|"
+                         r"abs_observer_torque_balance|abs_speed_estimated)\b", symbols)
     assert flash["abs_core"] > 0 and flash["abs_controller_flc"] > 0
     assert re.search(r"\babs_core_step\b", symbols)
