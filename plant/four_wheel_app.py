@@ -2,7 +2,7 @@
 
 :class:`FourWheelPlantApp` wraps :class:`~abs_plant.four_wheel_car.FourWheelPlant` with the DBC
 contract's four-wheel messages, as :class:`abs_plant.app.PlantApp` does the quarter car; it is a
-:class:`abs_plant.ticks.TickSide`, so the one tick protocol runs it over any transport and a
+:class:`abs_link.ticks.TickSide`, so the one tick protocol runs it over any transport and a
 lockstep run over a bus equals the in-process run bit for bit. Tick k sends, in order::
 
     DriverBrakeDemand4W (every pedal cycle), InertialSensor (every inertial cycle),

@@ -14,7 +14,7 @@ Three modes:
 
 At the end (or on SIGINT/SIGTERM, with what was recorded so far) the trace and the summary are
 written, and one line of summary goes to stdout. The summary's ``contract`` says whether the run
-kept what its mode promises (:mod:`abs_plant.run_contract`); a broken contract is also one line
+kept what its mode promises (:mod:`abs_link.run_contract`); a broken contract is also one line
 on stderr. If the CAN link goes down under the run (``ip link set vcan0 down``, a bus-off), the
 run ends there: the trace and summary hold what was recorded, ``end_reason`` is ``bus_lost``,
 one line says when, and the exit status is 4.
@@ -49,6 +49,10 @@ from abs_dbc.bus import add_bus_arguments, open_bus_from_args
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_keys import add_secoc_arguments
 from abs_dbc.secoc_nodes import PlantSecOC
+from abs_link.errors import LinkError
+from abs_link.run_contract import bus_lost_contract, describe_broken
+from abs_link.ticks import Lockstep, OpenLoop, Pacing, Realtime, run_ticks
+from abs_link.transports import BusTransport
 from abs_plant.app import PlantApp
 from abs_plant.cli_args import OneLineArgumentParser, add_scenario_arguments, scenario_from_args
 from abs_plant.driver import PedalProfile
@@ -60,11 +64,8 @@ from abs_plant.four_wheel_scenario import (
     four_wheel_scenario_from_args,
 )
 from abs_plant.output_paths import writable_file
-from abs_plant.run_contract import bus_lost_contract, describe_broken
 from abs_plant.summary import write_summary_json
-from abs_plant.ticks import Lockstep, OpenLoop, Pacing, Realtime, run_ticks
 from abs_plant.trace import write_trace_csv, write_trace_npz
-from abs_plant.transports import BusTransport
 
 #: Lockstep: consecutive unanswered ticks after which the ECU is taken to be gone.
 DEFAULT_MAX_CONSECUTIVE_MISSES = 50
@@ -191,7 +192,7 @@ def bus_transport(bus: can.BusABC, app: AnyPlantApp) -> BusTransport:
 def run_on_bus(
     bus: can.BusABC, app: AnyPlantApp, pacing: Pacing, stop: StopRequest
 ) -> dict[str, Any]:
-    """The run's ticks on ``bus`` (:func:`abs_plant.ticks.run_ticks`), for the summary."""
+    """The run's ticks on ``bus`` (:func:`abs_link.ticks.run_ticks`), for the summary."""
     transport = bus_transport(bus, app)
     report = run_ticks(app, transport, pacing, stop=stop)
     if isinstance(pacing, Lockstep):
@@ -291,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except OSError as write_err:
             print(f"abs-plant: error: {write_err}", file=sys.stderr)
         return EXIT_BUS_LOST
-    except (PlantError, AbsDbcError, OSError) as err:
+    except (PlantError, LinkError, AbsDbcError, OSError) as err:
         print(f"abs-plant: error: {err}", file=sys.stderr)
         if app is not None and app.tick > 0:
             try:

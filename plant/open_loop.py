@@ -1,7 +1,7 @@
 """Open loop: the command from a torque law instead of an ECU, for physics checks.
 
 :func:`torque_law` turns a constant or a profile over time into the one law the tick protocol's
-:class:`~abs_plant.ticks.OpenLoop` pacing takes, wherever the run goes (in-process, ``abs-plant
+:class:`~abs_link.ticks.OpenLoop` pacing takes, wherever the run goes (in-process, ``abs-plant
 --mode open-loop`` on a bus). :func:`run_open_loop` is the physics-only loop (no frames, no DBC
 ranges) the plant's tests use: measure, decide, record, step, until the plant says it has
 finished; its law may read the truth state (an ideal slip-holding law does).

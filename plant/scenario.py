@@ -30,10 +30,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from abs_link.fault_spec import FaultSpec, FaultSpecError, parse_faults
 from abs_plant._checks import non_negative, positive, positive_int, within
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
-from abs_plant.fault_spec import FaultSpec, parse_faults
 from abs_plant.params import PlantParams
 from abs_plant.road import SurfaceProfile
 
@@ -74,9 +74,9 @@ class Scenario:
     params : PlantParams
         Physical constants (default: Table III).
     faults : tuple of FaultSpec
-        Faults on the link between the plant and the ECU (:mod:`abs_plant.fault_spec`; none by
+        Faults on the link between the plant and the ECU (:mod:`abs_link.fault_spec`; none by
         default). They belong to the link, not to the plant: the in-process run puts them in
-        front of the ECU (:class:`abs_plant.faults.FaultyLink`), a bus run in the gateway
+        front of the ECU (:class:`abs_link.faults.FaultyLink`), a bus run in the gateway
         between the two interfaces; ``abs-plant`` itself never applies them.
     """
 
@@ -318,7 +318,7 @@ def _parse_fault_list(value: Any) -> tuple[FaultSpec, ...]:
         )
     try:
         return parse_faults(value)
-    except ScenarioError as err:
+    except FaultSpecError as err:
         raise ScenarioError(f"scenario field faults: {err}") from err
 
 

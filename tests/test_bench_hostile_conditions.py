@@ -25,7 +25,7 @@ from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
-from abs_plant.run_contract import (
+from abs_link.run_contract import (
     REALTIME_MAX_MISS_RATE,
     describe_broken,
     lockstep_contract,

@@ -27,9 +27,9 @@ from abs_bench.logs.buslog import read_log
 from abs_dbc import Frame, default_codec
 from abs_dbc.rawcan import pack_frame
 from abs_dbc.secoc_keys import generate_key
-from abs_plant.fault_spec import parse_faults
-from abs_plant.faults import PLANT, FaultModel
-from abs_plant.netem_random import NetemRandom, probability_u32
+from abs_link.fault_spec import parse_faults
+from abs_link.faults import PLANT, FaultModel
+from abs_link.netem_random import NetemRandom, probability_u32
 
 CODEC = default_codec()
 WS = CODEC.message("WheelSpeed")

@@ -17,9 +17,9 @@ from abs_bench.logs.buslog import read_log
 from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import default_codec
+from abs_link.fault_spec import parse_faults
+from abs_link.run_contract import describe_broken, realtime_contract
 from abs_plant.app import PlantApp
-from abs_plant.fault_spec import parse_faults
-from abs_plant.run_contract import describe_broken, realtime_contract
 from abs_plant.scenario import Scenario
 
 CODEC = default_codec()

@@ -14,11 +14,12 @@ import pytest
 from abs_bench.runs.controllers import make_ecu_app
 from abs_dbc import Frame, RxStatus, default_codec, e2e
 from abs_ecu.codes import AbsState, FaultCode
+from abs_link.errors import LinkError
+from abs_link.fault_spec import KINDS, FaultSpecError, parse_fault, parse_faults
+from abs_link.faults import ECU, PLANT, SENT_BEFORE_WHEEL_SPEED, FaultModel, FaultyLink
+from abs_link.netem_random import NetemRandom, probability_u32
 from abs_plant.app import PlantApp
 from abs_plant.errors import ScenarioError
-from abs_plant.fault_spec import KINDS, FaultSpecError, parse_fault, parse_faults
-from abs_plant.faults import ECU, PLANT, SENT_BEFORE_WHEEL_SPEED, FaultModel, FaultyLink
-from abs_plant.netem_random import NetemRandom, probability_u32
 from abs_plant.scenario import Scenario
 
 CODEC = default_codec()
@@ -112,7 +113,8 @@ def test_a_bad_spec_is_one_line_naming_what_is_wrong(text: str, words: str) -> N
         parse_fault(text)
     message = str(caught.value)
     assert words in message and "\n" not in message
-    assert isinstance(caught.value, ScenarioError)  # every command prints it as one line
+    # Every command prints the link's errors as one line; a bad spec is a ValueError too.
+    assert isinstance(caught.value, LinkError) and isinstance(caught.value, ValueError)
 
 
 def test_a_scenario_carries_its_faults_and_a_fault_free_one_is_unchanged() -> None:

@@ -14,7 +14,7 @@ from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import RunOutcome, run_inprocess_logged
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import generate_key
-from abs_plant.fault_spec import parse_faults
+from abs_link.fault_spec import parse_faults
 from abs_plant.scenario import Scenario
 
 CODEC = default_codec()

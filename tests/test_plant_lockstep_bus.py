@@ -17,10 +17,10 @@ import pytest
 
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.scripted_ecu import ScriptedTorqueEcu
+from abs_link.run_contract import REALTIME_MAX_MISS_RATE
 from abs_plant.cli_args import scenario_from_args
 from abs_plant.driver import PedalProfile
 from abs_plant.node import build_parser
-from abs_plant.run_contract import REALTIME_MAX_MISS_RATE
 from abs_plant.trace import write_trace_csv
 
 # A torque step that locks the wheel, released to let it spin up again: exercises stick-slip.

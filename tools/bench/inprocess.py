@@ -1,7 +1,7 @@
 """In-process speed: the real-time factor of a stop with each firmware core, and where a tick goes.
 
-A run is the tick protocol over a direct hand-over (:mod:`abs_plant.ticks`,
-:class:`abs_plant.transports.DirectTransport`). Its tick has four parts, each timed here on its
+A run is the tick protocol over a direct hand-over (:mod:`abs_link.ticks`,
+:class:`abs_link.transports.DirectTransport`). Its tick has four parts, each timed here on its
 own, on the inputs the same run produced (so every part does exactly the work it did in the
 run), not found in a profiler's output:
 
@@ -12,7 +12,7 @@ run), not found in a profiler's output:
 * **commands in**: :meth:`PlantApp.on_frame` for the ECU's replies (the command's decode);
 * **physics**: :meth:`PlantApp.advance` — the trace row and the integration over the tick.
 
-and the **tick protocol** itself (:func:`abs_plant.ticks.run_ticks`: the pacing's waiting and
+and the **tick protocol** itself (:func:`abs_link.ticks.run_ticks`: the pacing's waiting and
 accounting, the transport's hand-over), timed on its own by driving it with recorded frames on
 both sides, so that no codec, firmware or physics runs. The parts are timed separately, so
 their sum need not equal the whole run's tick to the microsecond (each timing has its own
@@ -31,10 +31,10 @@ from typing import Any
 from abs_bench.runs.controllers import CORES, make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import Frame, default_codec
+from abs_link.ticks import Lockstep, run_ticks
+from abs_link.transports import DirectTransport, FrameListener
 from abs_plant.app import PlantApp
 from abs_plant.scenario import Scenario
-from abs_plant.ticks import Lockstep, run_ticks
-from abs_plant.transports import DirectTransport, FrameListener
 
 CONTROLLER = "flc-vzlc"
 

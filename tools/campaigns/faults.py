@@ -1,7 +1,7 @@
 """The fault-schedule axis of a campaign: each run's faults, checked before any run starts.
 
 A campaign's ``faults`` axis lists fault schedules, each a list of fault spec strings in the
-form ``abs-bench run --fault SPEC`` takes (:mod:`abs_plant.fault_spec`; ``abs-bench sweep
+form ``abs-bench run --fault SPEC`` takes (:mod:`abs_link.fault_spec`; ``abs-bench sweep
 --fault SPEC``, repeatable, is one schedule for every run). A schedule is parsed with the fault
 model's own parser when the campaign is built, so a bad spec is one line naming it and nothing
 runs.
@@ -9,7 +9,7 @@ runs.
 A run carries its schedule as the spec strings (its parameters, so its key); the worker builds
 the faulted scenario from them (:func:`faulted_scenario`) and runs it as ``abs-bench run --bus
 inprocess --fault …`` does: the fault model in front of the ECU
-(:class:`abs_plant.faults.FaultyLink`). The empty schedule is part of every run's key
+(:class:`abs_link.faults.FaultyLink`). The empty schedule is part of every run's key
 (``"faults": []``) as it was before faults could run, so the keys of fault-free runs are
 unchanged.
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from abs_bench.campaigns import CampaignError
-from abs_plant.fault_spec import FaultSpecError, parse_fault, parse_faults
+from abs_link.fault_spec import FaultSpecError, parse_fault, parse_faults
 from abs_plant.scenario import Scenario
 
 #: The empty schedule: a fault-free run.

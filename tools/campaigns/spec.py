@@ -36,7 +36,7 @@ namespace of its own (:mod:`abs_bench.campaigns.netns`); ``sandbox`` the same in
 kernel of the run's own (:mod:`abs_bench.sandbox`).
 
 The faults axis: each entry a fault schedule, a list of ``abs-bench run --fault`` specs
-(:mod:`abs_plant.fault_spec`; ``[]`` is no faults, the default), each parsed by the fault model's
+(:mod:`abs_link.fault_spec`; ``[]`` is no faults, the default), each parsed by the fault model's
 parser before any run; a run with faults is ``abs-bench run --bus inprocess --fault …``'s run
 (:mod:`abs_bench.campaigns.faults`). Faults go on this axis, not in the base scenario, and
 take the inprocess bus only.

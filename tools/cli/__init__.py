@@ -49,6 +49,7 @@ def _project_error_types() -> tuple[type[BaseException], ...]:
     roots: list[type[BaseException]] = [BenchError]
     for module_name, attr in (
         ("abs_dbc.errors", "AbsDbcError"),
+        ("abs_link.errors", "LinkError"),
         ("abs_plant.errors", "PlantError"),
         ("abs_ecu.errors", "EcuError"),
     ):

@@ -20,7 +20,7 @@ the run's wheel speeds, slips, torques, yaw and steering (``four_wheel.png``). `
 fixed|adaptive`` chooses the ECU's slip target (the quarter car's default is fixed, the paper's
 0.1; the four-wheel car's adaptive).
 
-A run's numbers stand only if the run kept its contract (:mod:`abs_plant.run_contract`): a
+A run's numbers stand only if the run kept its contract (:mod:`abs_link.run_contract`): a
 lockstep run answered tick by tick by one ECU, a real-time run with few enough deadline misses.
 A real-time run first makes a short real-time trial on the same bus against a real ``abs-ecu``
 and is refused when the tick cannot hold it (``--force`` runs anyway). The table's ``valid``
@@ -30,7 +30,7 @@ and what a system call cost there).
 
 ``--fault SPEC`` (repeatable; also a scenario file's ``faults`` list) runs on a hostile bus:
 drop, corrupt, delay, duplicate, replay, freeze, babble, silence or down, on a message, in a
-window of simulated time, with a seed (:mod:`abs_plant.fault_spec` has the syntax). In-process
+window of simulated time, with a seed (:mod:`abs_link.fault_spec` has the syntax). In-process
 the fault model sits in front of the ECU; over a bus each node gets an interface of its own
 with the kernel's CAN gateway or the bench's gateway process between
 (:mod:`abs_bench.faults.link`; ``--fault-path`` chooses), and ``bus-ecu.log`` records the ECU's
@@ -93,9 +93,10 @@ from abs_ecu.four_wheel_core import REAR_AXLE_MODES
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_ecu.variants import settings_types
+from abs_link.fault_spec import parse_faults
+from abs_link.run_contract import describe_broken
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
-from abs_plant.fault_spec import parse_faults
 from abs_plant.four_wheel_app import check_four_wheel_scenario_fits_the_wire
 from abs_plant.four_wheel_scenario import (
     FOUR_WHEEL,
@@ -103,7 +104,6 @@ from abs_plant.four_wheel_scenario import (
     add_four_wheel_arguments,
     four_wheel_scenario_from_args,
 )
-from abs_plant.run_contract import describe_broken
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES

@@ -7,5 +7,5 @@
 * :mod:`abs_bench.faults.fuzz`: ``abs-bench fuzz``.
 
 The fault model itself belongs to the link and lives beside the plant's transports
-(:mod:`abs_plant.fault_spec`, :mod:`abs_plant.faults`), so the nodes never import the bench.
+(:mod:`abs_link.fault_spec`, :mod:`abs_link.faults`), so the nodes never import the bench.
 """

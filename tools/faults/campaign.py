@@ -42,9 +42,9 @@ from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import Frame, RxStatus, default_codec
 from abs_ecu.codes import AbsState, FaultCode
+from abs_link.fault_spec import parse_fault
+from abs_link.faults import ECU, PLANT
 from abs_plant.driver import PedalProfile
-from abs_plant.fault_spec import parse_fault
-from abs_plant.faults import ECU, PLANT
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 

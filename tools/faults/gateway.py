@@ -3,7 +3,7 @@
 ``python -m abs_bench.faults.gateway --plant-side IF --ecu-side IF --tick-ms 1 --fault SPEC…``
 binds a raw socket on each interface (the gateway's ends of the plant's and the ECU's vxcan
 pairs, :mod:`abs_bench.faults.link`) and moves every frame from one to the other through
-:class:`abs_plant.faults.FaultModel` — the very model an in-process run uses, so a lockstep run
+:class:`abs_link.faults.FaultModel` — the very model an in-process run uses, so a lockstep run
 through this process gives the in-process run's frames. What the kernel's gateway cannot do
 happens here (:mod:`abs_bench.faults.kernel` says what the kernel can): time windows, seeded
 drop patterns in a window, replay, freeze, babble, delays in ticks, random bit flips. A
@@ -37,10 +37,10 @@ from typing import Any
 
 from abs_dbc import Frame
 from abs_dbc.rawcan import CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, CANFD_MTU, pack_frame
+from abs_link.errors import LinkError
+from abs_link.fault_spec import parse_faults
+from abs_link.faults import ECU, PLANT, FaultModel
 from abs_plant.cli_args import OneLineArgumentParser
-from abs_plant.errors import PlantError
-from abs_plant.fault_spec import parse_faults
-from abs_plant.faults import ECU, PLANT, FaultModel
 
 PROG = "abs-bench-gateway"
 _CANFD_MAX_BYTES = 64
@@ -175,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"expected --tick-ms > 0, but got {args.tick_ms:g}")
     try:
         model = FaultModel(parse_faults(args.fault), args.tick_ms / 1000.0)
-    except PlantError as err:
+    except LinkError as err:
         parser.error(str(err))
     stop = _Stop()
     signal.signal(signal.SIGTERM, stop)

@@ -4,7 +4,7 @@ On the bus the plant and the ECU sit on interfaces of their own, and every frame
 gateway (:mod:`abs_bench.faults.link`). Where the faults allow it, that gateway is the kernel's
 (``can-gw``): one ``cangw`` rule per message and direction, with the rule's modification when
 the message is faulted. What the kernel does, and how the fault model
-(:mod:`abs_plant.faults`) does the same, frame by frame:
+(:mod:`abs_link.faults`) does the same, frame by frame:
 
 =====================================  ================================================
 fault (whole run, one per message)     in the kernel
@@ -21,7 +21,7 @@ netem sits on the gateway's end of the receiver's vxcan pair, in a band of a ``p
 its own that a ``basic``/``canid`` filter sends only that message's frames to, so its
 generator draws once per frame of that message, as the model's does. Its seed goes in over
 rtnetlink (``TCA_NETEM_PRNG_SEED``; iproute2 6.1's ``tc`` has no keyword for it) and its
-probabilities are the model's (:func:`abs_plant.netem_random.probability_u32`), so both decide
+probabilities are the model's (:func:`abs_link.netem_random.probability_u32`), so both decide
 every frame alike. Everything else — a time window, replay, freeze, babble, delay in ticks,
 random bit flips, bus down/up, two faults on one message — needs the bench's gateway process
 (:mod:`abs_bench.faults.gateway`); :func:`kernel_plan` says which and why.
@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 
 from abs_bench.errors import BenchError
 from abs_dbc import Codec, default_codec
-from abs_plant.fault_spec import FaultSpec
-from abs_plant.faults import ECU, PLANT
-from abs_plant.netem_random import probability_u32
+from abs_link.fault_spec import FaultSpec
+from abs_link.faults import ECU, PLANT
+from abs_link.netem_random import probability_u32
 
 #: CRC-8/AUTOSAR's polynomial (E2E profile 2).
 CRC8_POLY = 0x2F

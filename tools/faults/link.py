@@ -37,8 +37,8 @@ from abs_bench.errors import BenchError
 from abs_bench.faults.kernel import KernelPlan, install_netem, kernel_plan, run_tool
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.supervise import Supervisor
-from abs_plant.fault_spec import FaultSpec
-from abs_plant.faults import ECU, PLANT
+from abs_link.fault_spec import FaultSpec
+from abs_link.faults import ECU, PLANT
 
 PATHS = ("auto", "kernel", "process")
 GATEWAY_NAME = "abs-gateway"

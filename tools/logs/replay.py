@@ -5,7 +5,7 @@ The ECU only reacts to frames (no clock in the control path), so a recorded run'
 into a fresh ECU must give back the very BrakeTorqueCmd frames of the recording, byte for byte,
 unless the firmware changed. :func:`replay_inprocess` plays them into an
 :class:`abs_ecu.app.EcuApp`; :func:`replay_over_bus` into a fresh ``abs-ecu`` process. Both are
-the bench's one tick protocol (:mod:`abs_plant.ticks`, lockstep) with the recording on the
+the bench's one tick protocol (:mod:`abs_link.ticks`, lockstep) with the recording on the
 plant's side (:class:`RecordingPlayback`). :func:`compare_commands` says where the
 first difference is.
 
@@ -34,8 +34,8 @@ from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
-from abs_plant.ticks import Lockstep, run_ticks
-from abs_plant.transports import BusTransport, DirectTransport, EcuLike
+from abs_link.ticks import Lockstep, run_ticks
+from abs_link.transports import BusTransport, DirectTransport, EcuLike
 
 _REPLY_TIMEOUT_S = 2.0
 _HELLO_TIMEOUT_S = 20.0
@@ -133,7 +133,7 @@ def vouched_recording(records: Sequence[LogRecord], decoded: DecodedLog) -> Vouc
 
 
 class RecordingPlayback:
-    """A recording's plant frames as the plant's side of the tick protocol (``abs_plant.ticks``).
+    """A recording's plant frames as the plant's side of the tick protocol (``abs_link.ticks``).
 
     Tick k is the plant frames up to and including the k-th WheelSpeed frame, in recorded
     order (the truth frames of tick k−1 come first in it, as they did on the bus); the frames

@@ -13,7 +13,7 @@ nodes start and before its log opens (so neither check's frames are in ``bus.log
   command latency: from the tick's boundary to the BrakeTorqueCmd that answers it (the plant's
   wake-up, its frames out, the ECU's work, the way back), waiting for late ones so that their
   lateness is measured too. The run then keeps its contract
-  (:mod:`abs_plant.run_contract`) only if that latency stays well inside the tick: the rule is
+  (:mod:`abs_link.run_contract`) only if that latency stays well inside the tick: the rule is
   p99 ≤ :data:`LATENCY_SHARE_OF_TICK` of the tick. The trial has the run's bus logger beside it,
   as the run will.
   The verdict names the smallest tick that would hold, among those the contract allows (they
@@ -37,10 +37,10 @@ from abs_dbc import Codec, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_nodes import WHEEL_SPEED_SECURED, PlantSecOC
+from abs_link.ticks import Realtime
 from abs_plant.app import PlantApp
 from abs_plant.node import StopRequest, bus_transport, run_on_bus, wait_for_ecu
 from abs_plant.scenario import Scenario
-from abs_plant.ticks import Realtime
 
 #: Listening time of :func:`foreign_traffic` [s]: the slowest cyclic frame of the contract
 #: (10 ms) shows up 30 times in it.
@@ -159,7 +159,7 @@ def realtime_trial(
 ) -> RealtimeTrial:
     """Run the first ``ticks`` of ``scenario`` in real time against a fresh ``abs-ecu``.
 
-    The plant's real-time ticks (:class:`abs_plant.ticks.Realtime`) run here, on the very
+    The plant's real-time ticks (:class:`abs_link.ticks.Realtime`) run here, on the very
     channel, against the ECU started as it will be for the run (then stopped), and the command
     latency of every tick is judged (module docstring).
 

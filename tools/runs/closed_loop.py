@@ -1,8 +1,8 @@
 """The fused in-process closed loop: whole stops of the quarter car and the C firmware in C.
 
 :func:`abs_bench.runs.inprocess.run_inprocess` runs a stop through the tick protocol in Python
-(:mod:`abs_plant.ticks`: :class:`~abs_plant.app.PlantApp` on one side, the ECU application on
-the other, every frame handed over by a :class:`~abs_plant.transports.DirectTransport`). With
+(:mod:`abs_link.ticks`: :class:`~abs_plant.app.PlantApp` on one side, the ECU application on
+the other, every frame handed over by a :class:`~abs_link.transports.DirectTransport`). With
 the C firmware (:class:`~abs_ecu.c_core.CEcuApp`) most of such a tick is the crossing between
 Python and C, not the work. This module runs the same tick, the same work in the same order, in
 one C function (``tools/runs/c/closed_loop.c``, which names the Python each part mirrors) for
@@ -45,6 +45,7 @@ from abs_dbc import Frame, default_codec
 from abs_dbc.codec import SignalSpec
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
+from abs_link.transports import FrameListener
 from abs_plant.actuator import HydraulicActuator
 from abs_plant.app import (
     RUN_STATE_NAMES,
@@ -61,7 +62,6 @@ from abs_plant.errors import PlantError
 from abs_plant.quarter_car import EndReason, QuarterCarPlant, sensor_noise_generator
 from abs_plant.scenario import Scenario
 from abs_plant.trace import TRACE_DTYPE
-from abs_plant.transports import FrameListener
 
 #: Environment variable: ``python`` runs every in-process stop the Python way.
 LOOP_ENV = "ABS_BENCH_INPROCESS_LOOP"

@@ -1,7 +1,7 @@
 """The fast path: plant and ECU applications in one process, frames handed over without a bus.
 
-The same tick protocol as every run (:func:`abs_plant.ticks.run_ticks`, lockstep), over a
-direct hand-over (:class:`abs_plant.transports.DirectTransport`): every frame still goes
+The same tick protocol as every run (:func:`abs_link.ticks.run_ticks`, lockstep), over a
+direct hand-over (:class:`abs_link.transports.DirectTransport`): every frame still goes
 through the DBC codec on both sides, in the order a lockstep run over a bus delivers them. A
 lockstep run over vcan0 therefore reproduces this run bit for bit;
 ``tests/test_bench_lockstep.py`` holds that claim to account.
@@ -10,7 +10,7 @@ A listener, if given, sees every frame with its simulated time stamp, which is h
 in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench decode`` read.
 
 A scenario with faults (:attr:`~abs_plant.scenario.Scenario.faults`) puts the fault model in
-front of the ECU (:class:`abs_plant.faults.FaultyLink`): the listener then sees the plant's side
+front of the ECU (:class:`abs_link.faults.FaultyLink`): the listener then sees the plant's side
 of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side. Such a
 run always goes through the tick protocol in Python (the fault model is Python).
 
@@ -41,14 +41,14 @@ from abs_bench.runs.closed_loop import run_fused, unavailable_reason
 from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
 from abs_ecu.c_core import CEcuApp
+from abs_link.faults import FaultModel, FaultyLink
+from abs_link.ticks import Lockstep, OpenLoop, Pacing, run_ticks
+from abs_link.transports import DirectTransport, EcuLike, FrameListener
 from abs_plant.app import PlantApp
-from abs_plant.faults import FaultModel, FaultyLink
 from abs_plant.four_wheel_app import FourWheelPlantApp
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
-from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
-from abs_plant.transports import DirectTransport, EcuLike, FrameListener
 
 __all__ = ["EcuLike", "FrameListener", "RunResult", "TickReached", "run_inprocess"]
 

@@ -58,7 +58,7 @@ from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.secoc_nodes import ECU_STATUS, WHEEL_SPEED_SECURED, PlantSecOC, ecu_status_summary
-from abs_plant.fault_spec import FaultSpec
+from abs_link.fault_spec import FaultSpec
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.four_wheel_trace import read_four_wheel_trace_csv
 from abs_plant.scenario import Scenario
@@ -214,7 +214,7 @@ def run_inprocess_logged(
     progress : callable, optional
         Called with the tick count as the run goes.
     watchdog_s : float > 0 [s], optional
-        With faults: the ECU's watchdog in simulated time (:class:`abs_plant.faults.FaultyLink`).
+        With faults: the ECU's watchdog in simulated time (:class:`abs_link.faults.FaultyLink`).
     secoc_key : Path, optional
         SecOC on with this key file (module docstring).
     """

@@ -17,8 +17,8 @@ from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import NONE, QUARTER_CAR, default_slip_target
 from abs_bench.runs.orchestrate import RunOutcome
 from abs_bench.sandbox.hostinfo import run_environment
+from abs_link.run_contract import lockstep_contract
 from abs_plant.four_wheel_scenario import FourWheelScenario
-from abs_plant.run_contract import lockstep_contract
 from abs_plant.scenario import Scenario
 
 

@@ -345,7 +345,7 @@ static int send_truth(closed_loop_t *loop, const closed_loop_scenario_t *s,
     return send(loop, w, t_s, &frame);
 }
 
-/* -- one tick (abs_plant.ticks.run_ticks with Lockstep over a DirectTransport) ------------- */
+/* -- one tick (abs_link.ticks.run_ticks with Lockstep over a DirectTransport) ------------- */
 
 #define CHECK(call)                        \
     do {                                   \

@@ -3,7 +3,7 @@
  * firmware advanced tick after tick in C, without returning to Python between ticks.
  *
  * Why it exists: the Python-orchestrated in-process run (abs_bench.runs.inprocess: the tick
- * protocol of abs_plant.ticks over a DirectTransport, PlantApp on one side, the C firmware's
+ * protocol of abs_link.ticks over a DirectTransport, PlantApp on one side, the C firmware's
  * CEcuApp on the other) spends most of a tick crossing between Python and C. This loop does
  * the very same work in the very same order, so that its artefacts are byte-identical:
  *

@@ -4,7 +4,7 @@ Linux's netem qdisc draws its loss and duplication events from ``prandom_u32_sta
 combined Tausworthe generator (L'Ecuyer's LFSR113), seeded with ``prandom_seed_state`` from the
 qdisc's ``TCA_NETEM_PRNG_SEED`` (kernel ≥ 6.11): an event happens when its probability, as a
 u32, is ≥ the draw. :class:`NetemRandom` is that generator, so the fault model
-(:mod:`abs_plant.faults`) and a netem qdisc given the same seed and probability decide every
+(:mod:`abs_link.faults`) and a netem qdisc given the same seed and probability decide every
 frame alike. The bus tests hold it to the sandbox kernel's netem frame by frame.
 
 Every fault of the model has one generator; it draws once per frame the fault looks at (and

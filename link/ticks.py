@@ -12,7 +12,7 @@ Every run of the bench is the same loop over control ticks k = 0, 1, …::
 What differs between runs is only where the frames go (the **transport**) and how long a tick
 waits for its command (the **pacing**):
 
-* transports (:mod:`abs_plant.transports`): a direct hand-over to an ECU application in this
+* transports (:mod:`abs_link.transports`): a direct hand-over to an ECU application in this
   process, or a CAN bus (python-can, or the raw SocketCAN path of :class:`abs_dbc.rawcan.FrameIO`);
 * pacings: :class:`Lockstep` (simulated time waits for the ECU: bit-exact with any transport),
   :class:`Realtime` (ticks on the wall clock; a late command is a deadline miss) and
@@ -32,8 +32,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from abs_dbc import Frame
-from abs_plant.errors import PlantError
-from abs_plant.run_contract import lockstep_contract, realtime_contract
+from abs_link.errors import EcuSilentError
+from abs_link.run_contract import lockstep_contract, realtime_contract
 
 
 class Transport(Protocol):
@@ -142,8 +142,8 @@ class Lockstep:
     costs no clock read: the reply timeout starts at the first such event. A tick therefore
     waits at least ``reply_timeout_s`` for its command and at most one wait (``min(0.1,
     reply_timeout_s / 4)``) longer. After ``max_consecutive_misses`` unanswered ticks in a row
-    the ECU is taken to be gone (:class:`PlantError`). Reported: the loop's wall time and tick
-    count (two clock reads per run) and the lockstep contract.
+    the ECU is taken to be gone (:class:`~abs_link.errors.EcuSilentError`). Reported: the
+    loop's wall time and tick count (two clock reads per run) and the lockstep contract.
 
     Parameters
     ----------
@@ -197,7 +197,7 @@ class Lockstep:
         if self._consecutive >= self.max_consecutive_misses:
             if self.gone is not None:
                 raise self.gone(self._consecutive, self.reply_timeout_s)
-            raise PlantError(
+            raise EcuSilentError(
                 f"Expected the ECU to answer, but {self._consecutive} ticks in a row went "
                 f"unanswered (reply timeout {self.reply_timeout_s * 1000:g} ms)"
             )

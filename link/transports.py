@@ -1,4 +1,4 @@
-"""Where the tick protocol's frames go (:mod:`abs_plant.ticks`): a direct hand-over, or a CAN bus.
+"""Where the tick protocol's frames go (:mod:`abs_link.ticks`): a direct hand-over, or a CAN bus.
 
 * :class:`DirectTransport` hands each frame to an ECU application in this process and keeps its
   replies for the tick to receive; nothing waits, and a listener sees every frame, in bus
@@ -10,7 +10,7 @@
 
 Both carry the very same bytes, which is why a lockstep run over a bus reproduces the
 in-process run bit for bit. Faults on the link are not a transport of their own: the direct
-transport hands its frames to :class:`abs_plant.faults.FaultyLink`, an :class:`EcuLike` that
+transport hands its frames to :class:`abs_link.faults.FaultyLink`, an :class:`EcuLike` that
 puts the fault model in front of the ECU; over a bus the gateway between two interfaces does
 the same (``abs_bench.faults``).
 """

@@ -3,11 +3,11 @@
 :class:`FaultModel` takes the frames each node sends, in the order it sends them, and says
 what reaches the other side: nothing (dropped), the frame, a changed frame, several frames
 (duplicated, babbled), or a frame held back for a later tick. It is a pure function of the
-frame sequence, the specs (:mod:`abs_plant.fault_spec`) and their seeds — no clock, no I/O —
+frame sequence, the specs (:mod:`abs_link.fault_spec`) and their seeds — no clock, no I/O —
 so the same model gives the same run wherever the frames flow:
 
 * in-process, :class:`FaultyLink` puts it in front of the ECU application (an
-  :class:`~abs_plant.transports.EcuLike` for the direct transport);
+  :class:`~abs_link.transports.EcuLike` for the direct transport);
 * over a bus, the bench's gateway process (``abs_bench.faults.gateway``) runs it between the
   plant's interface and the ECU's, and the kernel's CAN gateway and netem do the faults they
   can (``abs_bench.faults.kernel``) with the same outcome, frame by frame.
@@ -30,7 +30,7 @@ ticks are dated from the secured frames alike, and ``crc=fixed`` recomputes the 
 carried PDU only — the MAC it cannot forge, so such a frame is rejected by the receiver's
 SecOC layer. A babbled ``spoof`` is a plain frame, which a SecOC receiver rejects unheard.
 
-Each fault has its own :class:`~abs_plant.netem_random.NetemRandom`, drawn once per frame it
+Each fault has its own :class:`~abs_link.netem_random.NetemRandom`, drawn once per frame it
 looks at (inside its window), so a fault with a rate decides exactly as a netem qdisc with the
 same seed would, and faults do not disturb each other's patterns. Faults apply in the order
 given; a frame one fault removed is not seen by the next.
@@ -46,8 +46,8 @@ from typing import Any, Protocol
 
 from abs_dbc import Codec, Frame, default_codec, e2e
 from abs_dbc.secoc import secured_pdu_spec
-from abs_plant.fault_spec import FaultSpec
-from abs_plant.netem_random import NetemRandom, probability_u32
+from abs_link.fault_spec import FaultSpec
+from abs_link.netem_random import NetemRandom, probability_u32
 
 PLANT = "PLANT"
 ECU = "ECU"

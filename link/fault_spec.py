@@ -1,7 +1,7 @@
 """Bus faults as text: ``KIND:TARGET[:key=value]…``, parsed into :class:`FaultSpec`.
 
 A fault says what happens to which frames, when, and with which seed. It is a property of the
-link between the plant and the ECU (:mod:`abs_plant.faults` models it; over a real bus the
+link between the plant and the ECU (:mod:`abs_link.faults` models it; over a real bus the
 kernel's CAN gateway or the bench's gateway process does it), never a mode of either node.
 The same text is accepted by ``abs-bench run --fault`` (repeatable) and in a scenario file's
 ``faults`` list::
@@ -34,7 +34,7 @@ import re
 from dataclasses import dataclass
 
 from abs_dbc import Codec, default_codec
-from abs_plant.errors import ScenarioError
+from abs_link.errors import LinkError
 
 #: Every fault kind, in the order ``--help`` and the campaign list them.
 KINDS = ("drop", "corrupt", "delay", "duplicate", "replay", "freeze", "babble", "silence",
@@ -68,7 +68,7 @@ MAX_BABBLE_COUNT = 1000
 EXAMPLE = "drop:WheelSpeed:rate=0.05:from=0.5"
 
 
-class FaultSpecError(ScenarioError):
+class FaultSpecError(LinkError, ValueError):
     """A fault spec that cannot be used as given (one line, naming the part)."""
 
 
