@@ -7,7 +7,7 @@ it is written out per message, field by field, the way the standard library writ
 keyword arguments (``python -m timeit``-style, this project's 2-core machine): 1.5 µs to pack a
 frame, against 3.3 µs through a loop over the fields with a named tuple built first, and 2.1 µs
 with a plain tuple; decoding gains alike. The generated text is kept (:attr:`Packer.source`) so
-it can be read, and ``tests/test_dbc_codec.py`` holds every function to cantools' own
+it can be read, and ``tests/dbc/test_codec.py`` holds every function to cantools' own
 ``Message.encode``/``decode``.
 
 For a WheelSpeed frame in the physical view, ``pack`` reads::

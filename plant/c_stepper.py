@@ -6,7 +6,7 @@ reference) or here, in ``plant/c/``: the same pieces (``plant_tyre.c``, ``plant_
 ``plant_body.c``, a generic ``plant_rk4.c``, ``plant_actuator.c``, ``plant_quarter_car.c``)
 written as the same floating-point operations in the same order, compiled without contraction
 or fast-math (:mod:`abs_plant.c_build`). The two give identical runs
-(``tests/test_plant_c_stepper.py``); the compiled one is faster, so it is the default wherever
+(``tests/plant/test_c_stepper.py``); the compiled one is faster, so it is the default wherever
 it can be built.
 
 Choosing: ``QuarterCarPlant(scenario, stepper="c" | "python")``; without it, the environment's

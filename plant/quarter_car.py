@@ -15,7 +15,7 @@ Dynamics, with λ the regularised slip, μ the Burckhardt friction, F_N = m·g::
 Integration is classical RK4 with ``substeps`` fixed sub-steps per control tick (default
 10 × 0.1 ms). The actuator's applied torque inside a sub-step is its exact solution (see
 :mod:`abs_plant.actuator`), evaluated at the RK4 stage times. Measured integrator error at
-the default step against a 40× finer one (``tests/test_plant_integrator.py``): below 1e-9 m/s
+the default step against a 40× finer one (``tests/plant/test_integrator.py``): below 1e-9 m/s
 in v and 1e-8 rad/s in ω for a smooth run (a 10 Hz torque modulation, or a full lock from
 30 m/s). With 5 Hz full lock/release cycling it is below 2e-5 m/s and 5e-4 rad/s, because
 lock and unlock instants are resolved to one sub-step (first order).

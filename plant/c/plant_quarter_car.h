@@ -1,7 +1,7 @@
 /* The quarter-car's right-hand side and its sub-step sequencing (stick-slip, surface switch),
  * compiled. Mirrors abs_plant.dynamics and QuarterCarPlant.step's sub-step loop in
  * abs_plant.quarter_car, which are the reference: the same operations in the same order, so
- * the same bits (tests/test_plant_c_stepper.py compares whole runs). */
+ * the same bits (tests/plant/test_c_stepper.py compares whole runs). */
 #ifndef PLANT_QUARTER_CAR_H
 #define PLANT_QUARTER_CAR_H
 

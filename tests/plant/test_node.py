@@ -3,7 +3,7 @@
 These run the node as a separate OS process on python-can's ``virtual`` bus in open-loop mode
 (which needs no partner), or with no partner at all where the test is about waiting for one.
 The lockstep and real-time modes against a partner process are bus tests on vcan0
-(``tests/test_plant_lockstep_bus.py``).
+(``tests/plant/test_lockstep_bus.py``).
 """
 
 from __future__ import annotations
