@@ -63,6 +63,7 @@ class Capability(enum.Enum):
     """What the bench can do with a vehicle; the value is how a refusal names it."""
 
     FAULTS = "faults on the link"
+    FAULTS_ON_BUS = "faults over a bus (the fault gateway)"
     SECOC = "SecOC-authenticated control frames"
     REALTIME = "real-time runs"
     FUSED = "the fused C closed loop"
@@ -121,6 +122,11 @@ class WireMap:
         except KeyError:
             raise DatabaseError(f'Expected per-corner signals (BenchCorner) in message '
                                 f'"{message}" of vehicle "{self.vehicle}".') from None
+
+    def tick_message(self, secured: bool = False) -> str:
+        """The frame a control tick answers (``wheel_speeds``), or its SecOC carrier."""
+        name = self.message("wheel_speeds")
+        return self.secured[name] if secured else name
 
     @property
     def sent_to_ecu(self) -> tuple[str, ...]:
@@ -240,7 +246,7 @@ VEHICLES: Mapping[str, VehicleDescription] = MappingProxyType({
         frozenset(Capability)),
     "four-wheel": VehicleDescription(
         "four-wheel", "a four-wheel car: four wheel speeds and an inertial sensor, the vehicle "
-        "speed estimated by the ECU", frozenset()),
+        "speed estimated by the ECU", frozenset({Capability.FAULTS, Capability.REALTIME})),
 })
 DEFAULT_VEHICLE = next(iter(VEHICLES))
 

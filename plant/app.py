@@ -1,40 +1,50 @@
 """The plant's side of the bus protocol, without any I/O: frames out, frames in, one tick at a time.
 
-:class:`PlantApp` wraps :class:`~abs_plant.quarter_car.QuarterCarPlant` with the DBC contract.
-The process (:mod:`abs_plant.node`) moves its frames over a real bus; the in-process runner
-hands them to the ECU application directly. Both see the same bytes, so a lockstep run over the
-bus reproduces an in-process run bit for bit.
+:class:`PlantApp` wraps any vehicle (:mod:`abs_plant.vehicle`) with the DBC contract; which
+messages it sends and reads, and which signal carries which corner, come from the vehicle's
+wire map (:attr:`abs_dbc.vehicles.VehicleDescription.wire`), what the frames carry from the
+vehicle's entry. The process (:mod:`abs_plant.node`) moves its frames over a real bus; the
+in-process runner hands them to the ECU application directly. Both see the same bytes, so a
+lockstep run over the bus reproduces an in-process run bit for bit.
 
 Protocol of tick k (t_k = k · control tick)::
 
-    frames = app.tick_frames()     # DriverBrakeDemand (every pedal cycle), WheelSpeed,
-                                   # PlantTruth* (every truth cycle), in that order
+    frames = app.tick_frames()     # the pedal (every pedal cycle), the inertial frame (a car
+                                   # with one, every inertial cycle), the wheel speeds, the
+                                   # truth (every truth cycle), in that order
     ... deliver them, and feed everything the ECU sends to app.on_frame(frame) ...
-    app.command_received()         # True once the BrakeTorqueCmd answering tick k arrived
+    app.command_received()         # True once the command answering tick k arrived
     app.advance()                  # integrate [t_k, t_k+1) with that command
 
-A command answers tick k when its E2E counter equals tick k's WheelSpeed counter. A command that
-fails its checks (length, CRC, range) is counted as invalid; one with another counter is late
-(it answers an earlier tick) and counted as such. When tick k's command is missing the plant
-holds the last valid command and counts the miss: the world does not stop because the ECU
-misbehaves. A command that no ECU could have sent — a second answer to a tick that already had
-its answer (the ECU answers each WheelSpeed once), or one whose counter stands for a tick before
-the first — is counted as foreign too (besides late): it shows a second sender, or a bus that
-repeats frames, in any mode.
+A command answers tick k when its E2E counter equals tick k's wheel-speed counter; it carries
+one torque per corner, in the wire map's corner signals. A command that fails its checks
+(length, CRC, range) is counted as invalid; one with another counter is late (it answers an
+earlier tick) and counted as such. When tick k's command is missing the plant holds the last
+valid command and counts the miss: the world does not stop because the ECU misbehaves. A
+command that no ECU could have sent — a second answer to a tick that already had its answer
+(the ECU answers each wheel-speed frame once), or one whose counter stands for a tick before the
+first — is counted as foreign too (besides late): it shows a second sender, or a bus that
+repeats frames, in any mode. The ECU's other frames (its status) are not the plant's concern:
+the bench reads them from the bus (:mod:`abs_bench.runs.ecu_view`).
 
-Cycle times come from the DBC (``GenMsgCycleTime``) and are converted to whole control ticks;
-the surface and run-state codes from its value tables. Each message's codec is fetched once.
+Values: a sensor's output saturates at its signal's range, as a sensor's output stage does; a
+truth value outside its signal's range is clamped to it and counted (``truth_clamped``, and the
+signals in ``truth_clamped_signals``): the truth frames are for logs and reports, so a state the
+DBC did not foresee is said, never fatal. Cycle times come from the DBC (``GenMsgCycleTime``) and
+are converted to whole control ticks; the run-state codes from its value tables.
 
 With a SecOC layer (``secoc``, :class:`abs_dbc.secoc_nodes.PlantSecOC`; ``abs-plant --secoc
-on``) the tick's frames leave through it (WheelSpeed secured, a freshness synchronisation
+on``) the tick's frames leave through it (the wheel speeds secured, a freshness synchronisation
 response first when the ECU asked for one) and every received frame passes through it first:
-only an authentic command reaches the handling above, as the plain BrakeTorqueCmd. A command it
+only an authentic command reaches the handling above, as the plain command. A command it
 rejects (plain, MAC failure, replay) is counted as invalid, and by kind in the summary's
 ``secoc``.
 """
 
 from __future__ import annotations
 
+from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,39 +52,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec, e2e
+from abs_dbc.codec import MessageCodec
 from abs_dbc.secoc_nodes import PlantSecOC, Verdict
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_plant.errors import ScenarioError
-from abs_plant.quarter_car import EndReason, QuarterCarPlant
-from abs_plant.scenario import Scenario
-from abs_plant.summary import summarize
+from abs_plant.quarter_car import EndReason
 from abs_plant.trace import TraceRecorder
+from abs_plant.vehicle import VehicleEntry, entry_of
 
-#: How the plant's end reasons read in the DBC's RunState value table (None: still running).
+#: How the plant's end reasons read in the DBC's RunState value tables (None: still running).
 RUN_STATE_NAMES = {None: "RUNNING", EndReason.STOPPED: "ENDED_LOW_SPEED",
                    EndReason.END_TIME: "ENDED_TIME"}
 #: RunState of a run that was stopped before its end (a signal, the ECU or the bus lost).
 ABORTED_RUN_STATE = "ABORTED"
-#: The messages the quarter car's plant sends (the SecOC-secured ones only with SecOC); the
-#: DBC's other PLANT messages are the four-wheel car's.
-SENT_MESSAGES = ("WheelSpeed", "DriverBrakeDemand", "PlantTruthKinematics", "PlantTruthTyre")
-
-
-def surface_code(codec: Codec, surface_name: str) -> int:
-    """A surface's code on the wire: its registry name in the DBC's ``Surface`` value table.
-
-    Raises
-    ------
-    ScenarioError
-        The DBC's table has no such surface.
-    """
-    table = codec.value_table("PlantTruthKinematics", "Surface")
-    for value, name in table.items():
-        if name == surface_name.upper():
-            return value
-    raise ScenarioError(
-        f"Expected surfaces among {', '.join(n.lower() for n in table.values())} (the DBC's "
-        f"Surface value table), but got {surface_name!r}"
-    )
 
 
 @dataclass
@@ -89,18 +79,21 @@ class CommandStats:
     """Late commands that cannot be the ECU's (module docstring)."""
 
 
-def run_summary(trace: NDArray[np.void], end_reason: EndReason | None, scenario: Scenario,
-                stats: CommandStats) -> dict[str, Any]:
-    """The plant's summary of a run: :func:`~abs_plant.summary.summarize` and the command stats.
+def run_summary(entry: VehicleEntry, trace: NDArray[np.void], end_reason: EndReason | None,
+                scenario: Any, stats: CommandStats,
+                truth_clamped: Counter[str] | None = None) -> dict[str, Any]:
+    """The plant's summary of a run: the vehicle's summary of its trace, the command counts and
+    the truth values clamped at their range.
 
     (:meth:`PlantApp.summary`; the fused closed loop, :mod:`abs_bench.runs.closed_loop`, gives
     its runs the same.)
     """
-    summary = summarize(trace, end_reason, scenario.stop_speed_m_s,
-                        missed_commands=stats.missed, invalid_commands=stats.invalid)
-    summary["late_commands"] = stats.late
-    summary["foreign_commands"] = stats.foreign
-    summary["received_commands"] = stats.received
+    summary = entry.summarize(trace, end_reason, scenario)
+    clamped = truth_clamped or Counter()
+    summary.update(missed_commands=stats.missed, invalid_commands=stats.invalid,
+                   late_commands=stats.late, foreign_commands=stats.foreign,
+                   received_commands=stats.received, truth_clamped=sum(clamped.values()),
+                   truth_clamped_signals=sorted(clamped))
     return summary
 
 
@@ -125,120 +118,121 @@ def cycle_in_ticks(codec: Codec, message: str, control_tick_s: float) -> int:
     return whole
 
 
-def check_scenario_fits_the_wire(scenario: Scenario, codec: Codec | None = None) -> None:
-    """Refuse a scenario whose values the DBC cannot carry, before anything runs or is written.
-
-    Every frame the plant sends must encode for the whole run; otherwise the run fails when the
-    value is first sent (SimTime after hours of simulated time, the pedal at tick 0 with a
-    bus log already open). The limits are the DBC's signal ranges, read through the codec; the
-    worst case of each value over the run follows from the scenario alone:
-
-    * SimTime: the last truth frame's time, ``end_tick · tick`` (≥ ``end_time_s``);
-    * Distance: ``v0 · end_tick · tick``, as if the car never braked (it only slows down);
-    * VehicleSpeed: v0 (braking and drag only slow the car);
-    * WheelAngularSpeed: ``v0 / r``: the tyre force never drives the wheel past free rolling
-      at the car's speed. Sensor noise on top of either speed saturates at the wire's range
-      (:meth:`PlantApp.tick_frames`), as a sensor's output stage does;
-    * PedalTorqueDemand: every pedal breakpoint (the profile interpolates between them);
-    * AppliedTorque: T_max (the actuator holds 0 ≤ T_b ≤ T_max);
-    * Friction: the peak μ of each surface on the road; Surface: its code in the value table;
-    * the control tick divides the DriverBrakeDemand and PlantTruth cycle times.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    codec : Codec, optional
-        The bench's codec by default.
-
-    Raises
-    ------
-    ScenarioError
-        Naming the scenario field, its worst-case value, the signal and the signal's range.
-    """
-    c = codec or default_codec()
+def fits_the_wire(codec: Codec) -> Callable[..., None]:
+    """A check that a scenario's worst-case value fits a signal's range (a vehicle's
+    ``check_fits_the_wire`` is made of them): ``check(message, signal, value, what, why="")``
+    raises a :class:`ScenarioError` naming ``what``, its value, the signal and its range."""
 
     def check(message: str, signal: str, value: float, what: str, why: str = "") -> None:
-        spec = c.spec(message).signals[signal]
+        spec = codec.spec(message).signals[signal]
         if not spec.minimum <= value <= spec.maximum:
             raise ScenarioError(
                 f"Expected {what} within {spec.describe_range(True)} (the DBC's {signal} in "
                 f"{message}{why}), but got {value:.10g}"
             )
 
-    cycle_in_ticks(c, "DriverBrakeDemand", scenario.control_tick_s)
-    cycle_in_ticks(c, "PlantTruthKinematics", scenario.control_tick_s)
-    v0 = scenario.initial_speed_m_s
-    check("WheelSpeed", "VehicleSpeed", v0, "initial_speed_m_s")
-    check("WheelSpeed", "WheelAngularSpeed",
-          v0 / scenario.params.wheel_radius_m,
-          "the free-rolling wheel speed initial_speed_m_s / params.wheel_radius_m")
-    last_time_s = scenario.end_tick * scenario.control_tick_s
-    check("PlantTruthKinematics", "SimTime", last_time_s,
-          "end_time_s (at its last whole tick)")
-    check("PlantTruthKinematics", "Distance", v0 * last_time_s,
-          "the worst-case distance initial_speed_m_s · end_time_s",
-          "; the worst case is a car that never brakes: shorten end_time_s")
-    for _, demand_nm in scenario.pedal.breakpoints:
-        check("DriverBrakeDemand", "PedalTorqueDemand", demand_nm,
-              "every pedal demand")
-    check("PlantTruthTyre", "AppliedTorque",
-          scenario.params.max_brake_torque_nm, "params.max_brake_torque_nm")
-    for _, surface in scenario.road.segments:
-        check("PlantTruthTyre", "Friction", surface.peak_friction,
-              f"the peak friction of surface {surface.name!r}")
-        surface_code(c, surface.name)
+    return check
+
+
+def check_scenario_fits_the_wire(scenario: Any, codec: Codec | None = None) -> None:
+    """Refuse a scenario whose values the DBC cannot carry, before anything runs or is written
+    (the vehicle's own check, :attr:`~abs_plant.vehicle.VehicleEntry.check_fits_the_wire`).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the scenario field, its worst-case value, the signal and the signal's range.
+    """
+    entry_of(scenario).check_fits_the_wire(scenario, codec or default_codec())
+
+
+class _Sender:
+    """One message the plant sends: its codec, cycle, E2E counter and signal ranges."""
+
+    def __init__(self, codec: Codec, name: str, every_ticks: int) -> None:
+        self.tx: MessageCodec = codec.message(name)
+        self.every = every_ticks
+        self.counter_signal = self.tx.spec.counter_signal
+        self.counter = 0
+        self.ranges = {signal: (spec.minimum, spec.maximum)
+                       for signal, spec in self.tx.spec.signals.items()}
+
+    def due(self, tick: int) -> bool:
+        return tick % self.every == 0
+
+    def frame(self, values: dict[str, Any], clamped: Counter[str] | None = None,
+              counter: int | None = None) -> Frame:
+        """The frame of ``values``, each held within its range (``clamped`` counts a truth
+        value that was not), with ``counter`` or the message's own next E2E counter."""
+        ranges = self.ranges
+        for signal, value in values.items():
+            low, high = ranges[signal]
+            if not low <= value <= high:
+                values[signal] = low if value < low else high
+                if clamped is not None:
+                    clamped[signal] += 1
+        if self.counter_signal is not None:
+            if counter is None:
+                counter = self.counter
+                self.counter = e2e.next_counter(counter)
+            values[self.counter_signal] = counter
+        return self.tx.frame(**values)
 
 
 class PlantApp:
-    """The plant node's logic: a quarter-car run spoken in DBC frames.
+    """The plant node's logic: a run of any vehicle spoken in DBC frames (module docstring).
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : a vehicle's scenario
+        Its vehicle (:func:`abs_plant.vehicle.entry_of`) says the rest.
     codec : Codec, optional
         The bench's codec by default.
     secoc : PlantSecOC, optional
         The SecOC layer between the app and the bus (module docstring).
+
+    Raises
+    ------
+    ScenarioError
+        The scenario's values do not fit the wire.
     """
 
-    def __init__(self, scenario: Scenario, codec: Codec | None = None,
+    def __init__(self, scenario: Any, codec: Codec | None = None,
                  secoc: PlantSecOC | None = None) -> None:
-        self.codec = codec or default_codec()
+        self.codec = c = codec or default_codec()
         self.secoc = secoc
         self.scenario = scenario
-        check_scenario_fits_the_wire(scenario, self.codec)
-        self.plant = QuarterCarPlant(scenario)
-        self.recorder = TraceRecorder()
+        self.entry = entry = entry_of(scenario)
+        self.wire = wire = vehicle_description(entry.name).wire
+        entry.check_fits_the_wire(scenario, c)
+        self.signals = entry.signals(c, scenario)
+        #: The vehicle (:class:`abs_plant.vehicle.Vehicle`).
+        self.plant = entry.model(scenario)
+        self.recorder = TraceRecorder(entry.trace_dtype)
         self.stats = CommandStats()
+        self.truth_clamped: Counter[str] = Counter()
         tick_s = scenario.control_tick_s
-        self._pedal_every = cycle_in_ticks(self.codec, "DriverBrakeDemand", tick_s)
-        self._truth_every = cycle_in_ticks(self.codec, "PlantTruthKinematics", tick_s)
-        c = self.codec
-        self._cmd_rx = c.message("BrakeTorqueCmd")
+        pedal = wire.message("pedal")
+        self._pedal = _Sender(c, pedal, cycle_in_ticks(c, pedal, tick_s))
+        inertial = wire.optional("inertial")
+        self._inertial = (None if inertial is None
+                          else _Sender(c, inertial, cycle_in_ticks(c, inertial, tick_s)))
+        # The frame a control tick answers goes out every tick, whatever the tick.
+        self._wheel_speeds = _Sender(c, wire.message("wheel_speeds"), 1)
+        self._truth = [_Sender(c, name, cycle_in_ticks(c, name, tick_s))
+                       for name in wire.messages("truth")]
+        command = wire.message("command")
+        self._cmd_rx = c.message(command)
         self._cmd_id = self._cmd_rx.frame_id
-        self._ws_tx, self._pedal_tx, self._kinematics_tx, self._tyre_tx = (
-            c.message(name) for name in SENT_MESSAGES)
-        decel = self._tyre_tx.spec.signals["VehicleDecel"]
-        self._decel_min, self._decel_max = decel.minimum, decel.maximum
-        ws_signals = self._ws_tx.spec.signals
-        self._omega_max = ws_signals["WheelAngularSpeed"].maximum
-        self._v_max = ws_signals["VehicleSpeed"].maximum
-        # Coded values come from the DBC's value tables.
-        self._surface_codes = {surface.name: surface_code(c, surface.name)
-                               for _, surface in scenario.road.segments}
-        self._run_states = {reason: c.value_of("PlantTruthKinematics", "RunState", name)
-                            for reason, name in RUN_STATE_NAMES.items()}
-        self._run_state_aborted = c.value_of("PlantTruthKinematics", "RunState",
-                                             ABORTED_RUN_STATE)
+        self._cmd_signals = tuple(self._cmd_rx.signal_names.index(name)
+                                  for name in wire.signals(command))
         self._ws_counter = 0
-        self._pedal_counter = 0
-        self._cmd_nm_for_tick: float | None = None
+        self._cmd_for_tick: tuple[float, ...] | None = None
         # Per counter value: the tick that value last answered (-1: none yet).
         self._answered_tick = [-1] * e2e.COUNTER_MODULO
-        self._last_valid_cmd_nm = 0.0
+        self._last_valid_cmd: tuple[float, ...] = (0.0,) * self.plant.corners
         self._aborted = False
         self._abort_reason = "interrupted"
-        self._previous_v_m_s: float | None = None
 
     # ----- state -------------------------------------------------------------------------
 
@@ -252,67 +246,48 @@ class PlantApp:
 
     @property
     def wheel_speed_counter(self) -> int:
-        """E2E counter of this tick's WheelSpeed frame, which the answering command carries."""
+        """E2E counter of this tick's wheel-speed frame, which the answering command carries."""
         return self._ws_counter
 
     def command_received(self) -> bool:
         """Whether the command answering this tick has arrived (lockstep waits for it)."""
-        return self._cmd_nm_for_tick is not None
+        return self._cmd_for_tick is not None
 
     # ----- frames out --------------------------------------------------------------------
 
     def tick_frames(self) -> list[Frame]:
         """The frames the plant sends at the start of this tick, in sending order."""
-        plant = self.plant
+        plant, signals = self.plant, self.signals
         k = plant.tick
-        frames = [self._pedal_frame()] if k % self._pedal_every == 0 else []
-        measurement = plant.measure()
-        ws = self._ws_tx
-        # The truth stays within the wire's range (check_scenario_fits_the_wire); sensor noise
-        # on top saturates there, as a sensor's output stage does (the sensor clips at 0).
-        frames.append(ws.frame(
-            WheelSpeed_Counter=self._ws_counter,
-            WheelAngularSpeed=min(measurement.wheel_speed_rad_s, self._omega_max),
-            VehicleSpeed=min(measurement.vehicle_speed_m_s, self._v_max),
-        ))
-        if k % self._truth_every == 0:
-            frames.extend(self.truth_frames())
+        frames = [self._pedal.frame(signals.pedal(plant))] if self._pedal.due(k) else []
+        inertial = self._inertial
+        if inertial is not None and inertial.due(k):
+            frames.append(inertial.frame(signals.inertial(plant)))
+        # The tick's own frame: its counter is what the answering command carries.
+        frames.append(self._wheel_speeds.frame(signals.wheel_speeds(plant),
+                                               counter=self._ws_counter))
+        if any(sender.due(k) for sender in self._truth):
+            frames.extend(self._truth_frames(lambda sender: sender.due(k)))
         if self.secoc is not None:
             return self.secoc.outgoing(frames)
         return frames
 
-    def _pedal_frame(self) -> Frame:
-        demand = self.plant.pedal_demand_nm()
-        tx = self._pedal_tx
-        frame = tx.frame(DriverBrakeDemand_Counter=self._pedal_counter,
-                         PedalApplied=1 if demand > 0.0 else 0, PedalTorqueDemand=demand)
-        self._pedal_counter = e2e.next_counter(self._pedal_counter)
-        return frame
+    def _truth_frames(self, due: Any = None) -> list[Frame]:
+        run_state = (ABORTED_RUN_STATE if self._aborted
+                     else RUN_STATE_NAMES[self.plant.finished])
+        values = self.signals.truth(self.plant, run_state)
+        return [sender.frame(signals, self.truth_clamped)
+                for sender, signals in zip(self._truth, values, strict=True)
+                if due is None or due(sender)]
 
     def truth_frames(self) -> list[Frame]:
-        """PlantTruthKinematics and PlantTruthTyre for the current tick."""
-        state = self.plant.state
-        run_state = (self._run_state_aborted if self._aborted
-                     else self._run_states[self.plant.finished])
-        # Deceleration over the last tick (0 on the first tick).
-        decel = 0.0
-        if self._previous_v_m_s is not None:
-            decel = (self._previous_v_m_s - state.vehicle_speed_m_s) / self.scenario.control_tick_s
-        decel = min(max(decel, self._decel_min), self._decel_max)
-        kinematics, tyre = self._kinematics_tx, self._tyre_tx
-        return [
-            kinematics.frame(
-                SimTime=state.t_s, Distance=state.distance_m,
-                Surface=self._surface_codes[state.surface_name], RunState=run_state),
-            tyre.frame(
-                TrueSlip=state.slip, AppliedTorque=state.applied_torque_nm,
-                Friction=state.friction, VehicleDecel=decel),
-        ]
+        """Every truth frame for the current tick."""
+        return self._truth_frames()
 
     # ----- frames in ---------------------------------------------------------------------
 
     def on_frame(self, frame: Frame) -> None:
-        """Take one frame from the bus; only BrakeTorqueCmd concerns the physics."""
+        """Take one frame from the bus; only the command concerns the physics."""
         if self.secoc is not None:
             verdict, frame = self.secoc.receive(frame)
             if verdict is Verdict.REJECTED:
@@ -327,50 +302,51 @@ class PlantApp:
             self.stats.invalid += 1
             return
         assert counter is not None  # a frame that passed E2E carries its counter
-        # The latest tick whose WheelSpeed carried this counter is the one it answers.
-        answers = self.plant.tick - (self._ws_counter - counter) % e2e.COUNTER_MODULO
+        ws_counter = self.wheel_speed_counter
+        # The latest tick whose wheel speeds carried this counter is the one it answers.
+        answers = self.plant.tick - (ws_counter - counter) % e2e.COUNTER_MODULO
         if answers < 0 or self._answered_tick[counter] == answers:
             # A second answer to a tick, or an answer to a tick before the first: not the ECU.
             self.stats.late += 1
             self.stats.foreign += 1
             return
         self._answered_tick[counter] = answers
-        if counter != self._ws_counter:
+        if counter != ws_counter:
             # A late answer to an earlier tick.
             self.stats.late += 1
             return
         self.stats.received += 1
-        torque = float(values.TorqueRequest)
-        self._cmd_nm_for_tick = torque
-        self._last_valid_cmd_nm = torque
+        command = tuple(float(values[i]) for i in self._cmd_signals)
+        self._cmd_for_tick = command
+        self._last_valid_cmd = command
 
     def inject_command(self, torque_nm: float) -> None:
-        """Open loop: use ``torque_nm`` as this tick's command, as if the ECU had sent it."""
+        """Open loop: ``torque_nm`` on every corner as this tick's command, as if the ECU had
+        sent it."""
         self.stats.received += 1
-        self._cmd_nm_for_tick = torque_nm
-        self._last_valid_cmd_nm = torque_nm
+        command = (torque_nm,) * self.plant.corners
+        self._cmd_for_tick = command
+        self._last_valid_cmd = command
 
     # ----- advancing ---------------------------------------------------------------------
 
-    def command_for_tick(self) -> float:
-        """The torque this tick is integrated with: its own command, else the last valid one."""
-        if self._cmd_nm_for_tick is None:
-            return self._last_valid_cmd_nm
-        return self._cmd_nm_for_tick
+    def command_for_tick(self) -> tuple[float, ...]:
+        """The torques this tick is integrated with, per corner: its own command, else the last
+        valid one."""
+        return self._last_valid_cmd if self._cmd_for_tick is None else self._cmd_for_tick
 
     def advance(self) -> None:
         """Integrate this tick with its command (counting a miss if it has none)."""
-        if self._cmd_nm_for_tick is None:
+        if self._cmd_for_tick is None:
             self.stats.missed += 1
         command = self.command_for_tick()
-        plant = self.plant
-        self.recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm(), command)
-        self._previous_v_m_s = plant.state.vehicle_speed_m_s
+        plant, row = self.plant, self.entry.trace_row
+        self.recorder.record(row(plant, command))
         plant.step(command)
-        self._cmd_nm_for_tick = None
+        self._cmd_for_tick = None
         self._ws_counter = e2e.next_counter(self._ws_counter)
         if plant.finished is not None:
-            self.recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm())
+            self.recorder.record(row(plant, None))
 
     def abort(self, reason: str = "interrupted") -> list[Frame]:
         """End the run early: record the state, say so on the bus (RunState ABORTED).
@@ -383,7 +359,7 @@ class PlantApp:
         """
         self._aborted = True
         self._abort_reason = reason
-        self.recorder.record(self.plant.state, self.plant.measure(), self.plant.pedal_demand_nm())
+        self.recorder.record(self.entry.trace_row(self.plant, None))
         return self.truth_frames()
 
     def final_frames(self) -> list[Frame]:
@@ -397,7 +373,8 @@ class PlantApp:
 
     def summary(self) -> dict[str, Any]:
         end_reason = None if self._aborted else self.plant.finished
-        summary = run_summary(self.trace(), end_reason, self.scenario, self.stats)
+        summary = run_summary(self.entry, self.trace(), end_reason, self.scenario, self.stats,
+                              self.truth_clamped)
         if self._aborted:
             summary["end_reason"] = self._abort_reason
         if self.secoc is not None:

@@ -123,6 +123,8 @@ class FourWheelState:
 class FourWheelPlant:
     """The four-wheel car on the scenario's road, its brakes, sensors and driver.
 
+    A :class:`~abs_plant.vehicle.Vehicle` of four corners.
+
     Parameters
     ----------
     scenario : FourWheelScenario
@@ -133,6 +135,9 @@ class FourWheelPlant:
         :class:`~abs_plant.quarter_car.QuarterCarPlant`'s (``ABS_PLANT_STEPPER``, else ``c``
         where it builds).
     """
+
+    #: The wheels, FL, FR, RL, RR (the order of every per-wheel tuple).
+    corners = 4
 
     def __init__(self, scenario: FourWheelScenario, *, stepper: str | None = None) -> None:
         self.scenario = scenario
@@ -233,7 +238,7 @@ class FourWheelPlant:
 
     # ----- advancing ---------------------------------------------------------------------
 
-    def step(self, torque_cmd_nm: tuple[float, float, float, float]) -> None:
+    def step(self, torque_cmd_nm: Sequence[float]) -> None:
         """Advance one control tick with the four commands held over it.
 
         Parameters
@@ -251,7 +256,7 @@ class FourWheelPlant:
         if self._end_reason is not None:
             raise RunFinishedError(
                 f"Expected step() while the run goes on, but it ended: {self._end_reason.value}")
-        if len(torque_cmd_nm) != 4:
+        if len(torque_cmd_nm) != self.corners:
             raise CommandError(f"Expected four torque commands, but got {len(torque_cmd_nm)}")
         commands = [checked_command_nm(c) for c in torque_cmd_nm]
         if self.scenario.channels == 3:

@@ -26,14 +26,15 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
+from abs_link.fault_spec import FaultSpec
 from abs_plant._checks import non_negative, positive, positive_int
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.road import SurfaceProfile
-from abs_plant.scenario import read_scenario_file
+from abs_plant.scenario import parse_fault_list, read_scenario_file
 
 #: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
 FOUR_WHEEL = "four-wheel"
@@ -105,8 +106,13 @@ class FourWheelScenario:
     driver_steers : bool
         The driver model holds the lane; False: the steering wheel stays straight.
     params : VehicleParams
+    faults : tuple of FaultSpec
+        Faults on the plant-ECU link (:mod:`abs_link.fault_spec`), on the car's messages, as
+        the quarter car's :attr:`abs_plant.scenario.Scenario.faults`.
     """
 
+    #: The vehicle it is for (:mod:`abs_plant.vehicle`).
+    vehicle: ClassVar[str] = FOUR_WHEEL
     initial_speed_m_s: float = 30.0
     end_time_s: float = 5.0
     stop_speed_m_s: float = 1.11
@@ -124,6 +130,7 @@ class FourWheelScenario:
     channels: int = 4
     driver_steers: bool = True
     params: VehicleParams = field(default_factory=VehicleParams)
+    faults: tuple[FaultSpec, ...] = ()
 
     def __post_init__(self) -> None:
         err = ScenarioError
@@ -162,6 +169,9 @@ class FourWheelScenario:
             if not isinstance(getattr(self, name), kind):
                 raise err(f"Expected {name} to be a {kind.__name__}, but got "
                           f"{getattr(self, name)!r}")
+        set_(self, "faults", tuple(self.faults))
+        if not all(isinstance(fault, FaultSpec) for fault in self.faults):
+            raise err(f"Expected faults to be FaultSpec values, but got {self.faults!r}")
 
     @property
     def end_tick(self) -> int:
@@ -181,8 +191,9 @@ class FourWheelScenario:
     # -- plain data ----------------------------------------------------------------------------
 
     def to_mapping(self) -> dict[str, Any]:
-        """Plain-data form (files, summaries), the inverse of :meth:`from_mapping`."""
-        return {
+        """Plain-data form (files, summaries), the inverse of :meth:`from_mapping`
+        (``faults`` only when there are some)."""
+        mapping: dict[str, Any] = {
             "vehicle": FOUR_WHEEL,
             "initial_speed_m_s": self.initial_speed_m_s,
             "end_time_s": self.end_time_s,
@@ -201,6 +212,9 @@ class FourWheelScenario:
             "driver_steers": self.driver_steers,
             "params": self.params.to_mapping(),
         }
+        if self.faults:
+            mapping["faults"] = [fault.text for fault in self.faults]
+        return mapping
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> FourWheelScenario:
@@ -217,7 +231,7 @@ class FourWheelScenario:
         if vehicle != FOUR_WHEEL:
             raise ScenarioError(f"Expected vehicle {FOUR_WHEEL!r} in a four-wheel scenario, "
                                 f"but got {vehicle!r}")
-        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params"}
+        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params", "faults"}
         unknown = sorted(set(mapping) - known)
         if unknown:
             raise ScenarioError(f"Expected four-wheel scenario fields among {sorted(known)}, "
@@ -238,6 +252,8 @@ class FourWheelScenario:
                     raise ScenarioError(f"Expected params as a table of vehicle parameters, "
                                         f"but got {mapping['params']!r}")
                 kwargs["params"] = VehicleParams.from_mapping(mapping["params"])
+            if "faults" in mapping:
+                kwargs["faults"] = parse_fault_list(mapping["faults"])
         except (ParameterError, TypeError, ValueError) as err:
             if isinstance(err, ScenarioError):
                 raise

@@ -10,17 +10,14 @@ Definitions:
 * ``first_lock_time_s``: the first tick any wheel was held at ω = 0; ``lock_ticks``: per wheel,
   ticks held so;
 * ``max_lateral_offset_m``, ``max_yaw_rate_rad_s``, ``max_steering_wheel_deg``: largest
-  magnitudes over the run;
-* ``ref_speed_error_max_m_s``, ``ref_speed_error_rms_m_s``: the ECU's published reference speed
-  (``AbsStatus4W``, at the ticks it arrived) minus the true speed, over the stop (from
-  ``brake_start_s`` while the car is faster than the stop speed); ``ref_speed_error_mean_m_s``
-  its mean (the bias), ``ref_speed_error_samples`` how many statuses it is taken over. None
-  when the ECU published none (open loop).
+  magnitudes over the run.
+
+What the ECU said of itself (its reference speed's error) is the bench's to judge, from the
+frames it saw (:mod:`abs_bench.reports.four_wheel`).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -36,24 +33,10 @@ def brake_start_index(trace: NDArray[np.void]) -> int:
     return int(applied[0]) if applied.size else 0
 
 
-def ref_speed_errors(trace: NDArray[np.void], stop_speed_m_s: float) -> NDArray[np.float64]:
-    """ECU reference speed minus true speed [m/s] at every fresh status of the stop."""
-    start = brake_start_index(trace)
-    rows = trace[start:]
-    fresh = ((rows["ecu_status_tick"] == rows["tick"]) & np.isfinite(rows["ecu_ref_speed_m_s"])
-             & (rows["vehicle_speed_m_s"] > stop_speed_m_s))
-    picked = rows[fresh]
-    errors: NDArray[np.float64] = picked["ecu_ref_speed_m_s"] - picked["vehicle_speed_m_s"]
-    return errors
-
-
 def summarize_four_wheel(
     trace: NDArray[np.void],
     end_reason: EndReason | None,
     stop_speed_m_s: float,
-    *,
-    missed_commands: int = 0,
-    invalid_commands: int = 0,
 ) -> dict[str, Any]:
     """Summarise a four-wheel trace (module docstring)."""
     last = trace[-1]
@@ -67,7 +50,6 @@ def summarize_four_wheel(
         locked_any |= locked
         lock_ticks[suffix] = int(np.count_nonzero(locked))
     first_lock = np.flatnonzero(locked_any)
-    errors = ref_speed_errors(trace, stop_speed_m_s)
     summary: dict[str, Any] = {
         "vehicle": "four-wheel",
         "brake_start_s": t0,
@@ -81,13 +63,6 @@ def summarize_four_wheel(
         "max_lateral_offset_m": float(np.max(np.abs(trace["lateral_offset_m"]))),
         "max_yaw_rate_rad_s": float(np.max(np.abs(trace["yaw_rate_rad_s"]))),
         "max_steering_wheel_deg": float(np.max(np.abs(trace["steering_wheel_deg"]))),
-        "ref_speed_error_samples": int(errors.size),
-        "ref_speed_error_max_m_s": float(np.max(np.abs(errors))) if errors.size else None,
-        "ref_speed_error_rms_m_s": (float(math.sqrt(float(np.mean(errors * errors))))
-                                    if errors.size else None),
-        "ref_speed_error_mean_m_s": float(np.mean(errors)) if errors.size else None,
         "ticks": int(last["tick"]),
-        "missed_commands": missed_commands,
-        "invalid_commands": invalid_commands,
     }
     return summary

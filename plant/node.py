@@ -1,4 +1,4 @@
-"""``abs-plant``: the quarter-car as a process on a CAN bus.
+"""``abs-plant``: a vehicle of the bench (``--vehicle``) as a process on a CAN bus.
 
 Three modes:
 
@@ -49,23 +49,21 @@ from abs_dbc.bus import add_bus_arguments, open_bus_from_args
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_keys import add_secoc_arguments
 from abs_dbc.secoc_nodes import PlantSecOC
+from abs_dbc.vehicles import Capability
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_link.errors import LinkError
 from abs_link.run_contract import bus_lost_contract, describe_broken
 from abs_link.ticks import Lockstep, OpenLoop, Pacing, Realtime, run_ticks
 from abs_link.transports import BusTransport
 from abs_plant.app import PlantApp
-from abs_plant.cli_args import OneLineArgumentParser, add_scenario_arguments, scenario_from_args
+from abs_plant.cli_args import OneLineArgumentParser, add_scenario_arguments
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import PlantError
-from abs_plant.four_wheel_app import FourWheelPlantApp
-from abs_plant.four_wheel_scenario import (
-    FOUR_WHEEL,
-    add_four_wheel_arguments,
-    four_wheel_scenario_from_args,
-)
+from abs_plant.four_wheel_scenario import add_four_wheel_arguments
 from abs_plant.output_paths import writable_file
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import write_trace_csv, write_trace_npz
+from abs_plant.vehicle import scenario_from_args
 
 #: Lockstep: consecutive unanswered ticks after which the ECU is taken to be gone.
 DEFAULT_MAX_CONSECUTIVE_MISSES = 50
@@ -96,7 +94,7 @@ class StopRequest:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineArgumentParser(
-        prog="abs-plant", description="The braking quarter-car as a process on a CAN bus."
+        prog="abs-plant", description="A vehicle of the bench as a process on a CAN bus."
     )
     parser.add_argument(
         "--mode", choices=("lockstep", "realtime", "open-loop"), default="lockstep"
@@ -135,12 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: Either car's plant application.
-AnyPlantApp = PlantApp | FourWheelPlantApp
-
-
 def wait_for_ecu(
-    transport: BusTransport, app: AnyPlantApp, wait_s: float, stop: StopRequest
+    transport: BusTransport, app: PlantApp, wait_s: float, stop: StopRequest
 ) -> None:
     """Block until the ECU shows up on the bus, so tick 0 is not sent into the void.
 
@@ -177,7 +171,7 @@ def wait_for_ecu(
             return
 
 
-def bus_transport(bus: can.BusABC, app: AnyPlantApp) -> BusTransport:
+def bus_transport(bus: can.BusABC, app: PlantApp) -> BusTransport:
     """The tick protocol's transport on ``bus``; a lost link ends the run with what it has."""
 
     def lost(what: str, err: can.CanError) -> BusLostError:
@@ -190,7 +184,7 @@ def bus_transport(bus: can.BusABC, app: AnyPlantApp) -> BusTransport:
 
 
 def run_on_bus(
-    bus: can.BusABC, app: AnyPlantApp, pacing: Pacing, stop: StopRequest
+    bus: can.BusABC, app: PlantApp, pacing: Pacing, stop: StopRequest
 ) -> dict[str, Any]:
     """The run's ticks on ``bus`` (:func:`abs_link.ticks.run_ticks`), for the summary."""
     transport = bus_transport(bus, app)
@@ -200,7 +194,7 @@ def run_on_bus(
     return report
 
 
-def _write_outputs(app: AnyPlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
+def _write_outputs(app: PlantApp, args: argparse.Namespace, extra: dict[str, Any]) -> None:
     summary = app.summary()
     summary.update(extra)
     summary["mode"] = args.mode
@@ -240,26 +234,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = StopRequest()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    app: AnyPlantApp | None = None
+    app: PlantApp | None = None
     extra: dict[str, Any] = {}
-    if args.vehicle == FOUR_WHEEL and args.mode == "realtime":
-        parser.error("expected --mode lockstep or open-loop with --vehicle four-wheel (real "
-                     "time is the quarter car's only)")
     try:
-        if args.vehicle == FOUR_WHEEL:
-            if args.secoc == "on":
-                parser.error("expected --secoc off with --vehicle four-wheel (SecOC covers the "
-                             "quarter car's WheelSpeed and BrakeTorqueCmd)")
-            # Every scenario check, the DBC's ranges too.
-            app = FourWheelPlantApp(four_wheel_scenario_from_args(args))
-        else:
-            scenario = scenario_from_args(args)  # every scenario check, the DBC's ranges too
-            secoc = None
-            if args.secoc == "on":
-                # One freshness value per WheelSpeed frame: at most one per tick of the run.
-                secoc = PlantSecOC.from_key_file(args.secoc_key, scenario.end_tick + 1)
-                args.fd = True  # WheelSpeedSecured is a CAN FD frame
-            app = PlantApp(scenario, secoc=secoc)
+        description = vehicle_description(args.vehicle)
+        if args.mode == "realtime":
+            description.require(Capability.REALTIME, "abs-plant --mode realtime")
+        scenario = scenario_from_args(args)  # every scenario check
+        secoc = None
+        if args.secoc == "on":
+            description.require(Capability.SECOC, "abs-plant --secoc on")
+            # One freshness value per wheel-speed frame: at most one per tick of the run.
+            secoc = PlantSecOC.from_key_file(args.secoc_key, scenario.end_tick + 1)
+            args.fd = True  # the secured wheel speeds are a CAN FD frame
+        app = PlantApp(scenario, secoc=secoc)  # the DBC's ranges too
         # Before the run, not after it: a path that cannot be written is one line at once.
         for path, option in ((args.trace, "--trace"), (args.summary, "--summary")):
             if path is not None:

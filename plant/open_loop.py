@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from abs_plant.quarter_car import PlantState, QuarterCarPlant
 from abs_plant.scenario import Scenario
 from abs_plant.summary import summarize
-from abs_plant.trace import TraceRecorder
+from abs_plant.trace import TraceRecorder, quarter_car_row
 
 #: A torque law of the truth: the command [N·m] to hold over the next tick.
 TorqueLaw = Callable[[PlantState], float]
@@ -68,8 +68,8 @@ def run_open_loop(
     while plant.finished is None:
         state = plant.state
         command = command_of(state)
-        recorder.record(state, plant.measure(), plant.pedal_demand_nm(), command)
-        plant.step(command)
-    recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm())
+        recorder.record(quarter_car_row(plant, (command,)))
+        plant.step((command,))
+    recorder.record(quarter_car_row(plant, None))
     trace = recorder.to_array()
     return trace, summarize(trace, plant.finished, scenario.stop_speed_m_s)

@@ -52,6 +52,7 @@ at 0): the plant models braking, not traction.
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +60,7 @@ import numpy as np
 from abs_plant.actuator import HydraulicActuator, checked_command_nm
 from abs_plant.c_stepper import CompiledActuator, CompiledQuarterCar, resolve_stepper
 from abs_plant.dynamics import QuarterCarParams, locked_derivatives, rolling_derivatives
-from abs_plant.errors import RunFinishedError
+from abs_plant.errors import CommandError, RunFinishedError
 from abs_plant.integrator import rk4_step
 from abs_plant.scenario import Scenario
 from abs_plant.wheel import brake_holds_wheel, slip_ratio
@@ -144,6 +145,8 @@ def sensor_noise_generator(scenario: Scenario) -> np.random.Generator | None:
 class QuarterCarPlant:
     """The quarter-car, its tyre on the scenario's road, and the hydraulic brake.
 
+    A :class:`~abs_plant.vehicle.Vehicle` of one corner, the wheel.
+
     Parameters
     ----------
     scenario : Scenario
@@ -159,12 +162,15 @@ class QuarterCarPlant:
     Protocol per control tick k (at t_k = k · control_tick_s)::
 
         m = plant.measure()          # sensors at t_k
-        plant.step(torque_cmd_nm)    # command held over [t_k, t_k+1); advances to t_k+1
+        plant.step((torque_cmd_nm,)) # command held over [t_k, t_k+1); advances to t_k+1
         if plant.finished: ...
 
     Noise, if any, is drawn once per tick in a fixed order (vehicle, then wheel speed) whether
     or not :meth:`measure` is called, so a run's noise never depends on how it is observed.
     """
+
+    #: The wheels: one.
+    corners = 1
 
     def __init__(self, scenario: Scenario, *, stepper: str | None = None) -> None:
         self.scenario = scenario
@@ -179,6 +185,7 @@ class QuarterCarPlant:
         self._v = scenario.initial_speed_m_s
         self._w = (1.0 - scenario.initial_slip) * self._v / p.wheel_radius_m
         self._x = 0.0
+        self._previous_v: float | None = None
         self._locked = False
         self._params = QuarterCarParams.from_params(p, self._road.segments[0][1])
         #: Which implementation advances a tick: "c" or "python" (same results).
@@ -231,6 +238,13 @@ class QuarterCarPlant:
         return self._end_reason
 
     @property
+    def decel_m_s2(self) -> float:
+        """The car's deceleration over the last tick [m/s²] (0 before the first step)."""
+        if self._previous_v is None:
+            return 0.0
+        return (self._previous_v - self._v) / self._dt
+
+    @property
     def state(self) -> PlantState:
         """The noise-free truth at the current tick."""
         if self._state_cache is None:
@@ -254,18 +268,20 @@ class QuarterCarPlant:
 
     # ----- advancing ---------------------------------------------------------------------
 
-    def step(self, torque_cmd_nm: float) -> None:
-        """Advance one control tick with ``torque_cmd_nm`` held over it.
+    def step(self, torque_cmd_nm: Sequence[float]) -> None:
+        """Advance one control tick with the wheel's command held over it.
 
         Parameters
         ----------
-        torque_cmd_nm : float, finite [N·m]
-            Commanded brake torque; saturated to [0, T_max] by the actuator.
+        torque_cmd_nm : 1 finite float [N·m]
+            The commanded brake torque of the one corner (the vehicle interface's per-corner
+            commands, :class:`abs_plant.vehicle.Vehicle`); saturated to [0, T_max] by the
+            actuator.
 
         Raises
         ------
         CommandError
-            The command is not finite (the state is left unchanged).
+            The command is not finite, or not one of them (the state is left unchanged).
         RunFinishedError
             The run has already ended.
         """
@@ -273,11 +289,15 @@ class QuarterCarPlant:
             raise RunFinishedError(
                 f"Expected step() while the run goes on, but it ended: {self._end_reason.value}"
             )
+        if len(torque_cmd_nm) != self.corners:
+            raise CommandError(f"Expected one torque command, but got {len(torque_cmd_nm)}")
+        (command,) = torque_cmd_nm
         if self._compiled is None:
-            starts, targets = self.actuator.advance_tick(torque_cmd_nm)
+            starts, targets = self.actuator.advance_tick(command)
             v, w, x, locked = self._substeps_python(starts, targets)
         else:
-            v, w, x, locked = self._tick_compiled(checked_command_nm(torque_cmd_nm))
+            v, w, x, locked = self._tick_compiled(checked_command_nm(command))
+        self._previous_v = self._v
         self._v, self._w, self._x, self._locked = v, w, x, locked
         self._tick += 1
         self._state_cache = None

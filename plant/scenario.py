@@ -28,7 +28,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from abs_link.fault_spec import FaultSpec, FaultSpecError, parse_faults
 from abs_plant._checks import non_negative, positive, positive_int, within
@@ -44,7 +44,7 @@ def _default_road() -> SurfaceProfile:
 
 @dataclass(frozen=True, slots=True)
 class Scenario:
-    """Everything that defines one braking run.
+    """Everything that defines one braking run of the quarter car (the vehicle of its name).
 
     Parameters
     ----------
@@ -80,6 +80,8 @@ class Scenario:
         between the two interfaces; ``abs-plant`` itself never applies them.
     """
 
+    #: The vehicle it is for (:mod:`abs_plant.vehicle`).
+    vehicle: ClassVar[str] = "quarter-car"
     initial_speed_m_s: float = 30.0
     initial_slip: float = 0.0
     end_time_s: float = 5.0
@@ -133,6 +135,11 @@ class Scenario:
         set_(self, "faults", tuple(self.faults))
         if not all(isinstance(fault, FaultSpec) for fault in self.faults):
             raise err(f"Expected faults to be FaultSpec values, but got {self.faults!r}")
+
+    @property
+    def road_string(self) -> str:
+        """The road as its profile string (``dry_asphalt,snow@20``)."""
+        return self.road.to_string()
 
     @property
     def end_tick(self) -> int:
@@ -196,7 +203,7 @@ class Scenario:
         if "params" in mapping:
             kwargs["params"] = _field("params", mapping["params"], _parse_params)
         if "faults" in mapping:
-            kwargs["faults"] = _parse_fault_list(mapping["faults"])
+            kwargs["faults"] = parse_fault_list(mapping["faults"])
         return cls(**kwargs)
 
     @classmethod
@@ -310,7 +317,8 @@ def _parse_pedal(value: Any) -> PedalProfile:
     )
 
 
-def _parse_fault_list(value: Any) -> tuple[FaultSpec, ...]:
+def parse_fault_list(value: Any) -> tuple[FaultSpec, ...]:
+    """A scenario file's ``faults`` (a list of fault specs), parsed (any vehicle's)."""
     if not isinstance(value, list) or not all(isinstance(item, str) for item in value):
         raise ScenarioError(
             f"Expected faults as a list of fault specs such as "

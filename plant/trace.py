@@ -11,13 +11,14 @@ or ``pandas.read_csv(path)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from abs_plant.quarter_car import Measurement, PlantState
+from abs_plant.quarter_car import QuarterCarPlant
 
 #: Columns of a trace, in file order, with their numpy types.
 TRACE_DTYPE = np.dtype(
@@ -40,61 +41,50 @@ TRACE_DTYPE = np.dtype(
     ]
 )
 
-_Row = tuple[int, float, float, float, float, float, float, float, float, float, float, int,
-             int, float, float]
-
-
 class TraceRecorder:
-    """Collects one row per tick; cheap to append (a tuple), converted to numpy at the end."""
+    """Collects one row per tick of any vehicle's trace; cheap to append (a tuple), converted
+    to numpy at the end.
 
-    def __init__(self) -> None:
-        self._rows: list[_Row] = []
+    Parameters
+    ----------
+    dtype : numpy dtype, optional
+        The trace's columns (the vehicle's :attr:`~abs_plant.vehicle.VehicleEntry.trace_dtype`;
+        the quarter car's :data:`TRACE_DTYPE` by default).
+    """
+
+    def __init__(self, dtype: np.dtype[Any] = TRACE_DTYPE) -> None:
+        self.dtype = dtype
+        self._rows: list[tuple[Any, ...]] = []
 
     def __len__(self) -> int:
         return len(self._rows)
 
-    def record(
-        self,
-        state: PlantState,
-        measurement: Measurement,
-        pedal_demand_nm: float,
-        torque_cmd_nm: float = math.nan,
-    ) -> None:
-        """Append tick ``state.tick``.
-
-        Parameters
-        ----------
-        state : PlantState
-            Truth at the tick.
-        measurement : Measurement
-            What the sensors sent at the tick.
-        pedal_demand_nm : float >= 0 [N·m]
-        torque_cmd_nm : float [N·m]
-            Command held over the following tick; NaN for the final row.
-        """
-        self._rows.append(
-            (
-                state.tick,
-                state.t_s,
-                state.vehicle_speed_m_s,
-                state.wheel_speed_rad_s,
-                state.wheel_speed_m_s,
-                state.distance_m,
-                state.slip,
-                state.friction,
-                float(torque_cmd_nm),
-                state.applied_torque_nm,
-                pedal_demand_nm,
-                int(state.wheel_locked),
-                state.surface_index,
-                measurement.vehicle_speed_m_s,
-                measurement.wheel_speed_rad_s,
-            )
-        )
+    def record(self, row: tuple[Any, ...]) -> None:
+        """Append one row (the vehicle's :attr:`~abs_plant.vehicle.VehicleEntry.trace_row`)."""
+        self._rows.append(row)
 
     def to_array(self) -> NDArray[np.void]:
-        """All rows as a structured array of :data:`TRACE_DTYPE`."""
-        return np.array(self._rows, dtype=TRACE_DTYPE)
+        """All rows as a structured array of :attr:`dtype`."""
+        return np.array(self._rows, dtype=self.dtype)
+
+
+def quarter_car_row(plant: QuarterCarPlant, command: Sequence[float] | None) -> tuple[Any, ...]:
+    """The quarter car's row of the current tick (:data:`TRACE_DTYPE`'s columns).
+
+    Parameters
+    ----------
+    plant : QuarterCarPlant
+        Its truth, its sensors and the pedal demand at the tick.
+    command : 1 float [N·m] or None
+        The command held over the following tick; None for the final row (NaN).
+    """
+    state = plant.state
+    measurement = plant.measure()
+    return (state.tick, state.t_s, state.vehicle_speed_m_s, state.wheel_speed_rad_s,
+            state.wheel_speed_m_s, state.distance_m, state.slip, state.friction,
+            math.nan if command is None else float(command[0]), state.applied_torque_nm,
+            plant.pedal_demand_nm(), int(state.wheel_locked), state.surface_index,
+            measurement.vehicle_speed_m_s, measurement.wheel_speed_rad_s)
 
 
 def write_trace_csv(trace: NDArray[np.void], path: str | Path) -> None:
@@ -113,12 +103,33 @@ def write_trace_npz(trace: NDArray[np.void], path: str | Path) -> None:
     np.savez_compressed(Path(path), **columns)
 
 
-def read_trace_csv(path: str | Path) -> NDArray[np.void]:
-    """Read a trace CSV back into a structured array of :data:`TRACE_DTYPE`."""
+def read_trace_npz(path: str | Path, dtype: np.dtype[Any] = TRACE_DTYPE) -> NDArray[np.void]:
+    """Read a trace written by :func:`write_trace_npz` back, exactly, as ``dtype``'s columns.
+
+    Raises
+    ------
+    OSError
+        Not readable, or not a trace of these columns.
+    """
+    with np.load(Path(path)) as columns:
+        missing = set(dtype.names or ()) - set(columns.files)
+        if missing:
+            raise OSError(f"Expected a trace with the columns {', '.join(dtype.names or ())} "
+                          f"in {path}, but it lacks {', '.join(sorted(missing))}")
+        names = dtype.names or ()
+        result = np.empty(len(columns[names[0]]), dtype=dtype)
+        for name in names:
+            result[name] = columns[name]
+    return result
+
+
+def read_trace_csv(path: str | Path, dtype: np.dtype[Any] = TRACE_DTYPE) -> NDArray[np.void]:
+    """Read a trace CSV back into a structured array of ``dtype`` (the quarter car's
+    :data:`TRACE_DTYPE` by default)."""
     loaded = np.genfromtxt(Path(path), delimiter=",", names=True, dtype=None, encoding="ascii")
     # A trace of one row (a run stopped at its first tick) loads as a 0-d array.
     loaded = np.atleast_1d(loaded)
-    result = np.empty(loaded.shape, dtype=TRACE_DTYPE)
-    for name in TRACE_DTYPE.names or ():
+    result = np.empty(loaded.shape, dtype=dtype)
+    for name in dtype.names or ():
         result[name] = loaded[name]
     return result

@@ -81,7 +81,7 @@ def test_a_second_sender_is_foreign_in_any_mode_and_breaks_a_realtime_contract()
             if other != counter:
                 app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=other, AbsActive=0,
                                        TorqueRequest=4000.0))
-        assert app.command_for_tick() == pytest.approx(123.4)
+        assert app.command_for_tick()[0] == pytest.approx(123.4)
         app.advance()
     stats = app.stats
     assert stats.received == 20 and stats.foreign == 20 * 16 and stats.late == 20 * 16

@@ -152,7 +152,7 @@ def test_an_e2e_valid_command_without_a_valid_mac_is_rejected_and_counted() -> N
     invalid = pair.plant.stats.invalid
     counter = pair.plant.wheel_speed_counter
     pair.to_ecu(pair.plant.tick_frames())  # the ECU answers this tick ...
-    own_nm = pair.plant.command_for_tick()
+    own_nm = pair.plant.command_for_tick()[0]
     # ... and after its answer the attacker's frames come, E2E-correct for the tick, asking for
     # another torque: the plain message, and the secured one with a made-up MAC (all 2^24 of
     # them but one fail).
@@ -161,7 +161,7 @@ def test_an_e2e_valid_command_without_a_valid_mac_is_rejected_and_counted() -> N
                   Frame(IDS["BrakeTorqueCmdSecured"], spoofed + bytes([0, 0, 0, 0])),
                   Frame(IDS["BrakeTorqueCmdSecured"], spoofed[:3])):
         pair.plant.on_frame(frame)
-    assert pair.plant.command_for_tick() == own_nm  # still the ECU's own command
+    assert pair.plant.command_for_tick()[0] == own_nm  # still the ECU's own command
     counters = pair.plant_layer.counters
     assert (counters.commands_unauthenticated, counters.commands_mac_failed) == (1, 2)
     assert pair.plant.stats.invalid == invalid + 3 and pair.plant.stats.late == 0
@@ -182,7 +182,7 @@ def test_a_replayed_command_is_rejected_and_counted() -> None:
     recent = _last(pair, "BrakeTorqueCmdSecured")
     recent_and_old.append(recent)
     pair.to_ecu(pair.plant.tick_frames())  # this tick's own command, then the replays
-    answered = pair.plant.command_for_tick()
+    answered = pair.plant.command_for_tick()[0]
     verdicts = [pair.plant_layer.receive(frame)[0] for frame in recent_and_old]
     assert verdicts == [Verdict.REJECTED, Verdict.REJECTED]
     # A second copy of this tick's own command is a replay too.
@@ -191,7 +191,7 @@ def test_a_replayed_command_is_rejected_and_counted() -> None:
     # The 600-tick-old one verifies neither at the freshness the plant reconstructs nor one
     # window before: a MAC failure (a replay all the same, and rejected).
     assert (counters.commands_replayed, counters.commands_mac_failed) == (2, 1)
-    assert pair.plant.command_for_tick() == answered
+    assert pair.plant.command_for_tick()[0] == answered
 
 
 def test_a_replayed_or_forged_wheel_speed_makes_no_tick() -> None:

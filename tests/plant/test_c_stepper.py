@@ -141,16 +141,16 @@ def test_actuator_is_the_same_in_c(commands: list[float], substeps: int, dead_ti
 
 def test_compiled_plant_refuses_a_bad_command_and_keeps_its_state() -> None:
     plant = QuarterCarPlant(Scenario(), stepper="c")
-    plant.step(1000.0)
+    plant.step((1000.0,))
     before = _observe(plant)
     for bad in (math.nan, math.inf):
         with pytest.raises(CommandError, match="finite torque_cmd_nm"):
-            plant.step(bad)
+            plant.step((bad,))
     assert _observe(plant) == before and plant.tick == 1
-    plant.step(1000.0)  # and goes on as the reference does
+    plant.step((1000.0,))  # and goes on as the reference does
     reference = QuarterCarPlant(Scenario(), stepper="python")
-    reference.step(1000.0)
-    reference.step(1000.0)
+    reference.step((1000.0,))
+    reference.step((1000.0,))
     assert _observe(plant) == _observe(reference)
 
 
@@ -169,7 +169,7 @@ def _run(scenario: Scenario, law: TorqueLaw, stepper: str) -> list[tuple[Any, ..
     assert plant.stepper == stepper
     seen = [_observe(plant)]
     while plant.finished is None:
-        plant.step(law(plant.tick))
+        plant.step((law(plant.tick),))
         seen.append(_observe(plant))
     return seen
 

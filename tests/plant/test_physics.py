@@ -215,7 +215,7 @@ def test_state_stays_physical_under_arbitrary_torque(
         for _ in range(ticks):
             if plant.finished is not None:
                 return
-            plant.step(torque)
+            plant.step((torque,))
             s = plant.state
             assert s.vehicle_speed_m_s >= 0.0
             assert s.wheel_speed_rad_s >= 0.0

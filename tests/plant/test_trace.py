@@ -24,6 +24,7 @@ from abs_plant import (
     write_trace_csv,
     write_trace_npz,
 )
+from abs_plant.trace import quarter_car_row
 
 SUMMARY_KEYS = {
     "stopping_distance_m", "stop_time_s", "final_vehicle_speed_m_s", "final_wheel_speed_m_s",
@@ -119,18 +120,18 @@ def test_trace_rows_follow_the_tick_protocol() -> None:
 
 def test_plant_refuses_to_step_after_the_end() -> None:
     plant = QuarterCarPlant(Scenario(end_time_s=0.002))
-    plant.step(0.0)
-    plant.step(0.0)
+    plant.step((0.0,))
+    plant.step((0.0,))
     assert plant.finished is EndReason.END_TIME
     with pytest.raises(RunFinishedError, match="end_time"):
-        plant.step(0.0)
+        plant.step((0.0,))
 
 
 def test_a_one_row_trace_reads_back_as_one_row(tmp_path: Path) -> None:
     # A run stopped at its first tick (a lost bus, a signal) leaves a trace of one row.
     plant = QuarterCarPlant(Scenario())
     recorder = TraceRecorder()
-    recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm())
+    recorder.record(quarter_car_row(plant, None))
     path = tmp_path / "one.csv"
     write_trace_csv(recorder.to_array(), path)
     back = read_trace_csv(path)

@@ -52,9 +52,10 @@ def _time_steps(scenario: Scenario, torque_nm: float, ticks: int, stepper: str,
         plant = QuarterCarPlant(scenario.replace(end_time_s=ticks * scenario.control_tick_s + 1),
                                 stepper=stepper)
         step = plant.step
+        command = (torque_nm,)
         start = time.perf_counter()
         for _ in range(ticks):
-            step(torque_nm)
+            step(command)
         best = min(best, (time.perf_counter() - start) / ticks)
     return best
 

@@ -60,23 +60,14 @@ from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.faults.link import PATHS as FAULT_PATHS
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
-from abs_bench.reports.four_wheel import FOUR_WHEEL_TABLE_HEADERS, four_wheel_table_row
-from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
-from abs_bench.reports.plots import write_run_figures
-from abs_bench.reports.results import (
-    RUN_TABLE_HEADERS,
-    run_table,
-    run_table_row,
-    run_validity,
-    write_json,
-)
+from abs_bench.reports.results import run_table, write_json
+from abs_bench.reports.vehicles import report_of
 from abs_bench.runs.buses import BusChoice, choose_bus
 from abs_bench.runs.controllers import (
     CORES,
     DEFAULT_CONTROLLER,
     DEFAULT_CORE,
     NONE,
-    QUARTER_CAR,
     controller_names,
     ecu_spec,
 )
@@ -89,6 +80,8 @@ from abs_bench.runs.run_dir import prepare_run_dir
 from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
+from abs_dbc.vehicles import DEFAULT_VEHICLE, Capability
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.four_wheel_core import REAR_AXLE_MODES
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
@@ -96,17 +89,11 @@ from abs_ecu.variants import settings_types
 from abs_link.fault_spec import parse_faults
 from abs_link.run_contract import describe_broken
 from abs_plant.app import check_scenario_fits_the_wire
-from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
-from abs_plant.four_wheel_app import check_four_wheel_scenario_fits_the_wire
-from abs_plant.four_wheel_scenario import (
-    FOUR_WHEEL,
-    FourWheelScenario,
-    add_four_wheel_arguments,
-    four_wheel_scenario_from_args,
-)
-from abs_plant.scenario import Scenario
+from abs_plant.cli_args import add_scenario_arguments
+from abs_plant.four_wheel_scenario import add_four_wheel_arguments
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES
+from abs_plant.vehicle import scenario_from_args
 
 ALL_SURFACES = "all"
 EXIT_CONTRACT_BROKEN = 3
@@ -129,7 +116,12 @@ def _argv_for_sandbox(args: argparse.Namespace) -> list[str]:
             "socketcan:vcan0"]
 
 
-AnyScenario = Scenario | FourWheelScenario
+#: Any vehicle's scenario (:mod:`abs_plant.vehicle`).
+AnyScenario = Any
+
+
+def _vehicle(args: argparse.Namespace) -> str:
+    return getattr(args, "vehicle", None) or DEFAULT_VEHICLE
 
 
 def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
@@ -138,30 +130,23 @@ def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
     ``--fault`` specs come after the scenario file's own ``faults``.
     """
     extra = parse_faults(getattr(args, "fault", None) or [])
+    if extra:
+        vehicle_description(_vehicle(args)).require(Capability.FAULTS, "--fault")
 
-    def with_faults(scenario: Scenario) -> Scenario:
-        return scenario.replace(faults=(*scenario.faults, *extra)) if extra else scenario
+    def scenario(surface: str | None = None) -> AnyScenario:
+        built = scenario_from_args(args, surface=surface)
+        return built.replace(faults=(*built.faults, *extra)) if extra else built
 
-    if getattr(args, "vehicle", None) == FOUR_WHEEL:
-        if extra:
-            raise BenchError("Expected no --fault with --vehicle four-wheel (the fault model "
-                             "covers the quarter car's frames).")
-        if args.surface == ALL_SURFACES:
-            return [(name, four_wheel_scenario_from_args(args, surface=name))
-                    for name in SURFACES]
-        four = four_wheel_scenario_from_args(args)
-        return [(four.road_string.replace("/", "|"), four)]
     if args.surface == ALL_SURFACES:
-        return [(name, with_faults(scenario_from_args(args, surface=name)))
-                for name in SURFACES]
-    scenario = with_faults(scenario_from_args(args))
-    return [(scenario.road.to_string(), scenario)]
+        return [(name, scenario(name)) for name in SURFACES]
+    one = scenario()
+    return [(one.road_string.replace("/", "|"), one)]
 
 
 def _spec(args: argparse.Namespace, secoc_key: Path | None = None) -> Any:
     """The run's ECU (:func:`~abs_bench.runs.controllers.ecu_spec`) from the options."""
     return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), _settings(args),
-                    secoc_key=secoc_key, vehicle=getattr(args, "vehicle", "quarter-car"),
+                    secoc_key=secoc_key, vehicle=_vehicle(args),
                     slip_target=getattr(args, "slip_target", None),
                     rear_axle=getattr(args, "rear_axle", None))
 
@@ -180,17 +165,18 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.controller != NONE and args.torque_nm is not None:
         raise BenchError("Expected --torque-nm only with --controller none; the controller "
                          f"{args.controller!r} sets the torque itself.")
-    torque = default_codec().spec("BrakeTorqueCmd").signals[
-        "TorqueRequest"]
+    wire = vehicle_description(_vehicle(args)).wire
+    command = wire.message("command")
+    signal = wire.signals(command)[0]
+    torque = default_codec().spec(command).signals[signal]
     if args.torque_nm is not None and not torque.minimum <= args.torque_nm <= torque.maximum:
         raise BenchError(f"Expected --torque-nm within {torque.describe_range(True)} (the DBC's "
-                         f"TorqueRequest), but got {args.torque_nm:g}.")
+                         f"{signal}), but got {args.torque_nm:g}.")
     if args.controller == NONE and args.mode == "realtime":
         raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
                          "keep up with).")
-    if getattr(args, "vehicle", None) == FOUR_WHEEL and getattr(args, "secoc", "off") == "on":
-        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
-                         "quarter car's frames).")
+    if getattr(args, "secoc", "off") == "on":
+        vehicle_description(_vehicle(args)).require(Capability.SECOC, "--secoc on")
 
 
 def _secoc_key(args: argparse.Namespace) -> Path | None:
@@ -210,13 +196,10 @@ def _check_runs(runs: list[tuple[str, AnyScenario]], args: argparse.Namespace) -
     control tick (building the in-process ECU makes the checks ``abs-ecu`` makes).
     """
     for _label, scenario in runs:
-        if isinstance(scenario, FourWheelScenario):
-            check_four_wheel_scenario_fits_the_wire(scenario)
-        else:
-            check_scenario_fits_the_wire(scenario)
-            if scenario.faults and args.controller == NONE:
-                raise BenchError("Expected a controller with --fault (an open-loop run has no "
-                                 "link to the ECU to fault).")
+        check_scenario_fits_the_wire(scenario)
+        if scenario.faults and args.controller == NONE:
+            raise BenchError("Expected a controller with --fault (an open-loop run has no "
+                             "link to the ECU to fault).")
     spec = _spec(args)
     if spec is not None:
         for tick_s in {scenario.control_tick_s for _label, scenario in runs}:
@@ -257,17 +240,12 @@ def run_one(
         bar.close()
     summary = run_summary(outcome, scenario, controller=args.controller,
                           core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
-                          mode=args.mode, vehicle=getattr(args, "vehicle", QUARTER_CAR),
-                          slip_target=getattr(args, "slip_target", None))
+                          mode=args.mode, slip_target=getattr(args, "slip_target", None))
     add_fault_keys(summary, outcome, scenario)
     write_json(summary, out / "summary.json")
     if not args.no_plots:
         title = f"{label}, {args.controller}, {summary['bus']}"
-        if isinstance(scenario, FourWheelScenario):
-            write_four_wheel_figure(outcome.trace, out / "four_wheel.png", title,
-                                    scenario.params.wheel_radius_m)
-        else:
-            write_run_figures({label: outcome.trace}, out, title=title)
+        report_of(scenario).write_figures(label, outcome.trace, out, title, scenario)
     for warning in outcome.warnings:
         _say(f"warning: {warning}")
     return outcome, summary
@@ -278,7 +256,7 @@ def _do_run(args: argparse.Namespace) -> int:
     _secoc_key(args)
     runs = _scenarios(args)  # validates the scenario options before anything starts
     _check_runs(runs, args)
-    four_wheel = isinstance(runs[0][1], FourWheelScenario)
+    report = report_of(runs[0][1])
     out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
     choice = choose_bus(args.bus, _say)
     if choice.kind == "sandbox":
@@ -293,16 +271,15 @@ def _do_run(args: argparse.Namespace) -> int:
         outcome, summary = run_one(label, scenario, choice, args, run_dir)
         traces[label] = outcome.trace
         summaries[label] = summary
-        rows.append(four_wheel_table_row(label, summary, run_validity(summary)) if four_wheel
-                    else run_table_row(label, summary))
+        rows.append(report.table_row(label, summary))
     if len(runs) > 1:
         write_json(summaries, out / "summary.json")
-        if not args.no_plots and not four_wheel:
-            write_run_figures(traces, out, title=f"all surfaces, {args.controller}")
+        if not args.no_plots and report.write_overview is not None:
+            report.write_overview(traces, out, f"all surfaces, {args.controller}")
     where = "in-process (no CAN)" if choice.bus is None else f"on {choice.bus}"
     print(f"{args.controller} {where}, {runs[0][1].initial_speed_m_s:g} m/s, "
           f"tick {runs[0][1].control_tick_s * 1000:g} ms")
-    print(run_table(FOUR_WHEEL_TABLE_HEADERS if four_wheel else RUN_TABLE_HEADERS, rows))
+    print(run_table(report.table_headers, rows))
     print(f"bus log, trace, summary.json and plots in {out.absolute()}")
     return _verdict(summaries, forced=args.force)
 

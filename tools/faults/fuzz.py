@@ -265,9 +265,9 @@ def fuzz_plant_chunk(frames: Sequence[Frame], counts: FuzzCounts,
         try:
             _timed(app.on_frame, frame, counts)
             if index % frames_per_tick == frames_per_tick - 1:
-                applied = app.command_for_tick()
-                if not 0.0 <= applied <= torque_max:
-                    counts.fail(f"plant applied {applied} N·m, outside [0, {torque_max}]")
+                for applied in app.command_for_tick():
+                    if not 0.0 <= applied <= torque_max:
+                        counts.fail(f"plant applied {applied} N·m, outside [0, {torque_max}]")
                 app.advance()
         except Exception as err:
             counts.crashes += 1

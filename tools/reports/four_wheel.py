@@ -18,7 +18,12 @@ in-process run and a bus run report alike. Definitions:
 * **steering correction**: the steering-wheel angle minus its value when the brake was applied,
   largest magnitude within the first 2 s and over the whole stop (R13-H's split-surface
   allowance is 120° and 240°);
-* **reference-speed error**: the plant summary's keys (:mod:`abs_plant.four_wheel_summary`).
+* **reference-speed error**: the ECU's published reference speed (``AbsStatus4W``, at the
+  ticks it arrived: the trace's ECU view, :mod:`abs_bench.runs.ecu_view`) minus the true speed,
+  over the stop (from the brake's application while the car is faster than the stop speed):
+  ``ref_speed_error_max_m_s``, ``ref_speed_error_rms_m_s``, ``ref_speed_error_mean_m_s`` (the
+  bias) and ``ref_speed_error_samples``, how many statuses it is taken over; None when the ECU
+  published none (open loop).
 """
 
 from __future__ import annotations
@@ -26,13 +31,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from abs_bench.reports.kinematics import PointMass
-from abs_bench.reports.results import fmt
+from abs_bench.reports.results import fmt, run_validity
+from abs_bench.reports.vehicles import VehicleReport
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.four_wheel_summary import brake_start_index
 from abs_plant.four_wheel_trace import SUFFIXES
@@ -93,6 +100,16 @@ def crossing_time_s(t_s: NDArray[np.float64], v: NDArray[np.float64], level: flo
     return float(t_s[k - 1] + frac * (t_s[k] - t_s[k - 1]))
 
 
+def ref_speed_errors(trace: NDArray[np.void], stop_speed_m_s: float) -> NDArray[np.float64]:
+    """ECU reference speed minus true speed [m/s] at every fresh status of the stop."""
+    rows = trace[brake_start_index(trace):]
+    fresh = ((rows["ecu_status_tick"] == rows["tick"]) & np.isfinite(rows["ecu_ref_speed_m_s"])
+             & (rows["vehicle_speed_m_s"] > stop_speed_m_s))
+    picked = rows[fresh]
+    errors: NDArray[np.float64] = picked["ecu_ref_speed_m_s"] - picked["vehicle_speed_m_s"]
+    return errors
+
+
 def four_wheel_metrics(trace: NDArray[np.void], scenario: FourWheelScenario) -> dict[str, Any]:
     """The bench's figures of one four-wheel run (module docstring), as summary keys."""
     start = brake_start_index(trace)
@@ -120,6 +137,7 @@ def four_wheel_metrics(trace: NDArray[np.void], scenario: FourWheelScenario) -> 
     steer = stop["steering_wheel_deg"] - stop["steering_wheel_deg"][0]
     early = t <= t[0] + STEER_WINDOW_S
     stopped = bool(v[-1] <= scenario.stop_speed_m_s)
+    errors = ref_speed_errors(trace, scenario.stop_speed_m_s)
     return {
         "mean_braking_rate": mean_z,
         "z_al": z_al,
@@ -132,6 +150,11 @@ def four_wheel_metrics(trace: NDArray[np.void], scenario: FourWheelScenario) -> 
         "longest_lock_s": max(lock.longest_s for lock in locks.values()),
         "steering_correction_2s_deg": float(np.max(np.abs(steer[early]))),
         "steering_correction_deg": float(np.max(np.abs(steer))),
+        "ref_speed_error_samples": int(errors.size),
+        "ref_speed_error_max_m_s": float(np.max(np.abs(errors))) if errors.size else None,
+        "ref_speed_error_rms_m_s": (float(math.sqrt(float(np.mean(errors * errors))))
+                                    if errors.size else None),
+        "ref_speed_error_mean_m_s": float(np.mean(errors)) if errors.size else None,
     }
 
 
@@ -173,3 +196,21 @@ def four_wheel_table_row(label: str, summary: Mapping[str, Any], valid: str) -> 
 
 def kmh(speed_m_s: float) -> str:
     return f"{speed_m_s * 3.6:.0f} km/h" if math.isfinite(speed_m_s) else "–"
+
+
+def _row(label: str, summary: Mapping[str, Any]) -> list[str]:
+    return four_wheel_table_row(label, summary, run_validity(summary))
+
+
+def _figures(label: str, trace: NDArray[np.void], directory: Path, title: str,
+             scenario: FourWheelScenario) -> None:
+    from abs_bench.reports.four_wheel_plots import write_four_wheel_figure  # matplotlib
+
+    write_four_wheel_figure(trace, directory / "four_wheel.png", title,
+                            scenario.params.wheel_radius_m)
+
+
+#: The four-wheel car's report (:mod:`abs_bench.reports.vehicles`).
+REPORT = VehicleReport(complete_summary=complete_four_wheel_summary,
+                       table_headers=FOUR_WHEEL_TABLE_HEADERS, table_row=_row,
+                       write_figures=_figures)

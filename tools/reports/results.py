@@ -23,6 +23,7 @@ from abs_bench.reports.metrics import (
     peak_friction_per_sample,
     run_metrics,
 )
+from abs_bench.reports.vehicles import VehicleReport
 from abs_bench.runs.ecu_status import fault_cell
 from abs_plant.road import SurfaceProfile
 from abs_plant.tyre import surface_by_name
@@ -202,3 +203,24 @@ def run_table_row(label: str, summary: Mapping[str, Any]) -> list[str]:
         fault_cell(summary) if "ecu_first_fault" in summary else "–",
         run_validity(summary),
     ]
+
+
+def _complete(summary: Mapping[str, Any], trace: NDArray[np.void], scenario: Any) -> dict[str, Any]:
+    return complete_summary(summary, trace, segment_peaks(scenario.road))
+
+
+def _figures(label: str, trace: NDArray[np.void], directory: Path, title: str,
+             _scenario: Any) -> None:
+    _overview({label: trace}, directory, title)
+
+
+def _overview(traces: Mapping[str, NDArray[np.void]], directory: Path, title: str) -> None:
+    from abs_bench.reports.plots import write_run_figures  # matplotlib only when drawing
+
+    write_run_figures(traces, directory, title=title)
+
+
+#: The quarter car's report (:mod:`abs_bench.reports.vehicles`).
+REPORT = VehicleReport(complete_summary=_complete, table_headers=RUN_TABLE_HEADERS,
+                       table_row=run_table_row, write_figures=_figures,
+                       write_overview=_overview)

@@ -36,11 +36,12 @@ from abs_bench.runs.supervise import Supervisor
 from abs_dbc import Codec, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
-from abs_dbc.secoc_nodes import WHEEL_SPEED_SECURED, PlantSecOC
+from abs_dbc.secoc_nodes import PlantSecOC
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_link.ticks import Realtime
 from abs_plant.app import PlantApp
 from abs_plant.node import StopRequest, bus_transport, run_on_bus, wait_for_ecu
-from abs_plant.scenario import Scenario
+from abs_plant.vehicle import entry_of
 
 #: Listening time of :func:`foreign_traffic` [s]: the slowest cyclic frame of the contract
 #: (10 ms) shows up 30 times in it.
@@ -154,7 +155,7 @@ def judge(ticks: int, deadline_misses: int, latencies_us: list[float],
 
 
 def realtime_trial(
-    interface: str, channel: str, ecu_command: list[str], scenario: Scenario, work_dir: Path,
+    interface: str, channel: str, ecu_command: list[str], scenario: Any, work_dir: Path,
     *, ticks: int = TRIAL_TICKS, secoc_key: Path | None = None,
 ) -> RealtimeTrial:
     """Run the first ``ticks`` of ``scenario`` in real time against a fresh ``abs-ecu``.
@@ -168,7 +169,7 @@ def realtime_trial(
     interface, channel : str
     ecu_command : list of str
         The ECU process's command line with its bus and tick options.
-    scenario : Scenario
+    scenario : a vehicle's scenario
         The run's scenario; the trial is its first ``ticks`` ticks.
     work_dir : Path
         Where the trial ECU's output goes (``abs-ecu-trial.stderr`` …).
@@ -180,8 +181,9 @@ def realtime_trial(
     tick_s = scenario.control_tick_s
     trial = scenario.replace(end_time_s=min(scenario.end_time_s, ticks * tick_s))
     trial_log = work_dir / "trial-bus.log"
-    fd = {} if secoc_key is None else {"fd": True}  # WheelSpeedSecured is CAN FD
-    ws_name = "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED
+    fd = {} if secoc_key is None else {"fd": True}  # the secured wheel speeds are CAN FD
+    wire = vehicle_description(entry_of(scenario).name).wire
+    ws_name = wire.tick_message(secured=secoc_key is not None)
     with open_bus(interface, channel, **fd) as bus, \
             open_bus(interface, channel, **fd) as log_bus, \
             BusLogger(log_bus, trial_log, channel=channel,

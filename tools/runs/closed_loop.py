@@ -43,6 +43,7 @@ from abs_bench.errors import BenchError
 from abs_bench.runs.closed_loop_build import MODULE_NAME, ClosedLoopBuildError, build
 from abs_dbc import Frame, default_codec
 from abs_dbc.codec import SignalSpec
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
 from abs_link.transports import FrameListener
@@ -53,16 +54,18 @@ from abs_plant.app import (
     check_scenario_fits_the_wire,
     cycle_in_ticks,
     run_summary,
-    surface_code,
 )
-from abs_plant.app import SENT_MESSAGES as PLANT_SENDS
 from abs_plant.c_stepper import actuator_fields, params_fields, resolve_stepper
 from abs_plant.dynamics import QuarterCarParams
 from abs_plant.errors import PlantError
 from abs_plant.quarter_car import EndReason, QuarterCarPlant, sensor_noise_generator
+from abs_plant.quarter_car_wire import surface_code
 from abs_plant.scenario import Scenario
 from abs_plant.trace import TRACE_DTYPE
+from abs_plant.vehicle import plant_vehicle
 
+#: The fused loop's car: the C of this module is the quarter car's.
+FUSED_VEHICLE = "quarter-car"
 #: Environment variable: ``python`` runs every in-process stop the Python way.
 LOOP_ENV = "ABS_BENCH_INPROCESS_LOOP"
 #: Its values: ``fused`` (the default: wherever the run allows) and ``python``.
@@ -140,9 +143,12 @@ def _module_mismatch() -> str | None:
             return f"the DBC's {message} has signals the fused loop does not know"
     # A frame the quarter car's plant sends and this loop does not would be missing from its
     # log (SecOC's go only with SecOC, which is never fused; the four-wheel car's are its own).
-    if set(PLANT_SENDS) != set(_FRAMES) - {"BrakeTorqueCmd"}:
+    wire = vehicle_description(FUSED_VEHICLE).wire
+    plant_sends = {name for role in ("pedal", "inertial", "wheel_speeds", "truth")
+                   for name in wire.messages(role)}
+    if plant_sends != set(_FRAMES) - {wire.message("command")}:
         return "the quarter car's plant sends frames the fused loop does not"
-    if not set(PLANT_SENDS) <= set(codec.sent_by("PLANT")):
+    if not plant_sends <= set(codec.sent_by("PLANT")):
         return "the DBC's plant does not send the frames the fused loop does"
     cmd = codec.spec("BrakeTorqueCmd")
     if any(not s.covers_its_field for n, s in cmd.signals.items() if n != "TorqueRequest"):
@@ -214,6 +220,7 @@ class FusedRun:
 def _signal(spec: SignalSpec) -> dict[str, Any]:
     low, high = spec.scaled_open_range
     return {"scale": spec.scale, "offset": spec.offset, "low": low, "high": high,
+            "minimum": spec.minimum, "maximum": spec.maximum,
             "raw_min": spec.raw_minimum, "raw_max": spec.raw_maximum}
 
 
@@ -225,11 +232,9 @@ def _wire(tick_s: float) -> dict[str, Any]:
         name: _signal(codec.spec(message).signals[signal])
         for name, message, signal in _WIRE_SIGNALS}
     ws = codec.spec("WheelSpeed").signals
-    decel = codec.spec("PlantTruthTyre").signals["VehicleDecel"]
     fields.update(
         wheel_speed_max_rad_s=ws["WheelAngularSpeed"].maximum,
         vehicle_speed_max_m_s=ws["VehicleSpeed"].maximum,
-        decel_min_m_s2=decel.minimum, decel_max_m_s2=decel.maximum,
         pedal_every_ticks=cycle_in_ticks(codec, "DriverBrakeDemand", tick_s),
         truth_every_ticks=cycle_in_ticks(codec, "PlantTruthKinematics", tick_s),
         run_state_code=[codec.value_of("PlantTruthKinematics", "RunState", RUN_STATE_NAMES[r])
@@ -366,7 +371,8 @@ def run_fused(
         trace[name] = column[:len(trace)]
     stats = CommandStats(received=int(loop.received), invalid=int(loop.invalid),
                          late=int(loop.late), missed=int(loop.missed))
-    summary = run_summary(trace, _END_REASONS[int(loop.end_reason)], scenario, stats)
+    summary = run_summary(plant_vehicle(FUSED_VEHICLE), trace,
+                          _END_REASONS[int(loop.end_reason)], scenario, stats)
     if listener is not None:
         _replay_frames(ffi, frames, int(loop.frames_recorded), listener)
     return FusedRun(trace, summary, int(loop.frames_exchanged))

@@ -10,7 +10,10 @@ Time base: an AbsStatus frame goes out in reply to the WheelSpeed frame of tick 
 dated k · control tick — the simulated time, not the wall clock, which is what makes the two
 paths agree. Watching stops at the plant's final truth frame (``RunState`` no longer
 RUNNING): after that the plant is gone and an ECU's watchdog rightly faults on the silence, which
-is not part of the run. Fault and state names come from the DBC's value tables.
+is not part of the run. Fault and state names come from the DBC's value tables, and so do the
+signals, for any vehicle: its first status message's signal whose table has a ``FAULT`` state,
+the one whose table starts with ``NONE`` (the fault code), and the truth signal whose table has
+``RUNNING`` (the plant's run state).
 """
 
 from __future__ import annotations
@@ -19,9 +22,31 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec
+from abs_dbc.errors import DatabaseError
+from abs_dbc.vehicles import DEFAULT_VEHICLE, VehicleDescription
+from abs_dbc.vehicles import vehicle as vehicle_description
 
 #: At most this many fault entries go into a summary (a flapping input could make thousands).
 MAX_EVENTS = 20
+
+
+def signal_with_value(codec: Codec, messages: Iterable[str], value: str,
+                      code: int | None = None) -> tuple[str, str]:
+    """(message, signal) of the first signal among ``messages`` whose value table names
+    ``value`` (at ``code``, if given).
+
+    Raises
+    ------
+    DatabaseError
+        None does.
+    """
+    for message in messages:
+        for signal in codec.spec(message).signals:
+            table = codec.value_table(message, signal)
+            if value in table.values() and (code is None or table.get(code) == value):
+                return message, signal
+    raise DatabaseError(f"Expected a signal with the value {value!r} in a value table of "
+                        f"{', '.join(messages)}, but found none.")
 
 
 class EcuStatusWatch:
@@ -30,27 +55,28 @@ class EcuStatusWatch:
     Parameters
     ----------
     tick_s : float > 0 [s]
-        The control tick, to date a status frame by the WheelSpeed frames before it.
+        The control tick, to date a status frame by the wheel-speed frames before it.
+    vehicle : VehicleDescription, optional
+        The vehicle whose frames to follow (its wire map); the default vehicle's by default.
     codec : Codec, optional
-    four_wheel : bool
-        Follow the four-wheel car's frames (AbsStatus4W, WheelSpeeds4W, PlantTruthMotion).
     """
 
-    def __init__(self, tick_s: float, codec: Codec | None = None, *,
-                 four_wheel: bool = False) -> None:
+    def __init__(self, tick_s: float, vehicle: VehicleDescription | None = None,
+                 codec: Codec | None = None) -> None:
         c = codec or default_codec()
-        status, state, fault, ws, truth, run_state = (
-            ("AbsStatus4W", "AbsState4W", "FaultCode4W", "WheelSpeeds4W", "PlantTruthMotion",
-             "RunState4W") if four_wheel else
-            ("AbsStatus", "AbsState", "FaultCode", "WheelSpeed", "PlantTruthKinematics",
-             "RunState"))
+        wire = (vehicle or vehicle_description(DEFAULT_VEHICLE)).wire
+        statuses = wire.messages("status")
+        status, state = signal_with_value(c, statuses[:1], "FAULT")
+        _status, fault = signal_with_value(c, statuses[:1], "NONE", 0)
+        truth, run_state = signal_with_value(c, wire.messages("truth"), "RUNNING")
+        ws = wire.tick_message()
         self._tick_s = tick_s
         self._names = (run_state, state, fault)
         self._status = c.message(status, scaling=False)
         self._kinematics = c.message(truth, scaling=False)
-        # A tick is a wheel-speed frame: the four-wheel car's, or the quarter car's, plain or
-        # (with SecOC) secured.
-        self._ws_ids = c.frame_ids((ws,) if four_wheel else ("WheelSpeed", "WheelSpeedSecured"))
+        # A tick is a wheel-speed frame, plain or (with SecOC) secured.
+        self._ws_ids = c.frame_ids((ws, *([wire.tick_message(secured=True)] if wire.secured
+                                          else [])))
         self._status_id = self._status.frame_id
         self._kinematics_id = self._kinematics.frame_id
         self._running = c.value_of(truth, run_state, "RUNNING")

@@ -38,17 +38,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_bench.runs.closed_loop import run_fused, unavailable_reason
+from abs_bench.runs.ecu_view import EcuView
 from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
+from abs_dbc.vehicles import Capability
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.c_core import CEcuApp
 from abs_link.faults import FaultModel, FaultyLink
 from abs_link.ticks import Lockstep, OpenLoop, Pacing, run_ticks
 from abs_link.transports import DirectTransport, EcuLike, FrameListener
 from abs_plant.app import PlantApp
-from abs_plant.four_wheel_app import FourWheelPlantApp
-from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
+from abs_plant.vehicle import entry_of
 
 __all__ = ["EcuLike", "FrameListener", "RunResult", "TickReached", "run_inprocess"]
 
@@ -85,7 +87,7 @@ class RunResult:
 
 
 def run_inprocess(
-    scenario: Scenario | FourWheelScenario,
+    scenario: Any,
     ecu: EcuLike | Callable[[Any], EcuLike] | None,
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
@@ -100,8 +102,8 @@ def run_inprocess(
 
     Parameters
     ----------
-    scenario : Scenario or FourWheelScenario
-        The quarter car's, or the four-wheel car's (then its plant application and frames).
+    scenario : a vehicle's scenario
+        Any vehicle's (:mod:`abs_plant.vehicle`): the one plant application runs it.
     ecu : EcuLike, callable or None
         The ECU application; or a factory that builds it from the plant application (a bench
         harness that is handed the plant's truth, :mod:`abs_bench.runs.oracles`); None for an
@@ -126,11 +128,12 @@ def run_inprocess(
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
     fallback: str | None
-    faults = getattr(scenario, "faults", ())  # the four-wheel car has none
+    faults = scenario.faults
+    description = vehicle_description(entry_of(scenario).name)
     if faults:
         fallback = "faults on the link (the fault model runs in Python)"
-    elif isinstance(scenario, FourWheelScenario):
-        fallback = "the four-wheel car (the fused loop is the quarter car's)"
+    elif not description.offers(Capability.FUSED):
+        fallback = f"the {description.name} car (the fused loop is the quarter car's)"
     elif ecu is not None and not hasattr(ecu, "on_frame"):
         fallback = "an ECU built by a factory from the plant application (a bench harness)"
     else:
@@ -143,14 +146,12 @@ def run_inprocess(
             return RunResult(fused.trace, {**fused.summary, "inprocess_loop": "fused"},
                              fused.frames, loop="fused")
         fallback = "a value the DBC cannot carry (the Python run says which)"
-    app: PlantApp | FourWheelPlantApp
-    if isinstance(scenario, FourWheelScenario):
-        if secoc is not None:
-            raise ValueError("Expected no SecOC layer on the four-wheel car (it covers the "
-                             "quarter car's frames)")
-        app = FourWheelPlantApp(scenario)
-    else:
-        app = PlantApp(scenario, secoc=secoc)
+    if secoc is not None:
+        description.require(Capability.SECOC, "a run with SecOC")
+    app = PlantApp(scenario, secoc=secoc)
+    view = EcuView(app.entry)
+    if not view.empty:
+        listener = _seen_by(view, listener)
     # A factory is called with the plant application; an application is used as it is.
     node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
     clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
@@ -161,7 +162,7 @@ def run_inprocess(
         link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s), clock,
                           ecu_listener, watchdog_s)
     transport = DirectTransport(node if link is None else link, listener, clock)
-    if secoc is not None and node is not None and isinstance(app, PlantApp):
+    if secoc is not None and node is not None:
         _introduce(app, node if link is None else link, secoc, transport, listener)
     pacing: Pacing
     if open_loop_torque_nm is not None:
@@ -172,13 +173,26 @@ def run_inprocess(
         pacing = Lockstep(reply_timeout_s=0.0, max_consecutive_misses=sys.maxsize)
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
+    trace = app.trace()
+    view.fill(trace)
     summary = {**app.summary(), "inprocess_loop": "python", "inprocess_loop_fallback": fallback}
     if link is not None:
         summary["faults"] = link.model.summary()
         summary["fault_link"] = {"sent": dict(link.model.sent),
                                  "delivered": dict(link.model.delivered),
                                  "watchdog_expiries": link.watchdog_expiries}
-    return RunResult(app.trace(), summary, transport.frames, link)
+    return RunResult(trace, summary, transport.frames, link)
+
+
+def _seen_by(view: EcuView, listener: FrameListener | None) -> FrameListener:
+    """``listener``, with ``view`` seeing every frame first (the plant's side of the link)."""
+
+    def listen(t_s: float, frame: Frame, sender: str) -> None:
+        view.feed(frame)
+        if listener is not None:
+            listener(t_s, frame, sender)
+
+    return listen
 
 
 def _introduce(app: PlantApp, ecu: EcuLike, secoc: PlantSecOC, transport: DirectTransport,

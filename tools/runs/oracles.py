@@ -28,7 +28,7 @@ from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
 from abs_ecu.four_wheel_codes import RefSpeedState
 from abs_ecu.four_wheel_core import FourWheelCore
 from abs_ecu.reference_speed import REF_FRAC_BITS, ReferenceSpeedEstimator
-from abs_plant.four_wheel_app import FourWheelPlantApp
+from abs_plant.app import PlantApp
 
 
 class QuarterCarEcus:
@@ -36,7 +36,7 @@ class QuarterCarEcus:
 
     Parameters
     ----------
-    plant : FourWheelPlantApp
+    plant : PlantApp
         Read for the true vehicle speed at each tick.
     tick_us : int > 0 [µs]
     controller : str
@@ -44,7 +44,7 @@ class QuarterCarEcus:
     codec : Codec, optional
     """
 
-    def __init__(self, plant: FourWheelPlantApp, tick_us: int, controller: str = "flc-vzlc",
+    def __init__(self, plant: PlantApp, tick_us: int, controller: str = "flc-vzlc",
                  slip_target: str = "fixed", codec: Codec | None = None) -> None:
         c = codec or default_codec()
         self.plant = plant
@@ -103,11 +103,11 @@ class TrueReference(ReferenceSpeedEstimator):
 
     Parameters
     ----------
-    plant : FourWheelPlantApp
+    plant : PlantApp
     tick_us : int > 0 [µs]
     """
 
-    def __init__(self, plant: FourWheelPlantApp, tick_us: int) -> None:
+    def __init__(self, plant: PlantApp, tick_us: int) -> None:
         super().__init__(default_four_wheel_calibration(), tick_us)
         self.plant = plant
 
@@ -122,7 +122,7 @@ class TrueReference(ReferenceSpeedEstimator):
         return self.v_mm_s
 
 
-def four_wheel_ecu_with_true_speed(plant: FourWheelPlantApp, tick_us: int,
+def four_wheel_ecu_with_true_speed(plant: PlantApp, tick_us: int,
                                    **core_options: Any) -> FourWheelEcuApp:
     """The four-wheel ECU with the truth for its reference speed (module docstring)."""
     core = FourWheelCore(tick_us=tick_us, **core_options)

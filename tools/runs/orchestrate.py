@@ -53,20 +53,21 @@ from abs_bench.runs.bus_checks import RealtimeTrial, check_bus_is_ours, realtime
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.buslogger import BusLogger
 from abs_bench.runs.ecu_status import EcuStatusWatch
+from abs_bench.runs.ecu_view import EcuView
 from abs_bench.runs.inprocess import EcuLike, run_inprocess
 from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
-from abs_dbc.secoc_nodes import ECU_STATUS, WHEEL_SPEED_SECURED, PlantSecOC, ecu_status_summary
+from abs_dbc.secoc_nodes import ECU_STATUS, PlantSecOC, ecu_status_summary
+from abs_dbc.vehicles import Capability
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_link.fault_spec import FaultSpec
-from abs_plant.four_wheel_scenario import FourWheelScenario
-from abs_plant.four_wheel_trace import read_four_wheel_trace_csv
-from abs_plant.scenario import Scenario
 from abs_plant.summary import write_summary_json
-from abs_plant.trace import read_trace_csv
+from abs_plant.trace import read_trace_npz, write_trace_csv
+from abs_plant.vehicle import entry_of
 
-#: Either car's scenario.
-AnyScenario = Scenario | FourWheelScenario
+#: Any vehicle's scenario (:mod:`abs_plant.vehicle`).
+AnyScenario = Any
 
 #: Called with the number of control ticks done so far (drives a progress bar).
 Progress = Callable[[int], None]
@@ -153,6 +154,8 @@ class RunOutcome:
     fault_link: dict[str, Any] = field(default_factory=dict)
 
 
+#: The plant process's trace, handed to the bench (and removed once read).
+PLANT_TRACE_NAME = "plant-trace.npz"
 #: The ECU side's log of a run with faults, beside ``bus.log``.
 ECU_LOG_STEM = "bus-ecu"
 #: Channel name of the ECU side in an in-process run's ``bus-ecu.log``.
@@ -222,8 +225,7 @@ def run_inprocess_logged(
     start = time.perf_counter()
     plant_secoc = _plant_secoc(scenario, secoc_key)
     app = None if ecu is None else ecu.make_app(scenario.control_tick_s)
-    watch = EcuStatusWatch(scenario.control_tick_s,
-                           four_wheel=isinstance(scenario, FourWheelScenario))
+    watch = EcuStatusWatch(scenario.control_tick_s, vehicle_description(entry_of(scenario).name))
     secoc_status_id = default_codec().frame_id(ECU_STATUS)
     secoc_status: list[Frame] = []
 
@@ -233,7 +235,7 @@ def run_inprocess_logged(
         if frame.arbitration_id == secoc_status_id:
             secoc_status[:] = [frame]
 
-    faulted = bool(getattr(scenario, "faults", ())) and ecu is not None
+    faulted = bool(scenario.faults) and ecu is not None
     ecu_log = ecu_log_path_for(log_path) if faulted else None
     with FrameLogWriter(log_path) as writer, contextlib.ExitStack() as stack:
         ecu_writer = (None if ecu_log is None else stack.enter_context(
@@ -262,9 +264,9 @@ def run_inprocess_logged(
 
 def _plant_timeout_s(scenario: AnyScenario, mode: str) -> float:
     """Wall-clock deadline for the plant process: generous, yet a hang is caught."""
-    ticks = scenario.end_tick
+    ticks = int(scenario.end_tick)
     if mode == "realtime":
-        return 30.0 + scenario.end_time_s * 1.5
+        return 30.0 + float(scenario.end_time_s) * 1.5
     # Lockstep in the sandbox runs at roughly 0.3–1 ms per tick; allow 10 ms.
     return 30.0 + 0.01 * ticks
 
@@ -289,9 +291,9 @@ def run_over_bus(
 
     Parameters
     ----------
-    scenario : Scenario or FourWheelScenario
-        The quarter car's, or the four-wheel car's (``abs-plant --vehicle four-wheel``; lockstep
-        or open loop only).
+    scenario : a vehicle's scenario
+        Any vehicle's (``abs-plant --vehicle``); what the vehicle does not offer (real time,
+        SecOC, faults over a bus) is refused (:mod:`abs_dbc.vehicles`).
     ecu : EcuSpec or None
         None: open loop (``abs-plant --mode open-loop --torque-nm``), no ECU process.
     bus : BusSpec
@@ -331,19 +333,20 @@ def run_over_bus(
         raise BenchError("Expected either a controller or an open-loop torque, not both.")
     if logger not in ("batched", "python-can", "none"):
         raise BenchError(f"Expected logger batched, python-can or none, but got {logger!r}.")
-    four_wheel = isinstance(scenario, FourWheelScenario)
-    if four_wheel and mode != "lockstep":
-        raise BenchError("Expected --mode lockstep with --vehicle four-wheel (real time is the "
-                         "quarter car's only).")
-    if four_wheel and secoc_key is not None:
-        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
-                         "quarter car's frames).")
+    entry = entry_of(scenario)
+    description = vehicle_description(entry.name)
+    if mode == "realtime":
+        description.require(Capability.REALTIME, "--mode realtime")
+    if secoc_key is not None:
+        description.require(Capability.SECOC, "--secoc on")
+    if scenario.faults:
+        description.require(Capability.FAULTS_ON_BUS, "--fault over a bus")
     _check_secoc(ecu, secoc_key)
     secoc_argv = [] if secoc_key is None else ["--secoc", "on", "--secoc-key", str(secoc_key)]
     # WheelSpeedSecured is a CAN FD frame: a socket sees it only when opened for FD.
     fd: dict[str, Any] = {} if secoc_key is None else {"fd": True}
     out_dir.mkdir(parents=True, exist_ok=True)
-    specs: tuple[FaultSpec, ...] = getattr(scenario, "faults", ())  # the four-wheel car: none
+    specs: tuple[FaultSpec, ...] = scenario.faults
     if specs and ecu is None:
         raise BenchError("Expected a controller for a run with faults (an open-loop run has no "
                          "link to the ECU to fault).")
@@ -362,7 +365,7 @@ def run_over_bus(
         ecu_argv = [*ecu_program, *ecu_bus.node_arguments()]
     check_bus_is_ours(bus.interface, bus.channel)
     trial: RealtimeTrial | None = None
-    if ecu is not None and mode == "realtime" and isinstance(scenario, Scenario):
+    if ecu is not None and mode == "realtime":
         trial = realtime_trial(bus.interface, bus.channel,
                                [*ecu_program, *bus.node_arguments(), *(ecu_extra or [])],
                                scenario, out_dir, secoc_key=secoc_key)
@@ -370,17 +373,16 @@ def run_over_bus(
             raise RealtimeRefusedError(trial.refusal(str(bus)))
     scenario_path = out_dir / "scenario.json"
     write_summary_json(scenario.to_mapping(), scenario_path)
-    trace_path = out_dir / "trace.csv"
+    # The plant's trace comes as it recorded it (typed, exact); trace.csv is the bench's.
+    trace_path = out_dir / PLANT_TRACE_NAME
     summary_path = out_dir / "summary.json"
-    for stale in (trace_path, summary_path):
+    for stale in (trace_path, out_dir / "trace.csv", summary_path):
         stale.unlink(missing_ok=True)
     plant_argv = [
-        console_script("abs-plant"), "--scenario", str(scenario_path),
+        console_script("abs-plant"), "--vehicle", entry.name, "--scenario", str(scenario_path),
         "--trace", str(trace_path), "--summary", str(summary_path),
         *plant_bus.node_arguments(), *secoc_argv,
     ]
-    if four_wheel:
-        plant_argv += ["--vehicle", "four-wheel"]
     if ecu is None:
         plant_argv += ["--mode", "open-loop", "--torque-nm", repr(open_loop_torque_nm)]
     else:
@@ -408,8 +410,7 @@ def run_over_bus(
         ecu_log: BusLogger | None = None
         if logger != "none":
             wheel_speed_id = default_codec().frame_id(
-                "WheelSpeeds4W" if four_wheel
-                else "WheelSpeed" if secoc_key is None else WHEEL_SPEED_SECURED)
+                description.wire.tick_message(secured=secoc_key is not None))
             log_bus = stack.enter_context(open_bus(plant_bus.interface, plant_bus.channel, **fd))
             log = stack.enter_context(BusLogger(
                 log_bus, log_path, channel=plant_bus.channel, wheel_speed_id=wheel_speed_id,
@@ -475,14 +476,21 @@ def run_over_bus(
         raise ProcessFailedError(f"abs-plant exited without writing {trace_path.name} and "
                                  f"{summary_path.name} into {out_dir}")
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    trace = read_trace_npz(trace_path, entry.trace_dtype)
+    trace_path.unlink()
     ecu_status: dict[str, Any] = {}
     if ecu is not None and logger != "none":
-        watcher = EcuStatusWatch(scenario.control_tick_s, four_wheel=four_wheel)
-        ecu_status = watcher.feed_all(frame for _t, frame in read_log(log_path)).summary()
+        watcher = EcuStatusWatch(scenario.control_tick_s, description)
+        view = EcuView(entry)
+        for _t, frame in read_log(log_path):
+            watcher.feed(frame)
+            view.feed(frame)
+        view.fill(trace)
+        ecu_status = watcher.summary()
         if secoc_key is not None:
             ecu_status["ecu_secoc"] = ecu_status_summary(
                 frame for _t, frame in read_log(log_path))
-    trace = read_four_wheel_trace_csv(trace_path) if four_wheel else read_trace_csv(trace_path)
+    write_trace_csv(trace, out_dir / "trace.csv")
     return RunOutcome(trace, summary, log_path, frames, wall_s,
                       ecu_status=ecu_status, warnings=warnings, realtime_trial=trial,
                       ecu_log_path=ecu_log_path, ecu_frames_logged=ecu_frames,

@@ -11,20 +11,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from abs_bench.reports.four_wheel import complete_four_wheel_summary
-from abs_bench.reports.results import complete_summary, segment_peaks
+from abs_bench.reports.vehicles import report_of
 from abs_bench.runs.buses import BusSpec
-from abs_bench.runs.controllers import NONE, QUARTER_CAR, default_slip_target
+from abs_bench.runs.controllers import NONE, default_slip_target
 from abs_bench.runs.orchestrate import RunOutcome
 from abs_bench.sandbox.hostinfo import run_environment
 from abs_link.run_contract import lockstep_contract
-from abs_plant.four_wheel_scenario import FourWheelScenario
-from abs_plant.scenario import Scenario
 
 
 def run_summary(
-    outcome: RunOutcome, scenario: Scenario | FourWheelScenario, *, controller: str, core: str,
-    bus: BusSpec | None, mode: str, vehicle: str = QUARTER_CAR, slip_target: str | None = None,
+    outcome: RunOutcome, scenario: Any, *, controller: str, core: str,
+    bus: BusSpec | None, mode: str, slip_target: str | None = None,
 ) -> dict[str, Any]:
     """The summary of a finished run (module docstring).
 
@@ -32,8 +29,9 @@ def run_summary(
     ----------
     outcome : RunOutcome
         What the run left (trace, the plant's summary, the ECU's status, the frame count).
-    scenario : Scenario or FourWheelScenario
-        The scenario it ran (a four-wheel one is completed by its own metrics).
+    scenario : a vehicle's scenario
+        The scenario it ran (its vehicle's report adds its figures,
+        :mod:`abs_bench.reports.vehicles`).
     controller : str
         The controller's name (``none`` for an open-loop run).
     core : str
@@ -42,15 +40,10 @@ def run_summary(
         The bus it ran on; None for an in-process run.
     mode : str
         ``lockstep`` or ``realtime`` (over a bus; ignored in-process and open loop).
-    vehicle : str
-        ``quarter-car`` or ``four-wheel``.
     slip_target : str or None
         The ECU's slip-target mode; None: the car's default.
     """
-    if isinstance(scenario, FourWheelScenario):
-        summary = complete_four_wheel_summary(outcome.summary, outcome.trace, scenario)
-    else:
-        summary = complete_summary(outcome.summary, outcome.trace, segment_peaks(scenario.road))
+    summary = report_of(scenario).complete_summary(outcome.summary, outcome.trace, scenario)
     summary.update(outcome.ecu_status)
     if "contract" not in summary:
         # In-process: frames handed over directly; the same accounting, which holds by design.
@@ -64,8 +57,8 @@ def run_summary(
     summary["environment"] = run_environment(on_bus=bus is not None).to_mapping()
     summary["controller"] = controller
     summary["core"] = core
-    summary["vehicle"] = vehicle
-    summary["slip_target"] = slip_target or default_slip_target(vehicle)
+    summary["vehicle"] = scenario.vehicle
+    summary["slip_target"] = slip_target or default_slip_target(scenario.vehicle)
     summary["bus"] = "inprocess" if bus is None else str(bus)
     summary["mode"] = "inprocess" if bus is None else (
         "open-loop" if controller == NONE else mode)
@@ -76,7 +69,7 @@ def run_summary(
 
 
 def add_fault_keys(summary: dict[str, Any], outcome: RunOutcome,
-                   scenario: Scenario | FourWheelScenario) -> dict[str, Any]:
+                   scenario: Any) -> dict[str, Any]:
     """``summary`` with a faulted run's keys added after the common ones (unchanged without).
 
     ``fault_link`` (what carried the faults and what they did to the exchange), ``faults`` (per
@@ -87,8 +80,7 @@ def add_fault_keys(summary: dict[str, Any], outcome: RunOutcome,
     if outcome.fault_link:
         summary["fault_link"] = outcome.fault_link
         summary.setdefault("faults", outcome.fault_link.get("faults")
-                           or [{"fault": spec.text}
-                               for spec in getattr(scenario, "faults", ())])
+                           or [{"fault": spec.text} for spec in scenario.faults])
         summary["ecu_frames_logged"] = outcome.ecu_frames_logged
         summary["frames_lost_by_loggers"] = outcome.logger_dropped
     return summary

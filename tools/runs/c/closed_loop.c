@@ -171,6 +171,16 @@ static bool to_raw(const closed_loop_signal_t *signal, double value, int64_t *ra
     return true;
 }
 
+/* A truth value: PlantApp clamps one outside the DBC's range and counts it; this loop leaves
+ * such a run to the Python one (which then does), so that both count alike. */
+static bool truth_to_raw(const closed_loop_signal_t *signal, double value, int64_t *raw)
+{
+    if (!(signal->minimum <= value && value <= signal->maximum)) { /* also refuses NaN */
+        return false;
+    }
+    return to_raw(signal, value, raw);
+}
+
 /* PlantApp.on_frame without SecOC: only the BrakeTorqueCmd answering this tick counts. */
 static void plant_on_frame(closed_loop_t *loop, const closed_loop_wire_t *w,
                            const abs_frame_t *frame)
@@ -312,16 +322,14 @@ static int send_truth(closed_loop_t *loop, const closed_loop_scenario_t *s,
     if (loop->has_previous_speed) {
         decel = (loop->previous_vehicle_speed_m_s - loop->truth.vehicle_speed_m_s) / s->tick_s;
     }
-    decel = w->decel_min_m_s2 > decel ? w->decel_min_m_s2 : decel; /* max(decel, min) */
-    decel = w->decel_max_m_s2 < decel ? w->decel_max_m_s2 : decel; /* min(…, max) */
-    if (!to_raw(&w->sim_time, t_s, &raw[0])
-        || !to_raw(&w->distance, loop->truth.distance_m, &raw[1])
-        || !to_raw(&w->surface, (double)s->segment_code[loop->surface_index], &raw[2])
-        || !to_raw(&w->run_state, (double)w->run_state_code[loop->end_reason], &raw[3])
-        || !to_raw(&w->true_slip, slip, &raw[4])
-        || !to_raw(&w->applied_torque, loop->actuator.applied_torque_nm, &raw[5])
-        || !to_raw(&w->friction, friction_at(loop, slip), &raw[6])
-        || !to_raw(&w->vehicle_decel, decel, &raw[7])) {
+    if (!truth_to_raw(&w->sim_time, t_s, &raw[0])
+        || !truth_to_raw(&w->distance, loop->truth.distance_m, &raw[1])
+        || !truth_to_raw(&w->surface, (double)s->segment_code[loop->surface_index], &raw[2])
+        || !truth_to_raw(&w->run_state, (double)w->run_state_code[loop->end_reason], &raw[3])
+        || !truth_to_raw(&w->true_slip, slip, &raw[4])
+        || !truth_to_raw(&w->applied_torque, loop->actuator.applied_torque_nm, &raw[5])
+        || !truth_to_raw(&w->friction, friction_at(loop, slip), &raw[6])
+        || !truth_to_raw(&w->vehicle_decel, decel, &raw[7])) {
         return CLOSED_LOOP_OFF_THE_WIRE;
     }
     kinematics.sim_time = (uint32_t)raw[0];

@@ -61,6 +61,8 @@ typedef struct {
     double offset;
     double low;  /* minimum - scale/2 */
     double high; /* maximum + scale/2 */
+    double minimum; /* the DBC's range: a truth value outside it is clamped (and counted) */
+    double maximum;
     int64_t raw_min;
     int64_t raw_max;
 } closed_loop_signal_t;
@@ -81,8 +83,6 @@ typedef struct {
     closed_loop_signal_t torque_request; /* BrakeTorqueCmd's, decoded */
     double wheel_speed_max_rad_s;        /* the wire's maxima a noisy sensor saturates at */
     double vehicle_speed_max_m_s;
-    double decel_min_m_s2;               /* VehicleDecel's range, the clamp of the truth */
-    double decel_max_m_s2;
     int32_t pedal_every_ticks;           /* DriverBrakeDemand's cycle in control ticks */
     int32_t truth_every_ticks;           /* PlantTruthKinematics' cycle in control ticks */
     int32_t run_state_code[3];           /* RunState per end_reason (RUNNING, STOPPED, END_TIME) */

@@ -1,0 +1,169 @@
+"""The vehicles the plant simulates: one interface every car implements, and a registry by name.
+
+A vehicle is a registered description, not a copy of the plant. The one plant application
+(:class:`abs_plant.app.PlantApp`) drives any :class:`Vehicle` through the same protocol per
+control tick::
+
+    m = vehicle.measure()                  # the sensors at t_k
+    vehicle.step((T_1, …, T_n))            # one command per corner, held over [t_k, t_k+1)
+    if vehicle.finished: ...               # why the run ended, or None
+
+and everything else it needs of a car comes from the car's :class:`VehicleEntry`: its scenario
+(type, file and command-line form), its model, what its frames carry
+(:class:`VehicleSignals`), its trace record, its summary. The names are the wire contract's
+(:data:`abs_dbc.vehicles.VEHICLES`); the entries are imported when first asked for, as
+python-can's backend table imports an interface (:data:`ENTRY_MODULES`), so a new vehicle's
+plant side is its own modules and one line here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abs_dbc import Codec
+from abs_dbc.vehicles import DEFAULT_VEHICLE
+from abs_dbc.vehicles import vehicle as vehicle_description
+from abs_plant.quarter_car import EndReason
+
+
+class Vehicle(Protocol):
+    """A car the plant simulates, tick by tick (module docstring).
+
+    Attributes
+    ----------
+    corners : int >= 1
+        Its wheels; :meth:`step` takes one command per corner, in the wire map's corner order.
+    scenario : object
+        The scenario it runs (its :attr:`VehicleEntry.scenario_type`).
+    """
+
+    corners: int
+    scenario: Any
+
+    @property
+    def tick(self) -> int:
+        """Index of the current tick (steps taken)."""
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time of the current tick [s]."""
+
+    @property
+    def finished(self) -> EndReason | None:
+        """Why the run has ended, or None while it goes on."""
+
+    @property
+    def state(self) -> Any:
+        """The truth at the current tick (what the truth frames and the trace report)."""
+
+    def measure(self) -> Any:
+        """The sensors at the current tick (what the sensor frames carry)."""
+
+    def step(self, torque_cmd_nm: Sequence[float]) -> None:
+        """Advance one tick with one command per corner [N·m] held over it."""
+
+
+class VehicleSignals(Protocol):
+    """What a vehicle's frames carry: values by the DBC's signal names, counters left out.
+
+    Built per run from the codec and the scenario (its constructor refuses, in one line, a
+    scenario whose values the wire cannot carry: :attr:`VehicleEntry.check_fits_the_wire`).
+    The plant application adds the E2E counters, sends each message at its cycle, saturates
+    the sensor values at their signals' ranges, as a sensor's output stage does, and clamps and
+    counts a truth value outside its range.
+    """
+
+    def pedal(self, vehicle: Any) -> dict[str, float]:
+        """The driver's demand: the ``pedal`` message's signals."""
+
+    def inertial(self, vehicle: Any) -> dict[str, float]:
+        """The ``inertial`` message's signals (a vehicle without one: never called)."""
+
+    def wheel_speeds(self, vehicle: Any) -> dict[str, float]:
+        """The ``wheel_speeds`` message's signals."""
+
+    def truth(self, vehicle: Any, run_state: str) -> list[dict[str, float]]:
+        """Each ``truth`` message's signals, in the wire map's order; ``run_state`` is the
+        DBC's RunState name (``RUNNING``, ``ENDED_LOW_SPEED``, ``ENDED_TIME``, ``ABORTED``)."""
+
+
+@dataclass(frozen=True)
+class VehicleEntry:
+    """One vehicle on the plant's side: what the one plant application reads of it.
+
+    Attributes
+    ----------
+    name : str
+        As :data:`abs_dbc.vehicles.VEHICLES` names it.
+    scenario_type : type
+        Its scenario (``from_mapping``, ``from_file``, ``to_mapping``, ``control_tick_s``,
+        ``end_tick``, ``stop_speed_m_s``, ``faults``).
+    scenario_from_args : callable (args, surface=None) -> scenario
+        The scenario the command-line options describe.
+    check_fits_the_wire : callable (scenario, codec) -> None
+        Refuses a scenario whose frames the DBC cannot carry (before anything runs).
+    model : callable scenario -> Vehicle
+    signals : callable (codec, scenario) -> VehicleSignals
+    trace_dtype : numpy dtype
+        Its trace's columns, in file order.
+    trace_row : callable (vehicle, commands or None) -> tuple
+        One row of :attr:`trace_dtype` for the current tick: the truth, the sensors, the
+        driver and the commands held over the tick (None: the final row, NaN commands).
+    summarize : callable (trace, end_reason, scenario) -> dict
+        The plant's summary of a trace (without the command counts the app adds).
+    ecu_view : tuple of (column, message, signal)
+        Trace columns the bench fills from the ECU's status frames, as it sees them on the bus
+        (:mod:`abs_bench.runs.ecu_view`); the first names the column that dates the view, the
+        tick of its message. Empty: the trace has none.
+    """
+
+    name: str
+    scenario_type: type
+    scenario_from_args: Callable[..., Any]
+    check_fits_the_wire: Callable[[Any, Codec], None]
+    model: Callable[[Any], Vehicle]
+    signals: Callable[[Codec, Any], VehicleSignals]
+    trace_dtype: np.dtype[Any]
+    trace_row: Callable[[Any, Sequence[float] | None], tuple[Any, ...]]
+    summarize: Callable[[NDArray[np.void], EndReason | None, Any], dict[str, Any]]
+    ecu_view: tuple[tuple[str, str, str], ...] = ()
+
+
+#: The module that holds each vehicle's entry (as ``ENTRY``), imported when first asked for.
+ENTRY_MODULES: Mapping[str, str] = {
+    "quarter-car": "abs_plant.quarter_car_wire",
+    "four-wheel": "abs_plant.four_wheel_wire",
+}
+
+
+@cache
+def plant_vehicle(name: str) -> VehicleEntry:
+    """The entry of the vehicle called ``name``.
+
+    Raises
+    ------
+    UnknownVehicleError
+        Not a vehicle of the wire contract (:func:`abs_dbc.vehicles.vehicle` says which are).
+    """
+    vehicle_description(name)
+    entry: VehicleEntry = importlib.import_module(ENTRY_MODULES[name]).ENTRY
+    return entry
+
+
+def entry_of(scenario: object) -> VehicleEntry:
+    """The entry of the vehicle a scenario is for (its ``vehicle`` class attribute)."""
+    return plant_vehicle(str(getattr(scenario, "vehicle")))  # noqa: B009 - a class attribute
+
+
+def scenario_from_args(args: argparse.Namespace, *, surface: str | None = None) -> Any:
+    """The scenario of ``--vehicle`` (default the quarter car) the options describe."""
+    name = getattr(args, "vehicle", None) or DEFAULT_VEHICLE
+    return plant_vehicle(name).scenario_from_args(args, surface=surface)
