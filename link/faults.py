@@ -13,11 +13,12 @@ so the same model gives the same run wherever the frames flow:
   can (``abs_bench.faults.kernel``) with the same outcome, frame by frame.
 
 Time is counted in control ticks from the frames themselves: tick k begins with the plant's
-first frame of tick k. The plant sends its DriverBrakeDemand before the WheelSpeed of the same
-tick and its truth frames after it (:meth:`abs_plant.app.PlantApp.tick_frames`). The ECU's
-frames are dated by what they carry, not by when they arrive: a BrakeTorqueCmd belongs to the
-latest tick whose WheelSpeed had its counter, and the ECU's other frames to the tick of its last
-BrakeTorqueCmd (it sends them after that command). So the two directions can interleave in any
+first frame of tick k. Which frames those are comes from the vehicle's wire map
+(:mod:`abs_dbc.vehicles`), so the model serves any vehicle's link: the plant sends its pedal
+(and inertial) frames before the wheel speeds of the same tick and its truth frames after them
+(:meth:`abs_plant.app.PlantApp.tick_frames`). The ECU's frames are dated by what they carry, not
+by when they arrive: a command belongs to the latest tick whose wheel speeds had its counter,
+and the ECU's other frames to the tick of its last command (it sends them after that command). So the two directions can interleave in any
 order at a gateway process without changing what the model does. Held frames (``delay``) and
 babble go out at the start of their tick, before that tick's first frame. Before the plant's
 first frame the run has not begun and nothing is faulted (the ECU's start-up frames reach a
@@ -46,13 +47,15 @@ from typing import Any, Protocol
 
 from abs_dbc import Codec, Frame, default_codec, e2e
 from abs_dbc.secoc import secured_pdu_spec
+from abs_dbc.vehicles import DEFAULT_VEHICLE
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_link.fault_spec import FaultSpec
 from abs_link.netem_random import NetemRandom, probability_u32
 
 PLANT = "PLANT"
 ECU = "ECU"
-#: Messages the plant sends before the WheelSpeed frame of the same tick.
-SENT_BEFORE_WHEEL_SPEED = ("DriverBrakeDemand",)
+#: The roles of the messages the plant sends before the wheel-speed frame of the same tick.
+SENT_BEFORE_WHEEL_SPEED = ("pedal", "inertial")
 #: The DBC's secured messages (SecOC), each carrying a plain message in its first bytes.
 SECURED_MESSAGES = ("WheelSpeedSecured", "BrakeTorqueCmdSecured")
 
@@ -352,9 +355,15 @@ class FaultModel:
     tick_s : float > 0 [s]
         The control tick, to turn the specs' times into ticks.
     codec : Codec, optional
+    vehicle : str, optional
+        The vehicle whose link it is (:mod:`abs_dbc.vehicles`): its wire map says which frame
+        begins a tick (``wheel_speeds``), which answers one (``command``) and which go before
+        the wheel speeds (:data:`SENT_BEFORE_WHEEL_SPEED`). The default vehicle's by default.
 
     Attributes
     ----------
+    tick_ids : frozenset of int
+        The identifiers of the frame that begins a tick (plain and SecOC-secured).
     tick : int
         The tick of the plant's last frame (-1 before any).
     sent : dict of str -> int
@@ -364,18 +373,20 @@ class FaultModel:
     """
 
     def __init__(self, specs: Iterable[FaultSpec], tick_s: float,
-                 codec: Codec | None = None) -> None:
+                 codec: Codec | None = None, vehicle: str = DEFAULT_VEHICLE) -> None:
         c = codec or default_codec()
+        wire = vehicle_description(vehicle).wire
         self.specs = tuple(specs)
         self.tick_s = tick_s
         self._faults = [_KINDS[spec.kind](spec, tick_s, c) for spec in self.specs]
         carriers = carrier_ids(c)
-        ws_id, cmd_id = c.frame_id("WheelSpeed"), c.frame_id("BrakeTorqueCmd")
-        self._ws_ids = frozenset({ws_id, carriers.get(ws_id, ws_id)})
+        ws_id, cmd_id = c.frame_id(wire.tick_message()), c.frame_id(wire.message("command"))
+        self.tick_ids = self._ws_ids = frozenset({ws_id, carriers.get(ws_id, ws_id)})
         self._cmd_ids = frozenset({cmd_id, carriers.get(cmd_id, cmd_id)})
         self._tick_of_ws_counter: dict[int, int] = {}
         self._ecu_tick = 0
-        self._before_ws = c.frame_ids(SENT_BEFORE_WHEEL_SPEED)
+        self._before_ws = c.frame_ids(name for role in SENT_BEFORE_WHEEL_SPEED
+                                      for name in wire.messages(role))
         self._receiver_of_id = {c.frame_id(name): ECU if PLANT in c.spec(name).senders else PLANT
                                 for name in c.message_names}
         self._ws_seen = 0
@@ -535,16 +546,12 @@ class FaultyLink:
     watchdog_expiries: int = 0
     _last_ws_tick: int | None = field(default=None, init=False)
     _watchdog_ticks: int = field(default=0, init=False)
-    _ws_ids: frozenset[int] = field(default=frozenset(), init=False)
 
     def __post_init__(self) -> None:
         if self.ecu_listener is not None and self.clock is None:
             raise ValueError("Expected a clock for the ECU-side listener's time stamps")
         if self.watchdog_s is not None:
             self._watchdog_ticks = max(1, ticks_of(self.watchdog_s, self.model.tick_s))
-        codec = default_codec()
-        ws_id = codec.frame_id("WheelSpeed")
-        self._ws_ids = frozenset({ws_id, carrier_ids(codec).get(ws_id, ws_id)})
 
     def _now(self) -> float:
         return self.clock() if self.clock is not None else 0.0
@@ -559,7 +566,7 @@ class FaultyLink:
     def _to_ecu(self, frame: Frame, to_plant: list[Frame]) -> None:
         if self.ecu_listener is not None:
             self.ecu_listener(self._now(), frame, PLANT)
-        if frame.arbitration_id in self._ws_ids:
+        if frame.arbitration_id in self.model.tick_ids:
             self._last_ws_tick = self.model.tick
         self._from_ecu(self.ecu.on_frame(frame), to_plant)
 

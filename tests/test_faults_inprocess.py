@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -14,30 +15,37 @@ import pytest
 from abs_bench.faults.campaign import Case, campaign_cases, run_campaign
 from abs_bench.faults.report import FIGURE_NAME, REPORT_NAME, write_report
 from abs_bench.logs.buslog import read_log
-from abs_bench.runs.controllers import make_ecu_app
+from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.controllers import ecu_spec, make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.runs.orchestrate import run_over_bus
 from abs_dbc import default_codec
+from abs_dbc.vehicles import VEHICLES, Capability, CapabilityError
 from abs_link.fault_spec import parse_faults
 from abs_link.run_contract import describe_broken, realtime_contract
 from abs_plant.app import PlantApp
 from abs_plant.scenario import Scenario
+from abs_plant.vehicle import plant_vehicle
+
+if TYPE_CHECKING:
+    from conftest import Car
 
 CODEC = default_codec()
-CMD = CODEC.message("BrakeTorqueCmd")
 BENCH = [sys.executable, "-m", "abs_bench.cli"]
 
 
-def faulted_run(specs: list[str], end_time_s: float = 1.0) -> tuple[np.ndarray, dict]:
-    scenario = Scenario(end_time_s=end_time_s, faults=parse_faults(specs))
-    result = run_inprocess(scenario, make_ecu_app("flc-vzlc", 0.001))
+def faulted_run(car: Car, specs: list[str], end_time_s: float = 1.0
+                ) -> tuple[np.ndarray, dict]:
+    scenario = car.scenario(end_time_s=end_time_s, faults=parse_faults(specs))
+    result = run_inprocess(scenario, car.ecu())
     return result.trace, result.summary
 
 
-def test_a_seeded_fault_run_is_reproducible_and_its_seed_matters() -> None:
-    spec = "corrupt:WheelSpeed:bits=1:rate=0.2:from=0.3:seed={}"
-    first, summary = faulted_run([spec.format(1)])
-    again, _ = faulted_run([spec.format(1)])
-    other, _ = faulted_run([spec.format(2)])
+def test_a_seeded_fault_run_is_reproducible_and_its_seed_matters(car: Car) -> None:
+    spec = f"corrupt:{car.tick_message}:bits=1:rate=0.2:from=0.3:seed={{}}"
+    first, summary = faulted_run(car, [spec.format(1)])
+    again, _ = faulted_run(car, [spec.format(1)])
+    other, _ = faulted_run(car, [spec.format(2)])
     assert first.tobytes() == again.tobytes()
     assert first.tobytes() != other.tobytes()
     assert summary["faults"][0]["hit"] > 0 and summary["faults"][0]["first_hit_s"] >= 0.3
@@ -59,29 +67,28 @@ def test_a_burst_of_stale_crcs_faults_the_ecu_within_its_debounce() -> None:
     assert app.core.outputs.counters.wheel_speed_crc == 50
 
 
-def test_faults_on_the_command_stream_are_counted_by_the_plant() -> None:
-    _, summary = faulted_run(["duplicate:BrakeTorqueCmd:from=0.2:for=100ms"])
+def test_faults_on_the_command_stream_are_counted_by_the_plant(car: Car) -> None:
+    command = car.command_message
+    _, summary = faulted_run(car, [f"duplicate:{command}:from=0.2:for=100ms"])
     assert summary["foreign_commands"] == 100 == summary["late_commands"]
-    _, summary = faulted_run(["corrupt:BrakeTorqueCmd:bits=1:from=0.2:for=100ms"])
+    _, summary = faulted_run(car, [f"corrupt:{command}:bits=1:from=0.2:for=100ms"])
     assert summary["invalid_commands"] + summary["late_commands"] >= 100
-    _, summary = faulted_run(["drop:BrakeTorqueCmd:from=0.2:for=10ms"])
+    _, summary = faulted_run(car, [f"drop:{command}:from=0.2:for=10ms"])
     assert summary["missed_commands"] == 10
 
 
-def test_a_second_sender_is_foreign_in_any_mode_and_breaks_a_realtime_contract() -> None:
-    app = PlantApp(Scenario())
+def test_a_second_sender_is_foreign_in_any_mode_and_breaks_a_realtime_contract(
+        car: Car) -> None:
+    app = PlantApp(car.scenario())
     for _tick in range(20):
         counter = app.wheel_speed_counter
         app.tick_frames()
-        forged = CMD.frame(BrakeTorqueCmd_Counter=counter, AbsActive=0, TorqueRequest=123.4)
-        app.on_frame(forged)              # the attacker's, first: applied
-        app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=counter, AbsActive=1,
-                               TorqueRequest=1000.0))  # the ECU's: a second answer
+        app.on_frame(car.command(counter, 123.0))   # the attacker's, first: applied
+        app.on_frame(car.command(counter, 1000.0))  # the ECU's: a second answer
         for other in range(16):           # one for every counter value, as the tester did
             if other != counter:
-                app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=other, AbsActive=0,
-                                       TorqueRequest=4000.0))
-        assert app.command_for_tick()[0] == pytest.approx(123.4)
+                app.on_frame(car.command(other, 4000.0))
+        assert app.command_for_tick() == (123.0,) * app.plant.corners
         app.advance()
     stats = app.stats
     assert stats.received == 20 and stats.foreign == 20 * 16 and stats.late == 20 * 16
@@ -91,26 +98,26 @@ def test_a_second_sender_is_foreign_in_any_mode_and_breaks_a_realtime_contract()
     assert realtime_contract(ticks=20, deadline_misses=0)["met"] is True
 
 
-def test_a_late_answer_of_a_slow_ecu_is_late_but_not_foreign() -> None:
-    app = PlantApp(Scenario())
+def test_a_late_answer_of_a_slow_ecu_is_late_but_not_foreign(car: Car) -> None:
+    app = PlantApp(car.scenario())
     previous = None
     for _tick in range(10):
         counter = app.wheel_speed_counter
         app.tick_frames()
         if previous is not None:  # the answer to the previous tick, one tick late
-            app.on_frame(CMD.frame(BrakeTorqueCmd_Counter=previous, AbsActive=1,
-                                   TorqueRequest=500.0))
+            app.on_frame(car.command(previous, 500.0))
         previous = counter
         app.advance()
     assert app.stats.late == 9 and app.stats.foreign == 0 and app.stats.missed == 10
 
 
 def test_run_with_faults_logs_both_sides_of_the_link_and_says_what_happened(
-        tmp_path: Path) -> None:
+        tmp_path: Path, car: Car) -> None:
     out = tmp_path / "run"
+    ws = car.tick_message
     done = subprocess.run(
-        [*BENCH, "run", "--bus", "inprocess", "--end-time", "1", "--no-plots", "--quiet",
-         "--fault", "drop:WheelSpeed:rate=0.1:from=0.5:seed=3", "--fault",
+        [*BENCH, "run", "--bus", "inprocess", "--vehicle", car.name, "--end-time", "1",
+         "--no-plots", "--quiet", "--fault", f"drop:{ws}:rate=0.1:from=0.5:seed=3", "--fault",
          "babble:0x7A5:count=2:from=0.8", "--out", str(out)],
         capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
@@ -118,13 +125,13 @@ def test_run_with_faults_logs_both_sides_of_the_link_and_says_what_happened(
     summary = json.loads((out / "summary.json").read_text())
     link = summary["fault_link"]
     assert link["via"] == "inprocess" and [f["fault"] for f in summary["faults"]] == [
-        "drop:WheelSpeed:rate=0.1:from=0.5:seed=3", "babble:0x7A5:count=2:from=0.8"]
+        f"drop:{ws}:rate=0.1:from=0.5:seed=3", "babble:0x7A5:count=2:from=0.8"]
     plant_side = list(read_log(out / "bus.log"))
     ecu_side = list(read_log(out / "bus-ecu.log"))
     # Every frame each node sent, and every one the link delivered, is in its side's log.
     assert len(plant_side) == link["sent"]["PLANT"] + link["delivered"]["PLANT"]
     assert len(ecu_side) == link["sent"]["ECU"] + link["delivered"]["ECU"]
-    ws_id = CODEC.frame_id("WheelSpeed")
+    ws_id = CODEC.frame_id(ws)
     dropped = summary["faults"][0]["hit"]
     assert (sum(f.arbitration_id == ws_id for _t, f in plant_side)
             - sum(f.arbitration_id == ws_id for _t, f in ecu_side)) == dropped > 0
@@ -184,3 +191,19 @@ def test_the_campaign_covers_every_kind_and_holds_on_a_sample(tmp_path: Path) ->
     assert report.count("\n| ") == len(sample) + 1  # header and one row per case
     assert "FAULT WHEEL_SPEED_CRC +2 ms" in report
     assert (tmp_path / FIGURE_NAME).stat().st_size > 0 and paths["results"].is_file()
+
+
+def test_a_capability_a_vehicle_lacks_is_refused_in_one_line_before_the_bus(
+        tmp_path: Path) -> None:
+    # The four-wheel car's faults run in-process; over a bus they are not offered yet.
+    lacking = [v for v in VEHICLES.values() if not v.offers(Capability.FAULTS_ON_BUS)]
+    if not lacking:
+        pytest.skip("every vehicle offers faults over a bus: nothing is refused")
+    for description in lacking:
+        scenario = plant_vehicle(description.name).scenario_type(
+            faults=parse_faults([f"drop:{description.wire.tick_message()}"]))
+        ecu = ecu_spec("flc-vzlc", vehicle=description.name)
+        with pytest.raises(CapabilityError, match=r"faults over a bus .* does not offer it"):
+            run_over_bus(scenario, ecu, BusSpec("virtual", "nowhere"), tmp_path,
+                         tmp_path / "x.log")
+    assert not (tmp_path / "x.log").exists()

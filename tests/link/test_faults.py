@@ -270,8 +270,9 @@ def test_the_ecu_frames_are_dated_by_their_counter_not_by_their_arrival() -> Non
 def test_the_plant_sends_the_frames_the_model_dates_before_wheel_speed_first() -> None:
     app = PlantApp(Scenario())
     names = [CODEC.spec_by_id(f.arbitration_id).name for f in app.tick_frames()]
-    ws_index = names.index("WheelSpeed")
-    assert set(names[:ws_index]) == set(SENT_BEFORE_WHEEL_SPEED)
+    ws_index = names.index(app.wire.tick_message())
+    assert set(names[:ws_index]) == {name for role in SENT_BEFORE_WHEEL_SPEED
+                                     for name in app.wire.messages(role)}
 
 
 def test_the_watchdog_in_simulated_time_faults_a_silent_stream_as_abs_ecu_does() -> None:

@@ -159,8 +159,9 @@ def run_inprocess(
     if faults:
         if node is None:
             raise ValueError("Expected an ECU for a run with faults (they are on its link)")
-        link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s), clock,
-                          ecu_listener, watchdog_s)
+        link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s,
+                                           vehicle=app.entry.name),
+                          clock, ecu_listener, watchdog_s)
     transport = DirectTransport(node if link is None else link, listener, clock)
     if secoc is not None and node is not None:
         _introduce(app, node if link is None else link, secoc, transport, listener)
