@@ -14,6 +14,7 @@ from abs_dbc.codec import (
 )
 from abs_dbc.e2e import CounterMonitor
 from abs_dbc.errors import (
+    AbsBenchError,
     AbsDbcError,
     BusOpenError,
     DatabaseError,
@@ -25,6 +26,7 @@ from abs_dbc.rx import RxFrame, RxStatus
 
 __all__ = [
     "DBC_PATH",
+    "AbsBenchError",
     "AbsDbcError",
     "BusOpenError",
     "Codec",

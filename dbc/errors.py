@@ -1,12 +1,20 @@
-"""The wire contract's exception root and its subclasses.
+"""The project's exception root, and the wire contract's errors beneath it.
 
-Every error raised by :mod:`abs_dbc` derives from :class:`AbsDbcError`; each subclass also
-inherits the builtin it refines (as python-can's ``CanTimeoutError(CanError, TimeoutError)``
-does), so callers may catch either.
+:class:`AbsBenchError` is the one root of every error the project raises: each package's own
+root derives from it (:class:`AbsDbcError` here, ``abs_link.errors.LinkError``,
+``abs_ecu.errors.EcuError``, ``abs_plant.errors.PlantError``, ``abs_bench.errors.BenchError``),
+so a command-line tool turns any of them into one line by catching it alone. It lives here, at
+the bottom layer, so that every package can import it. Every error raised by :mod:`abs_dbc`
+derives from :class:`AbsDbcError`; each subclass also inherits the builtin it refines (as
+python-can's ``CanTimeoutError(CanError, TimeoutError)`` does), so callers may catch either.
 """
 
 
-class AbsDbcError(Exception):
+class AbsBenchError(Exception):
+    """Root of every error the project raises (each package's root derives from it)."""
+
+
+class AbsDbcError(AbsBenchError):
     """Base of every error raised by the wire contract."""
 
 

@@ -11,8 +11,10 @@ As python-can does with its exceptions, each subclass also inherits the builtin 
 :class:`EcuError` and prints its message as one line.
 """
 
+from abs_dbc.errors import AbsBenchError
 
-class EcuError(Exception):
+
+class EcuError(AbsBenchError):
     """Base of all firmware errors; the CLI prints its message as one line and exits non-zero."""
 
 

@@ -4,8 +4,10 @@ Each subclass also inherits the builtin it refines, so callers that know only Py
 types still catch them (``FaultSpecError`` is a ``ValueError``).
 """
 
+from abs_dbc.errors import AbsBenchError
 
-class LinkError(Exception):
+
+class LinkError(AbsBenchError):
     """Base of every error raised by the link (tick protocol, transports, fault model)."""
 
 

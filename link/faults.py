@@ -18,8 +18,9 @@ first frame of tick k. Which frames those are comes from the vehicle's wire map
 (and inertial) frames before the wheel speeds of the same tick and its truth frames after them
 (:meth:`abs_plant.app.PlantApp.tick_frames`). The ECU's frames are dated by what they carry, not
 by when they arrive: a command belongs to the latest tick whose wheel speeds had its counter,
-and the ECU's other frames to the tick of its last command (it sends them after that command). So the two directions can interleave in any
-order at a gateway process without changing what the model does. Held frames (``delay``) and
+and the ECU's other frames to the tick of its last command (it sends them after that
+command). So the two directions can interleave in any order at a gateway process without
+changing what the model does. Held frames (``delay``) and
 babble go out at the start of their tick, before that tick's first frame. Before the plant's
 first frame the run has not begun and nothing is faulted (the ECU's start-up frames reach a
 plant that waits for them).

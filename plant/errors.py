@@ -1,15 +1,18 @@
 """The plant's exception root and its few specific errors.
 
-Every error the plant raises derives from :class:`PlantError`, so a node or a command-line tool
-can turn any of them into one line on stderr; each also inherits the matching builtin so that
+Every error the plant raises derives from :class:`PlantError` (itself under the project's one
+root, :class:`abs_dbc.errors.AbsBenchError`), so a node or a command-line tool can turn any of
+them into one line on stderr; each also inherits the matching builtin so that
 callers who only know Python's own types still catch them. Messages say what was expected and
 what came, in the project's wording: ``Expected mass_kg > 0 [kg], but got -450.0``.
 """
 
 from __future__ import annotations
 
+from abs_dbc.errors import AbsBenchError
 
-class PlantError(Exception):
+
+class PlantError(AbsBenchError):
     """Base of every error raised by ``abs_plant``."""
 
 

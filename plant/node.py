@@ -44,14 +44,13 @@ from typing import Any
 
 import can
 
-from abs_dbc import AbsDbcError
+from abs_dbc import AbsBenchError
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.secoc_keys import add_secoc_arguments
 from abs_dbc.secoc_nodes import PlantSecOC
 from abs_dbc.vehicles import Capability
 from abs_dbc.vehicles import vehicle as vehicle_description
-from abs_link.errors import LinkError
 from abs_link.run_contract import bus_lost_contract, describe_broken
 from abs_link.ticks import Lockstep, OpenLoop, Pacing, Realtime, run_ticks
 from abs_link.transports import BusTransport
@@ -280,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except OSError as write_err:
             print(f"abs-plant: error: {write_err}", file=sys.stderr)
         return EXIT_BUS_LOST
-    except (PlantError, LinkError, AbsDbcError, OSError) as err:
+    except (AbsBenchError, OSError) as err:
         print(f"abs-plant: error: {err}", file=sys.stderr)
         if app is not None and app.tick > 0:
             try:

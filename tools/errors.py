@@ -1,7 +1,9 @@
 """The bench's exception root: every error a bench command reports to the user derives from it."""
 
+from abs_dbc.errors import AbsBenchError
 
-class BenchError(Exception):
+
+class BenchError(AbsBenchError):
     """Base of all bench errors; the CLI prints its message as one line and exits non-zero."""
 
 

@@ -26,7 +26,7 @@ from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_dbc import default_codec
 from abs_dbc.bus import open_bus
-from abs_dbc.errors import AbsDbcError
+from abs_dbc.errors import AbsBenchError
 
 # Identifiers outside the DBC's range, so a measurement never looks like bench traffic.
 PING_ID = 0x7A0
@@ -251,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"through the codec (WheelSpeed -> BrakeTorqueCmd, E2E) {where}: {coded}")
         print(f"codec / plain, p50: {coded.p50_us / plain.p50_us:.2f}x")
         return 0
-    except (BenchError, AbsDbcError, OSError, can.CanError) as err:
+    except (AbsBenchError, OSError, can.CanError) as err:
         print(f"measure_bus: error: {err}", file=sys.stderr)
         return 2
 

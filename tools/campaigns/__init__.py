@@ -19,5 +19,5 @@ from __future__ import annotations
 from abs_bench.errors import BenchError
 
 
-class CampaignError(BenchError):
+class CampaignError(BenchError, ValueError):
     """A campaign that cannot be run as given: the message names the field and the value."""

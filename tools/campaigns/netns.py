@@ -34,7 +34,7 @@ CHANNEL = "vcan0"
 _thread = threading.local()
 
 
-class PrivateBusError(BenchError):
+class PrivateBusError(BenchError, OSError):
     """The worker's own bus cannot be made here."""
 
 

@@ -37,6 +37,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from abs_bench.errors import BenchError
+
 #: Mappings stored as JSON text: their keys vary from run to run.
 _JSON_KEYS = frozenset({"contract_violations"})
 #: Records that may be null, by their fields: a null record still gives its columns.
@@ -47,7 +49,7 @@ IDENTITY_COLUMNS = ("campaign", "run_key", "status", "error", "firmware_hash", "
                     "faults")
 
 
-class RowError(ValueError):
+class RowError(BenchError, ValueError):
     """A summary that cannot be flattened without losing a key (two keys give one column)."""
 
 

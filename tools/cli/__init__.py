@@ -3,7 +3,8 @@
 Each subcommand lives in its own module ``abs_bench.cli.<name>`` exposing
 ``add_subparser(subparsers)``, which registers the parser and sets ``func`` to a
 ``_do_<name>(args) -> int`` function. Errors the user can act on are raised as
-:class:`~abs_bench.errors.BenchError` (or another project error root) and printed as one line;
+:class:`~abs_bench.errors.BenchError` (or any error under the project's one root,
+:class:`abs_dbc.errors.AbsBenchError`) and printed as one line;
 so is any :class:`OSError` that gets through (a full disk, a file removed under the command).
 
 SIGINT, SIGTERM and SIGHUP (a closed terminal, ``timeout``, a CI job cancelled) all unwind the
@@ -20,7 +21,8 @@ import sys
 from collections.abc import Sequence
 from types import FrameType
 
-from abs_bench.errors import BenchError, TerminatedError
+from abs_bench.errors import TerminatedError
+from abs_dbc.errors import AbsBenchError
 from abs_plant.cli_args import OneLineArgumentParser
 
 # Order is the order shown in --help.
@@ -42,22 +44,6 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sandbox",
     "vcan_up",
 )
-
-
-def _project_error_types() -> tuple[type[BaseException], ...]:
-    """The error roots of every package: these become one line on stderr, not a traceback."""
-    roots: list[type[BaseException]] = [BenchError]
-    for module_name, attr in (
-        ("abs_dbc.errors", "AbsDbcError"),
-        ("abs_link.errors", "LinkError"),
-        ("abs_plant.errors", "PlantError"),
-        ("abs_ecu.errors", "EcuError"),
-    ):
-        try:
-            roots.append(getattr(importlib.import_module(module_name), attr))
-        except (ImportError, AttributeError):
-            continue
-    return tuple(roots)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
-    except _project_error_types() as err:
+    except AbsBenchError as err:  # the project's one root: every package's errors
         print(f"abs-bench {args.command}: error: {err}", file=sys.stderr)
         return 2
     except OSError as err:

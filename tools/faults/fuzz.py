@@ -35,6 +35,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from abs_bench.errors import BenchError
 from abs_bench.runs.controllers import make_ecu_app
 from abs_dbc import Frame, RxStatus, default_codec, e2e
 from abs_plant.app import PlantApp
@@ -46,7 +47,7 @@ CHUNK_FRAMES = 200
 CONTRACT_TARGETS = ("WheelSpeed", "DriverBrakeDemand", "BrakeTorqueCmd")
 
 
-class FuzzCheckError(AssertionError):
+class FuzzCheckError(BenchError, AssertionError):
     """A fuzz check did not hold (names the check, the target and the frame)."""
 
 

@@ -83,7 +83,7 @@ PLANT_EXIT_BUS_LOST = 4
 FAULTED_PLANT_OPTIONS = ["--reply-timeout-ms", "100", "--max-consecutive-misses", "1000000000"]
 
 
-class RealtimeRefusedError(BenchError):
+class RealtimeRefusedError(BenchError, RuntimeError):
     """The bus round trip is too slow for a real-time run at the chosen tick."""
 
 

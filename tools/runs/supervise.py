@@ -28,7 +28,7 @@ from typing import IO
 from abs_bench.errors import BenchError
 
 
-class ProcessFailedError(BenchError):
+class ProcessFailedError(BenchError, RuntimeError):
     """A node exited with an error, died on a signal, or hung past its deadline."""
 
 

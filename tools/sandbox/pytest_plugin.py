@@ -65,7 +65,7 @@ class _Outcome:
     sections: list[tuple[str, str]] = field(default_factory=list)
 
 
-class SandboxTestError(Exception):
+class SandboxTestError(BenchError, RuntimeError):
     """A bus test failed inside the sandbox, or the sandbox itself failed; the text says which."""
 
 
