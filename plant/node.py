@@ -61,7 +61,7 @@ from abs_plant.errors import PlantError
 from abs_plant.four_wheel_scenario import add_four_wheel_arguments
 from abs_plant.output_paths import writable_file
 from abs_plant.summary import write_summary_json
-from abs_plant.trace import write_trace_csv, write_trace_npz
+from abs_plant.trace import write_trace_csv, write_trace_npy, write_trace_npz
 from abs_plant.vehicle import scenario_from_args
 
 #: Lockstep: consecutive unanswered ticks after which the ECU is taken to be gone.
@@ -123,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PROFILE",
         help="open-loop: command as torque_nm@time_s breakpoints, e.g. '0@0,4000@0.5'",
     )
-    parser.add_argument("--trace", type=Path, metavar="PATH", help="trace file (.csv or .npz)")
+    parser.add_argument("--trace", type=Path, metavar="PATH",
+                        help="trace file (.csv, .npy or .npz)")
     parser.add_argument("--summary", type=Path, metavar="PATH", help="summary JSON file")
     add_secoc_arguments(parser)
     add_scenario_arguments(parser)
@@ -200,7 +201,9 @@ def _write_outputs(app: PlantApp, args: argparse.Namespace, extra: dict[str, Any
     summary["scenario"] = app.scenario.to_mapping()
     if args.trace is not None:
         trace = app.trace()
-        if args.trace.suffix == ".npz":
+        if args.trace.suffix == ".npy":
+            write_trace_npy(trace, args.trace)
+        elif args.trace.suffix == ".npz":
             write_trace_npz(trace, args.trace)
         else:
             write_trace_csv(trace, args.trace)

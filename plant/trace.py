@@ -1,4 +1,4 @@
-"""Per-tick record of a run: a numpy structured array, written as CSV (and optionally .npz).
+"""Per-tick record of a run: a numpy structured array, written as CSV (or .npy, or .npz).
 
 Row k holds the truth and the sensor values at tick k (t_k = k·control_tick_s), the pedal demand
 at t_k and the command the plant then held over [t_k, t_k+1). The last row is the final state,
@@ -11,9 +11,10 @@ or ``pandas.read_csv(path)``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,31 +42,95 @@ TRACE_DTYPE = np.dtype(
     ]
 )
 
+#: Rows a trace is written and processed in: what a recorder holds before it writes them out,
+#: and the step of every pass over a trace (CSV, .npy, the ECU's view), so memory stays bounded
+#: whatever the run's length.
+CHUNK_ROWS = 1 << 14
+
+
 class TraceRecorder:
-    """Collects one row per tick of any vehicle's trace; cheap to append (a tuple), converted
-    to numpy at the end.
+    """Collects one row per tick of any vehicle's trace, in bounded memory.
+
+    Appending is cheap (a tuple). Every :data:`CHUNK_ROWS` rows become one numpy chunk; a
+    trace that outgrows one chunk is written to a scratch file as it grows (unlinked at once,
+    so nothing stays behind), and :meth:`to_array` maps that file rather than loading it.
 
     Parameters
     ----------
     dtype : numpy dtype, optional
         The trace's columns (the vehicle's :attr:`~abs_plant.vehicle.VehicleEntry.trace_dtype`;
         the quarter car's :data:`TRACE_DTYPE` by default).
+
+    Attributes
+    ----------
+    on_chunk : callable, optional
+        Sees every chunk, in order and once, before it is kept, and may fill columns of it (the
+        bench fills the ECU's view so).
     """
 
-    def __init__(self, dtype: np.dtype[Any] = TRACE_DTYPE) -> None:
+    def __init__(self, dtype: np.dtype[Any] = TRACE_DTYPE, chunk_rows: int = CHUNK_ROWS) -> None:
         self.dtype = dtype
+        self.on_chunk: Callable[[NDArray[np.void]], None] | None = None
+        self._chunk_rows = chunk_rows
         self._rows: list[tuple[Any, ...]] = []
+        self._held: NDArray[np.void] | None = None  # the first chunk, while there is one
+        self._spill: BinaryIO | None = None
+        self._spilled = 0
 
     def __len__(self) -> int:
-        return len(self._rows)
+        held = 0 if self._held is None else len(self._held)
+        return self._spilled + held + len(self._rows)
 
     def record(self, row: tuple[Any, ...]) -> None:
         """Append one row (the vehicle's :attr:`~abs_plant.vehicle.VehicleEntry.trace_row`)."""
         self._rows.append(row)
+        if len(self._rows) >= self._chunk_rows:
+            self._keep(np.array(self._rows, dtype=self.dtype))
+            self._rows.clear()
+
+    def extend(self, rows: NDArray[np.void]) -> None:
+        """Append a block of rows of :attr:`dtype` (copied)."""
+        if self._rows:
+            self._keep(np.array(self._rows, dtype=self.dtype))
+            self._rows.clear()
+        self._keep(np.array(rows, dtype=self.dtype))
+
+    def _keep(self, chunk: NDArray[np.void]) -> None:
+        if self.on_chunk is not None:
+            self.on_chunk(chunk)
+        if self._spill is None and self._held is None:
+            self._held = chunk
+            return
+        if self._spill is None:
+            # Open as long as the recorder (and a map of it) lives; unlinked already.
+            self._spill = tempfile.TemporaryFile(prefix="abs-trace-")  # noqa: SIM115
+            self._write(self._held)
+            self._held = None
+        self._write(chunk)
+
+    def _write(self, chunk: NDArray[np.void] | None) -> None:
+        assert self._spill is not None and chunk is not None
+        self._spill.write(chunk.tobytes())
+        self._spilled += len(chunk)
 
     def to_array(self) -> NDArray[np.void]:
-        """All rows as a structured array of :attr:`dtype`."""
-        return np.array(self._rows, dtype=self.dtype)
+        """Every row so far as a structured array of :attr:`dtype` (a read-write map of the
+        scratch file when the trace outgrew one chunk)."""
+        if self._rows:
+            self._keep(np.array(self._rows, dtype=self.dtype))
+            self._rows.clear()
+        if self._spill is None:
+            return np.empty(0, self.dtype) if self._held is None else self._held
+        self._spill.flush()
+        trace: NDArray[np.void] = np.memmap(self._spill, dtype=self.dtype, mode="r+",
+                                            shape=(self._spilled,))
+        return trace
+
+
+def chunks(trace: NDArray[np.void]) -> Iterator[NDArray[np.void]]:
+    """``trace`` in consecutive views of :data:`CHUNK_ROWS` rows."""
+    for start in range(0, len(trace), CHUNK_ROWS):
+        yield trace[start:start + CHUNK_ROWS]
 
 
 def quarter_car_row(plant: QuarterCarPlant, command: Sequence[float] | None) -> tuple[Any, ...]:
@@ -88,12 +153,43 @@ def quarter_car_row(plant: QuarterCarPlant, command: Sequence[float] | None) -> 
 
 
 def write_trace_csv(trace: NDArray[np.void], path: str | Path) -> None:
-    """Write ``trace`` as CSV with a header line of column names (deterministic bytes)."""
+    """Write ``trace`` as CSV with a header line of column names (deterministic bytes), chunk by
+    chunk."""
     names = trace.dtype.names or ()
-    lines = [",".join(names)]
-    # tolist() yields Python ints and floats, whose repr is exact and platform-independent.
-    lines.extend(",".join(map(repr, row)) for row in trace.tolist())
-    Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
+    with Path(path).open("w", encoding="ascii", newline="") as out:
+        out.write(",".join(names) + "\n")
+        for chunk in chunks(trace):
+            # tolist() yields Python ints and floats, whose repr is exact and
+            # platform-independent.
+            out.writelines(",".join(map(repr, row)) + "\n" for row in chunk.tolist())
+
+
+def write_trace_npy(trace: NDArray[np.void], path: str | Path) -> None:
+    """Write ``trace`` as one ``.npy`` structured array (exact, typed), chunk by chunk."""
+    header = {"descr": np.lib.format.dtype_to_descr(trace.dtype), "fortran_order": False,
+              "shape": (len(trace),)}
+    with Path(path).open("wb") as out:
+        np.lib.format.write_array_header_2_0(out, header)
+        for chunk in chunks(trace):
+            out.write(np.ascontiguousarray(chunk).tobytes())
+
+
+def read_trace_npy(path: str | Path, dtype: np.dtype[Any] = TRACE_DTYPE) -> NDArray[np.void]:
+    """A trace written by :func:`write_trace_npy`, mapped (not loaded) read-write.
+
+    Raises
+    ------
+    OSError
+        Not readable, or not a trace of ``dtype``'s columns.
+    """
+    try:
+        trace: NDArray[np.void] = np.load(Path(path), mmap_mode="r+", allow_pickle=False)
+    except ValueError as err:
+        raise OSError(f"Expected a trace in {path}, but: {err}") from err
+    if trace.dtype != dtype:
+        raise OSError(f"Expected a trace with the columns {', '.join(dtype.names or ())} in "
+                      f"{path}, but it has {', '.join(trace.dtype.names or ())}")
+    return trace
 
 
 def write_trace_npz(trace: NDArray[np.void], path: str | Path) -> None:
@@ -101,26 +197,6 @@ def write_trace_npz(trace: NDArray[np.void], path: str | Path) -> None:
     names = trace.dtype.names or ()
     columns: dict[str, Any] = {name: trace[name] for name in names}
     np.savez_compressed(Path(path), **columns)
-
-
-def read_trace_npz(path: str | Path, dtype: np.dtype[Any] = TRACE_DTYPE) -> NDArray[np.void]:
-    """Read a trace written by :func:`write_trace_npz` back, exactly, as ``dtype``'s columns.
-
-    Raises
-    ------
-    OSError
-        Not readable, or not a trace of these columns.
-    """
-    with np.load(Path(path)) as columns:
-        missing = set(dtype.names or ()) - set(columns.files)
-        if missing:
-            raise OSError(f"Expected a trace with the columns {', '.join(dtype.names or ())} "
-                          f"in {path}, but it lacks {', '.join(sorted(missing))}")
-        names = dtype.names or ()
-        result = np.empty(len(columns[names[0]]), dtype=dtype)
-        for name in names:
-            result[name] = columns[name]
-    return result
 
 
 def read_trace_csv(path: str | Path, dtype: np.dtype[Any] = TRACE_DTYPE) -> NDArray[np.void]:

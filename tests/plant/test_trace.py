@@ -24,7 +24,7 @@ from abs_plant import (
     write_trace_csv,
     write_trace_npz,
 )
-from abs_plant.trace import quarter_car_row
+from abs_plant.trace import CHUNK_ROWS, quarter_car_row, read_trace_npy, write_trace_npy
 
 SUMMARY_KEYS = {
     "stopping_distance_m", "stop_time_s", "final_vehicle_speed_m_s", "final_wheel_speed_m_s",
@@ -136,3 +136,37 @@ def test_a_one_row_trace_reads_back_as_one_row(tmp_path: Path) -> None:
     write_trace_csv(recorder.to_array(), path)
     back = read_trace_csv(path)
     assert back.shape == (1,) and back["tick"][0] == 0
+
+
+def test_a_recorder_keeps_memory_bounded_and_loses_nothing() -> None:
+    # Chunks of 3 rows: the first held, then everything in the scratch file, mapped.
+    rows = [quarter_car_row(QuarterCarPlant(Scenario()), (float(k),)) for k in range(10)]
+    seen: list[float] = []
+    recorder = TraceRecorder(chunk_rows=3)
+    recorder.on_chunk = lambda chunk: seen.extend(chunk["torque_cmd_nm"].tolist())
+    for row in rows[:7]:
+        recorder.record(row)
+    recorder.extend(np.array(rows[7:], dtype=TRACE_DTYPE))
+    trace = recorder.to_array()
+    assert isinstance(trace, np.memmap) and len(recorder) == len(trace) == 10
+    assert trace.tobytes() == np.array(rows, dtype=TRACE_DTYPE).tobytes()
+    assert seen == [float(k) for k in range(10)]  # every row once, in order
+    small = TraceRecorder()
+    small.record(rows[0])
+    assert not isinstance(small.to_array(), np.memmap)  # a short trace stays in memory
+
+
+def test_csv_and_npy_are_written_chunk_by_chunk_with_the_same_bytes(tmp_path: Path) -> None:
+    trace = np.zeros(CHUNK_ROWS * 2 + 5, dtype=TRACE_DTYPE)
+    trace["tick"] = np.arange(len(trace))
+    trace["slip"] = np.linspace(0.0, 1.0, len(trace))
+    trace["torque_cmd_nm"][-1] = math.nan
+    write_trace_csv(trace, tmp_path / "t.csv")
+    names = trace.dtype.names or ()
+    whole = "\n".join([",".join(names), *(",".join(map(repr, row)) for row in trace.tolist())])
+    assert (tmp_path / "t.csv").read_text(encoding="ascii") == whole + "\n"
+    write_trace_npy(trace, tmp_path / "t.npy")
+    back = read_trace_npy(tmp_path / "t.npy")
+    assert back.tobytes() == trace.tobytes() and back.dtype == TRACE_DTYPE
+    with pytest.raises(OSError, match="columns"):
+        read_trace_npy(tmp_path / "t.npy", np.dtype([("tick", np.int64)]))

@@ -31,6 +31,7 @@ from __future__ import annotations
 import importlib.machinery
 import importlib.util
 import os
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
@@ -61,7 +62,7 @@ from abs_plant.errors import PlantError
 from abs_plant.quarter_car import EndReason, QuarterCarPlant, sensor_noise_generator
 from abs_plant.quarter_car_wire import surface_code
 from abs_plant.scenario import Scenario
-from abs_plant.trace import TRACE_DTYPE
+from abs_plant.trace import CHUNK_ROWS, TRACE_DTYPE, TraceRecorder
 from abs_plant.vehicle import plant_vehicle
 
 #: The fused loop's car: the C of this module is the quarter car's.
@@ -72,6 +73,8 @@ LOOP_ENV = "ABS_BENCH_INPROCESS_LOOP"
 LOOPS = ("fused", "python")
 #: Ticks per call into C when a progress callback wants to hear between them.
 CHUNK_TICKS = 250
+#: Ticks per call into C otherwise: the size of the loop's trace and frame buffers.
+FUSED_CHUNK_TICKS = 4096
 
 _SENDERS = ("PLANT", "ECU")
 _END_REASONS = {1: EndReason.STOPPED, 2: EndReason.END_TIME}
@@ -327,14 +330,17 @@ def run_fused(
     })
     wire_fields = _wire(tick_s)
     wire = new("closed_loop_wire_t *", wire_fields)
-    rows = end_tick + 2
+    # The loop runs a chunk of ticks at a time into buffers of a chunk's size, which are
+    # emptied after each: memory stays bounded whatever the run's length.
+    chunk = CHUNK_TICKS if on_tick is not None else FUSED_CHUNK_TICKS
+    rows = chunk + 2
     columns = {name: np.zeros(rows, dtype=TRACE_DTYPE[name]) for name in TRACE_DTYPE.names or ()}
     pointers = dict(ffi.typeof("closed_loop_trace_t").fields)
     # The numpy columns (kept alive by ``columns``) are the C arrays the loop writes into.
     trace_fields: dict[str, Any] = {
         name: ffi.cast(pointers[name].type, ffi.from_buffer(column))
         for name, column in columns.items()}
-    capacity = _frame_capacity(wire_fields, end_tick, lib.ABS_APP_MAX_OUT)
+    capacity = _frame_capacity(wire_fields, chunk, lib.ABS_APP_MAX_OUT)
     frames = new("closed_loop_frame_t[]", capacity) if listener is not None else ffi.NULL
     loop = new("closed_loop_t *", {
         "truth": {"vehicle_speed_m_s": truth.vehicle_speed_m_s,
@@ -352,12 +358,22 @@ def run_fused(
     ecu_state = ffi.addressof(loop, "ecu")
     ffi.memmove(ecu_state, ecu.ffi.buffer(ecu.app_struct, app_size), app_size)
     lib.closed_loop_begin(loop, c_scenario)
-    chunk = CHUNK_TICKS if on_tick is not None else end_tick + 1
     progress = _Progress()
+    recorder = TraceRecorder(TRACE_DTYPE)
+    spill = None if listener is None else _FrameSpill(ffi, lib)
+    block = np.empty(rows, dtype=TRACE_DTYPE)
     while True:
         status = lib.closed_loop_run(loop, c_scenario, wire, chunk)
         if status < 0:
             return None  # the ECU's own state was not touched: the caller starts afresh
+        count = int(loop.trace.rows)
+        for name, column in columns.items():
+            block[name][:count] = column[:count]
+        recorder.extend(block[:count])
+        loop.trace.rows = 0
+        if spill is not None:
+            spill.extend(frames, int(loop.frames_recorded))
+            loop.frames_recorded = 0
         if on_tick is not None:
             progress.tick = int(loop.tick)
             on_tick(progress)
@@ -366,23 +382,47 @@ def run_fused(
     # The run is whole: the ECU app goes on from its end, as after a Python-driven run.
     ecu.ffi.memmove(ecu.app_struct, ffi.buffer(ecu_state, app_size), app_size)
     ecu.ticks += int(loop.ecu_ticks)
-    trace = np.empty(int(loop.trace.rows), dtype=TRACE_DTYPE)
-    for name, column in columns.items():
-        trace[name] = column[:len(trace)]
+    trace = recorder.to_array()
     stats = CommandStats(received=int(loop.received), invalid=int(loop.invalid),
                          late=int(loop.late), missed=int(loop.missed))
     summary = run_summary(plant_vehicle(FUSED_VEHICLE), trace,
                           _END_REASONS[int(loop.end_reason)], scenario, stats)
-    if listener is not None:
-        _replay_frames(ffi, frames, int(loop.frames_recorded), listener)
+    if spill is not None and listener is not None:
+        spill.replay(listener)
     return FusedRun(trace, summary, int(loop.frames_exchanged))
 
 
-def _replay_frames(ffi: Any, frames: Any, count: int, listener: FrameListener) -> None:
-    """Hand the recorded frames to ``listener`` in the order they were exchanged."""
-    buffer = ffi.buffer
-    for i in range(count):
-        slot = frames[i]
-        frame = slot.frame
-        listener(slot.t_s, Frame(frame.id, buffer(frame.data, frame.len)[:]),
-                 _SENDERS[slot.sender])
+class _FrameSpill:
+    """The frames of a fused run, kept in a scratch file until the run is whole (a run that
+    falls back to Python has handed none out), then handed to the listener in their order."""
+
+    def __init__(self, ffi: Any, lib: Any) -> None:
+        frame = ffi.offsetof("closed_loop_frame_t", "frame")
+        self._ffi = ffi
+        self._size = ffi.sizeof("closed_loop_frame_t")
+        self.dtype = np.dtype({
+            "names": ["t_s", "id", "len", "data", "sender"],
+            "formats": ["<f8", "<u4", "u1", ("u1", (int(lib.ABS_FRAME_MAX_LEN),)), "u1"],
+            "offsets": [ffi.offsetof("closed_loop_frame_t", "t_s"),
+                        frame + ffi.offsetof("abs_frame_t", "id"),
+                        frame + ffi.offsetof("abs_frame_t", "len"),
+                        frame + ffi.offsetof("abs_frame_t", "data"),
+                        ffi.offsetof("closed_loop_frame_t", "sender")],
+            "itemsize": self._size})
+        self._file = tempfile.TemporaryFile(prefix="abs-fused-frames-")  # noqa: SIM115
+        self._count = 0
+
+    def extend(self, frames: Any, count: int) -> None:
+        self._file.write(self._ffi.buffer(frames, count * self._size))
+        self._count += count
+
+    def replay(self, listener: FrameListener) -> None:
+        """Hand every frame to ``listener`` in the order it was exchanged, a chunk at a time."""
+        self._file.seek(0)
+        left = self._count
+        while left:
+            block = np.fromfile(self._file, dtype=self.dtype, count=min(left, CHUNK_ROWS))
+            left -= len(block)
+            for t_s, frame_id, length, data, sender in block.tolist():
+                listener(t_s, Frame(frame_id, bytes(data[:length])), _SENDERS[sender])
+        self._file.close()

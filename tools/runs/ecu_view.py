@@ -14,12 +14,14 @@ belongs to (−1 before the first). A status frame that fails its checks is not 
 is left out, as a frame the ECU's own peers would drop.
 
 Memory stays bounded whatever the run's length: :meth:`EcuView.fill` takes the trace in
-consecutive chunks and forgets every status older than the last one a later chunk can show.
+consecutive chunks (in-process as the plant's recorder hands them over; from a log with
+:meth:`EcuView.fill_along`, which reads the log only as far as each chunk needs) and forgets
+every status older than the last one a later chunk can show.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -27,6 +29,7 @@ from numpy.typing import NDArray
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec
 from abs_dbc.vehicles import vehicle as vehicle_description
+from abs_plant.trace import chunks
 from abs_plant.vehicle import VehicleEntry
 
 
@@ -98,6 +101,24 @@ class EcuView:
         for frame in frames:
             self.feed(frame)
         return self
+
+    def fill_along(self, trace: NDArray[np.void], frames: Iterable[Frame],
+                   also: Callable[[Frame], None] | None = None) -> None:
+        """Fill the whole ``trace`` from ``frames`` (a run's log, in bus order), chunk by chunk,
+        reading the frames only as far as each chunk needs; ``also`` sees every frame."""
+        frames = iter(frames)
+        for chunk in chunks(trace):
+            last_tick = int(chunk["tick"][-1])
+            for frame in frames:
+                self.feed(frame)
+                if also is not None:
+                    also(frame)
+                if self._tick > last_tick:  # the next tick's wheel speeds: this chunk is whole
+                    break
+            self.fill(chunk)
+        for frame in frames:
+            if also is not None:
+                also(frame)
 
     def fill(self, rows: NDArray[np.void]) -> None:
         """Write the view into ``rows``, the trace's next chunk (ticks ascending)."""

@@ -152,6 +152,7 @@ def run_inprocess(
     view = EcuView(app.entry)
     if not view.empty:
         listener = _seen_by(view, listener)
+        app.recorder.on_chunk = view.fill  # each chunk once its ticks are over
     # A factory is called with the plant application; an application is used as it is.
     node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
     clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
@@ -175,7 +176,6 @@ def run_inprocess(
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
     trace = app.trace()
-    view.fill(trace)
     summary = {**app.summary(), "inprocess_loop": "python", "inprocess_loop_fallback": fallback}
     if link is not None:
         summary["faults"] = link.model.summary()

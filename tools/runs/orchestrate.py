@@ -63,7 +63,7 @@ from abs_dbc.vehicles import Capability
 from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_link.fault_spec import FaultSpec
 from abs_plant.summary import write_summary_json
-from abs_plant.trace import read_trace_npz, write_trace_csv
+from abs_plant.trace import read_trace_npy, write_trace_csv
 from abs_plant.vehicle import entry_of
 
 #: Any vehicle's scenario (:mod:`abs_plant.vehicle`).
@@ -155,7 +155,7 @@ class RunOutcome:
 
 
 #: The plant process's trace, handed to the bench (and removed once read).
-PLANT_TRACE_NAME = "plant-trace.npz"
+PLANT_TRACE_NAME = "plant-trace.npy"
 #: The ECU side's log of a run with faults, beside ``bus.log``.
 ECU_LOG_STEM = "bus-ecu"
 #: Channel name of the ECU side in an in-process run's ``bus-ecu.log``.
@@ -476,16 +476,13 @@ def run_over_bus(
         raise ProcessFailedError(f"abs-plant exited without writing {trace_path.name} and "
                                  f"{summary_path.name} into {out_dir}")
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    trace = read_trace_npz(trace_path, entry.trace_dtype)
-    trace_path.unlink()
+    trace = read_trace_npy(trace_path, entry.trace_dtype)
+    trace_path.unlink()  # the map holds it until the trace goes
     ecu_status: dict[str, Any] = {}
     if ecu is not None and logger != "none":
         watcher = EcuStatusWatch(scenario.control_tick_s, description)
-        view = EcuView(entry)
-        for _t, frame in read_log(log_path):
-            watcher.feed(frame)
-            view.feed(frame)
-        view.fill(trace)
+        EcuView(entry).fill_along(trace, (frame for _t, frame in read_log(log_path)),
+                                  also=watcher.feed)
         ecu_status = watcher.summary()
         if secoc_key is not None:
             ecu_status["ecu_secoc"] = ecu_status_summary(
