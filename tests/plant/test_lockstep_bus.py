@@ -1,4 +1,5 @@
-"""The plant process in lockstep on a real vcan0 reproduces the in-process run byte for byte.
+"""The plant process in lockstep on a real vcan0 reproduces the in-process run byte for byte,
+and in real time accounts for every tick, for every vehicle.
 
 A scripted torque sender (:mod:`abs_bench.runs.scripted_ecu`) plays the ECU in a separate OS
 process; the plant runs as ``abs-plant`` in another. The same scenario and the same script run
@@ -12,16 +13,20 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.scripted_ecu import ScriptedTorqueEcu
 from abs_link.run_contract import REALTIME_MAX_MISS_RATE
-from abs_plant.cli_args import scenario_from_args
 from abs_plant.driver import PedalProfile
 from abs_plant.node import build_parser
 from abs_plant.trace import write_trace_csv
+from abs_plant.vehicle import scenario_from_args
+
+if TYPE_CHECKING:
+    from conftest import Car
 
 # A torque step that locks the wheel, released to let it spin up again: exercises stick-slip.
 PROFILE = "0@0,3000@0.05,3000@0.25,500@0.3"
@@ -29,17 +34,18 @@ PLANT_ARGS = ["--surface", "wet_asphalt,snow@4", "--end-time", "0.4"]
 
 
 @pytest.mark.bus
-def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path) -> None:
+def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path, car: Car) -> None:
     bus_trace = tmp_path / "bus_trace.csv"
     summary_path = tmp_path / "summary.json"
+    vehicle = ["--vehicle", car.name]
     sender = subprocess.Popen(
         [sys.executable, "-m", "abs_bench.runs.scripted_ecu", "--torque-profile", PROFILE,
-         "-i", "socketcan", "-c", "vcan0"],
+         *vehicle, "-i", "socketcan", "-c", "vcan0"],
     )
     try:
         plant = subprocess.run(
-            [sys.executable, "-m", "abs_plant.node", *PLANT_ARGS, "--mode", "lockstep",
-             "--trace", str(bus_trace), "--summary", str(summary_path),
+            [sys.executable, "-m", "abs_plant.node", *PLANT_ARGS, *vehicle, "--mode",
+             "lockstep", "--trace", str(bus_trace), "--summary", str(summary_path),
              "-i", "socketcan", "-c", "vcan0"],
             capture_output=True, text=True, timeout=120,
         )
@@ -50,8 +56,8 @@ def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path) -> None:
     summary = json.loads(summary_path.read_text())
     assert summary["missed_commands"] == 0 and summary["invalid_commands"] == 0
 
-    scenario = scenario_from_args(build_parser().parse_args(PLANT_ARGS))
-    ecu = ScriptedTorqueEcu(PedalProfile.parse(PROFILE), scenario.control_tick_s)
+    scenario = scenario_from_args(build_parser().parse_args([*PLANT_ARGS, *vehicle]))
+    ecu = ScriptedTorqueEcu(PedalProfile.parse(PROFILE), scenario.control_tick_s, car.name)
     result = run_inprocess(scenario, ecu)
     local_trace = tmp_path / "local_trace.csv"
     write_trace_csv(result.trace, local_trace)
@@ -60,16 +66,17 @@ def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path) -> None:
 
 
 @pytest.mark.bus
-def test_plant_process_in_realtime_accounts_for_every_tick(tmp_path: Path) -> None:
+def test_plant_process_in_realtime_accounts_for_every_tick(tmp_path: Path, car: Car) -> None:
     summary_path = tmp_path / "summary.json"
+    vehicle = ["--vehicle", car.name]
     sender = subprocess.Popen(
         [sys.executable, "-m", "abs_bench.runs.scripted_ecu", "--torque-profile", "1000@0",
-         "-i", "socketcan", "-c", "vcan0"],
+         *vehicle, "-i", "socketcan", "-c", "vcan0"],
     )
     try:
         plant = subprocess.run(
             [sys.executable, "-m", "abs_plant.node", "--mode", "realtime", "--end-time", "0.5",
-             "--summary", str(summary_path), "-i", "socketcan", "-c", "vcan0"],
+             *vehicle, "--summary", str(summary_path), "-i", "socketcan", "-c", "vcan0"],
             capture_output=True, text=True, timeout=120,
         )
     finally:
@@ -92,6 +99,8 @@ def test_plant_process_in_realtime_accounts_for_every_tick(tmp_path: Path) -> No
     assert contract["miss_rate"] == misses / summary["ticks"]
     assert contract["met"] is (misses <= REALTIME_MAX_MISS_RATE * summary["ticks"])
     assert ("warning:" in plant.stderr) is (not contract["met"])
-    if summary["received_commands"] > 0:
-        # 1000 N·m from t = 0: the plant really applied what it received (dead time + lag).
+    assert summary["foreign_commands"] == contract["foreign_commands"] == 0
+    if summary["received_commands"] > 0 and "steady_torque_nm" in summary:
+        # 1000 N·m from t = 0: the plant really applied what it received (dead time + lag);
+        # the quarter car's summary says so (the four-wheel car's has no steady torque).
         assert summary["steady_torque_nm"] == pytest.approx(1000.0, rel=0.01)

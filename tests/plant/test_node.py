@@ -14,11 +14,15 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
-from abs_plant.trace import read_trace_csv
+from abs_plant.trace import read_trace_csv, read_trace_npy
+
+if TYPE_CHECKING:
+    from conftest import Car
 
 NODE = [sys.executable, "-m", "abs_plant.node"]
 VIRTUAL = ["-i", "virtual", "-c", "abs-plant-test"]
@@ -62,11 +66,29 @@ def test_open_loop_writes_trace_and_summary_with_table_iv_figures(tmp_path: Path
     assert json.loads(done.stdout.strip().splitlines()[-1])["end_reason"] == "end_time"
 
 
-def test_sigterm_ends_the_run_cleanly_with_what_was_recorded(tmp_path: Path) -> None:
+def test_any_vehicle_runs_open_loop_with_its_trace_exact_in_npy_and_csv(
+        tmp_path: Path, car: Car) -> None:
+    csv, npy = tmp_path / "trace.csv", tmp_path / "trace.npy"
+    for trace in (csv, npy):
+        done = run_node("--vehicle", car.name, "--mode", "open-loop", "--torque-nm", "200",
+                        "--end-time", "0.3", "--trace", str(trace),
+                        "--summary", str(tmp_path / "summary.json"), *VIRTUAL)
+        assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rows = read_trace_npy(npy, car.entry.trace_dtype)
+    assert len(rows) == summary["ticks"] + 1 == 301 and summary["received_commands"] == 300
+    assert rows.tobytes() == read_trace_csv(csv, car.entry.trace_dtype).tobytes()
+    commands = [name for name in rows.dtype.names or () if name.startswith("torque_cmd_nm")]
+    assert len(commands) == len(car.wire.corners)
+    assert all(np.all(rows[name][:-1] == 200.0) for name in commands)
+
+
+def test_sigterm_ends_the_run_cleanly_with_what_was_recorded(tmp_path: Path, car: Car) -> None:
     trace, summary = tmp_path / "trace.csv", tmp_path / "summary.json"
     proc = subprocess.Popen(
-        [*NODE, "--mode", "open-loop", "--torque-nm", "0.1", "--end-time", "500",
-         "--stop-speed", "0", "--trace", str(trace), "--summary", str(summary), *VIRTUAL],
+        [*NODE, "--vehicle", car.name, "--mode", "open-loop", "--torque-nm", "0.1",
+         "--end-time", "500", "--stop-speed", "0", "--trace", str(trace),
+         "--summary", str(summary), *VIRTUAL],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     wait_until_it_catches(proc.pid, signal.SIGTERM)
@@ -77,7 +99,7 @@ def test_sigterm_ends_the_run_cleanly_with_what_was_recorded(tmp_path: Path) -> 
     assert "stopped by SIGTERM" in err and "Traceback" not in err
     result = json.loads(summary.read_text())
     assert result["end_reason"] == "interrupted"
-    rows = read_trace_csv(trace)
+    rows = read_trace_csv(trace, car.entry.trace_dtype)
     assert 1 <= len(rows) < 1_000_000
     assert rows["tick"][-1] == result["ticks"]
 
@@ -106,8 +128,9 @@ def test_open_loop_needs_exactly_one_torque_source() -> None:
     assert done.returncode == 2 and "exactly one of --torque-nm" in done.stderr
 
 
-def test_lockstep_without_an_ecu_says_so(tmp_path: Path) -> None:
-    done = run_node("--mode", "lockstep", "--ecu-wait-s", "0.5", *VIRTUAL)
+def test_lockstep_without_an_ecu_says_so(tmp_path: Path, car: Car) -> None:
+    done = run_node("--vehicle", car.name, "--mode", "lockstep", "--ecu-wait-s", "0.5",
+                    *VIRTUAL)
     assert done.returncode == 2
     assert "Expected a frame from the ECU within 0.5 s" in done.stderr
     assert "Traceback" not in done.stderr

@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
+from abs_bench.runs.inprocess import run_inprocess
 from abs_plant import (
     TRACE_DTYPE,
     EndReason,
@@ -25,6 +27,9 @@ from abs_plant import (
     write_trace_npz,
 )
 from abs_plant.trace import CHUNK_ROWS, quarter_car_row, read_trace_npy, write_trace_npy
+
+if TYPE_CHECKING:
+    from conftest import Car
 
 SUMMARY_KEYS = {
     "stopping_distance_m", "stop_time_s", "final_vehicle_speed_m_s", "final_wheel_speed_m_s",
@@ -170,3 +175,19 @@ def test_csv_and_npy_are_written_chunk_by_chunk_with_the_same_bytes(tmp_path: Pa
     assert back.tobytes() == trace.tobytes() and back.dtype == TRACE_DTYPE
     with pytest.raises(OSError, match="columns"):
         read_trace_npy(tmp_path / "t.npy", np.dtype([("tick", np.int64)]))
+
+
+def test_every_vehicle_s_trace_is_the_same_bytes_again_and_reads_back_exactly(
+        tmp_path: Path, car: Car) -> None:
+    scenario = car.scenario(wheel_speed_noise_rad_s=0.2, noise_seed=11, end_time_s=0.6)
+    blobs = []
+    for run in range(2):
+        result = run_inprocess(scenario, None, open_loop_torque_nm=lambda t: 3000.0 * (t > 0.1))
+        write_trace_csv(result.trace, tmp_path / f"trace{run}.csv")
+        blobs.append((tmp_path / f"trace{run}.csv").read_bytes())
+    assert blobs[0] == blobs[1]
+    loaded = read_trace_csv(tmp_path / "trace0.csv", car.entry.trace_dtype)
+    assert loaded.tobytes() == np.asarray(result.trace).tobytes()
+    measured = [n for n in loaded.dtype.names or () if n.startswith("measured_wheel_speed")]
+    truth = [n.removeprefix("measured_") for n in measured]
+    assert all(np.any(loaded[m] != loaded[t]) for m, t in zip(measured, truth, strict=True))

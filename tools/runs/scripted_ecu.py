@@ -1,10 +1,11 @@
-"""A stand-in ECU that answers each WheelSpeed frame with a scripted torque, for physics checks.
+"""A stand-in ECU that answers each wheel-speed frame with a scripted torque, for physics checks.
 
-It plays the ECU's part of the protocol and nothing else: one BrakeTorqueCmd per WheelSpeed
-frame, carrying that frame's E2E counter, with the torque a breakpoint profile gives at the
-answered tick's time (tick index × control tick). It runs in-process (:class:`ScriptedTorqueEcu`)
-or as its own process on a bus (``python -m abs_bench.runs.scripted_ecu``), so a plant process
-can be driven in lockstep without the firmware and compared with the in-process run.
+It plays the ECU's part of the protocol and nothing else, for any vehicle (its wire map,
+:mod:`abs_dbc.vehicles`): one command per wheel-speed frame, carrying that frame's E2E counter,
+with the torque a breakpoint profile gives at the answered tick's time (tick index × control
+tick) on every corner. It runs in-process (:class:`ScriptedTorqueEcu`) or as its own process on
+a bus (``python -m abs_bench.runs.scripted_ecu``), so a plant process can be driven in lockstep
+without the firmware and compared with the in-process run.
 """
 
 from __future__ import annotations
@@ -17,11 +18,13 @@ from types import FrameType
 
 from abs_dbc import Frame, RxStatus, default_codec
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
+from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_plant.driver import PedalProfile
 
 
 class ScriptedTorqueEcu:
-    """Answers WheelSpeed frames with ``profile.demand_nm(tick · tick_s)``.
+    """Answers wheel-speed frames with ``profile.demand_nm(tick · tick_s)`` on every corner.
 
     Parameters
     ----------
@@ -29,19 +32,26 @@ class ScriptedTorqueEcu:
         Torque breakpoints over time (the driver-profile format: ``torque_nm@time_s``).
     tick_s : float > 0 [s]
         Control tick, to turn the count of answered frames into time.
+    vehicle : str, optional
+        Whose frames (:data:`abs_dbc.vehicles.VEHICLES`); the default vehicle's by default.
     """
 
-    def __init__(self, profile: PedalProfile, tick_s: float) -> None:
+    def __init__(self, profile: PedalProfile, tick_s: float,
+                 vehicle: str = DEFAULT_VEHICLE) -> None:
         self.codec = default_codec()
         self.profile = profile
         self.tick_s = tick_s
         self.ticks = 0
-        self._ws_id = self.codec.frame_id("WheelSpeed")
-        self._cmd_id = self.codec.frame_id("BrakeTorqueCmd")
+        wire = vehicle_description(vehicle).wire
+        self._ws_id = self.codec.frame_id(wire.tick_message())
+        command = wire.message("command")
+        self._cmd_tx = self.codec.message(command)
+        self._corners = set(wire.signals(command))
+        self._status = wire.messages("status")[0]
 
     def hello(self) -> Frame:
-        """An AbsStatus frame in STANDBY, so a waiting plant knows someone is there."""
-        spec = self.codec.spec("AbsStatus")
+        """A status frame of all zeros (STANDBY), so a waiting plant knows someone is there."""
+        spec = self.codec.spec(self._status)
         zero = {name: 0 for name in spec.payload_signals}
         return Frame(spec.frame_id, self.codec.encode(spec.name, zero, scaling=False))
 
@@ -53,15 +63,10 @@ class ScriptedTorqueEcu:
             return []
         torque = self.profile.demand_nm(self.ticks * self.tick_s)
         self.ticks += 1
-        payload = self.codec.encode(
-            "BrakeTorqueCmd",
-            {
-                "BrakeTorqueCmd_Counter": rx.counter,
-                "AbsActive": 0,
-                "TorqueRequest": torque,
-            },
-        )
-        return [Frame(self._cmd_id, payload)]
+        tx = self._cmd_tx
+        values = {name: (torque if name in self._corners else 0) for name in tx.signal_names}
+        values[str(tx.spec.counter_signal)] = rx.counter
+        return [tx.frame(**values)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -74,10 +79,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--tick-ms", type=float, default=1.0, help="control tick [ms] (1)")
     parser.add_argument("--frames", type=int, help="exit after answering this many frames")
+    parser.add_argument("--vehicle", choices=tuple(VEHICLES), default=DEFAULT_VEHICLE,
+                        help="whose frames to answer (default: %(default)s)")
     add_bus_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        ecu = ScriptedTorqueEcu(PedalProfile.parse(args.torque_profile), args.tick_ms / 1000.0)
+        ecu = ScriptedTorqueEcu(PedalProfile.parse(args.torque_profile), args.tick_ms / 1000.0,
+                                args.vehicle)
     except ValueError as err:
         parser.error(str(err))
     stopping = []
