@@ -44,7 +44,6 @@ rejects (plain, MAC failure, replay) is counted as invalid, and by kind in the s
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -118,32 +117,51 @@ def cycle_in_ticks(codec: Codec, message: str, control_tick_s: float) -> int:
     return whole
 
 
-def fits_the_wire(codec: Codec) -> Callable[..., None]:
-    """A check that a scenario's worst-case value fits a signal's range (a vehicle's
-    ``check_fits_the_wire`` is made of them): ``check(message, signal, value, what, why="")``
-    raises a :class:`ScenarioError` naming ``what``, its value, the signal and its range."""
-
-    def check(message: str, signal: str, value: float, what: str, why: str = "") -> None:
-        spec = codec.spec(message).signals[signal]
-        if not spec.minimum <= value <= spec.maximum:
-            raise ScenarioError(
-                f"Expected {what} within {spec.describe_range(True)} (the DBC's {signal} in "
-                f"{message}{why}), but got {value:.10g}"
-            )
-
-    return check
-
-
 def check_scenario_fits_the_wire(scenario: Any, codec: Codec | None = None) -> None:
-    """Refuse a scenario whose values the DBC cannot carry, before anything runs or is written
-    (the vehicle's own check, :attr:`~abs_plant.vehicle.VehicleEntry.check_fits_the_wire`).
+    """Refuse a scenario whose values the DBC cannot carry, before anything runs or is written.
+
+    Every frame the plant sends must encode for the whole run; otherwise the run fails when the
+    value is first sent (SimTime after hours of simulated time, the pedal at tick 0 with a bus
+    log already open). The limits are the DBC's signal ranges, read through the codec; the
+    worst case of each value over the run follows from the scenario alone, as its vehicle says
+    (:attr:`~abs_plant.vehicle.VehicleEntry.worst_cases`). The control tick must divide the
+    cycle times of the messages it sends at a cycle, and the value tables must know the road's
+    surfaces.
 
     Raises
     ------
     ScenarioError
         Naming the scenario field, its worst-case value, the signal and the signal's range.
     """
-    entry_of(scenario).check_fits_the_wire(scenario, codec or default_codec())
+    c = codec or default_codec()
+    entry = entry_of(scenario)
+    wire = vehicle_description(entry.name).wire
+    for name in (*wire.messages("pedal"), *wire.messages("inertial"), *wire.messages("truth")):
+        cycle_in_ticks(c, name, scenario.control_tick_s)
+    for message, signal, value, what, why in entry.worst_cases(scenario):
+        spec = c.spec(message).signals[signal]
+        if not spec.minimum <= value <= spec.maximum:
+            raise ScenarioError(
+                f"Expected {what} within {spec.describe_range(True)} (the DBC's {signal} in "
+                f"{message}{why}), but got {value:.10g}")
+    entry.signals(c, scenario)  # the surfaces' codes in the value tables
+
+
+def value_code(codec: Codec, message: str, signal: str, name: str) -> int:
+    """The code of ``name`` (a surface, lower case) in a signal's DBC value table.
+
+    Raises
+    ------
+    ScenarioError
+        The table has no such name.
+    """
+    table = codec.value_table(message, signal)
+    for value, known in table.items():
+        if known == name.upper():
+            return value
+    raise ScenarioError(
+        f"Expected surfaces among {', '.join(n.lower() for n in table.values())} (the DBC's "
+        f"{signal} value table), but got {name!r}")
 
 
 class _Sender:
@@ -204,7 +222,7 @@ class PlantApp:
         self.scenario = scenario
         self.entry = entry = entry_of(scenario)
         self.wire = wire = vehicle_description(entry.name).wire
-        entry.check_fits_the_wire(scenario, c)
+        check_scenario_fits_the_wire(scenario, c)
         self.signals = entry.signals(c, scenario)
         #: The vehicle (:class:`abs_plant.vehicle.Vehicle`).
         self.plant = entry.model(scenario)

@@ -23,8 +23,8 @@ class OneLineArgumentParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
-# Option dest → Scenario.from_mapping field, with how to convert the option's value.
-_FIELDS: tuple[tuple[str, str, float], ...] = (
+#: Option dest → Scenario.from_mapping field, with the factor that converts the option's value.
+OPTIONS: tuple[tuple[str, str, float], ...] = (
     ("speed", "initial_speed_m_s", 1.0),
     ("end_time", "end_time_s", 1.0),
     ("stop_speed", "stop_speed_m_s", 1.0),
@@ -68,7 +68,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, surface: bool = T
 
 
 def scenario_from_args(args: argparse.Namespace, *, surface: str | None = None) -> Scenario:
-    """Build the scenario the options describe.
+    """Build the quarter car's scenario the options describe.
 
     Parameters
     ----------
@@ -80,9 +80,19 @@ def scenario_from_args(args: argparse.Namespace, *, surface: str | None = None) 
     ScenarioError
         A bad file or value, with one line naming it.
     """
-    base = Scenario.from_file(args.scenario) if getattr(args, "scenario", None) else Scenario()
+    scenario: Scenario = build_scenario(args, Scenario, OPTIONS, surface=surface)
+    return scenario
+
+
+def build_scenario(args: argparse.Namespace, scenario_type: Any,
+                   options: tuple[tuple[str, str, float], ...], *, surface: str | None = None,
+                   extra: dict[str, Any] | None = None) -> Any:
+    """A ``scenario_type`` from its file (``--scenario``), then the ``options`` given, the
+    shared ones (``--substeps``, ``--seed``, ``--pedal``, ``--surface``) and ``extra`` fields."""
+    path = getattr(args, "scenario", None)
+    base = scenario_type.from_file(path) if path else scenario_type()
     mapping: dict[str, Any] = base.to_mapping()
-    for dest, field, factor in _FIELDS:
+    for dest, field, factor in options:
         value = getattr(args, dest, None)
         if value is not None:
             mapping[field] = value * factor if factor != 1.0 else value
@@ -95,4 +105,5 @@ def scenario_from_args(args: argparse.Namespace, *, surface: str | None = None) 
     chosen_surface = surface if surface is not None else getattr(args, "surface", None)
     if chosen_surface is not None:
         mapping["surface"] = chosen_surface
-    return Scenario.from_mapping(mapping)
+    mapping.update(extra or {})
+    return scenario_type.from_mapping(mapping)

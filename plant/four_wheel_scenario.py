@@ -28,8 +28,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
 from abs_link.fault_spec import FaultSpec
 from abs_plant._checks import non_negative, positive, positive_int
+from abs_plant.cli_args import OPTIONS, build_scenario
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
 from abs_plant.four_wheel_params import VehicleParams
@@ -38,9 +40,6 @@ from abs_plant.scenario import parse_fault_list, read_scenario_file
 
 #: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
 FOUR_WHEEL = "four-wheel"
-#: The quarter car's name on the command line.
-QUARTER_CAR = "quarter-car"
-VEHICLES = (QUARTER_CAR, FOUR_WHEEL)
 #: Brake channel layouts: one per wheel, or the rear axle on one channel.
 CHANNEL_LAYOUTS = (4, 3)
 #: Separates the left and the right side's profile in a road string.
@@ -294,20 +293,14 @@ _SCALAR_FIELDS = (
 
 # -- command line ------------------------------------------------------------------------------
 
-#: Option dest → field, for the options shared with the quarter car's scenario.
-_SHARED_OPTIONS: tuple[tuple[str, str, float], ...] = (
-    ("speed", "initial_speed_m_s", 1.0),
-    ("end_time", "end_time_s", 1.0),
-    ("stop_speed", "stop_speed_m_s", 1.0),
-    ("tick_ms", "control_tick_s", 1e-3),
-    ("wheel_noise", "wheel_speed_noise_rad_s", 1.0),
-)
-_FOUR_WHEEL_OPTIONS: tuple[tuple[str, str], ...] = (
-    ("accel_noise", "accel_noise_m_s2"),
-    ("accel_bias", "accel_bias_m_s2"),
-    ("yaw_noise", "yaw_rate_noise_rad_s"),
-    ("yaw_bias", "yaw_rate_bias_rad_s"),
-    ("channels", "channels"),
+#: Option dest → field, as :data:`abs_plant.cli_args.OPTIONS` (the shared ones, then the car's).
+_OPTIONS: tuple[tuple[str, str, float], ...] = (
+    *(option for option in OPTIONS if option[0] != "vehicle_noise"),
+    ("accel_noise", "accel_noise_m_s2", 1.0),
+    ("accel_bias", "accel_bias_m_s2", 1.0),
+    ("yaw_noise", "yaw_rate_noise_rad_s", 1.0),
+    ("yaw_bias", "yaw_rate_bias_rad_s", 1.0),
+    ("channels", "channels", 1.0),
 )
 
 
@@ -317,8 +310,9 @@ def add_four_wheel_arguments(parser: Any) -> None:
         "four-wheel car", "with --vehicle four-wheel, --surface takes a profile for both sides or "
         "LEFT/RIGHT (e.g. dry_asphalt/snow, a μ-split); --vehicle-noise does not apply (the car "
         "has no speed sensor)")
-    group.add_argument("--vehicle", choices=VEHICLES, default=QUARTER_CAR,
-                       help="the paper's quarter car (default) or the four-wheel car")
+    group.add_argument("--vehicle", choices=tuple(VEHICLES), default=DEFAULT_VEHICLE,
+                       help="; ".join(f"{v.name}: {v.summary}" for v in VEHICLES.values())
+                       + f" (default {DEFAULT_VEHICLE})")
     group.add_argument("--accel-noise", type=float, metavar="M_S2",
                        help="accelerometer noise, std [m/s²] (0)")
     group.add_argument("--accel-bias", type=float, metavar="M_S2",
@@ -344,26 +338,7 @@ def four_wheel_scenario_from_args(args: Any, *, surface: str | None = None) -> F
     if getattr(args, "vehicle_noise", None) is not None:
         raise ScenarioError("Expected no --vehicle-noise with --vehicle four-wheel: the car has "
                             "no vehicle-speed sensor (see --accel-noise, --wheel-noise)")
-    path = getattr(args, "scenario", None)
-    base = FourWheelScenario.from_file(path) if path else FourWheelScenario()
-    mapping = base.to_mapping()
-    for dest, name, factor in _SHARED_OPTIONS:
-        value = getattr(args, dest, None)
-        if value is not None:
-            mapping[name] = value * factor if factor != 1.0 else value
-    for dest, name in _FOUR_WHEEL_OPTIONS:
-        value = getattr(args, dest, None)
-        if value is not None:
-            mapping[name] = value
-    if getattr(args, "substeps", None) is not None:
-        mapping["substeps"] = args.substeps
-    if getattr(args, "seed", None) is not None:
-        mapping["noise_seed"] = args.seed
-    if getattr(args, "pedal", None) is not None:
-        mapping["pedal"] = args.pedal
-    if getattr(args, "no_driver", False):
-        mapping["driver_steers"] = False
-    chosen = surface if surface is not None else getattr(args, "surface", None)
-    if chosen is not None:
-        mapping["surface"] = chosen
-    return FourWheelScenario.from_mapping(mapping)
+    extra = {"driver_steers": False} if getattr(args, "no_driver", False) else {}
+    scenario: FourWheelScenario = build_scenario(args, FourWheelScenario, _OPTIONS,
+                                                 surface=surface, extra=extra)
+    return scenario

@@ -10,10 +10,11 @@ carry the vehicle speed (:class:`FourWheelSignals`). Its trace has the ECU's vie
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 from abs_dbc import Codec
 from abs_dbc.vehicles import vehicle as vehicle_description
-from abs_plant.app import cycle_in_ticks, fits_the_wire
-from abs_plant.errors import ScenarioError
+from abs_plant.app import value_code
 from abs_plant.four_wheel_car import FourWheelPlant
 from abs_plant.four_wheel_scenario import (
     FOUR_WHEEL,
@@ -25,60 +26,32 @@ from abs_plant.four_wheel_trace import ECU_VIEW, FOUR_WHEEL_TRACE_DTYPE, four_wh
 from abs_plant.vehicle import VehicleEntry
 
 
-def truth_surface_code(codec: Codec, surface_name: str) -> int:
-    """A surface's code in the four-wheel truth frame's value table.
-
-    Raises
-    ------
-    ScenarioError
-        The DBC's table has no such surface.
-    """
-    table = codec.value_table("PlantTruthMotion", "SurfaceFL")
-    for value, name in table.items():
-        if name == surface_name.upper():
-            return value
-    raise ScenarioError(
-        f"Expected surfaces among {', '.join(n.lower() for n in table.values())} (the DBC's "
-        f"SurfaceFL value table), but got {surface_name!r}")
-
-
-def check_four_wheel_scenario_fits_the_wire(scenario: FourWheelScenario, codec: Codec) -> None:
-    """Refuse a four-wheel scenario whose values the DBC cannot carry, before anything runs.
-
-    The worst cases, as :func:`abs_plant.quarter_car_wire.check_scenario_fits_the_wire` argues
-    them for the quarter car: free-rolling wheel speed v0/r, the truth speed v0, SimTime and the
-    distance of a car that never brakes, every pedal breakpoint times the larger pedal share,
-    T_max, the peak friction of every surface on either side and its code, and control ticks
-    that divide the cycle times.
-
-    Raises
-    ------
-    ScenarioError
-    """
-    c = codec
-    check = fits_the_wire(codec)
-    for message in ("DriverBrakeDemand4W", "InertialSensor", "PlantTruthVehicle"):
-        cycle_in_ticks(c, message, scenario.control_tick_s)
+def worst_cases(scenario: FourWheelScenario) -> Iterator[tuple[str, str, float, str, str]]:
+    """The largest value of each of the car's signals a run of ``scenario`` can send, as
+    :func:`abs_plant.quarter_car_wire.worst_cases` argues them for the quarter car:
+    free-rolling wheel speed v0/r, the truth speed v0, SimTime and the distance of a car that
+    never brakes, every pedal breakpoint times the larger pedal share, T_max, the peak friction
+    of every surface on either side."""
     v0 = scenario.initial_speed_m_s
     p = scenario.params
-    check("WheelSpeeds4W", "WheelSpeedFL", v0 / p.wheel_radius_m,
-          "the free-rolling wheel speed initial_speed_m_s / params.wheel_radius_m")
-    check("PlantTruthVehicle", "TrueVehicleSpeed", v0, "initial_speed_m_s")
     last_time_s = scenario.end_tick * scenario.control_tick_s
-    check("PlantTruthVehicle", "SimTime4W", last_time_s, "end_time_s (at its last whole tick)")
-    check("PlantTruthVehicle", "Distance4W", v0 * last_time_s,
-          "the worst-case distance initial_speed_m_s · end_time_s")
+    yield ("WheelSpeeds4W", "WheelSpeedFL", v0 / p.wheel_radius_m,
+           "the free-rolling wheel speed initial_speed_m_s / params.wheel_radius_m", "")
+    yield ("PlantTruthVehicle", "TrueVehicleSpeed", v0, "initial_speed_m_s", "")
+    yield ("PlantTruthVehicle", "SimTime4W", last_time_s, "end_time_s (at its last whole tick)",
+           "")
+    yield ("PlantTruthVehicle", "Distance4W", v0 * last_time_s,
+           "the worst-case distance initial_speed_m_s · end_time_s", "")
     share = max(p.pedal_front_share, p.pedal_rear_share)
     for _, demand_nm in scenario.pedal.breakpoints:
-        check("DriverBrakeDemand4W", "FrontTorqueDemand", demand_nm * share,
-              "every pedal demand times the larger pedal share")
-    check("PlantTruthWheelTorque", "AppliedTorqueFL", p.max_brake_torque_nm,
-          "params.max_brake_torque_nm")
+        yield ("DriverBrakeDemand4W", "FrontTorqueDemand", demand_nm * share,
+               "every pedal demand times the larger pedal share", "")
+    yield ("PlantTruthWheelTorque", "AppliedTorqueFL", p.max_brake_torque_nm,
+           "params.max_brake_torque_nm", "")
     for road in (scenario.road_left, scenario.road_right):
         for _, surface in road.segments:
-            check("PlantTruthWheelFriction", "TrueFrictionFL", surface.peak_friction,
-                  f"the peak friction of surface {surface.name!r}")
-            truth_surface_code(c, surface.name)
+            yield ("PlantTruthWheelFriction", "TrueFrictionFL", surface.peak_friction,
+                   f"the peak friction of surface {surface.name!r}", "")
 
 
 class FourWheelSignals:
@@ -87,7 +60,8 @@ class FourWheelSignals:
     def __init__(self, codec: Codec, scenario: FourWheelScenario) -> None:
         wire = vehicle_description(FOUR_WHEEL).wire
         self._wheel_speed_signals = wire.signals(wire.message("wheel_speeds"))
-        self._surface_codes = {surface.name: truth_surface_code(codec, surface.name)
+        self._surface_codes = {surface.name: value_code(codec, "PlantTruthMotion", "SurfaceFL",
+                                                        surface.name)
                                for road in (scenario.road_left, scenario.road_right)
                                for _, surface in road.segments}
         self._run_states = {name: code for code, name in
@@ -131,7 +105,7 @@ def _per_wheel(prefix: str, values: tuple[float, float, float, float]) -> dict[s
 ENTRY = VehicleEntry(
     name=FOUR_WHEEL, scenario_type=FourWheelScenario,
     scenario_from_args=four_wheel_scenario_from_args,
-    check_fits_the_wire=check_four_wheel_scenario_fits_the_wire, model=FourWheelPlant,
+    worst_cases=worst_cases, model=FourWheelPlant,
     signals=FourWheelSignals, trace_dtype=FOUR_WHEEL_TRACE_DTYPE, trace_row=four_wheel_row,
     summarize=lambda trace, end_reason, scenario: summarize_four_wheel(
         trace, end_reason, scenario.stop_speed_m_s),

@@ -3,18 +3,17 @@
 The paper's car (:class:`~abs_plant.quarter_car.QuarterCarPlant`) is one corner, the wheel, with
 a measured vehicle speed: ``WheelSpeed`` carries the wheel's ω and the speed v, the pedal frame
 the driver's demand, and two truth frames the kinematics and the tyre
-(:class:`QuarterCarSignals`). :func:`check_scenario_fits_the_wire` refuses, before a run, a
-scenario whose values the DBC cannot carry.
+(:class:`QuarterCarSignals`); :func:`worst_cases` says what a scenario can make them carry.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 from abs_dbc import Codec
-from abs_plant.app import cycle_in_ticks, fits_the_wire
+from abs_plant.app import value_code
 from abs_plant.cli_args import scenario_from_args
-from abs_plant.errors import ScenarioError
 from abs_plant.quarter_car import QuarterCarPlant
 from abs_plant.scenario import Scenario
 from abs_plant.summary import summarize
@@ -23,30 +22,19 @@ from abs_plant.vehicle import VehicleEntry
 
 
 def surface_code(codec: Codec, surface_name: str) -> int:
-    """A surface's code on the wire: its registry name in the DBC's ``Surface`` value table.
+    """A surface's code on the wire: its name in the DBC's ``Surface`` value table.
 
     Raises
     ------
     ScenarioError
         The DBC's table has no such surface.
     """
-    table = codec.value_table("PlantTruthKinematics", "Surface")
-    for value, name in table.items():
-        if name == surface_name.upper():
-            return value
-    raise ScenarioError(
-        f"Expected surfaces among {', '.join(n.lower() for n in table.values())} (the DBC's "
-        f"Surface value table), but got {surface_name!r}"
-    )
+    return value_code(codec, "PlantTruthKinematics", "Surface", surface_name)
 
 
-def check_scenario_fits_the_wire(scenario: Scenario, codec: Codec) -> None:
-    """Refuse a scenario whose values the DBC cannot carry, before anything runs or is written.
-
-    Every frame the plant sends must encode for the whole run; otherwise the run fails when the
-    value is first sent (SimTime after hours of simulated time, the pedal at tick 0 with a
-    bus log already open). The limits are the DBC's signal ranges, read through the codec; the
-    worst case of each value over the run follows from the scenario alone:
+def worst_cases(scenario: Scenario) -> Iterator[tuple[str, str, float, str, str]]:
+    """The largest value of each of the quarter car's signals a run of ``scenario`` can send
+    (:func:`abs_plant.app.check_scenario_fits_the_wire` holds each to its signal's range).
 
     * SimTime: the last truth frame's time, ``end_tick · tick`` (≥ ``end_time_s``);
     * Distance: ``v0 · end_tick · tick``, as if the car never braked (it only slows down);
@@ -56,37 +44,25 @@ def check_scenario_fits_the_wire(scenario: Scenario, codec: Codec) -> None:
       (:class:`~abs_plant.app.PlantApp`), as a sensor's output stage does;
     * PedalTorqueDemand: every pedal breakpoint (the profile interpolates between them);
     * AppliedTorque: T_max (the actuator holds 0 ≤ T_b ≤ T_max);
-    * Friction: the peak μ of each surface on the road; Surface: its code in the value table;
-    * the control tick divides the DriverBrakeDemand and PlantTruth cycle times.
-
-    Raises
-    ------
-    ScenarioError
-        Naming the scenario field, its worst-case value, the signal and the signal's range.
+    * Friction: the peak μ of each surface on the road.
     """
-    check = fits_the_wire(codec)
-    cycle_in_ticks(codec, "DriverBrakeDemand", scenario.control_tick_s)
-    cycle_in_ticks(codec, "PlantTruthKinematics", scenario.control_tick_s)
     v0 = scenario.initial_speed_m_s
-    check("WheelSpeed", "VehicleSpeed", v0, "initial_speed_m_s")
-    check("WheelSpeed", "WheelAngularSpeed",
-          v0 / scenario.params.wheel_radius_m,
-          "the free-rolling wheel speed initial_speed_m_s / params.wheel_radius_m")
     last_time_s = scenario.end_tick * scenario.control_tick_s
-    check("PlantTruthKinematics", "SimTime", last_time_s,
-          "end_time_s (at its last whole tick)")
-    check("PlantTruthKinematics", "Distance", v0 * last_time_s,
-          "the worst-case distance initial_speed_m_s · end_time_s",
-          "; the worst case is a car that never brakes: shorten end_time_s")
+    yield ("WheelSpeed", "VehicleSpeed", v0, "initial_speed_m_s", "")
+    yield ("WheelSpeed", "WheelAngularSpeed", v0 / scenario.params.wheel_radius_m,
+           "the free-rolling wheel speed initial_speed_m_s / params.wheel_radius_m", "")
+    yield ("PlantTruthKinematics", "SimTime", last_time_s, "end_time_s (at its last whole tick)",
+           "")
+    yield ("PlantTruthKinematics", "Distance", v0 * last_time_s,
+           "the worst-case distance initial_speed_m_s · end_time_s",
+           "; the worst case is a car that never brakes: shorten end_time_s")
     for _, demand_nm in scenario.pedal.breakpoints:
-        check("DriverBrakeDemand", "PedalTorqueDemand", demand_nm,
-              "every pedal demand")
-    check("PlantTruthTyre", "AppliedTorque",
-          scenario.params.max_brake_torque_nm, "params.max_brake_torque_nm")
+        yield ("DriverBrakeDemand", "PedalTorqueDemand", demand_nm, "every pedal demand", "")
+    yield ("PlantTruthTyre", "AppliedTorque", scenario.params.max_brake_torque_nm,
+           "params.max_brake_torque_nm", "")
     for _, surface in scenario.road.segments:
-        check("PlantTruthTyre", "Friction", surface.peak_friction,
-              f"the peak friction of surface {surface.name!r}")
-        surface_code(codec, surface.name)
+        yield ("PlantTruthTyre", "Friction", surface.peak_friction,
+               f"the peak friction of surface {surface.name!r}", "")
 
 
 class QuarterCarSignals:
@@ -127,6 +103,6 @@ def _summarize(trace: Any, end_reason: Any, scenario: Scenario) -> dict[str, Any
 
 ENTRY = VehicleEntry(
     name=Scenario.vehicle, scenario_type=Scenario, scenario_from_args=scenario_from_args,
-    check_fits_the_wire=check_scenario_fits_the_wire, model=QuarterCarPlant,
+    worst_cases=worst_cases, model=QuarterCarPlant,
     signals=QuarterCarSignals, trace_dtype=TRACE_DTYPE, trace_row=quarter_car_row,
     summarize=_summarize)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any, Protocol
@@ -35,64 +35,50 @@ from abs_plant.quarter_car import EndReason
 
 
 class Vehicle(Protocol):
-    """A car the plant simulates, tick by tick (module docstring).
-
-    Attributes
-    ----------
-    corners : int >= 1
-        Its wheels; :meth:`step` takes one command per corner, in the wire map's corner order.
-    scenario : object
-        The scenario it runs (its :attr:`VehicleEntry.scenario_type`).
+    """A car the plant simulates, tick by tick (module docstring): ``corners`` wheels, in the
+    wire map's corner order; ``state`` is the truth the truth frames and the trace report,
+    ``measure()`` what the sensors send; ``tick``, ``t_s`` [s] and ``finished`` (an
+    :class:`~abs_plant.quarter_car.EndReason`, None while the run goes on) as the quarter car's.
     """
 
     corners: int
     scenario: Any
 
     @property
-    def tick(self) -> int:
-        """Index of the current tick (steps taken)."""
+    def tick(self) -> int: ...
 
     @property
-    def t_s(self) -> float:
-        """Simulated time of the current tick [s]."""
+    def t_s(self) -> float: ...
 
     @property
-    def finished(self) -> EndReason | None:
-        """Why the run has ended, or None while it goes on."""
+    def finished(self) -> EndReason | None: ...
 
     @property
-    def state(self) -> Any:
-        """The truth at the current tick (what the truth frames and the trace report)."""
+    def state(self) -> Any: ...
 
-    def measure(self) -> Any:
-        """The sensors at the current tick (what the sensor frames carry)."""
+    def measure(self) -> Any: ...
 
-    def step(self, torque_cmd_nm: Sequence[float]) -> None:
-        """Advance one tick with one command per corner [N·m] held over it."""
+    def step(self, torque_cmd_nm: Sequence[float]) -> None: ...
 
 
 class VehicleSignals(Protocol):
-    """What a vehicle's frames carry: values by the DBC's signal names, counters left out.
+    """What a vehicle's frames carry: each message's values by the DBC's signal names, counters
+    left out (``truth`` gives every truth message's, in the wire map's order, for the DBC's
+    RunState name ``run_state``; ``inertial`` is asked only of a vehicle that has one).
 
-    Built per run from the codec and the scenario (its constructor refuses, in one line, a
-    scenario whose values the wire cannot carry: :attr:`VehicleEntry.check_fits_the_wire`).
-    The plant application adds the E2E counters, sends each message at its cycle, saturates
-    the sensor values at their signals' ranges, as a sensor's output stage does, and clamps and
-    counts a truth value outside its range.
+    Built per run from the codec and the scenario (it refuses, in one line, a surface the
+    value tables do not know). The plant application adds the E2E counters, sends each
+    message at its cycle, saturates the sensor values at their signals' ranges, as a sensor's
+    output stage does, and clamps and counts a truth value outside its range.
     """
 
-    def pedal(self, vehicle: Any) -> dict[str, float]:
-        """The driver's demand: the ``pedal`` message's signals."""
+    def pedal(self, vehicle: Any) -> dict[str, float]: ...
 
-    def inertial(self, vehicle: Any) -> dict[str, float]:
-        """The ``inertial`` message's signals (a vehicle without one: never called)."""
+    def inertial(self, vehicle: Any) -> dict[str, float]: ...
 
-    def wheel_speeds(self, vehicle: Any) -> dict[str, float]:
-        """The ``wheel_speeds`` message's signals."""
+    def wheel_speeds(self, vehicle: Any) -> dict[str, float]: ...
 
-    def truth(self, vehicle: Any, run_state: str) -> list[dict[str, float]]:
-        """Each ``truth`` message's signals, in the wire map's order; ``run_state`` is the
-        DBC's RunState name (``RUNNING``, ``ENDED_LOW_SPEED``, ``ENDED_TIME``, ``ABORTED``)."""
+    def truth(self, vehicle: Any, run_state: str) -> list[dict[str, float]]: ...
 
 
 @dataclass(frozen=True)
@@ -108,8 +94,9 @@ class VehicleEntry:
         ``end_tick``, ``stop_speed_m_s``, ``faults``).
     scenario_from_args : callable (args, surface=None) -> scenario
         The scenario the command-line options describe.
-    check_fits_the_wire : callable (scenario, codec) -> None
-        Refuses a scenario whose frames the DBC cannot carry (before anything runs).
+    worst_cases : callable scenario -> iterable of (message, signal, value, what, why)
+        The largest value of each signal a run of the scenario can send, named (``what``,
+        with a hint ``why``), for :func:`abs_plant.app.check_scenario_fits_the_wire`.
     model : callable scenario -> Vehicle
     signals : callable (codec, scenario) -> VehicleSignals
     trace_dtype : numpy dtype
@@ -128,7 +115,7 @@ class VehicleEntry:
     name: str
     scenario_type: type
     scenario_from_args: Callable[..., Any]
-    check_fits_the_wire: Callable[[Any, Codec], None]
+    worst_cases: Callable[[Any], Iterable[tuple[str, str, float, str, str]]]
     model: Callable[[Any], Vehicle]
     signals: Callable[[Codec, Any], VehicleSignals]
     trace_dtype: np.dtype[Any]
