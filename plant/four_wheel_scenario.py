@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
 from abs_link.fault_spec import FaultSpec
 from abs_plant._checks import non_negative, positive, positive_int
 from abs_plant.cli_args import OPTIONS, build_scenario
@@ -305,14 +304,11 @@ _OPTIONS: tuple[tuple[str, str, float], ...] = (
 
 
 def add_four_wheel_arguments(parser: Any) -> None:
-    """Add ``--vehicle`` and the four-wheel car's own scenario options to ``parser``."""
+    """Add the four-wheel car's own scenario options to ``parser``."""
     group = parser.add_argument_group(
         "four-wheel car", "with --vehicle four-wheel, --surface takes a profile for both sides or "
         "LEFT/RIGHT (e.g. dry_asphalt/snow, a μ-split); --vehicle-noise does not apply (the car "
         "has no speed sensor)")
-    group.add_argument("--vehicle", choices=tuple(VEHICLES), default=DEFAULT_VEHICLE,
-                       help="; ".join(f"{v.name}: {v.summary}" for v in VEHICLES.values())
-                       + f" (default {DEFAULT_VEHICLE})")
     group.add_argument("--accel-noise", type=float, metavar="M_S2",
                        help="accelerometer noise, std [m/s²] (0)")
     group.add_argument("--accel-bias", type=float, metavar="M_S2",

@@ -19,6 +19,7 @@ from abs_plant.four_wheel_car import FourWheelPlant
 from abs_plant.four_wheel_scenario import (
     FOUR_WHEEL,
     FourWheelScenario,
+    add_four_wheel_arguments,
     four_wheel_scenario_from_args,
 )
 from abs_plant.four_wheel_summary import summarize_four_wheel
@@ -109,4 +110,4 @@ ENTRY = VehicleEntry(
     signals=FourWheelSignals, trace_dtype=FOUR_WHEEL_TRACE_DTYPE, trace_row=four_wheel_row,
     summarize=lambda trace, end_reason, scenario: summarize_four_wheel(
         trace, end_reason, scenario.stop_speed_m_s),
-    ecu_view=ECU_VIEW)
+    ecu_view=ECU_VIEW, add_arguments=add_four_wheel_arguments)

@@ -58,11 +58,10 @@ from abs_plant.app import PlantApp
 from abs_plant.cli_args import OneLineArgumentParser, add_scenario_arguments
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import PlantError
-from abs_plant.four_wheel_scenario import add_four_wheel_arguments
 from abs_plant.output_paths import writable_file
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import write_trace_csv, write_trace_npy, write_trace_npz
-from abs_plant.vehicle import scenario_from_args
+from abs_plant.vehicle import add_vehicle_arguments, scenario_from_args
 
 #: Lockstep: consecutive unanswered ticks after which the ECU is taken to be gone.
 DEFAULT_MAX_CONSECUTIVE_MISSES = 50
@@ -128,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--summary", type=Path, metavar="PATH", help="summary JSON file")
     add_secoc_arguments(parser)
     add_scenario_arguments(parser)
-    add_four_wheel_arguments(parser)
+    add_vehicle_arguments(parser)
     add_bus_arguments(parser)
     return parser
 

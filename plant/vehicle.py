@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_dbc import Codec
-from abs_dbc.vehicles import DEFAULT_VEHICLE
+from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
 from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_plant.quarter_car import EndReason
 
@@ -106,6 +106,9 @@ class VehicleEntry:
         driver and the commands held over the tick (None: the final row, NaN commands).
     summarize : callable (trace, end_reason, scenario) -> dict
         The plant's summary of a trace (without the command counts the app adds).
+    add_arguments : callable parser -> None, optional
+        Adds the vehicle's own scenario options (beside the shared ones of
+        :func:`abs_plant.cli_args.add_scenario_arguments`).
     ecu_view : tuple of (column, message, signal)
         Trace columns the bench fills from the ECU's status frames, as it sees them on the bus
         (:mod:`abs_bench.runs.ecu_view`); the first names the column that dates the view, the
@@ -122,6 +125,7 @@ class VehicleEntry:
     trace_row: Callable[[Any, Sequence[float] | None], tuple[Any, ...]]
     summarize: Callable[[NDArray[np.void], EndReason | None, Any], dict[str, Any]]
     ecu_view: tuple[tuple[str, str, str], ...] = ()
+    add_arguments: Callable[[Any], None] | None = None
 
 
 #: The module that holds each vehicle's entry (as ``ENTRY``), imported when first asked for.
@@ -148,6 +152,17 @@ def plant_vehicle(name: str) -> VehicleEntry:
 def entry_of(scenario: object) -> VehicleEntry:
     """The entry of the vehicle a scenario is for (its ``vehicle`` class attribute)."""
     return plant_vehicle(str(getattr(scenario, "vehicle")))  # noqa: B009 - a class attribute
+
+
+def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--vehicle`` (the wire contract's names) and every vehicle's own options."""
+    parser.add_argument("--vehicle", choices=tuple(VEHICLES), default=DEFAULT_VEHICLE,
+                        help="; ".join(f"{v.name}: {v.summary}" for v in VEHICLES.values())
+                        + f" (default {DEFAULT_VEHICLE})")
+    for name in VEHICLES:
+        add_arguments = plant_vehicle(name).add_arguments
+        if add_arguments is not None:
+            add_arguments(parser)
 
 
 def scenario_from_args(args: argparse.Namespace, *, surface: str | None = None) -> Any:

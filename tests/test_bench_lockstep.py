@@ -1,12 +1,15 @@
-"""A lockstep run of abs-ecu and abs-plant over vcan0 reproduces the in-process run bit for bit.
+"""A lockstep run of abs-ecu and abs-plant over vcan0 reproduces the in-process run bit for bit,
+for every vehicle: trace, summary and every frame either node sent.
 
 Marked ``bus``: where the host has no vcan0 the sandbox plugin runs it inside User-Mode Linux.
-One short run per test keeps it cheap (0.5 s simulated, 500 ticks).
+One short run per test keeps it cheap (0.5 s simulated, 500 ticks; with sensor noise, the brake
+applied at 0.2 s, so the ECU regulates).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -17,12 +20,15 @@ from abs_bench.logs.replay import compare_commands, replay_over_bus, split_recor
 from abs_bench.runs.buses import BusChoice, BusSpec
 from abs_bench.runs.controllers import ecu_spec
 from abs_bench.runs.orchestrate import run_inprocess_logged, run_over_bus
-from abs_plant.road import SurfaceProfile
+from abs_dbc import default_codec
 from abs_plant.scenario import Scenario
+
+if TYPE_CHECKING:
+    from conftest import Car
 
 #: Keys that say where and how a run ran, not what it computed.
 VOLATILE = {"bus", "mode", "wall_time_s", "frames_logged", "late_commands", "received_commands",
-            "inprocess_loop", "inprocess_loop_fallback",
+            "inprocess_loop", "inprocess_loop_fallback", "fast_path",
             "contract", "environment"}
 
 
@@ -32,19 +38,43 @@ def _same_trace(a: np.ndarray, b: np.ndarray) -> bool:  # type: ignore[type-arg]
     )
 
 
+def _run_frames(log: Path, car: Car) -> tuple[list[tuple[int, bytes]], list[tuple[int, bytes]]]:
+    """The plant's frames and the ECU's, each in order, up to the plant's last frame: the
+    plant's from its first, the ECU's from its first command (the ECU's start-up hellos,
+    repeated until it hears the plant, depend on timing)."""
+    codec = default_codec()
+    plant_ids = codec.frame_ids(codec.sent_by("PLANT"))
+    frames = [(f.arbitration_id, f.data) for _t, f in read_log(log)]
+    last = max(i for i, (frame_id, _d) in enumerate(frames) if frame_id in plant_ids)
+    command = codec.frame_id(car.command_message)
+    first = next(i for i, (frame_id, _d) in enumerate(frames) if frame_id == command)
+    return ([f for f in frames[:last + 1] if f[0] in plant_ids],
+            [f for f in frames[first:last + 1] if f[0] not in plant_ids])
+
+
 @pytest.mark.bus
-@pytest.mark.parametrize("controller", ["flc-vzlc", "pid"])
-def test_lockstep_over_vcan0_equals_the_inprocess_run(controller: str, tmp_path: Path) -> None:
-    scenario = Scenario(end_time_s=0.5, road=SurfaceProfile.uniform("wet_asphalt"))
-    spec = ecu_spec(controller)
-    assert spec is not None
-    bus = run_over_bus(scenario, spec, BusSpec("socketcan", "vcan0"), tmp_path / "bus",
+@pytest.mark.parametrize(("controller", "core"),
+                         [("flc-vzlc", "python"), ("flc-vzlc", "c"), ("pid", "python")])
+def test_lockstep_over_vcan0_equals_the_inprocess_run(controller: str, core: str, car: Car,
+                                                      tmp_path: Path) -> None:
+    scenario = car.entry.scenario_type.from_mapping({
+        "surface": "wet_asphalt,snow@4", "end_time_s": 0.5, "pedal": "0@0,0@0.2,4000@0.2",
+        "wheel_speed_noise_rad_s": 0.02, "noise_seed": 3})
+    over_bus = ecu_spec(controller, core, vehicle=car.name)
+    in_process = ecu_spec(controller, vehicle=car.name)
+    assert over_bus is not None and in_process is not None
+    bus = run_over_bus(scenario, over_bus, BusSpec("socketcan", "vcan0"), tmp_path / "bus",
                        tmp_path / "bus" / "bus.log")
-    here = run_inprocess_logged(scenario, spec, tmp_path / "inprocess.log")
-    assert bus.summary["missed_commands"] == 0
+    here = run_inprocess_logged(scenario, in_process, tmp_path / "inprocess.log")
+    assert bus.summary["missed_commands"] == 0 and bus.summary["invalid_commands"] == 0
     assert _same_trace(bus.trace, here.trace)
+    slips = [name for name in here.trace.dtype.names or () if name.startswith("slip")]
+    assert max(float(np.nanmax(here.trace[name])) for name in slips) > 0.05  # it regulated
     differing = {k for k in here.summary if bus.summary.get(k) != here.summary[k]} - VOLATILE
     assert not differing, {k: (bus.summary.get(k), here.summary[k]) for k in differing}
+    plant_frames, ecu_frames = _run_frames(tmp_path / "bus" / "bus.log", car)
+    assert len(plant_frames) > 500 and len(ecu_frames) > 500
+    assert (plant_frames, ecu_frames) == _run_frames(tmp_path / "inprocess.log", car)
 
 
 @pytest.mark.bus
@@ -73,33 +103,3 @@ def test_replay_into_a_fresh_abs_ecu_process_matches(tmp_path: Path) -> None:
     replayed = replay_over_bus(recording, spec, BusSpec("socketcan", "vcan0"), 0.001,
                                tmp_path / "replay")
     assert compare_commands(recording.commands, replayed, 0.001) is None
-
-
-def _run_frames(log: Path) -> tuple[list[tuple[int, bytes]], list[tuple[int, bytes]]]:
-    """The plant's frames and the ECU's, each in order, from the plant's first to its final
-    truth frame. (Between the two senders the order on a bus is the bus's: a reply comes after
-    the frames the plant sent with the WheelSpeed it answers. The ECU's start-up status, repeated
-    until the plant starts, depends on timing and is left out.)"""
-    from abs_dbc import default_codec
-
-    plant_ids = default_codec().frame_ids(default_codec().sent_by("PLANT"))
-    frames = [(f.arbitration_id, f.data) for _t, f in read_log(log)]
-    first = next(i for i, (frame_id, _d) in enumerate(frames) if frame_id in plant_ids)
-    last = max(i for i, (frame_id, _d) in enumerate(frames) if frame_id in plant_ids)
-    run = frames[first:last + 1]
-    return ([f for f in run if f[0] in plant_ids], [f for f in run if f[0] not in plant_ids])
-
-
-@pytest.mark.bus
-def test_lockstep_with_the_c_core_logs_every_frame_of_the_python_run(tmp_path: Path) -> None:
-    scenario = Scenario(end_time_s=0.5, road=SurfaceProfile.uniform("dry_asphalt"))
-    c_spec, py_spec = ecu_spec("flc-vzlc", core="c"), ecu_spec("flc-vzlc")
-    assert c_spec is not None and py_spec is not None
-    bus = run_over_bus(scenario, c_spec, BusSpec("socketcan", "vcan0"), tmp_path / "bus",
-                       tmp_path / "bus" / "bus.log")
-    here = run_inprocess_logged(scenario, py_spec, tmp_path / "inprocess.log")
-    assert bus.summary["missed_commands"] == 0
-    assert _same_trace(bus.trace, here.trace)
-    plant_frames, ecu_frames = _run_frames(tmp_path / "bus" / "bus.log")
-    assert len(plant_frames) > 500 and len(ecu_frames) > 500
-    assert (plant_frames, ecu_frames) == _run_frames(tmp_path / "inprocess.log")

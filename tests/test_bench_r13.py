@@ -38,7 +38,8 @@ def test_one_r13_test_runs_with_its_three_ecus_and_is_judged(
     (["r13", "--controller", "none"], "Expected --controller among"),
     (["r13", "--jobs", "0"], "Expected --jobs >= 1"),
     (["run", "--bus", "inprocess", "--vehicle", "four-wheel", "--secoc", "on"],
-     "--secoc off with --vehicle four-wheel"),
+     "SecOC-authenticated control frames for --secoc on, but the four-wheel car does not "
+     "offer it"),
     (["run", "--bus", "inprocess", "--rear-axle", "individual"],
      "--rear-axle only with --vehicle four-wheel"),
 ])

@@ -90,10 +90,9 @@ from abs_link.fault_spec import parse_faults
 from abs_link.run_contract import describe_broken
 from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments
-from abs_plant.four_wheel_scenario import add_four_wheel_arguments
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES
-from abs_plant.vehicle import scenario_from_args
+from abs_plant.vehicle import add_vehicle_arguments, scenario_from_args
 
 ALL_SURFACES = "all"
 EXIT_CONTRACT_BROKEN = 3
@@ -356,6 +355,6 @@ def add_subparser(subparsers: Any) -> None:
                         help="four-wheel: the rear axle select-low (default) or individual")
     add_secoc_arguments(parser)
     add_scenario_arguments(parser)
-    add_four_wheel_arguments(parser)
+    add_vehicle_arguments(parser)
     _SETTINGS_OPTIONS.add_to(parser)
     parser.set_defaults(func=_do_run)

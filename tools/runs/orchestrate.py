@@ -208,7 +208,7 @@ def run_inprocess_logged(
 
     Parameters
     ----------
-    scenario : Scenario or FourWheelScenario
+    scenario : a vehicle's scenario
     ecu : EcuSpec or None
         None for an open-loop run with ``open_loop_torque_nm``.
     log_path : Path
