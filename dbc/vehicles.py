@@ -35,10 +35,12 @@ four-wheel car); every message with corner signals carries one per corner, in th
 from __future__ import annotations
 
 import enum
+import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from types import MappingProxyType
+from typing import Any
 
 from abs_dbc.codec import Codec, default_codec
 from abs_dbc.errors import AbsDbcError, DatabaseError
@@ -251,6 +253,20 @@ VEHICLES: Mapping[str, VehicleDescription] = MappingProxyType({
 DEFAULT_VEHICLE = next(iter(VEHICLES))
 
 
+def registered(modules: Mapping[str, str], name: str, attribute: str) -> Any:
+    """What the module a registry names for vehicle ``name`` holds as ``attribute``, imported
+    when first asked for (as python-can's backend table imports an interface): the plant's
+    entries and the bench's reports are found so, by the names of :data:`VEHICLES`.
+
+    Raises
+    ------
+    UnknownVehicleError
+        Not a vehicle of the wire contract.
+    """
+    vehicle(name)
+    return getattr(importlib.import_module(modules[name]), attribute)
+
+
 def vehicle(name: str) -> VehicleDescription:
     """The vehicle called ``name``.
 
@@ -266,4 +282,5 @@ def vehicle(name: str) -> VehicleDescription:
 
 
 __all__ = ["DEFAULT_VEHICLE", "ROLES", "VEHICLES", "Capability", "CapabilityError",
-           "UnknownVehicleError", "VehicleDescription", "WireMap", "read_wire_map", "vehicle"]
+           "UnknownVehicleError", "VehicleDescription", "WireMap", "read_wire_map", "registered",
+           "vehicle"]

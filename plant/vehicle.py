@@ -19,7 +19,6 @@ plant side is its own modules and one line here.
 from __future__ import annotations
 
 import argparse
-import importlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -29,8 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_dbc import Codec
-from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
-from abs_dbc.vehicles import vehicle as vehicle_description
+from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES, registered
 from abs_plant.quarter_car import EndReason
 
 
@@ -137,15 +135,8 @@ ENTRY_MODULES: Mapping[str, str] = {
 
 @cache
 def plant_vehicle(name: str) -> VehicleEntry:
-    """The entry of the vehicle called ``name``.
-
-    Raises
-    ------
-    UnknownVehicleError
-        Not a vehicle of the wire contract (:func:`abs_dbc.vehicles.vehicle` says which are).
-    """
-    vehicle_description(name)
-    entry: VehicleEntry = importlib.import_module(ENTRY_MODULES[name]).ENTRY
+    """The entry of the vehicle called ``name`` (:func:`abs_dbc.vehicles.registered`)."""
+    entry: VehicleEntry = registered(ENTRY_MODULES, name, "ENTRY")
     return entry
 
 

@@ -13,7 +13,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
@@ -33,30 +33,39 @@ PROFILE = "0@0,3000@0.05,3000@0.25,500@0.3"
 PLANT_ARGS = ["--surface", "wet_asphalt,snow@4", "--end-time", "0.4"]
 
 
-@pytest.mark.bus
-def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path, car: Car) -> None:
-    bus_trace = tmp_path / "bus_trace.csv"
-    summary_path = tmp_path / "summary.json"
+VCAN0 = ["-i", "socketcan", "-c", "vcan0"]
+
+
+def against_scripted_ecu(car: Car, profile: str, plant_args: list[str],
+                         summary_path: Path) -> tuple[str, dict[str, Any]]:
+    """``abs-plant`` against the scripted ECU on vcan0, each its own process: its stderr and
+    summary."""
     vehicle = ["--vehicle", car.name]
     sender = subprocess.Popen(
-        [sys.executable, "-m", "abs_bench.runs.scripted_ecu", "--torque-profile", PROFILE,
-         *vehicle, "-i", "socketcan", "-c", "vcan0"],
-    )
+        [sys.executable, "-m", "abs_bench.runs.scripted_ecu", "--torque-profile", profile,
+         *vehicle, *VCAN0])
     try:
         plant = subprocess.run(
-            [sys.executable, "-m", "abs_plant.node", *PLANT_ARGS, *vehicle, "--mode",
-             "lockstep", "--trace", str(bus_trace), "--summary", str(summary_path),
-             "-i", "socketcan", "-c", "vcan0"],
-            capture_output=True, text=True, timeout=120,
-        )
+            [sys.executable, "-m", "abs_plant.node", *plant_args, *vehicle,
+             "--summary", str(summary_path), *VCAN0],
+            capture_output=True, text=True, timeout=120)
     finally:
         sender.terminate()
         sender.wait(timeout=10)
     assert plant.returncode == 0, plant.stderr
-    summary = json.loads(summary_path.read_text())
+    return plant.stderr, json.loads(summary_path.read_text())
+
+
+@pytest.mark.bus
+def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path, car: Car) -> None:
+    bus_trace = tmp_path / "bus_trace.csv"
+    _, summary = against_scripted_ecu(
+        car, PROFILE, [*PLANT_ARGS, "--mode", "lockstep", "--trace", str(bus_trace)],
+        tmp_path / "summary.json")
     assert summary["missed_commands"] == 0 and summary["invalid_commands"] == 0
 
-    scenario = scenario_from_args(build_parser().parse_args([*PLANT_ARGS, *vehicle]))
+    scenario = scenario_from_args(build_parser().parse_args([*PLANT_ARGS,
+                                                             "--vehicle", car.name]))
     ecu = ScriptedTorqueEcu(PedalProfile.parse(PROFILE), scenario.control_tick_s, car.name)
     result = run_inprocess(scenario, ecu)
     local_trace = tmp_path / "local_trace.csv"
@@ -67,23 +76,9 @@ def test_plant_process_in_lockstep_matches_in_process(tmp_path: Path, car: Car) 
 
 @pytest.mark.bus
 def test_plant_process_in_realtime_accounts_for_every_tick(tmp_path: Path, car: Car) -> None:
-    summary_path = tmp_path / "summary.json"
-    vehicle = ["--vehicle", car.name]
-    sender = subprocess.Popen(
-        [sys.executable, "-m", "abs_bench.runs.scripted_ecu", "--torque-profile", "1000@0",
-         *vehicle, "-i", "socketcan", "-c", "vcan0"],
-    )
-    try:
-        plant = subprocess.run(
-            [sys.executable, "-m", "abs_plant.node", "--mode", "realtime", "--end-time", "0.5",
-             *vehicle, "--summary", str(summary_path), "-i", "socketcan", "-c", "vcan0"],
-            capture_output=True, text=True, timeout=120,
-        )
-    finally:
-        sender.terminate()
-        sender.wait(timeout=10)
-    assert plant.returncode == 0, plant.stderr
-    summary = json.loads(summary_path.read_text())
+    stderr, summary = against_scripted_ecu(car, "1000@0", ["--mode", "realtime",
+                                                           "--end-time", "0.5"],
+                                           tmp_path / "summary.json")
     assert summary["ticks"] == 500
     # How many ticks miss depends on the host (a system call costs 3x more on some machines of
     # this kind): the test holds the accounting, never the count. Every tick is either answered
@@ -98,7 +93,7 @@ def test_plant_process_in_realtime_accounts_for_every_tick(tmp_path: Path, car: 
     assert contract["mode"] == "realtime" and contract["deadline_misses"] == misses
     assert contract["miss_rate"] == misses / summary["ticks"]
     assert contract["met"] is (misses <= REALTIME_MAX_MISS_RATE * summary["ticks"])
-    assert ("warning:" in plant.stderr) is (not contract["met"])
+    assert ("warning:" in stderr) is (not contract["met"])
     assert summary["foreign_commands"] == contract["foreign_commands"] == 0
     if summary["received_commands"] > 0 and "steady_torque_nm" in summary:
         # 1000 N·m from t = 0: the plant really applied what it received (dead time + lag);

@@ -9,7 +9,6 @@ asked for (:data:`REPORT_MODULES`), as python-can's backend table imports an int
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -19,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from abs_dbc.vehicles import vehicle as vehicle_description
+from abs_dbc.vehicles import registered
 
 
 @dataclass(frozen=True)
@@ -55,15 +54,8 @@ REPORT_MODULES: Mapping[str, str] = {
 
 @cache
 def vehicle_report(name: str) -> VehicleReport:
-    """The report of the vehicle called ``name``.
-
-    Raises
-    ------
-    UnknownVehicleError
-        Not a vehicle of the wire contract.
-    """
-    vehicle_description(name)
-    report: VehicleReport = importlib.import_module(REPORT_MODULES[name]).REPORT
+    """The report of the vehicle called ``name`` (:func:`abs_dbc.vehicles.registered`)."""
+    report: VehicleReport = registered(REPORT_MODULES, name, "REPORT")
     return report
 
 
