@@ -35,7 +35,12 @@ from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.road import SurfaceProfile
-from abs_plant.scenario import parse_fault_list, read_scenario_file
+from abs_plant.scenario import (
+    check_dead_time,
+    check_substeps,
+    parse_fault_list,
+    read_scenario_file,
+)
 
 #: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
 FOUR_WHEEL = "four-wheel"
@@ -146,6 +151,7 @@ class FourWheelScenario:
             raise err(f"Expected end_time_s / control_tick_s to be a finite number of ticks, "
                       f"but got {self.end_time_s!r} / {self.control_tick_s!r}")
         set_(self, "substeps", positive_int("substeps", self.substeps, err))
+        check_substeps(self.substeps, err)
         for name, unit in (("wheel_speed_noise_rad_s", "rad/s"), ("accel_noise_m_s2", "m/s²"),
                            ("yaw_rate_noise_rad_s", "rad/s")):
             set_(self, name, non_negative(name, getattr(self, name), err, unit))
@@ -170,6 +176,7 @@ class FourWheelScenario:
         set_(self, "faults", tuple(self.faults))
         if not all(isinstance(fault, FaultSpec) for fault in self.faults):
             raise err(f"Expected faults to be FaultSpec values, but got {self.faults!r}")
+        check_dead_time(self.params.hydraulic_dead_time_s, self.control_tick_s, err)
 
     @property
     def end_tick(self) -> int:
@@ -292,14 +299,18 @@ _SCALAR_FIELDS = (
 
 # -- command line ------------------------------------------------------------------------------
 
-#: Option dest → field, as :data:`abs_plant.cli_args.OPTIONS` (the shared ones, then the car's).
-_OPTIONS: tuple[tuple[str, str, float], ...] = (
-    *(option for option in OPTIONS if option[0] != "vehicle_noise"),
+#: The car's own options (:func:`add_four_wheel_arguments`): dest → field, scale.
+_OWN_OPTIONS: tuple[tuple[str, str, float], ...] = (
     ("accel_noise", "accel_noise_m_s2", 1.0),
     ("accel_bias", "accel_bias_m_s2", 1.0),
     ("yaw_noise", "yaw_rate_noise_rad_s", 1.0),
     ("yaw_bias", "yaw_rate_bias_rad_s", 1.0),
     ("channels", "channels", 1.0),
+)
+#: Option dest → field, as :data:`abs_plant.cli_args.OPTIONS` (the shared ones, then the car's).
+_OPTIONS: tuple[tuple[str, str, float], ...] = (
+    *(option for option in OPTIONS if option[0] != "vehicle_noise"),
+    *_OWN_OPTIONS,
 )
 
 
@@ -321,6 +332,17 @@ def add_four_wheel_arguments(parser: Any) -> None:
                        help="brake channels: 4 (one per wheel, default) or 3 (rear axle shared)")
     group.add_argument("--no-driver", action="store_true",
                        help="the steering wheel stays straight (no lane-keeping driver)")
+
+
+def four_wheel_options_given(args: Any) -> list[str]:
+    """The four-wheel car's own options (:func:`add_four_wheel_arguments`) given in ``args``, as
+    written on the command line: for another vehicle's run to refuse, since it would ignore
+    them."""
+    given = [f"--{dest.replace('_', '-')}" for dest, _name, _scale in _OWN_OPTIONS
+             if getattr(args, dest, None) is not None]
+    if getattr(args, "no_driver", False):
+        given.append("--no-driver")
+    return given
 
 
 def four_wheel_scenario_from_args(args: Any, *, surface: str | None = None) -> FourWheelScenario:

@@ -19,6 +19,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_plant.output_paths import replacing_file, replacing_path
 from abs_plant.quarter_car import QuarterCarPlant
 
 #: Columns of a trace, in file order, with their numpy types.
@@ -156,7 +157,7 @@ def write_trace_csv(trace: NDArray[np.void], path: str | Path) -> None:
     """Write ``trace`` as CSV with a header line of column names (deterministic bytes), chunk by
     chunk."""
     names = trace.dtype.names or ()
-    with Path(path).open("w", encoding="ascii", newline="") as out:
+    with replacing_file(path, "w", encoding="ascii", newline="") as out:
         out.write(",".join(names) + "\n")
         for chunk in chunks(trace):
             # tolist() yields Python ints and floats, whose repr is exact and
@@ -168,7 +169,7 @@ def write_trace_npy(trace: NDArray[np.void], path: str | Path) -> None:
     """Write ``trace`` as one ``.npy`` structured array (exact, typed), chunk by chunk."""
     header = {"descr": np.lib.format.dtype_to_descr(trace.dtype), "fortran_order": False,
               "shape": (len(trace),)}
-    with Path(path).open("wb") as out:
+    with replacing_file(path, "wb") as out:
         np.lib.format.write_array_header_2_0(out, header)
         for chunk in chunks(trace):
             out.write(np.ascontiguousarray(chunk).tobytes())
@@ -196,7 +197,8 @@ def write_trace_npz(trace: NDArray[np.void], path: str | Path) -> None:
     """Write ``trace`` as a compressed ``.npz`` with one array per column."""
     names = trace.dtype.names or ()
     columns: dict[str, Any] = {name: trace[name] for name in names}
-    np.savez_compressed(Path(path), **columns)
+    with replacing_path(path) as partial:
+        np.savez_compressed(partial, **columns)
 
 
 def read_trace_csv(path: str | Path, dtype: np.dtype[Any] = TRACE_DTYPE) -> NDArray[np.void]:

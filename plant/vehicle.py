@@ -107,6 +107,9 @@ class VehicleEntry:
     add_arguments : callable parser -> None, optional
         Adds the vehicle's own scenario options (beside the shared ones of
         :func:`abs_plant.cli_args.add_scenario_arguments`).
+    options_given : callable args -> list of str, optional
+        Which of those options ``args`` holds, as written on the command line (for a run of
+        another vehicle to refuse: it would ignore them).
     ecu_view : tuple of (column, message, signal)
         Trace columns the bench fills from the ECU's status frames, as it sees them on the bus
         (:mod:`abs_bench.runs.ecu_view`); the first names the column that dates the view, the
@@ -124,6 +127,7 @@ class VehicleEntry:
     summarize: Callable[[NDArray[np.void], EndReason | None, Any], dict[str, Any]]
     ecu_view: tuple[tuple[str, str, str], ...] = ()
     add_arguments: Callable[[Any], None] | None = None
+    options_given: Callable[[Any], list[str]] | None = None
 
 
 #: The module that holds each vehicle's entry (as ``ENTRY``), imported when first asked for.
@@ -160,3 +164,15 @@ def scenario_from_args(args: argparse.Namespace, *, surface: str | None = None) 
     """The scenario of ``--vehicle`` (default the quarter car) the options describe."""
     name = getattr(args, "vehicle", None) or DEFAULT_VEHICLE
     return plant_vehicle(name).scenario_from_args(args, surface=surface)
+
+
+def other_vehicles_options(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """(option, vehicle) for every option of a vehicle other than ``--vehicle`` given in
+    ``args``: a run of ``--vehicle`` would ignore them."""
+    chosen = getattr(args, "vehicle", None) or DEFAULT_VEHICLE
+    given: list[tuple[str, str]] = []
+    for name in VEHICLES:
+        options_given = plant_vehicle(name).options_given
+        if name != chosen and options_given is not None:
+            given.extend((option, name) for option in options_given(args))
+    return given

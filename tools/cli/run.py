@@ -50,6 +50,7 @@ Exit status: 0 every run stands; 2 bad input or a failed node; 3 a run broke its
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -76,7 +77,11 @@ from abs_bench.runs.orchestrate import (
     run_inprocess_logged,
     run_over_bus,
 )
-from abs_bench.runs.run_dir import prepare_run_dir
+from abs_bench.runs.run_dir import (
+    check_inputs_outside,
+    prepare_run_dir,
+    run_artefact_names,
+)
 from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
@@ -92,7 +97,7 @@ from abs_plant.app import check_scenario_fits_the_wire
 from abs_plant.cli_args import add_scenario_arguments
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES
-from abs_plant.vehicle import add_vehicle_arguments, scenario_from_args
+from abs_plant.vehicle import add_vehicle_arguments, other_vehicles_options, scenario_from_args
 
 ALL_SURFACES = "all"
 EXIT_CONTRACT_BROKEN = 3
@@ -171,11 +176,49 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.torque_nm is not None and not torque.minimum <= args.torque_nm <= torque.maximum:
         raise BenchError(f"Expected --torque-nm within {torque.describe_range(True)} (the DBC's "
                          f"{signal}), but got {args.torque_nm:g}.")
+    if args.controller == NONE and getattr(args, "secoc", "off") == "on":
+        raise BenchError("Expected --secoc off with --controller none (SecOC authenticates the "
+                         "link to the ECU; an open-loop run has none).")
     if args.controller == NONE and args.mode == "realtime":
         raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
                          "keep up with).")
     if getattr(args, "secoc", "off") == "on":
         vehicle_description(_vehicle(args)).require(Capability.SECOC, "--secoc on")
+    if args.mode == "realtime":
+        vehicle_description(_vehicle(args)).require(Capability.REALTIME, "--mode realtime")
+    if given := other_vehicles_options(args):
+        raise BenchError("Expected " + ", ".join(f"{option} only with --vehicle {name}"
+                                                 for option, name in given)
+                         + f" (a {_vehicle(args)} run would ignore them).")
+
+
+def _check_bus_options(args: argparse.Namespace, runs: list[tuple[str, AnyScenario]],
+                       choice: BusChoice) -> None:
+    """Refuse the options that the chosen bus, or the absence of faults, would ignore."""
+    inprocess = choice.kind == "inprocess"
+    if inprocess and args.mode != "lockstep":
+        raise BenchError(f"Expected --mode lockstep with --bus inprocess (in-process there is "
+                         f"no wall clock to keep up with), but got --mode {args.mode}"
+                         + ("" if args.bus == "inprocess" else
+                            f" and --bus {args.bus} runs in-process here") + ".")
+    faults = any(getattr(scenario, "faults", ()) for _label, scenario in runs)
+    if args.fault_path != "auto" and inprocess:
+        raise BenchError(f"Expected --fault-path only over a bus (in-process the fault model "
+                         f"carries the faults), but got --fault-path {args.fault_path} with "
+                         "--bus inprocess.")
+    if args.fault_path != "auto" and not faults:
+        raise BenchError(f"Expected --fault-path only with --fault (it chooses the gateway that "
+                         f"carries them), but got --fault-path {args.fault_path} without one.")
+    if args.sim_watchdog_ms is not None and not inprocess:
+        raise BenchError("Expected --sim-watchdog-ms only with --bus inprocess (over a bus the "
+                         "ECU keeps its own watchdog).")
+    if args.sim_watchdog_ms is not None and not faults:
+        raise BenchError("Expected --sim-watchdog-ms only with --fault (it is the ECU's "
+                         "watchdog between the fault model and the ECU).")
+    if args.sim_watchdog_ms is not None and not (math.isfinite(args.sim_watchdog_ms)
+                                                 and args.sim_watchdog_ms > 0):
+        raise BenchError(f"Expected --sim-watchdog-ms > 0 and finite, but got "
+                         f"{args.sim_watchdog_ms:g}.")
 
 
 def _secoc_key(args: argparse.Namespace) -> Path | None:
@@ -239,7 +282,8 @@ def run_one(
         bar.close()
     summary = run_summary(outcome, scenario, controller=args.controller,
                           core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
-                          mode=args.mode, slip_target=getattr(args, "slip_target", None))
+                          mode=args.mode, slip_target=getattr(args, "slip_target", None),
+                          settings=_settings(args), rear_axle=getattr(args, "rear_axle", None))
     add_fault_keys(summary, outcome, scenario)
     write_json(summary, out / "summary.json")
     if not args.no_plots:
@@ -247,6 +291,10 @@ def run_one(
         report_of(scenario).write_figures(label, outcome.trace, out, title, scenario)
     for warning in outcome.warnings:
         _say(f"warning: {warning}")
+    for fault in summary.get("faults") or ():
+        if not fault.get("hit"):
+            _say(f"{label}: {fault.get('fault')} never became active: it hit no frame of the "
+                 "run")
     return outcome, summary
 
 
@@ -256,8 +304,15 @@ def _do_run(args: argparse.Namespace) -> int:
     runs = _scenarios(args)  # validates the scenario options before anything starts
     _check_runs(runs, args)
     report = report_of(runs[0][1])
-    out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
+    if getattr(args, "scenario", None):
+        # --surface all runs into one subdirectory per surface: those names are the run's too.
+        check_inputs_outside(args.out, [args.scenario], owned=run_artefact_names())
+        for surface in SURFACES:
+            check_inputs_outside(Path(args.out) / surface, [args.scenario],
+                                 owned=run_artefact_names())
     choice = choose_bus(args.bus, _say)
+    _check_bus_options(args, runs, choice)
+    out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
     if choice.kind == "sandbox":
         result = sandbox.run(_argv_for_sandbox(args), timeout_s=args.sandbox_timeout,
                              log=_say)

@@ -22,6 +22,7 @@ Exit status: 0 every run finished; 3 some runs failed (their rows say why); 2 ba
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 from pathlib import Path
@@ -39,11 +40,15 @@ from abs_bench.campaigns.spec import (
 )
 from abs_bench.errors import TerminatedError
 from abs_bench.runs.controllers import CORES
+from abs_dbc.secoc_keys import key_path, load_key
 
 # Dask, pyarrow and DuckDB are imported by the commands that use them (schedule, report), not
 # when abs-bench builds its parser: every other command starts without them.
 
 EXIT_RUNS_FAILED = 3
+#: Most local worker processes a CPU: more only contend for it (and a typo could fork
+#: thousands).
+MAX_WORKERS_PER_CPU = 8
 DEFAULT_DATASET = "sweeps"
 #: ``local``, or a scheduler address as Dask takes it (``tcp://host:8786``, ``host:8786``).
 _ADDRESS = re.compile(r"(local|[a-z][a-z0-9+.-]*://\S+|[^\s/:]+:\d+)\Z")
@@ -154,6 +159,7 @@ def _check_buses(campaign: Campaign, local: bool) -> bool:
 def _do_sweep(args: argparse.Namespace) -> int:
     if getattr(args, "sweep_command", None) == "report":
         return _do_report(args)
+    from abs_bench.campaigns.dataset import partition_lock
     from abs_bench.campaigns.schedule import (
         LOCAL,
         CampaignOutcome,
@@ -169,10 +175,14 @@ def _do_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.dask not in (None, LOCAL):
         raise CampaignError("Expected --workers only with the local pool (an existing Dask "
                             "cluster has its own workers).")
-    if args.workers is not None and args.workers < 1:
-        raise CampaignError(f"Expected --workers >= 1, but got {args.workers}.")
+    most = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    if args.workers is not None and not 1 <= args.workers <= most:
+        raise CampaignError(f"Expected --workers within [1, {most}] ({MAX_WORKERS_PER_CPU} "
+                            f"processes a CPU: runs are CPU-bound), but got {args.workers}.")
     campaign = campaign_from_mapping(campaign_mapping(args))
     choice = ClusterChoice(address=args.dask, workers=args.workers)
+    if choice.local and any(run.secoc == "on" for run in campaign.runs):
+        load_key(key_path())  # the workers' key, here: a bad one is one line now, not each row
     if _check_buses(campaign, choice.local):
         _say("bus netns: this host's kernel has no CAN, so the campaign runs inside one "
              "sandbox, each worker on a vcan0 of its own there")
@@ -180,23 +190,28 @@ def _do_sweep(args: argparse.Namespace) -> int:
                              timeout_s=args.sandbox_timeout, log=_say)
         return result.returncode
     root = Path(args.out)
-    todo = plan(campaign, root, retry_failed=args.retry_failed)
-    for line in todo.lines(root):
-        print(line)
     if args.dry_run:
+        todo = plan(campaign, root, retry_failed=args.retry_failed)
+        for line in todo.lines(root):
+            print(line)
         for task in todo.todo[:args.dry_run_list]:
             print(f"  {task['run_key'][:12]}  "
                   f"{RunSpec.from_parameters(task['parameters']).describe()}")
         if len(todo.todo) > args.dry_run_list:
             print(f"  … and {len(todo.todo) - args.dry_run_list} more")
         return 0
-    outcome = CampaignOutcome(planned=len(todo.todo))
-    try:
-        run_plan(todo, root, choice, quiet=args.quiet, say=_say, outcome=outcome)
-    except (KeyboardInterrupt, TerminatedError):
-        print(f"interrupted: {outcome.done + outcome.failed} runs kept in {root}, "
-              f"{outcome.not_run} not run; the same command resumes")
-        raise
+    # One sweep of a campaign at a time: planned and written under the partition's lock.
+    with partition_lock(root, campaign.name):
+        todo = plan(campaign, root, retry_failed=args.retry_failed)
+        for line in todo.lines(root):
+            print(line)
+        outcome = CampaignOutcome(planned=len(todo.todo))
+        try:
+            run_plan(todo, root, choice, quiet=args.quiet, say=_say, outcome=outcome)
+        except (KeyboardInterrupt, TerminatedError):
+            print(f"interrupted: {outcome.done + outcome.failed} runs kept in {root}, "
+                  f"{outcome.not_run} not run; the same command resumes")
+            raise
     for line in throughput_lines(outcome):
         print(line)
     print(f"{outcome.done} runs finished, {outcome.failed} failed; rows in "

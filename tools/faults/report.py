@@ -22,12 +22,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import Rectangle
 
-from abs_bench.faults.campaign import Campaign, CaseResult
+from abs_bench.faults.campaign import NEVER_ACTIVE, Campaign, CaseResult
+from abs_bench.reports.plots import save_figure
+from abs_plant.output_paths import write_text_replacing
 
 REPORT_NAME = "faults.md"
 RESULTS_NAME = "faults.json"
 FIGURE_NAME = "faults.png"
-_COLOURS = {"FAULT": "#2b8a3e", "counted": "#e67700", "no": "#c92a2a", "crash": "#000000"}
+_COLOURS = {"FAULT": "#2b8a3e", "counted": "#e67700", "no": "#c92a2a", "crash": "#000000",
+            NEVER_ACTIVE: "#adb5bd"}
 
 
 def _detection_cell(result: CaseResult) -> str:
@@ -75,7 +78,9 @@ def markdown(campaign: Campaign) -> str:
             f"{name} {distance:.2f} m" for name, distance in campaign.references.items()),
         "- detected: `FAULT <code> +t` the ECU qualified a fault t after the first bad frame; "
         "`counted` bad frames were counted (ECU error counters, or the plant's invalid, late or "
-        "missed commands) without a fault; `no` nothing noticed. Δ m: distance against the "
+        "missed commands) without a fault; `no` nothing noticed; `never active` the fault hit "
+        "no frame (nothing to notice, e.g. its window starts after the run). Δ m: distance "
+        "against the "
         "fault-free run. cmd/demand: the ECU's largest command after the first bad frame over "
         "the demand it had been given (≤ 1 asserted). applied > driver: how far the plant's "
         "applied command went above the driver's demand (a forged or altered command).",
@@ -141,7 +146,7 @@ def write_figure(campaign: Campaign, path: Path) -> None:
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_xlabel("distance against the fault-free run [m]")
     handles = [Rectangle((0, 0), 1, 1, color=colour) for colour in _COLOURS.values()]
-    names = ["ECU FAULT", "counted only", "not noticed", "crash"]
+    names = ["ECU FAULT", "counted only", "not noticed", "crash", "never active"]
     handles += [Rectangle((0, 0), 1, 1, facecolor="lightgrey",
                               hatch="" if i == 0 else "//", edgecolor="white")
                 for i in range(len(surfaces))]
@@ -149,8 +154,7 @@ def write_figure(campaign: Campaign, path: Path) -> None:
     ax.legend(handles, names, loc="lower right", fontsize=8)
     ax.set_title("Fault campaign: what each fault cost, and what noticed it")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def write_report(campaign: Campaign, out_dir: Path) -> dict[str, Path]:
@@ -158,11 +162,11 @@ def write_report(campaign: Campaign, out_dir: Path) -> dict[str, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"report": out_dir / REPORT_NAME, "results": out_dir / RESULTS_NAME,
              "figure": out_dir / FIGURE_NAME}
-    paths["report"].write_text(markdown(campaign), encoding="utf-8")
+    write_text_replacing(paths["report"], markdown(campaign))
     data = {"settings": campaign.settings, "references_m": campaign.references,
             "crashes": campaign.crashes, "torque_violations": campaign.torque_violations,
             "frames_lost": campaign.frames_lost, "wall_s": campaign.wall_s,
             "runs": [result.to_mapping() for result in campaign.results]}
-    paths["results"].write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    write_text_replacing(paths["results"], json.dumps(data, indent=1) + "\n")
     write_figure(campaign, paths["figure"])
     return paths

@@ -34,15 +34,15 @@ import re
 import shutil
 import struct
 import subprocess
-import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from abs_bench.errors import BenchError
+from abs_bench.scratch import scratch_directory
 from abs_dbc import Frame, default_codec
 from abs_ecu import c_build
-from abs_ecu.c_core import VARIANT_IDS
+from abs_ecu.c_core import CCoreError, c_controller
 
 CROSS_CC = "arm-none-eabi-gcc"
 QEMU = "qemu-system-arm"
@@ -128,11 +128,12 @@ def build_image() -> Image:
 def encode_events(events: Iterable[Event], controller: str, tick_us: int,
                   z0_fixed_q15: int | None = None) -> bytes:
     """The harness' input stream (format in ``ecu/c/harness/abs_harness.c``)."""
-    if controller not in VARIANT_IDS:
-        raise BenchError(f"Expected a controller among {', '.join(VARIANT_IDS)}, but got "
-                         f"{controller!r}.")
+    try:
+        controller_id = c_controller(controller).id
+    except CCoreError as err:
+        raise BenchError(str(err)) from err
     z0 = -1 if z0_fixed_q15 is None else z0_fixed_q15
-    out = bytearray(b"ABSI" + struct.pack("<BBhH", 1, VARIANT_IDS[controller], z0, tick_us))
+    out = bytearray(b"ABSI" + struct.pack("<BBhH", 1, controller_id, z0, tick_us))
     for event in events:
         if event == WATCHDOG:
             out.append(1)
@@ -187,7 +188,7 @@ def decode_output(data: bytes) -> HarnessOutput:
 
 def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
     """Run a native harness build over ``stream``: (exit status, output, stderr)."""
-    with tempfile.TemporaryDirectory(prefix="abs-harness-") as tmp:
+    with scratch_directory("abs-harness-") as tmp:
         in_path, out_path = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
         in_path.write_bytes(stream)
         done = subprocess.run([str(executable), str(in_path), str(out_path)],
@@ -199,7 +200,7 @@ def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
 def run_image(image: Image, stream: bytes) -> HarnessOutput:
     """Run the image under QEMU over ``stream`` (module docstring)."""
     qemu = _need(QEMU)
-    with tempfile.TemporaryDirectory(prefix="abs-pil-") as tmp:
+    with scratch_directory("abs-pil-") as tmp:
         work = Path(tmp)
         (work / "abs_in.bin").write_bytes(stream)
         try:
@@ -223,14 +224,14 @@ def counts_to_instructions(counts: int) -> int:
     return round(counts * SYSCLK_NS / (1 << ICOUNT_SHIFT))
 
 
-def ecu_input_events(plant_frames: Sequence[Frame]) -> list[Event]:
+def ecu_input_events(plant_frames: Iterable[Frame]) -> list[Frame]:
     """The frames of a recording the ECU listens to (WheelSpeed, DriverBrakeDemand)."""
     codec = default_codec()
     wanted = {codec.frame_id("WheelSpeed"), codec.frame_id("DriverBrakeDemand")}
     return [f for f in plant_frames if f.arbitration_id in wanted]
 
 
-def replay_frames(plant_frames: Sequence[Frame], controller: str, tick_us: int,
+def replay_frames(plant_frames: Iterable[Frame], controller: str, tick_us: int,
                   z0_fixed_q15: int | None = None) -> tuple[list[Frame], HarnessOutput]:
     """Every frame the target sends for a recording's plant frames, in order, and the run."""
     stream = encode_events(ecu_input_events(plant_frames), controller, tick_us, z0_fixed_q15)
@@ -276,11 +277,21 @@ _CI_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "[^"]*\\n[^"]*\\n(\d+) 
 _CI_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
 
 
+#: GCC's target of a call through a function pointer.
+_INDIRECT_CALL = "__indirect_call"
+#: The firmware's only calls through function pointers are the controller interface's
+#: (``ecu/c/abs_controllers.h``): such a call is taken to reach any function defined in a
+#: controller's source, an upper bound of the functions its API objects point to.
+_INDIRECT_TARGETS = "abs_controller_"
+
+
 def worst_stack_bytes(image: Image) -> tuple[int, list[str]]:
     """Deepest stack over the entry points' call graph, from GCC's call-graph/stack files.
 
     Returns (bytes, the path). Calls to functions without stack information (picolibc's
-    memset/memcpy, leaf routines) count 0; recursion does not occur (checked: a cycle raises).
+    memset/memcpy, leaf routines) count 0; a call through a function pointer counts as a call
+    of any function of the controllers' sources (:data:`_INDIRECT_TARGETS`); recursion does
+    not occur (checked: a cycle raises).
     """
     usage: dict[str, int] = {}
     calls: dict[str, set[str]] = {}
@@ -296,16 +307,19 @@ def worst_stack_bytes(image: Image) -> tuple[int, list[str]]:
         return name.split(":")[-1]
 
     by_name: dict[str, str] = {key(t): t for t in usage}
+    indirect = sorted(t for t in usage
+                      if ":" in t and Path(t.split(":")[0]).name.startswith(_INDIRECT_TARGETS))
 
     def deepest(node: str, seen: tuple[str, ...]) -> tuple[int, list[str]]:
         if node in seen:
             raise BenchError(f"Expected no recursion in the firmware, but {node} recurses.")
         best, path = 0, []
         for target in calls.get(node, ()):
-            resolved = by_name.get(key(target), target)
-            depth, sub = deepest(resolved, (*seen, node))
-            if depth > best:
-                best, path = depth, sub
+            for resolved in (indirect if key(target) == _INDIRECT_CALL
+                             else [by_name.get(key(target), target)]):
+                depth, sub = deepest(resolved, (*seen, node))
+                if depth > best:
+                    best, path = depth, sub
         return usage.get(node, 0) + best, [key(node), *path]
 
     results = [deepest(by_name[e], ()) for e in ENTRY_POINTS if e in by_name]

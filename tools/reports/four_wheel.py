@@ -202,15 +202,19 @@ def _row(label: str, summary: Mapping[str, Any]) -> list[str]:
     return four_wheel_table_row(label, summary, run_validity(summary))
 
 
+#: The one figure of a run (:func:`abs_bench.reports.four_wheel_plots.write_four_wheel_figure`).
+FOUR_WHEEL_FIGURE = "four_wheel.png"
+
+
 def _figures(label: str, trace: NDArray[np.void], directory: Path, title: str,
              scenario: FourWheelScenario) -> None:
     from abs_bench.reports.four_wheel_plots import write_four_wheel_figure  # matplotlib
 
-    write_four_wheel_figure(trace, directory / "four_wheel.png", title,
+    write_four_wheel_figure(trace, directory / FOUR_WHEEL_FIGURE, title,
                             scenario.params.wheel_radius_m)
 
 
 #: The four-wheel car's report (:mod:`abs_bench.reports.vehicles`).
 REPORT = VehicleReport(complete_summary=complete_four_wheel_summary,
                        table_headers=FOUR_WHEEL_TABLE_HEADERS, table_row=_row,
-                       write_figures=_figures)
+                       write_figures=_figures, figure_files=(FOUR_WHEEL_FIGURE,))

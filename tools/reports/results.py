@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from abs_bench.reports.figure_files import FIGURE_FILES
 from abs_bench.reports.metrics import (
     ADHESION_THRESHOLD,
     TARGET_SLIP,
@@ -25,6 +26,7 @@ from abs_bench.reports.metrics import (
 )
 from abs_bench.reports.vehicles import VehicleReport
 from abs_bench.runs.ecu_status import fault_cell
+from abs_plant.output_paths import write_text_replacing
 from abs_plant.road import SurfaceProfile
 from abs_plant.tyre import surface_by_name
 
@@ -87,9 +89,7 @@ def write_json(data: Mapping[str, Any], path: str | Path) -> Path:
             return clean(value.item())
         return value
 
-    out = Path(path)
-    out.write_text(json.dumps(clean(data), indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    return out
+    return write_text_replacing(path, json.dumps(clean(data), indent=2, sort_keys=True) + "\n")
 
 
 def fmt(value: Any, digits: int = 3) -> str:
@@ -223,4 +223,4 @@ def _overview(traces: Mapping[str, NDArray[np.void]], directory: Path, title: st
 #: The quarter car's report (:mod:`abs_bench.reports.vehicles`).
 REPORT = VehicleReport(complete_summary=_complete, table_headers=RUN_TABLE_HEADERS,
                        table_row=run_table_row, write_figures=_figures,
-                       write_overview=_overview)
+                       figure_files=tuple(FIGURE_FILES.values()), write_overview=_overview)

@@ -34,6 +34,9 @@ class VehicleReport:
         One run's row of ``abs-bench run``'s table.
     write_figures : callable (label, trace, directory, title, scenario) -> None
         One run's figures into its directory.
+    figure_files : tuple of str
+        The file names :attr:`write_figures` and :attr:`write_overview` write (a new run clears
+        them from its directory).
     write_overview : callable (traces by label, directory, title) -> None, or None
         Several runs (``--surface all``) in one set of figures; None: the vehicle has none.
     """
@@ -42,6 +45,7 @@ class VehicleReport:
     table_headers: Sequence[str]
     table_row: Callable[[str, Mapping[str, Any]], list[str]]
     write_figures: Callable[[str, NDArray[np.void], Path, str, Any], None]
+    figure_files: tuple[str, ...]
     write_overview: Callable[[Mapping[str, NDArray[np.void]], Path, str], None] | None = None
 
 

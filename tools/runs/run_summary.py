@@ -9,11 +9,12 @@ contract, where it ran (measured), which controller, core and bus, and the scena
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from abs_bench.reports.vehicles import report_of
 from abs_bench.runs.buses import BusSpec
-from abs_bench.runs.controllers import NONE, default_slip_target
+from abs_bench.runs.controllers import NONE, default_slip_target, ecu_identity
 from abs_bench.runs.orchestrate import RunOutcome
 from abs_bench.sandbox.hostinfo import run_environment
 from abs_link.run_contract import lockstep_contract
@@ -22,6 +23,7 @@ from abs_link.run_contract import lockstep_contract
 def run_summary(
     outcome: RunOutcome, scenario: Any, *, controller: str, core: str,
     bus: BusSpec | None, mode: str, slip_target: str | None = None,
+    settings: Mapping[str, int] | None = None, rear_axle: str | None = None,
 ) -> dict[str, Any]:
     """The summary of a finished run (module docstring).
 
@@ -42,6 +44,11 @@ def run_summary(
         ``lockstep`` or ``realtime`` (over a bus; ignored in-process and open loop).
     slip_target : str or None
         The ECU's slip-target mode; None: the car's default.
+    settings : mapping of str to int, optional
+        The controller's settings given for the run (the others its defaults and the
+        calibration's); ``ecu_settings`` records them all as the ECU ran them.
+    rear_axle : str or None
+        Four-wheel: the rear axle given (None: the calibration's).
     """
     summary = report_of(scenario).complete_summary(outcome.summary, outcome.trace, scenario)
     summary.update(outcome.ecu_status)
@@ -59,6 +66,9 @@ def run_summary(
     summary["core"] = core
     summary["vehicle"] = scenario.vehicle
     summary["slip_target"] = slip_target or default_slip_target(scenario.vehicle)
+    # Everything else that determines the ECU's commands, for abs-bench replay to use.
+    summary.update(ecu_identity(controller, settings, vehicle=scenario.vehicle,
+                                rear_axle=rear_axle))
     summary["bus"] = "inprocess" if bus is None else str(bus)
     summary["mode"] = "inprocess" if bus is None else (
         "open-loop" if controller == NONE else mode)
