@@ -1,8 +1,9 @@
 """``abs-bench``: one console command with subcommands, in the manner of ``cantools``.
 
 Each subcommand lives in its own module ``abs_bench.cli.<name>`` exposing
-``add_subparser(subparsers)``, which registers the parser and sets ``func`` to a
-``_do_<name>(args) -> int`` function. Errors the user can act on are raised as
+``add_subparser(subparsers, help_line)``, which registers the parser and sets ``func`` to a
+``_do_<name>(args) -> int`` function; :data:`SUBCOMMANDS` names them, and only the one that
+runs is imported. Errors the user can act on are raised as
 :class:`~abs_bench.errors.BenchError` (or any error under the project's one root,
 :class:`abs_dbc.errors.AbsBenchError`) and printed as one line;
 so is any :class:`OSError` that gets through (a full disk, a file removed under the command).
@@ -18,44 +19,73 @@ import argparse
 import importlib
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from types import FrameType
 
 from abs_bench.errors import TerminatedError
 from abs_dbc.errors import AbsBenchError
 from abs_plant.cli_args import OneLineArgumentParser
 
-# Order is the order shown in --help.
-_SUBCOMMAND_MODULES: tuple[str, ...] = (
-    "run",
-    "faults",
-    "fuzz",
-    "decode",
-    "replay",
-    "paper",
-    "compare",
-    "sweep",
-    "r13",
-    "bench",
-    "lutgen",
-    "cgen",
-    "pil_report",
-    "calibrate",
-    "sandbox",
-    "vcan_up",
-)
+#: The subcommands, in the order ``--help`` shows them: name → (module, help line). A module
+#: ``abs_bench.cli.<module>`` is imported only when its subcommand runs (as python-can's
+#: backend table imports an interface), so ``abs-bench --help`` or a run imports none of the
+#: others (matplotlib, pyarrow, dask, scikit-fuzzy stay out).
+SUBCOMMANDS: Mapping[str, tuple[str, str]] = {
+    "run": ("run", "run an emergency stop with abs-ecu and abs-plant on a bus, and show it"),
+    "faults": ("faults", "the fault campaign: every fault kind on every control message, with "
+                         "a report"),
+    "fuzz": ("fuzz", "random and structured frames into abs-ecu and abs-plant; prints the "
+                     "counts"),
+    "decode": ("decode", "turn a bus log back into the trace, summary and plots"),
+    "replay": ("replay", "play a recorded log's plant frames into a fresh ECU and compare its "
+                         "commands"),
+    "paper": ("paper", "reproduce the paper's Tables IV-VII and check its numbers"),
+    "compare": ("compare", "compare all controllers on all four surfaces"),
+    "sweep": ("sweep", "run a campaign of stops in parallel (local pool or Dask) into a "
+                       "Parquet dataset"),
+    "r13": ("r13", "regulation-style braking tests on the four-wheel car (UN R13-H Annex 6)"),
+    "bench": ("bench", "measure in-process and lockstep speed, the ECU step and the fuzzy "
+                       "table"),
+    "lutgen": ("lutgen", "generate the fuzzy lookup table (ecu/fuzzy_table.json) from "
+                         "scikit-fuzzy"),
+    "cgen": ("cgen", "generate the C firmware's const table and calibration from their JSON "
+                     "files"),
+    "pil-report": ("pil_report", "measure the Cortex-M4 image: flash, RAM, stack, instructions "
+                                 "per tick (QEMU)"),
+    "calibrate": ("calibrate", "generate the ECU calibration (z0 schedule, surface friction "
+                               "table) closed loop"),
+    "sandbox": ("sandbox", "run a command inside a User-Mode Linux kernel with vcan0 up"),
+    "vcan-up": ("vcan_up", "bring up vcan0 on a Linux whose kernel has CAN (needs root)"),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _chosen(command_line: Sequence[str]) -> str | None:
+    """The subcommand ``command_line`` names (its first word that is not an option), if any."""
+    for word in command_line:
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else None
+    return None
+
+
+def build_parser(command_line: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``abs-bench`` parser; for ``command_line``, with only the subcommand it names in full.
+
+    Every other subcommand is listed by its help line without importing its module. Without
+    ``command_line``, every subcommand is there in full.
+    """
     parser = OneLineArgumentParser(
         prog="abs-bench",
         description="Bench for ABS firmware on a virtual CAN bus.",
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
-    for module_name in _SUBCOMMAND_MODULES:
-        module = importlib.import_module(f"abs_bench.cli.{module_name}")
-        module.add_subparser(subparsers)
+    chosen = None if command_line is None else _chosen(command_line)
+    for name, (module_name, help_line) in SUBCOMMANDS.items():
+        if command_line is None or name == chosen:
+            module = importlib.import_module(f"abs_bench.cli.{module_name}")
+            module.add_subparser(subparsers, help_line)
+        else:
+            subparsers.add_parser(name, help=help_line)
     return parser
 
 
@@ -85,8 +115,8 @@ def _unwind_on_termination() -> dict[signal.Signals, object]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
     command_line = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(command_line)
     args = parser.parse_args(command_line)
     # The command line as given, for a command that runs itself again inside the sandbox.
     args.command_line = command_line

@@ -364,12 +364,12 @@ def _do_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``bench`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "bench",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="measure in-process and lockstep speed, the ECU step and the fuzzy table",
+        help=help_line,
     )
     parser.add_argument("--bus", default="auto", metavar="BUS",
                         help="where the lockstep part runs: auto (default) or "

@@ -48,11 +48,11 @@ def _do_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``calibrate`` on the ``abs-bench`` command line."""
     parser = subparsers.add_parser(
         "calibrate",
-        help="generate the ECU calibration (z0 schedule, surface friction table) closed loop",
+        help=help_line,
         description=(
             "Sweep fixed lag-compensator zeros per road surface closed loop against the plant "
             "model in-process, pick the best by a stated cost, and write the z0 schedule with "

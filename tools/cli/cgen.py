@@ -23,11 +23,11 @@ def _do_cgen(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``cgen`` on the ``abs-bench`` command line."""
     parser = subparsers.add_parser(
         "cgen",
-        help="generate the C firmware's const table and calibration from their JSON files",
+        help=help_line,
         description=(
             "Write ecu/c/abs_fuzzy_table_gen.c and ecu/c/abs_calibration_gen.c from "
             "ecu/fuzzy_table.json and ecu/calibration.json (with their sha256), or check that "

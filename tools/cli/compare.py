@@ -197,12 +197,12 @@ def _do_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``compare`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "compare",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="compare all controllers on all four surfaces",
+        help=help_line,
     )
     parser.add_argument("--out", default="bench-out/compare", metavar="DIR",
                         help="output directory (default: bench-out/compare)")

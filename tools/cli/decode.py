@@ -106,12 +106,12 @@ def _do_decode(args: argparse.Namespace) -> int:
     return EXIT_LOG_DAMAGED
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``decode`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "decode",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="turn a bus log back into the trace, summary and plots",
+        help=help_line,
     )
     parser.add_argument("log", metavar="LOG", help="bus log (.log candump, .asc or .blf)")
     parser.add_argument("--out", metavar="DIR", help="output directory (default: decoded/ "

@@ -117,11 +117,11 @@ def _do_faults(args: argparse.Namespace) -> int:
     return 0 if held else 1
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``faults`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "faults", description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="the fault campaign: every fault kind on every control message, with a report")
+        help=help_line)
     parser.add_argument("--bus", default="inprocess", metavar="BUS",
                         help="inprocess (default), auto, or <interface>:<channel> (lockstep "
                              "runs with the faults in a gateway)")

@@ -93,11 +93,11 @@ def _do_fuzz(args: argparse.Namespace) -> int:
     return 0 if not failures else 1
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``fuzz`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "fuzz", description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="random and structured frames into abs-ecu and abs-plant; prints the counts")
+        help=help_line)
     parser.add_argument("--frames", type=int, default=100_000, metavar="N",
                         help="in-process frames per target (default 100000)")
     parser.add_argument("--examples", type=int, default=300, metavar="N",

@@ -37,11 +37,11 @@ def _do_lutgen(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``lutgen`` on the ``abs-bench`` command line."""
     parser = subparsers.add_parser(
         "lutgen",
-        help="generate the fuzzy lookup table (ecu/fuzzy_table.json) from scikit-fuzzy",
+        help=help_line,
         description=(
             "Generate the Q15 fuzzy lookup table from the scikit-fuzzy Mamdani controller of "
             "Table II, check that the versioned file is up to date, or measure the interpolation "

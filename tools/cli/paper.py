@@ -266,12 +266,12 @@ def _do_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``paper`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "paper",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="reproduce the paper's Tables IV-VII and check its numbers",
+        help=help_line,
     )
     parser.add_argument("--out", default="bench-out/paper", metavar="DIR",
                         help="output directory (default: bench-out/paper)")

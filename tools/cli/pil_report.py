@@ -85,11 +85,11 @@ def _do_pil_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``pil-report`` on the ``abs-bench`` command line."""
     parser = subparsers.add_parser(
         "pil-report",
-        help="measure the Cortex-M4 image: flash, RAM, stack, instructions per tick (QEMU)",
+        help=help_line,
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
     )
     parser.add_argument("--surface", default="dry_asphalt",

@@ -185,12 +185,12 @@ def _figure_name(key: str, label: str) -> str:
     return f"{key}_{_FILE_TAGS[label]}.png"
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``r13`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "r13",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="regulation-style braking tests on the four-wheel car (UN R13-H Annex 6)",
+        help=help_line,
     )
     parser.add_argument("--out", default="bench-out/r13", metavar="DIR",
                         help="output directory (default: bench-out/r13)")

@@ -365,12 +365,12 @@ def _replay_pil(log_path: Path, decoded: DecodedLog, rows: ComparedRows,
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``replay`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "replay",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="play a recorded log's plant frames into a fresh ECU and compare its commands",
+        help=help_line,
     )
     parser.add_argument("log", metavar="LOG", help="bus log of a run (.log, .asc or .blf)")
     parser.add_argument("--bus", default="auto", metavar="BUS",

@@ -360,12 +360,12 @@ def _verdict(summaries: dict[str, Any], *, forced: bool) -> int:
     return status
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``run`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "run",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="run an emergency stop with abs-ecu and abs-plant on a bus, and show it",
+        help=help_line,
     )
     parser.add_argument("--bus", default="auto", metavar="BUS",
                         help="auto (default), inprocess, or <interface>:<channel> such as "

@@ -55,12 +55,12 @@ def _do_sandbox(args: argparse.Namespace) -> int:
     return result.returncode
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``sandbox`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "sandbox",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="run a command inside a User-Mode Linux kernel with vcan0 up",
+        help=help_line,
     )
     parser.add_argument(
         "--timing", action="store_true", help="print boot and run times to stderr afterwards"

@@ -233,12 +233,12 @@ def _do_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``sweep`` (and ``sweep report``) on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "sweep",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="run a campaign of stops in parallel (local pool or Dask) into a Parquet dataset",
+        help=help_line,
     )
     parser.add_argument("-f", "--campaign", metavar="FILE",
                         help="campaign file (.toml or .json); options replace its axes")

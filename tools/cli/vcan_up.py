@@ -82,12 +82,12 @@ def _do_vcan_up(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``vcan-up`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "vcan-up",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="bring up vcan0 on a Linux whose kernel has CAN (needs root)",
+        help=help_line,
     )
     parser.add_argument(
         "--channel", default="vcan0", help="the interface to bring up (default vcan0)"
