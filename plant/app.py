@@ -216,7 +216,7 @@ class PlantApp:
     """
 
     def __init__(self, scenario: Any, codec: Codec | None = None,
-                 secoc: PlantSecOC | None = None) -> None:
+                 secoc: PlantSecOC | None = None, *, stepper: str | None = None) -> None:
         self.codec = c = codec or default_codec()
         self.secoc = secoc
         self.scenario = scenario
@@ -225,7 +225,7 @@ class PlantApp:
         check_scenario_fits_the_wire(scenario, c)
         self.signals = entry.signals(c, scenario)
         #: The vehicle (:class:`abs_plant.vehicle.Vehicle`).
-        self.plant = entry.model(scenario)
+        self.plant = entry.model(scenario, stepper=stepper)
         self.recorder = TraceRecorder(entry.trace_dtype)
         self.stats = CommandStats()
         self.truth_clamped: Counter[str] = Counter()

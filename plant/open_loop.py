@@ -37,7 +37,7 @@ def torque_law(torque_nm: float | Callable[[float], float]) -> Callable[[float],
 
 
 def run_open_loop(
-    scenario: Scenario, law: float | TorqueLaw
+    scenario: Scenario, law: float | TorqueLaw, *, stepper: str | None = None
 ) -> tuple[NDArray[np.void], dict[str, Any]]:
     """Run ``scenario`` to its end with a torque law instead of an ECU (physics only).
 
@@ -46,6 +46,8 @@ def run_open_loop(
     scenario : Scenario
     law : float [N·m] or callable PlantState -> float [N·m]
         A constant command, or a function of the truth state at each tick.
+    stepper : {"c", "python"}, optional
+        The plant stepper (:func:`abs_plant.c_stepper.resolve_stepper`).
 
     Returns
     -------
@@ -54,7 +56,7 @@ def run_open_loop(
     summary : dict
         :func:`abs_plant.summary.summarize` of the trace.
     """
-    plant = QuarterCarPlant(scenario)
+    plant = QuarterCarPlant(scenario, stepper=stepper)
     recorder = TraceRecorder()
     command_of: TorqueLaw
     if callable(law):

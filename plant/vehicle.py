@@ -95,7 +95,8 @@ class VehicleEntry:
     worst_cases : callable scenario -> iterable of (message, signal, value, what, why)
         The largest value of each signal a run of the scenario can send, named (``what``,
         with a hint ``why``), for :func:`abs_plant.app.check_scenario_fits_the_wire`.
-    model : callable scenario -> Vehicle
+    model : callable (scenario, stepper=None) -> Vehicle
+        The car; ``stepper`` as :func:`abs_plant.c_stepper.resolve_stepper` takes it.
     signals : callable (codec, scenario) -> VehicleSignals
     trace_dtype : numpy dtype
         Its trace's columns, in file order.
@@ -120,7 +121,7 @@ class VehicleEntry:
     scenario_type: type
     scenario_from_args: Callable[..., Any]
     worst_cases: Callable[[Any], Iterable[tuple[str, str, float, str, str]]]
-    model: Callable[[Any], Vehicle]
+    model: Callable[..., Vehicle]
     signals: Callable[[Codec, Any], VehicleSignals]
     trace_dtype: np.dtype[Any]
     trace_row: Callable[[Any, Sequence[float] | None], tuple[Any, ...]]

@@ -25,7 +25,10 @@ from abs_bench.runs.inprocess import RunResult, TickReached, run_inprocess
 from abs_bench.runs.orchestrate import run_inprocess_logged
 from abs_dbc import Frame
 from abs_ecu.c_core import CEcuApp
+from abs_plant.app import PlantApp
+from abs_plant.c_stepper import STEPPER_ENV
 from abs_plant.driver import PedalProfile
+from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
@@ -158,6 +161,27 @@ def test_open_loop_and_the_environment_choose_python(monkeypatch: pytest.MonkeyP
     monkeypatch.setenv(closed_loop.LOOP_ENV, "sideways")
     with pytest.raises(BenchError, match="ABS_BENCH_INPROCESS_LOOP"):
         run_inprocess(Scenario(end_time_s=0.2), CEcuApp())
+
+
+def test_the_plant_stepper_asked_for_is_the_one_that_runs(monkeypatch: pytest.MonkeyPatch
+                                                            ) -> None:
+    """The stepper is a parameter, not the environment: whatever ``ABS_PLANT_STEPPER`` says,
+    the Python stepper asked for runs the Python loop, the compiled one the fused loop, and
+    both give the same bytes."""
+    monkeypatch.delenv(closed_loop.LOOP_ENV, raising=False)
+    scenario = Scenario(end_time_s=0.3)
+    by_stepper = {}
+    for stepper, other in (("python", "c"), ("c", "python")):
+        monkeypatch.setenv(STEPPER_ENV, other)
+        by_stepper[stepper] = run_inprocess(scenario, CEcuApp(), stepper=stepper)
+    assert by_stepper["python"].summary["inprocess_loop_fallback"] == "the Python plant stepper"
+    assert by_stepper["c"].loop == "fused"
+    assert by_stepper["c"].trace.tobytes() == by_stepper["python"].trace.tobytes()
+    for make in (Scenario, FourWheelScenario):
+        monkeypatch.setenv(STEPPER_ENV, "c")
+        assert PlantApp(make(end_time_s=0.1), stepper="python").plant.stepper == "python"
+        monkeypatch.setenv(STEPPER_ENV, "python")
+        assert PlantApp(make(end_time_s=0.1), stepper="c").plant.stepper == "c"
 
 
 def test_secoc_is_not_fused() -> None:

@@ -15,33 +15,17 @@ Every figure is the best of ``--repeats`` timings, since this is a shared machin
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 
 from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
 from abs_plant import QuarterCarPlant, Scenario, run_open_loop
-from abs_plant.c_stepper import STEPPER_ENV, STEPPERS
+from abs_plant.c_stepper import STEPPERS
 
 ECU_CORES = ("c", "python")
 CLOSED_LOOP_CONTROLLER = "flc-vzlc"
-
-
-@contextlib.contextmanager
-def _plant_stepper(stepper: str) -> Iterator[None]:
-    """Plants made inside use ``stepper`` (through ``ABS_PLANT_STEPPER``, as a user picks it)."""
-    before = os.environ.get(STEPPER_ENV)
-    os.environ[STEPPER_ENV] = stepper
-    try:
-        yield
-    finally:
-        if before is None:
-            del os.environ[STEPPER_ENV]
-        else:
-            os.environ[STEPPER_ENV] = before
 
 
 def _time_steps(scenario: Scenario, torque_nm: float, ticks: int, stepper: str,
@@ -65,9 +49,8 @@ def _time_open_loop(scenario: Scenario, ticks: int, stepper: str, repeats: int) 
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()
-        with _plant_stepper(stepper):
-            trace, _ = run_open_loop(
-                scenario.replace(end_time_s=ticks * scenario.control_tick_s), 0.1)
+        trace, _ = run_open_loop(
+            scenario.replace(end_time_s=ticks * scenario.control_tick_s), 0.1, stepper=stepper)
         best = min(best, (time.perf_counter() - start) / (len(trace) - 1))
     return best
 
@@ -82,8 +65,7 @@ def _time_closed_loop(scenario: Scenario, stepper: str, core: str, repeats: int
     for _ in range(repeats):
         ecu = make_ecu_app(CLOSED_LOOP_CONTROLLER, scenario.control_tick_s, core)
         start = time.perf_counter()
-        with _plant_stepper(stepper):
-            result = run_inprocess(scenario, ecu)
+        result = run_inprocess(scenario, ecu, stepper=stepper)
         best = min(best, time.perf_counter() - start)
         simulated = float(result.summary["end_time_s"])
         loop = result.loop

@@ -25,13 +25,10 @@ Where a goal is missed the output says by how much.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import os
 import resource
 import statistics
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -83,20 +80,6 @@ _VARIANT_TEXT = {
 }
 
 
-@contextlib.contextmanager
-def _node_path(fast: bool) -> Iterator[None]:
-    """The nodes (children) use the direct socket path or python-can's recv/send."""
-    before = os.environ.get(FAST_PATH_ENV)
-    os.environ[FAST_PATH_ENV] = "1" if fast else "0"
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop(FAST_PATH_ENV, None)
-        else:
-            os.environ[FAST_PATH_ENV] = before
-
-
 def _same_trace(a: Any, b: Any) -> bool:
     if a.shape != b.shape or a.dtype.names != b.dtype.names:
         return False
@@ -132,9 +115,9 @@ def measure_bus(bus: BusSpec, work: Path, end_time_s: float) -> dict[str, Any]:
     for key, logger, fast in LOCKSTEP_VARIANTS:
         run_dir = work / key
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        with _node_path(fast):
-            outcome = run_over_bus(scenario, spec, bus, run_dir, run_dir / "bus.log",
-                                   logger=logger)
+        # The nodes' socket path: the direct one, or python-can's recv/send.
+        outcome = run_over_bus(scenario, spec, bus, run_dir, run_dir / "bus.log",
+                               logger=logger, node_env={FAST_PATH_ENV: "1" if fast else "0"})
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         summary = outcome.summary
         ticks = int(summary["lockstep_ticks"])

@@ -160,7 +160,7 @@ def _module_mismatch() -> str | None:
 
 
 def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = False,
-                       loop: str | None = None) -> str | None:
+                       loop: str | None = None, stepper: str | None = None) -> str | None:
     """Why a run of ``ecu`` cannot go through the fused loop, or None when it can.
 
     Parameters
@@ -171,6 +171,9 @@ def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = Fa
         Whether the run is open loop, or runs with SecOC.
     loop : {"fused", "python"}, optional
         The loop asked for; by default ``ABS_BENCH_INPROCESS_LOOP``'s, else ``fused``.
+    stepper : {"c", "python"}, optional
+        The plant stepper asked for (:func:`abs_plant.c_stepper.resolve_stepper`); the fused
+        loop is the compiled one's.
 
     Raises
     ------
@@ -197,10 +200,10 @@ def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = Fa
     if ecu.variant != "release":
         return f"the C firmware's {ecu.variant} build"
     try:
-        stepper = resolve_stepper(None)
+        resolved = resolve_stepper(stepper)
     except PlantError:
-        stepper = "unknown"  # the Python run raises the plant's own error
-    if stepper != "c":
+        resolved = "unknown"  # the Python run raises the plant's own error
+    if resolved != "c":
         return "the Python plant stepper"
     mismatch = _module_mismatch()
     if mismatch is not None:

@@ -97,6 +97,7 @@ def run_inprocess(
     watchdog_s: float | None = None,
     secoc: PlantSecOC | None = None,
     loop: str | None = None,
+    stepper: str | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
@@ -124,6 +125,9 @@ def run_inprocess(
     loop : {"fused", "python"}, optional
         ``python`` runs the tick protocol in Python whatever the ECU; ``fused`` (the default,
         unless ``ABS_BENCH_INPROCESS_LOOP`` says ``python``) runs fused where it can.
+    stepper : {"c", "python"}, optional
+        The plant stepper (:func:`abs_plant.c_stepper.resolve_stepper`; by default
+        ``ABS_PLANT_STEPPER``'s, else the compiled one where it builds).
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
@@ -138,7 +142,7 @@ def run_inprocess(
         fallback = "an ECU built by a factory from the plant application (a bench harness)"
     else:
         fallback = unavailable_reason(ecu, open_loop=open_loop_torque_nm is not None,
-                                      secoc=secoc is not None, loop=loop)
+                                      secoc=secoc is not None, loop=loop, stepper=stepper)
     if fallback is None:
         assert isinstance(ecu, CEcuApp) and isinstance(scenario, Scenario)
         fused = run_fused(scenario, ecu, listener=listener, on_tick=on_tick)
@@ -148,7 +152,7 @@ def run_inprocess(
         fallback = "a value the DBC cannot carry (the Python run says which)"
     if secoc is not None:
         description.require(Capability.SECOC, "a run with SecOC")
-    app = PlantApp(scenario, secoc=secoc)
+    app = PlantApp(scenario, secoc=secoc, stepper=stepper)
     view = EcuView(app.entry)
     if not view.empty:
         listener = _seen_by(view, listener)

@@ -35,10 +35,11 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -286,6 +287,7 @@ def run_over_bus(
     force: bool = False,
     fault_path: str = "auto",
     secoc_key: Path | None = None,
+    node_env: Mapping[str, str] | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` with ``abs-ecu`` and ``abs-plant`` as processes on ``bus``.
 
@@ -317,6 +319,9 @@ def run_over_bus(
         A scenario with faults: which gateway carries them (:class:`FaultBus`).
     secoc_key : Path, optional
         SecOC on with this key file (module docstring).
+    node_env : mapping of str to str, optional
+        Environment variables the two nodes get beside this process's own (``abs-bench
+        bench`` chooses their socket path so, :data:`abs_dbc.rawcan.FAST_PATH_ENV`).
 
     Raises
     ------
@@ -425,10 +430,11 @@ def run_over_bus(
             watch: list[str] = []
             if faults is not None:
                 faults.start(supervisor)
+            env = None if node_env is None else {**os.environ, **node_env}
             if ecu is not None:
-                supervisor.start("abs-ecu", [*ecu_argv, *(ecu_extra or [])])
+                supervisor.start("abs-ecu", [*ecu_argv, *(ecu_extra or [])], env=env)
                 watch.append("abs-ecu")
-            supervisor.start("abs-plant", plant_argv)
+            supervisor.start("abs-plant", plant_argv, env=env)
             plant_code = supervisor.wait_exit(
                 "abs-plant", _plant_timeout_s(scenario, mode), watch=watch,
                 tick=None if progress is None or log is None
