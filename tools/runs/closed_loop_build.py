@@ -12,25 +12,20 @@ firmware: neither package should depend on the other.
 It is built on first use when missing or stale (``scripts/setup`` builds it once), into
 ``tools/runs/c/build/`` (git-ignored; ``ABS_BENCH_CLOSED_LOOP_BUILD_DIR`` moves it), with a
 stamp: the sha256 of every input (the three source folders, the DBC, flags, compiler, cffi,
-cantools and Python versions).
+cantools and Python versions). The building itself is the project's one cffi scaffolding
+(:mod:`abs_dbc.c_build`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import io
 import os
-import re
-import subprocess
 import sys
-import sysconfig
-import tempfile
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 from abs_bench.errors import BenchError
+from abs_dbc import c_build as cffi_build
+from abs_dbc.c_build import GENERATED, Build
 from abs_dbc.codec import DBC_PATH
 from abs_ecu import c_build as ecu_build
 from abs_plant import c_build as plant_build
@@ -51,16 +46,6 @@ PLANT_DBC_NAME = "abs_plant_dbc"
 WARNINGS = ("-std=c99", "-Wall", "-Wextra", "-Wshadow", "-Wconversion", "-Werror")
 OPTIMISE = ("-O2",)
 
-_CFFI_REGION = re.compile(r"/\* cffi:begin \*/\n(.*?)/\* cffi:end \*/", re.DOTALL)
-
-
-@dataclass(frozen=True)
-class Build:
-    """One finished build: its directory and the extension module file."""
-
-    directory: Path
-    artefact: Path
-
 
 def source_dir() -> Path:
     """``tools/runs/c/`` (the installed package's copy)."""
@@ -75,118 +60,69 @@ def build_dir() -> Path:
 
 def cdef_text() -> str:
     """The cffi declarations: the plant's, the firmware's, then the loop's."""
-    parts = [plant_build.cdef_text(), ecu_build.cdef_text(ecu_build.FIRMWARE_CDEF_HEADERS)]
-    for header in HEADERS:
-        regions = _CFFI_REGION.findall((source_dir() / header).read_text(encoding="utf-8"))
-        if not regions:
-            raise ClosedLoopBuildError(f"Expected a cffi:begin/cffi:end region in {header}.")
-        parts.extend(regions)
-    return "\n".join(parts)
-
-
-def _run(argv: list[str], what: str) -> None:
-    done = subprocess.run(argv, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        detail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-25:])
-        raise ClosedLoopBuildError(f"Expected {what} to succeed, but it failed:\n{detail}")
+    return "\n".join([plant_build.cdef_text(),
+                      ecu_build.cdef_text(ecu_build.FIRMWARE_CDEF_HEADERS),
+                      cffi_build.cdef_regions(source_dir(), HEADERS, ClosedLoopBuildError)])
 
 
 def _stamp(cc: str) -> str:
     import cantools
-    import cffi
 
-    digest = hashlib.sha256()
     folders = (plant_build.source_dir(), ecu_build.source_dir(), source_dir())
-    for folder in folders:
-        for path in sorted(folder.glob("*.[ch]")):
-            digest.update(str(path.relative_to(folder.parent)).encode())
-            digest.update(path.read_bytes())
-    digest.update(DBC_PATH.read_bytes())
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=False)
-    for item in (cc, version.stdout, *WARNINGS, *OPTIMISE, *plant_build.FLOAT_FLAGS,
-                 *ecu_build.WARNINGS, cffi.__version__, str(cantools.__version__), sys.version,
-                 str(sysconfig.get_config_var("EXT_SUFFIX"))):
-        digest.update(item.encode())
-    return digest.hexdigest()
+    files = [(str(path.relative_to(folder.parent)), path)
+             for folder in folders for path in sorted(folder.glob("*.[ch]"))]
+    return cffi_build.inputs_digest(
+        [*files, ("dbc", DBC_PATH)],
+        (*WARNINGS, *OPTIMISE, *plant_build.FLOAT_FLAGS, *ecu_build.WARNINGS,
+         str(cantools.__version__), *cffi_build.toolchain_items(cc)))
 
 
-def _compile_all(cc: str, tmp: Path, gen: Path) -> list[str]:
-    """Compile every source into ``tmp``; returns the object files."""
+def _sources() -> list[tuple[Path, tuple[str, ...]]]:
+    """Every source with its flags (the plant's floating-point flags on all of them)."""
     plant_src, ecu_src, loop_src = plant_build.source_dir(), ecu_build.source_dir(), source_dir()
-    includes = [f"-I{loop_src}", f"-I{plant_src}", f"-I{ecu_src}", f"-I{gen}"]
-    floats = list(plant_build.FLOAT_FLAGS)
-    jobs: list[tuple[Path, list[str]]] = []
-    jobs += [(plant_src / s, [*plant_build.WARNINGS, *plant_build.OPTIMISE])
+    floats = plant_build.FLOAT_FLAGS
+    jobs: list[tuple[Path, tuple[str, ...]]] = []
+    jobs += [(plant_src / s, (*plant_build.WARNINGS, *plant_build.OPTIMISE, *floats))
              for s in plant_build.SOURCES]
     # The firmware as the SIL release build compiles it.
-    jobs += [(ecu_src / s, [*ecu_build.WARNINGS, "-Werror", *ecu_build.VARIANTS["release"]])
+    jobs += [(ecu_src / s, (*ecu_build.WARNINGS, "-Werror", *ecu_build.VARIANTS["release"],
+                            *floats))
              for s in ecu_build.FIRMWARE_SOURCES]
-    generated = [f for f in WARNINGS if f != "-Wconversion"]
-    jobs += [(gen / "abs_dbc.c", [*generated, *OPTIMISE]),
-             (gen / f"{PLANT_DBC_NAME}.c", [*generated, *OPTIMISE])]
-    jobs += [(loop_src / s, [*WARNINGS, *OPTIMISE]) for s in SOURCES]
-    objects = []
-    for source, flags in jobs:
-        obj = tmp / f"{source.parent.name}-{source.stem}.o"
-        _run([cc, *flags, *floats, "-fPIC", *includes, "-c", str(source), "-o", str(obj)],
-             f"compiling {source.name}")
-        objects.append(str(obj))
-    return objects
+    generated = tuple(f for f in WARNINGS if f != "-Wconversion")
+    jobs += [(GENERATED / "abs_dbc.c", (*generated, *OPTIMISE, *floats)),
+             (GENERATED / f"{PLANT_DBC_NAME}.c", (*generated, *OPTIMISE, *floats))]
+    jobs += [(loop_src / s, (*WARNINGS, *OPTIMISE, *floats)) for s in SOURCES]
+    return jobs
+
+
+def _generate(gen: Path) -> None:
+    """The DBC's C codec of both nodes into ``gen``: the ECU's as ``ecu/c`` builds it, the
+    plant's (``--node PLANT``)."""
+    try:
+        ecu_build.generate_dbc_sources(gen)
+    except ecu_build.CBuildError as err:
+        raise ClosedLoopBuildError(str(err)) from err
+    cffi_build.generate_dbc_sources(gen, "PLANT", PLANT_DBC_NAME, DBC_PATH, ClosedLoopBuildError)
 
 
 def build() -> Build:
-    """Build (or reuse) the extension module.
+    """Build (or reuse) the extension module (:func:`abs_dbc.c_build.build_cffi_module`).
 
     Raises
     ------
     ClosedLoopBuildError
         No compiler, a failed generator, or a compile error.
     """
-    import cffi
-
-    try:
-        cc = plant_build.compiler()
-    except plant_build.CBuildError as err:
-        raise ClosedLoopBuildError(str(err)) from err
-    directory = build_dir()
-    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    artefact = directory / f"{MODULE_NAME}{suffix}"
-    stamp_path = directory / "stamp"
-    stamp = _stamp(cc)
-    if artefact.exists() and stamp_path.exists() and stamp_path.read_text() == stamp:
-        return Build(directory, artefact)
-    directory.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=directory, prefix="tmp-") as tmp_name:
-        tmp = Path(tmp_name)
-        gen = tmp / "gen"
-        try:
-            ecu_build.generate_dbc_sources(gen)
-        except ecu_build.CBuildError as err:
-            raise ClosedLoopBuildError(str(err)) from err
-        _run([sys.executable, "-m", "cantools", "generate_c_source", "--node", "PLANT",
-              "--no-floating-point-numbers", "--database-name", PLANT_DBC_NAME,
-              "-o", str(gen), str(DBC_PATH)], "cantools generate_c_source --node PLANT")
-        ffi = cffi.FFI()
-        ffi.cdef(cdef_text())
-        headers = (*plant_build.CDEF_HEADERS, *ecu_build.FIRMWARE_CDEF_HEADERS, *HEADERS)
-        ffi.set_source(MODULE_NAME, "".join(f'#include "{h}"\n' for h in headers))
-        wrapper = tmp / f"{MODULE_NAME}.c"
-        with contextlib.redirect_stdout(io.StringIO()):  # cffi announces the file it writes
-            ffi.emit_c_code(str(wrapper))
-        objects = _compile_all(cc, tmp, gen)
-        wrapper_obj = tmp / f"{MODULE_NAME}.o"
-        _run([cc, *OPTIMISE, *plant_build.FLOAT_FLAGS, "-fPIC", f"-I{source_dir()}",
-              f"-I{plant_build.source_dir()}", f"-I{ecu_build.source_dir()}", f"-I{gen}",
-              f"-I{sysconfig.get_paths()['include']}", "-c", str(wrapper), "-o",
-              str(wrapper_obj)], "compiling the cffi wrapper")
-        built = tmp / artefact.name
-        _run([cc, "-shared", "-o", str(built), str(wrapper_obj), *objects, "-lm"],
-             "linking the closed loop")
-        # Renamed into place: a process loading it meanwhile sees a whole file.
-        os.replace(built, artefact)
-        (tmp / "stamp").write_text(stamp)
-        os.replace(tmp / "stamp", stamp_path)
-    return Build(directory, artefact)
+    cc = cffi_build.compiler(ClosedLoopBuildError)
+    module = cffi_build.CffiModule(
+        name=MODULE_NAME, cdef=cdef_text(),
+        headers=(*plant_build.CDEF_HEADERS, *ecu_build.FIRMWARE_CDEF_HEADERS, *HEADERS),
+        sources=_sources(),
+        include_dirs=(source_dir(), plant_build.source_dir(), ecu_build.source_dir(), GENERATED),
+        wrapper_flags=(*OPTIMISE, *plant_build.FLOAT_FLAGS), link_flags=("-lm",),
+        what="the closed loop")
+    return cffi_build.build_cffi_module(module, build_dir(), _stamp(cc), cc,
+                                        ClosedLoopBuildError, generate=_generate)
 
 
 def main() -> int:
