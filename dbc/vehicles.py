@@ -35,10 +35,12 @@ four-wheel car); every message with corner signals carries one per corner, in th
 from __future__ import annotations
 
 import enum
+import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from types import MappingProxyType
+from typing import Any
 
 from abs_dbc.codec import Codec, default_codec
 from abs_dbc.errors import AbsDbcError, DatabaseError
@@ -63,6 +65,7 @@ class Capability(enum.Enum):
     """What the bench can do with a vehicle; the value is how a refusal names it."""
 
     FAULTS = "faults on the link"
+    FAULTS_ON_BUS = "faults over a bus (the fault gateway)"
     SECOC = "SecOC-authenticated control frames"
     REALTIME = "real-time runs"
     FUSED = "the fused C closed loop"
@@ -121,6 +124,11 @@ class WireMap:
         except KeyError:
             raise DatabaseError(f'Expected per-corner signals (BenchCorner) in message '
                                 f'"{message}" of vehicle "{self.vehicle}".') from None
+
+    def tick_message(self, secured: bool = False) -> str:
+        """The frame a control tick answers (``wheel_speeds``), or its SecOC carrier."""
+        name = self.message("wheel_speeds")
+        return self.secured[name] if secured else name
 
     @property
     def sent_to_ecu(self) -> tuple[str, ...]:
@@ -240,9 +248,23 @@ VEHICLES: Mapping[str, VehicleDescription] = MappingProxyType({
         frozenset(Capability)),
     "four-wheel": VehicleDescription(
         "four-wheel", "a four-wheel car: four wheel speeds and an inertial sensor, the vehicle "
-        "speed estimated by the ECU", frozenset()),
+        "speed estimated by the ECU", frozenset({Capability.FAULTS, Capability.REALTIME})),
 })
 DEFAULT_VEHICLE = next(iter(VEHICLES))
+
+
+def registered(modules: Mapping[str, str], name: str, attribute: str) -> Any:
+    """What the module a registry names for vehicle ``name`` holds as ``attribute``, imported
+    when first asked for (as python-can's backend table imports an interface): the plant's
+    entries and the bench's reports are found so, by the names of :data:`VEHICLES`.
+
+    Raises
+    ------
+    UnknownVehicleError
+        Not a vehicle of the wire contract.
+    """
+    vehicle(name)
+    return getattr(importlib.import_module(modules[name]), attribute)
 
 
 def vehicle(name: str) -> VehicleDescription:
@@ -260,4 +282,5 @@ def vehicle(name: str) -> VehicleDescription:
 
 
 __all__ = ["DEFAULT_VEHICLE", "ROLES", "VEHICLES", "Capability", "CapabilityError",
-           "UnknownVehicleError", "VehicleDescription", "WireMap", "read_wire_map", "vehicle"]
+           "UnknownVehicleError", "VehicleDescription", "WireMap", "read_wire_map", "registered",
+           "vehicle"]

@@ -26,20 +26,24 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
+from abs_link.fault_spec import FaultSpec
 from abs_plant._checks import non_negative, positive, positive_int
+from abs_plant.cli_args import OPTIONS, build_scenario
 from abs_plant.driver import PedalProfile
 from abs_plant.errors import ParameterError, ScenarioError
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.road import SurfaceProfile
-from abs_plant.scenario import check_dead_time, check_substeps, read_scenario_file
+from abs_plant.scenario import (
+    check_dead_time,
+    check_substeps,
+    parse_fault_list,
+    read_scenario_file,
+)
 
 #: The ``vehicle`` field's value (and ``--vehicle`` choice) of this car.
 FOUR_WHEEL = "four-wheel"
-#: The quarter car's name on the command line.
-QUARTER_CAR = "quarter-car"
-VEHICLES = (QUARTER_CAR, FOUR_WHEEL)
 #: Brake channel layouts: one per wheel, or the rear axle on one channel.
 CHANNEL_LAYOUTS = (4, 3)
 #: Separates the left and the right side's profile in a road string.
@@ -105,8 +109,13 @@ class FourWheelScenario:
     driver_steers : bool
         The driver model holds the lane; False: the steering wheel stays straight.
     params : VehicleParams
+    faults : tuple of FaultSpec
+        Faults on the plant-ECU link (:mod:`abs_link.fault_spec`), on the car's messages, as
+        the quarter car's :attr:`abs_plant.scenario.Scenario.faults`.
     """
 
+    #: The vehicle it is for (:mod:`abs_plant.vehicle`).
+    vehicle: ClassVar[str] = FOUR_WHEEL
     initial_speed_m_s: float = 30.0
     end_time_s: float = 5.0
     stop_speed_m_s: float = 1.11
@@ -124,6 +133,7 @@ class FourWheelScenario:
     channels: int = 4
     driver_steers: bool = True
     params: VehicleParams = field(default_factory=VehicleParams)
+    faults: tuple[FaultSpec, ...] = ()
 
     def __post_init__(self) -> None:
         err = ScenarioError
@@ -163,6 +173,9 @@ class FourWheelScenario:
             if not isinstance(getattr(self, name), kind):
                 raise err(f"Expected {name} to be a {kind.__name__}, but got "
                           f"{getattr(self, name)!r}")
+        set_(self, "faults", tuple(self.faults))
+        if not all(isinstance(fault, FaultSpec) for fault in self.faults):
+            raise err(f"Expected faults to be FaultSpec values, but got {self.faults!r}")
         check_dead_time(self.params.hydraulic_dead_time_s, self.control_tick_s, err)
 
     @property
@@ -183,8 +196,9 @@ class FourWheelScenario:
     # -- plain data ----------------------------------------------------------------------------
 
     def to_mapping(self) -> dict[str, Any]:
-        """Plain-data form (files, summaries), the inverse of :meth:`from_mapping`."""
-        return {
+        """Plain-data form (files, summaries), the inverse of :meth:`from_mapping`
+        (``faults`` only when there are some)."""
+        mapping: dict[str, Any] = {
             "vehicle": FOUR_WHEEL,
             "initial_speed_m_s": self.initial_speed_m_s,
             "end_time_s": self.end_time_s,
@@ -203,6 +217,9 @@ class FourWheelScenario:
             "driver_steers": self.driver_steers,
             "params": self.params.to_mapping(),
         }
+        if self.faults:
+            mapping["faults"] = [fault.text for fault in self.faults]
+        return mapping
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> FourWheelScenario:
@@ -219,7 +236,7 @@ class FourWheelScenario:
         if vehicle != FOUR_WHEEL:
             raise ScenarioError(f"Expected vehicle {FOUR_WHEEL!r} in a four-wheel scenario, "
                                 f"but got {vehicle!r}")
-        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params"}
+        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params", "faults"}
         unknown = sorted(set(mapping) - known)
         if unknown:
             raise ScenarioError(f"Expected four-wheel scenario fields among {sorted(known)}, "
@@ -240,6 +257,8 @@ class FourWheelScenario:
                     raise ScenarioError(f"Expected params as a table of vehicle parameters, "
                                         f"but got {mapping['params']!r}")
                 kwargs["params"] = VehicleParams.from_mapping(mapping["params"])
+            if "faults" in mapping:
+                kwargs["faults"] = parse_fault_list(mapping["faults"])
         except (ParameterError, TypeError, ValueError) as err:
             if isinstance(err, ScenarioError):
                 raise
@@ -280,31 +299,27 @@ _SCALAR_FIELDS = (
 
 # -- command line ------------------------------------------------------------------------------
 
-#: Option dest → field, for the options shared with the quarter car's scenario.
-_SHARED_OPTIONS: tuple[tuple[str, str, float], ...] = (
-    ("speed", "initial_speed_m_s", 1.0),
-    ("end_time", "end_time_s", 1.0),
-    ("stop_speed", "stop_speed_m_s", 1.0),
-    ("tick_ms", "control_tick_s", 1e-3),
-    ("wheel_noise", "wheel_speed_noise_rad_s", 1.0),
+#: The car's own options (:func:`add_four_wheel_arguments`): dest → field, scale.
+_OWN_OPTIONS: tuple[tuple[str, str, float], ...] = (
+    ("accel_noise", "accel_noise_m_s2", 1.0),
+    ("accel_bias", "accel_bias_m_s2", 1.0),
+    ("yaw_noise", "yaw_rate_noise_rad_s", 1.0),
+    ("yaw_bias", "yaw_rate_bias_rad_s", 1.0),
+    ("channels", "channels", 1.0),
 )
-_FOUR_WHEEL_OPTIONS: tuple[tuple[str, str], ...] = (
-    ("accel_noise", "accel_noise_m_s2"),
-    ("accel_bias", "accel_bias_m_s2"),
-    ("yaw_noise", "yaw_rate_noise_rad_s"),
-    ("yaw_bias", "yaw_rate_bias_rad_s"),
-    ("channels", "channels"),
+#: Option dest → field, as :data:`abs_plant.cli_args.OPTIONS` (the shared ones, then the car's).
+_OPTIONS: tuple[tuple[str, str, float], ...] = (
+    *(option for option in OPTIONS if option[0] != "vehicle_noise"),
+    *_OWN_OPTIONS,
 )
 
 
 def add_four_wheel_arguments(parser: Any) -> None:
-    """Add ``--vehicle`` and the four-wheel car's own scenario options to ``parser``."""
+    """Add the four-wheel car's own scenario options to ``parser``."""
     group = parser.add_argument_group(
         "four-wheel car", "with --vehicle four-wheel, --surface takes a profile for both sides or "
         "LEFT/RIGHT (e.g. dry_asphalt/snow, a μ-split); --vehicle-noise does not apply (the car "
         "has no speed sensor)")
-    group.add_argument("--vehicle", choices=VEHICLES, default=QUARTER_CAR,
-                       help="the paper's quarter car (default) or the four-wheel car")
     group.add_argument("--accel-noise", type=float, metavar="M_S2",
                        help="accelerometer noise, std [m/s²] (0)")
     group.add_argument("--accel-bias", type=float, metavar="M_S2",
@@ -321,8 +336,9 @@ def add_four_wheel_arguments(parser: Any) -> None:
 
 def four_wheel_options_given(args: Any) -> list[str]:
     """The four-wheel car's own options (:func:`add_four_wheel_arguments`) given in ``args``, as
-    written on the command line: for a quarter-car run to refuse, since it would ignore them."""
-    given = [f"--{dest.replace('_', '-')}" for dest, _name in _FOUR_WHEEL_OPTIONS
+    written on the command line: for another vehicle's run to refuse, since it would ignore
+    them."""
+    given = [f"--{dest.replace('_', '-')}" for dest, _name, _scale in _OWN_OPTIONS
              if getattr(args, dest, None) is not None]
     if getattr(args, "no_driver", False):
         given.append("--no-driver")
@@ -340,26 +356,7 @@ def four_wheel_scenario_from_args(args: Any, *, surface: str | None = None) -> F
     if getattr(args, "vehicle_noise", None) is not None:
         raise ScenarioError("Expected no --vehicle-noise with --vehicle four-wheel: the car has "
                             "no vehicle-speed sensor (see --accel-noise, --wheel-noise)")
-    path = getattr(args, "scenario", None)
-    base = FourWheelScenario.from_file(path) if path else FourWheelScenario()
-    mapping = base.to_mapping()
-    for dest, name, factor in _SHARED_OPTIONS:
-        value = getattr(args, dest, None)
-        if value is not None:
-            mapping[name] = value * factor if factor != 1.0 else value
-    for dest, name in _FOUR_WHEEL_OPTIONS:
-        value = getattr(args, dest, None)
-        if value is not None:
-            mapping[name] = value
-    if getattr(args, "substeps", None) is not None:
-        mapping["substeps"] = args.substeps
-    if getattr(args, "seed", None) is not None:
-        mapping["noise_seed"] = args.seed
-    if getattr(args, "pedal", None) is not None:
-        mapping["pedal"] = args.pedal
-    if getattr(args, "no_driver", False):
-        mapping["driver_steers"] = False
-    chosen = surface if surface is not None else getattr(args, "surface", None)
-    if chosen is not None:
-        mapping["surface"] = chosen
-    return FourWheelScenario.from_mapping(mapping)
+    extra = {"driver_steers": False} if getattr(args, "no_driver", False) else {}
+    scenario: FourWheelScenario = build_scenario(args, FourWheelScenario, _OPTIONS,
+                                                 surface=surface, extra=extra)
+    return scenario

@@ -1,7 +1,7 @@
 """Open loop: the command from a torque law instead of an ECU, for physics checks.
 
 :func:`torque_law` turns a constant or a profile over time into the one law the tick protocol's
-:class:`~abs_plant.ticks.OpenLoop` pacing takes, wherever the run goes (in-process, ``abs-plant
+:class:`~abs_link.ticks.OpenLoop` pacing takes, wherever the run goes (in-process, ``abs-plant
 --mode open-loop`` on a bus). :func:`run_open_loop` is the physics-only loop (no frames, no DBC
 ranges) the plant's tests use: measure, decide, record, step, until the plant says it has
 finished; its law may read the truth state (an ideal slip-holding law does).
@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from abs_plant.quarter_car import PlantState, QuarterCarPlant
 from abs_plant.scenario import Scenario
 from abs_plant.summary import summarize
-from abs_plant.trace import TraceRecorder
+from abs_plant.trace import TraceRecorder, quarter_car_row
 
 #: A torque law of the truth: the command [N·m] to hold over the next tick.
 TorqueLaw = Callable[[PlantState], float]
@@ -37,7 +37,7 @@ def torque_law(torque_nm: float | Callable[[float], float]) -> Callable[[float],
 
 
 def run_open_loop(
-    scenario: Scenario, law: float | TorqueLaw
+    scenario: Scenario, law: float | TorqueLaw, *, stepper: str | None = None
 ) -> tuple[NDArray[np.void], dict[str, Any]]:
     """Run ``scenario`` to its end with a torque law instead of an ECU (physics only).
 
@@ -46,6 +46,8 @@ def run_open_loop(
     scenario : Scenario
     law : float [N·m] or callable PlantState -> float [N·m]
         A constant command, or a function of the truth state at each tick.
+    stepper : {"c", "python"}, optional
+        The plant stepper (:func:`abs_plant.c_stepper.resolve_stepper`).
 
     Returns
     -------
@@ -54,7 +56,7 @@ def run_open_loop(
     summary : dict
         :func:`abs_plant.summary.summarize` of the trace.
     """
-    plant = QuarterCarPlant(scenario)
+    plant = QuarterCarPlant(scenario, stepper=stepper)
     recorder = TraceRecorder()
     command_of: TorqueLaw
     if callable(law):
@@ -68,8 +70,8 @@ def run_open_loop(
     while plant.finished is None:
         state = plant.state
         command = command_of(state)
-        recorder.record(state, plant.measure(), plant.pedal_demand_nm(), command)
-        plant.step(command)
-    recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm())
+        recorder.record(quarter_car_row(plant, (command,)))
+        plant.step((command,))
+    recorder.record(quarter_car_row(plant, None))
     trace = recorder.to_array()
     return trace, summarize(trace, plant.finished, scenario.stop_speed_m_s)

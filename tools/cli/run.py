@@ -20,7 +20,7 @@ the run's wheel speeds, slips, torques, yaw and steering (``four_wheel.png``). `
 fixed|adaptive`` chooses the ECU's slip target (the quarter car's default is fixed, the paper's
 0.1; the four-wheel car's adaptive).
 
-A run's numbers stand only if the run kept its contract (:mod:`abs_plant.run_contract`): a
+A run's numbers stand only if the run kept its contract (:mod:`abs_link.run_contract`): a
 lockstep run answered tick by tick by one ECU, a real-time run with few enough deadline misses.
 A real-time run first makes a short real-time trial on the same bus against a real ``abs-ecu``
 and is refused when the tick cannot hold it (``--force`` runs anyway). The table's ``valid``
@@ -30,7 +30,7 @@ and what a system call cost there).
 
 ``--fault SPEC`` (repeatable; also a scenario file's ``faults`` list) runs on a hostile bus:
 drop, corrupt, delay, duplicate, replay, freeze, babble, silence or down, on a message, in a
-window of simulated time, with a seed (:mod:`abs_plant.fault_spec` has the syntax). In-process
+window of simulated time, with a seed (:mod:`abs_link.fault_spec` has the syntax). In-process
 the fault model sits in front of the ECU; over a bus each node gets an interface of its own
 with the kernel's CAN gateway or the bench's gateway process between
 (:mod:`abs_bench.faults.link`; ``--fault-path`` chooses), and ``bus-ecu.log`` records the ECU's
@@ -61,23 +61,14 @@ from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.faults.link import PATHS as FAULT_PATHS
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME
-from abs_bench.reports.four_wheel import FOUR_WHEEL_TABLE_HEADERS, four_wheel_table_row
-from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
-from abs_bench.reports.plots import write_run_figures
-from abs_bench.reports.results import (
-    RUN_TABLE_HEADERS,
-    run_table,
-    run_table_row,
-    run_validity,
-    write_json,
-)
+from abs_bench.reports.results import run_table, write_json
+from abs_bench.reports.vehicles import report_of
 from abs_bench.runs.buses import BusChoice, choose_bus
 from abs_bench.runs.controllers import (
     CORES,
     DEFAULT_CONTROLLER,
     DEFAULT_CORE,
     NONE,
-    QUARTER_CAR,
     controller_names,
     ecu_spec,
 )
@@ -87,7 +78,6 @@ from abs_bench.runs.orchestrate import (
     run_over_bus,
 )
 from abs_bench.runs.run_dir import (
-    FOUR_WHEEL_FIGURE,
     check_inputs_outside,
     prepare_run_dir,
     run_artefact_names,
@@ -95,25 +85,19 @@ from abs_bench.runs.run_dir import (
 from abs_bench.runs.run_summary import add_fault_keys, run_summary
 from abs_dbc import default_codec
 from abs_dbc.secoc_keys import add_secoc_arguments, key_path, load_key
+from abs_dbc.vehicles import DEFAULT_VEHICLE, Capability
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.channel_sets import REAR_AXLE_MODES
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_ecu.variants import settings_types
+from abs_link.fault_spec import parse_faults
+from abs_link.run_contract import describe_broken
 from abs_plant.app import check_scenario_fits_the_wire
-from abs_plant.cli_args import add_scenario_arguments, scenario_from_args
-from abs_plant.fault_spec import parse_faults
-from abs_plant.four_wheel_app import check_four_wheel_scenario_fits_the_wire
-from abs_plant.four_wheel_scenario import (
-    FOUR_WHEEL,
-    FourWheelScenario,
-    add_four_wheel_arguments,
-    four_wheel_options_given,
-    four_wheel_scenario_from_args,
-)
-from abs_plant.run_contract import describe_broken
-from abs_plant.scenario import Scenario
+from abs_plant.cli_args import add_scenario_arguments
 from abs_plant.trace import write_trace_csv
 from abs_plant.tyre import SURFACES
+from abs_plant.vehicle import add_vehicle_arguments, other_vehicles_options, scenario_from_args
 
 ALL_SURFACES = "all"
 EXIT_CONTRACT_BROKEN = 3
@@ -136,7 +120,12 @@ def _argv_for_sandbox(args: argparse.Namespace) -> list[str]:
             "socketcan:vcan0"]
 
 
-AnyScenario = Scenario | FourWheelScenario
+#: Any vehicle's scenario (:mod:`abs_plant.vehicle`).
+AnyScenario = Any
+
+
+def _vehicle(args: argparse.Namespace) -> str:
+    return getattr(args, "vehicle", None) or DEFAULT_VEHICLE
 
 
 def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
@@ -145,30 +134,23 @@ def _scenarios(args: argparse.Namespace) -> list[tuple[str, AnyScenario]]:
     ``--fault`` specs come after the scenario file's own ``faults``.
     """
     extra = parse_faults(getattr(args, "fault", None) or [])
+    if extra:
+        vehicle_description(_vehicle(args)).require(Capability.FAULTS, "--fault")
 
-    def with_faults(scenario: Scenario) -> Scenario:
-        return scenario.replace(faults=(*scenario.faults, *extra)) if extra else scenario
+    def scenario(surface: str | None = None) -> AnyScenario:
+        built = scenario_from_args(args, surface=surface)
+        return built.replace(faults=(*built.faults, *extra)) if extra else built
 
-    if getattr(args, "vehicle", None) == FOUR_WHEEL:
-        if extra:
-            raise BenchError("Expected no --fault with --vehicle four-wheel (the fault model "
-                             "covers the quarter car's frames).")
-        if args.surface == ALL_SURFACES:
-            return [(name, four_wheel_scenario_from_args(args, surface=name))
-                    for name in SURFACES]
-        four = four_wheel_scenario_from_args(args)
-        return [(four.road_string.replace("/", "|"), four)]
     if args.surface == ALL_SURFACES:
-        return [(name, with_faults(scenario_from_args(args, surface=name)))
-                for name in SURFACES]
-    scenario = with_faults(scenario_from_args(args))
-    return [(scenario.road.to_string(), scenario)]
+        return [(name, scenario(name)) for name in SURFACES]
+    one = scenario()
+    return [(one.road_string.replace("/", "|"), one)]
 
 
 def _spec(args: argparse.Namespace, secoc_key: Path | None = None) -> Any:
     """The run's ECU (:func:`~abs_bench.runs.controllers.ecu_spec`) from the options."""
     return ecu_spec(args.controller, getattr(args, "core", DEFAULT_CORE), _settings(args),
-                    secoc_key=secoc_key, vehicle=getattr(args, "vehicle", "quarter-car"),
+                    secoc_key=secoc_key, vehicle=_vehicle(args),
                     slip_target=getattr(args, "slip_target", None),
                     rear_axle=getattr(args, "rear_axle", None))
 
@@ -187,27 +169,27 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.controller != NONE and args.torque_nm is not None:
         raise BenchError("Expected --torque-nm only with --controller none; the controller "
                          f"{args.controller!r} sets the torque itself.")
-    torque = default_codec().spec("BrakeTorqueCmd").signals[
-        "TorqueRequest"]
+    wire = vehicle_description(_vehicle(args)).wire
+    command = wire.message("command")
+    signal = wire.signals(command)[0]
+    torque = default_codec().spec(command).signals[signal]
     if args.torque_nm is not None and not torque.minimum <= args.torque_nm <= torque.maximum:
         raise BenchError(f"Expected --torque-nm within {torque.describe_range(True)} (the DBC's "
-                         f"TorqueRequest), but got {args.torque_nm:g}.")
+                         f"{signal}), but got {args.torque_nm:g}.")
     if args.controller == NONE and getattr(args, "secoc", "off") == "on":
         raise BenchError("Expected --secoc off with --controller none (SecOC authenticates the "
                          "link to the ECU; an open-loop run has none).")
     if args.controller == NONE and args.mode == "realtime":
         raise BenchError("Expected --mode lockstep for an open-loop run (there is no ECU to "
                          "keep up with).")
-    four_wheel = getattr(args, "vehicle", None) == FOUR_WHEEL
-    if four_wheel and getattr(args, "secoc", "off") == "on":
-        raise BenchError("Expected --secoc off with --vehicle four-wheel (SecOC covers the "
-                         "quarter car's frames).")
-    if four_wheel and args.mode == "realtime":
-        raise BenchError("Expected --mode lockstep with --vehicle four-wheel (real time is the "
-                         "quarter car's only).")
-    if not four_wheel and (given := four_wheel_options_given(args)):
-        raise BenchError(f"Expected {', '.join(given)} only with --vehicle four-wheel (the "
-                         "quarter car would ignore them).")
+    if getattr(args, "secoc", "off") == "on":
+        vehicle_description(_vehicle(args)).require(Capability.SECOC, "--secoc on")
+    if args.mode == "realtime":
+        vehicle_description(_vehicle(args)).require(Capability.REALTIME, "--mode realtime")
+    if given := other_vehicles_options(args):
+        raise BenchError("Expected " + ", ".join(f"{option} only with --vehicle {name}"
+                                                 for option, name in given)
+                         + f" (a {_vehicle(args)} run would ignore them).")
 
 
 def _check_bus_options(args: argparse.Namespace, runs: list[tuple[str, AnyScenario]],
@@ -256,13 +238,10 @@ def _check_runs(runs: list[tuple[str, AnyScenario]], args: argparse.Namespace) -
     control tick (building the in-process ECU makes the checks ``abs-ecu`` makes).
     """
     for _label, scenario in runs:
-        if isinstance(scenario, FourWheelScenario):
-            check_four_wheel_scenario_fits_the_wire(scenario)
-        else:
-            check_scenario_fits_the_wire(scenario)
-            if scenario.faults and args.controller == NONE:
-                raise BenchError("Expected a controller with --fault (an open-loop run has no "
-                                 "link to the ECU to fault).")
+        check_scenario_fits_the_wire(scenario)
+        if scenario.faults and args.controller == NONE:
+            raise BenchError("Expected a controller with --fault (an open-loop run has no "
+                             "link to the ECU to fault).")
     spec = _spec(args)
     if spec is not None:
         for tick_s in {scenario.control_tick_s for _label, scenario in runs}:
@@ -303,18 +282,13 @@ def run_one(
         bar.close()
     summary = run_summary(outcome, scenario, controller=args.controller,
                           core=getattr(args, "core", DEFAULT_CORE), bus=choice.bus,
-                          mode=args.mode, vehicle=getattr(args, "vehicle", QUARTER_CAR),
-                          slip_target=getattr(args, "slip_target", None),
+                          mode=args.mode, slip_target=getattr(args, "slip_target", None),
                           settings=_settings(args), rear_axle=getattr(args, "rear_axle", None))
     add_fault_keys(summary, outcome, scenario)
     write_json(summary, out / "summary.json")
     if not args.no_plots:
         title = f"{label}, {args.controller}, {summary['bus']}"
-        if isinstance(scenario, FourWheelScenario):
-            write_four_wheel_figure(outcome.trace, out / FOUR_WHEEL_FIGURE, title,
-                                    scenario.params.wheel_radius_m)
-        else:
-            write_run_figures({label: outcome.trace}, out, title=title)
+        report_of(scenario).write_figures(label, outcome.trace, out, title, scenario)
     for warning in outcome.warnings:
         _say(f"warning: {warning}")
     for fault in summary.get("faults") or ():
@@ -329,7 +303,7 @@ def _do_run(args: argparse.Namespace) -> int:
     _secoc_key(args)
     runs = _scenarios(args)  # validates the scenario options before anything starts
     _check_runs(runs, args)
-    four_wheel = isinstance(runs[0][1], FourWheelScenario)
+    report = report_of(runs[0][1])
     if getattr(args, "scenario", None):
         # --surface all runs into one subdirectory per surface: those names are the run's too.
         check_inputs_outside(args.out, [args.scenario], owned=run_artefact_names())
@@ -351,16 +325,15 @@ def _do_run(args: argparse.Namespace) -> int:
         outcome, summary = run_one(label, scenario, choice, args, run_dir)
         traces[label] = outcome.trace
         summaries[label] = summary
-        rows.append(four_wheel_table_row(label, summary, run_validity(summary)) if four_wheel
-                    else run_table_row(label, summary))
+        rows.append(report.table_row(label, summary))
     if len(runs) > 1:
         write_json(summaries, out / "summary.json")
-        if not args.no_plots and not four_wheel:
-            write_run_figures(traces, out, title=f"all surfaces, {args.controller}")
+        if not args.no_plots and report.write_overview is not None:
+            report.write_overview(traces, out, f"all surfaces, {args.controller}")
     where = "in-process (no CAN)" if choice.bus is None else f"on {choice.bus}"
     print(f"{args.controller} {where}, {runs[0][1].initial_speed_m_s:g} m/s, "
           f"tick {runs[0][1].control_tick_s * 1000:g} ms")
-    print(run_table(FOUR_WHEEL_TABLE_HEADERS if four_wheel else RUN_TABLE_HEADERS, rows))
+    print(run_table(report.table_headers, rows))
     print(f"bus log, trace, summary.json and plots in {out.absolute()}")
     return _verdict(summaries, forced=args.force)
 
@@ -387,12 +360,12 @@ def _verdict(summaries: dict[str, Any], *, forced: bool) -> int:
     return status
 
 
-def add_subparser(subparsers: Any) -> None:
+def add_subparser(subparsers: Any, help_line: str) -> None:
     """Register ``run`` on the ``abs-bench`` parser."""
     parser = subparsers.add_parser(
         "run",
         description=__doc__.split("\n\n", 1)[0] if __doc__ else None,
-        help="run an emergency stop with abs-ecu and abs-plant on a bus, and show it",
+        help=help_line,
     )
     parser.add_argument("--bus", default="auto", metavar="BUS",
                         help="auto (default), inprocess, or <interface>:<channel> such as "
@@ -437,6 +410,6 @@ def add_subparser(subparsers: Any) -> None:
                         help="four-wheel: the rear axle select-low (default) or individual")
     add_secoc_arguments(parser)
     add_scenario_arguments(parser)
-    add_four_wheel_arguments(parser)
+    add_vehicle_arguments(parser)
     _SETTINGS_OPTIONS.add_to(parser)
     parser.set_defaults(func=_do_run)

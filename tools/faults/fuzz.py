@@ -35,6 +35,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from abs_bench.errors import BenchError
 from abs_bench.runs.controllers import make_ecu_app
 from abs_dbc import Frame, RxStatus, default_codec, e2e
 from abs_plant.app import PlantApp
@@ -46,7 +47,7 @@ CHUNK_FRAMES = 200
 CONTRACT_TARGETS = ("WheelSpeed", "DriverBrakeDemand", "BrakeTorqueCmd")
 
 
-class FuzzCheckError(AssertionError):
+class FuzzCheckError(BenchError, AssertionError):
     """A fuzz check did not hold (names the check, the target and the frame)."""
 
 
@@ -280,9 +281,9 @@ def fuzz_plant_chunk(frames: Sequence[Frame], counts: FuzzCounts,
         try:
             _timed(app.on_frame, frame, counts)
             if index % frames_per_tick == frames_per_tick - 1:
-                applied = app.command_for_tick()
-                if not 0.0 <= applied <= torque_max:
-                    counts.fail(f"plant applied {applied} N·m, outside [0, {torque_max}]")
+                for applied in app.command_for_tick():
+                    if not 0.0 <= applied <= torque_max:
+                        counts.fail(f"plant applied {applied} N·m, outside [0, {torque_max}]")
                 app.advance()
         except Exception as err:
             counts.crashes += 1

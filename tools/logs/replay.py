@@ -5,7 +5,7 @@ The ECU only reacts to frames (no clock in the control path), so a recorded run'
 into a fresh ECU must give back the very BrakeTorqueCmd frames of the recording, byte for byte,
 unless the firmware changed. :func:`play_inprocess` plays them into an
 :class:`abs_ecu.app.EcuApp`; :func:`play_over_bus` into a fresh ``abs-ecu`` process. Both are
-the bench's one tick protocol (:mod:`abs_plant.ticks`, lockstep) with the recording on the
+the bench's one tick protocol (:mod:`abs_link.ticks`, lockstep) with the recording on the
 plant's side (:class:`RecordingPlayback`). :class:`CommandComparison` says where the first
 difference is.
 
@@ -42,8 +42,8 @@ from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import Frame, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
-from abs_plant.ticks import Lockstep, run_ticks
-from abs_plant.transports import BusTransport, DirectTransport, EcuLike
+from abs_link.ticks import Lockstep, run_ticks
+from abs_link.transports import BusTransport, DirectTransport, EcuLike
 
 _REPLY_TIMEOUT_S = 2.0
 _HELLO_TIMEOUT_S = 20.0
@@ -229,7 +229,7 @@ class CommandComparison:
 
 
 class RecordingPlayback:
-    """A recording's plant frames as the plant's side of the tick protocol (``abs_plant.ticks``),
+    """A recording's plant frames as the plant's side of the tick protocol (``abs_link.ticks``),
     read from ``frames`` one tick ahead, never kept whole.
 
     Tick k is the plant frames up to and including the k-th WheelSpeed frame, in recorded

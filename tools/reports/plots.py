@@ -28,17 +28,9 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from abs_bench.errors import BenchError
+from abs_bench.reports.figure_files import FIGURE_FILES
 from abs_bench.reports.metrics import TARGET_SLIP
 from abs_plant.output_paths import replacing_path
-
-#: The file names written by :func:`write_run_figures`, by figure.
-FIGURE_FILES: Mapping[str, str] = {
-    "slip": "slip.png",
-    "distance": "distance.png",
-    "speed": "speed.png",
-    "torque": "torque.png",
-    "overview": "overview.png",
-}
 
 _DPI = 110
 

@@ -1,8 +1,8 @@
 """The fused in-process closed loop: whole stops of the quarter car and the C firmware in C.
 
 :func:`abs_bench.runs.inprocess.run_inprocess` runs a stop through the tick protocol in Python
-(:mod:`abs_plant.ticks`: :class:`~abs_plant.app.PlantApp` on one side, the ECU application on
-the other, every frame handed over by a :class:`~abs_plant.transports.DirectTransport`). With
+(:mod:`abs_link.ticks`: :class:`~abs_plant.app.PlantApp` on one side, the ECU application on
+the other, every frame handed over by a :class:`~abs_link.transports.DirectTransport`). With
 the C firmware (:class:`~abs_ecu.c_core.CEcuApp`) most of such a tick is the crossing between
 Python and C, not the work. This module runs the same tick, the same work in the same order, in
 one C function (``tools/runs/c/closed_loop.c``, which names the Python each part mirrors) for
@@ -31,6 +31,7 @@ from __future__ import annotations
 import importlib.machinery
 import importlib.util
 import os
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
@@ -43,8 +44,10 @@ from abs_bench.errors import BenchError
 from abs_bench.runs.closed_loop_build import MODULE_NAME, ClosedLoopBuildError, build
 from abs_dbc import Frame, default_codec
 from abs_dbc.codec import SignalSpec
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import CEcuApp
+from abs_link.transports import FrameListener
 from abs_plant.actuator import HydraulicActuator
 from abs_plant.app import (
     RUN_STATE_NAMES,
@@ -52,23 +55,26 @@ from abs_plant.app import (
     check_scenario_fits_the_wire,
     cycle_in_ticks,
     run_summary,
-    surface_code,
 )
-from abs_plant.app import SENT_MESSAGES as PLANT_SENDS
 from abs_plant.c_stepper import actuator_fields, params_fields, resolve_stepper
 from abs_plant.dynamics import QuarterCarParams
 from abs_plant.errors import PlantError
 from abs_plant.quarter_car import EndReason, QuarterCarPlant, sensor_noise_generator
+from abs_plant.quarter_car_wire import surface_code
 from abs_plant.scenario import Scenario
-from abs_plant.trace import TRACE_DTYPE
-from abs_plant.transports import FrameListener
+from abs_plant.trace import CHUNK_ROWS, TRACE_DTYPE, TraceRecorder
+from abs_plant.vehicle import plant_vehicle
 
+#: The fused loop's car: the C of this module is the quarter car's.
+FUSED_VEHICLE = "quarter-car"
 #: Environment variable: ``python`` runs every in-process stop the Python way.
 LOOP_ENV = "ABS_BENCH_INPROCESS_LOOP"
 #: Its values: ``fused`` (the default: wherever the run allows) and ``python``.
 LOOPS = ("fused", "python")
 #: Ticks per call into C when a progress callback wants to hear between them.
 CHUNK_TICKS = 250
+#: Ticks per call into C otherwise: the size of the loop's trace and frame buffers.
+FUSED_CHUNK_TICKS = 4096
 
 _SENDERS = ("PLANT", "ECU")
 _END_REASONS = {1: EndReason.STOPPED, 2: EndReason.END_TIME}
@@ -140,9 +146,12 @@ def _module_mismatch() -> str | None:
             return f"the DBC's {message} has signals the fused loop does not know"
     # A frame the quarter car's plant sends and this loop does not would be missing from its
     # log (SecOC's go only with SecOC, which is never fused; the four-wheel car's are its own).
-    if set(PLANT_SENDS) != set(_FRAMES) - {"BrakeTorqueCmd"}:
+    wire = vehicle_description(FUSED_VEHICLE).wire
+    plant_sends = {name for role in ("pedal", "inertial", "wheel_speeds", "truth")
+                   for name in wire.messages(role)}
+    if plant_sends != set(_FRAMES) - {wire.message("command")}:
         return "the quarter car's plant sends frames the fused loop does not"
-    if not set(PLANT_SENDS) <= set(codec.sent_by("PLANT")):
+    if not plant_sends <= set(codec.sent_by("PLANT")):
         return "the DBC's plant does not send the frames the fused loop does"
     cmd = codec.spec("BrakeTorqueCmd")
     if any(not s.covers_its_field for n, s in cmd.signals.items() if n != "TorqueRequest"):
@@ -151,7 +160,7 @@ def _module_mismatch() -> str | None:
 
 
 def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = False,
-                       loop: str | None = None) -> str | None:
+                       loop: str | None = None, stepper: str | None = None) -> str | None:
     """Why a run of ``ecu`` cannot go through the fused loop, or None when it can.
 
     Parameters
@@ -162,6 +171,9 @@ def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = Fa
         Whether the run is open loop, or runs with SecOC.
     loop : {"fused", "python"}, optional
         The loop asked for; by default ``ABS_BENCH_INPROCESS_LOOP``'s, else ``fused``.
+    stepper : {"c", "python"}, optional
+        The plant stepper asked for (:func:`abs_plant.c_stepper.resolve_stepper`); the fused
+        loop is the compiled one's.
 
     Raises
     ------
@@ -188,10 +200,10 @@ def unavailable_reason(ecu: object, *, open_loop: bool = False, secoc: bool = Fa
     if ecu.variant != "release":
         return f"the C firmware's {ecu.variant} build"
     try:
-        stepper = resolve_stepper(None)
+        resolved = resolve_stepper(stepper)
     except PlantError:
-        stepper = "unknown"  # the Python run raises the plant's own error
-    if stepper != "c":
+        resolved = "unknown"  # the Python run raises the plant's own error
+    if resolved != "c":
         return "the Python plant stepper"
     mismatch = _module_mismatch()
     if mismatch is not None:
@@ -214,6 +226,7 @@ class FusedRun:
 def _signal(spec: SignalSpec) -> dict[str, Any]:
     low, high = spec.scaled_open_range
     return {"scale": spec.scale, "offset": spec.offset, "low": low, "high": high,
+            "minimum": spec.minimum, "maximum": spec.maximum,
             "raw_min": spec.raw_minimum, "raw_max": spec.raw_maximum}
 
 
@@ -225,11 +238,9 @@ def _wire(tick_s: float) -> dict[str, Any]:
         name: _signal(codec.spec(message).signals[signal])
         for name, message, signal in _WIRE_SIGNALS}
     ws = codec.spec("WheelSpeed").signals
-    decel = codec.spec("PlantTruthTyre").signals["VehicleDecel"]
     fields.update(
         wheel_speed_max_rad_s=ws["WheelAngularSpeed"].maximum,
         vehicle_speed_max_m_s=ws["VehicleSpeed"].maximum,
-        decel_min_m_s2=decel.minimum, decel_max_m_s2=decel.maximum,
         pedal_every_ticks=cycle_in_ticks(codec, "DriverBrakeDemand", tick_s),
         truth_every_ticks=cycle_in_ticks(codec, "PlantTruthKinematics", tick_s),
         run_state_code=[codec.value_of("PlantTruthKinematics", "RunState", RUN_STATE_NAMES[r])
@@ -322,14 +333,17 @@ def run_fused(
     })
     wire_fields = _wire(tick_s)
     wire = new("closed_loop_wire_t *", wire_fields)
-    rows = end_tick + 2
+    # The loop runs a chunk of ticks at a time into buffers of a chunk's size, which are
+    # emptied after each: memory stays bounded whatever the run's length.
+    chunk = CHUNK_TICKS if on_tick is not None else FUSED_CHUNK_TICKS
+    rows = chunk + 2
     columns = {name: np.zeros(rows, dtype=TRACE_DTYPE[name]) for name in TRACE_DTYPE.names or ()}
     pointers = dict(ffi.typeof("closed_loop_trace_t").fields)
     # The numpy columns (kept alive by ``columns``) are the C arrays the loop writes into.
     trace_fields: dict[str, Any] = {
         name: ffi.cast(pointers[name].type, ffi.from_buffer(column))
         for name, column in columns.items()}
-    capacity = _frame_capacity(wire_fields, end_tick, lib.ABS_APP_MAX_OUT)
+    capacity = _frame_capacity(wire_fields, chunk, lib.ABS_APP_MAX_OUT)
     frames = new("closed_loop_frame_t[]", capacity) if listener is not None else ffi.NULL
     loop = new("closed_loop_t *", {
         "truth": {"vehicle_speed_m_s": truth.vehicle_speed_m_s,
@@ -347,12 +361,22 @@ def run_fused(
     ecu_state = ffi.addressof(loop, "ecu")
     ffi.memmove(ecu_state, ecu.ffi.buffer(ecu.app_struct, app_size), app_size)
     lib.closed_loop_begin(loop, c_scenario)
-    chunk = CHUNK_TICKS if on_tick is not None else end_tick + 1
     progress = _Progress()
+    recorder = TraceRecorder(TRACE_DTYPE)
+    spill = None if listener is None else _FrameSpill(ffi, lib)
+    block = np.empty(rows, dtype=TRACE_DTYPE)
     while True:
         status = lib.closed_loop_run(loop, c_scenario, wire, chunk)
         if status < 0:
             return None  # the ECU's own state was not touched: the caller starts afresh
+        count = int(loop.trace.rows)
+        for name, column in columns.items():
+            block[name][:count] = column[:count]
+        recorder.extend(block[:count])
+        loop.trace.rows = 0
+        if spill is not None:
+            spill.extend(frames, int(loop.frames_recorded))
+            loop.frames_recorded = 0
         if on_tick is not None:
             progress.tick = int(loop.tick)
             on_tick(progress)
@@ -361,22 +385,47 @@ def run_fused(
     # The run is whole: the ECU app goes on from its end, as after a Python-driven run.
     ecu.ffi.memmove(ecu.app_struct, ffi.buffer(ecu_state, app_size), app_size)
     ecu.ticks += int(loop.ecu_ticks)
-    trace = np.empty(int(loop.trace.rows), dtype=TRACE_DTYPE)
-    for name, column in columns.items():
-        trace[name] = column[:len(trace)]
+    trace = recorder.to_array()
     stats = CommandStats(received=int(loop.received), invalid=int(loop.invalid),
                          late=int(loop.late), missed=int(loop.missed))
-    summary = run_summary(trace, _END_REASONS[int(loop.end_reason)], scenario, stats)
-    if listener is not None:
-        _replay_frames(ffi, frames, int(loop.frames_recorded), listener)
+    summary = run_summary(plant_vehicle(FUSED_VEHICLE), trace,
+                          _END_REASONS[int(loop.end_reason)], scenario, stats)
+    if spill is not None and listener is not None:
+        spill.replay(listener)
     return FusedRun(trace, summary, int(loop.frames_exchanged))
 
 
-def _replay_frames(ffi: Any, frames: Any, count: int, listener: FrameListener) -> None:
-    """Hand the recorded frames to ``listener`` in the order they were exchanged."""
-    buffer = ffi.buffer
-    for i in range(count):
-        slot = frames[i]
-        frame = slot.frame
-        listener(slot.t_s, Frame(frame.id, buffer(frame.data, frame.len)[:]),
-                 _SENDERS[slot.sender])
+class _FrameSpill:
+    """The frames of a fused run, kept in a scratch file until the run is whole (a run that
+    falls back to Python has handed none out), then handed to the listener in their order."""
+
+    def __init__(self, ffi: Any, lib: Any) -> None:
+        frame = ffi.offsetof("closed_loop_frame_t", "frame")
+        self._ffi = ffi
+        self._size = ffi.sizeof("closed_loop_frame_t")
+        self.dtype = np.dtype({
+            "names": ["t_s", "id", "len", "data", "sender"],
+            "formats": ["<f8", "<u4", "u1", ("u1", (int(lib.ABS_FRAME_MAX_LEN),)), "u1"],
+            "offsets": [ffi.offsetof("closed_loop_frame_t", "t_s"),
+                        frame + ffi.offsetof("abs_frame_t", "id"),
+                        frame + ffi.offsetof("abs_frame_t", "len"),
+                        frame + ffi.offsetof("abs_frame_t", "data"),
+                        ffi.offsetof("closed_loop_frame_t", "sender")],
+            "itemsize": self._size})
+        self._file = tempfile.TemporaryFile(prefix="abs-fused-frames-")  # noqa: SIM115
+        self._count = 0
+
+    def extend(self, frames: Any, count: int) -> None:
+        self._file.write(self._ffi.buffer(frames, count * self._size))
+        self._count += count
+
+    def replay(self, listener: FrameListener) -> None:
+        """Hand every frame to ``listener`` in the order it was exchanged, a chunk at a time."""
+        self._file.seek(0)
+        left = self._count
+        while left:
+            block = np.fromfile(self._file, dtype=self.dtype, count=min(left, CHUNK_ROWS))
+            left -= len(block)
+            for t_s, frame_id, length, data, sender in block.tolist():
+                listener(t_s, Frame(frame_id, bytes(data[:length])), _SENDERS[sender])
+        self._file.close()

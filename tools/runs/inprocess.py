@@ -1,7 +1,7 @@
 """The fast path: plant and ECU applications in one process, frames handed over without a bus.
 
-The same tick protocol as every run (:func:`abs_plant.ticks.run_ticks`, lockstep), over a
-direct hand-over (:class:`abs_plant.transports.DirectTransport`): every frame still goes
+The same tick protocol as every run (:func:`abs_link.ticks.run_ticks`, lockstep), over a
+direct hand-over (:class:`abs_link.transports.DirectTransport`): every frame still goes
 through the DBC codec on both sides, in the order a lockstep run over a bus delivers them. A
 lockstep run over vcan0 therefore reproduces this run bit for bit;
 ``tests/test_bench_lockstep.py`` holds that claim to account.
@@ -10,7 +10,7 @@ A listener, if given, sees every frame with its simulated time stamp, which is h
 in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench decode`` read.
 
 A scenario with faults (:attr:`~abs_plant.scenario.Scenario.faults`) puts the fault model in
-front of the ECU (:class:`abs_plant.faults.FaultyLink`): the listener then sees the plant's side
+front of the ECU (:class:`abs_link.faults.FaultyLink`): the listener then sees the plant's side
 of the link (what the plant sent, what reached it), ``ecu_listener`` the ECU's side. Such a
 run always goes through the tick protocol in Python (the fault model is Python).
 
@@ -38,17 +38,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_bench.runs.closed_loop import run_fused, unavailable_reason
+from abs_bench.runs.ecu_view import EcuView
 from abs_dbc import Frame
 from abs_dbc.secoc_nodes import PlantSecOC
+from abs_dbc.vehicles import Capability
+from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.c_core import CEcuApp
+from abs_link.faults import FaultModel, FaultyLink
+from abs_link.ticks import Lockstep, OpenLoop, Pacing, run_ticks
+from abs_link.transports import DirectTransport, EcuLike, FrameListener
 from abs_plant.app import PlantApp
-from abs_plant.faults import FaultModel, FaultyLink
-from abs_plant.four_wheel_app import FourWheelPlantApp
-from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.open_loop import torque_law
 from abs_plant.scenario import Scenario
-from abs_plant.ticks import Lockstep, OpenLoop, Pacing, run_ticks
-from abs_plant.transports import DirectTransport, EcuLike, FrameListener
+from abs_plant.vehicle import entry_of
 
 __all__ = ["EcuLike", "FrameListener", "RunResult", "TickReached", "run_inprocess"]
 
@@ -85,7 +87,7 @@ class RunResult:
 
 
 def run_inprocess(
-    scenario: Scenario | FourWheelScenario,
+    scenario: Any,
     ecu: EcuLike | Callable[[Any], EcuLike] | None,
     *,
     open_loop_torque_nm: float | Callable[[float], float] | None = None,
@@ -95,13 +97,14 @@ def run_inprocess(
     watchdog_s: float | None = None,
     secoc: PlantSecOC | None = None,
     loop: str | None = None,
+    stepper: str | None = None,
 ) -> RunResult:
     """Run ``scenario`` to its end against ``ecu``, or open loop without one.
 
     Parameters
     ----------
-    scenario : Scenario or FourWheelScenario
-        The quarter car's, or the four-wheel car's (then its plant application and frames).
+    scenario : a vehicle's scenario
+        Any vehicle's (:mod:`abs_plant.vehicle`): the one plant application runs it.
     ecu : EcuLike, callable or None
         The ECU application; or a factory that builds it from the plant application (a bench
         harness that is handed the plant's truth, :mod:`abs_bench.runs.oracles`); None for an
@@ -122,20 +125,24 @@ def run_inprocess(
     loop : {"fused", "python"}, optional
         ``python`` runs the tick protocol in Python whatever the ECU; ``fused`` (the default,
         unless ``ABS_BENCH_INPROCESS_LOOP`` says ``python``) runs fused where it can.
+    stepper : {"c", "python"}, optional
+        The plant stepper (:func:`abs_plant.c_stepper.resolve_stepper`; by default
+        ``ABS_PLANT_STEPPER``'s, else the compiled one where it builds).
     """
     if (ecu is None) == (open_loop_torque_nm is None):
         raise ValueError("Expected exactly one of an ECU and an open-loop torque")
     fallback: str | None
-    faults = getattr(scenario, "faults", ())  # the four-wheel car has none
+    faults = scenario.faults
+    description = vehicle_description(entry_of(scenario).name)
     if faults:
         fallback = "faults on the link (the fault model runs in Python)"
-    elif isinstance(scenario, FourWheelScenario):
-        fallback = "the four-wheel car (the fused loop is the quarter car's)"
+    elif not description.offers(Capability.FUSED):
+        fallback = f"the {description.name} car (the fused loop is the quarter car's)"
     elif ecu is not None and not hasattr(ecu, "on_frame"):
         fallback = "an ECU built by a factory from the plant application (a bench harness)"
     else:
         fallback = unavailable_reason(ecu, open_loop=open_loop_torque_nm is not None,
-                                      secoc=secoc is not None, loop=loop)
+                                      secoc=secoc is not None, loop=loop, stepper=stepper)
     if fallback is None:
         assert isinstance(ecu, CEcuApp) and isinstance(scenario, Scenario)
         fused = run_fused(scenario, ecu, listener=listener, on_tick=on_tick)
@@ -143,14 +150,13 @@ def run_inprocess(
             return RunResult(fused.trace, {**fused.summary, "inprocess_loop": "fused"},
                              fused.frames, loop="fused")
         fallback = "a value the DBC cannot carry (the Python run says which)"
-    app: PlantApp | FourWheelPlantApp
-    if isinstance(scenario, FourWheelScenario):
-        if secoc is not None:
-            raise ValueError("Expected no SecOC layer on the four-wheel car (it covers the "
-                             "quarter car's frames)")
-        app = FourWheelPlantApp(scenario)
-    else:
-        app = PlantApp(scenario, secoc=secoc)
+    if secoc is not None:
+        description.require(Capability.SECOC, "a run with SecOC")
+    app = PlantApp(scenario, secoc=secoc, stepper=stepper)
+    view = EcuView(app.entry)
+    if not view.empty:
+        listener = _seen_by(view, listener)
+        app.recorder.on_chunk = view.fill  # each chunk once its ticks are over
     # A factory is called with the plant application; an application is used as it is.
     node = cast(EcuLike | None, ecu) if ecu is None or hasattr(ecu, "on_frame") else ecu(app)
     clock = lambda: app.plant.t_s  # noqa: E731 - the plant's simulated time
@@ -158,10 +164,11 @@ def run_inprocess(
     if faults:
         if node is None:
             raise ValueError("Expected an ECU for a run with faults (they are on its link)")
-        link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s), clock,
-                          ecu_listener, watchdog_s)
+        link = FaultyLink(node, FaultModel(faults, scenario.control_tick_s,
+                                           vehicle=app.entry.name),
+                          clock, ecu_listener, watchdog_s)
     transport = DirectTransport(node if link is None else link, listener, clock)
-    if secoc is not None and node is not None and isinstance(app, PlantApp):
+    if secoc is not None and node is not None:
         _introduce(app, node if link is None else link, secoc, transport, listener)
     pacing: Pacing
     if open_loop_torque_nm is not None:
@@ -172,13 +179,25 @@ def run_inprocess(
         pacing = Lockstep(reply_timeout_s=0.0, max_consecutive_misses=sys.maxsize)
     run_ticks(app, transport, pacing,
               on_tick=None if on_tick is None else (lambda: on_tick(app)))
+    trace = app.trace()
     summary = {**app.summary(), "inprocess_loop": "python", "inprocess_loop_fallback": fallback}
     if link is not None:
         summary["faults"] = link.model.summary()
         summary["fault_link"] = {"sent": dict(link.model.sent),
                                  "delivered": dict(link.model.delivered),
                                  "watchdog_expiries": link.watchdog_expiries}
-    return RunResult(app.trace(), summary, transport.frames, link)
+    return RunResult(trace, summary, transport.frames, link)
+
+
+def _seen_by(view: EcuView, listener: FrameListener | None) -> FrameListener:
+    """``listener``, with ``view`` seeing every frame first (the plant's side of the link)."""
+
+    def listen(t_s: float, frame: Frame, sender: str) -> None:
+        view.feed(frame)
+        if listener is not None:
+            listener(t_s, frame, sender)
+
+    return listen
 
 
 def _introduce(app: PlantApp, ecu: EcuLike, secoc: PlantSecOC, transport: DirectTransport,

@@ -19,20 +19,20 @@ from pathlib import Path
 from abs_bench.errors import BenchError
 from abs_bench.faults.link import GATEWAY_NAME, GATEWAY_READY_NAME, GATEWAY_STATS_NAME
 from abs_bench.logs.buslog import DEFAULT_LOG_NAME, LOG_SUFFIXES
-from abs_bench.reports.plots import FIGURE_FILES
+from abs_bench.reports.vehicles import vehicle_report
 from abs_bench.runs.bus_checks import TRIAL_ECU_NAME, TRIAL_LOG_NAME
-from abs_bench.runs.orchestrate import ECU_LOG_STEM
+from abs_bench.runs.orchestrate import ECU_LOG_STEM, PLANT_TRACE_NAME
+from abs_dbc.vehicles import VEHICLES
 from abs_plant.output_paths import partial_names, writable_directory
 from abs_plant.tyre import SURFACES
 
-#: Files of one run besides the logs and the figures: the trace, the summaries, the scenario.
-_RUN_FILES = ("trace.csv", "summary.json", "scenario.json", GATEWAY_READY_NAME,
+#: Files of one run besides the logs and the figures: the trace (and the plant process's, which
+#: a killed run may leave), the summaries, the scenario.
+_RUN_FILES = ("trace.csv", PLANT_TRACE_NAME, "summary.json", "scenario.json", GATEWAY_READY_NAME,
               GATEWAY_STATS_NAME)
 #: The processes whose output a run captures (:class:`abs_bench.runs.supervise.Supervisor`
 #: names it ``<process>.stdout`` / ``.stderr``).
 _PROCESSES = ("abs-ecu", "abs-plant", TRIAL_ECU_NAME, GATEWAY_NAME)
-#: The four-wheel car's figure (:func:`abs_bench.reports.four_wheel_plots.write_four_wheel_figure`).
-FOUR_WHEEL_FIGURE = "four_wheel.png"
 
 
 def run_artefact_names() -> tuple[str, ...]:
@@ -40,7 +40,8 @@ def run_artefact_names() -> tuple[str, ...]:
     stems = (Path(DEFAULT_LOG_NAME).stem, ECU_LOG_STEM, Path(TRIAL_LOG_NAME).stem)
     logs = tuple(f"{stem}{suffix}" for stem in stems for suffix in LOG_SUFFIXES)
     outputs = tuple(f"{name}.{stream}" for name in _PROCESSES for stream in ("stdout", "stderr"))
-    return (*_RUN_FILES, *outputs, *logs, *FIGURE_FILES.values(), FOUR_WHEEL_FIGURE)
+    figures = tuple(name for vehicle in VEHICLES for name in vehicle_report(vehicle).figure_files)
+    return (*_RUN_FILES, *outputs, *logs, *figures)
 
 
 def clear_artefacts(directory: Path, names: Iterable[str]) -> None:

@@ -33,7 +33,7 @@ from abs_bench.errors import BenchError
 from abs_plant.output_paths import PendingFile
 
 
-class ProcessFailedError(BenchError):
+class ProcessFailedError(BenchError, RuntimeError):
     """A node exited with an error, died on a signal, or hung past its deadline."""
 
 

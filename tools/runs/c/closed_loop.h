@@ -3,7 +3,7 @@
  * firmware advanced tick after tick in C, without returning to Python between ticks.
  *
  * Why it exists: the Python-orchestrated in-process run (abs_bench.runs.inprocess: the tick
- * protocol of abs_plant.ticks over a DirectTransport, PlantApp on one side, the C firmware's
+ * protocol of abs_link.ticks over a DirectTransport, PlantApp on one side, the C firmware's
  * CEcuApp on the other) spends most of a tick crossing between Python and C. This loop does
  * the very same work in the very same order, so that its artefacts are byte-identical:
  *
@@ -63,6 +63,8 @@ typedef struct {
     double offset;
     double low;  /* minimum - scale/2 */
     double high; /* maximum + scale/2 */
+    double minimum; /* the DBC's range: a truth value outside it is clamped (and counted) */
+    double maximum;
     int64_t raw_min;
     int64_t raw_max;
 } closed_loop_signal_t;
@@ -83,8 +85,6 @@ typedef struct {
     closed_loop_signal_t torque_request; /* BrakeTorqueCmd's, decoded */
     double wheel_speed_max_rad_s;        /* the wire's maxima a noisy sensor saturates at */
     double vehicle_speed_max_m_s;
-    double decel_min_m_s2;               /* VehicleDecel's range, the clamp of the truth */
-    double decel_max_m_s2;
     int32_t pedal_every_ticks;           /* DriverBrakeDemand's cycle in control ticks */
     int32_t truth_every_ticks;           /* PlantTruthKinematics' cycle in control ticks */
     int32_t run_state_code[3];           /* RunState per end_reason (RUNNING, STOPPED, END_TIME) */

@@ -14,11 +14,12 @@ import pytest
 from abs_bench.runs.controllers import make_ecu_app
 from abs_dbc import Frame, RxStatus, default_codec, e2e
 from abs_ecu.codes import AbsState, FaultCode
+from abs_link.errors import LinkError
+from abs_link.fault_spec import KINDS, FaultSpecError, parse_fault, parse_faults
+from abs_link.faults import ECU, PLANT, SENT_BEFORE_WHEEL_SPEED, FaultModel, FaultyLink
+from abs_link.netem_random import NetemRandom, probability_u32
 from abs_plant.app import PlantApp
 from abs_plant.errors import ScenarioError
-from abs_plant.fault_spec import KINDS, FaultSpecError, parse_fault, parse_faults
-from abs_plant.faults import ECU, PLANT, SENT_BEFORE_WHEEL_SPEED, FaultModel, FaultyLink
-from abs_plant.netem_random import NetemRandom, probability_u32
 from abs_plant.scenario import Scenario
 
 CODEC = default_codec()
@@ -112,7 +113,8 @@ def test_a_bad_spec_is_one_line_naming_what_is_wrong(text: str, words: str) -> N
         parse_fault(text)
     message = str(caught.value)
     assert words in message and "\n" not in message
-    assert isinstance(caught.value, ScenarioError)  # every command prints it as one line
+    # Every command prints the link's errors as one line; a bad spec is a ValueError too.
+    assert isinstance(caught.value, LinkError) and isinstance(caught.value, ValueError)
 
 
 def test_a_scenario_carries_its_faults_and_a_fault_free_one_is_unchanged() -> None:
@@ -268,8 +270,9 @@ def test_the_ecu_frames_are_dated_by_their_counter_not_by_their_arrival() -> Non
 def test_the_plant_sends_the_frames_the_model_dates_before_wheel_speed_first() -> None:
     app = PlantApp(Scenario())
     names = [CODEC.spec_by_id(f.arbitration_id).name for f in app.tick_frames()]
-    ws_index = names.index("WheelSpeed")
-    assert set(names[:ws_index]) == set(SENT_BEFORE_WHEEL_SPEED)
+    ws_index = names.index(app.wire.tick_message())
+    assert set(names[:ws_index]) == {name for role in SENT_BEFORE_WHEEL_SPEED
+                                     for name in app.wire.messages(role)}
 
 
 def test_the_watchdog_in_simulated_time_faults_a_silent_stream_as_abs_ecu_does() -> None:

@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
+from abs_bench.runs.inprocess import run_inprocess
 from abs_plant import (
     TRACE_DTYPE,
     EndReason,
@@ -24,6 +26,10 @@ from abs_plant import (
     write_trace_csv,
     write_trace_npz,
 )
+from abs_plant.trace import CHUNK_ROWS, quarter_car_row, read_trace_npy, write_trace_npy
+
+if TYPE_CHECKING:
+    from conftest import Car
 
 SUMMARY_KEYS = {
     "stopping_distance_m", "stop_time_s", "final_vehicle_speed_m_s", "final_wheel_speed_m_s",
@@ -119,19 +125,69 @@ def test_trace_rows_follow_the_tick_protocol() -> None:
 
 def test_plant_refuses_to_step_after_the_end() -> None:
     plant = QuarterCarPlant(Scenario(end_time_s=0.002))
-    plant.step(0.0)
-    plant.step(0.0)
+    plant.step((0.0,))
+    plant.step((0.0,))
     assert plant.finished is EndReason.END_TIME
     with pytest.raises(RunFinishedError, match="end_time"):
-        plant.step(0.0)
+        plant.step((0.0,))
 
 
 def test_a_one_row_trace_reads_back_as_one_row(tmp_path: Path) -> None:
     # A run stopped at its first tick (a lost bus, a signal) leaves a trace of one row.
     plant = QuarterCarPlant(Scenario())
     recorder = TraceRecorder()
-    recorder.record(plant.state, plant.measure(), plant.pedal_demand_nm())
+    recorder.record(quarter_car_row(plant, None))
     path = tmp_path / "one.csv"
     write_trace_csv(recorder.to_array(), path)
     back = read_trace_csv(path)
     assert back.shape == (1,) and back["tick"][0] == 0
+
+
+def test_a_recorder_keeps_memory_bounded_and_loses_nothing() -> None:
+    # Chunks of 3 rows: the first held, then everything in the scratch file, mapped.
+    rows = [quarter_car_row(QuarterCarPlant(Scenario()), (float(k),)) for k in range(10)]
+    seen: list[float] = []
+    recorder = TraceRecorder(chunk_rows=3)
+    recorder.on_chunk = lambda chunk: seen.extend(chunk["torque_cmd_nm"].tolist())
+    for row in rows[:7]:
+        recorder.record(row)
+    recorder.extend(np.array(rows[7:], dtype=TRACE_DTYPE))
+    trace = recorder.to_array()
+    assert isinstance(trace, np.memmap) and len(recorder) == len(trace) == 10
+    assert trace.tobytes() == np.array(rows, dtype=TRACE_DTYPE).tobytes()
+    assert seen == [float(k) for k in range(10)]  # every row once, in order
+    small = TraceRecorder()
+    small.record(rows[0])
+    assert not isinstance(small.to_array(), np.memmap)  # a short trace stays in memory
+
+
+def test_csv_and_npy_are_written_chunk_by_chunk_with_the_same_bytes(tmp_path: Path) -> None:
+    trace = np.zeros(CHUNK_ROWS * 2 + 5, dtype=TRACE_DTYPE)
+    trace["tick"] = np.arange(len(trace))
+    trace["slip"] = np.linspace(0.0, 1.0, len(trace))
+    trace["torque_cmd_nm"][-1] = math.nan
+    write_trace_csv(trace, tmp_path / "t.csv")
+    names = trace.dtype.names or ()
+    whole = "\n".join([",".join(names), *(",".join(map(repr, row)) for row in trace.tolist())])
+    assert (tmp_path / "t.csv").read_text(encoding="ascii") == whole + "\n"
+    write_trace_npy(trace, tmp_path / "t.npy")
+    back = read_trace_npy(tmp_path / "t.npy")
+    assert back.tobytes() == trace.tobytes() and back.dtype == TRACE_DTYPE
+    with pytest.raises(OSError, match="columns"):
+        read_trace_npy(tmp_path / "t.npy", np.dtype([("tick", np.int64)]))
+
+
+def test_every_vehicle_s_trace_is_the_same_bytes_again_and_reads_back_exactly(
+        tmp_path: Path, car: Car) -> None:
+    scenario = car.scenario(wheel_speed_noise_rad_s=0.2, noise_seed=11, end_time_s=0.6)
+    blobs = []
+    for run in range(2):
+        result = run_inprocess(scenario, None, open_loop_torque_nm=lambda t: 3000.0 * (t > 0.1))
+        write_trace_csv(result.trace, tmp_path / f"trace{run}.csv")
+        blobs.append((tmp_path / f"trace{run}.csv").read_bytes())
+    assert blobs[0] == blobs[1]
+    loaded = read_trace_csv(tmp_path / "trace0.csv", car.entry.trace_dtype)
+    assert loaded.tobytes() == np.asarray(result.trace).tobytes()
+    measured = [n for n in loaded.dtype.names or () if n.startswith("measured_wheel_speed")]
+    truth = [n.removeprefix("measured_") for n in measured]
+    assert all(np.any(loaded[m] != loaded[t]) for m, t in zip(measured, truth, strict=True))
