@@ -14,8 +14,8 @@ outputs the same way. Per frame:
   counted, its tick supervised) but gets no command: a reply names the tick it answers, and such
   a frame names none (answering it with a guessed counter would be a command for a tick the ECU
   has not seen). Every status cycle (the first status message's cycle time over the tick) the
-  tick also sends the status frames, after the command: the command ends the plant's wait, so
-  it goes first.
+  tick also sends the status frames, after the command or before it as the channel set says
+  (:attr:`~abs_ecu.channel_sets.ChannelSet.status_first`).
 * the other supervised streams (pedal, inertial) → into the core (supervised there); no reply.
 * anything else → ignored.
 
@@ -118,6 +118,7 @@ class EcuApp:
         #: Control ticks per status cycle.
         self.status_every = cycle_us // tick_us
         self._status = channels.status_encoder(status, tick_us)
+        self._status_first = channels.status_first
         self.ticks = 0
         self.frames_ignored = 0
 
@@ -162,6 +163,8 @@ class EcuApp:
         self.ticks = ticks + 1
         if ticks % self.status_every:
             return reply
+        if self._status_first:
+            return [*self._status(outputs), *reply]
         return [*reply, *self._status(outputs)]
 
     def on_watchdog(self) -> list[Frame]:

@@ -14,7 +14,8 @@ says
   cycle), the **observers** of its slip targets, its controllers and targets
   (:mod:`abs_ecu.policies`; the C firmware's ``ecu/c/abs_<vehicle>.c`` mirrors it);
 * what its command's flag signals and its status frames carry (the frames' and per-corner
-  signals' names come from the wire map).
+  signals' names come from the wire map), and in which order a status tick sends status and
+  command (:attr:`ChannelSet.status_first`).
 
 Adding a vehicle's ECU side is its module and one entry in :data:`CHANNEL_SET_TABLE`.
 """
@@ -118,6 +119,8 @@ class ChannelSet(ABC):
     default_slip_target: ClassVar[str]
     #: The fault codes of its status (its DBC value table).
     fault_codes: ClassVar[type[enum.IntEnum]]
+    #: On a status tick: the status frames before the command (True) or after it.
+    status_first: ClassVar[bool]
 
     # -- building ---------------------------------------------------------------------------
 

@@ -8,7 +8,9 @@ axle, :mod:`abs_ecu.yaw_delay`); each wheel's torque balance and the ECU's model
 channel (:mod:`abs_ecu.wheel_friction`) classify its road and vote for its slip target. The
 brake has 4 channels, or 3 with the rear axle select-low (one controller on the larger of the
 two rear slips, both rear wheels get its torque). Its status frames are AbsStatus4W,
-AbsWheelStatus4W, AbsEstimates4W and AbsErrorCounters4W.
+AbsWheelStatus4W, AbsEstimates4W and AbsErrorCounters4W; on a status tick it sends them *before*
+the command (:attr:`status_first`), so that a lockstep plant that decodes them has read them
+when the command ends its wait.
 """
 
 from __future__ import annotations
@@ -78,6 +80,7 @@ class FourWheelChannels(ChannelSet):
     layouts = (4, 3)
     default_slip_target = ADAPTIVE
     fault_codes = FaultCode4W
+    status_first = True
 
     def check(self, options: EcuOptions) -> None:
         super().check(options)

@@ -74,6 +74,7 @@ class QuarterCarChannels(ChannelSet):
     layouts = (1,)
     default_slip_target = FIXED
     fault_codes = FaultCode
+    status_first = False
 
     def c_contract_lines(self, codec: Any) -> list[str]:
         from abs_ecu.c_build import e2e_data_ids_c

@@ -108,11 +108,14 @@ static uint32_t on_wheel_speeds(abs_app_t *app, const uint8_t *data, uint32_t le
     if (counter < 0 && length >= 2) {
         counter = data[1] & 0x0F;
     }
+    if (app->status_phase == 0 && app->vehicle->status_first) {
+        count = abs_app_status_frames(app, &outputs, out);
+    }
     if (counter >= 0) {
         command_frame(app, &outputs, counter, &out[count]);
         count++;
     }
-    if (app->status_phase == 0) {
+    if (app->status_phase == 0 && !app->vehicle->status_first) {
         count += abs_app_status_frames(app, &outputs, &out[count]);
     }
     app->status_phase = (uint16_t)(app->status_phase + 1 >= app->status_every

@@ -48,6 +48,7 @@ typedef struct {
     int32_t torque_raw_max;               /* the command's torque signals: raw maximum */
     int32_t torque_dnm_per_raw;           /* and 0.1 N·m per raw unit */
     const uint8_t *command_data_ids;
+    uint8_t status_first;                 /* status frames before the command on a status tick */
     abs_core_parts_fn core_parts;         /* what the core is composed of */
     /* The command frame of the raw torques per corner, the mask and the counter (unsealed). */
     void (*command)(const abs_core_outputs_t *outputs, const int32_t torques_raw[],

@@ -309,6 +309,7 @@ const abs_vehicle_t abs_vehicle_four_wheel = {
     .torque_raw_max = ABS_DBC_FW_TORQUE_RAW_MAX,
     .torque_dnm_per_raw = ABS_DBC_FW_TORQUE_DNM_PER_RAW,
     .command_data_ids = abs_dbc_brake_torque_cmd4_w_data_ids,
+    .status_first = 1,
     .core_parts = four_wheel_parts,
     .command = four_wheel_command,
     .status = four_wheel_status,

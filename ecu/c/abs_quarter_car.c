@@ -215,6 +215,7 @@ const abs_vehicle_t abs_vehicle_quarter_car = {
     .torque_raw_max = ABS_DBC_TORQUE_REQUEST_RAW_MAX,
     .torque_dnm_per_raw = ABS_DBC_TORQUE_REQUEST_DNM_PER_RAW,
     .command_data_ids = abs_dbc_brake_torque_cmd_data_ids,
+    .status_first = 0,
     .core_parts = quarter_car_parts,
     .command = quarter_car_command,
     .status = quarter_car_status,

@@ -23,15 +23,17 @@ def _wheel_speeds(name: str, counter: int) -> Frame:
 
 @pytest.mark.parametrize("core", ["python", "c"])
 @pytest.mark.parametrize("name", list(VEHICLES))
-def test_a_status_tick_sends_the_command_then_the_wire_maps_status_frames(
+def test_a_status_tick_sends_the_wire_maps_frames_in_the_channel_sets_order(
         name: str, core: str) -> None:
     wire = vehicle(name).wire
     app = make_app(name, EcuOptions(), core=core)
     ids = [f.arbitration_id for f in app.on_frame(_wheel_speeds(name, 0))]
     command = CODEC.frame_id(wire.message("command"))
     status = [CODEC.frame_id(m) for m in wire.messages("status")]
-    # Every vehicle: the command first (it ends the plant's wait), then the status frames.
-    assert ids == [command, *status]
+    # The frame-order flag (ChannelSet.status_first): the lead flips the four-wheel car's once
+    # its plant no longer decodes the ECU's status frames.
+    expected = [*status, command] if channel_set(name).status_first else [command, *status]
+    assert ids == expected
     # Between status ticks: the command alone.
     assert [f.arbitration_id for f in app.on_frame(_wheel_speeds(name, 1))] == [command]
 
