@@ -138,7 +138,7 @@ def test_the_bench_runs_a_variant_with_its_settings_in_process_and_as_a_node() -
     args = node.build_parser().parse_args(spec.node_command[1:])
     assert node.SETTINGS_OPTIONS.overrides(args, "pid") == {"kp_dnm": 50000}
     c_app = make_ecu_app("bang-bang", 0.001, "c", {"rate_dnm_per_ms": 80})
-    assert c_app.core.snapshot()["controller.bangbang.torque_dnm"] == 0
+    assert c_app.core.snapshot()["controllers[0].bangbang.torque_dnm"] == 0
     with pytest.raises(BenchError, match="kp_dnm"):
         make_ecu_app("pid", 0.001, settings={"kp_dnm": -1})
     with pytest.raises(BenchError, match=r"unknown \['z0_q15'\]"):
