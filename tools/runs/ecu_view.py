@@ -10,7 +10,8 @@ Attribution: the status frames that follow tick k's wheel-speed frame (and come 
 k+1's) belong to tick k, whatever their order among the ECU's replies in one process. Over a
 real bus an ECU that sends its status after its command is dated late now and then: the command
 ends the plant's wait, so tick k+1's wheel speeds can reach the bus before the status of tick k
-(the four-wheel ECU, whose status the view reads, therefore sends its status first). Row k of the trace shows
+(the four-wheel ECU, whose status the view reads, therefore sends its status first).
+Row k of the trace shows
 the latest status decoded by then, and the dating column (the first of the view) the tick it
 belongs to (−1 before the first). A status frame that fails its checks is not the ECU's word and
 is left out, as a frame the ECU's own peers would drop.
