@@ -71,6 +71,59 @@ MOUNTING_FIELDS = ("misalignment_rad", "bias_instability_m_s2", "bias_correlatio
 SIDE_SEPARATOR = "/"
 
 
+@dataclass(frozen=True, slots=True)
+class OptionalField:
+    """A field of :class:`FourWheelScenario` that its plain form leaves out at its default.
+
+    Declared once, in :data:`OPTIONAL_FIELDS`, so that a new feature of the car is named in one
+    place: :meth:`FourWheelScenario.from_mapping` accepts its key, a campaign may give it
+    (:mod:`abs_bench.campaigns.spec`), and the fused C loop
+    (:mod:`abs_bench.runs.closed_loop_four_wheel`) knows whether it models it, all from here.
+
+    Attributes
+    ----------
+    name : str
+        The dataclass field.
+    key : str or None
+        Its key in plain data (a scenario file, a campaign); None: it has no plain form (set
+        from Python only).
+    campaign : bool
+        A campaign may give it (base scenario, axis or point).
+    fused : bool
+        The fused C loop models it at any value; False (the safe side for a new feature): only
+        at its default, and a run with another value falls back to the Python loop.
+    """
+
+    name: str
+    key: str | None
+    campaign: bool = False
+    fused: bool = False
+
+
+#: The scenario's optional fields (:class:`OptionalField`); the campaign ones in the order a
+#: campaign's axes take them (another order would change a campaign's runs and samples).
+OPTIONAL_FIELDS: tuple[OptionalField, ...] = (
+    OptionalField("load_state", "load_state", campaign=True, fused=True),
+    OptionalField("faults", "faults", fused=True),  # a campaign's faults axis gives them
+    OptionalField("grade", "grade_pct", campaign=True, fused=True),
+    OptionalField("accel_bias_drift_m_s3", "accel_bias_drift_m_s3", campaign=True, fused=True),
+    OptionalField("wheel_dropout", "wheel_dropout", campaign=True, fused=True),
+    OptionalField("tone_wheel_fault", "tone_wheel_fault", campaign=True),
+    OptionalField("lane_radius_m", "lane_radius_m", campaign=True),
+    OptionalField("actuator", "actuator"),
+    OptionalField("hydraulics", None),
+    OptionalField("tyre", "tyre"),
+    OptionalField("tyre_params", "tyre_params"),
+    OptionalField("body", "body"),
+    OptionalField("suspension_params", "suspension_params"),
+    OptionalField("accelerometer", "accelerometer"),
+    OptionalField("accelerometer_params", "accelerometer_params"),
+)
+#: The keys of :data:`OPTIONAL_FIELDS` a campaign may give, in their order.
+CAMPAIGN_FIELDS: tuple[str, ...] = tuple(
+    item.key for item in OPTIONAL_FIELDS if item.campaign and item.key is not None)
+
+
 def _dry() -> SurfaceProfile:
     return SurfaceProfile.uniform("dry_asphalt")
 
@@ -412,11 +465,8 @@ class FourWheelScenario:
         if vehicle != FOUR_WHEEL:
             raise ScenarioError(f"Expected vehicle {FOUR_WHEEL!r} in a four-wheel scenario, "
                                 f"but got {vehicle!r}")
-        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params", "faults", "grade_pct",
-                 "accel_bias_drift_m_s3", "wheel_dropout", "tone_wheel_fault", "lane_radius_m",
-                 "tyre",
-                 "tyre_params", "body",
-                 "suspension_params", "accelerometer", "accelerometer_params"}
+        known = {*_SCALAR_FIELDS, "vehicle", "surface", "pedal", "params",
+                 *(item.key for item in OPTIONAL_FIELDS if item.key is not None)}
         unknown = sorted(set(mapping) - known)
         if unknown:
             raise ScenarioError(f"Expected four-wheel scenario fields among {sorted(known)}, "

@@ -17,6 +17,7 @@ from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_plant.app import value_code
 from abs_plant.four_wheel_car import FourWheelPlant
 from abs_plant.four_wheel_scenario import (
+    CAMPAIGN_FIELDS,
     FOUR_WHEEL,
     FourWheelScenario,
     add_four_wheel_arguments,
@@ -111,5 +112,5 @@ ENTRY = VehicleEntry(
     signals=FourWheelSignals, trace_dtype=FOUR_WHEEL_TRACE_DTYPE, trace_row=four_wheel_row,
     summarize=lambda trace, end_reason, scenario: summarize_four_wheel(
         trace, end_reason, scenario.stop_speed_m_s),
-    ecu_view=ECU_VIEW, add_arguments=add_four_wheel_arguments,
+    ecu_view=ECU_VIEW, campaign_fields=CAMPAIGN_FIELDS, add_arguments=add_four_wheel_arguments,
     options_given=four_wheel_options_given)

@@ -115,6 +115,10 @@ class VehicleEntry:
         Trace columns the bench fills from the ECU's status frames, as it sees them on the bus
         (:mod:`abs_bench.runs.ecu_view`); the first names the column that dates the view, the
         tick of its message. Empty: the trace has none.
+    campaign_fields : tuple of str
+        Scenario fields a campaign may give besides those of the default scenario's plain
+        form (fields that form leaves out at their defaults), in the order of a campaign's
+        axes. Empty: none.
     """
 
     name: str
@@ -127,6 +131,7 @@ class VehicleEntry:
     trace_row: Callable[[Any, Sequence[float] | None], tuple[Any, ...]]
     summarize: Callable[[NDArray[np.void], EndReason | None, Any], dict[str, Any]]
     ecu_view: tuple[tuple[str, str, str], ...] = ()
+    campaign_fields: tuple[str, ...] = ()
     add_arguments: Callable[[Any], None] | None = None
     options_given: Callable[[Any], list[str]] | None = None
 

@@ -131,19 +131,17 @@ AXES = (*SCENARIO_AXES, *RUN_AXES)
 #: Axes of a run that take part in the product only when given (as :data:`EXTRA_AXES`), so the
 #: runs, their order and a sample of a campaign without them are what they were before them.
 OPTIONAL_RUN_AXES = ("slip_target",)
-#: Scenario fields a vehicle's scenario file has that its plain form leaves out at their
-#: defaults (:meth:`FourWheelScenario.to_mapping`).
-_OPTIONAL_FIELDS: Mapping[str, tuple[str, ...]] = {
-    "four-wheel": ("load_state", "grade_pct", "accel_bias_drift_m_s3", "wheel_dropout",
-                   "tone_wheel_fault", "lane_radius_m")}
 
 
 def vehicle_fields(name: str) -> tuple[str, ...]:
-    """The scenario fields a campaign may give the vehicle ``name`` (its scenario file's, but
-    ``vehicle``, ``params`` and ``faults``: faults go on their axis)."""
-    fields = [k for k in plant_vehicle(name).scenario_type().to_mapping()
+    """The scenario fields a campaign may give the vehicle ``name``: its default scenario's
+    plain form's, but ``vehicle``, ``params`` and ``faults`` (faults go on their axis), then
+    the fields that form leaves out at their defaults which the vehicle offers campaigns
+    (:attr:`abs_plant.vehicle.VehicleEntry.campaign_fields`)."""
+    entry = plant_vehicle(name)
+    fields = [k for k in entry.scenario_type().to_mapping()
               if k not in ("vehicle", "params", "faults")]
-    return (*fields, *(k for k in _OPTIONAL_FIELDS.get(name, ()) if k not in fields))
+    return (*fields, *(k for k in entry.campaign_fields if k not in fields))
 
 
 #: Axes besides :data:`AXES`: the vehicle, and the other vehicles' own scenario fields. They

@@ -54,7 +54,7 @@ from abs_plant.app import (
 from abs_plant.c_stepper import actuator_fields, four_wheel_car_fields
 from abs_plant.four_wheel_dynamics import CarConstants
 from abs_plant.four_wheel_params import VehicleParams
-from abs_plant.four_wheel_scenario import FOUR_WHEEL, FourWheelScenario
+from abs_plant.four_wheel_scenario import FOUR_WHEEL, OPTIONAL_FIELDS, FourWheelScenario
 from abs_plant.four_wheel_trace import FOUR_WHEEL_TRACE_DTYPE, SUFFIXES
 from abs_plant.quarter_car import EndReason
 from abs_plant.trace import TraceRecorder
@@ -87,13 +87,14 @@ _NOT_SLOTS = {"DriverBrakeDemand4W_CRC", "DriverBrakeDemand4W_Counter", "Inertia
               "InertialSensor_Counter", "WheelSpeeds4W_CRC", "WheelSpeeds4W_Counter",
               "BrakeTorqueCmd4W_CRC", "BrakeTorqueCmd4W_Counter", "AbsActiveMask"}
 #: The scenario fields and vehicle parameters the C loop was written for: a run with any
-#: other (a feature added to the car since) falls back to the Python loop.
+#: other (a feature added to the car since) falls back to the Python loop. Of the optional
+#: fields, those the scenario declares the loop models
+#: (:data:`~abs_plant.four_wheel_scenario.OPTIONAL_FIELDS`).
 KNOWN_SCENARIO_FIELDS = frozenset({
     "initial_speed_m_s", "end_time_s", "stop_speed_m_s", "road_left", "road_right", "pedal",
     "control_tick_s", "substeps", "wheel_speed_noise_rad_s", "accel_noise_m_s2",
     "accel_bias_m_s2", "yaw_rate_noise_rad_s", "yaw_rate_bias_rad_s", "noise_seed", "channels",
-    "driver_steers", "params", "load_state", "faults", "grade", "accel_bias_drift_m_s3",
-    "wheel_dropout"})
+    "driver_steers", "params", *(item.name for item in OPTIONAL_FIELDS if item.fused)})
 KNOWN_PARAMS = frozenset({
     "mass_kg", "yaw_inertia_kg_m2", "cog_to_front_axle_m", "cog_to_rear_axle_m", "cog_height_m",
     "track_width_m", "frontal_area_m2", "drag_coefficient", "air_density_kg_m3", "gravity_m_s2",
@@ -106,11 +107,10 @@ KNOWN_PARAMS = frozenset({
 
 #: Features of the car the C loop does not model: a run may be fused while each holds its
 #: default (the car is then the one the loop models: the torque actuator, the paper's tyre, the
-#: rigid body, the ideal accelerometer), and falls back to the Python loop otherwise.
-AT_DEFAULT_ONLY = frozenset({
-    "actuator", "hydraulics", "tyre", "tyre_params", "body", "suspension_params",
-    "accelerometer", "accelerometer_params", "tone_wheel_fault",
-    "lane_radius_m"})
+#: rigid body, the ideal accelerometer, no tone-wheel fault, a straight lane), and falls back to
+#: the Python loop otherwise: the optional fields the scenario declares so
+#: (:data:`~abs_plant.four_wheel_scenario.OPTIONAL_FIELDS`).
+AT_DEFAULT_ONLY = frozenset(item.name for item in OPTIONAL_FIELDS if not item.fused)
 
 
 def _default_of(item: Any) -> Any:
