@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from abs_plant.errors import ParameterError
 from abs_plant.tone_wheel import EdgeSpeedometer, ToneWheel, ToneWheelParams
-from abs_plant.wheel_dropout import EDGE_S, WHEEL_NAMES
+from abs_plant.wheel_dropout import EDGE_S, WHEEL_NAMES, check_wheel_and_start, split_wheel
 
 MISSING_TOOTH = "missing-tooth"
 AIR_GAP = "air-gap"
@@ -58,12 +58,7 @@ class ToneWheelFault:
     air_gap_mm: float | None = None
 
     def __post_init__(self) -> None:
-        if self.wheel not in range(4) or isinstance(self.wheel, bool):
-            raise ParameterError(f"Expected a tone-wheel fault's wheel within [0, 3], but got "
-                                 f"{self.wheel!r}")
-        if not math.isfinite(self.from_s) or self.from_s < 0.0:
-            raise ParameterError(f"Expected a tone-wheel fault's start >= 0 s, but got "
-                                 f"{self.from_s!r}")
+        check_wheel_and_start("tone-wheel fault", self.wheel, self.from_s)
         if self.kind not in KINDS:
             raise ParameterError(f"Expected a tone-wheel fault among {', '.join(KINDS)}, but "
                                  f"got {self.kind!r}")
@@ -89,9 +84,9 @@ class ToneWheelFault:
         """
         form = (f"WHEEL@FROM_S:KIND with WHEEL among {', '.join(WHEEL_NAMES)} and KIND "
                 f"{MISSING_TOOTH} or {AIR_GAP}=MM")
-        name, at, rest = text.strip().partition("@")
+        wheel, rest = split_wheel(text, "tone-wheel fault", form)
         start_text, colon, kind_text = rest.partition(":")
-        if not at or not colon or name not in WHEEL_NAMES:
+        if not colon:
             raise ParameterError(f"Expected a tone-wheel fault as {form}, but got {text!r}")
         kind, equals, gap_text = kind_text.partition("=")
         try:
@@ -101,7 +96,7 @@ class ToneWheelFault:
             raise ParameterError(f"Expected numbers in the tone-wheel fault {text!r}") from None
         if kind not in KINDS:
             raise ParameterError(f"Expected a tone-wheel fault as {form}, but got {text!r}")
-        return cls(WHEEL_NAMES.index(name), start, kind, gap)
+        return cls(wheel, start, kind, gap)
 
     def to_string(self) -> str:
         """The inverse of :meth:`parse`."""

@@ -19,6 +19,51 @@ WHEEL_NAMES = ("FL", "FR", "RL", "RR")
 EDGE_S = 1e-9
 
 
+def check_wheel_and_start(what: str, wheel: int, from_s: float) -> None:
+    """Refuse a wheel-speed sensor's fault on no wheel of the car or starting before 0 s.
+
+    Parameters
+    ----------
+    what : str
+        The fault, as the message names it (``"dropout"``).
+    wheel : int
+        The wheel's index in :data:`WHEEL_NAMES`.
+    from_s : float [s]
+        When the fault starts.
+
+    Raises
+    ------
+    ParameterError
+        A wheel outside [0, 3] (or a bool), a start < 0 s or not finite.
+    """
+    if wheel not in range(4) or isinstance(wheel, bool):
+        raise ParameterError(f"Expected a {what}'s wheel within [0, 3], but got {wheel!r}")
+    if not math.isfinite(from_s) or from_s < 0.0:
+        raise ParameterError(f"Expected a {what}'s start >= 0 s, but got {from_s!r}")
+
+
+def split_wheel(text: str, what: str, form: str) -> tuple[int, str]:
+    """A sensor fault's compact form ``WHEEL@REST`` → the wheel's index and ``REST``.
+
+    Parameters
+    ----------
+    text : str
+        Surrounding white space is ignored.
+    what, form : str
+        The fault and its whole form, as the message names them (``"dropout"``,
+        ``"WHEEL@FROM_S[:FOR_S] with WHEEL among …"``).
+
+    Raises
+    ------
+    ParameterError
+        No ``@``, or a wheel not among :data:`WHEEL_NAMES`.
+    """
+    name, at, rest = text.strip().partition("@")
+    if not at or name not in WHEEL_NAMES:
+        raise ParameterError(f"Expected a {what} as {form}, but got {text!r}")
+    return WHEEL_NAMES.index(name), rest
+
+
 @dataclass(frozen=True, slots=True)
 class WheelDropout:
     """One sensor reading 0 from ``from_s`` for ``for_s`` (None: to the end) [s]."""
@@ -28,11 +73,7 @@ class WheelDropout:
     for_s: float | None = None
 
     def __post_init__(self) -> None:
-        if self.wheel not in range(4) or isinstance(self.wheel, bool):
-            raise ParameterError(f"Expected a dropout's wheel within [0, 3], but got "
-                                 f"{self.wheel!r}")
-        if not math.isfinite(self.from_s) or self.from_s < 0.0:
-            raise ParameterError(f"Expected a dropout's start >= 0 s, but got {self.from_s!r}")
+        check_wheel_and_start("dropout", self.wheel, self.from_s)
         if self.for_s is not None and (not math.isfinite(self.for_s) or self.for_s <= 0.0):
             raise ParameterError(f"Expected a dropout's duration > 0 s, but got {self.for_s!r}")
 
@@ -51,10 +92,8 @@ class WheelDropout:
         ParameterError
             Another wheel name, a missing ``@``, a bad number.
         """
-        name, at, when = text.strip().partition("@")
-        if not at or name not in WHEEL_NAMES:
-            raise ParameterError(f"Expected a dropout as WHEEL@FROM_S[:FOR_S] with WHEEL among "
-                                 f"{', '.join(WHEEL_NAMES)}, but got {text!r}")
+        wheel, when = split_wheel(text, "dropout", f"WHEEL@FROM_S[:FOR_S] with WHEEL among "
+                                  f"{', '.join(WHEEL_NAMES)}")
         start_text, colon, for_text = when.partition(":")
         try:
             start = float(start_text)
@@ -62,7 +101,7 @@ class WheelDropout:
         except ValueError:
             raise ParameterError(f"Expected numbers of seconds in the dropout {text!r}, but got "
                                  f"{when!r}") from None
-        return cls(WHEEL_NAMES.index(name), start, duration)
+        return cls(wheel, start, duration)
 
     def to_string(self) -> str:
         """The inverse of :meth:`parse`."""
