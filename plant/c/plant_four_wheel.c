@@ -383,10 +383,12 @@ static double road_torque_nm(const double *x, const plant_four_wheel_params_t *p
     return params->car.wheel_radius_m * mu_x[wheel] * loads[wheel];
 }
 
-static double wheel_position_m(const double *x, const plant_four_wheel_car_t *car, int wheel)
+/* cos and sin of the heading given: the same for every wheel, so taken once (the same values
+ * as the Python's per-wheel calls, which take them of the same heading). */
+static double wheel_position_m(const double *x, const plant_four_wheel_car_t *car, int wheel,
+                               double cos_heading, double sin_heading)
 {
-    double heading = x[3];
-    return x[4] + car->wheel_x_m[wheel] * cos(heading) - car->wheel_y_m[wheel] * sin(heading);
+    return x[4] + car->wheel_x_m[wheel] * cos_heading - car->wheel_y_m[wheel] * sin_heading;
 }
 
 int plant_four_wheel_substeps(plant_four_wheel_state_t *state, plant_four_wheel_params_t *params,
@@ -406,6 +408,7 @@ int plant_four_wheel_substeps(plant_four_wheel_state_t *state, plant_four_wheel_
     }
     for (j = first; j < count; j++) {
         double starts[4], mids[4], ends[4];
+        double cos_heading, sin_heading;
         bool switched = false;
 
         for (i = 0; i < 4; i++) {
@@ -436,8 +439,11 @@ int plant_four_wheel_substeps(plant_four_wheel_state_t *state, plant_four_wheel_
                 params->locked[i] = ends[i] >= road_torque_nm(x, params, i);
             }
         }
+        cos_heading = cos(x[3]);
+        sin_heading = sin(x[3]);
         for (i = 0; i < 4; i++) {
-            if (wheel_position_m(x, &params->car, i) >= next_switch_m[i]) {
+            if (wheel_position_m(x, &params->car, i, cos_heading, sin_heading)
+                >= next_switch_m[i]) {
                 switched = true;
             }
         }

@@ -48,7 +48,12 @@ OPTIMISE = ("-O2",)
 #: right-hand side, the tyre and the wheel across files, and the loop calls the plant and the
 #: firmware; inlined, the same IEEE operations run in the same order (the floating-point
 #: flags forbid contraction and reassociation), so the bits stay the Python's.
-LTO = ("-flto",)
+#: -fno-semantic-interposition is what lets it inline at all: in a -fPIC shared object every
+#: exported function may be replaced at load time, so without it GCC keeps each cross-file
+#: call (the quarter car's slip, friction, body and wheel functions stayed calls, the
+#: friction's through the PLT, in each of its 40 derivative evaluations a tick). Nothing
+#: interposes them in this module, and the flag changes no arithmetic.
+LTO = ("-flto", "-fno-semantic-interposition")
 
 
 def source_dir() -> Path:
