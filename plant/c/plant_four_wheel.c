@@ -10,11 +10,20 @@
 #include "plant_tyre_laws.h"
 #include "plant_wheel.h"
 
-void plant_combined_friction(double slip, double tan_slip_angle, double lateral_weight,
-                             double a, double b, double c, double *mu_x, double *mu_y)
+/* combined_friction's first half: the lateral slip and the resultant slip. */
+static double combined_resultant(double slip, double tan_slip_angle, double lateral_weight,
+                                 double *lateral_out)
 {
     double lateral = lateral_weight * tan_slip_angle;
-    double resultant = sqrt(slip * slip + lateral * lateral);
+
+    *lateral_out = lateral;
+    return sqrt(slip * slip + lateral * lateral);
+}
+
+/* combined_friction's second half: the curve at the resultant, split along the two slips. */
+static void combined_split(double slip, double lateral, double resultant, double a, double b,
+                           double c, double *mu_x, double *mu_y)
+{
     double per_slip;
 
     if (resultant == 0.0) {
@@ -25,6 +34,15 @@ void plant_combined_friction(double slip, double tan_slip_angle, double lateral_
     per_slip = plant_burckhardt_friction(resultant, a, b, c) / resultant;
     *mu_x = per_slip * slip;
     *mu_y = per_slip * lateral;
+}
+
+void plant_combined_friction(double slip, double tan_slip_angle, double lateral_weight,
+                             double a, double b, double c, double *mu_x, double *mu_y)
+{
+    double lateral;
+    double resultant = combined_resultant(slip, tan_slip_angle, lateral_weight, &lateral);
+
+    combined_split(slip, lateral, resultant, a, b, c, mu_x, mu_y);
 }
 
 void plant_combined_law_friction(double slip, double tan_slip_angle, double lateral_weight,
@@ -242,23 +260,35 @@ static void evaluate_paper(const double *x, const plant_four_wheel_params_t *par
     const plant_four_wheel_car_t *car = &params->car;
     double u = x[0];
     double floor_m_s = car->slip_speed_floor_m_s;
-    double gx[4], gy[4];
+    double gx[4], gy[4], lams[4], tan_alphas[4], laterals[4], resultants[4];
     double drag, k, front_sum, rear_sum, accel_x, front_load, rear_load, force_y, moment;
     double along, specific_x;
     int i;
 
+    /* combined_friction stage by stage over the four wheels (their slips, then their
+     * resultants, then the curve): the wheels are independent, so each stage's divisions,
+     * square roots and expm1 calls find their arguments ready and the processor overlaps them.
+     * The same operations on the same values as wheel by wheel, so the same bits. */
     for (i = 0; i < 4; i++) {
-        double wheel_u, lam, tan_alpha, fx, fy;
+        double wheel_u;
+
+        wheel_kinematics(x, params, i, &wheel_u, &tan_alphas[i]);
+        if (params->locked[i]) {
+            lams[i] = plant_locked_slip(wheel_u, floor_m_s);
+        } else {
+            lams[i] = plant_slip_ratio(wheel_u, x[6 + i], car->wheel_radius_m, floor_m_s);
+        }
+    }
+    for (i = 0; i < 4; i++) {
+        resultants[i] = combined_resultant(lams[i], tan_alphas[i], car->lateral_slip_weight,
+                                           &laterals[i]);
+    }
+    for (i = 0; i < 4; i++) {
+        double lam = lams[i], fx, fy;
         const plant_surface_t *surface = &params->surfaces[i];
 
-        wheel_kinematics(x, params, i, &wheel_u, &tan_alpha);
-        if (params->locked[i]) {
-            lam = plant_locked_slip(wheel_u, floor_m_s);
-        } else {
-            lam = plant_slip_ratio(wheel_u, x[6 + i], car->wheel_radius_m, floor_m_s);
-        }
-        plant_combined_friction(lam, tan_alpha, car->lateral_slip_weight, surface->a,
-                                surface->b, surface->c, &fx, &fy);
+        combined_split(lam, laterals[i], resultants[i], surface->a, surface->b, surface->c, &fx,
+                       &fy);
         if (slips != NULL) {
             slips[i] = lam;
         }
@@ -332,9 +362,10 @@ void plant_four_wheel_derivatives(double t_s, const double *x, const double *u,
     int i;
 
     (void)t_s;
-    evaluate(x, p, NULL, mu_x, loads, &accel_x, &accel_y, &moment, rates, &sum_fx);
+    /* the heading's cos and sin first: independent of the tyres, they then overlap them */
     cos_h = cos(heading);
     sin_h = sin(heading);
+    evaluate(x, p, NULL, mu_x, loads, &accel_x, &accel_y, &moment, rates, &sum_fx);
     dx_dt[0] = accel_x + speed_v * yaw_rate;
     dx_dt[1] = accel_y - speed_u * yaw_rate;
     dx_dt[2] = moment * car->inverse_yaw_inertia;
