@@ -20,9 +20,15 @@ static double combined_resultant(double slip, double tan_slip_angle, double late
     return sqrt(slip * slip + lateral * lateral);
 }
 
+/* combined_friction's curve at the resultant slip (not taken at a resultant of 0). */
+static double combined_curve(double resultant, double a, double b, double c)
+{
+    return resultant == 0.0 ? 0.0 : plant_burckhardt_friction(resultant, a, b, c);
+}
+
 /* combined_friction's second half: the curve at the resultant, split along the two slips. */
-static void combined_split(double slip, double lateral, double resultant, double a, double b,
-                           double c, double *mu_x, double *mu_y)
+static void combined_split(double slip, double lateral, double resultant, double curve,
+                           double *mu_x, double *mu_y)
 {
     double per_slip;
 
@@ -31,7 +37,7 @@ static void combined_split(double slip, double lateral, double resultant, double
         *mu_y = 0.0;
         return;
     }
-    per_slip = plant_burckhardt_friction(resultant, a, b, c) / resultant;
+    per_slip = curve / resultant;
     *mu_x = per_slip * slip;
     *mu_y = per_slip * lateral;
 }
@@ -42,7 +48,7 @@ void plant_combined_friction(double slip, double tan_slip_angle, double lateral_
     double lateral;
     double resultant = combined_resultant(slip, tan_slip_angle, lateral_weight, &lateral);
 
-    combined_split(slip, lateral, resultant, a, b, c, mu_x, mu_y);
+    combined_split(slip, lateral, resultant, combined_curve(resultant, a, b, c), mu_x, mu_y);
 }
 
 void plant_combined_law_friction(double slip, double tan_slip_angle, double lateral_weight,
@@ -260,15 +266,16 @@ static void evaluate_paper(const double *x, const plant_four_wheel_params_t *par
     const plant_four_wheel_car_t *car = &params->car;
     double u = x[0];
     double floor_m_s = car->slip_speed_floor_m_s;
-    double gx[4], gy[4], lams[4], tan_alphas[4], laterals[4], resultants[4];
+    double gx[4], gy[4], lams[4], tan_alphas[4], laterals[4], resultants[4], curves[4];
     double drag, k, front_sum, rear_sum, accel_x, front_load, rear_load, force_y, moment;
     double along, specific_x;
     int i;
 
-    /* combined_friction stage by stage over the four wheels (their slips, then their
-     * resultants, then the curve): the wheels are independent, so each stage's divisions,
-     * square roots and expm1 calls find their arguments ready and the processor overlaps them.
-     * The same operations on the same values as wheel by wheel, so the same bits. */
+    /* combined_friction stage by stage over the four wheels (their slips, their resultants,
+     * the curve at each, the split): the wheels are independent, so each stage's divisions,
+     * square roots and expm1 calls find their arguments ready and the processor overlaps them
+     * (wheel by wheel, each waited on the one before). The same operations on the same values
+     * as wheel by wheel, so the same bits. */
     for (i = 0; i < 4; i++) {
         double wheel_u;
 
@@ -284,11 +291,14 @@ static void evaluate_paper(const double *x, const plant_four_wheel_params_t *par
                                            &laterals[i]);
     }
     for (i = 0; i < 4; i++) {
-        double lam = lams[i], fx, fy;
         const plant_surface_t *surface = &params->surfaces[i];
 
-        combined_split(lam, laterals[i], resultants[i], surface->a, surface->b, surface->c, &fx,
-                       &fy);
+        curves[i] = combined_curve(resultants[i], surface->a, surface->b, surface->c);
+    }
+    for (i = 0; i < 4; i++) {
+        double lam = lams[i], fx, fy;
+
+        combined_split(lam, laterals[i], resultants[i], curves[i], &fx, &fy);
         if (slips != NULL) {
             slips[i] = lam;
         }
