@@ -161,6 +161,10 @@ class FourWheelCalibration:
         A class change that loses more friction than this is a μ-jump to a slipperier road and
         stands (4915: 0.3; dry to wet asphalt loses about 0.35, a wrong guess between wet and
         cobblestone on Burckhardt's tyre about 0.15).
+    slip_guard_rise_q14 : int >= 0, Q14
+        A wheel's friction window whose μ̂ rose by more than this since the last one, and lies
+        below the curve of the class in force, votes nothing (819: 0.05): after a jump to a
+        grippier road the filtered estimate climbs through the curves of the classes between.
 
     First cycle and the axles
     -------------------------
@@ -187,6 +191,11 @@ class FourWheelCalibration:
         makes, has died away).
     exit_slip_share_q15 : int within [0, 32767], Q15
         A wheel under control whose slip stays below this share of its target (0.25) …
+    exit_grip_slip_share_q15 : int within [0, 32767], Q15
+        … or whose slip stays below this share (0.5) while every wheel's torque balance shows
+        more friction than its class's curve reaches anywhere, by more than
+        ``exit_grip_margin_q14`` (819: 0.05;
+        :meth:`abs_ecu.pass_through.PassThroughEntry._grippier`) …
     exit_ms : int > 0 [ms]
         … for this long (30) has met a grippier road: it goes back to the pass-through ramp,
         from its present command and with its slip target back at the default, so that its
@@ -289,12 +298,15 @@ class FourWheelCalibration:
     slip_guard_lift_q14: int = 1638
     slip_guard_floor_q15: int = 983
     slip_guard_road_change_q14: int = 4915
+    slip_guard_rise_q14: int = 819
     entry_slip_share_q15: int = 16384
     pass_build_dnm_per_ms: int = 800
     entry_torque_share_q15: int = 31130
     reentry_share_q15: int = 32767
     reentry_hold_ms: int = 80
     exit_slip_share_q15: int = 8192
+    exit_grip_slip_share_q15: int = 16384
+    exit_grip_margin_q14: int = 819
     exit_ms: int = 30
     exit_min_speed_mm_s: int = 5000
     rebuild_share_q15: int = 8192
@@ -357,12 +369,15 @@ class FourWheelCalibration:
         _within("slip_guard_lift_q14", self.slip_guard_lift_q14, 0, 16384)
         _within("slip_guard_floor_q15", self.slip_guard_floor_q15, 1, 32767)
         _within("slip_guard_road_change_q14", self.slip_guard_road_change_q14, 0, 32767)
+        _within("slip_guard_rise_q14", self.slip_guard_rise_q14, 0, 32767)
         _within("entry_slip_share_q15", self.entry_slip_share_q15, 1, 32767)
         _within("entry_torque_share_q15", self.entry_torque_share_q15, 1, 32767)
         _within("rear_select_low", self.rear_select_low, 0, 1)
         _within("reentry_share_q15", self.reentry_share_q15, 1, 32767)
         _within("reentry_hold_ms", self.reentry_hold_ms, 1, 255)
         _within("exit_slip_share_q15", self.exit_slip_share_q15, 0, 32767)
+        _within("exit_grip_slip_share_q15", self.exit_grip_slip_share_q15, 0, 32767)
+        _within("exit_grip_margin_q14", self.exit_grip_margin_q14, 0, 16384)
         _within("exit_ms", self.exit_ms, 1, 255)
         _within("rebuild_share_q15", self.rebuild_share_q15, 1, 32767)
         _within("rear_gain_share_q15", self.rear_gain_share_q15, 1, 32768)

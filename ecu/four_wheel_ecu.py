@@ -159,7 +159,7 @@ class FourWheelChannels(ChannelSet):
         rate = max(1, fw.slip_target_rate_q15_per_ms * tick_us // 1000)
         guard = PeakGuard(fw.slip_guard_trial_windows, fw.slip_guard_margin_q14,
                           fw.slip_guard_lift_q14, fw.slip_guard_floor_q15,
-                          fw.slip_guard_road_change_q14)
+                          fw.slip_guard_road_change_q14, fw.slip_guard_rise_q14)
         return CoreParts(
             calibration=cal, streams=four_wheel_streams(cal, fw, tick_us),
             fault_codes=FaultCode, channels=channels, corner_demands=(1, 1, 2, 2),

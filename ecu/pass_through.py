@@ -7,9 +7,10 @@ until a wheel shows that the road cannot take it. So in ACTIVE each channel star
 its target (:meth:`PassThroughEntry._enter`: the road classified from the wheel's torque
 balance, the controller started from ``entry_torque_share`` of the torque that holds that road).
 Under control it **dumps** (:meth:`PassThroughEntry._dump`) when the slip runs far past its target
-and still rises, and **exits** back to the pass-through ramp when the slip stays far below its
-target for ``exit_ms`` (a grippier road); after an entry or a dump it holds off another for
-``reentry_hold_ms``.
+and still rises, and **exits** back to the pass-through ramp when, for ``exit_ms``, the slip
+stays far below its target, or stays below half of it while every wheel's torque balance shows
+more friction than its class can give (:meth:`PassThroughEntry._grippier`): a grippier road.
+After an entry or a dump it holds off another for ``reentry_hold_ms``.
 
 The entry reads each wheel's torque balance from the observer
 (:class:`abs_ecu.wheel_friction.TorqueBalance`), which this policy therefore needs. The
@@ -28,7 +29,7 @@ from abs_ecu.four_wheel_calibration import FourWheelCalibration
 from abs_ecu.intmath import pwl_interpolate
 from abs_ecu.policies import EntryPolicy
 from abs_ecu.q15 import Q15_FRAC_BITS, sat_range
-from abs_ecu.slip_target import nearest_class, shift_slip_q15
+from abs_ecu.slip_target import CLASS_UNKNOWN, nearest_class, shift_slip_q15
 from abs_ecu.snapshot import state_fields
 from abs_ecu.wheel_friction import TorqueBalance, braking_accel_mm_s2, friction_q14, hold_torque_dnm
 
@@ -77,6 +78,8 @@ class PassThroughEntry(EntryPolicy):
         self.fw = fw
         self.calibration = calibration
         self.classes = fw.surface_classes()
+        #: The highest μ of each class's curve (Q14): more than this proves a grippier road.
+        self.class_tops_q14 = tuple(max(mu for _, mu in c.curve) for c in self.classes)
         front_rate = (fw.pass_build_dnm_per_ms * tick_us // 1000 if fw.pass_build_dnm_per_ms > 0
                       else calibration.torque_max_dnm)
         #: The pass-through ramp per tick, front and rear (the rear's scaled as its gains).
@@ -144,7 +147,8 @@ class PassThroughEntry(EntryPolicy):
             # Far past the target and still slipping further: not the first cycle's
             # overshoot dying away, a road that holds less than the controller asks.
             target = self._dump(core, channel, wheels, limit_dnm)
-        elif ((slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
+        elif (((slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
+               or self._grippier(core, wheels, slip, target))
               and v_mm_s > fw.exit_min_speed_mm_s):
             state.low_ticks += 1
             if state.low_ticks >= self.exit_ticks:
@@ -165,6 +169,37 @@ class PassThroughEntry(EntryPolicy):
                                                                   estimate))
             return sat_range(torque, 0, limit_dnm), True
         return min(limit_dnm, state.ramp_dnm), False
+
+    def _grippier(self, core: EcuCore, wheels: tuple[int, ...], slip_q15: int,
+                  target_q15: int) -> bool:
+        """Whether the channel shows a grippier road by its friction: its slip below
+        ``exit_grip_slip_share`` of the target and every wheel's torque balance, this tick,
+        ``exit_grip_margin`` above the highest μ its class's curve reaches (module docstring,
+        **exits**; counted over ``exit_ms`` as the slip alone is). The margin covers the
+        torque balance's load: it divides by the calibrated car's, and a laden car on snow
+        reads about a quarter more than snow gives (without the margin such stops exited on
+        snow: r13's laden sudden application at 40 km/h, 34.54 → 35.38 m).
+
+        The slip alone says so late on a lightly braked wheel: a rear axle held at snow's
+        torque after snow → dry asphalt slips 0.010–0.014 against the exit threshold of 0.013
+        (a quarter of snow's 0.052), in and out of it with the wheel-speed noise, while its
+        torque balance reads 0.25–0.37 against snow's highest 0.19: no snow holds that at so
+        little slip. Every wheel: on a μ-split the select-low rear axle's high-μ wheel always
+        shows more than the low wheel's class.
+
+        Notes
+        -----
+        Scaling and overflow: slip << 15 < 2³⁰ against target × share < 2³⁰, as the exit's.
+        """
+        if (slip_q15 << Q15_FRAC_BITS) >= target_q15 * self.fw.exit_grip_slip_share_q15:
+            return False
+        for wheel in wheels:
+            state = core.targets[wheel].state
+            if (state.surface_class == CLASS_UNKNOWN
+                    or state.tick_mu_q14 <= (self.class_tops_q14[state.surface_class - 1]
+                                             + self.fw.exit_grip_margin_q14)):
+                return False
+        return True
 
     def _balance(self, core: EcuCore) -> TorqueBalance:
         # The channel set pairs this policy with the torque-balance observer.

@@ -145,6 +145,12 @@ class PeakGuard:
     road_change_q14 : int >= 0, Q14
         A change that loses more than this is the road's (a μ-jump to a slipperier one), not
         a wrong guess, and stands.
+    rise_q14 : int >= 0, Q14
+        A window whose μ̂ rose by more than this since the last window, and still lies below the
+        class in force's curve, votes nothing: the estimate is catching up after a jump to a
+        grippier road, and on its way up it passes the curves of the classes between (snow →
+        dry asphalt voted cobblestone at μ̂ 0.60 and 0.72, and its target of 0.31 ran the
+        wheels past dry asphalt's peak into a lock).
     """
 
     trial_windows: int
@@ -152,6 +158,7 @@ class PeakGuard:
     lift_q14: int
     floor_q15: int
     road_change_q14: int
+    rise_q14: int
 
 
 @dataclass(slots=True)
@@ -185,8 +192,10 @@ class SlipTargetState:
     prior_mu_q14: int = 0
     trial: int = 0
     banned: int = CLASS_UNKNOWN
+    last_mu_q14: int = 0
+    tick_mu_q14: int = 0
 
-    C_SIZE_BYTES = 1 + 1 + 1 + 2 + 1 + 2 + 2 + 2 + 2 + 1 + 2 + 1 + 1
+    C_SIZE_BYTES = 1 + 1 + 1 + 2 + 1 + 2 + 2 + 2 + 2 + 1 + 2 + 1 + 1 + 2 + 2
 
 
 class SlipTargetSelector:
@@ -265,6 +274,8 @@ class SlipTargetSelector:
         s.prior_mu_q14 = 0
         s.trial = 0
         s.banned = CLASS_UNKNOWN
+        s.last_mu_q14 = 0
+        s.tick_mu_q14 = 0
 
     def _revert(self) -> None:
         """The class change on trial lost friction: back to the class before, the tried one
@@ -286,12 +297,13 @@ class SlipTargetSelector:
         s.ceiling_q15, s.ceiling_mu_q14 = ceiling, ceiling_mu
 
     def note_friction(self, mu_q14: int, slip_q15: int) -> None:
-        """One tick's torque-balance μ at the wheel's slip, its channel under control: the
-        largest since the cycle started, and the slip it came at (the guard's peak); a μ well
-        above the ceiling's lifts the ceiling."""
+        """One tick's torque-balance μ at the wheel's slip, its channel under control: kept (the
+        entry policy's exit reads it), the largest since the cycle started, and the slip it came
+        at (the guard's peak); a μ well above the ceiling's lifts the ceiling."""
         s = self.state
         if self.guard is None:
             return
+        s.tick_mu_q14 = mu_q14
         if mu_q14 > s.peak_mu_q14:
             s.peak_mu_q14 = mu_q14
             s.peak_slip_q15 = slip_q15
@@ -340,9 +352,31 @@ class SlipTargetSelector:
         goal = self.classes[s.surface_class - 1].target_q15
         return goal if goal <= s.ceiling_q15 else s.ceiling_q15
 
+    def _catching_up(self, mu_q14: int, last_mu_q14: int, slip_q15: int,
+                     guard: PeakGuard) -> bool:
+        """Whether this window's μ̂ is a filter still climbing toward the class in force.
+
+        It rose by more than ``rise_q14`` since the last window (0: none since a reset) and lies
+        below the class in force's curve at the slip. On its way up after a jump to a grippier
+        road it passes the curves of the classes between; a climb above the class in force's
+        curve is the road showing more grip than that class, and votes (a rear axle braked
+        lightly after the jump climbs slowly from snow's class and must be let out of it).
+        """
+        s = self.state
+        if s.surface_class == CLASS_UNKNOWN or last_mu_q14 <= 0:
+            return False
+        if mu_q14 - last_mu_q14 <= guard.rise_q14:
+            return False
+        in_force = pwl_interpolate(slip_q15, self.classes[s.surface_class - 1].curve)[0]
+        return mu_q14 < in_force
+
     def observe(self, mu_q14: int, slip_q15: int) -> None:
         """A friction window ended with μ̂ used at ``slip_q15``: vote for its class."""
         s = self.state
+        guard = self.guard
+        # Judged window to window, whatever this one does (0: the first since a reset).
+        last_mu_q14 = s.last_mu_q14
+        s.last_mu_q14 = mu_q14
         if (self.adaptive and s.surface_class != CLASS_UNKNOWN
                 and s.target_q15 != self._goal_q15()):
             # Still ramping to the class's target: the slip moves along the curve, through where
@@ -355,11 +389,12 @@ class SlipTargetSelector:
             return
         if s.trial > 0:
             s.trial -= 1
-            guard = self.guard
             if (s.trial == 0 and guard is not None
                     and s.prior_mu_q14 - guard.road_change_q14 < mu_q14
                     < s.prior_mu_q14 - guard.margin_q14):
                 self._revert()
+            return
+        if guard is not None and self._catching_up(mu_q14, last_mu_q14, slip_q15, guard):
             return
         voted = nearest_class(mu_q14, slip_q15, self.classes)
         if voted == s.banned:

@@ -134,6 +134,7 @@ static int four_wheel_parts(abs_core_t *core, const abs_core_calibrations_t *cal
     cfg->targets.lift_q14 = fw->slip_guard_lift_q14;
     cfg->targets.floor_q15 = fw->slip_guard_floor_q15;
     cfg->targets.road_change_q14 = fw->slip_guard_road_change_q14;
+    cfg->targets.rise_q14 = fw->slip_guard_rise_q14;
     cfg->yaw.base_dnm = fw->gma_base_dnm;
     cfg->yaw.rate_q8_per_tick =
         (int32_t)(((int64_t)fw->gma_rate_dnm_per_ms * tick_us << 8) / 1000);

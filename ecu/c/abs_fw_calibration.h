@@ -65,12 +65,15 @@ typedef struct {
     int32_t slip_guard_lift_q14;
     int32_t slip_guard_floor_q15;
     int32_t slip_guard_road_change_q14;
+    int32_t slip_guard_rise_q14;
     int32_t pass_build_dnm_per_ms;
     int32_t entry_slip_share_q15;
     int32_t entry_torque_share_q15;
     int32_t reentry_share_q15;
     int32_t reentry_hold_ms;
     int32_t exit_slip_share_q15;
+    int32_t exit_grip_slip_share_q15;
+    int32_t exit_grip_margin_q14;
     int32_t exit_ms;
     int32_t exit_min_speed_mm_s;
     int32_t rebuild_share_q15;

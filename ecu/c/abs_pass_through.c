@@ -10,6 +10,8 @@
 void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calibration_t *fw,
                            const abs_calibration_t *cal, int32_t tick_us)
 {
+    int32_t c;
+    int32_t i;
     int32_t front_rate = fw->pass_build_dnm_per_ms > 0 ? fw->pass_build_dnm_per_ms * tick_us / 1000
                                                        : cal->torque_max_dnm;
     config->pass_rate_per_tick[0] = front_rate;
@@ -27,6 +29,39 @@ void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calib
     if (config->exit_ticks > 255) {
         config->exit_ticks = 255;
     }
+    for (c = 0; c < ABS_FW_CLASSES; c++) {
+        int32_t top = 0;
+        for (i = 0; i < fw->classes[c].count; i++) {
+            top = (fw->classes[c].mu_q14[i] > top) ? fw->classes[c].mu_q14[i] : top;
+        }
+        config->class_top_mu_q14[c] = top;
+    }
+}
+
+/* The channel shows a grippier road by its friction: its slip below exit_grip_slip_share of
+ * the target and every wheel's torque-balance mu, this tick, above the highest its class's
+ * curve reaches, by more than exit_grip_margin (PassThroughEntry._grippier).
+ *
+ * Scaling and overflow: slip x 2^15 (the Q15 scale) < 2^30 against target x share < 2^30
+ * (int64, as the exit's); Q14 values (< 2^15). */
+static int grippier(const abs_core_t *core, int32_t channel, int32_t slip, int32_t target)
+{
+    const abs_core_config_t *cfg = &core->config;
+    int all = 1;
+    int32_t w;
+    if (((int64_t)slip * 32768) >= ((int64_t)target * cfg->fw->exit_grip_slip_share_q15)) {
+        all = 0;
+    }
+    for (w = 0; w < (int32_t)cfg->channel_wheel_count[channel]; w++) {
+        const abs_slip_target_state_t *t = &core->state.targets[cfg->channel_wheels[channel][w]];
+        if ((t->surface_class == 0u)
+            || ((int32_t)t->tick_mu_q14
+                <= (cfg->pass_through.class_top_mu_q14[t->surface_class - 1u]
+                    + cfg->fw->exit_grip_margin_q14))) {
+            all = 0;
+        }
+    }
+    return all;
 }
 
 static void pass_through_reset(abs_core_t *core, const int32_t limits[])
@@ -195,7 +230,8 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
                    >= (int64_t)target * fw->reentry_share_q15
                && (slip > state->last_slip_q15 || slip >= ABS_LOCKING_SLIP_Q15)) {
         target = dump(core, channel, limit);
-    } else if (((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15
+    } else if (((((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15)
+                || (grippier(core, channel, slip, target) != 0))
                && v > fw->exit_min_speed_mm_s) {
         state->low_ticks++;
         if (state->low_ticks >= cfg->pass_through.exit_ticks) {

@@ -33,6 +33,7 @@ typedef struct {
     int32_t pass_rate_per_tick[2];  /* front, rear */
     int32_t reentry_hold_ticks;
     int32_t exit_ticks;
+    int32_t class_top_mu_q14[ABS_FW_CLASSES];  /* each class curve's highest mu */
 } abs_pass_through_config_t;
 
 void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calibration_t *fw,

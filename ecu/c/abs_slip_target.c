@@ -77,6 +77,8 @@ void abs_slip_target_reset(abs_slip_target_state_t *s, const abs_slip_target_con
     s->prior_mu_q14 = 0;
     s->trial = 0;
     s->banned = 0;
+    s->last_mu_q14 = 0;
+    s->tick_mu_q14 = 0;
 }
 
 /* The change on trial lost friction: back to the class before, the tried one banned
@@ -111,6 +113,7 @@ void abs_slip_target_note_friction(abs_slip_target_state_t *s, const abs_slip_ta
     if (c->guard == 0) {
         return;
     }
+    s->tick_mu_q14 = (int16_t)mu_q14;
     if (mu_q14 > s->peak_mu_q14) {
         s->peak_mu_q14 = (int16_t)mu_q14;
         s->peak_slip_q15 = (int16_t)slip_q15;
@@ -167,10 +170,34 @@ void abs_slip_target_force_class(abs_slip_target_state_t *s, const abs_slip_targ
     }
 }
 
+/*
+ * Whether this window's mu is a filter still climbing toward the class in force: it rose by
+ * more than rise_q14 since the last window (0: none since a reset) and lies below that class's
+ * curve at the slip (SlipTargetSelector._catching_up).
+ *
+ * Scaling and overflow: Q14 differences (17 bits); the curve lookup as abs_class_mu_q14.
+ */
+static int slip_target_catching_up(const abs_slip_target_state_t *s,
+                                   const abs_slip_target_config_t *c, int32_t mu_q14,
+                                   int32_t last_mu_q14, int32_t slip_q15)
+{
+    int result = 0;
+    if ((s->surface_class != 0u) && (last_mu_q14 > 0) && ((mu_q14 - last_mu_q14) > c->rise_q14)) {
+        const abs_fw_surface_class_t *in_force = &c->classes[s->surface_class - 1u];
+        if (mu_q14 < abs_class_mu_q14(in_force, slip_q15)) {
+            result = 1;
+        }
+    }
+    return result;
+}
+
 void abs_slip_target_observe(abs_slip_target_state_t *s, const abs_slip_target_config_t *c,
                              int32_t mu_q14, int32_t slip_q15)
 {
     int32_t voted;
+    /* Judged window to window, whatever this one does (0: the first since a reset). */
+    int32_t last_mu_q14 = (int32_t)s->last_mu_q14;
+    s->last_mu_q14 = (int16_t)mu_q14;
     if ((c->adaptive != 0) && (s->surface_class != 0u)
         && (s->target_q15 != slip_target_goal(s, c))) {
         s->settle = (uint8_t)c->settle_windows;
@@ -187,6 +214,9 @@ void abs_slip_target_observe(abs_slip_target_state_t *s, const abs_slip_target_c
             slip_target_revert(s);
         }
         return;
+    }
+    if ((c->guard != 0) && (slip_target_catching_up(s, c, mu_q14, last_mu_q14, slip_q15) != 0)) {
+        return; /* the estimate still climbs toward the class in force: no vote */
     }
     voted = abs_nearest_class(mu_q14, slip_q15, c->classes);
     if (voted == s->banned) {

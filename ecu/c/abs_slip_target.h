@@ -25,6 +25,8 @@ typedef struct {
     int16_t prior_mu_q14;  /* the mu it held when the change was voted */
     uint8_t trial;  /* counted windows still to pass before the change is judged */
     uint8_t banned;  /* a class that lost friction on trial (0: none) */
+    int16_t last_mu_q14;  /* the last window's mu (0: none since a reset) */
+    int16_t tick_mu_q14;  /* the last tick's torque-balance mu under control */
 } abs_slip_target_state_t;
 
 /* SlipTargetSelector's constants. */
@@ -41,6 +43,7 @@ typedef struct {
     int32_t lift_q14;
     int32_t floor_q15;
     int32_t road_change_q14;  /* a loss beyond this is a mu-jump: the change stands */
+    int32_t rise_q14;  /* a rise past this, below the class in force: no vote */
 } abs_slip_target_config_t;
 
 int32_t abs_shift_slip_q15(int32_t slip_q15, int32_t target_q15, int32_t calibrated_q15);
