@@ -39,12 +39,11 @@ from dataclasses import dataclass
 from abs_dbc import Codec, default_codec
 from abs_link.errors import LinkError
 
-#: Every fault kind, in the order ``--help`` and the campaign list them.
-KINDS = ("drop", "corrupt", "delay", "duplicate", "replay", "freeze", "babble", "silence",
-         "down")
 #: Keys every kind takes.
 COMMON_KEYS = ("from", "to", "for", "seed")
-#: Keys each kind takes besides :data:`COMMON_KEYS`.
+#: Keys each kind takes besides :data:`COMMON_KEYS`: the registry of the kinds (a kind is its
+#: entry here, its class in :mod:`abs_link.faults` and its cases in the campaign; the tests
+#: hold the other two to this one).
 KEYS: dict[str, tuple[str, ...]] = {
     "drop": ("rate",),
     "corrupt": ("rate", "xor", "bits", "crc"),
@@ -56,6 +55,9 @@ KEYS: dict[str, tuple[str, ...]] = {
     "silence": (),
     "down": (),
 }
+#: Every fault kind, in the order ``--help`` and the campaign list them (:data:`KEYS`' order,
+#: so that there is one list of the names to keep).
+KINDS = tuple(KEYS)
 #: The choices of the keys that take words (the first is the default).
 CHOICES: dict[str, tuple[str, ...]] = {
     "crc": ("stale", "fixed"),

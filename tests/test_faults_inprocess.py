@@ -22,7 +22,7 @@ from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.orchestrate import run_over_bus
 from abs_dbc import default_codec
 from abs_dbc.vehicles import VEHICLES, Capability, CapabilityError
-from abs_link.fault_spec import parse_faults
+from abs_link.fault_spec import KINDS, parse_faults
 from abs_link.run_contract import describe_broken, realtime_contract
 from abs_plant.app import PlantApp
 from abs_plant.scenario import Scenario
@@ -155,8 +155,7 @@ def test_the_campaign_covers_every_kind_and_holds_on_a_sample(tmp_path: Path, ca
     messages = control_messages(car.name)
     cases = campaign_cases(messages)
     kinds = {case.kind.split(",")[0] for case in cases}
-    assert kinds == {"drop", "corrupt", "delay", "duplicate", "replay", "freeze", "babble",
-                     "silence", "down"}
+    assert kinds == set(KINDS)
     ws, pedal, cmd = (car.wire.message(role) for role in ("wheel_speeds", "pedal", "command"))
     assert {case.target for case in cases} >= {ws, pedal, cmd, *car.wire.messages("inertial")}
     sample = [

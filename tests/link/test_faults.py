@@ -14,6 +14,7 @@ import pytest
 from abs_bench.runs.controllers import make_ecu_app
 from abs_dbc import Frame, RxStatus, default_codec, e2e
 from abs_ecu.codes import AbsState, FaultCode
+from abs_link import fault_spec
 from abs_link.errors import LinkError
 from abs_link.fault_spec import KINDS, FaultSpecError, parse_fault, parse_faults
 from abs_link.faults import ECU, PLANT, SENT_BEFORE_WHEEL_SPEED, FaultModel, FaultyLink
@@ -70,6 +71,26 @@ def test_every_example_of_the_syntax_parses_to_what_it_says(text: str) -> None:
     spec = parse_fault(text)
     assert spec.kind == text.split(":")[0] and spec.text == text
     assert spec.kind in KINDS
+
+
+def test_every_kind_has_a_model_and_campaign_cases_and_no_list_names_another() -> None:
+    """fault_spec.KEYS is the one registry of the kinds: the model's classes and the campaign
+    (``abs-bench faults`` claims every kind) are held to it, a missing kind named."""
+    from abs_bench.faults.campaign import campaign_cases, control_messages
+    from abs_dbc.vehicles import VEHICLES
+    from abs_link import faults
+
+    assert tuple(fault_spec.KEYS) == KINDS
+    unmodelled = [kind for kind in KINDS if kind not in faults._KINDS]
+    assert unmodelled == [], "kinds without their class in abs_link.faults._KINDS"
+    assert [kind for kind in faults._KINDS if kind not in KINDS] == [], "classes of no kind"
+    for name in VEHICLES:
+        for quick in (False, True):
+            covered = {parse_fault(case.spec).kind
+                       for case in campaign_cases(control_messages(name), quick=quick)}
+            missing = [kind for kind in KINDS if kind not in covered]
+            assert missing == [], (f"abs-bench faults ({name}, quick={quick}) has no case "
+                                   f"of {missing}: add it to campaign_cases")
 
 
 def test_times_rates_and_windows_are_read_as_written() -> None:

@@ -95,6 +95,8 @@ from abs_ecu.channel_sets import REAR_AXLE_MODES
 from abs_ecu.settings_cli import SettingsOptions
 from abs_ecu.slip_target import SLIP_TARGET_MODES
 from abs_ecu.variants import settings_types
+from abs_link.fault_spec import EXAMPLE as FAULT_EXAMPLE
+from abs_link.fault_spec import KINDS as FAULT_KINDS
 from abs_link.fault_spec import parse_faults
 from abs_link.run_contract import describe_broken
 from abs_plant.app import check_scenario_fits_the_wire
@@ -455,8 +457,7 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                              "too slow for the tick, and exit 0 when a run breaks its contract")
     parser.add_argument("--fault", action="append", metavar="SPEC",
                         help="a fault on the plant-ECU link, e.g. "
-                             "drop:WheelSpeed:rate=0.05:from=0.5 (repeatable; kinds: drop, "
-                             "corrupt, delay, duplicate, replay, freeze, babble, silence, down)")
+                             f"{FAULT_EXAMPLE} (repeatable; kinds: {', '.join(FAULT_KINDS)})")
     parser.add_argument("--fault-path", choices=FAULT_PATHS, default="auto",
                         help="over a bus: the kernel's CAN gateway, the bench's gateway "
                              "process, or auto (the kernel where it can; default)")
