@@ -25,6 +25,7 @@ from abs_bench.runs.inprocess import RunResult, TickReached, run_inprocess
 from abs_bench.runs.orchestrate import run_inprocess_logged
 from abs_dbc import Frame
 from abs_ecu.c_core import CEcuApp
+from abs_ecu.variants import CONTROLLER_TABLE
 from abs_plant.app import PlantApp
 from abs_plant.c_stepper import STEPPER_ENV
 from abs_plant.driver import PedalProfile
@@ -33,7 +34,7 @@ from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 from abs_plant.trace import write_trace_csv
 
-VARIANTS = ("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid")
+VARIANTS = tuple(CONTROLLER_TABLE)  # every controller of the table: a new one is held too
 LOOP_KEYS = ("inprocess_loop", "inprocess_loop_fallback")
 
 

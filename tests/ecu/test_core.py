@@ -15,6 +15,7 @@ from abs_ecu.calibration import Calibration, default_calibration
 from abs_ecu.codes import AbsState, FaultCode, RxCode
 from abs_ecu.core import EcuCore, slip_q15
 from abs_ecu.supervision import Sample
+from abs_ecu.variants import CONTROLLER_TABLE
 
 V_MM_S = 30_000
 RADIUS_MM = 320
@@ -476,7 +477,7 @@ def test_without_first_build_the_core_starts_from_the_prefill() -> None:
     assert abs(out.torque_dnm[0] - cal.prefill_dnm) <= 60  # the pre-fill plus one increment
 
 
-@pytest.mark.parametrize("variant", ["flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid"])
+@pytest.mark.parametrize("variant", list(CONTROLLER_TABLE))
 def test_start_from_is_bumpless_for_every_variant(variant: str) -> None:
     """After start_from(T) at the target slip the next output is T within one increment."""
     from abs_ecu.controller_interface import ControlInputs

@@ -83,9 +83,9 @@ def test_the_new_controller_brakes_the_four_wheel_car() -> None:
 
 def test_a_controller_module_is_imported_only_when_asked_for() -> None:
     probe = ("import sys, abs_ecu.variants as v; "
-             "print('abs_ecu.controller_pid' in sys.modules, list(v.CONTROLLERS)[-1], "
+             "print('abs_ecu.controller_pid' in sys.modules, 'pid' in list(v.CONTROLLERS), "
              "'abs_ecu.controller_pid' in sys.modules, v.CONTROLLERS['pid'].name, "
              "'abs_ecu.controller_pid' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          check=True).stdout.split()
-    assert out == ["False", "pid", "False", "pid", "True"]
+    assert out == ["False", "True", "False", "pid", "True"]

@@ -16,13 +16,14 @@ import pytest
 
 from abs_ecu.c_core import CEcuCore
 from abs_ecu.core import EcuCore
+from abs_ecu.variants import CONTROLLER_TABLE
 
 
 @pytest.mark.parametrize(("vehicle", "options"), [
     ("quarter-car", {}), ("quarter-car", {"slip_target": "adaptive"}),
     ("four-wheel", {}), ("four-wheel", {"rear_axle": "individual", "slip_target": "fixed"}),
 ])
-@pytest.mark.parametrize("controller", ["flc-vzlc", "flc", "pid", "bang-bang"])
+@pytest.mark.parametrize("controller", list(CONTROLLER_TABLE))
 def test_stated_state_sizes_are_the_c_structs(vehicle: str, options: dict[str, str],
                                               controller: str) -> None:
     stated = EcuCore(controller=controller, vehicle=vehicle, **options).state_c_size_bytes()

@@ -32,13 +32,14 @@ from abs_ecu.core import EcuCore
 from abs_ecu.q15 import Q15_MAX
 from abs_ecu.speed_source import EstimatedSpeed
 from abs_ecu.supervision import Sample
+from abs_ecu.variants import CONTROLLER_TABLE
 from abs_plant.driver import PedalProfile
 from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario, parse_fault_list
 from abs_plant.wheel_dropout import WHEEL_NAMES, WheelDropout
 
-VARIANTS = ("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid")
+VARIANTS = tuple(CONTROLLER_TABLE)  # every controller of the table: a new one is held too
 SURFACES = ("dry_asphalt", "wet_asphalt", "cobblestone", "snow")
 STREAM_TICKS = 2500
 STREAM_EXAMPLES = 40

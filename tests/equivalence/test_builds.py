@@ -19,10 +19,11 @@ from abs_ecu import c_build
 from abs_ecu.app import EcuApp
 from abs_ecu.c_core import load_sil
 from abs_ecu.core import EcuCore
+from abs_ecu.variants import CONTROLLER_TABLE
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
 
-VARIANTS = ("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid")
+VARIANTS = tuple(CONTROLLER_TABLE)  # every controller of the table: a new one is held too
 
 
 def python_frames(events: list[cdiff.Event], controller: str) -> list[list[Frame]]:

@@ -10,7 +10,8 @@ Rows, all on the paper's emergency stop (30 m/s, full pedal from t = 0, 5 s or d
   (z_0 scheduled from the on-line friction estimate): firmware variants in ``ecu/``, all inside
   the same ECU core. Every variant that declares ``uses_first_build`` (all but bang-bang,
   whose class says why) starts after the same first build (``ecu/first_build.py``); the
-  table's note lists which did.
+  table's note lists which did. A variant of :data:`~abs_ecu.variants.CONTROLLER_TABLE`
+  not named here (:data:`PAPER_ORDER`) follows them, in the table's order.
 
 A second table sets **pid** and **flc-vzlc** with the paper's fixed λ_d = 0.1 beside the same
 controller with the adaptive slip target (``--slip-target adaptive``: λ_d chosen from the friction
@@ -80,7 +81,7 @@ from abs_bench.runs.live_pil import run_live_over_bus
 from abs_bench.runs.orchestrate import EcuSpec, run_over_bus
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES, Capability
 from abs_dbc.vehicles import vehicle as vehicle_description
-from abs_ecu.variants import CONTROLLERS
+from abs_ecu.variants import CONTROLLER_TABLE, CONTROLLERS
 from abs_plant.output_paths import writable_directory, write_text_replacing
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -99,14 +100,16 @@ class Contender:
     foreign: tuple[EcuSpec, BusSpec, Path] | None = None
 
 
+#: The controllers in the order of the paper's tables (the simplest law first, the paper's
+#: last); a controller of :data:`~abs_ecu.variants.CONTROLLER_TABLE` not named here follows
+#: them in the table's order, so that a new variant is compared without an entry here.
+PAPER_ORDER = ("bang-bang", "pid", "flc", "flc-vzlc-fixed", "flc-vzlc")
+
 CONTENDERS: tuple[Contender, ...] = (
     Contender("no ABS (4000 N·m)", torque_nm=4000.0),
     Contender("unassisted (0.1 N·m)", torque_nm=0.1),
-    Contender("bang-bang", controller="bang-bang"),
-    Contender("pid", controller="pid"),
-    Contender("flc", controller="flc"),
-    Contender("flc-vzlc-fixed", controller="flc-vzlc-fixed"),
-    Contender("flc-vzlc", controller="flc-vzlc"),
+    *(Contender(name, controller=name)
+      for name in (*PAPER_ORDER, *(n for n in CONTROLLER_TABLE if n not in PAPER_ORDER))),
 )
 
 #: The second table: each with its fixed-target twin of :data:`CONTENDERS` beside it.

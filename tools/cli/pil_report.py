@@ -25,6 +25,8 @@ from abs_bench.runs.controllers import make_ecu_app, tick_us_of
 from abs_bench.runs.inprocess import run_inprocess
 from abs_dbc import Frame, default_codec
 from abs_dbc.vehicles import VEHICLES, vehicle
+from abs_ecu.c_core import c_controller
+from abs_ecu.variants import CONTROLLER_TABLE
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
@@ -140,6 +142,7 @@ def footprint_table(rows: list[Footprint]) -> str:
 
 
 def _do_pil_report(args: argparse.Namespace) -> int:
+    c_controller(args.controller)  # one the C firmware lacks: one line, before the images
     names = list(VEHICLES) if args.vehicle is None else [args.vehicle]
     rows = []
     for number, name in enumerate(names):
@@ -160,8 +163,9 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     )
     parser.add_argument("--surface", default="dry_asphalt",
                         choices=("dry_asphalt", "wet_asphalt", "cobblestone", "snow"))
-    parser.add_argument("--controller", default="flc-vzlc",
-                        choices=("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid"))
+    # Every controller of the table: the image links the C firmware's whole table, and one the
+    # C firmware lacks is refused in one line by _do_pil_report before anything is built.
+    parser.add_argument("--controller", default="flc-vzlc", choices=tuple(CONTROLLER_TABLE))
     parser.add_argument("--vehicle", choices=tuple(VEHICLES), default=None,
                         help="one vehicle's image (default: each vehicle's)")
     parser.set_defaults(func=_do_pil_report)

@@ -37,6 +37,7 @@ from abs_ecu.core import CoreOutputs, EcuCore
 from abs_ecu.first_build import FirstBuild, FirstBuildEntry
 from abs_ecu.lag import Z0_MAX_Q15, Z0_MIN_Q15, LagStateQ15
 from abs_ecu.q15 import Q15_FRAC_BITS, Q15_ONE
+from abs_ecu.variants import CONTROLLER_TABLE
 
 U16_TOP = 0xFFFF
 """Where the supervisor's 16-bit tick counts stop (a run one tick longer reaches it)."""
@@ -697,8 +698,9 @@ STREAMS: tuple[Stream, ...] = (
 
 _BY_NAME = {s.name: s for s in STREAMS}
 
-#: Controller variants the short streams of the default setup also run on.
-VARIANTS = ("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid")
+#: Controller variants the short streams of the default setup also run on: every one of the
+#: table, so that a new variant's branches are driven without an entry here.
+VARIANTS = tuple(CONTROLLER_TABLE)
 
 
 def plan() -> list[tuple[Stream, Setup]]:

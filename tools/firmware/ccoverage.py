@@ -33,11 +33,15 @@ from typing import Any
 
 from abs_ecu import c_build
 
+#: The controllers' own sources (``abs_controller_<law>.c``, not the table
+#: ``abs_controllers.c``), found in the build's list so that a new law's file is held to the
+#: rule without an entry here.
+CONTROLLER_SOURCES = tuple(name for name in c_build.FIRMWARE_SOURCES
+                           if name.startswith("abs_controller_") and name.endswith(".c"))
 #: The control path: every branch here must be reached by the differential tests.
 CONTROL_PATH = ("abs_app.c", "abs_quarter_car.c", "abs_four_wheel.c", "abs_core.c",
                 "abs_supervision.c", "abs_state_machine.c", "abs_speed_source.c",
-                "abs_friction.c", "abs_first_build.c", "abs_controller_flc.c",
-                "abs_controller_pid.c", "abs_controller_bangbang.c", "abs_lag.c",
+                "abs_friction.c", "abs_first_build.c", *CONTROLLER_SOURCES, "abs_lag.c",
                 "abs_fuzzy_table.c", "abs_e2e.c")
 #: The four-wheel car's own policies (reference speed, pass-through cycle, yaw window, slip
 #: targets, torque balance): measured and reported, not yet held to the rule (their saturation
@@ -61,8 +65,7 @@ def workload() -> int:
     from abs_plant.scenario import Scenario
 
     mismatches = 0
-    variants = ("flc-vzlc", "flc-vzlc-fixed", "flc", "bang-bang", "pid")
-    for variant in variants:
+    for variant in cbranches.VARIANTS:
         surfaces = ("dry_asphalt", "wet_asphalt", "cobblestone", "snow")
         for surface in surfaces if variant == "flc-vzlc" else surfaces[::3]:
             for noise in (0.0, 1.0):
