@@ -77,6 +77,20 @@ def ticks_of(time_s: float, tick_s: float) -> int:
     return max(0, math.ceil(time_s / tick_s - 1e-9))
 
 
+def unanswerable_windows(specs: Iterable[FaultSpec], tick_s: float
+                         ) -> list[tuple[int, int | None]]:
+    """The [from, to) tick windows (``to`` None: to the end of the run) in which the link lets
+    no answer to a tick through: a ``silence`` of the plant (the ECU never sees the tick) or of
+    the ECU (its answer is lost), and a ``down`` of the ECU's segment (neither way). They are
+    dated as the model dates its windows, so a tick in one is unanswered whatever the wall
+    clock does; the lockstep plant need not wait out its reply timeout for it
+    (:class:`abs_link.ticks.Lockstep`)."""
+    return [(ticks_of(spec.from_s, tick_s),
+             None if spec.to_s is None else ticks_of(spec.to_s, tick_s))
+            for spec in specs
+            if spec.kind == "down" or (spec.kind == "silence" and spec.target in (PLANT, ECU))]
+
+
 @dataclass
 class FaultCounts:
     """What one fault did over a run.

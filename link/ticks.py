@@ -147,17 +147,30 @@ class Lockstep:
     (:class:`~abs_link.errors.EcuSilentError`). Reported: the loop's wall time and tick count
     (two clock reads per run) and the lockstep contract.
 
+    A tick in one of ``silent_windows`` — where the bench's fault link lets no answer through
+    (:func:`abs_link.faults.unanswerable_windows`) — waits ``silent_wait_s`` instead, the
+    control tick: it goes unanswered whatever the wait, and waiting out the reply timeout made
+    100 simulated ms of silence last 10 s of wall time, which an ECU on its own clock takes for
+    a plant that has gone. Paced at the control tick the silence lasts on the wall clock what
+    it lasts in simulated time, as on a car. The first tick after a window waits in full.
+
     Parameters
     ----------
     reply_timeout_s : float > 0 [s]
     max_consecutive_misses : int >= 1
     gone : callable, optional
         Builds the error for an ECU taken to be gone (default: the plant's wording).
+    silent_windows : sequence of (int, int or None)
+        [from, to) ticks (``to`` None: to the end) that no answer can reach.
+    silent_wait_s : float >= 0 [s]
+        The wait of a tick in a silent window.
     """
 
     reply_timeout_s: float = 0.2
     max_consecutive_misses: int = 50
     gone: Callable[[int, float], Exception] | None = None
+    silent_windows: Sequence[tuple[int, int | None]] = ()
+    silent_wait_s: float = 0.0
     _consecutive: int = field(default=0, init=False)
     _first_tick: int | None = field(default=None, init=False)
     _start: float = field(default=0.0, init=False)
@@ -170,8 +183,15 @@ class Lockstep:
         if self._first_tick is None:
             self._first_tick = side.tick
 
+    def _timeout_s(self, tick: int) -> float:
+        for start, end in self.silent_windows:
+            if tick >= start and (end is None or tick < end):
+                return self.silent_wait_s
+        return self.reply_timeout_s
+
     def await_command(self, side: TickSide, transport: Transport, stop: StopFlag) -> None:
-        wait = min(_MAX_WAIT_S, self.reply_timeout_s / 4)
+        timeout = self._timeout_s(side.tick) if self.silent_windows else self.reply_timeout_s
+        wait = min(_MAX_WAIT_S, timeout / 4)
         waited = 0.0  # of the reply timeout, since the first clock read
         last: float | None = None
         while not side.command_received():
@@ -200,7 +220,7 @@ class Lockstep:
                 # in-process run.
                 waited += min(now - last, 2 * wait)
             last = now
-            if waited >= self.reply_timeout_s:
+            if waited >= timeout:
                 break
 
     def after_tick(self, side: TickSide) -> None:

@@ -5,7 +5,9 @@ Three modes:
 * ``lockstep`` (default): simulated time waits for the ECU. Tick k's frames go out, the plant
   waits up to ``--reply-timeout-ms`` of wall time for the BrakeTorqueCmd carrying tick k's
   counter, then integrates. Runs as fast as the bus allows and reproduces an in-process run
-  bit for bit.
+  bit for bit. A tick inside a ``--silent-window`` (the bench names the windows of its silence
+  and down faults, which no answer crosses) waits one control tick instead, so such a silence
+  lasts as long on the wall clock as in simulated time.
 * ``realtime``: ticks on the wall clock. The command that arrived before the tick boundary is
   used; ticks without one are deadline misses. Tick jitter (send time minus the ideal boundary)
   is measured and reported as p50/p99/max.
@@ -117,6 +119,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="lockstep/realtime: wall time to wait for the ECU's first frame before tick 0 "
         "(0: do not wait; default 10)",
     )
+    parser.add_argument(
+        "--silent-window",
+        action="append",
+        default=[],
+        metavar="FROM:TO",
+        help="lockstep: ticks [FROM, TO) (TO empty: to the end) in which the bus lets no "
+        "answer through (the bench's silence and down faults); each waits one control tick, "
+        "not the reply timeout (repeatable)",
+    )
     parser.add_argument("--torque-nm", type=float, help="open-loop: constant command [N·m]")
     parser.add_argument(
         "--torque-profile",
@@ -131,6 +142,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_vehicle_arguments(parser)
     add_bus_arguments(parser)
     return parser
+
+
+def parse_silent_window(text: str) -> tuple[int, int | None]:
+    """``FROM:TO`` ticks as a window; ValueError with the reason if it is not one."""
+    start_text, sep, end_text = text.partition(":")
+    if not sep or not start_text.isdigit() or not (end_text == "" or end_text.isdigit()):
+        raise ValueError(f"expected --silent-window FROM:TO in whole ticks (TO may be empty), "
+                         f"but got {text!r}")
+    start, end = int(start_text), None if end_text == "" else int(end_text)
+    if end is not None and end <= start:
+        raise ValueError(f"expected --silent-window FROM:TO with TO > FROM, but got {text!r}")
+    return start, end
 
 
 def wait_for_ecu(
@@ -233,6 +256,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.max_consecutive_misses < 1:
         parser.error(f"expected --max-consecutive-misses >= 1, but got "
                      f"{args.max_consecutive_misses}")
+    try:
+        silent_windows = [parse_silent_window(text) for text in args.silent_window]
+    except ValueError as err:
+        parser.error(str(err))
+    if silent_windows and args.mode != "lockstep":
+        parser.error("expected --silent-window only with --mode lockstep")
     stop = StopRequest()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
@@ -274,7 +303,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 wait_for_ecu(bus_transport(bus, app), app, args.ecu_wait_s, stop)
                 if args.mode == "lockstep":
-                    pacing = Lockstep(args.reply_timeout_ms / 1000.0, args.max_consecutive_misses)
+                    pacing = Lockstep(args.reply_timeout_ms / 1000.0,
+                                      args.max_consecutive_misses,
+                                      silent_windows=silent_windows,
+                                      silent_wait_s=app.scenario.control_tick_s)
                 else:
                     pacing = Realtime(app.scenario.control_tick_s)
             extra = run_on_bus(bus, app, pacing, stop)

@@ -56,6 +56,24 @@ def test_faulted_run_reaches_the_ecu_through_its_environment(tmp_path: Path) -> 
 
 
 @pytest.mark.bus
+@pytest.mark.parametrize("fault", ["silence:PLANT:from=0.1:for=100ms", "down:from=0.1:for=100ms"])
+def test_an_ecu_that_ends_itself_after_seconds_of_silence_survives_a_faulted_silence(
+        tmp_path: Path, fault: str) -> None:
+    """In lockstep the ticks no answer can cross are paced at the control tick: 100 simulated
+    ms of silence are not 100 reply timeouts (10 s) of wall time, which an ECU with an idle
+    exit of a few seconds (here abs-ecu's --partner-timeout-s 5) took for the end of the run.
+    It ends as the bench's own ECU does, whose idle exit is off."""
+    faulted = ["--fault", fault]
+    assert main([*RUN, *faulted, "--out", str(tmp_path / "built-in")]) == 0
+    cmd = "abs-ecu --watchdog-ms 3600000 --partner-timeout-s 5"
+    assert main([*RUN, *faulted, "--ecu-cmd", cmd, "--out", str(tmp_path / "cmd")]) == 0
+    assert (tmp_path / "cmd" / "trace.csv").read_bytes() == (
+        tmp_path / "built-in" / "trace.csv").read_bytes()
+    summary = json.loads((tmp_path / "cmd" / "summary.json").read_text())
+    assert summary["missed_commands"] >= 100  # the silence was there, and unanswered
+
+
+@pytest.mark.bus
 def test_an_external_ecu_already_running_is_judged_the_same(tmp_path: Path) -> None:
     assert main([*RUN, "--out", str(tmp_path / "built-in")]) == 0
     ecu = subprocess.Popen([str(Path(sys.executable).parent / "abs-ecu"), "-i", "socketcan",

@@ -17,7 +17,14 @@ from abs_ecu.codes import AbsState, FaultCode
 from abs_link import fault_spec
 from abs_link.errors import LinkError
 from abs_link.fault_spec import KINDS, FaultSpecError, parse_fault, parse_faults
-from abs_link.faults import ECU, PLANT, SENT_BEFORE_WHEEL_SPEED, FaultModel, FaultyLink
+from abs_link.faults import (
+    ECU,
+    PLANT,
+    SENT_BEFORE_WHEEL_SPEED,
+    FaultModel,
+    FaultyLink,
+    unanswerable_windows,
+)
 from abs_link.netem_random import NetemRandom, probability_u32
 from abs_plant.app import PlantApp
 from abs_plant.errors import ScenarioError
@@ -231,6 +238,32 @@ def test_duplicate_and_silence_and_down() -> None:
     model = FaultModel(parse_faults(["down:from=1ms:for=1ms"]), TICK_S)
     assert [len(t) for t in pass_ticks(model, 3)] == [2, 0, 2]
     assert model.down_windows() == [(1, 2)] and model.segment_down(1)
+
+
+@pytest.mark.parametrize("text", ["silence:PLANT:from=2ms:for=3ms", "silence:ECU:from=2ms:for=3ms",
+                                  "down:from=2ms:for=3ms", "silence:ECU:from=6ms"])
+def test_the_unanswerable_windows_are_the_ticks_whose_answer_the_model_loses(text: str) -> None:
+    """The lockstep plant paces these ticks without waiting for an answer: they must be
+    exactly the ticks whose command never reaches the plant, dated as the model dates them."""
+    specs = parse_faults([text])
+    model = FaultModel(specs, TICK_S)
+    cmd_id = default_codec().frame_id("BrakeTorqueCmd")
+    answered = []
+    for k in range(9):  # an ECU answers a tick whose wheel speeds it got
+        tick = model.on_frame(PLANT, ws_frame(k, 90.0))
+        if any(n == ECU for n, _f in tick):
+            tick += model.on_frame(ECU, cmd_frame(k))
+        answered.append(any(n == PLANT and f.arbitration_id == cmd_id for n, f in tick))
+    windows = unanswerable_windows(specs, TICK_S)
+    in_window = [any(k >= a and (b is None or k < b) for a, b in windows) for k in range(9)]
+    assert in_window == [not a for a in answered]
+    assert any(in_window)
+
+
+def test_faults_that_let_answers_through_have_no_unanswerable_window() -> None:
+    specs = parse_faults(["drop:WheelSpeed:rate=1:from=2ms:for=3ms", "delay:WheelSpeed:by=2ms",
+                          "freeze:WheelSpeed:from=1ms"])
+    assert unanswerable_windows(specs, TICK_S) == []
 
 
 def test_a_replay_sixteen_ticks_old_carries_the_counter_the_receiver_expects() -> None:

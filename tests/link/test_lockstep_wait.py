@@ -102,3 +102,34 @@ def test_waits_that_keep_overrunning_still_end(clock: _Clock) -> None:
     pacing.await_command(side, transport, NEVER)  # type: ignore[arg-type]
     assert not side.answered
     assert transport.waits == 3  # 25 ms (the first, as asked) + 50 + 50 >= 100
+
+
+class _SideAt(_Side):
+    def __init__(self, tick: int) -> None:
+        super().__init__()
+        self.tick = tick
+
+
+@pytest.mark.parametrize(("tick", "waited_s"), [(4, 0.5), (5, 0.001), (9, 0.001), (10, 0.5)])
+def test_a_tick_no_answer_can_reach_waits_one_control_tick_not_the_timeout(
+        clock: _Clock, tick: int, waited_s: float) -> None:
+    """Inside a silent window (a silence or bus-down of the bench's fault link) the tick gives
+    up after the control tick; the ticks around it wait the whole reply timeout."""
+    pacing = Lockstep(reply_timeout_s=0.5, silent_windows=[(5, 10)], silent_wait_s=0.001)
+    start = clock.now
+    pacing.await_command(_SideAt(tick), _Transport(clock, []), NEVER)  # type: ignore[arg-type]
+    assert clock.now - start == pytest.approx(waited_s, rel=0.3)
+
+
+def test_a_silent_window_to_the_end_of_the_run_has_no_end(clock: _Clock) -> None:
+    pacing = Lockstep(reply_timeout_s=0.5, silent_windows=[(5, None)], silent_wait_s=0.001)
+    start = clock.now
+    pacing.await_command(_SideAt(10**6), _Transport(clock, []), NEVER)  # type: ignore[arg-type]
+    assert clock.now - start == pytest.approx(0.001, rel=0.3)
+
+
+def test_an_answer_in_a_silent_window_is_still_taken(clock: _Clock) -> None:
+    pacing = Lockstep(reply_timeout_s=0.5, silent_windows=[(0, None)], silent_wait_s=0.001)
+    side = _SideAt(3)
+    pacing.await_command(side, _Transport(clock, [(0.0001, ANSWER)]), NEVER)  # type: ignore[arg-type]
+    assert side.answered

@@ -63,6 +63,7 @@ from abs_dbc.secoc_nodes import ECU_STATUS, PlantSecOC, ecu_status_summary
 from abs_dbc.vehicles import Capability
 from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_link.fault_spec import FaultSpec
+from abs_link.faults import unanswerable_windows
 from abs_plant.summary import write_summary_json
 from abs_plant.trace import read_trace_npy, write_trace_csv
 from abs_plant.vehicle import entry_of
@@ -445,14 +446,19 @@ def run_over_bus(
         plant_argv += ["--mode", mode]
     if faults is not None and mode == "lockstep":
         plant_argv += FAULTED_PLANT_OPTIONS
+        # A silence or a bus-down no answer crosses: paced at the control tick, not waited out
+        # tick by tick, or an ECU on its own clock sees 100 simulated ms as 10 s of wall time.
+        for first, end in unanswerable_windows(specs, scenario.control_tick_s):
+            plant_argv += ["--silent-window", f"{first}:{'' if end is None else end}"]
     plant_argv += plant_extra
     if ecu is not None and ecu.is_bench_ecu and mode == "lockstep":
         # In lockstep simulated time waits for the bus, so wall-clock gaps between ticks mean
         # nothing; the ECU's 20 ms wheel-speed watchdog must not mistake a slow tick for a lost
         # stream (a realtime run keeps it: there a late frame *is* a fault).
-        # With faults, a silence of many ticks costs each the plant's reply timeout of wall
-        # time: neither the watchdog nor the partner timeout may take it for a lost plant (the
-        # supervisor stops the ECU with the run).
+        # With faults, each lost frame costs the plant's reply timeout of wall time (a silence
+        # window one control tick a tick): the bench's ECU stays the in-process run's, whose
+        # watchdog is off, so neither its watchdog nor its partner timeout may act on wall
+        # time (the supervisor stops the ECU with the run).
         watchdog_ms = "10000" if faults is None else "3600000"
         ecu_extra = ["--watchdog-ms", watchdog_ms, *(ecu_extra or [])]
     if faults is not None and ecu is not None and ecu.is_bench_ecu:
