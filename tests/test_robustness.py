@@ -142,6 +142,9 @@ def test_the_campaign_writes_its_report_and_json(tmp_path: Path,
 @pytest.mark.parametrize(("argv", "words"), [
     (["robustness", "--cases", "nope"], "Expected --cases among"),
     (["robustness", "--jobs", "0"], "Expected --jobs within [1,"),
+    (["robustness", "--bus", "socketcan:vcan0"], "Expected --bus only with --ecu-cmd"),
+    (["robustness", "--ecu", "external"], "Expected --ecu-cmd, not --ecu external"),
+    (["robustness", "--ecu-cmd", "no-such-ecu-program -c {channel}"], "no-such-ecu-program"),
     (["run", "--bus", "inprocess", "--grade", "3"],
      "Expected --grade only with --vehicle four-wheel"),
     (["run", "--bus", "inprocess", "--vehicle", "four-wheel", "--grade", "40"],
@@ -166,3 +169,28 @@ def test_one_dead_wheel_speed_sensor_degrades_only_its_wheel(key: str) -> None:
     row = _run(key)
     assert row["stopped"] and row["over_bound"] <= BOUND_SHARE_MAX, row
     assert row["passed"], row["failed"]
+
+
+@pytest.mark.bus
+def test_another_ecu_program_is_judged_case_by_case_as_the_bench_ecu(tmp_path: Path) -> None:
+    """``--ecu-cmd``: the native C ECU (no Python in it) in lockstep over the bus gives the row
+    the C core gives in-process, field by field; only the core and the ECU's status (read from
+    its frames on the bus) say which ran."""
+    from abs_ecu.c_native import build_native
+
+    native = build_native().artefact
+    key = "offset-0.3-dry"
+    assert main(["robustness", "--cases", key, "--core", "c",
+                 "--out", str(tmp_path / "bench")]) in (0, 1)
+    cmd = f"env -i {native} --vehicle four-wheel -c {{channel}} --watchdog-ms 10000"
+    code = main(["robustness", "--cases", key, "--bus", "socketcan:vcan0", "--ecu-cmd", cmd,
+                 "--out", str(tmp_path / "cmd")])
+    [bench] = json.loads((tmp_path / "bench" / "robustness.json").read_text())["cases"]
+    [other] = json.loads((tmp_path / "cmd" / "robustness.json").read_text())["cases"]
+    assert code == (0 if other["passed"] else 1)
+    assert other["core"] == "ecu-cmd" and bench["core"] == "c"
+    assert other["ecu_final_state"] is not None  # read from the ECU's frames on the bus
+    same = {k: v for k, v in other.items()
+            if k not in ("core", "ecu_first_fault", "ecu_final_state")}
+    assert same == {k: bench[k] for k in same}
+    assert (tmp_path / "cmd" / "ecu-cmd" / key / "bus.log").stat().st_size > 0

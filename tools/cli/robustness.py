@@ -5,6 +5,12 @@ braking from t = 0, with unlearned accelerometer offsets, grades, bias drift, a 
 driver, μ-jumps, a μ-split, lost wheel speeds) in-process and judges each with r13's measures.
 Writes ``robustness.md`` and ``robustness.json`` into ``--out``.
 
+``--ecu-cmd 'CMD …'`` judges another four-wheel ECU program instead (as ``abs-bench r13
+--ecu-cmd`` takes it; ``docs/bus-contract.md`` says what it must do): each case starts CMD
+afresh and runs it in lockstep with ``abs-plant`` over the bus (``--bus``: vcan0 where the
+kernel has CAN, else the UML sandbox), one case after the other; each run's trace, summary
+and ``bus.log`` are in ``--out``/``ecu-cmd/<case>``.
+
 Exit status: 0 when every case run passes, 1 when one fails (the report says which and why), 2
 for bad input.
 """
@@ -19,19 +25,32 @@ from typing import Any
 
 from tqdm import tqdm
 
+from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.reports import robustness
 from abs_bench.reports.results import write_json
+from abs_bench.runs import ecu_under_test
+from abs_bench.runs.buses import choose_bus
 from abs_bench.runs.controllers import CORES
 from abs_bench.runs.run_dir import clear_artefacts
 from abs_plant.output_paths import writable_directory, write_text_replacing
+
+#: Where the runs of ``--ecu-cmd`` go, in ``--out``.
+ECU_CMD_RUNS = "ecu-cmd"
 
 
 def run_job(job: tuple[str, str]) -> dict[str, Any]:
     """One case by key on a core (a process pool's job)."""
     key, core = job
-    case = next(c for c in robustness.cases() if c.key == key)
-    return robustness.run_case(case, core)
+    return robustness.run_case(_case(key), core)
+
+
+def _case(key: str) -> robustness.RobustnessCase:
+    return next(c for c in robustness.cases() if c.key == key)
+
+
+def _say(line: str) -> None:
+    print(f"abs-bench robustness: {line}", file=sys.stderr)
 
 
 def _do_robustness(args: argparse.Namespace) -> int:
@@ -43,12 +62,37 @@ def _do_robustness(args: argparse.Namespace) -> int:
     unknown = [k for k in chosen if k not in keys]
     if unknown or not chosen:
         raise BenchError(f"Expected --cases among {', '.join(keys)}, but got {unknown or ''}.")
+    if args.ecu == ecu_under_test.EXTERNAL:
+        raise BenchError("Expected --ecu-cmd, not --ecu external, with robustness (every case "
+                         "starts the ECU afresh).")
+    if args.bus is not None and args.ecu_cmd is None:
+        raise BenchError(f"Expected --bus only with --ecu-cmd (the bench's ECU runs "
+                         f"in-process), but got --bus {args.bus}.")
+    bus = None
+    if args.ecu_cmd is not None:
+        ecu_under_test.command_ecu_spec(args.ecu_cmd)  # a bad CMD is one line, now
+        choice = choose_bus(args.bus or "auto", _say)
+        if choice.kind == "sandbox":
+            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
+                    "socketcan:vcan0"]
+            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+        if choice.bus is None:
+            raise BenchError("Expected a bus for --ecu-cmd (the ECU runs as a process on it), "
+                             "but there is none here.")
+        bus = choice.bus
     out = writable_directory(args.out)
     clear_artefacts(out, ["robustness.json", "robustness.md"])
-    jobs = [(key, args.core) for key in chosen]
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(tqdm(pool.map(run_job, jobs), total=len(jobs), desc="robustness",
-                         unit="run", file=sys.stderr, delay=1.0, disable=None))
+    if bus is not None:
+        # One bus: CMD's runs one after the other.
+        runs = out / ECU_CMD_RUNS
+        rows = [robustness.run_case_over_bus(_case(key), args.ecu_cmd, bus, runs)
+                for key in tqdm(chosen, desc="robustness", unit="run", file=sys.stderr,
+                                delay=1.0, disable=None)]
+    else:
+        jobs = [(key, args.core) for key in chosen]
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            rows = list(tqdm(pool.map(run_job, jobs), total=len(jobs), desc="robustness",
+                             unit="run", file=sys.stderr, delay=1.0, disable=None))
     write_json({"cases": rows, "not_covered": [{"what": what, "why": why} for what, why
                                                in robustness.NOT_COVERED]},
                out / "robustness.json")
@@ -75,5 +119,12 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     parser.add_argument("--cases", metavar="KEYS",
                         help="comma-separated case keys (default: all)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
-                        help="runs in parallel processes (default 1)")
+                        help="runs in parallel processes (default 1; --ecu-cmd's run one "
+                             "after the other on the one bus)")
+    ecu_under_test.add_ecu_arguments(parser)
+    parser.add_argument("--bus", metavar="BUS",
+                        help="with --ecu-cmd: auto (default: vcan0, else the sandbox) or "
+                             "<interface>:<channel>")
+    parser.add_argument("--sandbox-timeout", type=float, default=7200.0, metavar="S",
+                        help="with --ecu-cmd in the sandbox: stop it after S seconds")
     parser.set_defaults(func=_do_robustness)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -42,8 +43,11 @@ from abs_bench.reports import r13
 from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, CASE, CONTROLLER
 from abs_bench.reports.four_wheel import complete_four_wheel_summary, point_mass_params
 from abs_bench.reports.results import fmt, markdown_table
+from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import make_ecu_app
+from abs_bench.runs.ecu_under_test import ECU_CMD, command_ecu_spec
 from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.runs.orchestrate import run_over_bus
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.four_wheel_summary import brake_start_index
@@ -366,6 +370,23 @@ def run_case(case: RobustnessCase, core: str) -> dict[str, Any]:
     summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
     row = judge(case, summary, result.trace)
     row["core"] = core
+    return row
+
+
+def run_case_over_bus(case: RobustnessCase, ecu_cmd: str, bus: BusSpec, out_dir: Path
+                      ) -> dict[str, Any]:
+    """One case with the ECU program ``ecu_cmd`` (``abs-bench robustness --ecu-cmd``) in
+    lockstep with ``abs-plant`` over ``bus``: its judged row, its run (trace, summary, bus.log)
+    in ``out_dir``/<case>. The ECU's status frames on the bus name its faults."""
+    scenario = case.scenario
+    out = out_dir / case.key
+    out.mkdir(parents=True, exist_ok=True)
+    result = run_over_bus(scenario, command_ecu_spec(ecu_cmd), bus, out, out / "bus.log",
+                          mode="lockstep")
+    summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
+    summary.update(result.ecu_status)
+    row = judge(case, summary, result.trace)
+    row["core"] = ECU_CMD
     return row
 
 
