@@ -207,7 +207,10 @@ class FourWheelCalibration:
         met, where the full rate's overshoot (the dead time's pipeline) would lock the wheel.
     exit_min_speed_mm_s : int >= 0 [mm/s]
         Not below this speed (5000): there the slip answers the torque so fast (its gain goes
-        with 1/v) that a new first cycle would lock the wheel.
+        with 1/v) that a new first cycle would lock the wheel. Except after a dump: the channel
+        then holds the slipperiest class's torque, which the controller's integrator (its gain
+        scaled down with the speed) takes back up at a crawl, so on a grippier road only the
+        exit's rebuild ramp (``rebuild_share``) brakes the wheel again.
     rear_select_low : int in {0, 1}
         1: one controller for the rear axle on the larger rear slip, both rear wheels get its
         torque (select-low); 0: each rear wheel its own.

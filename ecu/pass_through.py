@@ -10,6 +10,8 @@ Under control it **dumps** (:meth:`PassThroughEntry._dump`) when the slip runs f
 and still rises, and **exits** back to the pass-through ramp when, for ``exit_ms``, the slip
 stays far below its target, or stays below half of it while every wheel's torque balance shows
 more friction than its class can give (:meth:`PassThroughEntry._grippier`): a grippier road.
+It exits only above ``exit_min_speed_mm_s``, unless it has dumped since its entry: a dump leaves
+the slipperiest class's torque, which nothing else takes back up below that speed.
 After an entry or a dump it holds off another for ``reentry_hold_ms``.
 
 The entry reads each wheel's torque balance from the observer
@@ -54,8 +56,9 @@ class ChannelState:
     low_ticks: int = 0  # uint8: ticks the slip has stayed far below its target
     last_slip_q15: int = 0  # int16: the channel's slip the tick before
     entered: int = 0  # uint8: has been under control in this ABS cycle
+    dumped: int = 0  # uint8: under control since a dump (its torque the slipperiest class's)
 
-    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1
+    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1
 
 
 class PassThroughEntry(EntryPolicy):
@@ -104,6 +107,7 @@ class PassThroughEntry(EntryPolicy):
             channel.low_ticks = 0
             channel.last_slip_q15 = 0
             channel.entered = 0
+            channel.dumped = 0
 
     def controlled(self, channel: int) -> bool:
         return self.channels[channel].phase == CONTROL
@@ -149,7 +153,12 @@ class PassThroughEntry(EntryPolicy):
             target = self._dump(core, channel, wheels, limit_dnm)
         elif (((slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
                or self._grippier(core, wheels, slip, target))
-              and v_mm_s > fw.exit_min_speed_mm_s):
+              and (v_mm_s > fw.exit_min_speed_mm_s or state.dumped)):
+            # Below exit_min_speed only after a dump: the dump left the slipperiest class's
+            # torque, which the controller's integrator, its gain scaled down with the speed,
+            # takes back up at a crawl; only the exit's rebuild ramp finds a grippier road again
+            # (an 8 % downhill on dry asphalt: a front wheel dumped at 3.1 m/s rolled at 0.19
+            # of the road's 1.15 for the last 0.7 s of the stop, 57.99 m against 57.27 m).
             state.low_ticks += 1
             if state.low_ticks >= self.exit_ticks:
                 # A grippier road: start over as at the first cycle, from this command, with
@@ -157,6 +166,7 @@ class PassThroughEntry(EntryPolicy):
                 state.phase = PASS_THROUGH
                 state.ramp_dnm = core.commands_dnm[channel]
                 state.low_ticks = 0
+                state.dumped = 0
                 for wheel in wheels:
                     core.targets[wheel].restart()
                 target = cal.slip_target_q15
@@ -250,6 +260,7 @@ class PassThroughEntry(EntryPolicy):
         state.hold_off = self.reentry_hold_ticks
         state.low_ticks = 0
         state.entered = 1
+        state.dumped = 0
         return target
 
     def _dump(self, core: EcuCore, channel: int, wheels: tuple[int, ...], limit: int) -> int:
@@ -276,4 +287,5 @@ class PassThroughEntry(EntryPolicy):
         state = self.channels[channel]
         state.hold_off = self.reentry_hold_ticks
         state.low_ticks = 0
+        state.dumped = 1
         return target

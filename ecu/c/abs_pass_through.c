@@ -76,6 +76,7 @@ static void pass_through_reset(abs_core_t *core, const int32_t limits[])
         channel->low_ticks = 0;
         channel->last_slip_q15 = 0;
         channel->entered = 0;
+        channel->dumped = 0;
     }
 }
 
@@ -156,6 +157,7 @@ __attribute__((noinline)) static int32_t enter(abs_core_t *core, int32_t channel
     state->hold_off = (uint8_t)cfg->pass_through.reentry_hold_ticks;
     state->low_ticks = 0;
     state->entered = 1;
+    state->dumped = 0;
     return target;
 }
 
@@ -179,6 +181,7 @@ __attribute__((noinline)) static int32_t dump(abs_core_t *core, int32_t channel,
     core->state.entry.pass_through.channels[channel].hold_off =
         (uint8_t)cfg->pass_through.reentry_hold_ticks;
     core->state.entry.pass_through.channels[channel].low_ticks = 0;
+    core->state.entry.pass_through.channels[channel].dumped = 1;
     return target;
 }
 
@@ -232,12 +235,15 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
         target = dump(core, channel, limit);
     } else if (((((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15)
                 || (grippier(core, channel, slip, target) != 0))
-               && v > fw->exit_min_speed_mm_s) {
+               && (v > fw->exit_min_speed_mm_s || state->dumped != 0u)) {
+        /* Below exit_min_speed only after a dump (pass_through.py): only the exit's rebuild
+         * ramp takes the slipperiest class's torque back up on a grippier road. */
         state->low_ticks++;
         if (state->low_ticks >= cfg->pass_through.exit_ticks) {
             state->phase = ABS_PHASE_PASS_THROUGH;
             state->ramp_dnm = core->state.commands_dnm[channel];
             state->low_ticks = 0;
+            state->dumped = 0;
             for (w = 0; w < cfg->channel_wheel_count[channel]; w++) {
                 abs_slip_target_restart(&core->state.targets[wheels[w]], &cfg->targets);
             }

@@ -23,6 +23,7 @@ typedef struct {
     uint8_t hold_off;
     uint8_t low_ticks;
     uint8_t entered;
+    uint8_t dumped;
 } abs_pass_through_channel_t;
 
 typedef struct {
