@@ -3,22 +3,28 @@
 The image's control task runs from its own SysTick; ``abs-pil-ecu`` carries frames between the
 board's UART (SLCAN lines) and vcan0. A lockstep run gives the in-process run of the C firmware
 (``--bus inprocess --core c``) byte for byte, and its summary carries the instructions the
-target counted for every control tick. SLCAN lines round-trip; what the live image cannot do
+target counted for every control tick. SLCAN lines round-trip; the bridge rides out a link that
+goes down (a bus-off) and carries frames again once it is back; what the live image cannot do
 is refused in one line.
 """
 
 from __future__ import annotations
 
+import errno
 import json
+import socket
 import subprocess
 from pathlib import Path
+from typing import cast
 
+import can
 import pytest
 
 from abs_bench.cli import main
 from abs_bench.firmware import pil
-from abs_bench.firmware.pil_node import slcan_frame, slcan_line
+from abs_bench.firmware.pil_node import _bus_to_uart, slcan_frame, slcan_line
 from abs_dbc import Frame
+from abs_dbc.rawcan import FrameIO
 
 SCENARIO = ["--surface", "dry_asphalt,snow@150", "--end-time", "0.25", "--no-plots", "--quiet"]
 pil_missing = pil.pil_unavailable_reason()
@@ -104,3 +110,47 @@ def test_worst_stack_of_both_firmwares_is_within_512_bytes(kind: str) -> None:
         symbols = subprocess.run(["arm-none-eabi-nm", str(image.elf)], capture_output=True,
                                  text=True, check=True).stdout
         assert "abs_vehicle_four_wheel" in symbols and "abs_vehicle_quarter_car" in symbols
+
+
+class _LinkThatGoesDown:
+    """A FrameIO stand-in: ``events`` in turn (a frame, None for a timeout, an exception to
+    raise), then timeouts."""
+
+    special = False
+
+    def __init__(self, events: list[Frame | Exception | None]) -> None:
+        self.events = events
+
+    def recv(self, timeout: float) -> Frame | None:
+        if not self.events:
+            return None
+        event = self.events.pop(0)
+        if isinstance(event, Exception):
+            raise event
+        return event
+
+
+def test_the_bridge_rides_out_a_link_that_goes_down(capsys: pytest.CaptureFixture[str]) -> None:
+    # The fault gateway's bus-off: the ECU's socket says ENETDOWN for a while, then frames
+    # come again; the bridge must keep carrying them to the target, not die.
+    down = can.CanOperationError("Failed to receive: Network is down", errno.ENETDOWN)
+    before, after = Frame(0x100, b"\x01\x02"), Frame(0x100, b"\x03\x04")
+    link = _LinkThatGoesDown([before, down, down, None, after])
+    bridge_end, target_end = socket.socketpair()
+    with bridge_end, target_end:
+        _bus_to_uart(cast(FrameIO, link), bridge_end, lambda: not link.events, None)
+        target_end.settimeout(5)
+        received = b""
+        while received.count(b"\r") < 2:
+            received += target_end.recv(4096)
+    assert received == slcan_line(before) + slcan_line(after)
+    err = capsys.readouterr().err
+    assert err.count("the bus went down") == 1 and "the bus is back" in err
+
+
+def test_the_bridge_stops_on_a_bus_error_that_is_not_a_link_down() -> None:
+    broken = can.CanOperationError("Failed to receive: Bad file descriptor", errno.EBADF)
+    bridge_end, target_end = socket.socketpair()
+    with bridge_end, target_end, pytest.raises(can.CanOperationError):
+        _bus_to_uart(cast(FrameIO, _LinkThatGoesDown([broken])), bridge_end, lambda: False,
+                     None)

@@ -12,6 +12,9 @@ QEMU runs with ``-icount shift=6,align=on``: each instruction advances the virtu
 virtual clock to the wall clock where the host runs the guest faster than that. So the target's
 SysTick paces in real time where the host keeps up; where it does not, the virtual clock falls
 behind the wall clock, and the report says by how much (``virtual_s`` against ``wall_s``).
+A CAN link that goes down under the bridge (a bus-off, ``ip link set … down``) does not stop
+the target: the bridge says so once on stderr and carries frames again once the link is back,
+as ``abs-ecu`` does; what the target sends while it is down is lost, as on a real bus.
 Instruction counts are deterministic in both modes: TIMER0 counts SYSCLK (25 MHz) in virtual
 time, so ``d`` counts across one call are ``d · 40 / 64`` instructions (rounded; the resolution
 is one count, 1.6 instructions, so a figure can differ by one from the replay harness' at
@@ -41,7 +44,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import FrameType
@@ -56,7 +59,7 @@ from abs_bench.runs.supervise import die_with_parent
 from abs_bench.scratch import scratch_directory
 from abs_dbc import AbsDbcError, Frame, default_codec
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
-from abs_dbc.rawcan import FrameIO
+from abs_dbc.rawcan import LINK_DOWN_ERRNOS, FrameIO
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES, vehicle
 from abs_ecu.c_core import CCoreError, c_controller
 from abs_ecu.channel_sets import REAR_AXLE_MODES
@@ -72,6 +75,8 @@ _CONNECT_S = 20.0
 _STOP_S = 15.0
 _QUIT_LINE = b"!q\r"
 _REPORT_NAME = "abs_live.bin"
+#: While the link is down, how long to wait between attempts to receive again [s].
+_LINK_RETRY_S = 0.05
 
 
 def slcan_line(frame: Frame) -> bytes:
@@ -269,6 +274,49 @@ def _uart_to_bus(uart: socket.socket, io: FrameIO, counts: dict[str, int]) -> No
                 counts["send_errors"] += 1
 
 
+def _bus_to_uart(io: FrameIO, uart: socket.socket, done: Callable[[], bool],
+                 partner_s: float | None) -> None:
+    """Every frame the bus brings (past the acceptance filter), to the target, until ``done``
+    or the plant has been silent ``partner_s`` [s] once it had spoken.
+
+    A link that goes down (``ip link set … down``, a fault gateway's bus-off) is what the target
+    rides out as on a real bus-off: the bridge says so once on stderr and keeps the target
+    running; the target's watchdog sees the silence, what it sends meanwhile is lost (counted
+    by :func:`_uart_to_bus`), and frames flow again once the link is back. The silence of a
+    down link counts towards ``partner_s`` as any other.
+    """
+    last_frame: float | None = None
+    link_down = False
+    while not done():
+        try:
+            frame = io.recv(0.1)
+        except can.CanError as err:
+            if getattr(err, "error_code", None) not in LINK_DOWN_ERRNOS:
+                raise
+            if not link_down:
+                print(f"{PROG}: the bus went down ({err}); waiting for it to come back",
+                      file=sys.stderr)
+                link_down = True
+            time.sleep(_LINK_RETRY_S)
+            frame = None
+        else:
+            if link_down and frame is not None:
+                print(f"{PROG}: the bus is back", file=sys.stderr)
+                link_down = False
+        now = time.monotonic()
+        if frame is None:
+            if partner_s is not None and last_frame is not None \
+                    and now - last_frame >= partner_s:
+                print(f"{PROG}: no frame for {partner_s:g} s (the plant is gone): exiting",
+                      file=sys.stderr)
+                return
+            continue
+        if io.special or len(frame.data) > 8 or frame.arbitration_id >= 0x800:
+            continue
+        last_frame = now
+        uart.sendall(slcan_line(frame))
+
+
 def bridge(args: argparse.Namespace, target_args: list[str], stop: _Stop) -> int:
     """Run the image and carry frames until stopped (module docstring)."""
     image = pil.build_image(pil.LIVE)
@@ -295,22 +343,8 @@ def bridge(args: argparse.Namespace, target_args: list[str], stop: _Stop) -> int
             carrier = threading.Thread(target=_uart_to_bus, args=(uart, io, counts),
                                        daemon=True)
             carrier.start()
-            partner_s = args.partner_timeout_s or None
-            last_frame: float | None = None
-            while not stop.requested.is_set() and qemu.poll() is None:
-                frame = io.recv(0.1)
-                now = time.monotonic()
-                if frame is None:
-                    if partner_s is not None and last_frame is not None \
-                            and now - last_frame >= partner_s:
-                        print(f"{PROG}: no frame for {partner_s:g} s (the plant is gone): "
-                              "exiting", file=sys.stderr)
-                        break
-                    continue
-                if io.special or len(frame.data) > 8 or frame.arbitration_id >= 0x800:
-                    continue
-                last_frame = now
-                uart.sendall(slcan_line(frame))
+            _bus_to_uart(io, uart, lambda: stop.requested.is_set() or qemu.poll() is not None,
+                         args.partner_timeout_s or None)
             wall_s = time.monotonic() - start
             if qemu.poll() is None:
                 uart.sendall(_QUIT_LINE)
