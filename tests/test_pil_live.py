@@ -14,6 +14,7 @@ import errno
 import json
 import socket
 import subprocess
+import sys
 from pathlib import Path
 from typing import cast
 
@@ -23,8 +24,12 @@ import pytest
 from abs_bench.cli import main
 from abs_bench.firmware import pil
 from abs_bench.firmware.pil_node import _bus_to_uart, slcan_frame, slcan_line
+from abs_bench.runs import live_pil
+from abs_bench.runs.controllers import PIL_CORE, ecu_spec
+from abs_bench.runs.ecu_under_test import command_ecu_spec
 from abs_dbc import Frame
 from abs_dbc.rawcan import FrameIO
+from abs_plant.scenario import Scenario
 
 SCENARIO = ["--surface", "dry_asphalt,snow@150", "--end-time", "0.25", "--no-plots", "--quiet"]
 pil_missing = pil.pil_unavailable_reason()
@@ -154,3 +159,42 @@ def test_the_bridge_stops_on_a_bus_error_that_is_not_a_link_down() -> None:
     with bridge_end, target_end, pytest.raises(can.CanOperationError):
         _bus_to_uart(cast(FrameIO, _LinkThatGoesDown([broken])), bridge_end, lambda: False,
                      None)
+
+
+def test_every_way_of_naming_the_live_image_gets_its_waits() -> None:
+    # --core pil (ecu_spec) and --ecu-cmd 'abs-pil-ecu …' are one ECU: run_over_bus gives both
+    # the live image's waits; abs-ecu (bench or named by its command) gets none of them.
+    assert live_pil.live_ecu_cmd("flc-vzlc", "four-wheel") == (
+        "abs-pil-ecu --controller flc-vzlc --vehicle four-wheel -i '{interface}' "
+        "-c '{channel}'")
+    named = command_ecu_spec(live_pil.live_ecu_cmd("flc-vzlc", "quarter-car"))
+    bench = ecu_spec("flc-vzlc", PIL_CORE)
+    assert bench is not None and bench.live_image and named.live_image
+    assert not command_ecu_spec("abs-ecu -c {channel}").live_image
+    by_path = Path(sys.executable).parent / "abs-pil-ecu"
+    assert command_ecu_spec(f"{by_path} -c {{channel}}").live_image
+    python = ecu_spec("flc-vzlc", "python")
+    assert python is not None and not python.live_image
+    assert live_pil.first_frame_wait_s(named, 10.0) == live_pil.FIRST_FRAME_WAIT_S
+    assert live_pil.first_frame_wait_s(python, 10.0) == 10.0
+    waits = live_pil.plant_waits(Scenario(end_time_s=1.0))
+    assert waits.plant_extra == ("--reply-timeout-ms", str(live_pil.REPLY_TIMEOUT_MS),
+                                 "--ecu-wait-s", f"{live_pil.FIRST_FRAME_WAIT_S:g}")
+    assert waits.plant_timeout_s > live_pil.START_BUDGET_S
+
+
+@pytest.mark.parametrize(("argv", "said"), [
+    (["sweep", "--surface", "dry_asphalt", "--core", "pil"], "Expected bus netns or sandbox"),
+    (["sweep", "--bus", "sandbox", "--core", "pil", "--secoc", "on"], "Expected secoc off"),
+    (["r13", "--tests", "jump-low-high", "--core", "pil", "--ecu-cmd", "x -c {channel}"],
+     "Expected --core pil or --ecu-cmd, not both"),
+    (["r13", "--tests", "jump-low-high", "--core", "pil", "--actuator", "hydraulic"],
+     "Expected the torque actuator with --core pil"),
+    (["conformance", "--core", "pil", "--ecu-cmd", "x -c {channel}"],
+     "Expected one of --ecu-cmd, --fw-src and --core pil"),
+])
+def test_what_the_live_image_cannot_do_is_refused_in_one_line(
+        argv: list[str], said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and said in err and len(err.strip().splitlines()) == 1

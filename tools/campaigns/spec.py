@@ -17,7 +17,7 @@ A campaign file is TOML or JSON; ``abs-bench sweep`` builds the same mapping fro
     noise_seed = [0, 1, 2]
     vehicle_speed_noise_m_s = [0.0, 0.05]
     controller = ["flc-vzlc", {name = "pid", settings = {kp_dnm = [40000, 60000]}}]
-    core = ["c"]                   # python (default) or c
+    core = ["c"]                   # python (default), c, or pil (the live image; on a bus)
     bus = ["inprocess"]            # inprocess (default), netns or sandbox
     secoc = ["off"]                # off (default) or on: authenticated control frames
     faults = [[], ["drop:WheelSpeed:rate=0.05:from=0.5"]]   # fault schedules (inprocess)
@@ -106,6 +106,7 @@ from abs_bench.runs.controllers import (
     DEFAULT_CONTROLLER,
     DEFAULT_CORE,
     NONE,
+    PIL_CORE,
     default_slip_target,
     make_ecu_app,
 )
@@ -461,7 +462,7 @@ def _axis_levels(axes: Mapping[str, Any], base: Scenario, *, sampling: bool
         elif axis == "faults":
             out[axis] = [_fault_schedule(entry) for entry in value]
         elif axis == "core":
-            out[axis] = [_choice("core", entry, CORES) for entry in value]
+            out[axis] = [_choice("core", entry, (*CORES, PIL_CORE)) for entry in value]
         elif axis == "bus":
             out[axis] = [_choice("bus", entry, BUS_MODES) for entry in value]
         elif axis == "secoc":
@@ -731,6 +732,8 @@ def _build_runs(base: Mapping[str, Any], points: Sequence[Mapping[str, Any]],
                               if a in mapping and (a in point or a in own))
             raise CampaignError(f"the run with {where}: {err}") from err
         check_fault_bus(faults, point["bus"])
+        if point["core"] == PIL_CORE:
+            _check_live_image_run(point)
         if vehicle != DEFAULT_VEHICLE:
             _check_vehicle_run(vehicle, point)
         controller, settings = point["controller"]
@@ -765,6 +768,27 @@ def _check_vehicle_run(vehicle: str, point: Mapping[str, Any]) -> None:
             vehicle_description(vehicle).require(Capability.SECOC, "a campaign with secoc on")
         except AbsDbcError as err:
             raise CampaignError(str(err)) from err
+
+
+def _check_live_image_run(point: Mapping[str, Any]) -> None:
+    """A run with core ``pil``: the Cortex-M4 image live on the bus (``abs-pil-ecu``), as
+    ``abs-bench run --core pil`` takes it.
+
+    Raises
+    ------
+    CampaignError
+    """
+    controller, settings = point["controller"]
+    if point["bus"] == DEFAULT_BUS:
+        raise CampaignError(f"Expected bus netns or sandbox with core {PIL_CORE} (the image "
+                            f"runs under QEMU as a process on the bus), but got bus "
+                            f"{DEFAULT_BUS}.")
+    if settings and controller != NONE:
+        raise CampaignError(f"Expected no controller settings with core {PIL_CORE} (the image "
+                            f"carries the packaged calibration), but got {controller} with "
+                            f"{dict(settings)}.")
+    if point["secoc"] != DEFAULT_SECOC:
+        raise CampaignError(f"Expected secoc off with core {PIL_CORE} (the image has no SecOC).")
 
 
 #: Controller ``none``'s one setting: the open-loop torque command [0.1 N·m].
@@ -802,8 +826,9 @@ def _check_firmware(runs: Sequence[RunSpec]) -> None:
             {(r.controller, r.settings, r.scenario.control_tick_s, r.core, r.vehicle,
               r.slip_target_mode) for r in runs if r.controller != NONE}):
         try:
-            make_ecu_app(controller, tick_s, core, dict(settings), vehicle=vehicle,
-                         slip_target=slip_target)
+            # Core pil: the C firmware the image is built from (it checks what the image does).
+            make_ecu_app(controller, tick_s, "c" if core == PIL_CORE else core, dict(settings),
+                         vehicle=vehicle, slip_target=slip_target)
         except BenchError as err:
             car = "" if vehicle == DEFAULT_VEHICLE else f" of the {vehicle} car"
             raise CampaignError(f"controller {controller}{car} on the {core} core at "

@@ -10,6 +10,10 @@ auto`` (the default) runs the whole command inside the sandbox where this kernel
 ``--fw-src DIR`` judges a firmware tree (``docs/porting.md``): the tree built into SIL and run
 in the bench's node, ``abs-ecu --fw-src DIR``, with the node's real watchdog.
 
+``--core pil`` judges the Cortex-M4 image live under QEMU on the bus (``abs-pil-ecu``, the
+default controller, its real 20 ms watchdog on the target's clock): the ``--ecu-cmd`` of
+:func:`abs_bench.runs.live_pil.live_ecu_cmd`, with the image's longer wait for its first frame.
+
 ``--vehicle`` names the car whose ECU it is (its messages, its closed-loop stop); the
 quarter car by default.
 
@@ -32,6 +36,8 @@ from abs_bench.conformance.report import verdict_line, write_reports
 from abs_bench.errors import BenchError
 from abs_bench.runs import ecu_under_test, firmware_tree
 from abs_bench.runs.buses import choose_bus
+from abs_bench.runs.controllers import DEFAULT_CONTROLLER, PIL_CORE
+from abs_bench.runs.live_pil import live_ecu_cmd
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
 from abs_ecu.c_port import tree_sha256
 from abs_plant.output_paths import writable_directory
@@ -45,8 +51,11 @@ def _do_conformance(args: argparse.Namespace) -> int:
     if getattr(args, "ecu", ecu_under_test.BENCH) == ecu_under_test.EXTERNAL:
         raise BenchError("Expected --ecu-cmd, not --ecu external (the suite starts the ECU "
                          "afresh for each of its sessions).")
-    if firmware_tree.given(args) and args.ecu_cmd:
-        raise BenchError("Expected --ecu-cmd or --fw-src, not both.")
+    if sum(map(bool, (firmware_tree.given(args), args.ecu_cmd, args.core))) > 1:
+        raise BenchError("Expected one of --ecu-cmd, --fw-src and --core pil naming the ECU, "
+                         "not more.")
+    if args.core == PIL_CORE:
+        args.ecu_cmd = live_ecu_cmd(DEFAULT_CONTROLLER, args.vehicle)
     if firmware_tree.given(args):
         # The tree in the bench's node, with the node's real watchdog (built now: a tree that
         # does not build is one line before the sandbox boots).
@@ -54,7 +63,8 @@ def _do_conformance(args: argparse.Namespace) -> int:
         args.ecu_cmd = shlex.join(["abs-ecu", "--fw-src", str(tree), "--vehicle", args.vehicle,
                                    "-i", "{interface}", "-c", "{channel}"])
     if not args.ecu_cmd:
-        raise BenchError("Expected --ecu-cmd 'CMD …' or --fw-src DIR naming the ECU to judge.")
+        raise BenchError("Expected --ecu-cmd 'CMD …', --fw-src DIR or --core pil naming the ECU "
+                         "to judge.")
     spec = ecu_under_test.foreign_ecu_spec(args)  # a bad CMD is one line now
     check_only(tuple(args.only or ()))
     if args.bus == "inprocess":
@@ -96,6 +106,9 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     )
     ecu_under_test.add_ecu_arguments(parser)
     firmware_tree.add_fw_src_argument(parser)
+    parser.add_argument("--core", choices=(PIL_CORE,),
+                        help="pil: judge the Cortex-M4 image live under QEMU on the bus (as "
+                             "--ecu-cmd 'abs-pil-ecu --vehicle V -i {interface} -c {channel}')")
     parser.add_argument("--vehicle", choices=tuple(VEHICLES), default=DEFAULT_VEHICLE,
                         help="the car whose ECU CMD is (default quarter-car)")
     parser.add_argument("--bus", default="auto", metavar="BUS",

@@ -10,6 +10,8 @@ and laden (``--load`` runs one). ``--ecu-cmd 'CMD …'`` adds another ECU (as ``
 afresh as a process in lockstep with the plant over the bus (``--bus``, default auto: vcan0,
 else the whole command inside the sandbox), judged by the same judges, its run folders under
 ``--out``/``ecu-cmd/``; ``--ecus`` then runs none of the bench's ECUs unless it names them.
+``--core pil`` is that ECU as the Cortex-M4 image live under QEMU (``abs-pil-ecu --vehicle
+four-wheel``, :func:`abs_bench.runs.live_pil.live_ecu_cmd`), with the image's longer waits.
 Also the stopping distances from 30 m/s on the four
 surfaces against the μ_peak bound. Writes ``r13.md`` (one row per test, pass/fail with the
 figures, where each bar comes from), ``r13.json`` and a figure per test, load state and ECU
@@ -45,9 +47,10 @@ from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
 from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.buses import BusSpec, choose_bus
-from abs_bench.runs.controllers import controller_names, tick_us_of
+from abs_bench.runs.controllers import PIL_CORE, controller_names, tick_us_of
 from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.runs.live_pil import live_ecu_cmd
 from abs_bench.runs.oracles import QuarterCarEcus, four_wheel_ecu_with_true_speed
 from abs_bench.runs.orchestrate import run_over_bus
 from abs_bench.runs.run_dir import clear_artefacts
@@ -318,6 +321,11 @@ def _do_r13(args: argparse.Namespace) -> int:
     if unknown:
         raise BenchError(f"Expected --tests among {', '.join(keys)}, but got {unknown}.")
     loads = _choice_list(args.load, LOAD_STATES, "--load")
+    if args.core == PIL_CORE:
+        if args.ecu_cmd is not None:
+            raise BenchError("Expected --core pil or --ecu-cmd, not both (--core pil is the "
+                             "live image's --ecu-cmd).")
+        args.ecu_cmd = live_ecu_cmd(args.controller, "four-wheel", actuator=args.actuator)
     if args.ecu == ecu_under_test.EXTERNAL:
         raise BenchError("Expected --ecu-cmd, not --ecu external, with r13 (every test starts "
                          "the ECU afresh).")
@@ -464,6 +472,11 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                         help="the car's brake: torque channels or the hydraulic modulator, whose "
                         "valves every ECU commands (default: the four-wheel car's, torque)")
     ecu_under_test.add_ecu_arguments(parser)
+    parser.add_argument("--core", choices=(PIL_CORE,),
+                        help="pil: the four-wheel ECU as the Cortex-M4 image live under QEMU on "
+                             "the bus, as --ecu-cmd 'abs-pil-ecu --vehicle four-wheel "
+                             "--controller NAME -i {interface} -c {channel}' (without it the "
+                             "bench's ECUs run in-process on the Python core)")
     parser.add_argument("--bus", metavar="BUS",
                         help="with --ecu-cmd: auto (default: vcan0, else the sandbox) or "
                              "<interface>:<channel>")

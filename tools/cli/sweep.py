@@ -40,7 +40,7 @@ from abs_bench.campaigns.spec import (
     load_campaign_file,
 )
 from abs_bench.errors import TerminatedError
-from abs_bench.runs.controllers import CORES, DEFAULT_CORE
+from abs_bench.runs.controllers import CORES, DEFAULT_CORE, PIL_CORE
 from abs_bench.runs.ecu_under_test import ECU_CMD, command_ecu_spec
 from abs_dbc.secoc_keys import key_path, load_key
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES
@@ -325,7 +325,9 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     axes.add_argument("--setting", action="append", metavar="CONTROLLER:NAME=V[,V…]",
                       help="a controller's setting in firmware integers, several values "
                            "multiplying (e.g. pid:kp_dnm=40000,60000); repeatable")
-    axes.add_argument("--core", nargs="+", choices=CORES, help="firmware cores")
+    axes.add_argument("--core", nargs="+", choices=(*CORES, PIL_CORE),
+                      help="firmware cores: python, c (SIL), pil (the Cortex-M4 image live under "
+                           "QEMU; bus netns or sandbox)")
     axes.add_argument("--bus", nargs="+", choices=BUS_MODES,
                       help="inprocess (default); netns: abs-ecu and abs-plant on a vcan0 of the "
                            "worker's own (network namespace); sandbox: the same in a sandbox "

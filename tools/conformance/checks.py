@@ -14,7 +14,9 @@ Every check speaks the vehicle's messages (:mod:`abs_bench.conformance.wire`: th
 car's ``WheelSpeed``, ``BrakeTorqueCmd``, ``AbsStatus`` …, the four-wheel car's
 ``WheelSpeeds4W``, ``BrakeTorqueCmd4W``, ``AbsStatus4W`` …):
 
-* ``contract.hello`` — an ECU frame before the first wheel-speed frame, within the plant's wait;
+* ``contract.hello`` — an ECU frame before the first wheel-speed frame, within the plant's wait
+  (:data:`~abs_bench.conformance.cases.HELLO_TIMEOUT_S`; the live image's longer one,
+  :func:`abs_bench.runs.live_pil.first_frame_wait_s`);
 * ``contract.frames`` — every frame the ECU sent, in every session, has an identifier the DBC
   gives the vehicle's ECU, that message's length, a valid E2E CRC for its counter, values
   in range;
@@ -59,6 +61,7 @@ from abs_bench.conformance.driver import Driver, Received, Session, pedal_every
 from abs_bench.conformance.wire import ConformanceWire, conformance_wire
 from abs_bench.errors import BenchError
 from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.live_pil import first_frame_wait_s
 from abs_bench.runs.orchestrate import EcuSpec, run_over_bus
 from abs_bench.runs.supervise import ProcessFailedError, Supervisor
 from abs_dbc import RxStatus, default_codec
@@ -108,6 +111,8 @@ class Sessions:
     #: Sessions run more than once because the bench fell behind: name → the largest
     #: stimulus gap of each earlier attempt [s] (the kept one is attempt len + 1).
     repeated: dict[str, list[float]] = field(default_factory=dict)
+    #: How long each session waited for the ECU's first frame [s].
+    hello_wait_s: float = HELLO_TIMEOUT_S
 
     def stalled(self, name: str) -> bool:
         """Whether the kept attempt of session ``name`` stalled too (its checks cannot pass)."""
@@ -134,7 +139,9 @@ def _session(spec: EcuSpec, bus: BusSpec, work_dir: Path, name: str,
     with open_bus(bus.interface, bus.channel) as can_bus, Supervisor(work_dir) as supervisor:
         driver = Driver(FrameIO(can_bus, timestamps=True), default_codec(), wire)
         child = supervisor.start(name, argv, env=env)
-        if driver.wait_hello(HELLO_TIMEOUT_S) and child.returncode is None:
+        # The live image (QEMU starting on a loaded host) gets its longer wait.
+        if driver.wait_hello(first_frame_wait_s(spec, HELLO_TIMEOUT_S)) \
+                and child.returncode is None:
             plan(driver)
         ended = "" if child.returncode is None else child.describe_exit()
         supervisor.stop(name)
@@ -187,7 +194,8 @@ def run_sessions(spec: EcuSpec, bus: BusSpec, work_dir: Path, *, healthy: bool =
         walls[case.name] = time.perf_counter() - start
         if stalls:
             repeated[case.name] = stalls
-    return Sessions(sessions, exits, walls, wire, repeated)
+    return Sessions(sessions, exits, walls, wire, repeated,
+                    first_frame_wait_s(spec, HELLO_TIMEOUT_S))
 
 
 # -- verdicts ------------------------------------------------------------------------------
@@ -232,7 +240,8 @@ def check_hello(sessions: Sessions) -> CheckResult:
     if session.hello is None:
         ended = sessions.exits["healthy"]
         return CheckResult("contract.hello", False,
-                           f"no frame from the ECU within {HELLO_TIMEOUT_S:g} s of its start"
+                           f"no frame from the ECU within {sessions.hello_wait_s:g} s of its "
+                           "start"
                            + (f" ({ended})" if ended else ""))
     name = default_codec().spec_by_id(session.hello.frame.arbitration_id)
     return CheckResult("contract.hello", True,

@@ -209,4 +209,5 @@ def ecu_spec(name: str, core: str = DEFAULT_CORE,
                                     rear_axle=rear_axle, actuator=actuator)
         return app
 
-    return EcuSpec(name=name, node_command=command, make_app=make_app, secoc_key=secoc_key)
+    return EcuSpec(name=name, node_command=command, make_app=make_app, secoc_key=secoc_key,
+                   live_image=core == PIL_CORE)

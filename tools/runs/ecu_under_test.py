@@ -43,6 +43,8 @@ ECU_CHOICES = (BENCH, EXTERNAL)
 ECU_CMD = "ecu-cmd"
 #: The supervised process's name (its output: ``ecu.stdout``, ``ecu.stderr``).
 PROCESS_NAME = "ecu"
+#: The live Cortex-M4 image's program (:mod:`abs_bench.firmware.pil_node`).
+LIVE_IMAGE_PROGRAM = "abs-pil-ecu"
 #: The fields CMD may name.
 _FIELDS = ("interface", "channel")
 
@@ -148,14 +150,19 @@ def foreign_ecu_spec(args: argparse.Namespace) -> EcuSpec:
 
 
 def command_ecu_spec(template: str) -> EcuSpec:
-    """The ECU of ``--ecu-cmd template`` (checked now: a bad CMD raises :class:`BenchError`)."""
+    """The ECU of ``--ecu-cmd template`` (checked now: a bad CMD raises :class:`BenchError`).
+
+    A CMD whose program is ``abs-pil-ecu`` (the Cortex-M4 image under QEMU) is the live image:
+    its runs get the image's waits (:mod:`abs_bench.runs.live_pil`), as ``--core pil``'s do.
+    """
     command_for(template, BusSpec("socketcan", "vcan0"))
 
     def launch(bus: BusSpec) -> tuple[list[str], dict[str, str]]:
         return command_for(template, bus), environment(bus)
 
-    return EcuSpec(name=ECU_CMD, node_command=_words(template), make_app=_no_inprocess,
-                   launch=launch)
+    words = _words(template)
+    return EcuSpec(name=ECU_CMD, node_command=words, make_app=_no_inprocess, launch=launch,
+                   live_image=Path(words[0]).name == LIVE_IMAGE_PROGRAM)
 
 
 def ecu_description(spec: EcuSpec) -> dict[str, Any]:

@@ -15,16 +15,26 @@ tick. So the plant waits longer for the target (:data:`REPLY_TIMEOUT_MS`, a faul
 a silence then costs that much wall time a tick), waits longer for its first frame
 (:data:`FIRST_FRAME_WAIT_S`: QEMU and the bridge starting on a loaded host took more than the
 plant's default 10 s), and is taken to hang only after a budget for the image.
+
+Every run of the image over a bus gets these waits, whichever command names it: the spec of
+:func:`~abs_bench.runs.controllers.ecu_spec` for the ``pil`` core and that of ``--ecu-cmd
+'abs-pil-ecu …'`` (:func:`~abs_bench.runs.ecu_under_test.command_ecu_spec`) are both
+``live_image``, and :func:`~abs_bench.runs.orchestrate.run_over_bus` asks :func:`plant_waits`
+for them (``sweep``, ``r13`` and the conformance suite's closed-loop stop go so); the
+conformance suite's own sessions wait :func:`first_frame_wait_s` for the first frame.
 """
 
 from __future__ import annotations
 
+import shlex
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from abs_bench.errors import BenchError
 from abs_bench.firmware.pil_node import read_report
 from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.controllers import PIL_CORE, ecu_spec
 from abs_bench.runs.orchestrate import EcuSpec, RunOutcome, run_over_bus
 
 #: The live image's measurements, beside the run's summary.json.
@@ -42,6 +52,47 @@ TICK_BUDGET_S = 0.2
 STOP_GRACE_S = 20.0
 
 
+@dataclass(frozen=True)
+class PlantWaits:
+    """What :func:`~abs_bench.runs.orchestrate.run_over_bus` gives a run of the live image."""
+
+    #: abs-plant's options: the reply timeout and the wait for the first frame.
+    plant_extra: tuple[str, ...]
+    #: The plant's budget before it is taken to hang [s].
+    plant_timeout_s: float
+    #: How long abs-pil-ecu may take to end after SIGTERM [s].
+    stop_grace_s: float
+
+
+def plant_waits(scenario: Any) -> PlantWaits:
+    """The waits of a run of ``scenario`` (any vehicle's: its ``end_tick``) with the live
+    image (module docstring)."""
+    return PlantWaits(("--reply-timeout-ms", str(REPLY_TIMEOUT_MS),
+                       "--ecu-wait-s", f"{FIRST_FRAME_WAIT_S:g}"),
+                      START_BUDGET_S + TICK_BUDGET_S * int(scenario.end_tick), STOP_GRACE_S)
+
+
+def first_frame_wait_s(spec: EcuSpec, default_s: float) -> float:
+    """How long to wait for ``spec``'s first frame: ``default_s``, or the live image's
+    :data:`FIRST_FRAME_WAIT_S` if longer."""
+    return max(default_s, FIRST_FRAME_WAIT_S) if spec.live_image else default_s
+
+
+def live_ecu_cmd(controller: str, vehicle: str, *, actuator: str | None = None) -> str:
+    """The ``--ecu-cmd`` template of the live image running ``controller`` for ``vehicle``:
+    what ``--core pil`` means to the commands that start an ECU through its command (``r13``,
+    ``conformance``). The image's own checks are :func:`~abs_bench.runs.controllers.ecu_spec`'s.
+
+    Raises
+    ------
+    BenchError
+        What the live image does not offer (a valve-commanding actuator …).
+    """
+    spec = ecu_spec(controller, PIL_CORE, vehicle=vehicle, actuator=actuator)
+    assert spec is not None, "the live image runs a controller"
+    return shlex.join([*spec.node_command, "-i", "{interface}", "-c", "{channel}"])
+
+
 def run_live_over_bus(scenario: Any, spec: EcuSpec, bus: BusSpec, out_dir: Path,
                       log_path: Path, **options: Any) -> tuple[RunOutcome, dict[str, Any]]:
     """:func:`~abs_bench.runs.orchestrate.run_over_bus` with ``spec`` an ``abs-pil-ecu`` (as
@@ -53,14 +104,12 @@ def run_live_over_bus(scenario: Any, spec: EcuSpec, bus: BusSpec, out_dir: Path,
     BenchError
         The run's, or ``abs-pil-ecu`` wrote no report.
     """
+    assert spec.live_image, "run_live_over_bus takes the live image's spec"
     report = out_dir / REPORT_NAME
     report.unlink(missing_ok=True)
     extra = [*(options.pop("ecu_extra", None) or []), "--report", str(report)]
-    outcome = run_over_bus(scenario, spec, bus, out_dir, log_path, ecu_extra=extra,
-                           plant_extra=["--reply-timeout-ms", str(REPLY_TIMEOUT_MS),
-                                        "--ecu-wait-s", f"{FIRST_FRAME_WAIT_S:g}"],
-                           plant_timeout_s=START_BUDGET_S + TICK_BUDGET_S * int(scenario.end_tick),
-                           stop_grace_s=STOP_GRACE_S, **options)
+    # run_over_bus gives the plant the live image's waits (spec.live_image).
+    outcome = run_over_bus(scenario, spec, bus, out_dir, log_path, ecu_extra=extra, **options)
     if not report.is_file():
         raise BenchError(f"Expected the live image's report {report}, but abs-pil-ecu wrote "
                          "none (see abs-ecu.stderr).")

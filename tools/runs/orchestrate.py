@@ -112,6 +112,10 @@ class EcuSpec:
         of ``abs-ecu``'s options added). None: ``node_command`` is ``abs-ecu``'s.
     external : bool
         An ECU already running on the run's bus (``--ecu external``): no process is started.
+    live_image : bool
+        The Cortex-M4 image under QEMU (``abs-pil-ecu``, ``--core pil`` or ``--ecu-cmd
+        'abs-pil-ecu …'``): slower to start and to answer than ``abs-ecu``, so
+        :func:`run_over_bus` gives the plant the waits of :mod:`abs_bench.runs.live_pil`.
     """
 
     name: str
@@ -120,6 +124,7 @@ class EcuSpec:
     secoc_key: Path | None = None
     launch: Callable[[BusSpec], tuple[list[str], dict[str, str]]] | None = None
     external: bool = False
+    live_image: bool = False
 
     @property
     def is_bench_ecu(self) -> bool:
@@ -354,10 +359,14 @@ def run_over_bus(
         More ``abs-plant`` options (after those a faulted run adds: they win).
     plant_timeout_s : float [s], optional
         How long the plant may take before it is taken to hang (default: a budget for
-        ``abs-ecu``; a slower ECU, the Cortex-M4 image under QEMU, gives its own).
+        ``abs-ecu``; for the live image, ``ecu.live_image``, its own).
     stop_grace_s : float [s], optional
         How long a node may take to end after SIGTERM before SIGKILL (default: the
-        supervisor's; the live image writes its report after it is told to stop).
+        supervisor's; for the live image, which writes its report after it is told to stop,
+        its own).
+
+    With ``ecu.live_image`` the plant also waits longer for the ECU's first frame and for each
+    answer (:func:`abs_bench.runs.live_pil.plant_waits`; ``plant_extra`` comes after and wins).
 
     Raises
     ------
@@ -383,6 +392,13 @@ def run_over_bus(
     if scenario.faults:
         description.require(Capability.FAULTS_ON_BUS, "--fault over a bus")
     _check_secoc(ecu, secoc_key)
+    if ecu is not None and ecu.live_image:
+        from abs_bench.runs import live_pil  # it builds on this module
+
+        waits = live_pil.plant_waits(scenario)
+        plant_extra = [*waits.plant_extra, *plant_extra]
+        plant_timeout_s = waits.plant_timeout_s if plant_timeout_s is None else plant_timeout_s
+        stop_grace_s = waits.stop_grace_s if stop_grace_s is None else stop_grace_s
     secoc_argv = [] if secoc_key is None else ["--secoc", "on", "--secoc-key", str(secoc_key)]
     # WheelSpeedSecured is a CAN FD frame: a socket sees it only when opened for FD.
     fd: dict[str, Any] = {} if secoc_key is None else {"fd": True}
