@@ -7,7 +7,8 @@
 * ``sandbox``: a run in a sandbox booted for it alone gives the in-process row too (run on the
   host, since a sandbox does not nest);
 * the campaign's slip target reaches the ``abs-ecu`` process on either bus: the row is that slip
-  target's in-process row.
+  target's in-process row;
+* core ``pil`` runs the live Cortex-M4 image on the bus: its row is the C core's in-process row.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from abs_bench.campaigns.keys import run_key, this_code
 from abs_bench.campaigns.netns import CHANNEL, enter_private_bus, namespace_id
 from abs_bench.campaigns.schedule import ClusterChoice, plan, run_plan
 from abs_bench.campaigns.spec import RunSpec, campaign_from_mapping
+from abs_bench.firmware import pil
 from abs_plant.scenario import Scenario
 
 #: Columns that say where, when and how a run ran (bus, its mode and contract, the machine;
@@ -151,3 +153,20 @@ def test_a_run_in_a_sandbox_of_its_own_takes_its_slip_target() -> None:
     assert rows["sandbox"]["status"] == "ok", rows["sandbox"]["error"]
     assert rows["sandbox"]["slip_target"] == "adaptive"
     assert _figures(rows["sandbox"]) == _figures(rows["inprocess"])
+
+
+@pytest.mark.bus
+@pytest.mark.skipif(pil.pil_unavailable_reason() is not None,
+                    reason=f"PIL: {pil.pil_unavailable_reason()}")
+def test_a_netns_run_on_the_live_image_gives_the_c_cores_inprocess_row() -> None:
+    """Core ``pil`` on a campaign's bus: ``abs-pil-ecu`` (QEMU) with the plant's longer waits;
+    in lockstep its row is the C firmware's in-process row but for the core."""
+    code = this_code()
+    rows = {}
+    for core, bus in (("pil", "netns"), ("c", "inprocess")):
+        spec = RunSpec(Scenario(end_time_s=0.2), "flc-vzlc", core=core, bus=bus)
+        rows[core] = run_point(make_task("t", run_key(spec.parameters(), code), spec, code))
+    assert rows["pil"]["status"] == "ok", rows["pil"]["error"]
+    assert rows["pil"]["core"] == "pil" and rows["pil"]["contract_met"]
+    assert ({k: v for k, v in _figures(rows["pil"]).items() if k != "core"}
+            == {k: v for k, v in _figures(rows["c"]).items() if k != "core"})

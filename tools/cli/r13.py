@@ -10,15 +10,18 @@ and laden (``--load`` runs one). ``--ecu-cmd 'CMD …'`` adds another ECU (as ``
 afresh as a process in lockstep with the plant over the bus (``--bus``, default auto: vcan0,
 else the whole command inside the sandbox), judged by the same judges, its run folders under
 ``--out``/``ecu-cmd/``; ``--ecus`` then runs none of the bench's ECUs unless it names them.
-``--core pil`` is that ECU as the Cortex-M4 image live under QEMU (``abs-pil-ecu --vehicle
-four-wheel``, :func:`abs_bench.runs.live_pil.live_ecu_cmd`), with the image's longer waits.
+``--core pil`` runs the four-wheel ECU as the Cortex-M4 image live under QEMU on the bus the
+same way (``abs-pil-ecu --vehicle four-wheel``, as ``abs-bench run --core pil`` starts it: the
+lockstep watchdog the bench gives its own ECU, the image's longer waits,
+:mod:`abs_bench.runs.live_pil`), its run folders under ``--out``/``pil/``.
 Also the stopping distances from 30 m/s on the four
 surfaces against the μ_peak bound. Writes ``r13.md`` (one row per test, pass/fail with the
 figures, where each bar comes from), ``r13.json`` and a figure per test, load state and ECU
 (wheel speeds against the reference and the true speed, slips and torques per wheel, yaw and
 steering) into ``--out``.
 
-Exit status: 0 when the judged ECU (the four-wheel ECU; with ``--ecu-cmd``, CMD's) passes
+Exit status: 0 when the judged ECU (the four-wheel ECU; with ``--ecu-cmd``, CMD's; with
+``--core pil``, the image's) passes
 every test, 1 when it fails one (the report says which and why), 2 for bad input.
 """
 
@@ -47,10 +50,10 @@ from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
 from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.buses import BusSpec, choose_bus
-from abs_bench.runs.controllers import PIL_CORE, controller_names, tick_us_of
+from abs_bench.runs.controllers import PIL_CORE, controller_names, ecu_spec, tick_us_of
 from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.inprocess import run_inprocess
-from abs_bench.runs.live_pil import live_ecu_cmd
+from abs_bench.runs.live_pil import run_live_over_bus
 from abs_bench.runs.oracles import QuarterCarEcus, four_wheel_ecu_with_true_speed
 from abs_bench.runs.orchestrate import run_over_bus
 from abs_bench.runs.run_dir import clear_artefacts
@@ -76,8 +79,12 @@ NOT_FOR_ADHESION = ("actuator",)
 
 #: The column of the ECU that ``--ecu-cmd`` names.
 ECU_CMD_LABEL = "ECU of --ecu-cmd"
+#: The column of the four-wheel ECU on the live image (``--core pil``).
+LIVE_LABEL = "four-wheel ECU on the live image"
+#: The ECUs that run as a process on the bus, one run after the other.
+_ON_BUS = (ECU_CMD_LABEL, LIVE_LABEL)
 _FILE_TAGS = {r13.ECU_FOUR_WHEEL: "four_wheel", r13.ECU_FOUR_WHEEL_TRUE: "four_wheel_true",
-              r13.ECU_QUARTER_TRUE: "quarter_true", ECU_CMD_LABEL: "ecu_cmd"}
+              r13.ECU_QUARTER_TRUE: "quarter_true", ECU_CMD_LABEL: "ecu_cmd", LIVE_LABEL: "pil"}
 #: The bench's own ECUs, by their --ecus names.
 _BENCH_TAGS = tuple(_FILE_TAGS[e] for e in r13.ECUS)
 
@@ -115,8 +122,8 @@ class Job:
     adhesion: tuple[tuple[str, float, float], ...] = ()
     #: The car's options (``--tyre``, ``--body``, ``--accelerometer``).
     car: r13.CarOptions = ()
-    #: The ECU of ``--ecu-cmd`` (ecu is :data:`ECU_CMD_LABEL`): its command, the bus and the
-    #: folder its runs go into.
+    #: The ECU of ``--ecu-cmd`` (ecu is :data:`ECU_CMD_LABEL`) or the live image (ecu is
+    #: :data:`LIVE_LABEL`, no command): its command, the bus and the folder its runs go into.
     ecu_cmd: str | None = None
     bus: BusSpec | None = None
     runs_dir: str = ""
@@ -146,13 +153,22 @@ def _runs_dir(job: Job, part: str) -> Path:
 def _run(job: Job, scenario: FourWheelScenario, part: str,
          listener: Callable[[float, Frame, str], None] | None = None) -> Any:
     """One stop of ``job``: in-process with the bench's ECU (``listener`` sees its frames), or
-    over the bus with CMD's (into :func:`_runs_dir`; its frames are in its ``bus.log``)."""
-    if job.ecu != ECU_CMD_LABEL:
+    over the bus with CMD's or the live image (into :func:`_runs_dir`; its frames are in its
+    ``bus.log``, the image's measurements in its ``pil.json``)."""
+    if job.ecu not in _ON_BUS:
         return run_inprocess(scenario, _ecu(job.ecu, job.controller, scenario.control_tick_s,
                                             scenario.actuator), listener=listener)
-    assert job.ecu_cmd is not None and job.bus is not None
+    assert job.bus is not None
     out = _runs_dir(job, part)
     out.mkdir(parents=True, exist_ok=True)
+    if job.ecu == LIVE_LABEL:
+        live = ecu_spec(job.controller, PIL_CORE, vehicle="four-wheel",
+                        actuator=scenario.actuator)
+        assert live is not None
+        outcome, _measured = run_live_over_bus(scenario, live, job.bus, out, out / "bus.log",
+                                               mode="lockstep")
+        return outcome
+    assert job.ecu_cmd is not None
     return run_over_bus(scenario, ecu_under_test.command_ecu_spec(job.ecu_cmd), job.bus, out,
                         out / "bus.log", mode="lockstep")
 
@@ -176,7 +192,7 @@ def run_job(job: Job) -> dict[str, Any]:
         watch.feed(frame)
 
     result = _run(job, scenario, "", None if watch is None else listen)
-    if watch is not None and job.ecu == ECU_CMD_LABEL:
+    if watch is not None and job.ecu in _ON_BUS:
         watch.feed_all(frame for _t_s, frame in read_log(_runs_dir(job, "") / "bus.log"))
     summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
     if watch is not None:
@@ -200,6 +216,7 @@ def run_job(job: Job) -> dict[str, Any]:
 def build_report(results: dict[str, dict[str, dict[str, Any]]], controller: str,
                  ecus: list[str], ecu_cmd: str | None = None,
                  car: r13.CarOptions = ()) -> str:
+    """``r13.md``: one row per test (``ecu_cmd``: the command of the ECU of ``--ecu-cmd``)."""
     lines = ["# Regulation-style braking tests on the four-wheel car (`abs-bench r13`)\n"]
     add = lines.append
     doc = (r13.__doc__ or "").split("\n\n", 1)[1]
@@ -208,6 +225,10 @@ def build_report(results: dict[str, dict[str, dict[str, Any]]], controller: str,
     if ecu_cmd is not None:
         add(f"{ECU_CMD_LABEL}: `{ecu_cmd}`, each run a process in lockstep with the plant over "
             "the bus, judged as the bench's ECUs are.\n")
+    if LIVE_LABEL in ecus:
+        add(f"{LIVE_LABEL}: the Cortex-M4 image under QEMU (`abs-pil-ecu --vehicle four-wheel "
+            f"--controller {controller}`, `--core pil`), each run in lockstep with the plant "
+            "over the bus, judged as the bench's ECUs are.\n")
     if car:
         add("The car: " + ", ".join(f"`--{name} {value}`" for name, value in car) + " (the "
             "k of Appendix 2 measured on the car's tyres and road without "
@@ -321,38 +342,41 @@ def _do_r13(args: argparse.Namespace) -> int:
     if unknown:
         raise BenchError(f"Expected --tests among {', '.join(keys)}, but got {unknown}.")
     loads = _choice_list(args.load, LOAD_STATES, "--load")
-    if args.core == PIL_CORE:
+    live = args.core == PIL_CORE
+    if live:
         if args.ecu_cmd is not None:
-            raise BenchError("Expected --core pil or --ecu-cmd, not both (--core pil is the "
-                             "live image's --ecu-cmd).")
-        args.ecu_cmd = live_ecu_cmd(args.controller, "four-wheel", actuator=args.actuator)
+            raise BenchError("Expected --core pil or --ecu-cmd, not both (each names the ECU "
+                             "run over the bus).")
+        ecu_spec(args.controller, PIL_CORE, vehicle="four-wheel",
+                 actuator=args.actuator)  # what the image refuses is one line, now
+    on_bus = LIVE_LABEL if live else ECU_CMD_LABEL if args.ecu_cmd is not None else None
     if args.ecu == ecu_under_test.EXTERNAL:
         raise BenchError("Expected --ecu-cmd, not --ecu external, with r13 (every test starts "
                          "the ECU afresh).")
-    if args.bus is not None and args.ecu_cmd is None:
-        raise BenchError(f"Expected --bus only with --ecu-cmd (the bench's ECUs run "
-                         f"in-process), but got --bus {args.bus}.")
+    if args.bus is not None and on_bus is None:
+        raise BenchError(f"Expected --bus only with --ecu-cmd or --core pil (the bench's ECUs "
+                         f"run in-process), but got --bus {args.bus}.")
     if args.ecu_cmd is not None:
         ecu_under_test.command_ecu_spec(args.ecu_cmd)  # a bad CMD is one line, now
-    tags = ([] if args.ecus is None and args.ecu_cmd is not None else
+    tags = ([] if args.ecus is None and on_bus is not None else
             _choice_list(",".join(_BENCH_TAGS) if args.ecus is None else args.ecus,
                          _BENCH_TAGS, "--ecus"))
-    judged = r13.ECU_FOUR_WHEEL if args.ecu_cmd is None else ECU_CMD_LABEL
-    if args.ecu_cmd is None and _FILE_TAGS[r13.ECU_FOUR_WHEEL] not in tags:
+    judged = r13.ECU_FOUR_WHEEL if on_bus is None else on_bus
+    if on_bus is None and _FILE_TAGS[r13.ECU_FOUR_WHEEL] not in tags:
         raise BenchError(f"Expected --ecus to include {_FILE_TAGS[r13.ECU_FOUR_WHEEL]} (the ECU "
                          f"the exit status judges), but got {args.ecus!r}.")
     ecus = [e for e in r13.ECUS if _FILE_TAGS[e] in tags]
     bus = None
-    if args.ecu_cmd is not None:
-        ecus.insert(0, ECU_CMD_LABEL)
+    if on_bus is not None:
+        ecus.insert(0, on_bus)
         choice = choose_bus(args.bus or "auto", _say)
         if choice.kind == "sandbox":
             argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
                     "socketcan:vcan0"]
             return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
         if choice.bus is None:
-            raise BenchError("Expected a bus for --ecu-cmd (the ECU runs as a process on it), "
-                             "but there is none here.")
+            raise BenchError(f"Expected a bus for {'--core pil' if live else '--ecu-cmd'} (the "
+                             "ECU runs as a process on it), but there is none here.")
         bus = choice.bus
     out = writable_directory(args.out)
     # Whatever an earlier r13 wrote here goes first: a run of some tests, or without figures,
@@ -382,20 +406,21 @@ def _do_r13(args: argparse.Namespace) -> int:
     adhesion = {load: tuple((name, float(v["k_f"]), float(v["k_r"]))
                             for name, v in results[load].get("adhesion", {}).items())
                 for load in loads}
-    foreign = {"ecu_cmd": args.ecu_cmd, "bus": bus, "runs_dir": str(out / "ecu-cmd")}
+    foreign = {"ecu_cmd": args.ecu_cmd, "bus": bus,
+               "runs_dir": str(out / ("pil" if live else "ecu-cmd"))}
     jobs = [Job("test", k, load, e, args.controller, plots, adhesion[load], car,
-                **(foreign if e == ECU_CMD_LABEL else {}))
+                **(foreign if e in _ON_BUS else {}))
             for load in loads for k in chosen for e in ecus]
     if args.tests is None:
         jobs += [Job("distance", name, load, e, args.controller, "", (), car,
-                     **(foreign if e == ECU_CMD_LABEL else {}))
+                     **(foreign if e in _ON_BUS else {}))
                  for load in loads for name in r13.distance_scenarios() for e in ecus]
-    # CMD's runs one after the other here (one bus), the bench's in the pool.
-    on_bus = [job for job in jobs if job.ecu == ECU_CMD_LABEL]
-    in_pool = [job for job in jobs if job.ecu != ECU_CMD_LABEL]
+    # CMD's (or the image's) runs one after the other here (one bus), the bench's in the pool.
+    on_bus_jobs = [job for job in jobs if job.ecu in _ON_BUS]
+    in_pool = [job for job in jobs if job.ecu not in _ON_BUS]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         pooled = zip(in_pool, pool.map(run_job, in_pool), strict=True)
-        done = itertools.chain(((job, run_job(job)) for job in on_bus), pooled)
+        done = itertools.chain(((job, run_job(job)) for job in on_bus_jobs), pooled)
         for job, record in tqdm(done, total=len(jobs), desc="r13", unit="run", file=sys.stderr,
                                 delay=1.0, disable=None):
             by_key = results[job.load_state]
@@ -473,10 +498,10 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                         "valves every ECU commands (default: the four-wheel car's, torque)")
     ecu_under_test.add_ecu_arguments(parser)
     parser.add_argument("--core", choices=(PIL_CORE,),
-                        help="pil: the four-wheel ECU as the Cortex-M4 image live under QEMU on "
-                             "the bus, as --ecu-cmd 'abs-pil-ecu --vehicle four-wheel "
-                             "--controller NAME -i {interface} -c {channel}' (without it the "
-                             "bench's ECUs run in-process on the Python core)")
+                        help="pil: also the four-wheel ECU as the Cortex-M4 image live under "
+                             "QEMU on the bus (as run --core pil starts it), judged by the exit "
+                             "status (the bench's other ECUs run in-process on the Python "
+                             "core)")
     parser.add_argument("--bus", metavar="BUS",
                         help="with --ecu-cmd: auto (default: vcan0, else the sandbox) or "
                              "<interface>:<channel>")

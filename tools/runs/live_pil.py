@@ -20,7 +20,7 @@ Every run of the image over a bus gets these waits, whichever command names it: 
 :func:`~abs_bench.runs.controllers.ecu_spec` for the ``pil`` core and that of ``--ecu-cmd
 'abs-pil-ecu …'`` (:func:`~abs_bench.runs.ecu_under_test.command_ecu_spec`) are both
 ``live_image``, and :func:`~abs_bench.runs.orchestrate.run_over_bus` asks :func:`plant_waits`
-for them (``sweep``, ``r13`` and the conformance suite's closed-loop stop go so); the
+for them (``sweep``, ``r13`` and the conformance suite's closed-loop stop too); the
 conformance suite's own sessions wait :func:`first_frame_wait_s` for the first frame.
 """
 
@@ -80,8 +80,9 @@ def first_frame_wait_s(spec: EcuSpec, default_s: float) -> float:
 
 def live_ecu_cmd(controller: str, vehicle: str, *, actuator: str | None = None) -> str:
     """The ``--ecu-cmd`` template of the live image running ``controller`` for ``vehicle``:
-    what ``--core pil`` means to the commands that start an ECU through its command (``r13``,
-    ``conformance``). The image's own checks are :func:`~abs_bench.runs.controllers.ecu_spec`'s.
+    what ``--core pil`` means to ``conformance``, which starts every ECU through its command
+    (with its real watchdog: none of the lockstep options the bench gives its own ECU). The
+    image's own checks are :func:`~abs_bench.runs.controllers.ecu_spec`'s.
 
     Raises
     ------
