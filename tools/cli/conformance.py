@@ -108,7 +108,8 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     firmware_tree.add_fw_src_argument(parser)
     parser.add_argument("--core", choices=(PIL_CORE,),
                         help="pil: judge the Cortex-M4 image live under QEMU on the bus (as "
-                             "--ecu-cmd 'abs-pil-ecu --vehicle V -i {interface} -c {channel}')")
+                             "--ecu-cmd 'abs-pil-ecu --controller flc-vzlc --vehicle V "
+                             "-i {interface} -c {channel}')")
     parser.add_argument("--vehicle", choices=tuple(VEHICLES), default=DEFAULT_VEHICLE,
                         help="the car whose ECU CMD is (default quarter-car)")
     parser.add_argument("--bus", default="auto", metavar="BUS",
