@@ -86,7 +86,9 @@ def tree_sha256(tree: Path) -> str:
     return digest.hexdigest()
 
 
-def _first_line(output: str, patterns: tuple[str, ...]) -> str:
+def first_line(output: str, patterns: tuple[str, ...]) -> str:
+    """The first line of a tool's ``output`` holding the first of ``patterns`` that occurs
+    (else its first line): the one line a bad tree's build reports."""
     lines = [line.strip() for line in output.splitlines() if line.strip()]
     for pattern in patterns:
         for line in lines:
@@ -95,10 +97,11 @@ def _first_line(output: str, patterns: tuple[str, ...]) -> str:
     return lines[0] if lines else "(no output)"
 
 
-def _compile(argv: list[str], what: str) -> None:
+def compile_source(argv: list[str], what: str) -> None:
+    """Run the compiler ``argv``; CBuildError with gcc's first error line if it fails."""
     done = subprocess.run(argv, capture_output=True, text=True, check=False)
     if done.returncode != 0:
-        line = _first_line(done.stderr or done.stdout, ("error:", "fatal error"))
+        line = first_line(done.stderr or done.stdout, ("error:", "fatal error"))
         raise CBuildError(f"Expected {what} to compile, but gcc says: {line}")
 
 
@@ -115,7 +118,7 @@ def _link_check(cc: str, directory: Path, objects: list[str], tree: Path) -> Non
                            str(directory / "abs_port_link_check")],
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
-        line = _first_line(done.stderr or done.stdout,
+        line = first_line(done.stderr or done.stdout,
                            ("undefined reference", "multiple definition", "error"))
         raise CBuildError(f"Expected the firmware tree {tree} to define the porting "
                           f"interface's entry points ({', '.join(ENTRY_POINTS)}) and to link, "
@@ -161,7 +164,8 @@ def build_port_sil(tree: Path) -> Build:
         obj = directory / f"{index:03d}_{source.stem}.o"
         what = (f"the firmware tree's {source.name} ({tree})" if source.parent == tree
                 else f"the generated {source.name}")
-        _compile([cc, *TREE_FLAGS, "-fPIC", *include, "-c", str(source), "-o", str(obj)], what)
+        compile_source([cc, *TREE_FLAGS, "-fPIC", *include, "-c", str(source), "-o", str(obj)],
+                       what)
         objects.append(str(obj))
     _link_check(cc, directory, objects, tree)
     ffi = cffi.FFI()

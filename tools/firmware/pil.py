@@ -13,6 +13,13 @@ scratch directory and reads back the frames the target sent after each event.
 :func:`replay_frames` is the bench's entry point: the plant frames of a recording in, the
 target's frames out.
 
+A firmware tree of the porting interface (``docs/porting.md``) gets its own replay image,
+:func:`build_port_image`: the tree's sources and cantools' generated code with the port harness
+(``ecu/c/harness/abs_port_harness.c``, its stream :func:`encode_port_events`) instead of our
+firmware and ``abs_harness.c``; :func:`replay_port_frames` runs it, and the footprint functions
+below walk its stack from the interface's entry points (:attr:`Image.entry_points`) and resolve
+its function pointers from its own sources (:attr:`Image.interface_sources`).
+
 Instructions per control tick, and why this method is sound: QEMU has no cycle counter for
 M-profile cores, but in ``-icount`` mode it advances virtual time by exactly 2^shift ns per
 executed instruction and makes device reads precise to the instruction. SysTick counts the
@@ -33,6 +40,7 @@ and the bytes actually written below the harness' frame during the run (painting
 
 from __future__ import annotations
 
+import hashlib
 import re
 import shutil
 import struct
@@ -45,7 +53,8 @@ from abs_bench.errors import BenchError
 from abs_bench.scratch import scratch_directory
 from abs_dbc import Frame, default_codec
 from abs_dbc.vehicles import DEFAULT_VEHICLE, vehicle
-from abs_ecu import c_build, c_native
+from abs_ecu import c_build, c_native, c_port
+from abs_ecu.c_build import CBuildError
 from abs_ecu.c_core import CCoreError, c_controller
 
 CROSS_CC = "arm-none-eabi-gcc"
@@ -78,6 +87,11 @@ class Image:
     elf: Path
     map_file: Path
     firmware_objects: tuple[Path, ...]
+    #: The firmware's functions the harness calls (the stack walk and the helpers start there).
+    entry_points: tuple[str, ...] = ENTRY_POINTS
+    #: The sources whose API objects assign the function pointers the firmware calls through
+    #: (:func:`indirect_targets`); empty: our firmware's (``c_build.FIRMWARE_SOURCES``).
+    interface_sources: tuple[Path, ...] = ()
 
 
 def _need(tool: str) -> str:
@@ -164,6 +178,81 @@ def build_image(kind: str = REPLAY, vehicle_name: str = DEFAULT_VEHICLE) -> Imag
     return Image(directory, elf, map_file, tuple(directory / f"{name}.o" for name in names))
 
 
+#: The port image's harness (``ecu/c/harness/abs_port_harness.c``) and its platform.
+PORT_HARNESS_SOURCES = ("abs_port_harness.c", "abs_platform_m4.c")
+
+
+def build_port_image(tree: Path) -> Image:
+    """Cross-build (or reuse) a firmware tree of the porting interface (``docs/porting.md``)
+    with the port harness into a replay image: the tree's ``.c`` files with the tree's flags
+    (:data:`abs_ecu.c_port.TREE_FLAGS`, ``-Os`` for the target) and cantools' generated code,
+    the harness with ours. Its firmware objects are the tree's and ``abs_dbc``; its entry
+    points the interface's four.
+
+    Raises
+    ------
+    BenchError
+        No such directory, no sources, a source named as the harness' or the generated code's,
+        gcc's first error line, the linker's first undefined or duplicate symbol.
+    """
+    cc = _need(CROSS_CC)
+    tree = tree.resolve()
+    try:
+        sources = c_port.tree_sources(tree)
+    except CBuildError as err:
+        raise BenchError(str(err)) from err
+    taken = {Path(name).stem for name in PORT_HARNESS_SOURCES} | {"abs_dbc"}
+    clash = sorted(s.name for s in sources if s.stem in taken)
+    if clash:
+        raise BenchError(f"Expected the firmware tree {tree} to name no source as the PIL "
+                         f"harness or the generated code does, but it has {', '.join(clash)}.")
+    tree_flags = [f for f in c_port.TREE_FLAGS if not f.startswith("-O")]
+    harness_flags = [*c_build.WARNINGS, "-Werror", "-DABS_HARNESS_STACK_PAINT"]
+    header = c_build.source_dir() / c_port.PORT_HEADER
+    stamp = c_build.inputs_digest([cc, c_build.compiler_version(cc), *tree_flags,
+                                   *harness_flags, *TARGET_FLAGS, *LINK_FLAGS, str(tree),
+                                   c_port.tree_sha256(tree), header.read_text("utf-8")])
+    directory = (c_build.build_root() / "pil-m4-port"
+                 / hashlib.sha256(str(tree).encode()).hexdigest()[:16])
+    elf = directory / "fw.elf"
+    map_file = directory / "fw.map"
+    src = c_build.source_dir()
+    harness = src / "harness"
+    gen = directory / "gen"
+    if not c_build.is_fresh(directory, elf, stamp):
+        try:
+            c_build.prepare_build_dir(directory)
+        except CBuildError as err:
+            raise BenchError(str(err)) from err
+        include = [f"-I{tree}", f"-I{c_port.port_dir()}", f"-I{gen}", f"-I{harness}"]
+        objects = []
+        for source in [*sources, gen / "abs_dbc.c", *(harness / n for n in PORT_HARNESS_SOURCES)]:
+            obj = directory / (source.stem + ".o")
+            flags = harness_flags if source.parent == harness else tree_flags
+            what = (f"the firmware tree's {source.name} ({tree}) for the Cortex-M4"
+                    if source.parent == tree else f"{source.name} for the Cortex-M4")
+            try:
+                c_port.compile_source([cc, *flags, *TARGET_FLAGS, "--specs=picolibc.specs",
+                                       *include, "-c", str(source), "-o", str(obj)], what)
+            except CBuildError as err:
+                raise BenchError(str(err)) from err
+            objects.append(str(obj))
+        done = subprocess.run([cc, *TARGET_FLAGS[:2], *LINK_FLAGS, f"-Wl,-Map={map_file}",
+                               "-o", str(elf), *objects],
+                              capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            line = c_port.first_line(done.stderr or done.stdout,
+                                     ("undefined reference", "multiple definition", "error"))
+            raise BenchError(f"Expected the firmware tree {tree} to link into the Cortex-M4 "
+                             f"image with the porting interface's entry points "
+                             f"({', '.join(c_port.ENTRY_POINTS)}), but the linker says: {line}")
+        (directory / "stamp").write_text(stamp)
+    return Image(directory, elf, map_file,
+                 tuple(directory / f"{s.stem}.o" for s in [*sources, gen / "abs_dbc.c"]),
+                 entry_points=c_port.ENTRY_POINTS,
+                 interface_sources=(*sources, gen / "abs_dbc.c"))
+
+
 # -- streams ------------------------------------------------------------------------------------
 
 
@@ -246,8 +335,10 @@ def run_host_harness(executable: Path, stream: bytes) -> tuple[int, bytes, str]:
         return done.returncode, output, done.stderr
 
 
-def run_image(image: Image, stream: bytes) -> HarnessOutput:
-    """Run the image under QEMU over ``stream`` (module docstring)."""
+def run_image(image: Image, stream: bytes,
+              reasons: dict[int, str] | None = None) -> HarnessOutput:
+    """Run the image under QEMU over ``stream`` (module docstring); a non-zero exit status is a
+    BenchError, with its meaning from ``reasons`` where that has one."""
     qemu = _need(QEMU)
     with scratch_directory("abs-pil-") as tmp:
         work = Path(tmp)
@@ -262,6 +353,9 @@ def run_image(image: Image, stream: bytes) -> HarnessOutput:
         except subprocess.TimeoutExpired as err:
             raise BenchError(f"Expected the PIL run to end within {QEMU_TIMEOUT_S:g} s, but "
                              "QEMU was still running.") from err
+        if done.returncode in (reasons or {}):
+            raise BenchError(f"Expected the Cortex-M4 harness to exit 0, but it exited "
+                             f"{done.returncode}: {(reasons or {})[done.returncode]}")
         if done.returncode != 0:
             raise BenchError(f"Expected the Cortex-M4 harness to exit 0, but it exited "
                              f"{done.returncode}: {(done.stderr or done.stdout).strip()[-300:]}")
@@ -295,13 +389,57 @@ def replay_frames(plant_frames: Iterable[Frame], controller: str, tick_us: int,
     return [f for replies in result.frames for f in replies], result
 
 
+def encode_port_events(events: Iterable[Event], vehicle_name: str, tick_us: int) -> bytes:
+    """The port harness' input stream (format in ``ecu/c/harness/abs_port_harness.c``)."""
+    name = vehicle_name.encode()
+    if not 0 < len(name) <= 31 or not 0 < tick_us <= 0xFFFFFFFF:
+        raise BenchError(f"Expected a vehicle name of 1 to 31 bytes and a tick within "
+                         f"[1, 4294967295] µs, but got {vehicle_name!r}, {tick_us}.")
+    # The events' encoding is the replay harness' (its header cut off).
+    header = len(encode_events([], "flc-vzlc", 1000))
+    body = encode_events(events, "flc-vzlc", 1000)[header:]
+    return b"ABSP" + struct.pack("<BIB", 1, tick_us, len(name)) + name + body
+
+
+def replay_port_frames(plant_frames: Iterable[Frame], tree: Path, tick_us: int,
+                       vehicle_name: str = DEFAULT_VEHICLE) -> tuple[list[Frame], HarnessOutput]:
+    """Every frame a firmware tree's replay image (:func:`build_port_image`) sends for a
+    recording's plant frames, in order, and the run; BenchError if its ``abs_port_init``
+    refuses (exit 3) or a reply breaks the interface's bounds (exit 4)."""
+    stream = encode_port_events(ecu_input_events(plant_frames, vehicle_name), vehicle_name,
+                                tick_us)
+    result = run_image(build_port_image(tree), stream, {
+        3: f"the firmware tree's abs_port_init refused the {vehicle_name} at a {tick_us} µs "
+           "tick",
+        4: "the firmware tree replied beyond the porting interface's bounds (more than "
+           "ABS_PORT_MAX_OUT frames, a frame longer than 8 bytes or an extended identifier)"})
+    return [f for replies in result.frames for f in replies], result
+
+
 # -- footprint ----------------------------------------------------------------------------------
 
-_MAP_LINE = re.compile(r"^\s*(\.(?:text|rodata)\S*)?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S+\.o)$")
+def _map_line(kinds: tuple[str, ...]) -> re.Pattern[str]:
+    names = "|".join(kind.lstrip(".") for kind in kinds)
+    return re.compile(rf"^\s*(\.(?:{names})\S*)?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S+\.o)$")
+
+
+FLASH_SECTIONS = (".text", ".rodata")
+RAM_SECTIONS = (".data", ".bss")
 
 
 def flash_bytes(image: Image) -> dict[str, int]:
     """Bytes of ``.text``/``.rodata`` per firmware object in the linked image (link map)."""
+    return section_bytes(image, FLASH_SECTIONS)
+
+
+def ram_bytes(image: Image) -> dict[str, int]:
+    """Bytes of ``.data``/``.bss`` (static storage) per firmware object in the linked image."""
+    return section_bytes(image, RAM_SECTIONS)
+
+
+def section_bytes(image: Image, kinds: tuple[str, ...]) -> dict[str, int]:
+    """Bytes of the ``kinds`` sections per firmware object in the linked image (link map)."""
+    pattern = _map_line(kinds)
     wanted = {p.name: p.stem for p in image.firmware_objects}
     sizes: dict[str, int] = dict.fromkeys(wanted.values(), 0)
     section: str | None = None
@@ -314,16 +452,16 @@ def flash_bytes(image: Image) -> dict[str, int]:
         raise BenchError(f"{image.map_file}: the link map has no memory map")
     for line in lines[start + 1:]:
         stripped = line.strip()
-        if stripped.startswith((".text", ".rodata")) and " " not in stripped:
+        if stripped.startswith(kinds) and " " not in stripped:
             section = stripped  # the name alone on its line; address, size, object follow
             continue
-        match = _MAP_LINE.match(line)
+        match = pattern.match(line)
         if match is None:
             section = None if stripped.startswith(".") else section
             continue
         name = match.group(1) or section
         obj = Path(match.group(4)).name
-        if name is not None and name.startswith((".text", ".rodata")) and obj in wanted:
+        if name is not None and name.startswith(kinds) and obj in wanted:
             sizes[wanted[obj]] += int(match.group(3), 16)
         section = None
     return sizes
@@ -453,7 +591,7 @@ def runtime_helpers(image: Image) -> dict[str, int]:
     _frames, calls = disassembled_calls(image)
     firmware = _firmware_functions(image)
     seen: set[str] = set()
-    todo = [e for e in ENTRY_POINTS if e in calls]
+    todo = [e for e in image.entry_points if e in calls]
     while todo:
         name = todo.pop()
         if name in seen:
@@ -503,7 +641,8 @@ def worst_stack_bytes(image: Image) -> tuple[int, list[str]]:
 
     by_name: dict[str, str] = {key(t): t for t in usage}
     by_place = {(Path(t.split(":")[0]).name, key(t)): t for t in usage if ":" in t}
-    members = indirect_targets(c_build.source_dir() / name for name in c_build.FIRMWARE_SOURCES)
+    members = indirect_targets(image.interface_sources or tuple(
+        c_build.source_dir() / name for name in c_build.FIRMWARE_SOURCES))
     # Only what the image links can be called (an API object --gc-sections dropped is never
     # reached: the four-wheel car's parts in the quarter car's image).
     linked = set(subprocess.run([_need("arm-none-eabi-nm"), str(image.elf)], capture_output=True,
@@ -550,7 +689,7 @@ def worst_stack_bytes(image: Image) -> tuple[int, list[str]]:
             calls.setdefault(name, set()).update(helper_calls.get(name, ()))
             by_name.setdefault(name, name)
 
-    results = [deepest(by_name[e], ()) for e in ENTRY_POINTS if e in by_name]
+    results = [deepest(by_name[e], ()) for e in image.entry_points if e in by_name]
     if not results:
         raise BenchError("Expected the firmware's entry points in GCC's call-graph files.")
     return max(results)
