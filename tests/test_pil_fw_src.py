@@ -128,6 +128,27 @@ def test_a_bad_tree_is_one_line(make: object, said: str, tmp_path: Path,
     assert said.format(tree=tree) in err[0], err
 
 
+def test_a_call_the_stack_walk_cannot_resolve_is_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A call through a table of functions: no ``.member = function`` names its targets, so the
+    static walk cannot bound it and says where, rather than leave the call out."""
+    tree = tmp_path / "table"
+    tree.mkdir()
+    for source in BANG_BANG.iterdir():
+        (tree / source.name).write_bytes(source.read_bytes())
+    fw = tree / "bang_bang.c"
+    entry = "uint32_t abs_port_on_watchdog(abs_port_frame_t out[])\n{\n"
+    assert entry in fw.read_text()
+    fw.write_text(fw.read_text().replace(entry, (
+        "static uint32_t none(abs_port_frame_t out[]) { (void)out; return 0u; }\n"
+        "static uint32_t (*const calls[2])(abs_port_frame_t out[]) = {status_frames, none};\n"
+        + entry + "    volatile uint32_t pick = 0u;\n    (void)calls[pick](out);\n")))
+    assert main(["pil-report", "--fw-src", str(tree)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Expected a call through an interface's member at" in err[0], err
+    assert "(void)calls[pick](out);" in err[0], err
+
+
 def test_the_cross_link_names_the_missing_entry_point(tmp_path: Path) -> None:
     with pytest.raises(BenchError, match="undefined reference to `abs_port_on_watchdog'"):
         pil.build_port_image(_tree(tmp_path, HOST_ONLY_WATCHDOG))
