@@ -139,6 +139,10 @@ def test_the_hand_written_c_has_no_unexplained_finding() -> None:
     report = "\n".join(misra.report_lines(result))
     assert result.unexplained == [], report
     assert result.stale == [], report
+    # A finding that came where a record points is reviewed, not silently taken in: the
+    # record's count must be set again (three came unnoticed with the fused loop's tyre
+    # stages while only this gate ran).
+    assert result.miscounted == [], report
     # The gate saw the code: findings in every folder, generated code left out by name.
     folders = {f.path.rsplit("/", 1)[0] for f in result.findings}
     assert {"ecu/c", "plant/c", "tools/runs/c"} <= folders, folders
