@@ -33,6 +33,7 @@ import os
 import select
 import socket
 import struct
+import sys
 import time
 
 import can
@@ -46,6 +47,9 @@ FAST_PATH_ENV = "ABS_CAN_FAST_PATH"
 #: and ENODEV (interface removed), ENETUNREACH. They come back as the ``error_code`` of the
 #: :class:`can.CanOperationError` that :class:`FrameIO` (and python-can) raise.
 LINK_DOWN_ERRNOS = frozenset({errno.ENETDOWN, errno.ENXIO, errno.ENODEV, errno.ENETUNREACH})
+
+#: While a link is down, how long a node waits between attempts to receive again [s].
+LINK_RETRY_S = 0.05
 
 # struct can_frame / canfd_frame header (<linux/can.h>), the layout python-can packs; shared
 # with the bench's raw-socket logger (abs_bench.runs.buslogger).
@@ -216,3 +220,44 @@ class FrameIO:
     def clock(self) -> float:
         """Now, on the scale of :attr:`timestamp` (:func:`time.time`)."""
         return time.time()
+
+
+class LinkDownRider:
+    """Receive through a link that goes down and comes back (``ip link set … down``, a fault
+    gateway's bus-off), as a node on a real bus rides out a bus-off.
+
+    :meth:`recv` is :meth:`FrameIO.recv`, but a link-down error (:data:`LINK_DOWN_ERRNOS`) is
+    a timeout after :data:`LINK_RETRY_S`, said once on stderr (``PROG: the bus went down …``)
+    and once more when a frame comes again (``PROG: the bus is back``); any other bus error
+    is raised. One piece for every node that must outlive a bus-off (``abs-ecu``,
+    ``abs-pil-ecu``'s bridge).
+
+    Parameters
+    ----------
+    io : FrameIO
+    prog : str
+        The program's name, for its lines on stderr.
+    """
+
+    def __init__(self, io: FrameIO, prog: str) -> None:
+        self.io = io
+        self.prog = prog
+        #: Whether the link was down at the last receive.
+        self.down = False
+
+    def recv(self, timeout: float) -> Frame | None:
+        try:
+            frame = self.io.recv(timeout)
+        except can.CanError as err:
+            if getattr(err, "error_code", None) not in LINK_DOWN_ERRNOS:
+                raise
+            if not self.down:
+                print(f"{self.prog}: the bus went down ({err}); waiting for it to come back",
+                      file=sys.stderr)
+                self.down = True
+            time.sleep(LINK_RETRY_S)
+            return None
+        if self.down and frame is not None:
+            print(f"{self.prog}: the bus is back", file=sys.stderr)
+            self.down = False
+        return frame

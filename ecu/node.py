@@ -42,7 +42,6 @@ import argparse
 import math
 import signal
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -52,7 +51,7 @@ import can
 
 from abs_dbc import AbsDbcError, Frame, default_codec
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
-from abs_dbc.rawcan import LINK_DOWN_ERRNOS, FrameIO
+from abs_dbc.rawcan import FrameIO, LinkDownRider
 from abs_dbc.secoc_keys import add_secoc_arguments
 from abs_dbc.secoc_nodes import EcuSecOC
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES, Capability, vehicle
@@ -73,8 +72,6 @@ from abs_ecu.variants import CONTROLLERS, settings_types
 PROG = "abs-ecu"
 DEFAULT_WATCHDOG_MS = 20.0
 DEFAULT_PARTNER_TIMEOUT_S = 10.0
-#: While the link is down, how long to wait between attempts to receive again [s].
-_LINK_RETRY_S = 0.05
 #: The controller variants' settings options.
 SETTINGS_OPTIONS = SettingsOptions(settings_types())
 
@@ -229,23 +226,9 @@ def run(bus: can.BusABC, app: Any, args: argparse.Namespace, stop: _Stop) -> int
     full_wait = min(_MAX_WAIT_S, watchdog_s)
     wait = full_wait
     log_status = args.log_status
-    link_down = False
+    link = LinkDownRider(io, PROG)
     while not stop.requested:
-        try:
-            frame = io.recv(wait)
-        except can.CanError as err:
-            if getattr(err, "error_code", None) not in LINK_DOWN_ERRNOS:
-                raise
-            if not link_down:
-                print(f"{PROG}: the bus went down ({err}); waiting for it to come back",
-                      file=sys.stderr)
-                link_down = True
-            time.sleep(_LINK_RETRY_S)
-            frame = None
-        else:
-            if link_down and frame is not None:
-                print(f"{PROG}: the bus is back", file=sys.stderr)
-                link_down = False
+        frame = link.recv(wait)
         if frame is not None:
             now = io.timestamp
             last_any = now

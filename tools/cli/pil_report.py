@@ -51,6 +51,13 @@ REFERENCE_CORE = {"quarter-car": "python", "four-wheel": "c"}
 _CORE_NAMES = {"python": "the Python firmware", "c": "the C firmware on the host (SIL)"}
 
 
+def _first_difference(target: list[Frame], reference: list[Frame]) -> str:
+    """Where the image's frames leave the reference's, as the error says it."""
+    first = next((i for i, (a, b) in enumerate(zip(target, reference, strict=False)) if a != b),
+                 min(len(target), len(reference)))
+    return f"frame {first} differs ({len(target)} frames against {len(reference)})"
+
+
 def _ok(value: float, goal: float) -> str:
     return "meets" if value <= goal else "MISSES"
 
@@ -112,11 +119,9 @@ def measure(vehicle_name: str, controller: str, surface: str) -> Footprint:
     target_frames, result = pil.replay_frames(plant, controller, tick_us,
                                               vehicle_name=vehicle_name)
     if target_frames != reference:
-        first = next((i for i, (a, b) in enumerate(zip(target_frames, reference, strict=False))
-                      if a != b), min(len(target_frames), len(reference)))
         raise BenchError(f"Expected the {vehicle_name} image's frames to equal "
-                         f"{_CORE_NAMES[core]}'s, but frame {first} differs "
-                         f"({len(target_frames)} frames against {len(reference)}).")
+                         f"{_CORE_NAMES[core]}'s, but "
+                         f"{_first_difference(target_frames, reference)}.")
     image = pil.build_image(pil.REPLAY, vehicle_name)
     flash = pil.flash_bytes(image)
     helpers = pil.runtime_helpers(image)
@@ -181,11 +186,8 @@ def measure_tree(tree: Path, vehicle_name: str, surface: str) -> TreeFootprint:
     events = pil.ecu_input_events(plant, vehicle_name)
     target_frames, result = pil.replay_port_frames(plant, tree, tick_us, vehicle_name)
     if target_frames != reference:
-        first = next((i for i, (a, b) in enumerate(zip(target_frames, reference, strict=False))
-                      if a != b), min(len(target_frames), len(reference)))
         raise BenchError(f"Expected the image of {tree} to send the frames of its SIL run, but "
-                         f"frame {first} differs ({len(target_frames)} frames against "
-                         f"{len(reference)}).")
+                         f"{_first_difference(target_frames, reference)}.")
     image = pil.build_port_image(tree)
     flash = pil.flash_bytes(image)
     helpers = pil.runtime_helpers(image)

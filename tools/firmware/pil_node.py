@@ -59,7 +59,7 @@ from abs_bench.runs.supervise import die_with_parent
 from abs_bench.scratch import scratch_directory
 from abs_dbc import AbsDbcError, Frame, default_codec
 from abs_dbc.bus import add_bus_arguments, open_bus_from_args
-from abs_dbc.rawcan import LINK_DOWN_ERRNOS, FrameIO
+from abs_dbc.rawcan import FrameIO, LinkDownRider
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VEHICLES, vehicle
 from abs_ecu.c_core import CCoreError, c_controller
 from abs_ecu.channel_sets import REAR_AXLE_MODES
@@ -75,8 +75,6 @@ _CONNECT_S = 20.0
 _STOP_S = 15.0
 _QUIT_LINE = b"!q\r"
 _REPORT_NAME = "abs_live.bin"
-#: While the link is down, how long to wait between attempts to receive again [s].
-_LINK_RETRY_S = 0.05
 
 
 def slcan_line(frame: Frame) -> bytes:
@@ -286,23 +284,9 @@ def _bus_to_uart(io: FrameIO, uart: socket.socket, done: Callable[[], bool],
     down link counts towards ``partner_s`` as any other.
     """
     last_frame: float | None = None
-    link_down = False
+    link = LinkDownRider(io, PROG)
     while not done():
-        try:
-            frame = io.recv(0.1)
-        except can.CanError as err:
-            if getattr(err, "error_code", None) not in LINK_DOWN_ERRNOS:
-                raise
-            if not link_down:
-                print(f"{PROG}: the bus went down ({err}); waiting for it to come back",
-                      file=sys.stderr)
-                link_down = True
-            time.sleep(_LINK_RETRY_S)
-            frame = None
-        else:
-            if link_down and frame is not None:
-                print(f"{PROG}: the bus is back", file=sys.stderr)
-                link_down = False
+        frame = link.recv(0.1)
         now = time.monotonic()
         if frame is None:
             if partner_s is not None and last_frame is not None \
