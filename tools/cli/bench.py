@@ -173,7 +173,7 @@ def _bus_part(args: argparse.Namespace) -> dict[str, Any] | None:
         out = Path(tmp) / "bus.json"
         if choice.kind == "sandbox":
             argv = [sys.executable, "-m", "abs_bench.cli", "bench", "--bus-only",
-                    "--bus", "socketcan:vcan0", "--end-time", repr(args.end_time),
+                    "--bus", sandbox.SANDBOX_BUS, "--end-time", repr(args.end_time),
                     "--bus-json", str(out)]
             result = sandbox.run(argv, log=lambda line: print(line, file=sys.stderr))
             if result.returncode != 0:
@@ -215,7 +215,7 @@ def compare_seccomp(rounds: int, end_time_s: float) -> None:
             for setting in ("off", "on"):
                 out = Path(tmp) / f"bus-{setting}-{round_index}.json"
                 argv = [sys.executable, "-m", "abs_bench.cli", "bench", "--bus-only",
-                        "--bus", "socketcan:vcan0", "--end-time", repr(end_time_s),
+                        "--bus", sandbox.SANDBOX_BUS, "--end-time", repr(end_time_s),
                         "--bus-json", str(out)]
                 result = sandbox.run(argv, seccomp=setting == "on",
                                      log=lambda line: print(line, file=sys.stderr))

@@ -297,9 +297,8 @@ def _do_compare(args: argparse.Namespace) -> int:
             ecu_under_test.foreign_ecu_spec(args)  # a bad CMD is one line, not a sandbox boot
         choice = choose_bus("auto", _say)
         if choice.kind == "sandbox":
-            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-                    "socketcan:vcan0"]
-            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                        log=_say)
     missing = [c.controller for c in CONTENDERS
                if c.controller is not None and c.controller not in controller_names()]
     if missing:

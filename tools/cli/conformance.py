@@ -74,9 +74,8 @@ def _do_conformance(args: argparse.Namespace) -> int:
     if choice.kind == "inprocess":
         raise BenchError("Expected a bus for conformance, but none can be had here (see above).")
     if choice.kind == "sandbox":
-        argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-                "socketcan:vcan0"]
-        return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+        return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                    log=_say)
     assert choice.bus is not None
     out = writable_directory(args.out)
     results = run_checks(spec, choice.bus, out, progress=None if args.quiet else _say,

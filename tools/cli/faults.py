@@ -116,9 +116,8 @@ def _do_faults(args: argparse.Namespace) -> int:
     if args.bus != "inprocess":
         choice = choose_bus(args.bus, _say)
         if choice.kind == "sandbox":
-            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-                    "socketcan:vcan0"]
-            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                        log=_say)
         bus = choice.bus
     out = writable_directory(args.out)  # before minutes of runs, not after
 

@@ -53,9 +53,8 @@ def _do_fuzz(args: argparse.Namespace) -> int:
     if args.bus != "inprocess":
         choice = choose_bus(args.bus, _say)
         if choice.kind == "sandbox":
-            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-                    "socketcan:vcan0"]
-            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                        log=_say)
         bus = choice.bus
     failures: list[str] = []
     start = time.perf_counter()

@@ -371,9 +371,8 @@ def _do_r13(args: argparse.Namespace) -> int:
         ecus.insert(0, on_bus)
         choice = choose_bus(args.bus or "auto", _say)
         if choice.kind == "sandbox":
-            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-                    "socketcan:vcan0"]
-            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                        log=_say)
         if choice.bus is None:
             raise BenchError(f"Expected a bus for {'--core pil' if live else '--ecu-cmd'} (the "
                              "ECU runs as a process on it), but there is none here.")

@@ -336,9 +336,8 @@ def _do_replay(args: argparse.Namespace) -> int:
     assert spec is not None
     choice = choose_bus(args.bus, _say)
     if choice.kind == "sandbox":
-        argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line,
-                "--bus", "socketcan:vcan0"]
-        return sandbox.run(argv, log=lambda line: print(line, file=sys.stderr)).returncode
+        return sandbox.rerun_inside(args.command_line,
+                                    log=lambda line: print(line, file=sys.stderr))
     comparison = CommandComparison(rows.recorded, rows.rows, tick_s)
     frames = plant_frames(records(), rows.limit_position)  # second pass: played as it is read
     if choice.bus is None:

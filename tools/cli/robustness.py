@@ -73,9 +73,8 @@ def _do_robustness(args: argparse.Namespace) -> int:
         ecu_under_test.command_ecu_spec(args.ecu_cmd)  # a bad CMD is one line, now
         choice = choose_bus(args.bus or "auto", _say)
         if choice.kind == "sandbox":
-            argv = [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-                    "socketcan:vcan0"]
-            return sandbox.run(argv, timeout_s=args.sandbox_timeout, log=_say).returncode
+            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                        log=_say)
         if choice.bus is None:
             raise BenchError("Expected a bus for --ecu-cmd (the ECU runs as a process on it), "
                              "but there is none here.")

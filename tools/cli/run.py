@@ -116,16 +116,6 @@ def _say(line: str) -> None:
     print(f"abs-bench run: {line}", file=sys.stderr, flush=True)
 
 
-def _argv_for_sandbox(args: argparse.Namespace) -> list[str]:
-    """This command line again, as the user gave it, on the sandbox's vcan0.
-
-    The sandbox runs it in this working directory, so relative paths mean the same there; a
-    later ``--bus`` overrides the one given.
-    """
-    return [sys.executable, "-m", "abs_bench.cli", *args.command_line, "--bus",
-            "socketcan:vcan0"]
-
-
 #: Any vehicle's scenario (:mod:`abs_plant.vehicle`).
 AnyScenario = Any
 
@@ -369,9 +359,8 @@ def _do_run(args: argparse.Namespace) -> int:
     _check_bus_options(args, runs, choice)
     out = prepare_run_dir(args.out)  # only now: a refused run leaves the last one's files alone
     if choice.kind == "sandbox":
-        result = sandbox.run(_argv_for_sandbox(args), timeout_s=args.sandbox_timeout,
-                             log=_say)
-        return result.returncode
+        return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
+                                    log=_say)
     traces: dict[str, Any] = {}
     rows = []
     summaries: dict[str, Any] = {}

@@ -503,6 +503,41 @@ def run(
     )
 
 
+#: The channel a command run again in the sandbox is told to use: the one the init script
+#: brings up (:func:`init_script`).
+SANDBOX_BUS = "socketcan:vcan0"
+
+
+def rerun_inside(
+    command_line: Sequence[str],
+    *,
+    timeout_s: float | None = None,
+    log: Callable[[str], None] | None = None,
+) -> int:
+    """Run ``abs-bench COMMAND_LINE`` again inside a sandbox, on its vcan0: its exit status.
+
+    A command that needs a bus where the kernel has no CAN comes here. It runs in this working
+    directory, so relative paths mean the same inside; the ``--bus`` added last overrides the
+    one the user gave (argparse keeps an option's last value).
+
+    Parameters
+    ----------
+    command_line : sequence of str
+        The ``abs-bench`` arguments as the user gave them (``args.command_line``).
+    timeout_s : float or None [s]
+        As for :func:`run`.
+    log : callable or None
+        As for :func:`run`: provisioning progress lines.
+
+    Returns
+    -------
+    int
+        The command's exit status inside the sandbox.
+    """
+    argv = [sys.executable, "-m", "abs_bench.cli", *command_line, "--bus", SANDBOX_BUS]
+    return run(argv, timeout_s=timeout_s, log=log).returncode
+
+
 def _stop(proc: subprocess.Popen[bytes]) -> None:
     """End the kernel we started, with its helper processes (its own session)."""
     for sig, wait_s in ((15, 2.0), (9, 5.0)):
