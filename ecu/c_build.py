@@ -55,6 +55,18 @@ class CBuildError(EcuError, RuntimeError):
     """The C firmware could not be built (no compiler, a compile error): the message says why."""
 
 
+def controller_files(suffix: str, directory: Path | None = None) -> tuple[str, ...]:
+    """The controllers' own sources or headers, ``abs_controller_<law><suffix>``, by name.
+
+    Found on disk rather than listed, so that a new controller is built (SIL, native, PIL, the
+    fused loop) without an entry here: its files, its lines in ``abs_controllers.h``, nothing
+    else. Sorted, so the link order does not depend on the file system. ``directory``: a
+    firmware tree other than ``ecu/c/`` (default).
+    """
+    here = directory or Path(str(resources.files("abs_ecu").joinpath("c")))
+    return tuple(sorted(p.name for p in here.glob(f"abs_controller_*{suffix}")))
+
+
 #: Firmware sources, in ``ecu/c/`` (the cantools-generated ``abs_dbc.c`` is added at build time).
 FIRMWARE_SOURCES = (
     "abs_app.c",
@@ -73,9 +85,7 @@ FIRMWARE_SOURCES = (
     "abs_friction.c",
     "abs_slip_target.c",
     "abs_wheel_friction.c",
-    "abs_controller_bangbang.c",
-    "abs_controller_flc.c",
-    "abs_controller_pid.c",
+    *controller_files(".c"),
     "abs_controllers.c",
     "abs_e2e.c",
     "abs_fuzzy_table.c",
@@ -98,8 +108,7 @@ FIRMWARE_CDEF_HEADERS = (
     "abs_friction.h",
     "abs_first_build.h",
     "abs_controller.h",
-    "abs_controller_pid.h",
-    "abs_controller_bangbang.h",
+    *controller_files(".h"),
     "abs_controllers.h",
     "abs_fw_calibration.h",
     "abs_slip_target.h",

@@ -60,7 +60,7 @@ from abs_ecu.variants import CONTROLLERS, controller_settings
 
 @dataclass(frozen=True)
 class CController:
-    """A controller of the C firmware's table (``ecu/c/abs_controllers.c``).
+    """A controller of the C firmware's ``ABS_CONTROLLER_LIST`` (``ecu/c/abs_controllers.h``).
 
     Attributes
     ----------

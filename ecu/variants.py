@@ -20,7 +20,7 @@ Variants are found by name, as python-can finds its interfaces: :data:`CONTROLLE
 each name to ``"module:Class"``, and the module is imported the first time the variant is asked
 for (:data:`CONTROLLERS` is that table seen as name → class). Adding a variant is its module
 and one entry in the table; ``abs-ecu`` generates its options from the settings it declares.
-The C firmware has the same table in ``ecu/c/abs_controllers.c``.
+The C firmware has the same table: ``ABS_CONTROLLER_LIST`` in ``ecu/c/abs_controllers.h``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 /*
- * abs_controllers.c - the table of controllers (ecu/variants.py CONTROLLER_TABLE): a
- * controller's id is its index here, its name the table entry's.
+ * abs_controllers.c - the table of controllers (ecu/variants.py CONTROLLER_TABLE), made from
+ * ABS_CONTROLLER_LIST: a controller's id is its index here, its name the table entry's.
  */
 #include "abs_controllers.h"
 
@@ -8,12 +8,10 @@
 
 #include "abs_core.h"
 
+/* One entry per controller of ABS_CONTROLLER_LIST (abs_controllers.h), in its order. */
+#define ABS_CONTROLLER_ENTRY(api) &(api),
 static const abs_controller_api_t *const controllers[] = {
-    &abs_controller_flc_vzlc,
-    &abs_controller_flc_vzlc_fixed,
-    &abs_controller_flc,
-    &abs_controller_bangbang,
-    &abs_controller_pid,
+    ABS_CONTROLLER_LIST(ABS_CONTROLLER_ENTRY)
 };
 
 const abs_controller_api_t *abs_controller_by_id(int32_t id)

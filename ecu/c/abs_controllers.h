@@ -5,10 +5,12 @@
  *
  * A core runs a controller only through its abs_controller_api_t (a struct of function
  * pointers, as a Zephyr driver's API struct): init, reset, start_from, step and the zero in use.
- * Each controller's source defines its API object next to its functions; abs_controllers.c
- * lists them, and a controller's id is its index there (what abs_core_init takes).  Adding a
- * controller is its source and header, its state's member of abs_controller_state_t below, and
- * its entry in abs_controllers.c.
+ * Each controller's source defines its API object next to its functions; ABS_CONTROLLER_LIST
+ * at the end of this header names them, and a controller's id is its place there (what
+ * abs_core_init takes).  Adding a controller is three files: its source and header
+ * (abs_controller_<law>.c/.h, which the build finds by name), and this one: its header's
+ * include, its state's member of abs_controller_state_t (and of abs_controller_config_t if it
+ * derives constants), and its line in ABS_CONTROLLER_LIST.
  */
 #ifndef ABS_CONTROLLERS_H
 #define ABS_CONTROLLERS_H
@@ -75,11 +77,20 @@ void abs_controller_env_init(abs_controller_env_t *env, const abs_calibration_t 
                              int32_t z0_fixed_q15);
 /* cffi:end */
 
-/* The API objects the controllers' sources define (listed in abs_controllers.c). */
-extern const abs_controller_api_t abs_controller_flc_vzlc;
-extern const abs_controller_api_t abs_controller_flc_vzlc_fixed;
-extern const abs_controller_api_t abs_controller_flc;
-extern const abs_controller_api_t abs_controller_bangbang;
-extern const abs_controller_api_t abs_controller_pid;
+/*
+ * The controllers: the API object each controller's source defines, in the order of
+ * ecu/variants.py CONTROLLER_TABLE (a test holds the two to the same names in the same order).
+ * One list, so that the declarations below and the table of abs_controllers.c cannot disagree;
+ * X is applied to each entry (the "X macro" idiom).
+ */
+#define ABS_CONTROLLER_LIST(X) \
+    X(abs_controller_flc_vzlc) \
+    X(abs_controller_flc_vzlc_fixed) \
+    X(abs_controller_flc) \
+    X(abs_controller_bangbang) \
+    X(abs_controller_pid)
+
+#define ABS_CONTROLLER_DECLARE(api) extern const abs_controller_api_t api;
+ABS_CONTROLLER_LIST(ABS_CONTROLLER_DECLARE)
 
 #endif /* ABS_CONTROLLERS_H */
