@@ -61,9 +61,9 @@ from abs_bench.conformance.driver import Driver, Received, Session, pedal_every
 from abs_bench.conformance.wire import ConformanceWire, conformance_wire
 from abs_bench.errors import BenchError
 from abs_bench.runs.buses import BusSpec
-from abs_bench.runs.live_pil import first_frame_wait_s
+from abs_bench.runs.live_pil import first_frame_wait_s, stop_grace_s
 from abs_bench.runs.orchestrate import EcuSpec, run_over_bus
-from abs_bench.runs.supervise import ProcessFailedError, Supervisor
+from abs_bench.runs.supervise import DEFAULT_GRACE_S, ProcessFailedError, Supervisor
 from abs_dbc import RxStatus, default_codec
 from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
@@ -136,7 +136,11 @@ def _session(spec: EcuSpec, bus: BusSpec, work_dir: Path, name: str,
     """Start the ECU, wait for its first frame, run ``plan``, stop it; (session, how it ended)."""
     assert spec.launch is not None
     argv, env = spec.launch(bus)
-    with open_bus(bus.interface, bus.channel) as can_bus, Supervisor(work_dir) as supervisor:
+    # The live image stops QEMU and writes its report after SIGTERM: its own grace, or it is
+    # killed mid-report and QEMU is left behind.
+    grace_s = stop_grace_s(spec, DEFAULT_GRACE_S)
+    with (open_bus(bus.interface, bus.channel) as can_bus,
+          Supervisor(work_dir, grace_s=grace_s) as supervisor):
         driver = Driver(FrameIO(can_bus, timestamps=True), default_codec(), wire)
         child = supervisor.start(name, argv, env=env)
         # The live image (QEMU starting on a loaded host) gets its longer wait.

@@ -78,6 +78,12 @@ def first_frame_wait_s(spec: EcuSpec, default_s: float) -> float:
     return max(default_s, FIRST_FRAME_WAIT_S) if spec.live_image else default_s
 
 
+def stop_grace_s(spec: EcuSpec, default_s: float) -> float:
+    """How long ``spec``'s process may take to end after SIGTERM: ``default_s``, or the live
+    image's :data:`STOP_GRACE_S` if longer (abs-pil-ecu stops QEMU, then writes its report)."""
+    return max(default_s, STOP_GRACE_S) if spec.live_image else default_s
+
+
 def live_ecu_cmd(controller: str, vehicle: str, *, actuator: str | None = None) -> str:
     """The ``--ecu-cmd`` template of the live image running ``controller`` for ``vehicle``:
     what ``--core pil`` means to ``conformance``, which starts every ECU through its command

@@ -134,6 +134,10 @@ class Child:
         return f"{text}: {tail}" if tail else text
 
 
+#: SIGTERM to SIGKILL when stopping a child [s] (:class:`Supervisor`'s ``grace_s``).
+DEFAULT_GRACE_S = 10.0
+
+
 class Supervisor:
     """Runs node processes and guarantees they are gone when it exits.
 
@@ -148,7 +152,7 @@ class Supervisor:
         a child that is slow to go.
     """
 
-    def __init__(self, log_dir: str | Path, grace_s: float = 10.0) -> None:
+    def __init__(self, log_dir: str | Path, grace_s: float = DEFAULT_GRACE_S) -> None:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.grace_s = grace_s
