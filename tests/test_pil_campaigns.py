@@ -1,5 +1,6 @@
-"""``--core pil`` beyond ``run``: ``compare``'s controller rows and the fault campaign's runs on the
-Cortex-M4 image live under QEMU (``abs-pil-ecu``), in lockstep with ``abs-plant`` over the bus.
+"""``--core pil`` beyond ``run``: ``compare``'s controller rows, a robustness case and the fault
+campaign's runs on the Cortex-M4 image live under QEMU (``abs-pil-ecu``), in lockstep with
+``abs-plant`` over the bus.
 
 Lockstep makes the target's answers the C firmware's, so a compare row on the image is the
 in-process ``--core c`` row, and a campaign's faulted run the ``--core c`` run through the same
@@ -50,6 +51,29 @@ def test_a_compare_row_on_the_live_image_is_the_c_core_row(
     assert live["pil"]["wheel_ticks"] == live["contract"]["ticks"] == round(END_TIME_S / 0.001)
     assert live["pil"]["instructions_per_tick"]["max"] > 0
     assert (tmp_path / f"{controller}-{slip_target}" / surface / "pil.json").is_file()
+
+
+@pytest.mark.bus
+@needs_pil
+def test_a_robustness_case_on_the_live_image_is_the_c_core_row(tmp_path: Path) -> None:
+    """``robustness --core pil``: a whole case (the shortest, a μ-jump stop from 60 km/h,
+    about 2.5 s simulated) judged as the in-process C core's row, field for field."""
+    case = "jump-low-high-60"
+    pil.build_image(pil.LIVE)
+    codes = {core: main(["robustness", "--core", core, "--cases", case, "--out",
+                         str(tmp_path / core), *(["--bus", "socketcan:vcan0"]
+                                                 if core == "pil" else [])])
+             for core in ("c", "pil")}
+    assert codes["pil"] == codes["c"] and codes["c"] in (0, 1)  # 1: the case fails, judged
+    rows = {core: json.loads((tmp_path / core / "robustness.json").read_text())["cases"][0]
+            for core in codes}
+    live = rows["pil"]
+    assert live["core"] == "pil" and live["pil_instructions_per_tick_max"] > 0
+    assert live["ecu_final_state"] is not None  # read from the image's status frames
+    bus_only = {"core", "pil_instructions_per_tick_max", "ecu_final_state"}
+    assert {k: v for k, v in live.items() if k not in bus_only} == {
+        k: v for k, v in rows["c"].items() if k not in bus_only}
+    assert (tmp_path / "pil" / "pil" / case / "pil.json").is_file()
 
 
 @pytest.mark.bus

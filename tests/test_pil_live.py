@@ -190,6 +190,8 @@ def test_every_way_of_naming_the_live_image_gets_its_waits() -> None:
      "Expected --core pil or --ecu-cmd, not both"),
     (["r13", "--tests", "jump-low-high", "--core", "pil", "--actuator", "hydraulic"],
      "Expected the torque actuator with --core pil"),
+    (["robustness", "--core", "pil", "--ecu-cmd", "x -c {channel}"],
+     "Expected --core pil or --ecu-cmd, not both"),
     (["conformance", "--core", "pil", "--ecu-cmd", "x -c {channel}"],
      "Expected one of --ecu-cmd, --fw-src and --core pil"),
 ])

@@ -9,7 +9,10 @@ Writes ``robustness.md`` and ``robustness.json`` into ``--out``.
 --ecu-cmd`` takes it; ``docs/bus-contract.md`` says what it must do): each case starts CMD
 afresh and runs it in lockstep with ``abs-plant`` over the bus (``--bus``: vcan0 where the
 kernel has CAN, else the UML sandbox), one case after the other; each run's trace, summary
-and ``bus.log`` are in ``--out``/``ecu-cmd/<case>``.
+and ``bus.log`` are in ``--out``/``ecu-cmd/<case>``. ``--core pil`` does the same with the
+four-wheel firmware as the Cortex-M4 image live under QEMU (``abs-pil-ecu --vehicle
+four-wheel``, as ``abs-bench run --core pil`` starts it), its runs (with the target's
+``pil.json``) in ``--out``/``pil/<case>``: the PIL verdict of every case.
 
 Exit status: 0 when every case run passes, 1 when one fails (the report says which and why), 2
 for bad input.
@@ -31,12 +34,13 @@ from abs_bench.reports import robustness
 from abs_bench.reports.results import write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.buses import choose_bus
-from abs_bench.runs.controllers import CORES
+from abs_bench.runs.controllers import CORES, PIL_CORE
 from abs_bench.runs.run_dir import clear_artefacts
 from abs_plant.output_paths import writable_directory, write_text_replacing
 
-#: Where the runs of ``--ecu-cmd`` go, in ``--out``.
+#: Where the runs of ``--ecu-cmd`` and of ``--core pil`` go, in ``--out``.
 ECU_CMD_RUNS = "ecu-cmd"
+PIL_RUNS = "pil"
 
 
 def run_job(job: tuple[str, str]) -> dict[str, Any]:
@@ -65,23 +69,33 @@ def _do_robustness(args: argparse.Namespace) -> int:
     if args.ecu == ecu_under_test.EXTERNAL:
         raise BenchError("Expected --ecu-cmd, not --ecu external, with robustness (every case "
                          "starts the ECU afresh).")
-    if args.bus is not None and args.ecu_cmd is None:
-        raise BenchError(f"Expected --bus only with --ecu-cmd (the bench's ECU runs "
-                         f"in-process), but got --bus {args.bus}.")
+    live = args.core == PIL_CORE
+    if live and args.ecu_cmd is not None:
+        raise BenchError("Expected --core pil or --ecu-cmd, not both (each names the ECU "
+                         "under test).")
+    if args.bus is not None and args.ecu_cmd is None and not live:
+        raise BenchError(f"Expected --bus only with --ecu-cmd or --core pil (the bench's ECU "
+                         f"runs in-process), but got --bus {args.bus}.")
     bus = None
-    if args.ecu_cmd is not None:
-        ecu_under_test.command_ecu_spec(args.ecu_cmd)  # a bad CMD is one line, now
+    if args.ecu_cmd is not None or live:
+        if args.ecu_cmd is not None:
+            ecu_under_test.command_ecu_spec(args.ecu_cmd)  # a bad CMD is one line, now
         choice = choose_bus(args.bus or "auto", _say)
         if choice.kind == "sandbox":
             return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
                                         log=_say)
         if choice.bus is None:
-            raise BenchError("Expected a bus for --ecu-cmd (the ECU runs as a process on it), "
-                             "but there is none here.")
+            raise BenchError(f"Expected a bus for {'--core pil' if live else '--ecu-cmd'} (the "
+                             "ECU runs as a process on it), but there is none here.")
         bus = choice.bus
     out = writable_directory(args.out)
     clear_artefacts(out, ["robustness.json", "robustness.md"])
-    if bus is not None:
+    if bus is not None and live:
+        # One bus, one target at a time.
+        rows = [robustness.run_case_live(_case(key), bus, out / PIL_RUNS)
+                for key in tqdm(chosen, desc="robustness pil", unit="run", file=sys.stderr,
+                                delay=1.0, disable=None)]
+    elif bus is not None:
         # One bus: CMD's runs one after the other.
         runs = out / ECU_CMD_RUNS
         rows = [robustness.run_case_over_bus(_case(key), args.ecu_cmd, bus, runs)
@@ -113,8 +127,10 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     )
     parser.add_argument("--out", default="bench-out/robustness", metavar="DIR",
                         help="output directory (default: bench-out/robustness)")
-    parser.add_argument("--core", choices=CORES, default="c",
-                        help="the firmware core (default c, the faster)")
+    parser.add_argument("--core", choices=(*CORES, PIL_CORE), default="c",
+                        help="the firmware core (default c, the faster), or pil: the "
+                             "Cortex-M4 image live under QEMU on the bus, each case in "
+                             "lockstep with abs-plant")
     parser.add_argument("--cases", metavar="KEYS",
                         help="comma-separated case keys (default: all)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
@@ -122,8 +138,9 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                              "after the other on the one bus)")
     ecu_under_test.add_ecu_arguments(parser)
     parser.add_argument("--bus", metavar="BUS",
-                        help="with --ecu-cmd: auto (default: vcan0, else the sandbox) or "
-                             "<interface>:<channel>")
+                        help="with --ecu-cmd or --core pil: auto (default: vcan0, else the "
+                             "sandbox) or <interface>:<channel>")
     parser.add_argument("--sandbox-timeout", type=float, default=7200.0, metavar="S",
-                        help="with --ecu-cmd in the sandbox: stop it after S seconds")
+                        help="with --ecu-cmd or --core pil in the sandbox: stop it after S "
+                             "seconds")
     parser.set_defaults(func=_do_robustness)

@@ -44,9 +44,10 @@ from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, CASE, CONTROLLER
 from abs_bench.reports.four_wheel import complete_four_wheel_summary, point_mass_params
 from abs_bench.reports.results import fmt, markdown_table
 from abs_bench.runs.buses import BusSpec
-from abs_bench.runs.controllers import make_ecu_app
+from abs_bench.runs.controllers import PIL_CORE, ecu_spec, make_ecu_app
 from abs_bench.runs.ecu_under_test import ECU_CMD, command_ecu_spec
 from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.runs.live_pil import run_live_over_bus
 from abs_bench.runs.orchestrate import run_over_bus
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.four_wheel_scenario import FourWheelScenario
@@ -387,6 +388,28 @@ def run_case_over_bus(case: RobustnessCase, ecu_cmd: str, bus: BusSpec, out_dir:
     summary.update(result.ecu_status)
     row = judge(case, summary, result.trace)
     row["core"] = ECU_CMD
+    return row
+
+
+def run_case_live(case: RobustnessCase, bus: BusSpec, out_dir: Path) -> dict[str, Any]:
+    """One case with the four-wheel firmware as the Cortex-M4 image live under QEMU
+    (``abs-bench robustness --core pil``: ``abs-pil-ecu``, as ``abs-bench run --core pil``
+    starts it) in lockstep with ``abs-plant`` over ``bus``: its judged row, with the most
+    instructions the target spent on one tick; its run (trace, summary, bus.log and the
+    target's ``pil.json``) in ``out_dir``/<case>. The firmware is the C core's, so the row is
+    the ``--core c`` row's but for the run's own wall-clock figures."""
+    scenario = case.scenario
+    out = out_dir / case.key
+    out.mkdir(parents=True, exist_ok=True)
+    spec = ecu_spec(CONTROLLER, PIL_CORE, vehicle="four-wheel")
+    assert spec is not None, "the live image runs a controller"
+    result, measured = run_live_over_bus(scenario, spec, bus, out, out / "bus.log",
+                                         mode="lockstep")
+    summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
+    summary.update(result.ecu_status)
+    row = judge(case, summary, result.trace)
+    row["core"] = PIL_CORE
+    row["pil_instructions_per_tick_max"] = measured["instructions_per_tick"]["max"]
     return row
 
 
