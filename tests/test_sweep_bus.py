@@ -168,5 +168,12 @@ def test_a_netns_run_on_the_live_image_gives_the_c_cores_inprocess_row() -> None
         rows[core] = run_point(make_task("t", run_key(spec.parameters(), code), spec, code))
     assert rows["pil"]["status"] == "ok", rows["pil"]["error"]
     assert rows["pil"]["core"] == "pil" and rows["pil"]["contract_met"]
-    assert ({k: v for k, v in _figures(rows["pil"]).items() if k != "core"}
+    assert ({k: v for k, v in _figures(rows["pil"]).items()
+             if k != "core" and not k.startswith("pil_")}
             == {k: v for k, v in _figures(rows["c"]).items() if k != "core"})
+    # What the target measured is in the row: its figures, not the per-tick list.
+    assert rows["pil"]["pil_wheel_ticks"] == rows["pil"]["contract_ticks"]
+    assert 0 < rows["pil"]["pil_instructions_per_tick_median"] \
+        <= rows["pil"]["pil_instructions_per_tick_max"]
+    assert not any(k.startswith("pil_tick_instructions") for k in rows["pil"])
+    assert not any(k.startswith("pil_") for k in rows["c"])

@@ -65,6 +65,7 @@ from abs_bench.runs.controllers import DEFAULT_CONTROLLER, ecu_spec, make_ecu_ap
 from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.ecu_under_test import ECU_CMD, command_ecu_spec, mark_summary
 from abs_bench.runs.inprocess import run_inprocess
+from abs_bench.runs.live_pil import run_live_over_bus
 from abs_bench.runs.orchestrate import (
     EcuSpec,
     RunOutcome,
@@ -306,6 +307,13 @@ def vehicle_run_summary(spec: RunSpec) -> dict[str, Any]:
     return summary
 
 
+def pil_row_figures(measured: Mapping[str, Any]) -> dict[str, Any]:
+    """What the live image measured (``pil.json``), as a campaign row keeps it: every scalar
+    (instructions per tick max, p99 and median, tasks, late tasks, stack, state, virtual and
+    wall time …), not the per-tick list or QEMU's command line."""
+    return {key: value for key, value in measured.items() if not isinstance(value, list)}
+
+
 def bus_run_summary(spec: RunSpec, secoc_key: Path | None = None) -> dict[str, Any]:
     """The run as two node processes in lockstep on this thread's vcan0 (netns, sandbox),
     with SecOC on when ``secoc_key`` is given."""
@@ -317,14 +325,22 @@ def bus_run_summary(spec: RunSpec, secoc_key: Path | None = None) -> dict[str, A
         ecu = None if torque_nm is not None else ecu_spec(
             spec.controller, spec.core, dict(spec.settings), secoc_key=secoc_key,
             slip_target=spec.slip_target)
+    measured: dict[str, Any] | None = None
     with scratch_directory(SCRATCH_PREFIX) as work:
-        outcome = run_over_bus(spec.scenario, ecu, RUN_BUS, work, work / "bus.log",
-                               mode="lockstep", open_loop_torque_nm=torque_nm,
-                               secoc_key=secoc_key)
+        if ecu is not None and ecu.live_image and foreign is None:
+            outcome, measured = run_live_over_bus(spec.scenario, ecu, RUN_BUS, work,
+                                                  work / "bus.log", mode="lockstep")
+        else:
+            outcome = run_over_bus(spec.scenario, ecu, RUN_BUS, work, work / "bus.log",
+                                   mode="lockstep", open_loop_torque_nm=torque_nm,
+                                   secoc_key=secoc_key)
     if foreign is None:
-        return run_summary(outcome, spec.scenario, controller=spec.controller, core=spec.core,
-                           settings=dict(spec.settings), bus=RUN_BUS, mode="lockstep",
-                           slip_target=spec.slip_target)
+        summary = run_summary(outcome, spec.scenario, controller=spec.controller,
+                              core=spec.core, settings=dict(spec.settings), bus=RUN_BUS,
+                              mode="lockstep", slip_target=spec.slip_target)
+        if measured is not None:
+            summary["pil"] = pil_row_figures(measured)
+        return summary
     # The bench controller's identity that run_summary adds is replaced by what ran.
     summary = run_summary(outcome, spec.scenario, controller=DEFAULT_CONTROLLER, core=spec.core,
                           bus=RUN_BUS, mode="lockstep")
