@@ -222,3 +222,22 @@ def test_a_session_the_bench_stalled_in_is_named_and_judged_again() -> None:
     assert sessions.stalled("healthy")
     sessions.by_name["healthy"] = clean
     assert not sessions.stalled("healthy")
+
+
+def test_the_closed_loop_stop_is_one_plain_form_for_every_vehicle() -> None:
+    """Each vehicle's stop is its own scenario type made from the one plain form, and it is the
+    stop the suite ran before that form replaced a per-vehicle table."""
+    from abs_bench.conformance.checks import stop_scenario
+    from abs_dbc.vehicles import VEHICLES
+    from abs_plant.four_wheel_scenario import FourWheelScenario
+    from abs_plant.road import SurfaceProfile
+    from abs_plant.scenario import Scenario
+    from abs_plant.vehicle import plant_vehicle
+
+    dry = SurfaceProfile.uniform("dry_asphalt")
+    assert stop_scenario("quarter-car") == Scenario(initial_speed_m_s=15.0, end_time_s=3.0,
+                                                    road=dry)
+    assert stop_scenario("four-wheel") == FourWheelScenario(
+        initial_speed_m_s=15.0, end_time_s=3.0, road_left=dry, road_right=dry)
+    for name in VEHICLES:
+        assert type(stop_scenario(name)) is plant_vehicle(name).scenario_type

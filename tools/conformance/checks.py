@@ -42,6 +42,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,9 +70,7 @@ from abs_dbc.bus import open_bus
 from abs_dbc.rawcan import FrameIO
 from abs_dbc.vehicles import DEFAULT_VEHICLE
 from abs_dbc.vehicles import vehicle as vehicle_description
-from abs_plant.four_wheel_scenario import FourWheelScenario
-from abs_plant.road import SurfaceProfile
-from abs_plant.scenario import Scenario
+from abs_plant.vehicle import plant_vehicle
 
 
 @dataclass(frozen=True)
@@ -426,14 +425,17 @@ def check_fault(case: FaultCase, sessions: Sessions) -> CheckResult:
 
 # -- the closed-loop stop --------------------------------------------------------------------
 
-#: The closed-loop stop's scenario per vehicle: short, and a real ABS stop.
-STOP: dict[str, Scenario | FourWheelScenario] = {
-    "quarter-car": Scenario(initial_speed_m_s=15.0, end_time_s=3.0,
-                            road=SurfaceProfile.uniform("dry_asphalt")),
-    "four-wheel": FourWheelScenario(initial_speed_m_s=15.0, end_time_s=3.0,
-                                    road_left=SurfaceProfile.uniform("dry_asphalt"),
-                                    road_right=SurfaceProfile.uniform("dry_asphalt")),
-}
+#: The closed-loop stop, the same for every vehicle (its scenario's plain form): short, and a
+#: real ABS stop.
+STOP = {"initial_speed_m_s": 15.0, "end_time_s": 3.0, "surface": "dry_asphalt"}
+
+
+def stop_scenario(vehicle: str) -> Any:
+    """:data:`STOP` as ``vehicle``'s scenario (its own type, from the plain form)."""
+    scenario_type: Any = plant_vehicle(vehicle).scenario_type
+    return scenario_type.from_mapping(STOP)
+
+
 #: Above this speed no wheel may lock [m/s].
 NO_LOCK_ABOVE_M_S = 5.0
 
@@ -484,7 +486,7 @@ def _closed_loop_attempt(spec: EcuSpec, bus: BusSpec, out: Path, vehicle: str
                          ) -> tuple[CheckResult, dict[str, float] | None]:
     start = time.perf_counter()
     name = "closed_loop.stop"
-    scenario = STOP[vehicle]
+    scenario = stop_scenario(vehicle)
     try:
         outcome = run_over_bus(scenario, spec, bus, out, out / "bus.log")
         trace = outcome.trace
