@@ -201,10 +201,25 @@ class FourWheelCalibration:
         from its present command and with its slip target back at the default, so that its
         next entry classifies the road again (the controllers' integrators build too slowly for
         a μ-jump from snow to asphalt).
+    exit_jump_margin_q14 : int within [0, 16384], Q14
+        A channel that has not dumped, whose slip stays below ``exit_slip_share`` of its target
+        while every wheel's torque balance shows more friction than its class's curve gives at
+        the wheel's slip by more than this (1638: 0.10) …
+    exit_jump_ms : int within [1, 255] [ms]
+        … for this long (10) has met a grippier road beyond doubt (a μ-jump): it exits then,
+        without waiting for ``exit_ms``, and its rebuild climbs at the first cycle's rate up to
+        the torque that holds the grippiest class's highest μ
+        (:meth:`abs_ecu.pass_through.PassThroughEntry._jump_shown`). The margin is twice the
+        grippier exit's: below a slip of 0.03 the classes' curves are straight lines under the
+        tyre's stiffer start, and over a slip exit's count a wheel held on its own road read
+        up to 0.09 above its class (a snow stop's exits after the first cycle, dumped wheels
+        rolling free on dry asphalt); after snow → dry asphalt the front wheels read 0.13–0.17
+        above snow's curve, the rear ones 0.11–0.17.
     rebuild_share_q15 : int within [1, 32767], Q15
         A channel that goes back to the pass-through after it has been under control ramps at
         this share of the first cycle's rate (0.25): it rebuilds toward a road it has already
         met, where the full rate's overshoot (the dead time's pipeline) would lock the wheel.
+        Not after an exit on a μ-jump (``exit_jump_margin_q14``): that road is new.
     exit_min_speed_mm_s : int >= 0 [mm/s]
         Not below this speed (5000): there the slip answers the torque so fast (its gain goes
         with 1/v) that a new first cycle would lock the wheel. Except after a dump: the channel
@@ -311,6 +326,8 @@ class FourWheelCalibration:
     exit_grip_slip_share_q15: int = 16384
     exit_grip_margin_q14: int = 819
     exit_ms: int = 30
+    exit_jump_margin_q14: int = 1638
+    exit_jump_ms: int = 10
     exit_min_speed_mm_s: int = 5000
     rebuild_share_q15: int = 8192
     rear_select_low: int = 1
@@ -382,6 +399,8 @@ class FourWheelCalibration:
         _within("exit_grip_slip_share_q15", self.exit_grip_slip_share_q15, 0, 32767)
         _within("exit_grip_margin_q14", self.exit_grip_margin_q14, 0, 16384)
         _within("exit_ms", self.exit_ms, 1, 255)
+        _within("exit_jump_margin_q14", self.exit_jump_margin_q14, 0, 16384)
+        _within("exit_jump_ms", self.exit_jump_ms, 1, 255)
         _within("rebuild_share_q15", self.rebuild_share_q15, 1, 32767)
         _within("rear_gain_share_q15", self.rear_gain_share_q15, 1, 32768)
         _within("corner_start_share_q15", self.corner_start_share_q15, 0, 32766)

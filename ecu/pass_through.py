@@ -11,7 +11,12 @@ and still rises, and **exits** back to the pass-through ramp when, for ``exit_ms
 stays far below its target, or stays below half of it while every wheel's torque balance shows
 more friction than its class can give (:meth:`PassThroughEntry._grippier`): a grippier road.
 It exits only above ``exit_min_speed_mm_s``, unless it has dumped since its entry: a dump leaves
-the slipperiest class's torque, which nothing else takes back up below that speed.
+the slipperiest class's torque, which nothing else takes back up below that speed. A channel that
+has not dumped exits sooner, after ``exit_jump_ms``, when its wheels' torque balance shows far
+more friction than its class's curve gives at their slip (:meth:`PassThroughEntry._jump_shown`):
+a μ-jump to a grippier road, which its rebuild climbs at the first cycle's rate (a road it has
+not met), up to the torque that holds the grippiest class's highest μ (no road takes more, so
+the dead time's pipeline cannot overshoot beyond that).
 After an entry or a dump it holds off another for ``reentry_hold_ms``.
 
 The entry reads each wheel's torque balance from the observer
@@ -57,8 +62,10 @@ class ChannelState:
     last_slip_q15: int = 0  # int16: the channel's slip the tick before
     entered: int = 0  # uint8: has been under control in this ABS cycle
     dumped: int = 0  # uint8: under control since a dump (its torque the slipperiest class's)
+    jump_ticks: int = 0  # uint8: ticks of the exit's count that showed a μ-jump
+    jumped: int = 0  # uint8: this rebuild follows an exit on a μ-jump
 
-    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1
+    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1 + 1 + 1
 
 
 class PassThroughEntry(EntryPolicy):
@@ -90,6 +97,10 @@ class PassThroughEntry(EntryPolicy):
             front_rate, max(1, (front_rate * fw.rear_gain_share_q15) >> Q15_FRAC_BITS))
         self.reentry_hold_ticks = min(255, fw.ticks(fw.reentry_hold_ms * 1000, tick_us))
         self.exit_ticks = min(255, fw.ticks(fw.exit_ms * 1000, tick_us))
+        self.jump_ticks = min(255, fw.ticks(fw.exit_jump_ms * 1000, tick_us))
+        #: The highest μ any class's curve reaches (Q14): a rebuild after a μ-jump climbs at
+        #: the first cycle's rate up to the torque that holds it.
+        self.grip_top_q14 = max(self.class_tops_q14)
         self.channels = [ChannelState() for _ in range(channels)]
         self.state_c_size_bytes = channels * ChannelState.C_SIZE_BYTES
 
@@ -108,6 +119,8 @@ class PassThroughEntry(EntryPolicy):
             channel.last_slip_q15 = 0
             channel.entered = 0
             channel.dumped = 0
+            channel.jump_ticks = 0
+            channel.jumped = 0
 
     def controlled(self, channel: int) -> bool:
         return self.channels[channel].phase == CONTROL
@@ -138,7 +151,10 @@ class PassThroughEntry(EntryPolicy):
                 return 0, True
         if state.phase == PASS_THROUGH:
             rate = self.pass_rate_per_tick[wheels[0] >> 1]
-            if state.entered:
+            if state.entered and not (
+                    state.jumped
+                    and state.ramp_dnm < self._predicted_hold_dnm(core, wheels[0],
+                                                                  self.grip_top_q14)):
                 rate = max(1, (rate * fw.rebuild_share_q15) >> Q15_FRAC_BITS)
             state.ramp_dnm = min(cal.torque_max_dnm, state.ramp_dnm + rate)
             if (slip << Q15_FRAC_BITS) >= target * fw.entry_slip_share_q15:
@@ -160,18 +176,26 @@ class PassThroughEntry(EntryPolicy):
             # (an 8 % downhill on dry asphalt: a front wheel dumped at 3.1 m/s rolled at 0.19
             # of the road's 1.15 for the last 0.7 s of the stop, 57.99 m against 57.27 m).
             state.low_ticks += 1
-            if state.low_ticks >= self.exit_ticks:
+            if (not state.dumped and (slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
+                    and self._jump_shown(core, wheels)):
+                state.jump_ticks += 1
+            else:
+                state.jump_ticks = 0
+            if state.low_ticks >= self.exit_ticks or state.jump_ticks >= self.jump_ticks:
                 # A grippier road: start over as at the first cycle, from this command, with
                 # the target the entry will classify again.
                 state.phase = PASS_THROUGH
                 state.ramp_dnm = core.commands_dnm[channel]
+                state.jumped = 1 if state.jump_ticks >= self.jump_ticks else 0
                 state.low_ticks = 0
+                state.jump_ticks = 0
                 state.dumped = 0
                 for wheel in wheels:
                     core.targets[wheel].restart()
                 target = cal.slip_target_q15
         else:
             state.low_ticks = 0
+            state.jump_ticks = 0
         state.last_slip_q15 = slip
         if state.phase == CONTROL:
             fed = shift_slip_q15(slip, target, cal.slip_target_q15)
@@ -208,6 +232,35 @@ class PassThroughEntry(EntryPolicy):
             if (state.surface_class == CLASS_UNKNOWN
                     or state.tick_mu_q14 <= (self.class_tops_q14[state.surface_class - 1]
                                              + self.fw.exit_grip_margin_q14)):
+                return False
+        return True
+
+    def _jump_shown(self, core: EcuCore, wheels: tuple[int, ...]) -> bool:
+        """Whether every wheel's torque balance, as last noted, shows more friction than its
+        class's curve gives at the wheel's slip, by more than ``exit_jump_margin`` (module
+        docstring, **exits**; counted over ``exit_jump_ms`` beside the slip's count).
+
+        After snow → dry asphalt from 60 km/h the front wheels, still at snow's torque, roll
+        at a slip of 0.005 where snow's curve gives 0.03: their balance reads 0.19, 0.13–0.17
+        above it, tick after tick. The slip's exit alone waited 30 ms with the car at 0.2 g,
+        and its rebuild ramp at the rebuild share took 90 ms more to brake the wheels on the
+        asphalt: 1.155 × the bound from the jump (the robustness campaign's 1.10). Over a
+        slip exit's count a wheel on its own road read at most 0.09 above its class in the
+        campaign (``exit_jump_margin_q14``), except wheels spinning back up on dry asphalt
+        (grade-change-dry): there the rebuild's cap is that road's own hold, and the stop
+        changed by 5 mm.
+
+        Notes
+        -----
+        Scaling and overflow: Q14 values and their differences (< 2¹⁶).
+        """
+        margin = self.fw.exit_jump_margin_q14
+        for wheel in wheels:
+            state = core.targets[wheel].state
+            if state.surface_class == CLASS_UNKNOWN:
+                return False
+            curve = self.classes[state.surface_class - 1].curve
+            if state.tick_mu_q14 - pwl_interpolate(core.slips[wheel], curve)[0] <= margin:
                 return False
         return True
 
@@ -259,8 +312,10 @@ class PassThroughEntry(EntryPolicy):
         state = self.channels[channel]
         state.hold_off = self.reentry_hold_ticks
         state.low_ticks = 0
+        state.jump_ticks = 0
         state.entered = 1
         state.dumped = 0
+        state.jumped = 0
         return target
 
     def _dump(self, core: EcuCore, channel: int, wheels: tuple[int, ...], limit: int) -> int:
@@ -287,5 +342,6 @@ class PassThroughEntry(EntryPolicy):
         state = self.channels[channel]
         state.hold_off = self.reentry_hold_ticks
         state.low_ticks = 0
+        state.jump_ticks = 0
         state.dumped = 1
         return target

@@ -75,6 +75,8 @@ typedef struct {
     int32_t exit_grip_slip_share_q15;
     int32_t exit_grip_margin_q14;
     int32_t exit_ms;
+    int32_t exit_jump_margin_q14;
+    int32_t exit_jump_ms;
     int32_t exit_min_speed_mm_s;
     int32_t rebuild_share_q15;
     int32_t rear_select_low;

@@ -29,12 +29,20 @@ void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calib
     if (config->exit_ticks > 255) {
         config->exit_ticks = 255;
     }
+    config->jump_ticks = (int32_t)abs_calibration_ticks((int64_t)fw->exit_jump_ms * 1000, tick_us);
+    if (config->jump_ticks > 255) {
+        config->jump_ticks = 255;
+    }
+    config->grip_top_mu_q14 = 0;
     for (c = 0; c < ABS_FW_CLASSES; c++) {
         int32_t top = 0;
         for (i = 0; i < fw->classes[c].count; i++) {
             top = (fw->classes[c].mu_q14[i] > top) ? fw->classes[c].mu_q14[i] : top;
         }
         config->class_top_mu_q14[c] = top;
+        if (top > config->grip_top_mu_q14) {
+            config->grip_top_mu_q14 = top;
+        }
     }
 }
 
@@ -64,6 +72,29 @@ static int grippier(const abs_core_t *core, int32_t channel, int32_t slip, int32
     return all;
 }
 
+/* Every wheel's torque-balance mu, as last noted, above its class's curve at the wheel's slip
+ * by more than exit_jump_margin: a mu-jump to a grippier road (PassThroughEntry._jump_shown).
+ *
+ * Scaling and overflow: Q14 values and their differences (< 2^16). */
+static int jump_shown(const abs_core_t *core, int32_t channel)
+{
+    const abs_core_config_t *cfg = &core->config;
+    int all = 1;
+    int32_t w;
+    for (w = 0; w < (int32_t)cfg->channel_wheel_count[channel]; w++) {
+        int32_t wheel = cfg->channel_wheels[channel][w];
+        const abs_slip_target_state_t *t = &core->state.targets[wheel];
+        if ((t->surface_class == 0u)
+            || (((int32_t)t->tick_mu_q14
+                 - abs_class_mu_q14(&cfg->fw->classes[t->surface_class - 1u],
+                                    core->state.slips_q15[wheel]))
+                <= cfg->fw->exit_jump_margin_q14)) {
+            all = 0;
+        }
+    }
+    return all;
+}
+
 static void pass_through_reset(abs_core_t *core, const int32_t limits[])
 {
     int32_t c;
@@ -77,6 +108,8 @@ static void pass_through_reset(abs_core_t *core, const int32_t limits[])
         channel->last_slip_q15 = 0;
         channel->entered = 0;
         channel->dumped = 0;
+        channel->jump_ticks = 0;
+        channel->jumped = 0;
     }
 }
 
@@ -156,8 +189,10 @@ __attribute__((noinline)) static int32_t enter(abs_core_t *core, int32_t channel
     abs_pass_through_channel_t *state = &s->entry.pass_through.channels[channel];
     state->hold_off = (uint8_t)cfg->pass_through.reentry_hold_ticks;
     state->low_ticks = 0;
+    state->jump_ticks = 0;
     state->entered = 1;
     state->dumped = 0;
+    state->jumped = 0;
     return target;
 }
 
@@ -181,6 +216,7 @@ __attribute__((noinline)) static int32_t dump(abs_core_t *core, int32_t channel,
     core->state.entry.pass_through.channels[channel].hold_off =
         (uint8_t)cfg->pass_through.reentry_hold_ticks;
     core->state.entry.pass_through.channels[channel].low_ticks = 0;
+    core->state.entry.pass_through.channels[channel].jump_ticks = 0;
     core->state.entry.pass_through.channels[channel].dumped = 1;
     return target;
 }
@@ -215,7 +251,11 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
     if (state->phase == ABS_PHASE_PASS_THROUGH) {
         int32_t rate = cfg->pass_through.pass_rate_per_tick[wheels[0] >> 1];
         int32_t ramp;
-        if (state->entered != 0u) {
+        /* After a mu-jump, the first cycle's rate up to the grippiest class's hold. */
+        if (state->entered != 0u
+            && !(state->jumped != 0u
+                 && (int32_t)state->ramp_dnm
+                        < predicted_hold_dnm(core, wheels[0], cfg->pass_through.grip_top_mu_q14))) {
             rate = (int32_t)(((int64_t)rate * fw->rebuild_share_q15) >> ABS_Q15_FRAC_BITS);
             if (rate < 1) {
                 rate = 1;
@@ -239,10 +279,20 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
         /* Below exit_min_speed only after a dump (pass_through.py): only the exit's rebuild
          * ramp takes the slipperiest class's torque back up on a grippier road. */
         state->low_ticks++;
-        if (state->low_ticks >= cfg->pass_through.exit_ticks) {
+        if (state->dumped == 0u
+            && ((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15
+            && jump_shown(core, channel) != 0) {
+            state->jump_ticks++;
+        } else {
+            state->jump_ticks = 0;
+        }
+        if (state->low_ticks >= cfg->pass_through.exit_ticks
+            || state->jump_ticks >= cfg->pass_through.jump_ticks) {
             state->phase = ABS_PHASE_PASS_THROUGH;
             state->ramp_dnm = core->state.commands_dnm[channel];
+            state->jumped = (state->jump_ticks >= cfg->pass_through.jump_ticks) ? 1u : 0u;
             state->low_ticks = 0;
+            state->jump_ticks = 0;
             state->dumped = 0;
             for (w = 0; w < cfg->channel_wheel_count[channel]; w++) {
                 abs_slip_target_restart(&core->state.targets[wheels[w]], &cfg->targets);
@@ -251,6 +301,7 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
         }
     } else {
         state->low_ticks = 0;
+        state->jump_ticks = 0;
     }
     state->last_slip_q15 = (int16_t)slip;
     if (state->phase == ABS_PHASE_CONTROL) {

@@ -24,6 +24,8 @@ typedef struct {
     uint8_t low_ticks;
     uint8_t entered;
     uint8_t dumped;
+    uint8_t jump_ticks;
+    uint8_t jumped;
 } abs_pass_through_channel_t;
 
 typedef struct {
@@ -34,7 +36,9 @@ typedef struct {
     int32_t pass_rate_per_tick[2];  /* front, rear */
     int32_t reentry_hold_ticks;
     int32_t exit_ticks;
+    int32_t jump_ticks;
     int32_t class_top_mu_q14[ABS_FW_CLASSES];  /* each class curve's highest mu */
+    int32_t grip_top_mu_q14;  /* the highest mu any class's curve reaches */
 } abs_pass_through_config_t;
 
 void abs_pass_through_init(abs_pass_through_config_t *config, const abs_fw_calibration_t *fw,

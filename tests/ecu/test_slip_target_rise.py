@@ -75,7 +75,8 @@ def test_a_settled_estimate_still_votes() -> None:
 def test_snow_to_dry_asphalt_keeps_the_front_wheels_on_dry_asphalts_class() -> None:
     # Before the rule: the front wheels took cobblestone's class 246 ms after the crossing, its
     # target ramped to 0.313, the wheels locked (slip 0.94) and the dump cost the stop 1.318 ×
-    # the bound from the jump; with it 1.156 (the case still fails the 1.10 bar: the rebuild).
+    # the bound from the jump; with it 1.156 (then still over the 1.10 bar on its rebuild, until
+    # the μ-jump exit: tests/ecu/test_pass_through_jump_exit.py).
     case = next(c for c in robustness.cases() if c.key == "jump-low-high-60")
     app = make_ecu_app("flc-vzlc", case.scenario.control_tick_s, "python", vehicle="four-wheel")
     classes: list[tuple[int, ...]] = []
