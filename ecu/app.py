@@ -192,6 +192,9 @@ class EcuApp:
             # (the driver's brake).
             valves = self.valves.step(self.channel_set.torques_dnm(outputs),
                                       outputs.active_mask, self.core.demands_dnm()[0])
+            # The pressure model knows the torque each caliper applies better than the core's
+            # actuator model of its commands (valve_control's module docstring).
+            self.core.take_applied_torques(self.valves.applied_torques_dnm())
             if counter is not None:
                 reply.insert(0, self._valve_frame(valves, counter))
         ticks = self.ticks

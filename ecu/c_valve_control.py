@@ -80,6 +80,12 @@ class CValveControl:
     def master_mbar(self, front_demand_dnm: int) -> int:
         return int(self._lib.abs_valve_master_mbar(self._state, front_demand_dnm))
 
+    def applied_torques_dnm(self) -> tuple[int, ...]:
+        """As :meth:`abs_ecu.valve_control.ValveControl.applied_torques_dnm`."""
+        out = self._ffi.new("int32_t[4]")
+        self._lib.abs_valve_applied_dnm(self._state, out)
+        return tuple(int(t) for t in out)
+
     def step(self, torque_dnm: Sequence[int], controlled_mask: int,
              front_demand_dnm: int) -> ValveCommand:
         """As :meth:`abs_ecu.valve_control.ValveControl.step`."""

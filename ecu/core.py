@@ -40,7 +40,7 @@ value, and in ACTIVE every entry policy and controller clamps to it
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -352,6 +352,12 @@ class EcuCore:
         """Each corner's driver demand as the last valid pedal frame gave it, within
         [0, T_max] [0.1 N·m] (the valve control's master-pressure estimate)."""
         return self._demands()
+
+    def take_applied_torques(self, torques_dnm: Sequence[int]) -> None:
+        """After :meth:`step`: each corner's applied torque at the tick's end as the ECU's
+        valve control models it [0.1 N·m], for the observer
+        (:meth:`abs_ecu.policies.SlipTargetObserver.take_applied`)."""
+        self.observer.take_applied(self, torques_dnm)
 
     def _demands(self) -> list[int]:
         """Each corner's torque window top: min(T_max, its demand)."""

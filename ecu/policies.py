@@ -22,6 +22,7 @@ has no state).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, ClassVar
 
 if TYPE_CHECKING:
@@ -110,6 +111,11 @@ class SlipTargetObserver(Policy, ABC):
 
     def end_tick(self, core: EcuCore, torques: list[int]) -> None:
         """Every tick, once the commands per corner are known."""
+
+    def take_applied(self, core: EcuCore, torques_dnm: Sequence[int]) -> None:
+        """After the tick: the torque each corner's brake applies at its end, as the ECU's
+        valve control models it [0.1 N·m] (a hydraulic modulator's; nothing else calls it),
+        for an observer that would otherwise model it from the commands."""
 
     def wheel_mu_q14(self, corner: int) -> int:
         """The corner's own friction estimate, Q14 (0: none)."""

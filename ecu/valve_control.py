@@ -21,7 +21,14 @@ once per control tick and per channel:
   to open (:func:`valve_area`), so a short pulse passes less than its length and a valve
   switched closed still passes fluid until it has closed; the on-time of a build or a dump is
   the shortest that gives the area the target needs;
-* the **pump** runs while any channel is under control and for the run-on time after.
+* the **pump** runs while any channel is under control and for the run-on time after;
+* the estimate, as brake torque (:meth:`ValveControl.applied_torques_dnm`), is what the ECU
+  then takes as each wheel's applied torque (its torque balance,
+  :meth:`abs_ecu.policies.SlipTargetObserver.take_applied`): the core's own actuator model is
+  a torque channel's lag, and the modulator under this control follows a request within a few
+  milliseconds but, while a channel rests de-energised, the master cylinder at the caliper's
+  own rate. On wet asphalt the lagging model read 743 N·m where the caliper had 1283 N·m at a
+  re-entry, so the road was classified as the high-slip class and the wheel cycled into lock.
 
 On-times are counted in the wire's valve step (100 µs): ``inlet_on`` is how long the inlet is
 energised (closed) from the start of the tick, ``outlet_on`` how long the outlet is energised
@@ -168,6 +175,23 @@ class ValveControl:
         """
         raw = (front_demand_dnm * self.cal.mbar_per_dnm_q10[0] + _Q10_HALF) >> 10
         return sat_range(raw, 0, self.cal.max_mbar)
+
+    def applied_torques_dnm(self) -> tuple[int, ...]:
+        """The model's caliper pressures as brake torque per channel [0.1 N·m].
+
+        Returns
+        -------
+        4 int within [0, 65535]
+
+        Notes
+        -----
+        Scaling and overflow: the inverse of the target's scaling, pressure · 2¹⁰ over the Q10
+        gain, rounded; pressure ≤ 2.5·10⁵ mbar, so the shifted pressure is below 2³¹ (int32),
+        saturated to the command's uint16.
+        """
+        gains = self.cal.mbar_per_dnm_q10
+        return tuple(sat_range(((p << 10) + (gains[i] >> 1)) // gains[i], 0, 65535)
+                     for i, p in enumerate(self.pressure_mbar))
 
     def step(self, torque_dnm: Sequence[int], controlled_mask: int,
              front_demand_dnm: int) -> ValveCommand:

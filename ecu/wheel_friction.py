@@ -20,6 +20,7 @@ transient), and the counted windows are low-passed. Each counted window is also 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -406,6 +407,22 @@ class TorqueBalance(SlipTargetObserver):
         for i in range(4):
             s.torque_history[i][index] = self.actuators[i].step(torques[i])
         s.index = 0 if index + 1 >= ENTRY_SPAN_TICKS else index + 1
+
+    def take_applied(self, core: EcuCore, torques_dnm: Sequence[int]) -> None:
+        """The valve control's modelled torques replace the actuator models' for the tick
+        that just ended: the model's state (what the next tick's friction window reads) and
+        the entry's history entry that :meth:`end_tick` wrote.
+
+        Notes
+        -----
+        Scaling and overflow: torques ≤ 65535 (the history's uint16), shifted by the model's
+        8 fraction bits below 2²⁴ (int32).
+        """
+        s = self.state
+        last = s.index - 1 if s.index > 0 else ENTRY_SPAN_TICKS - 1
+        for i in range(4):
+            self.actuators[i].state.torque_q8 = torques_dnm[i] << MODEL_FRAC_BITS
+            s.torque_history[i][last] = torques_dnm[i]
 
     def wheel_mu_q14(self, corner: int) -> int:
         return self.estimators[corner].mu_q14

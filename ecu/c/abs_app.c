@@ -126,6 +126,7 @@ static uint32_t on_wheel_speeds(abs_app_t *app, const uint8_t *data, uint32_t le
 {
     abs_sample_t *sample = &app->tick_sample;
     abs_core_outputs_t *outputs = &app->tick_outputs;
+    int32_t applied[ABS_VALVE_CHANNELS];
     int32_t counter;
     uint32_t count = 0;
     decode(&app->vehicle->inputs[0], data, length, sample);
@@ -135,6 +136,10 @@ static uint32_t on_wheel_speeds(abs_app_t *app, const uint8_t *data, uint32_t le
          * (the driver's brake).  Stepped on every tick, answered or not (app.py). */
         abs_valve_control_step(&app->valves, outputs->torque_dnm, outputs->active_mask,
                                abs_core_demand_dnm(&app->core, 0), &app->tick_valves);
+        /* The pressure model knows each caliper's torque better than the core's actuator
+         * model of its commands (valve_control.py's module docstring). */
+        abs_valve_applied_dnm(&app->valves, applied);
+        abs_core_take_applied(&app->core, applied);
     }
     /* The reply's counter is the frame's nibble even when its CRC failed: the plant matches
      * commands to ticks by it.  A frame too short to carry one names no tick and gets no

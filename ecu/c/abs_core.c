@@ -182,6 +182,11 @@ static int braking(const abs_core_t *core)
 
 /* Corner ``corner``'s driver demand as the last valid pedal frame gave it, within [0, T_max]
  * (EcuCore.demands_dnm; the valve control's master-pressure estimate). */
+void abs_core_take_applied(abs_core_t *core, const int32_t torques[])
+{
+    core->config.observer_api->observer_take_applied(core, torques);
+}
+
 int32_t abs_core_demand_dnm(const abs_core_t *core, int32_t corner)
 {
     const abs_core_config_t *cfg = &core->config;

@@ -307,6 +307,12 @@ static int32_t votes_wheel_mu(const abs_core_t *core, int32_t corner)
     return 0;
 }
 
+static void votes_take_applied(abs_core_t *core, const int32_t torques[])
+{
+    (void)core;
+    (void)torques;
+}
+
 const abs_observer_api_t abs_observer_friction_votes = {
     .state_member = "",
     .observer_reset = votes_reset,
@@ -314,4 +320,5 @@ const abs_observer_api_t abs_observer_friction_votes = {
     .observer_observe = votes_observe,
     .observer_end = votes_end,
     .observer_wheel_mu = votes_wheel_mu,
+    .observer_take_applied = votes_take_applied,
 };

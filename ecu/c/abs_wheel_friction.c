@@ -313,6 +313,26 @@ static void balance_end(abs_core_t *core, const int32_t torques[])
     s->index = (uint8_t)(index + 1 >= ABS_ENTRY_SPAN_TICKS ? 0 : index + 1);
 }
 
+/*
+ * The valve control's modelled torques replace the actuator models' for the tick that just
+ * ended (TorqueBalance.take_applied): the models' state and the history entry balance_end
+ * wrote.  Torques <= 65535, shifted by 8 below 2^24 (int32).
+ */
+static void balance_take_applied(abs_core_t *core, const int32_t torques[])
+{
+    abs_torque_balance_state_t *s = &core->state.observer.torque_balance;
+    int32_t index = s->index;
+    int32_t last = ABS_ENTRY_SPAN_TICKS - 1;
+    int32_t i;
+    if (index > 0) {
+        last = index - 1;
+    }
+    for (i = 0; i < 4; i++) {
+        s->actuators[i].torque_q8 = torques[i] * 256;
+        s->torque_history[i][last] = (uint16_t)torques[i];
+    }
+}
+
 static int32_t balance_wheel_mu(const abs_core_t *core, int32_t corner)
 {
     return abs_wheel_friction_mu_q14(&core->state.observer.torque_balance.wheel_friction[corner],
@@ -326,4 +346,5 @@ const abs_observer_api_t abs_observer_torque_balance = {
     .observer_observe = balance_observe,
     .observer_end = balance_end,
     .observer_wheel_mu = balance_wheel_mu,
+    .observer_take_applied = balance_take_applied,
 };

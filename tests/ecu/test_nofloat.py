@@ -223,6 +223,7 @@ def test_valve_control_runs_on_tainted_integers() -> None:
         assert all(isinstance(p, StrictInt) for p in command.pressure_mbar[:1])
     assert seen == {"build", "hold", "dump"}  # every branch ran, tainted
     assert all(isinstance(p, StrictInt) for p in command.pressure_mbar)
+    assert all(isinstance(t, StrictInt) for t in valves.applied_torques_dnm())
 
 
 #: The firmware's float → integer conversions (command line, generators): never imported by the

@@ -5,6 +5,7 @@ hydraulic modulator driven by its own commands."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import pytest
 from hypothesis import given
@@ -121,3 +122,52 @@ def test_the_pressure_model_tracks_the_modulator_it_commands() -> None:
                               for e, r in zip(command.pressure_mbar, real, strict=True))
     print(f"pressure model error at phase ends: max {max(errors_bar):.2f} bar")
     assert max(errors_bar) < 3.0, errors_bar
+
+
+def test_the_applied_torques_are_the_pressures_over_the_torque_gain() -> None:
+    valves = ValveControl(CAL, 1000)
+    valves.pressure_mbar = [0, 5847, 100_000, CAL.max_mbar]
+    gains = CAL.mbar_per_dnm_q10
+    assert valves.applied_torques_dnm() == (0, 1024, round(100_000 * 1024 / gains[2]),
+                                            round(CAL.max_mbar * 1024 / gains[3]))
+
+
+@pytest.mark.parametrize("core", ["python", "c"])
+def test_the_torque_balance_reads_the_pressure_models_torque(core: str) -> None:
+    """On the hydraulic car the four-wheel ECU's torque balance takes each wheel's applied
+    torque from the valve control's pressure model, not from its actuator model of the
+    commands (a torque channel's dead time and lag): at every tick of a wet-asphalt stop, on
+    either core, the model's torque is the pressure model's. With the lagging model the two
+    parted by up to 540 N·m at a re-entry, and the entry classified the wrong road."""
+    from abs_bench.runs.controllers import ecu_spec
+    from abs_bench.runs.inprocess import run_inprocess
+    from abs_plant.four_wheel_scenario import FourWheelScenario
+
+    scenario = FourWheelScenario.from_mapping({
+        "surface": "wet_asphalt", "end_time_s": 0.8, "initial_speed_m_s": 14.0,
+        "pedal": "0@0,0@0.1,4000@0.1", "actuator": "hydraulic"})
+    spec = ecu_spec("flc-vzlc", core, vehicle="four-wheel", actuator="hydraulic")
+    assert spec is not None
+    apps: list[Any] = []
+
+    def make_app(tick_s: float) -> Any:
+        apps.append(spec.make_app(tick_s))
+        return apps[-1]
+
+    parted: list[int] = []
+    compared = [0]
+
+    def on_tick(_reached: object) -> None:
+        snap = apps[0].snapshot()
+        for i in range(4):
+            q = CAL.mbar_per_dnm_q10[i]
+            pressure = snap[f"valves.pressure_mbar[{i}]"]
+            modelled = snap[f"core.state.observer.torque_balance.actuators[{i}].torque_q8"]
+            if pressure > 0:
+                compared[0] += 1
+                if modelled != ((pressure << 10) + (q >> 1)) // q << 8:
+                    parted.append(i)
+
+    run_inprocess(scenario, make_app(scenario.control_tick_s), on_tick=on_tick, loop="python")
+    assert compared[0] > 4 * 500  # the brake applied for most of the stop
+    assert parted == []

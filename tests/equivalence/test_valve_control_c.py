@@ -54,6 +54,14 @@ def test_build_rate_matches_python(gain: int, a: int, b: int, p: int, floor: int
         build_rate_mbar(gain, a, b, p, floor)
 
 
+@given(st.lists(st.integers(0, 250_000), min_size=4, max_size=4))
+def test_applied_torques_match_python(pressures: list[int]) -> None:
+    python, c = ValveControl(CAL, 1000), CValveControl(CAL, 1000)
+    python.pressure_mbar = list(pressures)
+    c._state.pressure_mbar[0:4] = pressures
+    assert c.applied_torques_dnm() == python.applied_torques_dnm()
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.lists(st.integers(0, 40_000), min_size=4, max_size=4),
                           st.integers(0, 15), st.integers(0, 40_000)),
@@ -65,6 +73,7 @@ def test_every_tick_matches_python(ticks: list[tuple[list[int], int, int]]) -> N
         assert c.step(torques, mask, demand) == python.step(torques, mask, demand)
         assert (c.pump_ticks, c.inlet_opening, c.outlet_opening) == \
             (python.pump_ticks, python.inlet_opening, python.outlet_opening)
+        assert c.applied_torques_dnm() == python.applied_torques_dnm()
 
 
 class _Twin(ValveControl):
@@ -79,6 +88,7 @@ class _Twin(ValveControl):
     def step(self, torque_dnm: Any, controlled_mask: int, front_demand_dnm: int) -> ValveCommand:
         command = super().step(torque_dnm, controlled_mask, front_demand_dnm)
         assert self.c.step(torque_dnm, controlled_mask, front_demand_dnm) == command, self.ticks
+        assert self.c.applied_torques_dnm() == self.applied_torques_dnm(), self.ticks
         self.kinds.update("dump" if o else ("hold" if i == self.steps else "build")
                           for i, o in zip(command.inlet_on, command.outlet_on, strict=True))
         self.ticks += 1
