@@ -82,9 +82,8 @@ class CValveControl:
 
     def applied_torques_dnm(self) -> tuple[int, ...]:
         """As :meth:`abs_ecu.valve_control.ValveControl.applied_torques_dnm`."""
-        out = self._ffi.new("int32_t[4]")
-        self._lib.abs_valve_applied_dnm(self._state, out)
-        return tuple(int(t) for t in out)
+        return tuple(int(self._lib.abs_valve_applied_dnm(self._state, i))
+                     for i in range(VALVE_CHANNELS))
 
     def step(self, torque_dnm: Sequence[int], controlled_mask: int,
              front_demand_dnm: int) -> ValveCommand:

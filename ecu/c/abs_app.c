@@ -121,12 +121,21 @@ static void valve_frame(const abs_app_t *app, int32_t counter, abs_frame_t *out)
                                         vehicle->valve_command_data_ids[out->data[1] & 0x0Fu]);
 }
 
+/* The valve control's modelled torques to the core's observer, a corner at a time (no array
+ * on on_wheel_speeds' frame, which abs_core_step's deepest path already counts). */
+static void take_applied(abs_app_t *app)
+{
+    int32_t i;
+    for (i = 0; i < ABS_VALVE_CHANNELS; i++) {
+        abs_core_take_applied(&app->core, i, abs_valve_applied_dnm(&app->valves, i));
+    }
+}
+
 static uint32_t on_wheel_speeds(abs_app_t *app, const uint8_t *data, uint32_t length,
                                 abs_frame_t out[])
 {
     abs_sample_t *sample = &app->tick_sample;
     abs_core_outputs_t *outputs = &app->tick_outputs;
-    int32_t applied[ABS_VALVE_CHANNELS];
     int32_t counter;
     uint32_t count = 0;
     decode(&app->vehicle->inputs[0], data, length, sample);
@@ -138,8 +147,7 @@ static uint32_t on_wheel_speeds(abs_app_t *app, const uint8_t *data, uint32_t le
                                abs_core_demand_dnm(&app->core, 0), &app->tick_valves);
         /* The pressure model knows each caliper's torque better than the core's actuator
          * model of its commands (valve_control.py's module docstring). */
-        abs_valve_applied_dnm(&app->valves, applied);
-        abs_core_take_applied(&app->core, applied);
+        take_applied(app);
     }
     /* The reply's counter is the frame's nibble even when its CRC failed: the plant matches
      * commands to ticks by it.  A frame too short to carry one names no tick and gets no

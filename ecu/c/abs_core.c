@@ -182,9 +182,9 @@ static int braking(const abs_core_t *core)
 
 /* Corner ``corner``'s driver demand as the last valid pedal frame gave it, within [0, T_max]
  * (EcuCore.demands_dnm; the valve control's master-pressure estimate). */
-void abs_core_take_applied(abs_core_t *core, const int32_t torques[])
+void abs_core_take_applied(abs_core_t *core, int32_t corner, int32_t torque_dnm)
 {
-    core->config.observer_api->observer_take_applied(core, torques);
+    core->config.observer_api->observer_take_applied(core, corner, torque_dnm);
 }
 
 int32_t abs_core_demand_dnm(const abs_core_t *core, int32_t corner)

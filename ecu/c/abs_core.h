@@ -164,8 +164,8 @@ typedef struct {
     void (*observer_observe)(struct abs_core *core, const int32_t targets[]);
     void (*observer_end)(struct abs_core *core, const int32_t torques[]);
     int32_t (*observer_wheel_mu)(const struct abs_core *core, int32_t corner);
-    /* After the tick: each corner's applied torque as the valve control models it. */
-    void (*observer_take_applied)(struct abs_core *core, const int32_t torques[]);
+    /* After the tick: a corner's applied torque as the valve control models it. */
+    void (*observer_take_applied)(struct abs_core *core, int32_t corner, int32_t torque_dnm);
 } abs_observer_api_t;
 
 /* What the vehicle composes the core of (core.py CoreParts), and what is derived once. */
@@ -234,9 +234,9 @@ void abs_core_step(abs_core_t *core, const abs_sample_t *sample, abs_core_output
 void abs_core_watchdog(abs_core_t *core, abs_core_outputs_t *outputs);
 void abs_core_outputs(const abs_core_t *core, abs_core_outputs_t *outputs);
 int32_t abs_core_demand_dnm(const abs_core_t *core, int32_t corner);
-/* After abs_core_step: the valve control's modelled torques per corner for the observer
- * (EcuCore.take_applied_torques). */
-void abs_core_take_applied(abs_core_t *core, const int32_t torques[]);
+/* After abs_core_step: the valve control's modelled torque of a corner for the observer
+ * (EcuCore.take_applied_torques, one corner at a time). */
+void abs_core_take_applied(abs_core_t *core, int32_t corner, int32_t torque_dnm);
 int32_t abs_slip_q15(int32_t omega_mrad_s, int32_t v_mm_s, int32_t radius_mm,
                      int32_t min_speed_mm_s);
 /* cffi:end */

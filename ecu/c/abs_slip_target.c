@@ -307,10 +307,11 @@ static int32_t votes_wheel_mu(const abs_core_t *core, int32_t corner)
     return 0;
 }
 
-static void votes_take_applied(abs_core_t *core, const int32_t torques[])
+static void votes_take_applied(abs_core_t *core, int32_t corner, int32_t torque_dnm)
 {
     (void)core;
-    (void)torques;
+    (void)corner;
+    (void)torque_dnm;
 }
 
 const abs_observer_api_t abs_observer_friction_votes = {

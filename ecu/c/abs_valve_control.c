@@ -110,17 +110,14 @@ int32_t abs_valve_master_mbar(const abs_valve_control_t *valves, int32_t front_d
     return abs_sat_range_i32(raw, 0, valves->cal.max_mbar);
 }
 
-/* The model's pressures as brake torque (ValveControl.applied_torques_dnm): pressure * 2^10
+/* A channel's model pressure as brake torque (ValveControl.applied_torques_dnm): pressure * 2^10
  * (< 2^31, the pressure <= 2.5e5 mbar; int64 all the same) over the Q10 gain, rounded (both
  * >= 0, so the division is Python's floor), saturated to the command's uint16. */
-void abs_valve_applied_dnm(const abs_valve_control_t *valves, int32_t torque_dnm[4])
+int32_t abs_valve_applied_dnm(const abs_valve_control_t *valves, int32_t channel)
 {
-    int i;
-    for (i = 0; i < ABS_VALVE_CHANNELS; i++) {
-        int64_t gain = valves->cal.mbar_per_dnm_q10[i];
-        int64_t scaled = (int64_t)valves->pressure_mbar[i] * 1024;
-        torque_dnm[i] = abs_sat_range_i32((int32_t)((scaled + (gain / 2)) / gain), 0, 65535);
-    }
+    int64_t gain = valves->cal.mbar_per_dnm_q10[channel];
+    int64_t scaled = (int64_t)valves->pressure_mbar[channel] * 1024;
+    return abs_sat_range_i32((int32_t)((scaled + (gain / 2)) / gain), 0, 65535);
 }
 
 /* ceil(num / den) for num > 0, den > 0 (Python's -(-num // den)). */

@@ -61,7 +61,7 @@ int32_t abs_valve_master_mbar(const abs_valve_control_t *valves, int32_t front_d
 void abs_valve_control_step(abs_valve_control_t *valves, const uint16_t torque_dnm[4],
                             int32_t controlled_mask, int32_t front_demand_dnm,
                             abs_valve_command_t *command);
-void abs_valve_applied_dnm(const abs_valve_control_t *valves, int32_t torque_dnm[4]);
+int32_t abs_valve_applied_dnm(const abs_valve_control_t *valves, int32_t channel);
 /* cffi:end */
 
 #endif /* ABS_VALVE_CONTROL_H */

@@ -318,19 +318,16 @@ static void balance_end(abs_core_t *core, const int32_t torques[])
  * ended (TorqueBalance.take_applied): the models' state and the history entry balance_end
  * wrote.  Torques <= 65535, shifted by 8 below 2^24 (int32).
  */
-static void balance_take_applied(abs_core_t *core, const int32_t torques[])
+static void balance_take_applied(abs_core_t *core, int32_t corner, int32_t torque_dnm)
 {
     abs_torque_balance_state_t *s = &core->state.observer.torque_balance;
     int32_t index = s->index;
     int32_t last = ABS_ENTRY_SPAN_TICKS - 1;
-    int32_t i;
     if (index > 0) {
         last = index - 1;
     }
-    for (i = 0; i < 4; i++) {
-        s->actuators[i].torque_q8 = torques[i] * 256;
-        s->torque_history[i][last] = (uint16_t)torques[i];
-    }
+    s->actuators[corner].torque_q8 = torque_dnm * 256;
+    s->torque_history[corner][last] = (uint16_t)torque_dnm;
 }
 
 static int32_t balance_wheel_mu(const abs_core_t *core, int32_t corner)
