@@ -53,6 +53,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from abs_bench.campaigns.bounds import constant_slip_run, peak_friction_run
 from abs_bench.campaigns.faults import FAULT_BUSES, faulted_scenario
 from abs_bench.campaigns.keys import CodeIdentity, this_code
@@ -97,9 +100,10 @@ def make_task(campaign: str, run_key: str, spec: RunSpec, code: CodeIdentity) ->
             "code": code.to_mapping()}
 
 
-def identity_row(task: Mapping[str, Any]) -> dict[str, Any]:
-    """The columns a row has whatever happened: what was asked (a failed run has only these)."""
-    spec = RunSpec.from_parameters(task["parameters"])
+def identity_row(task: Mapping[str, Any], spec: RunSpec | None = None) -> dict[str, Any]:
+    """The columns a row has whatever happened: what was asked (a failed run has only these).
+    ``spec``: the task's parameters already read, if the caller has them."""
+    spec = spec if spec is not None else RunSpec.from_parameters(task["parameters"])
     row: dict[str, Any] = {
         "campaign": task["campaign"],
         "run_key": task["run_key"],
@@ -151,7 +155,7 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
         summary = run_summary_of(spec)
     except RUN_ERRORS as err:
         return failed_row(task, f"{type(err).__name__}: {err}")
-    row = identity_row(task)
+    row = identity_row(task, spec)
     row["status"] = "ok"
     row = merge(row, flatten(summary_columns(summary)))
     if spec.vehicle == DEFAULT_VEHICLE:
@@ -238,6 +242,29 @@ def _inprocess_logged(spec: RunSpec, secoc_key: Path | None) -> dict[str, Any]:
     return add_fault_keys(summary, outcome, scenario)
 
 
+class _FrameCount:
+    """An in-process run's listener: counts the frames, and hands them to ``watch`` if given.
+
+    A fused run gives it its frames a block at a time
+    (:class:`~abs_bench.runs.closed_loop.FrameBlockListener`): a stop has thousands, and a
+    call per frame cost a campaign row more than the loop that made them.
+    """
+
+    def __init__(self, watch: EcuStatusWatch | None = None) -> None:
+        self.frames = 0
+        self._watch = watch
+
+    def __call__(self, _t_s: float, frame: Frame, _sender: str) -> None:
+        self.frames += 1
+        if self._watch is not None:
+            self._watch.feed(frame)
+
+    def take_frames(self, block: NDArray[np.void]) -> None:
+        self.frames += len(block)
+        if self._watch is not None:
+            self._watch.feed_block(block["id"], block["data"], block["len"])
+
+
 def _inprocess(spec: RunSpec) -> dict[str, Any]:
     scenario = spec.scenario
     start = time.perf_counter()
@@ -246,16 +273,9 @@ def _inprocess(spec: RunSpec) -> dict[str, Any]:
         spec.controller, scenario.control_tick_s, spec.core, dict(spec.settings),
         slip_target=spec.slip_target)
     watch = EcuStatusWatch(scenario.control_tick_s)
-    feed = watch.feed
-    frames = 0
-
-    def listen(_t_s: float, frame: Frame, _sender: str) -> None:
-        nonlocal frames
-        frames += 1
-        feed(frame)
-
+    listen = _FrameCount(watch)
     result = run_inprocess(scenario, app, listener=listen, open_loop_torque_nm=torque_nm)
-    outcome = RunOutcome(result.trace, dict(result.summary), None, frames,
+    outcome = RunOutcome(result.trace, dict(result.summary), None, listen.frames,
                          time.perf_counter() - start,
                          ecu_status={} if app is None else watch.summary())
     return run_summary(outcome, scenario, controller=spec.controller, core=spec.core,
@@ -290,14 +310,9 @@ def vehicle_run_summary(spec: RunSpec) -> dict[str, Any]:
     app = None if torque_nm is not None else make_ecu_app(
         spec.controller, scenario.control_tick_s, spec.core, dict(spec.settings),
         vehicle=spec.vehicle, slip_target=spec.slip_target)
-    frames = 0
-
-    def count(_t_s: float, _frame: Frame, _sender: str) -> None:
-        nonlocal frames
-        frames += 1
-
+    count = _FrameCount()
     result = run_inprocess(scenario, app, listener=count, open_loop_torque_nm=torque_nm)
-    outcome = RunOutcome(result.trace, dict(result.summary), None, frames,
+    outcome = RunOutcome(result.trace, dict(result.summary), None, count.frames,
                          time.perf_counter() - start)
     summary = run_summary(outcome, scenario, controller=spec.controller, core=spec.core,
                           settings=dict(spec.settings), bus=None, mode="lockstep",

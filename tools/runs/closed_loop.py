@@ -39,7 +39,7 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,6 +82,24 @@ CHUNK_TICKS = 250
 FUSED_CHUNK_TICKS = 4096
 
 _SENDERS = ("PLANT", "ECU")
+
+
+@runtime_checkable
+class FrameBlockListener(Protocol):
+    """A listener that can take a fused run's frames a block at a time, as arrays.
+
+    The fused run hands it :meth:`take_frames` blocks instead of one call per frame: a stop
+    has thousands of frames, and a listener that wants only a few of them (a campaign row
+    counts the frames and reads the ECU's status) would spend more time being called than the
+    loop spent making them. A block is a structured array with the fields ``t_s`` (simulated
+    time [s]), ``id`` (arbitration id), ``len`` (data length), ``data`` (the bytes, padded to
+    the longest frame) and ``sender`` (an index into ``("PLANT", "ECU")``), in bus order.
+    Called one frame at a time (the Python loop), it is an ordinary listener.
+    """
+
+    def __call__(self, t_s: float, frame: Frame, sender: str) -> None: ...
+
+    def take_frames(self, block: NDArray[np.void]) -> None: ...
 _END_REASONS = {1: EndReason.STOPPED, 2: EndReason.END_TIME}
 #: closed_loop_wire_t's physical signals: (field, message, signal).
 _WIRE_SIGNALS = (
@@ -528,12 +546,16 @@ class FrameSpill:
         self._count += count
 
     def replay(self, listener: FrameListener) -> None:
-        """Hand every frame to ``listener`` in the order it was exchanged, a chunk at a time."""
+        """Hand every frame to ``listener`` in the order it was exchanged, a chunk at a time
+        (as whole blocks to a :class:`FrameBlockListener`)."""
         self._file.seek(0)
         left = self._count
         while left:
             block = np.fromfile(self._file, dtype=self.dtype, count=min(left, CHUNK_ROWS))
             left -= len(block)
+            if isinstance(listener, FrameBlockListener):
+                listener.take_frames(block)
+                continue
             for t_s, frame_id, length, data, sender in block.tolist():
                 listener(t_s, Frame(frame_id, bytes(data[:length])), _SENDERS[sender])
         self._file.close()

@@ -77,9 +77,22 @@ def calibration_sha256(vehicle: str = QUARTER_CAR) -> str:
     """SHA-256 (hex) of the calibration values the vehicle's ECU runs with (without their
     source, :attr:`~abs_ecu.channel_sets.Calibrations.sources`): two runs with the same
     digest ran the same calibration."""
+    sources = channel_set(vehicle).calibrations(EcuOptions()).sources
+    kept = _CALIBRATION_DIGESTS.get(vehicle)
+    if kept is not None and len(kept[0]) == len(sources) and all(
+            a is b for a, b in zip(kept[0], sources, strict=True)):
+        return kept[1]
     values = [{k: v for k, v in dataclasses.asdict(c).items() if k != "source"}
-              for c in channel_set(vehicle).calibrations(EcuOptions()).sources]
-    return hashlib.sha256(json.dumps(values, sort_keys=True, default=list).encode()).hexdigest()
+              for c in sources]
+    digest = hashlib.sha256(json.dumps(values, sort_keys=True, default=list).encode()
+                            ).hexdigest()
+    _CALIBRATION_DIGESTS[vehicle] = (sources, digest)
+    return digest
+
+
+#: The last digest per vehicle, with the (frozen) records it was computed of: a campaign's
+#: every run asks again, and the records are the same objects until they are loaded anew.
+_CALIBRATION_DIGESTS: dict[str, tuple[tuple[Any, ...], str]] = {}
 
 
 def ecu_identity(name: str, settings: Mapping[str, int] | None = None, *,

@@ -21,6 +21,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from abs_dbc import Codec, Frame, RxStatus, default_codec
 from abs_dbc.errors import DatabaseError
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VehicleDescription
@@ -97,14 +100,19 @@ class EcuStatusWatch:
         frame_id, data = frame
         if frame_id in self._ws_ids:
             self._ticks_seen += 1
-        elif frame_id == self._kinematics_id:
+        else:
+            self._feed_other(frame_id, data)
+
+    def _feed_other(self, frame_id: int, data: bytes) -> bool:
+        """A frame other than a tick's wheel speed (:meth:`feed`); whether watching ended."""
+        if frame_id == self._kinematics_id:
             _status, _counter, values = self._kinematics.decode(data)
             if values is not None and getattr(values, self._names[0]) != self._running:
                 self._ended = True
         elif frame_id == self._status_id:
             status, _counter, values = self._status.decode(data)
             if values is None or status is not RxStatus.OK:
-                return
+                return False
             self.status_frames += 1
             state, fault = getattr(values, self._names[1]), getattr(values, self._names[2])
             entering = state == self._fault_state and (
@@ -118,6 +126,47 @@ class EcuStatusWatch:
                         "fault": self._faults.get(fault, str(fault)),
                     })
             self._last = (state, fault)
+        return self._ended
+
+    def feed_block(self, ids: NDArray[Any], data: NDArray[np.uint8],
+                   lengths: NDArray[Any]) -> None:
+        """Frames of the run as arrays, in bus order, as :meth:`feed` one after the other would
+        take them: ``ids`` their arbitration ids, ``data`` their bytes a row each (padded),
+        ``lengths`` their data lengths. Only the truth and status frames are decoded; the
+        wheel-speed frames before each are counted at once."""
+        if self._ended or not len(ids):
+            return
+        is_tick = np.isin(ids, list(self._ws_ids))
+        ticks_before = np.cumsum(is_tick)  # at a frame that is not a tick: the ticks before it
+        # A truth frame ends the watch only if it decodes (its length is right) to a run state
+        # other than RUNNING: only those whose run-state bits say so are decoded.
+        kinematics = (ids == self._kinematics_id) & (lengths == self._kinematics.spec.length)
+        if kinematics.any():
+            kinematics[kinematics] = self._may_end(data[kinematics])
+        others = np.flatnonzero(kinematics | (ids == self._status_id))
+        seen = self._ticks_seen
+        for index in others.tolist():
+            self._ticks_seen = seen + int(ticks_before[index])
+            if self._feed_other(int(ids[index]), data[index, :int(lengths[index])].tobytes()):
+                return
+        self._ticks_seen = seen + int(ticks_before[-1])
+
+    def _may_end(self, data: NDArray[np.uint8]) -> NDArray[np.bool_]:
+        """Which truth frames (rows of their bytes, of the right length) may end the watch:
+        those whose run-state field, read as the codec reads it (the payload as one
+        little-endian integer, the field's bits of it, sign extended), is not RUNNING."""
+        length = self._kinematics.spec.length
+        if length > 8:  # beyond one 64-bit word: the codec decodes every one
+            return np.ones(len(data), dtype=np.bool_)
+        signal = self._kinematics.spec.signals[self._names[0]]
+        word = np.zeros(len(data), dtype=np.uint64)
+        for byte in range(length):
+            word |= data[:, byte].astype(np.uint64) << np.uint64(8 * byte)
+        raw = ((word >> np.uint64(signal.start_bit)) & np.uint64(signal.mask)).astype(np.int64)
+        if signal.sign_bit:
+            raw = np.where(raw & signal.sign_bit, raw - (signal.sign_bit << 1), raw)
+        ends: NDArray[np.bool_] = raw != self._running
+        return ends
 
     def feed_all(self, frames: Iterable[Frame]) -> EcuStatusWatch:
         for frame in frames:
