@@ -48,7 +48,7 @@ from abs_bench.runs.controllers import PIL_CORE, ecu_spec, make_ecu_app
 from abs_bench.runs.ecu_under_test import ECU_CMD, command_ecu_spec
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.live_pil import run_live_over_bus
-from abs_bench.runs.orchestrate import run_over_bus
+from abs_bench.runs.orchestrate import RunOutcome, run_over_bus
 from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.four_wheel_summary import brake_start_index
@@ -384,11 +384,7 @@ def run_case_over_bus(case: RobustnessCase, ecu_cmd: str, bus: BusSpec, out_dir:
     out.mkdir(parents=True, exist_ok=True)
     result = run_over_bus(scenario, command_ecu_spec(ecu_cmd), bus, out, out / "bus.log",
                           mode="lockstep")
-    summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
-    summary.update(result.ecu_status)
-    row = judge(case, summary, result.trace)
-    row["core"] = ECU_CMD
-    return row
+    return _judged_bus_run(case, result, ECU_CMD)
 
 
 def run_case_live(case: RobustnessCase, bus: BusSpec, out_dir: Path) -> dict[str, Any]:
@@ -397,7 +393,8 @@ def run_case_live(case: RobustnessCase, bus: BusSpec, out_dir: Path) -> dict[str
     starts it) in lockstep with ``abs-plant`` over ``bus``: its judged row, with the most
     instructions the target spent on one tick; its run (trace, summary, bus.log and the
     target's ``pil.json``) in ``out_dir``/<case>. The firmware is the C core's, so the row is
-    the ``--core c`` row's but for the run's own wall-clock figures."""
+    the ``--core c`` row but for ``core``, the instruction count and the ECU's final state (which
+    only a run over the bus reads, from the status frames)."""
     scenario = case.scenario
     out = out_dir / case.key
     out.mkdir(parents=True, exist_ok=True)
@@ -405,11 +402,18 @@ def run_case_live(case: RobustnessCase, bus: BusSpec, out_dir: Path) -> dict[str
     assert spec is not None, "the live image runs a controller"
     result, measured = run_live_over_bus(scenario, spec, bus, out, out / "bus.log",
                                          mode="lockstep")
-    summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
+    row = _judged_bus_run(case, result, PIL_CORE)
+    row["pil_instructions_per_tick_max"] = measured["instructions_per_tick"]["max"]
+    return row
+
+
+def _judged_bus_run(case: RobustnessCase, result: RunOutcome, core: str) -> dict[str, Any]:
+    """A case's row from its run over the bus: the four-wheel summary completed, the ECU's
+    faults as its status frames named them, judged, and labelled with ``core``."""
+    summary = complete_four_wheel_summary(result.summary, result.trace, case.scenario)
     summary.update(result.ecu_status)
     row = judge(case, summary, result.trace)
-    row["core"] = PIL_CORE
-    row["pil_instructions_per_tick_max"] = measured["instructions_per_tick"]["max"]
+    row["core"] = core
     return row
 
 
