@@ -21,6 +21,7 @@ Every function raises the caller's own error class (``error``), so that each pac
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import io
 import os
@@ -30,7 +31,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -143,6 +144,26 @@ def is_fresh(directory: Path, artefact: Path, stamp: str) -> bool:
     return artefact.exists() and stamp_path.exists() and stamp_path.read_text() == stamp
 
 
+@contextlib.contextmanager
+def build_lock(directory: Path) -> Iterator[None]:
+    """Hold ``directory``'s build for this process while it checks the stamp and builds.
+
+    Two processes that need the same build at once (two test workers, a campaign's first
+    runs, ``scripts/setup`` beside a test) would otherwise both find it stale and one would
+    empty the directory under the other's compiler ("abs_dbc.h: No such file"). The lock is
+    an advisory ``flock`` on a file beside the directory (the builds that start by emptying
+    their directory would delete a lock inside it); the second process waits, then finds the
+    first one's stamp and reuses its build. The kernel drops the lock if the holder dies.
+    """
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    with open(directory.parent / f".{directory.name}.lock", "a+b") as handle:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
 def generate_dbc_sources(out_dir: Path, node: str, database_name: str, dbc_path: Path,
                          error: type[Exception]) -> None:
     """``cantools generate_c_source`` of ``node``'s messages into ``out_dir``
@@ -201,11 +222,17 @@ def build_cffi_module(module: CffiModule, directory: Path, stamp: str, cc: str,
     error
         A failed generator or compiler.
     """
+    artefact = extension_path(directory, module.name)
+    with build_lock(directory):
+        if is_fresh(directory, artefact, stamp):
+            return Build(directory, artefact)
+        return _build_cffi_module(module, directory, artefact, stamp, cc, error, generate)
+
+
+def _build_cffi_module(module: CffiModule, directory: Path, artefact: Path, stamp: str, cc: str,
+                       error: type[Exception], generate: Callable[[Path], None] | None) -> Build:
     import cffi
 
-    artefact = extension_path(directory, module.name)
-    if is_fresh(directory, artefact, stamp):
-        return Build(directory, artefact)
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory, prefix="tmp-") as tmp_name:
         tmp = Path(tmp_name)

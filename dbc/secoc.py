@@ -47,7 +47,7 @@ whose loss or rollback could make an old recording verify again. How the nonces 
 is :mod:`abs_dbc.secoc_nodes`'s.
 
 The CMAC is the ``cryptography`` package's (OpenSSL), its SP 800-108 KDF that package's
-``KBKDFCMAC``; ``tests/test_secoc_protocol.py`` holds the CMAC to RFC 4493's test vectors and to
+``KBKDFCMAC``; ``tests/dbc/test_secoc_protocol.py`` holds the CMAC to RFC 4493's test vectors and to
 an independent construction from AES itself, and the KDF to its definition built from the CMAC.
 """
 

@@ -46,6 +46,7 @@ from abs_dbc import c_build as cffi_build
 from abs_dbc import default_codec
 from abs_dbc.c_build import Build as Build
 from abs_dbc.c_build import build_home
+from abs_dbc.c_build import build_lock as build_lock
 from abs_dbc.c_build import is_fresh as is_fresh
 from abs_dbc.codec import DBC_PATH
 from abs_ecu.errors import EcuError
@@ -292,32 +293,35 @@ def build_sil(variant: str = "release") -> Build:
     artefact = directory / f"{name}{suffix}"
     flags = [*WARNINGS, "-Werror", *VARIANTS[variant]]
     stamp = inputs_digest([cc, compiler_version(cc), *flags, "sil", cffi.__version__])
-    if is_fresh(directory, artefact, stamp):
+    with build_lock(directory):
+        if is_fresh(directory, artefact, stamp):
+            return Build(directory, artefact)
+        gen = prepare_build_dir(directory)
+        ffi = cffi.FFI()
+        ffi.cdef(cdef_text())
+        ffi.set_source(name, "".join(f'#include "{h}"\n' for h in CDEF_HEADERS))
+        wrapper = directory / f"{name}.c"
+        with contextlib.redirect_stdout(io.StringIO()):  # cffi announces the file it writes
+            ffi.emit_c_code(str(wrapper))
+        src = source_dir()
+        include = sysconfig.get_paths()["include"]
+        objects = []
+        # The firmware with the strict flags; cantools' and cffi's generated code with plain ones.
+        for source in [*(src / s for s in FIRMWARE_SOURCES + TEST_SOURCES), gen / "abs_dbc.c"]:
+            obj = directory / (source.stem + ".o")
+            strict = flags if source.parent == src else [f for f in flags
+                                                         if f != "-Wconversion"]
+            run_tool([cc, *strict, "-fPIC", f"-I{src}", f"-I{gen}", "-c", str(source), "-o",
+                      str(obj)], f"compiling {source.name}")
+            objects.append(str(obj))
+        wrapper_obj = directory / f"{name}.o"
+        run_tool([cc, "-O2", "-fPIC", *VARIANTS[variant][1:], f"-I{src}", f"-I{gen}",
+                  f"-I{include}", "-c", str(wrapper), "-o", str(wrapper_obj)],
+                 "compiling the cffi wrapper")
+        run_tool([cc, "-shared", *VARIANTS[variant], "-o", str(artefact), str(wrapper_obj),
+                  *objects], "linking the SIL module")
+        (directory / "stamp").write_text(stamp)
         return Build(directory, artefact)
-    gen = prepare_build_dir(directory)
-    ffi = cffi.FFI()
-    ffi.cdef(cdef_text())
-    ffi.set_source(name, "".join(f'#include "{h}"\n' for h in CDEF_HEADERS))
-    wrapper = directory / f"{name}.c"
-    with contextlib.redirect_stdout(io.StringIO()):  # cffi announces the file it writes
-        ffi.emit_c_code(str(wrapper))
-    src = source_dir()
-    include = sysconfig.get_paths()["include"]
-    objects = []
-    # The firmware with the strict flags; cantools' and cffi's generated code with plain ones.
-    for source in [*(src / s for s in FIRMWARE_SOURCES + TEST_SOURCES), gen / "abs_dbc.c"]:
-        obj = directory / (source.stem + ".o")
-        strict = flags if source.parent == src else [f for f in flags if f != "-Wconversion"]
-        run_tool([cc, *strict, "-fPIC", f"-I{src}", f"-I{gen}", "-c", str(source), "-o", str(obj)],
-             f"compiling {source.name}")
-        objects.append(str(obj))
-    wrapper_obj = directory / f"{name}.o"
-    run_tool([cc, "-O2", "-fPIC", *VARIANTS[variant][1:], f"-I{src}", f"-I{gen}", f"-I{include}",
-          "-c", str(wrapper), "-o", str(wrapper_obj)], "compiling the cffi wrapper")
-    run_tool([cc, "-shared", *VARIANTS[variant], "-o", str(artefact), str(wrapper_obj), *objects],
-         "linking the SIL module")
-    (directory / "stamp").write_text(stamp)
-    return Build(directory, artefact)
 
 
 def build_ctypes_library() -> Build:
@@ -327,15 +331,16 @@ def build_ctypes_library() -> Build:
     artefact = directory / "libabs_ecu.so"
     flags = [*WARNINGS, "-Werror", "-O2", "-fPIC"]
     stamp = inputs_digest([cc, compiler_version(cc), *flags, "ctypes"])
-    if is_fresh(directory, artefact, stamp):
+    with build_lock(directory):
+        if is_fresh(directory, artefact, stamp):
+            return Build(directory, artefact)
+        gen = prepare_build_dir(directory)
+        src = source_dir()
+        sources = [str(src / s) for s in FIRMWARE_SOURCES] + [str(gen / "abs_dbc.c")]
+        run_tool([cc, *[f for f in flags if f != "-Wconversion"], "-shared", f"-I{src}", f"-I{gen}",
+              *sources, "-o", str(artefact)], "building the ctypes library")
+        (directory / "stamp").write_text(stamp)
         return Build(directory, artefact)
-    gen = prepare_build_dir(directory)
-    src = source_dir()
-    sources = [str(src / s) for s in FIRMWARE_SOURCES] + [str(gen / "abs_dbc.c")]
-    run_tool([cc, *[f for f in flags if f != "-Wconversion"], "-shared", f"-I{src}", f"-I{gen}",
-          *sources, "-o", str(artefact)], "building the ctypes library")
-    (directory / "stamp").write_text(stamp)
-    return Build(directory, artefact)
 
 
 #: Flags of the sanitizer build of the host harness (the issue's test build).
@@ -354,23 +359,24 @@ def build_host_harness(name: str = "asan-ubsan", extra_flags: tuple[str, ...] = 
     artefact = directory / "abs_harness"
     flags = [*WARNINGS, "-Werror", *extra_flags]
     stamp = inputs_digest([cc, compiler_version(cc), *flags, "harness"])
-    if is_fresh(directory, artefact, stamp):
+    with build_lock(directory):
+        if is_fresh(directory, artefact, stamp):
+            return Build(directory, artefact)
+        gen = prepare_build_dir(directory)
+        src = source_dir()
+        harness = src / "harness"
+        objects = []
+        sources = [*(src / s for s in FIRMWARE_SOURCES), harness / "abs_harness.c",
+                   harness / "abs_platform_host.c", gen / "abs_dbc.c"]
+        for source in sources:
+            obj = directory / (source.stem + ".o")
+            strict = flags if source.parent != gen else [f for f in flags if f != "-Wconversion"]
+            run_tool([cc, *strict, f"-I{src}", f"-I{gen}", f"-I{harness}", "-c", str(source), "-o",
+                  str(obj)], f"compiling {source.name}")
+            objects.append(str(obj))
+        run_tool([cc, *extra_flags, "-o", str(artefact), *objects], "linking the host harness")
+        (directory / "stamp").write_text(stamp)
         return Build(directory, artefact)
-    gen = prepare_build_dir(directory)
-    src = source_dir()
-    harness = src / "harness"
-    objects = []
-    sources = [*(src / s for s in FIRMWARE_SOURCES), harness / "abs_harness.c",
-               harness / "abs_platform_host.c", gen / "abs_dbc.c"]
-    for source in sources:
-        obj = directory / (source.stem + ".o")
-        strict = flags if source.parent != gen else [f for f in flags if f != "-Wconversion"]
-        run_tool([cc, *strict, f"-I{src}", f"-I{gen}", f"-I{harness}", "-c", str(source), "-o",
-              str(obj)], f"compiling {source.name}")
-        objects.append(str(obj))
-    run_tool([cc, *extra_flags, "-o", str(artefact), *objects], "linking the host harness")
-    (directory / "stamp").write_text(stamp)
-    return Build(directory, artefact)
 
 
 def main() -> int:

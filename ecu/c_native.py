@@ -69,22 +69,23 @@ def build_native() -> Build:
     stamp = c_build.inputs_digest([cc, c_build.compiler_version(cc), *flags, "native", *(
         hashlib.sha256(data).hexdigest()
         for data in (native.read_bytes(), header.read_bytes(), calibration.encode()))])
-    if c_build.is_fresh(directory, artefact, stamp):
+    with c_build.build_lock(directory):
+        if c_build.is_fresh(directory, artefact, stamp):
+            return Build(directory, artefact)
+        gen = c_build.prepare_build_dir(directory)
+        (gen / CALIBRATION_C).write_text(calibration, encoding="utf-8")
+        objects = []
+        for source in [*(src / s for s in c_build.FIRMWARE_SOURCES), native, gen / "abs_dbc.c",
+                       gen / CALIBRATION_C]:
+            obj = directory / (source.stem + ".o")
+            strict = flags if source.name != "abs_dbc.c" else [f for f in flags
+                                                               if f != "-Wconversion"]
+            c_build.run_tool([cc, *strict, f"-I{src}", f"-I{src / 'native'}", f"-I{gen}", "-c",
+                              str(source), "-o", str(obj)], f"compiling {source.name}")
+            objects.append(str(obj))
+        c_build.run_tool([cc, "-o", str(artefact), *objects], "linking the native ECU")
+        (directory / "stamp").write_text(stamp)
         return Build(directory, artefact)
-    gen = c_build.prepare_build_dir(directory)
-    (gen / CALIBRATION_C).write_text(calibration, encoding="utf-8")
-    objects = []
-    for source in [*(src / s for s in c_build.FIRMWARE_SOURCES), native, gen / "abs_dbc.c",
-                   gen / CALIBRATION_C]:
-        obj = directory / (source.stem + ".o")
-        strict = flags if source.name != "abs_dbc.c" else [f for f in flags
-                                                           if f != "-Wconversion"]
-        c_build.run_tool([cc, *strict, f"-I{src}", f"-I{src / 'native'}", f"-I{gen}", "-c",
-                          str(source), "-o", str(obj)], f"compiling {source.name}")
-        objects.append(str(obj))
-    c_build.run_tool([cc, "-o", str(artefact), *objects], "linking the native ECU")
-    (directory / "stamp").write_text(stamp)
-    return Build(directory, artefact)
 
 
 def main() -> int:

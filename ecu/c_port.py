@@ -155,33 +155,34 @@ def build_port_sil(tree: Path) -> Build:
     directory = c_build.build_root() / "port" / hashlib.sha256(str(tree).encode()).hexdigest()[:16]
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     artefact = directory / f"{name}{suffix}"
-    if c_build.is_fresh(directory, artefact, stamp):
+    with c_build.build_lock(directory):
+        if c_build.is_fresh(directory, artefact, stamp):
+            return Build(directory, artefact)
+        gen = c_build.prepare_build_dir(directory)
+        include = [f"-I{tree}", f"-I{port_dir()}", f"-I{gen}"]
+        objects = []
+        for index, source in enumerate([*sources, gen / "abs_dbc.c"]):
+            obj = directory / f"{index:03d}_{source.stem}.o"
+            what = (f"the firmware tree's {source.name} ({tree})" if source.parent == tree
+                    else f"the generated {source.name}")
+            compile_source([cc, *TREE_FLAGS, "-fPIC", *include, "-c", str(source), "-o", str(obj)],
+                           what)
+            objects.append(str(obj))
+        _link_check(cc, directory, objects, tree)
+        ffi = cffi.FFI()
+        ffi.cdef(c_build.cdef_text((PORT_HEADER,)))
+        ffi.set_source(name, '#include "abs_port.h"\n')
+        wrapper = directory / f"{name}.c"
+        with contextlib.redirect_stdout(io.StringIO()):  # cffi announces the file it writes
+            ffi.emit_c_code(str(wrapper))
+        wrapper_obj = directory / f"{name}.o"
+        c_build.run_tool([cc, "-O2", "-fPIC", f"-I{port_dir()}",
+                          f"-I{sysconfig.get_paths()['include']}", "-c", str(wrapper), "-o",
+                          str(wrapper_obj)], "compiling the cffi wrapper")
+        c_build.run_tool([cc, "-shared", "-o", str(artefact), str(wrapper_obj), *objects],
+                         "linking the firmware tree's SIL module")
+        (directory / "stamp").write_text(stamp)
         return Build(directory, artefact)
-    gen = c_build.prepare_build_dir(directory)
-    include = [f"-I{tree}", f"-I{port_dir()}", f"-I{gen}"]
-    objects = []
-    for index, source in enumerate([*sources, gen / "abs_dbc.c"]):
-        obj = directory / f"{index:03d}_{source.stem}.o"
-        what = (f"the firmware tree's {source.name} ({tree})" if source.parent == tree
-                else f"the generated {source.name}")
-        compile_source([cc, *TREE_FLAGS, "-fPIC", *include, "-c", str(source), "-o", str(obj)],
-                       what)
-        objects.append(str(obj))
-    _link_check(cc, directory, objects, tree)
-    ffi = cffi.FFI()
-    ffi.cdef(c_build.cdef_text((PORT_HEADER,)))
-    ffi.set_source(name, '#include "abs_port.h"\n')
-    wrapper = directory / f"{name}.c"
-    with contextlib.redirect_stdout(io.StringIO()):  # cffi announces the file it writes
-        ffi.emit_c_code(str(wrapper))
-    wrapper_obj = directory / f"{name}.o"
-    c_build.run_tool([cc, "-O2", "-fPIC", f"-I{port_dir()}",
-                      f"-I{sysconfig.get_paths()['include']}", "-c", str(wrapper), "-o",
-                      str(wrapper_obj)], "compiling the cffi wrapper")
-    c_build.run_tool([cc, "-shared", "-o", str(artefact), str(wrapper_obj), *objects],
-                     "linking the firmware tree's SIL module")
-    (directory / "stamp").write_text(stamp)
-    return Build(directory, artefact)
 
 
 class _Loaded:

@@ -17,7 +17,8 @@ more friction than its class's curve gives at their slip (:meth:`PassThroughEntr
 a μ-jump to a grippier road, which its rebuild climbs at the first cycle's rate (a road it has
 not met), up to the torque that holds the grippiest class's highest μ (no road takes more, so
 the dead time's pipeline cannot overshoot beyond that).
-After an entry or a dump it holds off another for ``reentry_hold_ms``.
+After an entry or a dump it holds off another for ``reentry_hold_ms``; so does the reference
+axle's release, for every front channel, except for a wheel still slipping on into a lock.
 
 The entry reads each wheel's torque balance from the observer
 (:class:`abs_ecu.wheel_friction.TorqueBalance`), which this policy therefore needs. The
@@ -140,12 +141,18 @@ class PassThroughEntry(EntryPolicy):
         cal = self.calibration
         state = self.channels[channel]
         slip, target = slip_q15, target_q15
+        locking = False
         if core.speed.rear_axle_released:
             if state.phase == CONTROL:
                 # While the reference axle is released and for a re-entry hold after it, no
                 # channel dumps or exits: the release itself moves every slip (the rear's
                 # brake goes and comes back, the fronts' load falls with the deceleration).
                 state.hold_off = self.reentry_hold_ticks
+                # Except a wheel still slipping on into a lock: no release moves a slip that
+                # far, and the released axle is when the reference is best. A release can
+                # start as the front axle meets a slipperier road (cobblestone → snow), and
+                # its hold kept the fronts' torque until they had stood for the whole release.
+                locking = slip >= LOCKING_SLIP_Q15 and slip > state.last_slip_q15
             if wheels[0] >= 2:
                 # The reference axle: released, its channel held (reference_axle).
                 return 0, True
@@ -160,7 +167,7 @@ class PassThroughEntry(EntryPolicy):
             if (slip << Q15_FRAC_BITS) >= target * fw.entry_slip_share_q15:
                 state.phase = CONTROL
                 target = self._enter(core, channel, wheels, limit_dnm)
-        elif state.hold_off > 0:
+        elif state.hold_off > 0 and not locking:
             state.hold_off -= 1
         elif ((slip - target) << Q15_FRAC_BITS >= target * fw.reentry_share_q15
               and (slip > state.last_slip_q15 or slip >= LOCKING_SLIP_Q15)):

@@ -46,7 +46,14 @@ the rear axle is released briefly, and the speed its wheels spin up to is read:
   braked wheels' own speed, before the release acted), the axle's speed at that tick is the
   measurement (the peak moved on to now with the estimate's own deceleration when that tick's
   frame was lost)
-  (:meth:`~abs_ecu.reference_speed.ReferenceSpeedEstimator.remeasure`);
+  (:meth:`~abs_ecu.reference_speed.ReferenceSpeedEstimator.remeasure`). A peak from before
+  the rise is the speed the released wheels must *gain on*, moved on with the estimate's own
+  acceleration: a wheel the release frees gains on the car, a wheel the brake still holds
+  follows it down at its slip. An axle that barely slipped when released never spins up
+  above its speed at the release while the car decelerates: on a μ-split the select-low
+  rear's high-μ wheel rolls almost free. Against the peak itself no later speed would count,
+  and every such probe would end unmeasured (issue 21: split-50 from 3.68 s, the estimate
+  ending 0.8 m/s high: the released wheels, free above the car's speed, pulled it up);
 * **bounded**: no probe below ``ref_probe_min_speed_mm_s`` (there a released wheel's tyre,
   whose force lags its slip by the relaxation length over the speed, lets the wheel overshoot
   the car's speed, and the stop is nearly over), none while a rear channel is not yet under
@@ -181,10 +188,11 @@ class ReferenceAxle:
         Notes
         -----
         Scaling and overflow: the axle's speed (r·ω_RL + r·ω_RR)/2 as the estimator's wheel
-        speeds (each < 2¹⁹, the sum int32), truncated by 1; the peak moved on to now,
-        accel_eff·since_peak·dt_q24 (|a| ≤ 13000 < 2¹⁴, × 2¹⁶ ticks × dt_q24 < 2¹⁸ for a
-        tick ≤ 10 ms: < 2⁴⁸) in int64, rounded right by 24 into mm/s; tick counters advance by
-        the elapsed ticks (≤ 2⁴) and saturate at 65535; the drift rate saturates at 65535 mm/s².
+        speeds (each < 2¹⁹, the sum int32), truncated by 1; the peak moved on to now (to gain
+        on, or when the frame was lost), accel_eff·since_peak·dt_q24 (|a| ≤ 13000 < 2¹⁴,
+        × 2¹⁶ ticks × dt_q24 < 2¹⁸ for a tick ≤ 10 ms: < 2⁴⁸) in int64, rounded right by 24
+        into mm/s; tick counters advance by the elapsed ticks (≤ 2⁴) and saturate at 65535;
+        the drift rate saturates at 65535 mm/s².
         """
         cal = self.calibration
         s = self.state
@@ -214,11 +222,18 @@ class ReferenceAxle:
         if wheels_raw is not None:
             speed = (wheel_speed_mm_s(wheels_raw[RL], cal.wheel_radius_mm)
                      + wheel_speed_mm_s(wheels_raw[RR], cal.wheel_radius_mm)) >> 1
-            if speed > s.peak_mm_s:
+            since = min(_U16_MAX, s.since_peak_ticks + n)
+            gain_on = s.peak_mm_s
+            if s.elapsed_ticks - since < self.rise_ticks:
+                # A peak from before the release acted: the speed to gain on, moved on with
+                # the car (module docstring, "measured").
+                gain_on += rshift_round(reference.state.accel_eff_mm_s2 * since
+                                        * reference.dt_q24, 24)
+            if speed > gain_on:
                 s.peak_mm_s = speed
                 s.since_peak_ticks = 0
             else:
-                s.since_peak_ticks = min(_U16_MAX, s.since_peak_ticks + n)
+                s.since_peak_ticks = since
         else:
             s.since_peak_ticks = min(_U16_MAX, s.since_peak_ticks + n)
         risen = s.elapsed_ticks - s.since_peak_ticks >= self.rise_ticks

@@ -236,11 +236,16 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
     abs_pass_through_channel_t *state = &core->state.entry.pass_through.channels[channel];
     const uint8_t *wheels = cfg->channel_wheels[channel];
     int32_t w;
+    int locking = 0;
     if (cfg->speed_api->speed_rear_released(core) != 0) {
         if (state->phase == ABS_PHASE_CONTROL) {
             /* While the reference axle is released and for a re-entry hold after it, no
-             * channel dumps or exits (pass_through.py). */
+             * channel dumps or exits (pass_through.py), except a wheel still slipping on
+             * into a lock: that one dumps. */
             state->hold_off = (uint8_t)cfg->pass_through.reentry_hold_ticks;
+            if ((slip >= ABS_LOCKING_SLIP_Q15) && (slip > (int32_t)state->last_slip_q15)) {
+                locking = 1;
+            }
         }
         if (wheels[0] >= 2u) {
             /* The reference axle: released, its channel held (reference_axle.py). */
@@ -267,7 +272,7 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
             state->phase = ABS_PHASE_CONTROL;
             target = enter(core, channel, limit);
         }
-    } else if (state->hold_off > 0u) {
+    } else if ((state->hold_off > 0u) && (locking == 0)) {
         state->hold_off--;
     } else if (((int64_t)(slip - target) << ABS_Q15_FRAC_BITS)
                    >= (int64_t)target * fw->reentry_share_q15

@@ -76,8 +76,9 @@ int abs_reference_axle_due(const abs_reference_axle_state_t *state,
  * One control tick, after the estimator's (ReferenceAxle.step).
  *
  * Scaling and overflow: the axle's speed (r*w_RL + r*w_RR)/2 as the estimator's wheel speeds
- * (each < 2^19, the sum int32), truncated by 1; the peak moved on to now, accel_eff x
- * since_peak x dt_q24 (< 2^14 x 2^16 x 2^18 = 2^48) in int64, rounded right by 24 into mm/s;
+ * (each < 2^19, the sum int32), truncated by 1; the peak moved on to now (to gain on, or when
+ * the frame was lost), accel_eff x since_peak x dt_q24 (< 2^14 x 2^16 x 2^18 = 2^48) in
+ * int64, rounded right by 24 into mm/s;
  * tick counters advance by the elapsed ticks (<= 2^4) and saturate at 65535, the drift rate
  * at 65535 mm/s^2.
  */
@@ -118,9 +119,17 @@ int32_t abs_reference_axle_step(abs_reference_axle_state_t *state,
     }
     state->elapsed_ticks = abs_add_u16(state->elapsed_ticks, n);
     if (wheels_raw != 0) {
+        int32_t since = (int32_t)abs_add_u16(state->since_peak_ticks, n);
+        int32_t gain_on = state->peak_mm_s;
         speed = (abs_wheel_speed_mm_s(wheels_raw[RL], cal->wheel_radius_mm)
                  + abs_wheel_speed_mm_s(wheels_raw[RR], cal->wheel_radius_mm)) >> 1;
-        if (speed > state->peak_mm_s) {
+        if (((int32_t)state->elapsed_ticks - since) < config->rise_ticks) {
+            /* A peak from before the release acted: the speed to gain on, moved on with the
+             * car (a freed wheel gains on it, a held one follows it down at its slip). */
+            gain_on += (int32_t)abs_rshift_round_i64(
+                (int64_t)reference->accel_eff_mm_s2 * since * reference_config->dt_q24, 24);
+        }
+        if (speed > gain_on) {
             state->peak_mm_s = speed;
             state->since_peak_ticks = 0;
         } else {

@@ -171,7 +171,8 @@ def test_our_tree_passes_conformance(tmp_path: Path) -> None:
     verdicts = _verdicts(tmp_path)
     assert set(verdicts) == set(check_names())
     # Nothing failed: PASS, or INCONCLUSIVE (exit 3) where the bench itself stalled in every
-    # attempt of a session on this machine (tests/test_conformance.py says the same).
+    # attempt of a session on this machine (tests/tools/conformance/test_conformance.py says
+    # the same).
     assert failed_verdicts(verdicts) == {}
     report = (tmp_path / "conformance.md").read_text()
     assert (status, "**PASS**" in report) in ((0, True), (3, False))

@@ -15,11 +15,16 @@ import dataclasses
 
 import pytest
 
-from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, run_case
+from abs_bench.reports import r13
+from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, CONTROLLER, run_case
+from abs_bench.reports.four_wheel import complete_four_wheel_summary
+from abs_bench.runs.controllers import make_ecu_app
+from abs_bench.runs.inprocess import run_inprocess
 from abs_ecu.codes import RefSpeedState
 from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
 from abs_ecu.reference_axle import RELEASE, ReferenceAxle
 from abs_ecu.reference_speed import REF_FRAC_BITS, ReferenceSpeedEstimator
+from abs_plant.four_wheel_load import LADEN, UNLADEN
 
 FW = default_four_wheel_calibration()
 TICK_US = 1000
@@ -42,6 +47,25 @@ def test_the_car_stops_on_dry_asphalt_with_an_unlearned_offset(offset_m_s2: floa
     # offset mattered least: before the fix +0.3 m/s² gave 1.102 × the bound.
     row = run_case("dry_asphalt", offset_m_s2, "c")
     assert row["stopped"] and row["over_bound"] <= BOUND_SHARE_MAX, row
+
+
+@pytest.mark.parametrize(("core", "load_state"), [
+    ("c", UNLADEN), ("c", LADEN), ("python", LADEN)])
+def test_the_split_50_stop_brakes_at_the_split_bar(core: str, load_state: str) -> None:
+    """R13-H's μ-split from 50 km/h (left dry, right snow): before the fix the rear axle's
+    second probe (≈ 3.7 s, v̂ ≈ 6 m/s) never measured, and the released rear wheels, free
+    above the car's speed, pulled the estimate 0.6–0.8 m/s high for the rest of the stop:
+    z = 0.252 unladen, 0.247 laden, against the true-speed ECU's 0.348 and 0.322."""
+    test = next(t for t in r13.tests(load_state) if t.key == "split-50")
+    scenario = test.scenario
+    ecu = make_ecu_app(CONTROLLER, scenario.control_tick_s, core, vehicle="four-wheel")
+    result = run_inprocess(scenario, ecu)
+    summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
+    # Judged on μ_peak (no App. 2 measurement in this run): a bar of 0.285, above the
+    # measured k_M's 0.276 that abs-bench r13 applies.
+    verdict = r13.judge_split(summary, result.trace, scenario)
+    assert verdict.passed, verdict.figures
+    assert summary["ref_speed_error_max_m_s"] < 0.1, summary["ref_speed_error_max_m_s"]
 
 
 # -- the pure parts ------------------------------------------------------------------------
@@ -167,6 +191,35 @@ def test_a_peak_before_the_release_acted_is_no_measurement() -> None:
         _tick(est, axle, start - 3000 - 2 * k)
     assert axle.state.phase != RELEASE and axle.state.count == 0
     assert est.state.fix_ticks > axle.max_ticks  # not re-measured
+
+
+def test_an_axle_that_barely_slipped_is_measured_though_it_never_rises_above_its_start(
+        ) -> None:
+    """On a μ-split the select-low rear's high-μ wheel rolls almost free: released, the axle
+    loses its small slip (120 mm/s, 3 mm/s per tick) more slowly than the car decelerates
+    (4 mm/s per tick), so its speed never rises above its first speed of the probe. It gains
+    on the car, unlike a wheel the brake still holds (the test above): it is measured."""
+    est = _rolling_estimator(20_000)
+    axle = ReferenceAxle(FW, TICK_US)
+    _until_released(est, axle)
+    drift = 400  # the estimate this much above the car's speed when the probe starts
+    car = est.v_mm_s - drift
+    first = car - 120
+    for k in range(axle.max_ticks):
+        car_now = car - 4 * k
+        speed = car_now - max(0, 120 - 3 * k)
+        assert speed <= first
+        wheels = (0, 0, _raw(speed), _raw(speed))
+        est.step(wheels, -4000, 0, braking=True)
+        axle.step(est, wheels, True, True, TARGET_Q15)
+        if axle.state.count:
+            break
+    assert axle.state.count == 1 and axle.state.phase != RELEASE
+    # Taken once the axle had set no new peak for the settle time after the rise time: the
+    # high estimate comes down to within the slip left then (≤ 60 mm/s) of the car's speed.
+    assert k < FW.ref_probe_rise_ms + 2 * FW.ref_probe_settle_ms
+    assert car_now - 60 <= est.v_mm_s <= car_now + 10
+    assert est.state.fix_ticks == 0
 
 
 @pytest.mark.parametrize("rolled_ms", [FW.ref_probe_learned_ms - 100, FW.ref_probe_learned_ms])

@@ -3,8 +3,8 @@
 The four-wheel car's supervisor on its own: one sensor dropping to 0, stuck or dead from the
 start degrades only its wheel (its partner's value stands in, the frame is used); two at once
 refuse the frame as before; a degraded wheel heals after its heal time within the band. The
-closed loop (the robustness campaign's dead sensor) is ``tests/test_robustness.py``; Python ≡ C
-``tests/equivalence/test_apps.py``.
+closed loop (the robustness campaign's dead sensor) is ``tests/tools/reports/test_robustness.py``;
+Python ≡ C ``tests/equivalence/test_apps.py``.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The hostile pass found fault times of 1e308 getting through validation (``OverflowError`` in
 ``run``). The limit comes from the DBC's SimTime, never written here; the commands' refusals
-are in ``tests/test_bounds.py``.
+are in ``tests/tools/cli/test_bounds.py``.
 """
 
 from __future__ import annotations

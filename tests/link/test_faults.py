@@ -1,7 +1,8 @@
 """The fault model of the plant-ECU link: the spec syntax, netem's generator, each fault kind.
 
 No bus here: the model is a pure function of the frames that reach it (their order per
-direction) and its seeds. The bus tests (``test_faults_bus.py``) hold it to the kernel.
+direction) and its seeds. The bus tests (``tests/tools/faults/test_faults_bus.py``) hold it to
+the kernel.
 """
 
 from __future__ import annotations

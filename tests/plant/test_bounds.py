@@ -2,7 +2,8 @@
 cars: road profiles of more segments than the traces' int16 ``surface_index`` holds (the fused C
 loop wrapped the index), sub-step counts that allocate gigabytes, a hydraulic dead time the
 actuator would keep a command a tick of. The limits come from the trace dtypes and the modules'
-own constants, never written here; the commands' refusals are in ``tests/test_bounds.py``.
+own constants, never written here; the commands' refusals are in
+``tests/tools/cli/test_bounds.py``.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 under its name or not there, a link at the destination replaced and never followed, a special
 file refused; and ``abs-plant`` refusing outputs that would replace its own input.
 
-The commands that write through it are tested in ``tests/test_output_files.py``.
+The commands that write through it are tested in ``tests/tools/cli/test_output_files.py``.
 """
 
 from __future__ import annotations

@@ -24,9 +24,10 @@ car's names for them):
 
 The table says, per attack and setting, the plant's late and invalid commands, what SecOC
 rejected on each side, and whether the run computed exactly what the undisturbed run computes
-(its trace against an in-process run without attack). ``tests/test_secoc_bus.py`` runs the same
-attacks and asserts on the outcome. The attacker starts when the first tick is on the bus and
-must be done before the last one; if a run ends first, that is an error, not a result.
+(its trace against an in-process run without attack).
+``tests/tools/bench/test_secoc_bus.py`` runs the same attacks and asserts on the outcome. The
+attacker starts when the first tick is on the bus and must be done before the last one; if a
+run ends first, that is an error, not a result.
 """
 
 from __future__ import annotations

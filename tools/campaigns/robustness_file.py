@@ -8,8 +8,8 @@ the four-wheel car on the vehicle axis, with ``abs-bench robustness``'s controll
 the same verdict ``abs-bench robustness`` gives (``robustness_passed``, ``robustness_failed``).
 
 Generated, never edited: ``python -m abs_bench.campaigns.robustness_file`` writes it again, and
-tests/test_sweep_robustness.py checks that the file is what this module makes and that its
-runs are the cases, in the cases' order.
+tests/tools/campaigns/test_sweep_robustness.py checks that the file is what this module makes
+and that its runs are the cases, in the cases' order.
 """
 
 from __future__ import annotations

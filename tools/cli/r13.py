@@ -10,18 +10,20 @@ and laden (``--load`` runs one). ``--ecu-cmd 'CMD …'`` adds another ECU (as ``
 afresh as a process in lockstep with the plant over the bus (``--bus``, default auto: vcan0,
 else the whole command inside the sandbox), judged by the same judges, its run folders under
 ``--out``/``ecu-cmd/``; ``--ecus`` then runs none of the bench's ECUs unless it names them.
-``--core pil`` runs the four-wheel ECU as the Cortex-M4 image live under QEMU on the bus the
-same way (``abs-pil-ecu --vehicle four-wheel``, as ``abs-bench run --core pil`` starts it: the
-lockstep watchdog the bench gives its own ECU, the image's longer waits,
-:mod:`abs_bench.runs.live_pil`), its run folders under ``--out``/``pil/``.
-Also the stopping distances from 30 m/s on the four
-surfaces against the μ_peak bound. Writes ``r13.md`` (one row per test, pass/fail with the
-figures, where each bar comes from), ``r13.json`` and a figure per test, load state and ECU
+``--core c`` runs the four-wheel ECU on the C firmware in-process (SIL, as ``abs-bench run
+--core c``; the two ECUs handed the truth stay on the Python core: the truth is handed to the
+Python estimator's interface). ``--core pil`` runs the four-wheel ECU as the Cortex-M4 image
+live under QEMU on the bus the same way (``abs-pil-ecu --vehicle four-wheel``, as ``abs-bench
+run --core pil`` starts it: the lockstep watchdog the bench gives its own ECU, the image's
+longer waits, :mod:`abs_bench.runs.live_pil`), its run folders under ``--out``/``pil/``.
+Also the stopping distances from 30 m/s on the four surfaces against the μ_peak bound.
+Writes ``r13.md`` (one row per test, pass/fail with the figures, where each bar comes from),
+``r13.json`` and a figure per test, load state and ECU
 (wheel speeds against the reference and the true speed, slips and torques per wheel, yaw and
 steering) into ``--out``.
 
 Exit status: 0 when the judged ECU (the four-wheel ECU; with ``--ecu-cmd``, CMD's; with
-``--core pil``, the image's) passes
+``--core pil``, the image's; with ``--core c``, the four-wheel ECU on the C firmware) passes
 every test, 1 when it fails one (the report says which and why), 2 for bad input.
 """
 
@@ -50,7 +52,13 @@ from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
 from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.buses import BusSpec, choose_bus
-from abs_bench.runs.controllers import PIL_CORE, controller_names, ecu_spec, tick_us_of
+from abs_bench.runs.controllers import (
+    PIL_CORE,
+    controller_names,
+    ecu_spec,
+    make_ecu_app,
+    tick_us_of,
+)
 from abs_bench.runs.ecu_status import EcuStatusWatch
 from abs_bench.runs.inprocess import run_inprocess
 from abs_bench.runs.live_pil import run_live_over_bus
@@ -77,6 +85,8 @@ CAR_OPTIONS = ("tyre", "body", "accelerometer", "actuator")
 #: disconnected, measures the tyre on the road, whatever brake applies that torque.
 NOT_FOR_ADHESION = ("actuator",)
 
+#: The C firmware's core (``--core c``).
+C_CORE = "c"
 #: The column of the ECU that ``--ecu-cmd`` names.
 ECU_CMD_LABEL = "ECU of --ecu-cmd"
 #: The column of the four-wheel ECU on the live image (``--core pil``).
@@ -89,11 +99,15 @@ _FILE_TAGS = {r13.ECU_FOUR_WHEEL: "four_wheel", r13.ECU_FOUR_WHEEL_TRUE: "four_w
 _BENCH_TAGS = tuple(_FILE_TAGS[e] for e in r13.ECUS)
 
 
-def _ecu(label: str, controller: str, tick_s: float, actuator: str = "torque") -> Any:
+def _ecu(label: str, controller: str, tick_s: float, actuator: str = "torque",
+         core: str = "python") -> Any:
     """The ECU factory for ``label`` (the in-process runner builds it from the plant); on the
     hydraulic car (``actuator``) each runs a valve control, as the four-wheel ECU's
-    (:func:`abs_ecu.channel_sets.make_app`)."""
+    (:func:`abs_ecu.channel_sets.make_app`); ``core`` c runs the four-wheel ECU on the C
+    firmware."""
     tick_us = tick_us_of(tick_s)
+    if label == r13.ECU_FOUR_WHEEL and core == C_CORE:
+        return make_ecu_app(controller, tick_s, C_CORE, vehicle="four-wheel", actuator=actuator)
 
     def valves() -> ValveControl | None:
         return (ValveControl(default_valve_calibration(), tick_us) if actuator == HYDRAULIC
@@ -127,6 +141,8 @@ class Job:
     ecu_cmd: str | None = None
     bus: BusSpec | None = None
     runs_dir: str = ""
+    #: The core of the bench's four-wheel ECU in-process: python or c.
+    core: str = "python"
 
 
 def measure_job(job: tuple[str, str, str, r13.CarOptions]) -> AxleAdhesion:
@@ -157,7 +173,7 @@ def _run(job: Job, scenario: FourWheelScenario, part: str,
     ``bus.log``, the image's measurements in its ``pil.json``)."""
     if job.ecu not in _ON_BUS:
         return run_inprocess(scenario, _ecu(job.ecu, job.controller, scenario.control_tick_s,
-                                            scenario.actuator), listener=listener)
+                                            scenario.actuator, job.core), listener=listener)
     assert job.bus is not None
     out = _runs_dir(job, part)
     out.mkdir(parents=True, exist_ok=True)
@@ -201,6 +217,8 @@ def run_job(job: Job) -> dict[str, Any]:
         summary[r13.MEASURED_K] = {name: {"k_f": k_f, "k_r": k_r}
                                    for name, k_f, k_r in job.adhesion}
     record: dict[str, Any] = {"summary": summary, "wall_s": time.perf_counter() - start}
+    if job.core != "python" and job.ecu == r13.ECU_FOUR_WHEEL:
+        record["core"] = job.core
     if job.kind == "test":
         verdict = test.judge(summary, result.trace, scenario)
         record["passed"] = verdict.passed
@@ -215,13 +233,16 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def build_report(results: dict[str, dict[str, dict[str, Any]]], controller: str,
                  ecus: list[str], ecu_cmd: str | None = None,
-                 car: r13.CarOptions = ()) -> str:
+                 car: r13.CarOptions = (), core: str = "python") -> str:
     """``r13.md``: one row per test (``ecu_cmd``: the command of the ECU of ``--ecu-cmd``)."""
     lines = ["# Regulation-style braking tests on the four-wheel car (`abs-bench r13`)\n"]
     add = lines.append
     doc = (r13.__doc__ or "").split("\n\n", 1)[1]
     add("Produced by `abs-bench r13` (in-process, 1 ms tick, every per-wheel controller "
         f"`{controller}`). " + doc.replace("\n", " ") + "\n")
+    if core == C_CORE:
+        add(f"{r13.ECU_FOUR_WHEEL}: the C firmware in-process (SIL, `--core c`); the ECUs "
+            "handed the truth run on the Python core.\n")
     if ecu_cmd is not None:
         add(f"{ECU_CMD_LABEL}: `{ecu_cmd}`, each run a process in lockstep with the plant over "
             "the bus, judged as the bench's ECUs are.\n")
@@ -343,6 +364,9 @@ def _do_r13(args: argparse.Namespace) -> int:
         raise BenchError(f"Expected --tests among {', '.join(keys)}, but got {unknown}.")
     loads = _choice_list(args.load, LOAD_STATES, "--load")
     live = args.core == PIL_CORE
+    if args.core == C_CORE and args.ecu_cmd is not None:
+        raise BenchError("Expected --core c or --ecu-cmd, not both (--core c runs the bench's "
+                         "four-wheel ECU in-process, --ecu-cmd names the ECU to judge).")
     if live:
         if args.ecu_cmd is not None:
             raise BenchError("Expected --core pil or --ecu-cmd, not both (each names the ECU "
@@ -407,12 +431,13 @@ def _do_r13(args: argparse.Namespace) -> int:
                 for load in loads}
     foreign = {"ecu_cmd": args.ecu_cmd, "bus": bus,
                "runs_dir": str(out / ("pil" if live else "ecu-cmd"))}
+    core = C_CORE if args.core == C_CORE else "python"
     jobs = [Job("test", k, load, e, args.controller, plots, adhesion[load], car,
-                **(foreign if e in _ON_BUS else {}))
+                **(foreign if e in _ON_BUS else {"core": core}))
             for load in loads for k in chosen for e in ecus]
     if args.tests is None:
         jobs += [Job("distance", name, load, e, args.controller, "", (), car,
-                     **(foreign if e in _ON_BUS else {}))
+                     **(foreign if e in _ON_BUS else {"core": core}))
                  for load in loads for name in r13.distance_scenarios() for e in ecus]
     # CMD's (or the image's) runs one after the other here (one bus), the bench's in the pool.
     on_bus_jobs = [job for job in jobs if job.ecu in _ON_BUS]
@@ -432,7 +457,8 @@ def _do_r13(args: argparse.Namespace) -> int:
               if not results[load][k][judged]["passed"]]
     if args.tests is None:
         write_text_replacing(out / "r13.md",
-                             build_report(results, args.controller, ecus, args.ecu_cmd, car))
+                             build_report(results, args.controller, ecus, args.ecu_cmd, car,
+                                          core))
     if surfaces:
         print(adhesion_table(results))
     for load in loads:
@@ -496,11 +522,13 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                         help="the car's brake: torque channels or the hydraulic modulator, whose "
                         "valves every ECU commands (default: the four-wheel car's, torque)")
     ecu_under_test.add_ecu_arguments(parser)
-    parser.add_argument("--core", choices=(PIL_CORE,),
-                        help="pil: also the four-wheel ECU as the Cortex-M4 image live under "
-                             "QEMU on the bus (as run --core pil starts it), judged by the exit "
-                             "status (the bench's other ECUs run in-process on the Python "
-                             "core)")
+    parser.add_argument("--core", choices=("python", C_CORE, PIL_CORE), default="python",
+                        help="python (default): every bench ECU in-process on the Python "
+                             "firmware; c: the four-wheel ECU on the C firmware in-process "
+                             "(SIL; the ECUs handed the truth stay on Python); pil: also the "
+                             "four-wheel ECU as the Cortex-M4 image live under QEMU on the bus "
+                             "(as run --core pil starts it), judged by the exit status (the "
+                             "bench's other ECUs run in-process on the Python core)")
     parser.add_argument("--bus", metavar="BUS",
                         help="with --ecu-cmd: auto (default: vcan0, else the sandbox) or "
                              "<interface>:<channel>")

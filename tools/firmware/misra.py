@@ -307,9 +307,10 @@ def render_markdown(records: Sequence[Deviation]) -> str:
     """``docs/misra-deviations.md``: the records as a table, by rule."""
     lines = ["# MISRA C:2012 deviation records", "",
              "Rendered from `docs/misra-deviations.toml` by `abs-bench misra --render`; edit that "
-             "file, not this one. The gate (`abs-bench misra`, `tests/test_misra.py`) runs "
-             "cppcheck's MISRA addon on the hand-written C and fails on a finding no record "
-             "covers and on a record that covers nothing. `deviated`: a reviewed decision; "
+             "file, not this one. The gate (`abs-bench misra`, "
+             "`tests/tools/firmware/test_misra.py`) runs cppcheck's MISRA addon on the "
+             "hand-written C and fails on a finding no record covers and on a record that "
+             "covers nothing. `deviated`: a reviewed decision; "
              "`deferred`: not fixed yet, in a file another change edits this round.", "",
              "| rule | status | where | reason |", "|---|---|---|---|"]
     for record in sorted(records, key=lambda r: (_rule_key(r.rule), r.status, r.where)):

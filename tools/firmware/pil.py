@@ -158,22 +158,24 @@ def build_image(kind: str = REPLAY, vehicle_name: str = DEFAULT_VEHICLE) -> Imag
     src = c_build.source_dir()
     harness = src / "harness"
     firmware = [src / s for s in c_build.FIRMWARE_SOURCES]
-    if not c_build.is_fresh(directory, elf, stamp):
-        gen = c_build.prepare_build_dir(directory)
-        (gen / c_native.CALIBRATION_C).write_text(calibration, encoding="utf-8")
-        firmware_all = [*firmware, gen / "abs_dbc.c", gen / c_native.CALIBRATION_C]
-        objects = []
-        for source in [*firmware_all, *(harness / name for name in _IMAGE_SOURCES[kind])]:
-            obj = directory / (source.stem + ".o")
-            strict = flags if source.parent != gen else [f for f in flags if f != "-Wconversion"]
-            c_build.run_tool([cc, *strict, "--specs=picolibc.specs", f"-I{src}", f"-I{gen}",
-                              f"-I{harness}", f"-I{src / 'native'}", "-c", str(source), "-o",
-                              str(obj)], f"cross-compiling {source.name}")
-            objects.append(str(obj))
-        c_build.run_tool([cc, *TARGET_FLAGS[:2], *LINK_FLAGS, *_IMAGE_LINK[kind],
-                          f"-Wl,-Map={map_file}", "-o", str(elf), *objects],
-                         f"linking the Cortex-M4 {kind} image")
-        (directory / "stamp").write_text(stamp)
+    with c_build.build_lock(directory):
+        if not c_build.is_fresh(directory, elf, stamp):
+            gen = c_build.prepare_build_dir(directory)
+            (gen / c_native.CALIBRATION_C).write_text(calibration, encoding="utf-8")
+            firmware_all = [*firmware, gen / "abs_dbc.c", gen / c_native.CALIBRATION_C]
+            objects = []
+            for source in [*firmware_all, *(harness / name for name in _IMAGE_SOURCES[kind])]:
+                obj = directory / (source.stem + ".o")
+                strict = flags if source.parent != gen else [f for f in flags
+                                                             if f != "-Wconversion"]
+                c_build.run_tool([cc, *strict, "--specs=picolibc.specs", f"-I{src}", f"-I{gen}",
+                                  f"-I{harness}", f"-I{src / 'native'}", "-c", str(source), "-o",
+                                  str(obj)], f"cross-compiling {source.name}")
+                objects.append(str(obj))
+            c_build.run_tool([cc, *TARGET_FLAGS[:2], *LINK_FLAGS, *_IMAGE_LINK[kind],
+                              f"-Wl,-Map={map_file}", "-o", str(elf), *objects],
+                             f"linking the Cortex-M4 {kind} image")
+            (directory / "stamp").write_text(stamp)
     names = [*(s.stem for s in firmware), "abs_dbc", Path(c_native.CALIBRATION_C).stem]
     return Image(directory, elf, map_file, tuple(directory / f"{name}.o" for name in names))
 
@@ -219,34 +221,36 @@ def build_port_image(tree: Path) -> Image:
     src = c_build.source_dir()
     harness = src / "harness"
     gen = directory / "gen"
-    if not c_build.is_fresh(directory, elf, stamp):
-        try:
-            c_build.prepare_build_dir(directory)
-        except CBuildError as err:
-            raise BenchError(str(err)) from err
-        include = [f"-I{tree}", f"-I{c_port.port_dir()}", f"-I{gen}", f"-I{harness}"]
-        objects = []
-        for source in [*sources, gen / "abs_dbc.c", *(harness / n for n in PORT_HARNESS_SOURCES)]:
-            obj = directory / (source.stem + ".o")
-            flags = harness_flags if source.parent == harness else tree_flags
-            what = (f"the firmware tree's {source.name} ({tree}) for the Cortex-M4"
-                    if source.parent == tree else f"{source.name} for the Cortex-M4")
+    with c_build.build_lock(directory):
+        if not c_build.is_fresh(directory, elf, stamp):
             try:
-                c_port.compile_source([cc, *flags, *TARGET_FLAGS, "--specs=picolibc.specs",
-                                       *include, "-c", str(source), "-o", str(obj)], what)
+                c_build.prepare_build_dir(directory)
             except CBuildError as err:
                 raise BenchError(str(err)) from err
-            objects.append(str(obj))
-        done = subprocess.run([cc, *TARGET_FLAGS[:2], *LINK_FLAGS, f"-Wl,-Map={map_file}",
-                               "-o", str(elf), *objects],
-                              capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            line = c_port.first_line(done.stderr or done.stdout,
-                                     ("undefined reference", "multiple definition", "error"))
-            raise BenchError(f"Expected the firmware tree {tree} to link into the Cortex-M4 "
-                             f"image with the porting interface's entry points "
-                             f"({', '.join(c_port.ENTRY_POINTS)}), but the linker says: {line}")
-        (directory / "stamp").write_text(stamp)
+            include = [f"-I{tree}", f"-I{c_port.port_dir()}", f"-I{gen}", f"-I{harness}"]
+            objects = []
+            for source in [*sources, gen / "abs_dbc.c",
+                           *(harness / n for n in PORT_HARNESS_SOURCES)]:
+                obj = directory / (source.stem + ".o")
+                flags = harness_flags if source.parent == harness else tree_flags
+                what = (f"the firmware tree's {source.name} ({tree}) for the Cortex-M4"
+                        if source.parent == tree else f"{source.name} for the Cortex-M4")
+                try:
+                    c_port.compile_source([cc, *flags, *TARGET_FLAGS, "--specs=picolibc.specs",
+                                           *include, "-c", str(source), "-o", str(obj)], what)
+                except CBuildError as err:
+                    raise BenchError(str(err)) from err
+                objects.append(str(obj))
+            done = subprocess.run([cc, *TARGET_FLAGS[:2], *LINK_FLAGS, f"-Wl,-Map={map_file}",
+                                   "-o", str(elf), *objects],
+                                  capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                line = c_port.first_line(done.stderr or done.stdout,
+                                         ("undefined reference", "multiple definition", "error"))
+                raise BenchError(f"Expected the firmware tree {tree} to link into the Cortex-M4 "
+                                 f"image with the porting interface's entry points "
+                                 f"({', '.join(c_port.ENTRY_POINTS)}), but the linker says: {line}")
+            (directory / "stamp").write_text(stamp)
     return Image(directory, elf, map_file,
                  tuple(directory / f"{s.stem}.o" for s in [*sources, gen / "abs_dbc.c"]),
                  entry_points=c_port.ENTRY_POINTS,

@@ -81,6 +81,10 @@ def case_scenario(**changes: Any) -> FourWheelScenario:
     return FourWheelScenario.from_mapping(mapping)
 
 
+#: Short names of the surfaces in the keys of the μ-jumps on the medium roads.
+_SHORT = {"dry_asphalt": "dry", "wet_asphalt": "wet", "snow": "snow", "cobblestone": "cobble"}
+
+
 def _kmh(speed_km_h: float) -> float:
     return round(speed_km_h / 3.6, 3)
 
@@ -136,6 +140,23 @@ def cases() -> tuple[RobustnessCase, ...]:
             f"jump-low-high-{speed:.0f}", "μ-jump",
             f"snow → dry asphalt {at:g} m into the stop, from {speed:.0f} km/h",
             case_scenario(initial_speed_m_s=_kmh(speed), surface=f"snow,dry_asphalt@{at!r}"),
+            AFTER_JUMP))
+    # Jumps on the medium roads: the surface estimate must neither keep a high road's hold on
+    # a lower one nor stay low on a higher one, and a false jump must not rebuild toward dry
+    # asphalt's hold.
+    for (first, then), (speed, at) in (
+            (("dry_asphalt", "wet_asphalt"), (100.0, 30.0)),
+            (("wet_asphalt", "dry_asphalt"), (80.0, 20.0)),
+            (("wet_asphalt", "snow"), (100.0, 30.0)),
+            (("snow", "wet_asphalt"), (80.0, 20.0)),
+            (("cobblestone", "snow"), (100.0, 30.0)),
+            (("snow", "cobblestone"), (80.0, 20.0)),
+            (("wet_asphalt", "cobblestone"), (100.0, 30.0))):
+        out.append(RobustnessCase(
+            f"jump-{_SHORT[first]}-{_SHORT[then]}-{speed:.0f}", "μ-jump",
+            f"{first.replace('_', ' ')} → {then.replace('_', ' ')} {at:g} m into the stop, "
+            f"from {speed:.0f} km/h",
+            case_scenario(initial_speed_m_s=_kmh(speed), surface=f"{first},{then}@{at!r}"),
             AFTER_JUMP))
     out.append(RobustnessCase(
         "split-100", "μ-split", "left dry asphalt, right snow, from 100 km/h",
@@ -335,7 +356,7 @@ def distance_judgement(scenario: FourWheelScenario) -> str:
     """How a stop's distance is judged, from its scenario alone (module docstring): by r13's
     split bar on a μ-split, from the jump on across a μ-jump, not at all where the driver
     releases the pedal, else against the bound (every case of :func:`cases` says the same:
-    tests/test_sweep_robustness.py)."""
+    tests/tools/campaigns/test_sweep_robustness.py)."""
     if scenario.road_left != scenario.road_right:
         return SPLIT
     if len(scenario.road_left.segments) > 1:

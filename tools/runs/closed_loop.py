@@ -8,7 +8,7 @@ Python and C, not the work. This module runs the same tick, the same work in the
 one C function (``tools/runs/c/closed_loop.c``, which names the Python each part mirrors) for
 many ticks at a time, and hands back the trace columns, the counts and (for a listener) every
 frame with its simulated time once. The artefacts are the same bytes: trace, bus log, every
-summary value (``tests/test_closed_loop_fused.py`` runs both ways and compares).
+summary value (``tests/equivalence/test_closed_loop_fused.py`` runs both ways and compares).
 
 The four-wheel car's fused loop is :mod:`abs_bench.runs.closed_loop_four_wheel`, which shares
 this module's build and its :class:`Driver` (as its C shares ``closed_loop_drive``).

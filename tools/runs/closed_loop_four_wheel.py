@@ -17,7 +17,7 @@ What falls back to the Python loop, besides what
 vehicle parameters this loop was not written for (:func:`scenario_reason`; a new feature of
 the car runs the Python way until the loop has it), and a DBC or trace whose four-wheel
 messages or columns are not the ones the C writes (:func:`module_mismatch`).
-``tests/test_closed_loop_four_wheel.py`` runs both ways and compares.
+``tests/equivalence/test_closed_loop_four_wheel.py`` runs both ways and compares.
 """
 
 from __future__ import annotations

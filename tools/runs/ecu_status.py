@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abs_dbc import Codec, Frame, RxStatus, default_codec
+from abs_dbc.codec import SignalSpec
 from abs_dbc.errors import DatabaseError
 from abs_dbc.vehicles import DEFAULT_VEHICLE, VehicleDescription
 from abs_dbc.vehicles import vehicle as vehicle_description
@@ -132,39 +133,85 @@ class EcuStatusWatch:
                    lengths: NDArray[Any]) -> None:
         """Frames of the run as arrays, in bus order, as :meth:`feed` one after the other would
         take them: ``ids`` their arbitration ids, ``data`` their bytes a row each (padded),
-        ``lengths`` their data lengths. Only the truth and status frames are decoded; the
-        wheel-speed frames before each are counted at once."""
+        ``lengths`` their data lengths. The wheel-speed frames before each frame are counted at
+        once, the status frames read as arrays (:meth:`_feed_statuses`); only the truth frames
+        that may end the run are decoded one by one."""
         if self._ended or not len(ids):
             return
         is_tick = np.isin(ids, list(self._ws_ids))
         ticks_before = np.cumsum(is_tick)  # at a frame that is not a tick: the ticks before it
-        # A truth frame ends the watch only if it decodes (its length is right) to a run state
-        # other than RUNNING: only those whose run-state bits say so are decoded.
+        seen = self._ticks_seen
+        # The run ends at the first truth frame that decodes (its length is right) to a run
+        # state other than RUNNING: only those whose run-state bits say so are decoded.
+        end = len(ids)
         kinematics = (ids == self._kinematics_id) & (lengths == self._kinematics.spec.length)
         if kinematics.any():
             kinematics[kinematics] = self._may_end(data[kinematics])
-        others = np.flatnonzero(kinematics | (ids == self._status_id))
-        seen = self._ticks_seen
-        for index in others.tolist():
-            self._ticks_seen = seen + int(ticks_before[index])
-            if self._feed_other(int(ids[index]), data[index, :int(lengths[index])].tobytes()):
-                return
-        self._ticks_seen = seen + int(ticks_before[-1])
+            for index in np.flatnonzero(kinematics).tolist():
+                if self._feed_other(self._kinematics_id,
+                                    data[index, :int(lengths[index])].tobytes()):
+                    end = index
+                    break
+        statuses = np.flatnonzero(ids[:end] == self._status_id)
+        if len(statuses):
+            self._feed_statuses(data[statuses], lengths[statuses],
+                                seen + ticks_before[statuses])
+        if end < len(ids):
+            self._ended = True
+            self._ticks_seen = seen + int(ticks_before[end])
+        else:
+            self._ticks_seen = seen + int(ticks_before[-1])
+
+    def _feed_statuses(self, data: NDArray[np.uint8], lengths: NDArray[Any],
+                       ticks_seen: NDArray[Any]) -> None:
+        """Status frames (rows of their bytes), each with the ticks seen at it, as
+        :meth:`_feed_other` takes them one by one: a frame that does not decode OK (its length,
+        a field out of its range) is skipped; a fault is entered where a frame says FAULT and
+        the frame before it (the last one OK) said another state or another fault."""
+        spec = self._status.spec
+        if spec.length > 8 or spec.e2e_data_ids is not None:  # the codec decodes every one
+            for row, length, ticks in zip(data, lengths.tolist(), ticks_seen.tolist(),
+                                          strict=True):
+                self._ticks_seen = int(ticks)
+                self._feed_other(self._status_id, row[:length].tobytes())
+            return
+        word = _words(data, spec.length)
+        ok = lengths == spec.length
+        for signal in spec.signals.values():
+            if not signal.covers_its_field:
+                raw = _field(word, signal)
+                ok &= (raw >= signal.raw_minimum) & (raw <= signal.raw_maximum)
+        if not ok.any():
+            return
+        states = _field(word[ok], spec.signals[self._names[1]])
+        faults = _field(word[ok], spec.signals[self._names[2]])
+        ticks = ticks_seen[ok]
+        # Each frame's predecessor: the last OK frame before it (the watch's _last for the
+        # first one; none at the start of the run).
+        before_state = np.concatenate(([-1 if self._last is None else self._last[0]],
+                                       states[:-1]))
+        before_fault = np.concatenate(([-1 if self._last is None else self._last[1]],
+                                       faults[:-1]))
+        entering = (states == self._fault_state) & (
+            (before_state != self._fault_state) | (before_fault != faults))
+        for index in np.flatnonzero(entering).tolist():
+            if len(self.events) >= MAX_EVENTS:
+                break
+            self.events.append({
+                "t_s": round(max(0, int(ticks[index]) - 1) * self._tick_s, 9),
+                "fault": self._faults.get(int(faults[index]), str(int(faults[index]))),
+            })
+        self.fault_entries += int(np.count_nonzero(entering))
+        self.status_frames += len(states)
+        self._last = (int(states[-1]), int(faults[-1]))
 
     def _may_end(self, data: NDArray[np.uint8]) -> NDArray[np.bool_]:
         """Which truth frames (rows of their bytes, of the right length) may end the watch:
-        those whose run-state field, read as the codec reads it (the payload as one
-        little-endian integer, the field's bits of it, sign extended), is not RUNNING."""
+        those whose run-state field, read as the codec reads it, is not RUNNING."""
         length = self._kinematics.spec.length
         if length > 8:  # beyond one 64-bit word: the codec decodes every one
             return np.ones(len(data), dtype=np.bool_)
-        signal = self._kinematics.spec.signals[self._names[0]]
-        word = np.zeros(len(data), dtype=np.uint64)
-        for byte in range(length):
-            word |= data[:, byte].astype(np.uint64) << np.uint64(8 * byte)
-        raw = ((word >> np.uint64(signal.start_bit)) & np.uint64(signal.mask)).astype(np.int64)
-        if signal.sign_bit:
-            raw = np.where(raw & signal.sign_bit, raw - (signal.sign_bit << 1), raw)
+        raw = _field(_words(data, length), self._kinematics.spec.signals[self._names[0]])
         ends: NDArray[np.bool_] = raw != self._running
         return ends
 
@@ -182,6 +229,23 @@ class EcuStatusWatch:
             "ecu_fault_entries": self.fault_entries,
             "ecu_final_state": final,
         }
+
+
+def _words(data: NDArray[np.uint8], length: int) -> NDArray[np.uint64]:
+    """Each row's first ``length`` ≤ 8 bytes as one little-endian integer, as the codec reads
+    a payload."""
+    word = np.zeros(len(data), dtype=np.uint64)
+    for byte in range(length):
+        word |= data[:, byte].astype(np.uint64) << np.uint64(8 * byte)
+    return word
+
+
+def _field(word: NDArray[np.uint64], signal: SignalSpec) -> NDArray[np.int64]:
+    """A signal's raw values from payload words: its bits, sign extended as the codec does."""
+    raw = ((word >> np.uint64(signal.start_bit)) & np.uint64(signal.mask)).astype(np.int64)
+    if signal.sign_bit:
+        raw = np.where(raw & signal.sign_bit, raw - (signal.sign_bit << 1), raw)
+    return raw
 
 
 def fault_cell(summary: Mapping[str, Any]) -> str:

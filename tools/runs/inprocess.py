@@ -4,7 +4,7 @@ The same tick protocol as every run (:func:`abs_link.ticks.run_ticks`, lockstep)
 direct hand-over (:class:`abs_link.transports.DirectTransport`): every frame still goes
 through the DBC codec on both sides, in the order a lockstep run over a bus delivers them. A
 lockstep run over vcan0 therefore reproduces this run bit for bit;
-``tests/test_bench_lockstep.py`` holds that claim to account.
+``tests/tools/runs/test_lockstep.py`` holds that claim to account.
 
 A listener, if given, sees every frame with its simulated time stamp, which is how an
 in-process run still writes a ``bus.log`` that candump, cantools and ``abs-bench decode`` read.

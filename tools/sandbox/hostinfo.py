@@ -2,7 +2,8 @@
 
 Figures such as "a system call costs ~7 µs inside UML" depend on the machine: on two machines of
 the same kind the cost differed by 3× (PLATFORM.md). So nothing here is a constant; every figure
-is measured by the process that reports it, at the time it reports it, and goes into the run's
+is measured by the process that reports it, at the time it reports it (an in-process run: at
+most :data:`REUSE_IN_PROCESS_S` before, :func:`run_environment`), and goes into the run's
 summary (``environment``) and the bench's output.
 
 * **system call**: ``os.getppid()`` in a loop, a real system call in every Linux libc (glibc
@@ -89,20 +90,38 @@ class RunEnvironment:
                 f"one clock read {self.clock_read_us:.2f} µs, measured now")
 
 
+#: How old this process's measurement may be for an in-process run to reuse it [s].
+REUSE_IN_PROCESS_S = 10.0
+
+_last_in_process: tuple[float, RunEnvironment] | None = None
+
+
 def run_environment(*, on_bus: bool) -> RunEnvironment:
     """Measure the environment of this process (see :class:`RunEnvironment`).
+
+    A run on a bus measures anew every time: its timing is made of system calls. An
+    in-process run makes none, so its figures describe the machine, not the run, and it
+    reuses this process's own measurement if that is at most :data:`REUSE_IN_PROCESS_S` old:
+    a campaign worker makes dozens of stops a second, and measuring (2000 system calls and
+    2000 clock reads) cost each stop about a fifth of its CPU.
 
     Parameters
     ----------
     on_bus : bool
         Whether the run uses a CAN bus (else ``can`` is ``none``).
     """
+    global _last_in_process
     if not on_bus:
-        where = "none"
-    elif sandbox.inside_sandbox():
-        where = "sandbox"
-    else:
-        where = "host"
+        now = time.monotonic()
+        if _last_in_process is not None and now - _last_in_process[0] <= REUSE_IN_PROCESS_S:
+            return _last_in_process[1]
+        measured = _measure("none")
+        _last_in_process = (now, measured)
+        return measured
+    return _measure("sandbox" if sandbox.inside_sandbox() else "host")
+
+
+def _measure(where: str) -> RunEnvironment:
     return RunEnvironment(
         can=where,
         kernel=platform.release(),

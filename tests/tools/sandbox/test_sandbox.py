@@ -20,7 +20,7 @@ from abs_bench.errors import BenchError
 from abs_bench.sandbox import kernel as uml_provision
 
 ABS_BENCH = [sys.executable, "-m", "abs_bench.cli"]
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _abs_bench(*args: str, **kwargs: object) -> subprocess.CompletedProcess[str]:

@@ -268,12 +268,15 @@ def test_ctrl_c_keeps_what_finished_and_the_same_command_resumes(tmp_path: Path)
         time.sleep(0.2)
     assert proc.poll() is None, ("the campaign ended before the Ctrl-C", proc.communicate())
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
-    out, err = proc.communicate(timeout=60)
+    # Generous: on a machine slowed by CPU hogs beside the suite a run cost 330 ms (20× a quiet
+    # one) and stopping the cluster took longer than 60 s; the test holds what Ctrl-C keeps,
+    # not how fast it stops.
+    out, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, (out, err)
     kept = len(read_rows(tmp_path / "ds", "long"))
     assert f"interrupted: {kept} runs kept" in out
     assert 0 < kept < 4000
-    assert _group_gone(proc.pid, within_s=20.0), "a worker was left behind"
+    assert _group_gone(proc.pid, within_s=60.0), "a worker was left behind"
     again = subprocess.run([*argv, "--dry-run"], capture_output=True, text=True, check=True)
     assert f"{kept} already in" in again.stdout and f"{4000 - kept} to run" in again.stdout
 

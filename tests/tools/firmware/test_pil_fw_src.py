@@ -28,7 +28,7 @@ from abs_plant.scenario import Scenario
 pil_missing = pil.pil_unavailable_reason()
 pytestmark = pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[3]
 BANG_BANG = REPO / "examples" / "firmware" / "bang-bang"
 #: A tree with the four entry points, its watchdog call only off the target: SIL links it, the
 #: Cortex-M4 image does not.

@@ -25,7 +25,7 @@ from abs_bench.campaigns.dataset import DatasetWriter, partition_lock
 from abs_bench.faults.campaign import NEVER_ACTIVE, campaign_cases, run_campaign
 from abs_bench.runs.controllers import calibration_sha256
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+README = Path(__file__).resolve().parents[3] / "README.md"
 
 
 def cli(*argv: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:

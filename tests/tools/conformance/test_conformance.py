@@ -1,6 +1,6 @@
 """``abs-bench conformance``: our ECUs pass, and each deliberately broken ECU fails for its reason.
 
-The broken ECUs are the bench's Python ECU with one defect each (``tests/broken_ecus/``); each
+The broken ECUs are the bench's Python ECU with one defect each (``broken_ecus/`` here); each
 is judged on the check its defect breaks, and the JUnit XML must name that check's failure with
 the reason. Our Python ECU and the native C ECU pass every check; for the four-wheel car
 (``--vehicle four-wheel``) so do its Python ECU, its C firmware in ``abs-ecu`` (SIL) and the
@@ -179,7 +179,7 @@ def test_bad_input_is_one_line(options: list[str], said: str, tmp_path: Path,
     assert not (tmp_path / "conformance.xml").exists()
 
 
-DOCUMENT = Path(__file__).resolve().parents[1] / "docs" / "bus-contract.md"
+DOCUMENT = Path(__file__).resolve().parents[3] / "docs" / "bus-contract.md"
 
 
 def test_the_suites_bounds_are_the_contract_documents() -> None:

@@ -4,8 +4,9 @@ uniform) or in a short burst leave ABS working, and the stop as short as without
 The failure mode these tests were written against: every lost frame counted toward the same
 debounce as a corrupt one, so 3 % of WheelSpeed frames lost on wet asphalt qualified
 WHEEL_SPEED_COUNTER within a quarter of a second and ABS stayed off for the rest of the stop
-(the wheel locked, issue 21). Real loss still fails safe: ``tests/test_faults_inprocess.py``
-and the conformance checks hold the bounds of silence and persistent corruption.
+(the wheel locked, issue 21). Real loss still fails safe:
+``tests/tools/faults/test_faults_inprocess.py`` and the conformance checks hold the bounds of
+silence and persistent corruption.
 """
 
 from __future__ import annotations

@@ -59,6 +59,38 @@ def test_the_abs_failed_test_sees_the_warning_and_the_drivers_demand_passed_thro
     assert not without.passed and "no warning" in without.figures
 
 
+#: Summary keys that name the in-process loop that ran (the C core's run is fused).
+LOOP_KEYS = ("inprocess_loop", "inprocess_loop_fallback")
+
+
+@pytest.mark.parametrize(("key", "actuator", "loop"), [
+    ("sudden-low-40", "torque", "fused"),
+    # The C core in the Python loop: faults on the link, and the valves (neither is in the
+    # four-wheel fused loop yet).
+    ("abs-failed", "torque", "python"),
+    ("sudden-high-40", "hydraulic", "python"),
+])
+def test_the_four_wheel_ecu_on_the_c_core_gets_the_python_cores_record(
+        key: str, actuator: str, loop: str, tmp_path: Path) -> None:
+    records = {}
+    for core in ("python", "c"):
+        out = tmp_path / core
+        main(["r13", "--tests", key, "--load", "laden", "--ecus", "four_wheel", "--actuator",
+              actuator, "--core", core, "--no-plots", "--out", str(out)])
+        records[core] = json.loads((out / "r13.json").read_text())["laden"][key][
+            r13.ECU_FOUR_WHEEL]
+    python, c = records["python"], records["c"]
+    assert "core" not in python and c.pop("core") == "c"
+    assert c["summary"]["inprocess_loop"] == loop
+    for record in (python, c):
+        record.pop("wall_s")
+        for loop_key in LOOP_KEYS:
+            record["summary"].pop(loop_key, None)
+    # Judged alike, figure for figure: the C firmware is the Python firmware, bit for bit.
+    assert c == python
+    assert python["summary"]["stopping_distance_m"] > 0
+
+
 def _empty_trace() -> NDArray[np.void]:
     """Three rows of a stop: the brake applied at 1 s, nothing else."""
     trace = np.zeros(3, dtype=FOUR_WHEEL_TRACE_DTYPE)
@@ -75,6 +107,8 @@ def _empty_trace() -> NDArray[np.void]:
     (["r13", "--ecus", "quarter_true"], "Expected --ecus to include four_wheel"),
     (["r13", "--ecu", "external"], "Expected --ecu-cmd, not --ecu external, with r13"),
     (["r13", "--bus", "auto"], "Expected --bus only with --ecu-cmd"),
+    (["r13", "--core", "c", "--ecu-cmd", "abs-ecu -c {channel}"],
+     "Expected --core c or --ecu-cmd, not both"),
     (["r13", "--ecu-cmd", "/nonexistent/ecu"], "executable file"),
     (["r13", "--ecu-cmd", "abs-ecu -c {channel}", "--ecus", "nonsense"],
      "Expected --ecus as a comma-separated list among four_wheel, four_wheel_true"),

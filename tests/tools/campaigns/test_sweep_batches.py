@@ -36,7 +36,8 @@ from abs_bench.campaigns.spec import campaign_from_mapping
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
-#: As in tests/test_sweep_runs.py: the columns that measure the machine, or say where and when.
+#: As in tests/tools/campaigns/test_sweep_runs.py: the columns that measure the machine, or say
+#: where and when.
 MACHINE_COLUMNS = {"wall_time_s", "task_wall_s", "task_cpu_s", "environment_syscall_us",
                    "environment_clock_read_us", "worker", "recorded_at"}
 

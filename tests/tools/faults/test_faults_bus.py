@@ -9,6 +9,7 @@ asserted is behaviour and accounting, never speed.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import select
 import socket
@@ -289,11 +290,13 @@ def test_the_same_faults_through_the_kernel_and_the_process_give_one_run(
 def test_a_realtime_run_with_a_second_sender_says_so(tmp_path: Path) -> None:
     """The hostile tester's attack: valid E2E commands from another sender, in real time.
 
-    The other sender repeats the ECU's own commands, each at once after the original (valid
-    CRC and counter, as ``cansend`` would send them). Whether the ECU keeps up with the real
-    time or not, a repeat answers the very tick its original answered (the plant maps a
-    counter to a tick the same way for both), so every repeat that reaches the plant while
-    the run goes on is foreign: the verdict does not depend on this host's speed.
+    The other sender repeats the ECU's newest command at once (valid CRC and counter, as
+    ``cansend`` would send it). Whether the ECU keeps up with the real time or not, a repeat
+    answers the very tick its original answered (the plant maps a counter to a tick the same
+    way for both) as long as it comes within the counter's 16 ticks of it, so such a repeat is
+    foreign: the verdict does not depend on this host's speed. Only the newest command of
+    those waiting is repeated: a sender working off a backlog under load would repeat
+    commands more than 16 ticks old, which the counter cannot tell from a newer tick's.
     """
     out = tmp_path / "rt"
     run = subprocess.Popen(
@@ -302,16 +305,22 @@ def test_a_realtime_run_with_a_second_sender_says_so(tmp_path: Path) -> None:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     cmd_id = CODEC.frame_id("BrakeTorqueCmd")
     sock = _raw("vcan0")
+    sock.setblocking(False)
     injected = 0
     while run.poll() is None:
         if not select.select([sock], [], [], 0.5)[0]:
             continue
-        raw = sock.recv(16)
-        if int.from_bytes(raw[:4], "little") != cmd_id:
+        newest = None
+        with contextlib.suppress(BlockingIOError):
+            while True:
+                raw = sock.recv(16)
+                if int.from_bytes(raw[:4], "little") == cmd_id:
+                    newest = raw
+        if newest is None:
             continue
         # A raw socket does not receive its own frames (CAN_RAW_RECV_OWN_MSGS is off), so
-        # each of the ECU's commands is repeated once.
-        sock.send(raw)
+        # the repeat is not read back.
+        sock.send(newest)
         injected += 1
     _stdout, stderr = run.communicate(timeout=600)
     assert injected > 16

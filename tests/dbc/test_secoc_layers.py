@@ -2,8 +2,8 @@
 
 The attacks of the hostile tester (a command with a correct E2E CRC and counter but no valid
 MAC, a replayed frame, a restarted ECU that must not take an old frame) are played here at the
-applications' interface, frame by frame, with every outcome counted; ``test_secoc_bus.py``
-plays them on vcan0 between the processes.
+applications' interface, frame by frame, with every outcome counted;
+``tests/tools/bench/test_secoc_bus.py`` plays them on vcan0 between the processes.
 """
 
 from __future__ import annotations

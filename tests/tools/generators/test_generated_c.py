@@ -16,7 +16,7 @@ import pytest
 
 from abs_bench.generators import generated_c
 
-PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
+PYPROJECT = Path(__file__).resolve().parents[3] / "pyproject.toml"
 
 
 def test_pyproject_pins_every_generator_exactly() -> None:
