@@ -9,7 +9,7 @@ it advances and how a receiver judges its steps — is here and nowhere else.
 The CRC is the well-kept ``autosar-e2e`` package's (a C extension): on this project's frames its
 ``e2e_p02_check`` took 0.21 µs and protecting a frame (copy included) 0.46 µs, against 0.45 µs
 for a table-driven CRC in Python, and cantools' ``compute_profile2_crc`` about 7 µs; four CRCs
-run per control tick. ``tests/test_dbc_e2e.py`` holds it to cantools' profile 2 helpers, an
+run per control tick. ``tests/dbc/test_e2e.py`` holds it to cantools' profile 2 helpers, an
 independent implementation, on every byte value and on random payloads.
 """
 

@@ -2,7 +2,8 @@
  * abs_plant.four_wheel_dynamics (evaluate, derivatives, road_torque_nm), abs_plant.four_wheel_tyre
  * (combined_friction) and the sub-step loop of FourWheelPlant._substeps
  * (abs_plant.four_wheel_car), which are the reference: the same operations in the same order,
- * so the same bits (tests/test_four_wheel_plant.py compares whole runs). */
+ * so the same bits (tests/plant/test_four_wheel_body.py, test_four_wheel_tyre_laws.py and
+ * test_grade_car.py compare whole runs). */
 #ifndef PLANT_FOUR_WHEEL_H
 #define PLANT_FOUR_WHEEL_H
 
