@@ -259,7 +259,8 @@ class FuzzyPi:
           ticks would do similarly but costs N samples of state; two IIRs cost two words.
 
         Neither filter changes a slowly varying E or CE (unit DC gain), so the noise-free
-        response changes only by the filters' lag (held by the noise-free bounds of tests/ecu/test_closed_loop.py).
+        response changes only by the filters' lag (held by the noise-free bounds of
+        tests/ecu/test_closed_loop.py).
 
         Notes
         -----

@@ -16,7 +16,13 @@ has not dumped exits sooner, after ``exit_jump_ms``, when its wheels' torque bal
 more friction than its class's curve gives at their slip (:meth:`PassThroughEntry._jump_shown`):
 a μ-jump to a grippier road, which its rebuild climbs at the first cycle's rate (a road it has
 not met), up to the torque that holds the grippiest class's highest μ (no road takes more, so
-the dead time's pipeline cannot overshoot beyond that).
+the dead time's pipeline cannot overshoot beyond that). A channel that has dumped does the same,
+without waiting out the dump's hold-off, when its slip falls far below its target while the
+least μ its wheels' torque balance read past the target since the dump lies above all the
+slipperiest class can give (:meth:`PassThroughEntry._dump_outgripped`: the dump left that
+class's torque on a grippier road, dry asphalt → wet asphalt); its rebuild climbs at the first
+cycle's rate only up to the torque that holds that least μ (what the road has shown it takes,
+even past its peak).
 After an entry or a dump it holds off another for ``reentry_hold_ms``; so does the reference
 axle's release, for every front channel, except for a wheel still slipping on into a lock.
 
@@ -50,6 +56,13 @@ PASS_THROUGH = 0
 CONTROL = 1
 #: A slip this deep (0.9) counts as locking, whether it still rises or not.
 LOCKING_SLIP_Q15 = 29491
+#: What a rebuild follows (ChannelState.jumped): an ordinary exit, an exit on a μ-jump, an exit
+#: on a μ-jump after a dump.
+JUMP_NONE = 0
+JUMP_GRIP = 1
+JUMP_DUMPED = 2
+#: ChannelState.dump_mu_q14 before any reading since the dump.
+DUMP_MU_NONE = 0xFFFF
 
 
 @dataclass(slots=True)
@@ -64,9 +77,10 @@ class ChannelState:
     entered: int = 0  # uint8: has been under control in this ABS cycle
     dumped: int = 0  # uint8: under control since a dump (its torque the slipperiest class's)
     jump_ticks: int = 0  # uint8: ticks of the exit's count that showed a μ-jump
-    jumped: int = 0  # uint8: this rebuild follows an exit on a μ-jump
+    jumped: int = 0  # uint8: what this rebuild follows (JUMP_NONE, JUMP_GRIP, JUMP_DUMPED)
+    dump_mu_q14: int = 0  # uint16: the least torque-balance μ read past the target since a dump
 
-    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1 + 1 + 1
+    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1 + 1 + 1 + 2
 
 
 class PassThroughEntry(EntryPolicy):
@@ -122,6 +136,7 @@ class PassThroughEntry(EntryPolicy):
             channel.dumped = 0
             channel.jump_ticks = 0
             channel.jumped = 0
+            channel.dump_mu_q14 = 0
 
     def controlled(self, channel: int) -> bool:
         return self.channels[channel].phase == CONTROL
@@ -156,18 +171,36 @@ class PassThroughEntry(EntryPolicy):
             if wheels[0] >= 2:
                 # The reference axle: released, its channel held (reference_axle).
                 return 0, True
+        jump = False
+        if state.phase == CONTROL:
+            if state.dumped:
+                for wheel in wheels:
+                    # Past its target, short of a lock, a wheel uses what its road gives there
+                    # (a locked wheel's balance reads only an upper bound: static friction
+                    # takes the brake's excess); the least of it since the dump.
+                    if target <= core.slips[wheel] < LOCKING_SLIP_Q15:
+                        state.dump_mu_q14 = min(state.dump_mu_q14,
+                                                core.targets[wheel].state.tick_mu_q14)
+            jump = ((slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
+                    and (self._dump_outgripped(state) if state.dumped
+                         else self._jump_shown(core, wheels)))
         if state.phase == PASS_THROUGH:
             rate = self.pass_rate_per_tick[wheels[0] >> 1]
             if state.entered and not (
-                    state.jumped
-                    and state.ramp_dnm < self._predicted_hold_dnm(core, wheels[0],
-                                                                  self.grip_top_q14)):
+                    state.jumped != JUMP_NONE
+                    and state.ramp_dnm < self._jump_cap_dnm(core, wheels[0], state)):
                 rate = max(1, (rate * fw.rebuild_share_q15) >> Q15_FRAC_BITS)
             state.ramp_dnm = min(cal.torque_max_dnm, state.ramp_dnm + rate)
             if (slip << Q15_FRAC_BITS) >= target * fw.entry_slip_share_q15:
                 state.phase = CONTROL
                 target = self._enter(core, channel, wheels, limit_dnm)
-        elif state.hold_off > 0 and not locking:
+        elif state.hold_off > 0 and not locking and not (
+                jump and state.dumped and not core.speed.rear_axle_released):
+            # Except a dumped channel whose wheels have spun back up on a road that has shown
+            # more than the dump's torque needs: the hold-off waits out the dump's overshoot,
+            # which is over, and every tick of it at the slipperiest class's torque is lost
+            # (dry → wet asphalt from 100 km/h: the front wheels rolled at a slip of 0.006 for
+            # 15 ms of it). Not while the reference axle is released: that moves every slip.
             state.hold_off -= 1
         elif ((slip - target) << Q15_FRAC_BITS >= target * fw.reentry_share_q15
               and (slip > state.last_slip_q15 or slip >= LOCKING_SLIP_Q15)):
@@ -183,8 +216,7 @@ class PassThroughEntry(EntryPolicy):
             # (an 8 % downhill on dry asphalt: a front wheel dumped at 3.1 m/s rolled at 0.19
             # of the road's 1.15 for the last 0.7 s of the stop, 57.99 m against 57.27 m).
             state.low_ticks += 1
-            if (not state.dumped and (slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
-                    and self._jump_shown(core, wheels)):
+            if jump:
                 state.jump_ticks += 1
             else:
                 state.jump_ticks = 0
@@ -193,7 +225,8 @@ class PassThroughEntry(EntryPolicy):
                 # the target the entry will classify again.
                 state.phase = PASS_THROUGH
                 state.ramp_dnm = core.commands_dnm[channel]
-                state.jumped = 1 if state.jump_ticks >= self.jump_ticks else 0
+                state.jumped = (JUMP_NONE if state.jump_ticks < self.jump_ticks
+                                else JUMP_DUMPED if state.dumped else JUMP_GRIP)
                 state.low_ticks = 0
                 state.jump_ticks = 0
                 state.dumped = 0
@@ -270,6 +303,47 @@ class PassThroughEntry(EntryPolicy):
             if state.tick_mu_q14 - pwl_interpolate(core.slips[wheel], curve)[0] <= margin:
                 return False
         return True
+
+    def _dump_outgripped(self, state: ChannelState) -> bool:
+        """Whether a dumped channel's road has shown more than the dump's torque needs: the
+        least torque-balance μ its wheels read past their target (short of a lock) since the
+        dump lies ``exit_grip_margin`` above the highest the slipperiest class's curve reaches
+        (module docstring, **exits**; with the slip below ``exit_slip_share`` of the target,
+        counted over ``exit_jump_ms``). The dump left that class's torque, whatever the road.
+
+        Dry → wet asphalt from 100 km/h: the front wheels, dumped at the crossing, ran away to
+        a slip of 0.72 reading no less than 0.61 (snow's curve tops at 0.19), then rolled at a
+        slip of 0.006 at snow's torque for the dump's hold-off and exit_ms, 45 ms, and rebuilt
+        at the rebuild share: 1.152 × the bound from the jump. On snow itself the least reads
+        0.10–0.19, whatever the low slip that follows reads (the pumped pedal on snow read up
+        to 0.16 above snow's curve there: its tyre starts stiffer than the curve's straight
+        line; exits on that, 20 ms early, set off r13's jump-high-low-fast on the true speed
+        into a spin).
+
+        Notes
+        -----
+        Scaling and overflow: Q14 values (< 2¹⁶).
+        """
+        return (state.dump_mu_q14 != DUMP_MU_NONE
+                and state.dump_mu_q14 > self.class_tops_q14[-1] + self.fw.exit_grip_margin_q14)
+
+    def _jump_cap_dnm(self, core: EcuCore, wheel: int, state: ChannelState) -> int:
+        """The torque up to which a rebuild after an exit on a μ-jump climbs at the first
+        cycle's rate: the one that holds the grippiest class's highest μ (no road takes more);
+        after a dump, the one that holds the least μ the wheels' torque balance read past the
+        target since (the road gave that much even past its peak: wet asphalt 0.61, where its
+        peak is 0.81). The whole first cycle's climb to the grippiest class's hold overshot
+        wet asphalt's by 600 N·m in the dead time's pipeline: the front wheels slipped to 0.39
+        and dumped again, 1.104 × the bound from the jump (1.097 with this cap).
+
+        Notes
+        -----
+        Scaling and overflow: μ at most the grippiest class's (Q14 < 2¹⁵), as
+        :meth:`_predicted_hold_dnm` takes it.
+        """
+        if state.jumped == JUMP_GRIP:
+            return self._predicted_hold_dnm(core, wheel, self.grip_top_q14)
+        return self._predicted_hold_dnm(core, wheel, min(state.dump_mu_q14, self.grip_top_q14))
 
     def _balance(self, core: EcuCore) -> TorqueBalance:
         # The channel set pairs this policy with the torque-balance observer.
@@ -351,4 +425,5 @@ class PassThroughEntry(EntryPolicy):
         state.low_ticks = 0
         state.jump_ticks = 0
         state.dumped = 1
+        state.dump_mu_q14 = DUMP_MU_NONE
         return target

@@ -95,6 +95,20 @@ static int jump_shown(const abs_core_t *core, int32_t channel)
     return all;
 }
 
+/* A dumped channel's road has shown more than the dump's torque needs: the least torque-balance
+ * mu its wheels read past their target since the dump lies exit_grip_margin above the highest
+ * the slipperiest class's curve reaches (PassThroughEntry._dump_outgripped).
+ *
+ * Scaling and overflow: Q14 values (< 2^16). */
+static int dump_outgripped(const abs_core_t *core, const abs_pass_through_channel_t *state)
+{
+    const abs_core_config_t *cfg = &core->config;
+    int32_t mu = (int32_t)state->dump_mu_q14;
+    return (mu != (int32_t)ABS_DUMP_MU_NONE)
+           && (mu > (cfg->pass_through.class_top_mu_q14[ABS_FW_CLASSES - 1]
+                     + cfg->fw->exit_grip_margin_q14));
+}
+
 static void pass_through_reset(abs_core_t *core, const int32_t limits[])
 {
     int32_t c;
@@ -110,6 +124,7 @@ static void pass_through_reset(abs_core_t *core, const int32_t limits[])
         channel->dumped = 0;
         channel->jump_ticks = 0;
         channel->jumped = 0;
+        channel->dump_mu_q14 = 0;
     }
 }
 
@@ -148,6 +163,24 @@ static int32_t predicted_hold_dnm(const abs_core_t *core, int32_t wheel, int32_t
     return abs_hold_torque_dnm(cfg->fw, mu_q14,
                                abs_wheel_normal_load_n(&cfg->torque_balance.wheel_friction[wheel],
                                                        cfg->fw, accel));
+}
+
+/*
+ * The torque a rebuild after an exit on a mu-jump climbs to at the first cycle's rate
+ * (PassThroughEntry._jump_cap_dnm): the grippiest class's hold, or after a dump the hold of the
+ * least mu the wheels read past the target since.
+ *
+ * Scaling and overflow: mu at most the grippiest class's (Q14 < 2^15).
+ */
+static int32_t jump_cap_dnm(const abs_core_t *core, int32_t wheel,
+                            const abs_pass_through_channel_t *state)
+{
+    int32_t top = core->config.pass_through.grip_top_mu_q14;
+    int32_t mu = (int32_t)state->dump_mu_q14;
+    if ((state->jumped == (uint8_t)ABS_JUMP_GRIP) || (mu > top)) {
+        mu = top;
+    }
+    return predicted_hold_dnm(core, wheel, mu);
 }
 
 /* PassThroughEntry._enter: classify the road from the torque balance, start the controller. */
@@ -218,6 +251,7 @@ __attribute__((noinline)) static int32_t dump(abs_core_t *core, int32_t channel,
     core->state.entry.pass_through.channels[channel].low_ticks = 0;
     core->state.entry.pass_through.channels[channel].jump_ticks = 0;
     core->state.entry.pass_through.channels[channel].dumped = 1;
+    core->state.entry.pass_through.channels[channel].dump_mu_q14 = (uint16_t)ABS_DUMP_MU_NONE;
     return target;
 }
 
@@ -237,7 +271,9 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
     const uint8_t *wheels = cfg->channel_wheels[channel];
     int32_t w;
     int locking = 0;
-    if (cfg->speed_api->speed_rear_released(core) != 0) {
+    int jump = 0;
+    int released = cfg->speed_api->speed_rear_released(core);
+    if (released != 0) {
         if (state->phase == ABS_PHASE_CONTROL) {
             /* While the reference axle is released and for a re-entry hold after it, no
              * channel dumps or exits (pass_through.py), except a wheel still slipping on
@@ -253,14 +289,34 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
             return 0;
         }
     }
+    if (state->phase == ABS_PHASE_CONTROL) {
+        if (state->dumped != 0u) {
+            for (w = 0; w < (int32_t)cfg->channel_wheel_count[channel]; w++) {
+                /* Past its target, short of a lock, a wheel uses what its road gives there (a
+                 * locked wheel's balance reads only an upper bound); the least since the dump. */
+                int32_t wheel_slip = core->state.slips_q15[wheels[w]];
+                int32_t mu = core->state.targets[wheels[w]].tick_mu_q14;
+                if ((wheel_slip >= target) && (wheel_slip < ABS_LOCKING_SLIP_Q15)
+                    && (mu < (int32_t)state->dump_mu_q14)) {
+                    state->dump_mu_q14 = (uint16_t)mu;
+                }
+            }
+        }
+        if (((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15) {
+            if (state->dumped != 0u) {
+                jump = dump_outgripped(core, state);
+            } else {
+                jump = jump_shown(core, channel);
+            }
+        }
+    }
     if (state->phase == ABS_PHASE_PASS_THROUGH) {
         int32_t rate = cfg->pass_through.pass_rate_per_tick[wheels[0] >> 1];
         int32_t ramp;
-        /* After a mu-jump, the first cycle's rate up to the grippiest class's hold. */
+        /* After a mu-jump, the first cycle's rate up to jump_cap_dnm. */
         if (state->entered != 0u
-            && !(state->jumped != 0u
-                 && (int32_t)state->ramp_dnm
-                        < predicted_hold_dnm(core, wheels[0], cfg->pass_through.grip_top_mu_q14))) {
+            && !(state->jumped != (uint8_t)ABS_JUMP_NONE
+                 && (int32_t)state->ramp_dnm < jump_cap_dnm(core, wheels[0], state))) {
             rate = (int32_t)(((int64_t)rate * fw->rebuild_share_q15) >> ABS_Q15_FRAC_BITS);
             if (rate < 1) {
                 rate = 1;
@@ -272,7 +328,10 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
             state->phase = ABS_PHASE_CONTROL;
             target = enter(core, channel, limit);
         }
-    } else if ((state->hold_off > 0u) && (locking == 0)) {
+    } else if ((state->hold_off > 0u) && (locking == 0)
+               && !(jump != 0 && state->dumped != 0u && released == 0)) {
+        /* Except a dumped channel whose wheels have spun back up on a road grippier than the
+         * dump's torque needs (pass_through.py): that overshoot is over. */
         state->hold_off--;
     } else if (((int64_t)(slip - target) << ABS_Q15_FRAC_BITS)
                    >= (int64_t)target * fw->reentry_share_q15
@@ -284,9 +343,7 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
         /* Below exit_min_speed only after a dump (pass_through.py): only the exit's rebuild
          * ramp takes the slipperiest class's torque back up on a grippier road. */
         state->low_ticks++;
-        if (state->dumped == 0u
-            && ((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15
-            && jump_shown(core, channel) != 0) {
+        if (jump != 0) {
             state->jump_ticks++;
         } else {
             state->jump_ticks = 0;
@@ -295,7 +352,13 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
             || state->jump_ticks >= cfg->pass_through.jump_ticks) {
             state->phase = ABS_PHASE_PASS_THROUGH;
             state->ramp_dnm = core->state.commands_dnm[channel];
-            state->jumped = (state->jump_ticks >= cfg->pass_through.jump_ticks) ? 1u : 0u;
+            if ((int32_t)state->jump_ticks < cfg->pass_through.jump_ticks) {
+                state->jumped = (uint8_t)ABS_JUMP_NONE;
+            } else if (state->dumped != 0u) {
+                state->jumped = (uint8_t)ABS_JUMP_DUMPED;
+            } else {
+                state->jumped = (uint8_t)ABS_JUMP_GRIP;
+            }
             state->low_ticks = 0;
             state->jump_ticks = 0;
             state->dumped = 0;

@@ -14,11 +14,18 @@
 #define ABS_PHASE_PASS_THROUGH 0
 #define ABS_PHASE_CONTROL 1
 #define ABS_LOCKING_SLIP_Q15 29491
+/* What a rebuild follows (abs_pass_through_channel_t.jumped; pass_through.py JUMP_*). */
+#define ABS_JUMP_NONE 0
+#define ABS_JUMP_GRIP 1
+#define ABS_JUMP_DUMPED 2
+/* abs_pass_through_channel_t.dump_mu_q14 before any reading since the dump. */
+#define ABS_DUMP_MU_NONE 0xFFFF
 
 /* One channel's cycle (ChannelState). */
 typedef struct {
     uint16_t ramp_dnm;
     int16_t last_slip_q15;
+    uint16_t dump_mu_q14;  /* the least torque-balance mu read past the target since a dump */
     uint8_t phase;
     uint8_t hold_off;
     uint8_t low_ticks;
