@@ -260,35 +260,26 @@ __attribute__((noinline)) static int32_t dump(abs_core_t *core, int32_t channel,
  *
  * Scaling and overflow: slip << 15 < 2^30 against target x share < 2^30, in int64.
  */
-static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip, int32_t target,
-                                 int32_t v, int32_t limit, abs_control_inputs_t *inputs,
-                                 int *controlled)
+/*
+ * This tick's mu-jump test for a channel under control (PassThroughEntry.step's `jump`): a
+ * dumped channel first keeps the least torque-balance mu its wheels read past the target, short
+ * of a lock, then asks dump_outgripped; any other channel asks jump_shown; both only with the
+ * slip below exit_slip_share of the target.
+ *
+ * Not inlined, as enter and dump: its loop's registers stay out of pass_through_step's frame,
+ * which lies on the image's worst stack path (abs_core_step > pass_through_step > the
+ * controller; inlined, that path took 520 bytes against the 512 the PIL tests hold it to).
+ */
+static int exit_jump(abs_core_t *core, int32_t channel, int32_t slip, int32_t target)
+    __attribute__((noinline));
+static int exit_jump(abs_core_t *core, int32_t channel, int32_t slip, int32_t target)
 {
-    abs_core_config_t *cfg = &core->config;
+    const abs_core_config_t *cfg = &core->config;
     const abs_fw_calibration_t *fw = cfg->fw;
-    const abs_calibration_t *cal = cfg->cal;
     abs_pass_through_channel_t *state = &core->state.entry.pass_through.channels[channel];
     const uint8_t *wheels = cfg->channel_wheels[channel];
     int32_t w;
-    int locking = 0;
     int jump = 0;
-    int released = cfg->speed_api->speed_rear_released(core);
-    if (released != 0) {
-        if (state->phase == ABS_PHASE_CONTROL) {
-            /* While the reference axle is released and for a re-entry hold after it, no
-             * channel dumps or exits (pass_through.py), except a wheel still slipping on
-             * into a lock: that one dumps. */
-            state->hold_off = (uint8_t)cfg->pass_through.reentry_hold_ticks;
-            if ((slip >= ABS_LOCKING_SLIP_Q15) && (slip > (int32_t)state->last_slip_q15)) {
-                locking = 1;
-            }
-        }
-        if (wheels[0] >= 2u) {
-            /* The reference axle: released, its channel held (reference_axle.py). */
-            *controlled = 1;
-            return 0;
-        }
-    }
     if (state->phase == ABS_PHASE_CONTROL) {
         if (state->dumped != 0u) {
             for (w = 0; w < (int32_t)cfg->channel_wheel_count[channel]; w++) {
@@ -310,6 +301,38 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
             }
         }
     }
+    return jump;
+}
+
+static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip, int32_t target,
+                                 int32_t v, int32_t limit, abs_control_inputs_t *inputs,
+                                 int *controlled)
+{
+    abs_core_config_t *cfg = &core->config;
+    const abs_fw_calibration_t *fw = cfg->fw;
+    const abs_calibration_t *cal = cfg->cal;
+    abs_pass_through_channel_t *state = &core->state.entry.pass_through.channels[channel];
+    const uint8_t *wheels = cfg->channel_wheels[channel];
+    int32_t w;
+    int locking = 0;
+    int jump;
+    if (cfg->speed_api->speed_rear_released(core) != 0) {
+        if (state->phase == ABS_PHASE_CONTROL) {
+            /* While the reference axle is released and for a re-entry hold after it, no
+             * channel dumps or exits (pass_through.py), except a wheel still slipping on
+             * into a lock: that one dumps. */
+            state->hold_off = (uint8_t)cfg->pass_through.reentry_hold_ticks;
+            if ((slip >= ABS_LOCKING_SLIP_Q15) && (slip > (int32_t)state->last_slip_q15)) {
+                locking = 1;
+            }
+        }
+        if (wheels[0] >= 2u) {
+            /* The reference axle: released, its channel held (reference_axle.py). */
+            *controlled = 1;
+            return 0;
+        }
+    }
+    jump = exit_jump(core, channel, slip, target);
     if (state->phase == ABS_PHASE_PASS_THROUGH) {
         int32_t rate = cfg->pass_through.pass_rate_per_tick[wheels[0] >> 1];
         int32_t ramp;
@@ -329,7 +352,8 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
             target = enter(core, channel, limit);
         }
     } else if ((state->hold_off > 0u) && (locking == 0)
-               && !(jump != 0 && state->dumped != 0u && released == 0)) {
+               && !(jump != 0 && state->dumped != 0u
+                    && cfg->speed_api->speed_rear_released(core) == 0)) {
         /* Except a dumped channel whose wheels have spun back up on a road grippier than the
          * dump's torque needs (pass_through.py): that overshoot is over. */
         state->hold_off--;
