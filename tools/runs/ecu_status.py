@@ -120,14 +120,19 @@ class EcuStatusWatch:
                 self._last is None or self._last[0] != self._fault_state
                 or self._last[1] != fault)
             if entering:
-                self.fault_entries += 1
-                if len(self.events) < MAX_EVENTS:
-                    self.events.append({
-                        "t_s": round(max(0, self._ticks_seen - 1) * self._tick_s, 9),
-                        "fault": self._faults.get(fault, str(fault)),
-                    })
+                self._enter_fault(self._ticks_seen, fault)
             self._last = (state, fault)
         return self._ended
+
+    def _enter_fault(self, ticks_seen: int, fault: int) -> None:
+        """A status frame entered ``fault`` with ``ticks_seen`` ticks of the run seen: count
+        it, and keep it as an event while there is room (:data:`MAX_EVENTS`)."""
+        self.fault_entries += 1
+        if len(self.events) < MAX_EVENTS:
+            self.events.append({
+                "t_s": round(max(0, ticks_seen - 1) * self._tick_s, 9),
+                "fault": self._faults.get(fault, str(fault)),
+            })
 
     def feed_block(self, ids: NDArray[Any], data: NDArray[np.uint8],
                    lengths: NDArray[Any]) -> None:
@@ -195,13 +200,7 @@ class EcuStatusWatch:
         entering = (states == self._fault_state) & (
             (before_state != self._fault_state) | (before_fault != faults))
         for index in np.flatnonzero(entering).tolist():
-            if len(self.events) >= MAX_EVENTS:
-                break
-            self.events.append({
-                "t_s": round(max(0, int(ticks[index]) - 1) * self._tick_s, 9),
-                "fault": self._faults.get(int(faults[index]), str(int(faults[index]))),
-            })
-        self.fault_entries += int(np.count_nonzero(entering))
+            self._enter_fault(int(ticks[index]), int(faults[index]))
         self.status_frames += len(states)
         self._last = (int(states[-1]), int(faults[-1]))
 
