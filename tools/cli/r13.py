@@ -53,6 +53,7 @@ from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.buses import BusSpec, choose_bus
 from abs_bench.runs.controllers import (
+    DEFAULT_CORE,
     PIL_CORE,
     controller_names,
     ecu_spec,
@@ -100,7 +101,7 @@ _BENCH_TAGS = tuple(_FILE_TAGS[e] for e in r13.ECUS)
 
 
 def _ecu(label: str, controller: str, tick_s: float, actuator: str = "torque",
-         core: str = "python") -> Any:
+         core: str = DEFAULT_CORE) -> Any:
     """The ECU factory for ``label`` (the in-process runner builds it from the plant); on the
     hydraulic car (``actuator``) each runs a valve control, as the four-wheel ECU's
     (:func:`abs_ecu.channel_sets.make_app`); ``core`` c runs the four-wheel ECU on the C
@@ -142,7 +143,7 @@ class Job:
     bus: BusSpec | None = None
     runs_dir: str = ""
     #: The core of the bench's four-wheel ECU in-process: python or c.
-    core: str = "python"
+    core: str = DEFAULT_CORE
 
 
 def measure_job(job: tuple[str, str, str, r13.CarOptions]) -> AxleAdhesion:
@@ -217,7 +218,7 @@ def run_job(job: Job) -> dict[str, Any]:
         summary[r13.MEASURED_K] = {name: {"k_f": k_f, "k_r": k_r}
                                    for name, k_f, k_r in job.adhesion}
     record: dict[str, Any] = {"summary": summary, "wall_s": time.perf_counter() - start}
-    if job.core != "python" and job.ecu == r13.ECU_FOUR_WHEEL:
+    if job.core != DEFAULT_CORE and job.ecu == r13.ECU_FOUR_WHEEL:
         record["core"] = job.core
     if job.kind == "test":
         verdict = test.judge(summary, result.trace, scenario)
@@ -233,7 +234,7 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def build_report(results: dict[str, dict[str, dict[str, Any]]], controller: str,
                  ecus: list[str], ecu_cmd: str | None = None,
-                 car: r13.CarOptions = (), core: str = "python") -> str:
+                 car: r13.CarOptions = (), core: str = DEFAULT_CORE) -> str:
     """``r13.md``: one row per test (``ecu_cmd``: the command of the ECU of ``--ecu-cmd``)."""
     lines = ["# Regulation-style braking tests on the four-wheel car (`abs-bench r13`)\n"]
     add = lines.append
@@ -431,7 +432,7 @@ def _do_r13(args: argparse.Namespace) -> int:
                 for load in loads}
     foreign = {"ecu_cmd": args.ecu_cmd, "bus": bus,
                "runs_dir": str(out / ("pil" if live else "ecu-cmd"))}
-    core = C_CORE if args.core == C_CORE else "python"
+    core = C_CORE if args.core == C_CORE else DEFAULT_CORE
     jobs = [Job("test", k, load, e, args.controller, plots, adhesion[load], car,
                 **(foreign if e in _ON_BUS else {"core": core}))
             for load in loads for k in chosen for e in ecus]
@@ -522,7 +523,7 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                         help="the car's brake: torque channels or the hydraulic modulator, whose "
                         "valves every ECU commands (default: the four-wheel car's, torque)")
     ecu_under_test.add_ecu_arguments(parser)
-    parser.add_argument("--core", choices=("python", C_CORE, PIL_CORE), default="python",
+    parser.add_argument("--core", choices=(DEFAULT_CORE, C_CORE, PIL_CORE), default=DEFAULT_CORE,
                         help="python (default): every bench ECU in-process on the Python "
                              "firmware; c: the four-wheel ECU on the C firmware in-process "
                              "(SIL; the ECUs handed the truth stay on Python); pil: also the "
