@@ -19,7 +19,7 @@ The same text is accepted by ``abs-bench run --fault`` (repeatable) and in a sce
 
 Keys every kind takes: ``from`` and ``to`` (simulated time [s]; ``ms`` or ``s`` may follow the
 number; the window is ``[from, to)``), or ``for`` instead of ``to`` (a duration), and
-``seed`` (an integer ≥ 0, default 0). What each kind takes besides is in :data:`KEYS`.
+``seed`` (an integer ≥ 0, default 0). What each kind takes besides is in :data:`FAULT_KINDS`.
 A spec that cannot be used is one :class:`FaultSpecError` line naming the part that is wrong.
 
 Time is the plant's simulated time: a window and a delay are whole control ticks (a window
@@ -41,23 +41,77 @@ from abs_link.errors import LinkError
 
 #: Keys every kind takes.
 COMMON_KEYS = ("from", "to", "for", "seed")
-#: Keys each kind takes besides :data:`COMMON_KEYS`: the registry of the kinds (a kind is its
-#: entry here, its class in :mod:`abs_link.faults` and its cases in the campaign; the tests
-#: hold the other two to this one).
-KEYS: dict[str, tuple[str, ...]] = {
-    "drop": ("rate",),
-    "corrupt": ("rate", "xor", "bits", "crc"),
-    "delay": ("rate", "by"),
-    "duplicate": ("rate",),
-    "replay": ("rate", "age", "mode"),
-    "freeze": ("hold",),
-    "babble": ("count", "data"),
-    "silence": (),
-    "down": (),
+#: What a kind's spec names: a message, a node (``PLANT``/``ECU``) or nothing (the ECU's
+#: segment).
+MESSAGE, NODE, UNTARGETED = "message", "node", "none"
+
+
+@dataclass(frozen=True)
+class FaultKind:
+    """A kind of fault as a spec names it: its keys, its target and the campaign's levels.
+
+    Attributes
+    ----------
+    keys : tuple of str
+        The keys it takes besides :data:`COMMON_KEYS`.
+    target : str
+        :data:`MESSAGE`, :data:`NODE` or :data:`UNTARGETED`.
+    levels : tuple of (str, str, str)
+        The fault campaign's cases of this kind (:func:`abs_bench.faults.campaign
+        .campaign_cases`): the kind as its table names it, the level and the spec, the last two
+        as :meth:`str.format` templates of ``message``, ``node``, ``t0`` (``from=…``, the
+        campaign's fault start), ``bit`` (the message's most significant bit as ``xor=``),
+        ``replay_ms`` (3 cycles of the message) and ``alias_ms`` (16 cycles: a replay this old
+        carries the counter the receiver expects).
+    """
+
+    keys: tuple[str, ...]
+    target: str = MESSAGE
+    levels: tuple[tuple[str, str, str], ...] = ()
+
+
+#: The registry of the kinds, in the order ``--help`` and the campaign list them: a new kind
+#: is its entry here and its class in :mod:`abs_link.faults` (the tests hold that one to this).
+FAULT_KINDS: dict[str, FaultKind] = {
+    "drop": FaultKind(("rate",), levels=(
+        ("drop", "5 %", "drop:{message}:rate=0.05:{t0}:seed=1"),
+        ("drop", "20 %", "drop:{message}:rate=0.2:{t0}:seed=11"),
+        ("drop", "burst 50 ms", "drop:{message}:{t0}:for=50ms"))),
+    "corrupt": FaultKind(("rate", "xor", "bits", "crc"), levels=(
+        ("corrupt, stale CRC", "5 %", "corrupt:{message}:bits=1:rate=0.05:{t0}:seed=2"),
+        ("corrupt, stale CRC", "20 %", "corrupt:{message}:bits=1:rate=0.2:{t0}:seed=12"),
+        ("corrupt, stale CRC", "burst 50 ms", "corrupt:{message}:bits=1:{t0}:for=50ms"),
+        ("corrupt, valid CRC", "5 %", "corrupt:{message}:bits=1:crc=fixed:rate=0.05:{t0}:seed=3"),
+        ("corrupt, valid CRC", "burst 100 ms",
+         "corrupt:{message}:xor={bit}:crc=fixed:{t0}:for=100ms"))),
+    "delay": FaultKind(("rate", "by"), levels=(
+        ("delay", "10 % by 2 ms", "delay:{message}:by=2ms:rate=0.1:{t0}:seed=4"),
+        ("delay", "burst 50 ms by 5 ms", "delay:{message}:by=5ms:{t0}:for=50ms"))),
+    "duplicate": FaultKind(("rate",), levels=(
+        ("duplicate", "5 %", "duplicate:{message}:rate=0.05:{t0}:seed=5"),
+        ("duplicate", "20 %", "duplicate:{message}:rate=0.2:{t0}:seed=15"),
+        ("duplicate", "burst 50 ms", "duplicate:{message}:{t0}:for=50ms"))),
+    "replay": FaultKind(("rate", "age", "mode"), levels=(
+        ("replay", "5 %, {replay_ms} ms old",
+         "replay:{message}:age={replay_ms}ms:rate=0.05:{t0}:seed=6"),
+        ("replay", "burst 100 ms, {alias_ms} ms old",
+         "replay:{message}:age={alias_ms}ms:{t0}:for=100ms"))),
+    "freeze": FaultKind(("hold",), levels=(
+        ("freeze", "100 ms", "freeze:{message}:{t0}:for=100ms"),
+        ("freeze", "1 s", "freeze:{message}:{t0}:for=1s"))),
+    "babble": FaultKind(("count", "data"), levels=(
+        ("babble", "1 random frame a tick", "babble:{message}:count=1:{t0}:seed=7"),
+        ("babble", "burst 100 ms, 2 forged a tick",
+         "babble:{message}:count=2:data=spoof:{t0}:for=100ms:seed=8"))),
+    "silence": FaultKind((), NODE, levels=(
+        ("silence", "10 ms", "silence:{node}:{t0}:for=10ms"),
+        ("silence", "100 ms", "silence:{node}:{t0}:for=100ms"))),
+    "down": FaultKind((), UNTARGETED, levels=(
+        ("down", "10 ms", "down:{t0}:for=10ms"),
+        ("down", "100 ms", "down:{t0}:for=100ms"))),
 }
-#: Every fault kind, in the order ``--help`` and the campaign list them (:data:`KEYS`' order,
-#: so that there is one list of the names to keep).
-KINDS = tuple(KEYS)
+#: The built-in kinds, in :data:`FAULT_KINDS`' order (as ``--help`` lists them).
+KINDS = tuple(FAULT_KINDS)
 #: The choices of the keys that take words (the first is the default).
 CHOICES: dict[str, tuple[str, ...]] = {
     "crc": ("stale", "fixed"),
@@ -65,9 +119,6 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "hold": ("value", "frame"),
     "data": ("random", "copy", "spoof"),
 }
-#: Kinds whose target is a node (``PLANT``/``ECU``), and the one with none (the ECU's segment).
-NODE_KINDS = frozenset({"silence"})
-UNTARGETED_KINDS = frozenset({"down"})
 #: Largest babble per tick: more would only measure Python, not the firmware.
 MAX_BABBLE_COUNT = 1000
 EXAMPLE = "drop:WheelSpeed:rate=0.05:from=0.5"
@@ -84,7 +135,7 @@ class FaultSpec:
     Attributes
     ----------
     kind : str
-        One of :data:`KINDS`.
+        One of :data:`FAULT_KINDS`.
     target : str or None
         A DBC message name; a node name for ``silence``; for ``babble`` also an identifier
         (``0x123``) outside the DBC; None for ``down``.
@@ -209,7 +260,7 @@ def _nodes(codec: Codec) -> tuple[str, ...]:
 
 def _target(kind: str, word: str, codec: Codec, spec: str) -> tuple[str, int | None]:
     """(target name, babble identifier outside the DBC or None)."""
-    if kind in NODE_KINDS:
+    if FAULT_KINDS[kind].target == NODE:
         nodes = _nodes(codec)
         if word.upper() not in nodes:
             raise FaultSpecError(
@@ -245,21 +296,22 @@ def parse_fault(text: str, codec: Codec | None = None) -> FaultSpec:
     if not spec:
         raise FaultSpecError(f"Expected a fault such as {EXAMPLE}, but got an empty spec")
     kind, *parts = spec.split(":")
-    if kind not in KINDS:
+    if kind not in FAULT_KINDS:
         raise FaultSpecError(
-            f"Expected a fault kind among {', '.join(KINDS)} (e.g. {EXAMPLE}), but got "
+            f"Expected a fault kind among {', '.join(FAULT_KINDS)} (e.g. {EXAMPLE}), but got "
             f"{kind!r} in {spec!r}")
     target: str | None = None
     babble_id: int | None = None
-    if kind not in UNTARGETED_KINDS:
+    aims = FAULT_KINDS[kind].target
+    if aims != UNTARGETED:
         if not parts or "=" in parts[0] or not parts[0]:
-            what = "a node" if kind in NODE_KINDS else "a message"
+            what = "a node" if aims == NODE else "a message"
             raise FaultSpecError(
                 f"Expected {what} after {kind}: (e.g. {kind}:"
-                f"{'ECU' if kind in NODE_KINDS else 'WheelSpeed'}), but got {spec!r}")
+                f"{'ECU' if aims == NODE else 'WheelSpeed'}), but got {spec!r}")
         target, babble_id = _target(kind, parts[0], c, spec)
         parts = parts[1:]
-    allowed = (*KEYS[kind], *COMMON_KEYS)
+    allowed = (*FAULT_KINDS[kind].keys, *COMMON_KEYS)
     values: dict[str, str] = {}
     for part in parts:
         key, sep, value = part.partition("=")

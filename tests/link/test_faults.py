@@ -82,13 +82,15 @@ def test_every_example_of_the_syntax_parses_to_what_it_says(text: str) -> None:
 
 
 def test_every_kind_has_a_model_and_campaign_cases_and_no_list_names_another() -> None:
-    """fault_spec.KEYS is the one registry of the kinds: the model's classes and the campaign
-    (``abs-bench faults`` claims every kind) are held to it, a missing kind named."""
+    """fault_spec.FAULT_KINDS is the one registry of the kinds: the model's classes are held
+    to it, and the campaign (``abs-bench faults`` claims every kind) runs each at its levels,
+    a missing kind named."""
     from abs_bench.faults.campaign import campaign_cases, control_messages
     from abs_dbc.vehicles import VEHICLES
     from abs_link import faults
 
-    assert tuple(fault_spec.KEYS) == KINDS
+    assert tuple(fault_spec.FAULT_KINDS) == KINDS
+    assert all(kind.levels for kind in fault_spec.FAULT_KINDS.values())
     unmodelled = [kind for kind in KINDS if kind not in faults._KINDS]
     assert unmodelled == [], "kinds without their class in abs_link.faults._KINDS"
     assert [kind for kind in faults._KINDS if kind not in KINDS] == [], "classes of no kind"
@@ -98,7 +100,7 @@ def test_every_kind_has_a_model_and_campaign_cases_and_no_list_names_another() -
                        for case in campaign_cases(control_messages(name), quick=quick)}
             missing = [kind for kind in KINDS if kind not in covered]
             assert missing == [], (f"abs-bench faults ({name}, quick={quick}) has no case "
-                                   f"of {missing}: add it to campaign_cases")
+                                   f"of {missing}: give it levels in FAULT_KINDS")
 
 
 def test_times_rates_and_windows_are_read_as_written() -> None:

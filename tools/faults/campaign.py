@@ -47,7 +47,7 @@ from abs_dbc import Frame, RxStatus, default_codec
 from abs_dbc.vehicles import DEFAULT_VEHICLE
 from abs_dbc.vehicles import vehicle as vehicle_description
 from abs_ecu.codes import AbsState
-from abs_link.fault_spec import parse_fault
+from abs_link.fault_spec import FAULT_KINDS, MESSAGE, NODE, UNTARGETED, FaultKind, parse_fault
 from abs_link.faults import ECU, PLANT
 from abs_plant.driver import PedalProfile
 from abs_plant.road import SurfaceProfile
@@ -116,43 +116,25 @@ def campaign_cases(messages: Sequence[str] = CONTROL_MESSAGES, *,
     codec = default_codec()
     t0 = f"from={FAULT_START_S:g}"
     cases: list[Case] = []
+
+    def add(kind: FaultKind, target: str, **fields: object) -> None:
+        for name, level, spec in kind.levels:
+            level = level.format(**fields)
+            if not quick or "burst" in level or level == "100 ms":
+                cases.append(Case(name, target, level, spec.format(t0=t0, **fields)))
+
     for message in messages:
         cycle_ms = codec.spec(message).cycle_time_ms or 1
-        alias_ms = 16 * cycle_ms  # a replay this old carries the counter the receiver expects
-        per_message = [
-            ("drop", "5 %", f"drop:{message}:rate=0.05:{t0}:seed=1"),
-            ("drop", "20 %", f"drop:{message}:rate=0.2:{t0}:seed=11"),
-            ("drop", "burst 50 ms", f"drop:{message}:{t0}:for=50ms"),
-            ("corrupt, stale CRC", "5 %", f"corrupt:{message}:bits=1:rate=0.05:{t0}:seed=2"),
-            ("corrupt, stale CRC", "20 %", f"corrupt:{message}:bits=1:rate=0.2:{t0}:seed=12"),
-            ("corrupt, stale CRC", "burst 50 ms", f"corrupt:{message}:bits=1:{t0}:for=50ms"),
-            ("corrupt, valid CRC", "5 %",
-             f"corrupt:{message}:bits=1:crc=fixed:rate=0.05:{t0}:seed=3"),
-            ("corrupt, valid CRC", "burst 100 ms",
-             f"corrupt:{message}:xor={SIGNIFICANT_BIT[message]}:crc=fixed:{t0}:for=100ms"),
-            ("delay", "10 % by 2 ms", f"delay:{message}:by=2ms:rate=0.1:{t0}:seed=4"),
-            ("delay", "burst 50 ms by 5 ms", f"delay:{message}:by=5ms:{t0}:for=50ms"),
-            ("duplicate", "5 %", f"duplicate:{message}:rate=0.05:{t0}:seed=5"),
-            ("duplicate", "20 %", f"duplicate:{message}:rate=0.2:{t0}:seed=15"),
-            ("duplicate", "burst 50 ms", f"duplicate:{message}:{t0}:for=50ms"),
-            ("replay", f"5 %, {3 * cycle_ms} ms old",
-             f"replay:{message}:age={3 * cycle_ms}ms:rate=0.05:{t0}:seed=6"),
-            ("replay", f"burst 100 ms, {alias_ms} ms old",
-             f"replay:{message}:age={alias_ms}ms:{t0}:for=100ms"),
-            ("freeze", "100 ms", f"freeze:{message}:{t0}:for=100ms"),
-            ("freeze", "1 s", f"freeze:{message}:{t0}:for=1s"),
-            ("babble", "1 random frame a tick", f"babble:{message}:count=1:{t0}:seed=7"),
-            ("babble", "burst 100 ms, 2 forged a tick",
-             f"babble:{message}:count=2:data=spoof:{t0}:for=100ms:seed=8"),
-        ]
-        cases += [Case(kind, message, level, spec) for kind, level, spec in per_message
-                  if not quick or "burst" in level or level in ("100 ms",)]
-    for node in (PLANT, ECU):
-        for window_ms in ((100,) if quick else (10, 100)):
-            cases.append(Case("silence", node, f"{window_ms} ms",
-                              f"silence:{node}:{t0}:for={window_ms}ms"))
-    for window_ms in ((100,) if quick else (10, 100)):
-        cases.append(Case("down", "ECU segment", f"{window_ms} ms", f"down:{t0}:for={window_ms}ms"))
+        for kind in FAULT_KINDS.values():
+            if kind.target == MESSAGE:
+                add(kind, message, message=message, bit=SIGNIFICANT_BIT.get(message, ""),
+                    replay_ms=3 * cycle_ms, alias_ms=16 * cycle_ms)
+    for kind in FAULT_KINDS.values():
+        if kind.target == NODE:
+            for node in (PLANT, ECU):
+                add(kind, node, node=node)
+        elif kind.target == UNTARGETED:
+            add(kind, "ECU segment")
     for case in cases:
         parse_fault(case.spec)  # every spec of the table is one the bench accepts
     return cases
