@@ -216,9 +216,10 @@ class FourWheelCalibration:
         rolling free on dry asphalt); after snow → dry asphalt the front wheels read 0.13–0.17
         above snow's curve, the rear ones 0.11–0.17. A channel that has dumped exits so, also
         without waiting out the dump's hold-off, when the least μ its wheels read past the
-        target since the dump lies ``exit_grip_margin_q14`` above the slipperiest class's
-        highest (:meth:`abs_ecu.pass_through.PassThroughEntry._dump_outgripped`), and its
-        rebuild climbs at the first cycle's rate only up to the torque that holds that μ.
+        target since the dump lies this margin above the slipperiest class's highest
+        (:meth:`abs_ecu.pass_through.PassThroughEntry._dump_outgripped`; the grippier exit's
+        margin let a laden car exit its dumps on snow), and its rebuild climbs at the first
+        cycle's rate only up to the torque that holds that μ.
     rebuild_share_q15 : int within [1, 32767], Q15
         A channel that goes back to the pass-through after it has been under control ramps at
         this share of the first cycle's rate (0.25): it rebuilds toward a road it has already

@@ -307,9 +307,12 @@ class PassThroughEntry(EntryPolicy):
     def _dump_outgripped(self, state: ChannelState) -> bool:
         """Whether a dumped channel's road has shown more than the dump's torque needs: the
         least torque-balance μ its wheels read past their target (short of a lock) since the
-        dump lies ``exit_grip_margin`` above the highest the slipperiest class's curve reaches
+        dump lies ``exit_jump_margin`` above the highest the slipperiest class's curve reaches
         (module docstring, **exits**; with the slip below ``exit_slip_share`` of the target,
         counted over ``exit_jump_ms``). The dump left that class's torque, whatever the road.
+        Not the grippier exit's margin: the balance divides by the calibrated car's load, and a
+        laden car dumped on snow read 0.244–0.252 past its target (r13's laden adhesion test
+        on snow exited its dumps on snow itself, the rear wheels locked, z_AL 0.188 → 0.180).
 
         Dry → wet asphalt from 100 km/h: the front wheels, dumped at the crossing, ran away to
         a slip of 0.72 reading no less than 0.61 (snow's curve tops at 0.19), then rolled at a
@@ -325,7 +328,7 @@ class PassThroughEntry(EntryPolicy):
         Scaling and overflow: Q14 values (< 2¹⁶).
         """
         return (state.dump_mu_q14 != DUMP_MU_NONE
-                and state.dump_mu_q14 > self.class_tops_q14[-1] + self.fw.exit_grip_margin_q14)
+                and state.dump_mu_q14 > self.class_tops_q14[-1] + self.fw.exit_jump_margin_q14)
 
     def _jump_cap_dnm(self, core: EcuCore, wheel: int, state: ChannelState) -> int:
         """The torque up to which a rebuild after an exit on a μ-jump climbs at the first

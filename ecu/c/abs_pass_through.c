@@ -96,7 +96,7 @@ static int jump_shown(const abs_core_t *core, int32_t channel)
 }
 
 /* A dumped channel's road has shown more than the dump's torque needs: the least torque-balance
- * mu its wheels read past their target since the dump lies exit_grip_margin above the highest
+ * mu its wheels read past their target since the dump lies exit_jump_margin above the highest
  * the slipperiest class's curve reaches (PassThroughEntry._dump_outgripped).
  *
  * Scaling and overflow: Q14 values (< 2^16). */
@@ -106,7 +106,7 @@ static int dump_outgripped(const abs_core_t *core, const abs_pass_through_channe
     int32_t mu = (int32_t)state->dump_mu_q14;
     return (mu != (int32_t)ABS_DUMP_MU_NONE)
            && (mu > (cfg->pass_through.class_top_mu_q14[ABS_FW_CLASSES - 1]
-                     + cfg->fw->exit_grip_margin_q14));
+                     + cfg->fw->exit_jump_margin_q14));
 }
 
 static void pass_through_reset(abs_core_t *core, const int32_t limits[])

@@ -9,10 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from abs_bench.reports import robustness
+from abs_bench.reports import r13, robustness
 from abs_bench.reports.four_wheel import complete_four_wheel_summary
 from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
+from abs_plant.four_wheel_load import LADEN
 
 
 def _run(key: str, core: str) -> tuple[robustness.RobustnessCase, np.ndarray, dict[str, object]]:
@@ -58,3 +59,19 @@ def test_snow_to_wet_asphalt_passes(core: str) -> None:
     _, _, row = _run("jump-snow-wet-80", core)
     assert row["passed"], row["failed"]
     assert row["after_jump_over_bound"] < 1.10
+
+
+@pytest.mark.parametrize("core", ["python", "c"])
+def test_a_laden_car_on_snow_does_not_exit_its_dumps_as_on_a_grippier_road(core: str) -> None:
+    # The torque balance divides by the calibrated car's load: r13's laden adhesion test on
+    # snow read a least μ of 0.244–0.252 past the target after its dumps, above snow's highest
+    # 0.189 by more than the grippier exit's margin (0.05). With that margin the rule exited the
+    # dumps on snow itself: the rear wheels locked (0.008 s above 15 km/h) and z_AL fell from
+    # 0.188 to 0.180. The rule takes the μ-jump's margin (0.10): a dry → wet asphalt dump reads
+    # 0.61, far above either.
+    test = next(t for t in r13.tests(LADEN) if t.key == "adhesion-snow")
+    app = make_ecu_app("flc-vzlc", test.scenario.control_tick_s, core, vehicle="four-wheel")
+    result = run_inprocess(test.scenario, app)
+    summary = complete_four_wheel_summary(result.summary, result.trace, test.scenario)
+    assert all(not locks for locks in r13.lock_durations_s(result.trace, test.scenario).values())
+    assert summary["z_al"] is not None and summary["z_al"] > 0.185, summary["z_al"]
