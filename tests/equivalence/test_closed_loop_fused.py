@@ -13,16 +13,15 @@ are shown to take the Python path and to say so.
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 
 from abs_bench.errors import BenchError
 from abs_bench.runs import closed_loop
-from abs_bench.runs.controllers import ecu_spec, make_ecu_app
+from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import RunResult, TickReached, run_inprocess
-from abs_bench.runs.orchestrate import run_inprocess_logged
 from abs_dbc import Frame
 from abs_ecu.c_core import CEcuApp
 from abs_ecu.variants import CONTROLLER_TABLE
@@ -32,62 +31,22 @@ from abs_plant.driver import PedalProfile
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.road import SurfaceProfile
 from abs_plant.scenario import Scenario
-from abs_plant.trace import write_trace_csv
 
 VARIANTS = tuple(CONTROLLER_TABLE)  # every controller of the table: a new one is held too
-LOOP_KEYS = ("inprocess_loop", "inprocess_loop_fallback")
-
-
-def _run(scenario: Scenario, controller: str, loop: str
-         ) -> tuple[RunResult, list[tuple[float, Frame, str]], CEcuApp]:
-    frames: list[tuple[float, Frame, str]] = []
-    ecu = make_ecu_app(controller, scenario.control_tick_s, "c")
-    assert isinstance(ecu, CEcuApp)
-
-    def listen(t_s: float, frame: Frame, sender: str) -> None:
-        frames.append((t_s, frame, sender))
-
-    return run_inprocess(scenario, ecu, listener=listen, loop=loop), frames, ecu
-
-
-def _plain(summary: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in summary.items() if k not in LOOP_KEYS}
-
-
-def _assert_identical(scenario: Scenario, controller: str, tmp_path: Path) -> RunResult:
-    python, python_frames, python_ecu = _run(scenario, controller, "python")
-    fused, fused_frames, fused_ecu = _run(scenario, controller, "fused")
-    assert python.summary["inprocess_loop"] == "python"
-    assert fused.loop == fused.summary["inprocess_loop"] == "fused", fused.summary.get(
-        "inprocess_loop_fallback")
-    assert fused.trace.dtype == python.trace.dtype
-    assert fused.trace.tobytes() == python.trace.tobytes()
-    write_trace_csv(python.trace, tmp_path / "python.csv")
-    write_trace_csv(fused.trace, tmp_path / "fused.csv")
-    assert (tmp_path / "python.csv").read_bytes() == (tmp_path / "fused.csv").read_bytes()
-    first = next((i for i, (a, b) in enumerate(zip(python_frames, fused_frames, strict=False))
-                  if a != b), None)
-    assert first is None, f"frame {first}: {python_frames[first]} != {fused_frames[first]}"
-    assert len(fused_frames) == len(python_frames)
-    assert _plain(fused.summary) == _plain(python.summary)
-    assert fused.frames == python.frames
-    # The firmware goes on from the same state either way.
-    assert fused_ecu.snapshot() == python_ecu.snapshot()
-    assert fused_ecu.ticks == python_ecu.ticks
-    return fused
 
 
 @pytest.mark.parametrize("surface", ["dry_asphalt", "wet_asphalt", "cobblestone", "snow"])
-def test_every_surface(surface: str, tmp_path: Path) -> None:
-    _assert_identical(Scenario(road=SurfaceProfile.uniform(surface)), "flc-vzlc", tmp_path)
+def test_every_surface(surface: str, fused_identical: Callable[..., RunResult]) -> None:
+    fused_identical(Scenario(road=SurfaceProfile.uniform(surface)))
 
 
 @pytest.mark.parametrize("controller", VARIANTS)
-def test_every_variant_on_a_split_surface_with_noise(controller: str, tmp_path: Path) -> None:
+def test_every_variant_on_a_split_surface_with_noise(
+        controller: str, fused_identical: Callable[..., RunResult]) -> None:
     scenario = Scenario(road=SurfaceProfile.parse("dry_asphalt,snow@20,wet_asphalt@45"),
                         wheel_speed_noise_rad_s=0.05, vehicle_speed_noise_m_s=0.01,
                         noise_seed=3)
-    fused = _assert_identical(scenario, controller, tmp_path)
+    fused = fused_identical(scenario, controller)
     assert set(fused.trace["surface_index"].tolist()) == {0, 1, 2}
 
 
@@ -100,23 +59,12 @@ def test_every_variant_on_a_split_surface_with_noise(controller: str, tmp_path: 
     # a coarser tick and fewer sub-steps
     Scenario(control_tick_s=0.002, substeps=4, noise_seed=9, vehicle_speed_noise_m_s=0.2),
 ], ids=["pedal-profile", "end-time-initial-slip", "tick-2ms"])
-def test_other_scenarios(scenario: Scenario, tmp_path: Path) -> None:
-    _assert_identical(scenario, "flc-vzlc", tmp_path)
+def test_other_scenarios(scenario: Scenario, fused_identical: Callable[..., RunResult]) -> None:
+    fused_identical(scenario)
 
 
-def test_bus_logs_are_the_same_bytes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    scenario = Scenario(road=SurfaceProfile.parse("dry_asphalt,snow@20"))
-    spec = ecu_spec("pid", "c")
-    assert spec is not None
-    monkeypatch.setenv(closed_loop.LOOP_ENV, "python")
-    python = run_inprocess_logged(scenario, spec, tmp_path / "python.log")
-    monkeypatch.setenv(closed_loop.LOOP_ENV, "fused")
-    fused = run_inprocess_logged(scenario, spec, tmp_path / "fused.log")
-    assert (python.summary["inprocess_loop"], fused.summary["inprocess_loop"]) == (
-        "python", "fused")
-    assert (tmp_path / "python.log").read_bytes() == (tmp_path / "fused.log").read_bytes()
-    assert python.frames_logged == fused.frames_logged > 0
-    assert python.ecu_status == fused.ecu_status
+def test_bus_logs_are_the_same_bytes(logs_identical: Callable[..., None]) -> None:
+    logs_identical(Scenario(road=SurfaceProfile.parse("dry_asphalt,snow@20")), "pid")
 
 
 def test_progress_is_reported_between_chunks() -> None:
@@ -190,31 +138,31 @@ def test_secoc_is_not_fused() -> None:
 
 
 def test_a_value_off_the_wire_falls_back_untouched(monkeypatch: pytest.MonkeyPatch,
-                                                   tmp_path: Path) -> None:
+                                                   loop_run: Callable[..., Any]) -> None:
     """Where the C refuses a value (here: a wheel speed range narrowed to 50 rad/s, below the
     run's first), the run starts again the Python way with the ECU as it was: same result."""
     scenario = Scenario(end_time_s=0.5)
     narrowed = dict(closed_loop._wire(scenario.control_tick_s))
     narrowed["wheel_angular_speed"] = {**narrowed["wheel_angular_speed"], "high": 50.0}
     monkeypatch.setattr(closed_loop, "_wire", lambda tick_s: narrowed)
-    fallback, frames, ecu = _run(scenario, "flc-vzlc", "fused")
+    fallback, frames, ecu = loop_run(scenario, "fused")
     assert fallback.loop == "python"
     assert "DBC cannot carry" in fallback.summary["inprocess_loop_fallback"]
     monkeypatch.undo()
-    python, python_frames, python_ecu = _run(scenario, "flc-vzlc", "python")
+    python, python_frames, python_ecu = loop_run(scenario, "python")
     assert fallback.trace.tobytes() == python.trace.tobytes() and frames == python_frames
     assert ecu.snapshot() == python_ecu.snapshot() and ecu.ticks == python_ecu.ticks
 
 
 def test_a_road_of_the_most_segments_the_index_holds_runs_the_same_both_ways(
-        tmp_path: Path) -> None:
+        fused_identical: Callable[..., RunResult]) -> None:
     """32 768 segments a millimetre apart: the stop crosses them all, the index reaches 32 767
     and the fused loop writes the very bytes the Python loop does."""
     from abs_plant.road import MAX_SEGMENTS
 
     road = SurfaceProfile.from_pairs([(k * 0.001, "dry_asphalt" if k % 2 else "wet_asphalt")
                                       for k in range(MAX_SEGMENTS)])
-    fused = _assert_identical(Scenario(road=road, end_time_s=3.0), "flc-vzlc", tmp_path)
+    fused = fused_identical(Scenario(road=road, end_time_s=3.0))
     assert int(fused.trace["surface_index"].max()) == MAX_SEGMENTS - 1
 
 
