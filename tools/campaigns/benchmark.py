@@ -75,6 +75,15 @@ def _campaign_figures(outcome: CampaignOutcome) -> str:
             f"{outcome.tasks} tasks, {outcome.batch_reason}")
 
 
+def _every_run_finished(outcome: CampaignOutcome, what: str) -> None:
+    """A rate of failed runs measures nothing: the benchmark stops with the first error."""
+    if outcome.failed or outcome.interrupted:
+        first = outcome.errors[0] if outcome.errors else "interrupted"
+        raise SystemExit(f"Expected every run of {what} to finish, but {outcome.failed} of "
+                         f"{outcome.planned} failed (the first: {first}); no figure is "
+                         "printed for it")
+
+
 def _do_stops(args: argparse.Namespace, say: Callable[[str], None]) -> None:
     campaign = stops_campaign(args.runs, f"stops-{args.runs}")
     with tempfile.TemporaryDirectory(prefix="abs-bench-stops-") as scratch:
@@ -88,6 +97,7 @@ def _do_stops(args: argparse.Namespace, say: Callable[[str], None]) -> None:
                            say=say)
         total_s = time.perf_counter() - start
         dataset_mib = sum(p.stat().st_size for p in root.rglob("*.parquet")) / 2**20
+    _every_run_finished(outcome, f"the {args.runs} stops")
     print(f"  {_campaign_figures(outcome)}")
     print(f"  whole campaign {total_s:.1f} s (planning and keying {planned_s:.1f} s, cluster "
           f"start and stop included); dataset {dataset_mib:.1f} MiB")
@@ -159,6 +169,7 @@ def _do_scaling(args: argparse.Namespace, say: Callable[[str], None]) -> None:
                 if worker is not None:
                     _stop(worker)
                 _stop(scheduler)
+            _every_run_finished(outcome, f"the cluster of {workers} worker processes")
             rate = (outcome.done + outcome.failed) / outcome.elapsed_s
             table.append((workers, outcome, rate, load))
             print(f"  {workers} worker processes at {address}: {_campaign_figures(outcome)}; "

@@ -42,7 +42,6 @@ from typing import Any
 
 from tqdm import tqdm
 
-from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.logs.buslog import read_log
 from abs_bench.reports import r13, r13_adhesion
@@ -51,7 +50,7 @@ from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
 from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
 from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs import ecu_under_test
-from abs_bench.runs.buses import BusSpec, choose_bus
+from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import (
     DEFAULT_CORE,
     PIL_CORE,
@@ -394,14 +393,10 @@ def _do_r13(args: argparse.Namespace) -> int:
     bus = None
     if on_bus is not None:
         ecus.insert(0, on_bus)
-        choice = choose_bus(args.bus or "auto", _say)
-        if choice.kind == "sandbox":
-            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
-                                        log=_say)
-        if choice.bus is None:
-            raise BenchError(f"Expected a bus for {'--core pil' if live else '--ecu-cmd'} (the "
-                             "ECU runs as a process on it), but there is none here.")
-        bus = choice.bus
+        on = ecu_under_test.process_bus(args, live, _say)
+        if isinstance(on, int):
+            return on  # the exit status of the command re-run inside the sandbox
+        bus = on
     out = writable_directory(args.out)
     # Whatever an earlier r13 wrote here goes first: a run of some tests, or without figures,
     # must not stand beside an older run's report and figures.

@@ -28,12 +28,10 @@ from typing import Any
 
 from tqdm import tqdm
 
-from abs_bench import sandbox
 from abs_bench.errors import BenchError
 from abs_bench.reports import robustness
 from abs_bench.reports.results import write_json
 from abs_bench.runs import ecu_under_test
-from abs_bench.runs.buses import choose_bus
 from abs_bench.runs.controllers import CORES, PIL_CORE
 from abs_bench.runs.run_dir import clear_artefacts
 from abs_plant.output_paths import writable_directory, write_text_replacing
@@ -80,14 +78,10 @@ def _do_robustness(args: argparse.Namespace) -> int:
     if args.ecu_cmd is not None or live:
         if args.ecu_cmd is not None:
             ecu_under_test.command_ecu_spec(args.ecu_cmd)  # a bad CMD is one line, now
-        choice = choose_bus(args.bus or "auto", _say)
-        if choice.kind == "sandbox":
-            return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout,
-                                        log=_say)
-        if choice.bus is None:
-            raise BenchError(f"Expected a bus for {'--core pil' if live else '--ecu-cmd'} (the "
-                             "ECU runs as a process on it), but there is none here.")
-        bus = choice.bus
+        on = ecu_under_test.process_bus(args, live, _say)
+        if isinstance(on, int):
+            return on  # the exit status of the command re-run inside the sandbox
+        bus = on
     out = writable_directory(args.out)
     clear_artefacts(out, ["robustness.json", "robustness.md"])
     if bus is not None and live:

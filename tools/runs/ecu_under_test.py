@@ -14,9 +14,10 @@ run's contract) and by its ``AbsStatus`` frames. It cannot run in-process (there
 application to hand frames to), nor, for now, with SecOC (its key options are the ECU's own).
 
 :func:`foreign_ecu_spec` builds the run's :class:`~abs_bench.runs.orchestrate.EcuSpec`;
-:func:`add_ecu_arguments` adds the two options to a subcommand; :func:`mark_summary` records in
-``summary.json`` which ECU ran (instead of the bench controller's identity, which it did not
-run).
+:func:`add_ecu_arguments` adds the two options to a subcommand; :func:`process_bus` finds the
+bus an ECU process of a campaign runs on (or re-runs the command inside the sandbox);
+:func:`mark_summary` records in ``summary.json`` which ECU ran (instead of the bench
+controller's identity, which it did not run).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from abs_bench.errors import BenchError
-from abs_bench.runs.buses import BusSpec
+from abs_bench.runs.buses import BusSpec, choose_bus
 from abs_bench.runs.inprocess import EcuLike
 from abs_bench.runs.orchestrate import EcuSpec
 
@@ -92,6 +93,28 @@ def _program(word: str) -> str:
         raise BenchError(f"Expected --ecu-cmd's program {word!r} on the PATH, but it is not "
                          "there.")
     return found
+
+
+def process_bus(args: argparse.Namespace, live: bool, say: Callable[[str], None]
+                ) -> BusSpec | int:
+    """The bus the ECU process of ``args`` (``--ecu-cmd``, or the Cortex-M4 image when
+    ``live``) runs on, as ``--bus`` (default ``auto``) chooses it; where the choice is the
+    sandbox, the exit status of the whole command re-run inside it.
+
+    Raises
+    ------
+    BenchError
+        No bus here (the choice named none).
+    """
+    from abs_bench import sandbox
+
+    choice = choose_bus(args.bus or "auto", say)
+    if choice.kind == "sandbox":
+        return sandbox.rerun_inside(args.command_line, timeout_s=args.sandbox_timeout, log=say)
+    if choice.bus is None:
+        raise BenchError(f"Expected a bus for {'--core pil' if live else '--ecu-cmd'} (the "
+                         "ECU runs as a process on it), but there is none here.")
+    return choice.bus
 
 
 def command_for(template: str, bus: BusSpec) -> list[str]:

@@ -25,6 +25,10 @@ from abs_bench.sandbox import SandboxResult
 _CMD = f"{sys.executable} -c pass {{channel}}"
 
 
+_BUS_CHOSEN_IN = {"r13": "abs_bench.runs.ecu_under_test",
+                  "robustness": "abs_bench.runs.ecu_under_test"}
+
+
 def _recorded_run(calls: list[list[str]]) -> Any:
     def fake_run(command: list[str], **_kwargs: Any) -> SandboxResult:
         calls.append(list(command))
@@ -57,7 +61,8 @@ def test_a_command_runs_itself_again_inside_with_the_sandbox_bus(
         line = ["replay", str(log_dir / "bus.log")]
     else:
         line = _command_lines(tmp_path)[command]
-    module = importlib.import_module(f"abs_bench.cli.{command}")
+    # Where the command chooses its bus: r13's and robustness' ECU process, in ecu_under_test.
+    module = importlib.import_module(_BUS_CHOSEN_IN.get(command, f"abs_bench.cli.{command}"))
     monkeypatch.setattr(module, "choose_bus", lambda _text, _say: BusChoice("sandbox"))
     calls: list[list[str]] = []
     monkeypatch.setattr(sandbox, "run", _recorded_run(calls))
