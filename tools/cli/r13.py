@@ -74,14 +74,12 @@ from abs_ecu.valve_calibration import default_valve_calibration
 from abs_ecu.valve_control import ValveControl
 from abs_plant.four_wheel_load import LOAD_STATES, with_load_state
 from abs_plant.four_wheel_params import VehicleParams
-from abs_plant.four_wheel_scenario import ACCELEROMETERS, ACTUATORS, BODIES, FourWheelScenario
+from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.output_paths import writable_directory, write_text_replacing
 from abs_plant.tyre import SURFACES
-from abs_plant.tyre_laws import TYRE_LAWS
 
-#: The options of the car a suite may be run with (scenario fields of the same names).
-CAR_OPTIONS = ("tyre", "body", "accelerometer", "actuator")
-#: Those the k of Appendix 2 is measured without: a stop on a constant torque per wheel, ABS
+#: The car's options (:data:`abs_bench.reports.r13.CAR_OPTIONS`) the k of Appendix 2 is
+#: measured without: a stop on a constant torque per wheel, ABS
 #: disconnected, measures the tyre on the road, whatever brake applies that torque.
 NOT_FOR_ADHESION = ("actuator",)
 
@@ -405,8 +403,7 @@ def _do_r13(args: argparse.Namespace) -> int:
     plots = "" if args.no_plots else str(out)
     results: dict[str, dict[str, dict[str, Any]]] = {load: {} for load in loads}
     surfaces = measured_surfaces(chosen)
-    car: r13.CarOptions = tuple((name, getattr(args, name)) for name in CAR_OPTIONS
-                                if getattr(args, name, None) is not None)
+    car = r13.car_from_args(args)
     measures = [(load, name, axle, car) for load in loads for name in surfaces
                 for axle in AXLES]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -508,15 +505,7 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
                              f"{', '.join(_BENCH_TAGS)} (default: all, none with --ecu-cmd; "
                              "four_wheel must be among them without --ecu-cmd)")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
-    parser.add_argument("--tyre", choices=tuple(TYRE_LAWS),
-                        help="the car's tyre (default: the four-wheel car's, paper)")
-    parser.add_argument("--body", choices=BODIES,
-                        help="the car's body (default: the four-wheel car's, rigid)")
-    parser.add_argument("--accelerometer", choices=ACCELEROMETERS,
-                        help="the car's accelerometer (default: the four-wheel car's, ideal)")
-    parser.add_argument("--actuator", choices=ACTUATORS,
-                        help="the car's brake: torque channels or the hydraulic modulator, whose "
-                        "valves every ECU commands (default: the four-wheel car's, torque)")
+    r13.add_car_arguments(parser)
     ecu_under_test.add_ecu_arguments(parser)
     parser.add_argument("--core", choices=(DEFAULT_CORE, C_CORE, PIL_CORE), default=DEFAULT_CORE,
                         help="python (default): every bench ECU in-process on the Python "

@@ -3,7 +3,9 @@
 Runs the cases of :mod:`abs_bench.reports.robustness` (issue 21's stop on snow from 120 km/h,
 braking from t = 0, with unlearned accelerometer offsets, grades, bias drift, a pumping
 driver, μ-jumps, a μ-split, lost wheel speeds) in-process and judges each with r13's measures.
-Writes ``robustness.md`` and ``robustness.json`` into ``--out``.
+Writes ``robustness.md`` and ``robustness.json`` into ``--out``. ``--tyre``, ``--body``,
+``--accelerometer`` and ``--actuator`` run every case on that car instead of the four-wheel
+car's defaults (as ``abs-bench r13`` takes them; the bounds then take the tyre's own μ_peak).
 
 ``--ecu-cmd 'CMD …'`` judges another four-wheel ECU program instead (as ``abs-bench r13
 --ecu-cmd`` takes it; ``docs/bus-contract.md`` says what it must do): each case starts CMD
@@ -29,7 +31,7 @@ from typing import Any
 from tqdm import tqdm
 
 from abs_bench.errors import BenchError
-from abs_bench.reports import robustness
+from abs_bench.reports import r13, robustness
 from abs_bench.reports.results import write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.controllers import CORES, PIL_CORE
@@ -41,14 +43,14 @@ ECU_CMD_RUNS = "ecu-cmd"
 PIL_RUNS = "pil"
 
 
-def run_job(job: tuple[str, str]) -> dict[str, Any]:
-    """One case by key on a core (a process pool's job)."""
-    key, core = job
-    return robustness.run_case(_case(key), core)
+def run_job(job: tuple[str, str, r13.CarOptions]) -> dict[str, Any]:
+    """One case by key on a core, on the car with the options (a process pool's job)."""
+    key, core, car = job
+    return robustness.run_case(_case(key, car), core)
 
 
-def _case(key: str) -> robustness.RobustnessCase:
-    return next(c for c in robustness.cases() if c.key == key)
+def _case(key: str, car: r13.CarOptions) -> robustness.RobustnessCase:
+    return next(c for c in robustness.cases(car) if c.key == key)
 
 
 def _say(line: str) -> None:
@@ -82,28 +84,31 @@ def _do_robustness(args: argparse.Namespace) -> int:
         if isinstance(on, int):
             return on  # the exit status of the command re-run inside the sandbox
         bus = on
+    car = r13.car_from_args(args)
     out = writable_directory(args.out)
     clear_artefacts(out, ["robustness.json", "robustness.md"])
     if bus is not None and live:
         # One bus, one target at a time.
-        rows = [robustness.run_case_live(_case(key), bus, out / PIL_RUNS)
+        rows = [robustness.run_case_live(_case(key, car), bus, out / PIL_RUNS)
                 for key in tqdm(chosen, desc="robustness pil", unit="run", file=sys.stderr,
                                 delay=1.0, disable=None)]
     elif bus is not None:
         # One bus: CMD's runs one after the other.
         runs = out / ECU_CMD_RUNS
-        rows = [robustness.run_case_over_bus(_case(key), args.ecu_cmd, bus, runs)
+        rows = [robustness.run_case_over_bus(_case(key, car), args.ecu_cmd, bus, runs)
                 for key in tqdm(chosen, desc="robustness", unit="run", file=sys.stderr,
                                 delay=1.0, disable=None)]
     else:
-        jobs = [(key, args.core) for key in chosen]
+        jobs = [(key, args.core, car) for key in chosen]
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             rows = list(tqdm(pool.map(run_job, jobs), total=len(jobs), desc="robustness",
                              unit="run", file=sys.stderr, delay=1.0, disable=None))
-    write_json({"cases": rows, "not_covered": [{"what": what, "why": why} for what, why
-                                               in robustness.NOT_COVERED]},
-               out / "robustness.json")
-    write_text_replacing(out / "robustness.md", robustness.build_report(rows))
+    document: dict[str, Any] = {"cases": rows, "not_covered": [
+        {"what": what, "why": why} for what, why in robustness.NOT_COVERED]}
+    if car:
+        document["car"] = dict(car)
+    write_json(document, out / "robustness.json")
+    write_text_replacing(out / "robustness.md", robustness.build_report(rows, car))
     width = max(len(row["key"]) for row in rows)
     for row in rows:
         verdict = "PASS" if row["passed"] else "FAIL: " + "; ".join(row["failed"])
@@ -130,6 +135,7 @@ def add_subparser(subparsers: Any, help_line: str) -> None:
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
                         help="runs in parallel processes (default 1; --ecu-cmd's run one "
                              "after the other on the one bus)")
+    r13.add_car_arguments(parser)
     ecu_under_test.add_ecu_arguments(parser)
     parser.add_argument("--bus", metavar="BUS",
                         help="with --ecu-cmd or --core pil: auto (default: vcan0, else the "

@@ -55,6 +55,7 @@ and **the quarter car's ECU, once per wheel, handed the true speed**
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -76,11 +77,18 @@ from abs_ecu.calibration import default_calibration
 from abs_plant.driver import PedalProfile
 from abs_plant.four_wheel_load import UNLADEN
 from abs_plant.four_wheel_params import VehicleParams
-from abs_plant.four_wheel_scenario import FourWheelScenario, parse_sides
+from abs_plant.four_wheel_scenario import (
+    ACCELEROMETERS,
+    ACTUATORS,
+    BODIES,
+    FourWheelScenario,
+    parse_sides,
+)
 from abs_plant.four_wheel_summary import brake_start_index
 from abs_plant.four_wheel_trace import SUFFIXES
 from abs_plant.scenario import parse_fault_list
 from abs_plant.tyre import SURFACES
+from abs_plant.tyre_laws import TYRE_LAWS
 
 #: ε's threshold (Annex 6 §5.2).
 ADHESION_BAR = 0.75
@@ -115,9 +123,31 @@ def kmh(speed_km_h: float) -> float:
     return speed_km_h / 3.6
 
 
-#: The car's options a suite may be run with (``abs-bench r13 --tyre/--body/--accelerometer``):
-#: (scenario field, value) pairs; none: the four-wheel car's defaults.
+#: The car's options a suite may be run with (``abs-bench r13`` and ``abs-bench robustness``
+#: ``--tyre/--body/--accelerometer/--actuator``): (scenario field, value) pairs; none: the
+#: four-wheel car's defaults.
 CarOptions = tuple[tuple[str, str], ...]
+#: The scenario fields the options set, in the order they are named.
+CAR_OPTIONS = ("tyre", "body", "accelerometer", "actuator")
+
+
+def add_car_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--tyre``, ``--body``, ``--accelerometer`` and ``--actuator`` (:data:`CAR_OPTIONS`)."""
+    parser.add_argument("--tyre", choices=tuple(TYRE_LAWS),
+                        help="the car's tyre (default: the four-wheel car's, paper)")
+    parser.add_argument("--body", choices=BODIES,
+                        help="the car's body (default: the four-wheel car's, rigid)")
+    parser.add_argument("--accelerometer", choices=ACCELEROMETERS,
+                        help="the car's accelerometer (default: the four-wheel car's, ideal)")
+    parser.add_argument("--actuator", choices=ACTUATORS,
+                        help="the car's brake: torque channels or the hydraulic modulator, whose "
+                        "valves every ECU commands (default: the four-wheel car's, torque)")
+
+
+def car_from_args(args: argparse.Namespace) -> CarOptions:
+    """The options of :func:`add_car_arguments` that were given."""
+    return tuple((name, getattr(args, name)) for name in CAR_OPTIONS
+                 if getattr(args, name, None) is not None)
 
 
 def with_car(scenario: FourWheelScenario, car: CarOptions) -> FourWheelScenario:

@@ -30,7 +30,8 @@ Each case is judged with r13's measures (:mod:`abs_bench.reports.r13`,
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import dataclasses
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,7 +42,11 @@ from numpy.typing import NDArray
 from abs_bench.campaigns.bounds import road_bound_m
 from abs_bench.reports import r13
 from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, CASE, CONTROLLER
-from abs_bench.reports.four_wheel import complete_four_wheel_summary, point_mass_params
+from abs_bench.reports.four_wheel import (
+    complete_four_wheel_summary,
+    point_mass_params,
+    road_peak_friction,
+)
 from abs_bench.reports.results import fmt, markdown_table
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import PIL_CORE, ecu_spec, make_ecu_app
@@ -53,6 +58,7 @@ from abs_plant.four_wheel_params import VehicleParams
 from abs_plant.four_wheel_scenario import FourWheelScenario
 from abs_plant.four_wheel_summary import brake_start_index
 from abs_plant.road import SurfaceProfile
+from abs_plant.tyre import Surface
 
 #: The end time of a stop downhill on snow [s] (the issue's 24 s is too short for it).
 LONG_STOP_S = 45.0
@@ -89,8 +95,9 @@ def _kmh(speed_km_h: float) -> float:
     return round(speed_km_h / 3.6, 3)
 
 
-def cases() -> tuple[RobustnessCase, ...]:
-    """The campaign, in report order."""
+def cases(car: r13.CarOptions = ()) -> tuple[RobustnessCase, ...]:
+    """The campaign, in report order, on the car with the options ``car`` (r13's
+    :data:`~abs_bench.reports.r13.CAR_OPTIONS`; none: the four-wheel car's defaults)."""
     out: list[RobustnessCase] = []
     for b in (-0.3, -0.1, -0.05, 0.05, 0.1, 0.3):
         out.append(RobustnessCase(f"offset{b:+g}-snow", "accelerometer offset",
@@ -198,7 +205,7 @@ def cases() -> tuple[RobustnessCase, ...]:
             f"{surface.replace('_', ' ')}",
             case_scenario(initial_speed_m_s=_kmh(speed), surface=surface,
                           lane_radius_m=radius, pedal="0@0,0@1,4000@1")))
-    return tuple(out)
+    return tuple(dataclasses.replace(c, scenario=r13.with_car(c.scenario, car)) for c in out)
 
 
 def _pumping(until_s: float, on_s: float, off_s: float) -> str:
@@ -230,11 +237,22 @@ def axle_friction(front: float, rear: float, params: VehicleParams) -> float:
     return (front * share + rear * (1.0 - share)) / (1.0 - chi * (front - rear))
 
 
-def friction_pieces(road: SurfaceProfile, from_m: float, params: VehicleParams
+def surface_peak(scenario: FourWheelScenario, surface: Surface) -> float:
+    """μ_peak of ``surface`` under the scenario's tyre: the paper's curve's, or Burckhardt's
+    (:func:`abs_bench.reports.four_wheel.road_peak_friction`: cobblestone's peak is 1.00
+    there, 0.906 on the paper's curve)."""
+    if scenario.tyre == "paper":
+        return surface.peak_friction
+    return road_peak_friction(scenario, surface.name)
+
+
+def friction_pieces(road: SurfaceProfile, from_m: float, params: VehicleParams,
+                    peak: Callable[[Surface], float] = lambda surface: surface.peak_friction
                     ) -> list[tuple[float, float]]:
     """(start, z_max) pieces from ``from_m`` on (distances from it): at each centre-of-gravity
     distance the car's best deceleration over g with each axle on its own surface
-    (:func:`axle_friction`), so no controller brakes the car harder there."""
+    (:func:`axle_friction`, each surface's ``peak``: the paper's curve's by default), so no
+    controller brakes the car harder there."""
     front_m, rear_m = params.cog_to_front_axle_m, params.cog_to_rear_axle_m
     starts = [start for start, _ in road.segments]
     edges = sorted({0.0, *(s - front_m - from_m for s in starts),
@@ -244,8 +262,8 @@ def friction_pieces(road: SurfaceProfile, from_m: float, params: VehicleParams
     for index, edge in enumerate(edges):
         end = edges[index + 1] if index + 1 < len(edges) else edge + 1.0
         middle = from_m + 0.5 * (edge + end)
-        best = axle_friction(road.surface_at(middle + front_m).peak_friction,
-                             road.surface_at(middle - rear_m).peak_friction, params)
+        best = axle_friction(peak(road.surface_at(middle + front_m)),
+                             peak(road.surface_at(middle - rear_m)), params)
         if not pieces or pieces[-1][1] != best:
             pieces.append((edge, best))
     return pieces
@@ -258,7 +276,8 @@ def case_bound_m(trace: NDArray[np.void], scenario: FourWheelScenario) -> float 
     start = brake_start_index(trace)
     from_m = float(trace["distance_m"][start])
     p = scenario.params
-    pieces = friction_pieces(scenario.road_left, from_m, p)
+    pieces = friction_pieces(scenario.road_left, from_m, p,
+                             lambda surface: surface_peak(scenario, surface))
     return road_bound_m(pieces, scenario.grade, from_m, point_mass_params(scenario),
                         float(trace["vehicle_speed_m_s"][start]), scenario.stop_speed_m_s)
 
@@ -284,7 +303,8 @@ def after_jump(trace: NDArray[np.void], scenario: FourWheelScenario
     if speed <= scenario.stop_speed_m_s:
         return None
     p = scenario.params
-    pieces = friction_pieces(scenario.road_left, from_m, p)
+    pieces = friction_pieces(scenario.road_left, from_m, p,
+                             lambda surface: surface_peak(scenario, surface))
     bound = road_bound_m(pieces, scenario.grade, from_m, point_mass_params(scenario), speed,
                          scenario.stop_speed_m_s)
     if not bound:
@@ -387,7 +407,8 @@ def verdict(plant_summary: Mapping[str, Any], trace: NDArray[np.void],
 def run_case(case: RobustnessCase, core: str) -> dict[str, Any]:
     """One case in-process on ``core``: its judged row."""
     scenario = case.scenario
-    ecu = make_ecu_app(CONTROLLER, scenario.control_tick_s, core, vehicle="four-wheel")
+    ecu = make_ecu_app(CONTROLLER, scenario.control_tick_s, core, vehicle="four-wheel",
+                       actuator=scenario.actuator)
     result = run_inprocess(scenario, ecu)
     summary = complete_four_wheel_summary(result.summary, result.trace, scenario)
     row = judge(case, summary, result.trace)
@@ -419,7 +440,7 @@ def run_case_live(case: RobustnessCase, bus: BusSpec, out_dir: Path) -> dict[str
     scenario = case.scenario
     out = out_dir / case.key
     out.mkdir(parents=True, exist_ok=True)
-    spec = ecu_spec(CONTROLLER, PIL_CORE, vehicle="four-wheel")
+    spec = ecu_spec(CONTROLLER, PIL_CORE, vehicle="four-wheel", actuator=scenario.actuator)
     assert spec is not None, "the live image runs a controller"
     result, measured = run_live_over_bus(scenario, spec, bus, out, out / "bus.log",
                                          mode="lockstep")
@@ -494,12 +515,17 @@ def _rises(road: SurfaceProfile) -> bool:
         road.segments[1][1].peak_friction > road.segments[0][1].peak_friction
 
 
-def build_report(rows: Sequence[Mapping[str, Any]]) -> str:
-    """``robustness.md``: the method, the table, what is not covered."""
+def build_report(rows: Sequence[Mapping[str, Any]], car: r13.CarOptions = ()) -> str:
+    """``robustness.md``: the method, the car's options (where any was given), the table, what
+    is not covered."""
     doc = (__doc__ or "").split("\n\n", 1)[1]
     passed = sum(1 for r in rows if r["passed"])
     lines = ["# Robustness campaign on the four-wheel car (`abs-bench robustness`)\n",
-             doc + "\n", "## Results\n", table(rows) + "\n",
+             doc + "\n"]
+    if car:
+        lines.append("The car: " + ", ".join(f"`--{name} {value}`" for name, value in car)
+                     + " (the bounds take the tyre's own μ_peak).\n")
+    lines += ["## Results\n", table(rows) + "\n",
              f"**{passed} of {len(rows)}** cases pass.\n", "## Not covered\n"]
     lines += [f"- **{what}**: {why}." for what, why in NOT_COVERED]
     lines.append("")

@@ -139,6 +139,50 @@ def test_the_campaign_writes_its_report_and_json(tmp_path: Path,
     assert "grade-change-dry" in capsys.readouterr().out
 
 
+def test_every_case_runs_on_the_car_the_options_name() -> None:
+    car = (("tyre", "burckhardt"), ("actuator", "hydraulic"))
+    hostile = robustness.cases(car)
+    assert [c.key for c in hostile] == list(CASES)
+    assert all((c.scenario.tyre, c.scenario.actuator) == ("burckhardt", "hydraulic")
+               for c in hostile)
+    # Only the car changes: each case's scenario is the default case's with the two fields.
+    for case in hostile:
+        assert case.scenario == CASES[case.key].scenario.replace(tyre="burckhardt",
+                                                                 actuator="hydraulic")
+
+
+def test_the_bound_takes_the_tyres_own_peak() -> None:
+    # Cobblestone peaks at 0.906 on the paper's curve and at 1.00 on Burckhardt's own law: a
+    # bound from the paper's peak would be 10 % too kind to the firmware on Burckhardt's tyre.
+    paper = CASES["jump-wet-cobble-100"].scenario
+    burckhardt = paper.replace(tyre="burckhardt")
+    cobble = paper.road_left.segments[1][1]
+    assert robustness.surface_peak(paper, cobble) == pytest.approx(0.906, abs=1e-3)
+    assert robustness.surface_peak(burckhardt, cobble) == pytest.approx(1.000, abs=2e-3)
+    p = paper.params
+    assert robustness.friction_pieces(paper.road_left, 0.0, p) == robustness.friction_pieces(
+        paper.road_left, 0.0, p, lambda s: robustness.surface_peak(paper, s))
+    kind = robustness.friction_pieces(paper.road_left, 0.0, p)[-1][1]
+    own = robustness.friction_pieces(paper.road_left, 0.0, p,
+                                     lambda s: robustness.surface_peak(burckhardt, s))[-1][1]
+    assert (kind, own) == (pytest.approx(0.906, abs=1e-3), pytest.approx(1.000, abs=2e-3))
+
+
+def test_the_campaign_on_another_car_says_so_in_its_report_and_json(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    key = "offset+0.05-snow"
+    code = main(["robustness", "--cases", key, "--tyre", "burckhardt",
+                 "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "robustness.json").read_text())
+    [row] = data["cases"]
+    assert code == (0 if row["passed"] else 1)
+    assert data["car"] == {"tyre": "burckhardt"}
+    assert "The car: `--tyre burckhardt`" in (tmp_path / "robustness.md").read_text()
+    # A run on that tyre, not the default car's: its distance differs.
+    assert row["distance_m"] != _run(key)["distance_m"]
+    capsys.readouterr()
+
+
 @pytest.mark.parametrize(("argv", "words"), [
     (["robustness", "--cases", "nope"], "Expected --cases among"),
     (["robustness", "--jobs", "0"], "Expected --jobs within [1,"),
