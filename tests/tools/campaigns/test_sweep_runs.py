@@ -271,7 +271,16 @@ def test_ctrl_c_keeps_what_finished_and_the_same_command_resumes(tmp_path: Path)
     # Generous: on a machine slowed by CPU hogs beside the suite a run cost 330 ms (20× a quiet
     # one) and stopping the cluster took longer than 60 s; the test holds what Ctrl-C keeps,
     # not how fast it stops.
-    out, err = proc.communicate(timeout=300)
+    try:
+        out, err = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired as late:
+        # Not left running for the rest of the suite: once (hogs and the sandbox's bus tests
+        # beside it, a run 347 ms) the campaign had not stopped after 300 s, and its cluster
+        # still held the dashboard's port for the tests after it.
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"the campaign had not stopped 300 s after the Ctrl-C: {late.stdout!r}, "
+                    f"{late.stderr!r}")
     assert proc.returncode == 130, (out, err)
     kept = len(read_rows(tmp_path / "ds", "long"))
     assert f"interrupted: {kept} runs kept" in out
