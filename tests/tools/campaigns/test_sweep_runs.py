@@ -256,8 +256,12 @@ def test_ctrl_c_keeps_what_finished_and_the_same_command_resumes(tmp_path: Path)
     argv = [sys.executable, "-m", "abs_bench.cli", "sweep", "--name", "long", "--out",
             str(tmp_path / "ds"), "--end-time", "1.0", "--speed", *map(str, range(10, 30)),
             "--seed", *map(str, range(200)), "--vehicle-noise", "0.05", "--quiet"]
+    # SIGINT at its default in the campaign, as in a terminal's foreground job: a disposition
+    # of SIG_IGN inherited from the test process would make the Ctrl-C below do nothing (in two
+    # whole-suite runs the campaign ran to its end, exit 0, ignoring it).
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # The first file is renamed into place after DatasetWriter's file_s (30 s) of rows, or
     # when the campaign ends: 800 runs (76 ms each, two workers) ended inside those 30 s on
     # one CI machine, and the Ctrl-C then hit a finished process. 4000 runs take minutes on
