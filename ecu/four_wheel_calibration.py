@@ -80,6 +80,13 @@ class FourWheelCalibration:
     ref_pullup_shift : int within [0, 8]
         While braking, an estimate below the fastest wheel is pulled up by 2^−shift of the gap
         per tick (3: 8 ms; a braked wheel is never faster than the car).
+    ref_pullup_max_mm_s2 : int within [1, 2^20] [mm/s²]
+        … and by no more than this rate (2000). A wheel spinning back up after a dump overshoots
+        the car while its tyre's force lags the slip (the relaxation length): on Burckhardt's
+        wet asphalt with σ = 0.4 m a front wheel ran at a slip of −0.29, and the unbounded
+        pull-up took the estimate 3.5 m/s above the car for the rest of the stop (the phantom
+        slip held the brakes off: r13's adhesion test on wet asphalt, z_AL 0.21). An estimate
+        truly too low drifts at the accelerometer's residual offset, well below this.
     ref_confirm_mm_s : int >= 0 [mm/s]
         A wheel within this of the estimate confirms it (50).
     ref_age_max_ms : int > 0 [ms]
@@ -266,7 +273,11 @@ class FourWheelCalibration:
     accel_limit_mm_s2 : int > 0 [mm/s²]
         |a_x| above this is implausible (25000: 2.5 g).
     accel_step_max_mm_s2 : int > 0 [mm/s²]
-        Largest plausible change between two inertial frames (8000).
+        Largest plausible change between two inertial frames (24000: the whole car's tyre
+        force reversing within a frame, 2 × 1.2 g). Four wheels spinning back up together
+        after a dump overshoot the car and drive it for a moment: the body's a_x went from
+        −6.1 to +3.1 m/s² in 12 ms on Burckhardt's wet asphalt, which the old 8000 latched
+        as an implausible accelerometer, the anti-lock off for the rest of the stop.
     yaw_rate_limit_raw : int > 0 [0.0001 rad/s]
         |yaw rate| above this is implausible (25000: 2.5 rad/s).
     inertial_timeout_ms : int > 0 [ms]
@@ -295,6 +306,7 @@ class FourWheelCalibration:
     ref_bias_gain_1_s2: int = 25
     ref_bias_max_mm_s2: int = 1000
     ref_pullup_shift: int = 3
+    ref_pullup_max_mm_s2: int = 2000
     ref_confirm_mm_s: int = 50
     ref_age_max_ms: int = 1000
     ref_free_delay_ms: int = 100
@@ -346,7 +358,7 @@ class FourWheelCalibration:
     omega_accel_max_rad_s2: int = 5000
     omega_noise_raw: int = 64
     accel_limit_mm_s2: int = 25000
-    accel_step_max_mm_s2: int = 8000
+    accel_step_max_mm_s2: int = 24000
     yaw_rate_limit_raw: int = 25000
     inertial_timeout_ms: int = 50
     wheel_band_margin_raw: int = 64
@@ -368,6 +380,7 @@ class FourWheelCalibration:
                      "omega_accel_max_rad_s2", "accel_limit_mm_s2", "accel_step_max_mm_s2",
                      "yaw_rate_limit_raw", "inertial_timeout_ms"):
             _within(name, getattr(self, name), 1, 1 << 20)
+        _within("ref_pullup_max_mm_s2", self.ref_pullup_max_mm_s2, 1, 1 << 20)
         for name in ("load_transfer_kg", "drag_q32", "ref_accel_max_mm_s2",
                      "ref_bias_gain_1_s2", "ref_confirm_mm_s", "hydraulic_dead_time_us",
                      "hydraulic_lag_us", "gma_base_dnm", "gma_rate_dnm_per_ms",

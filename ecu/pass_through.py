@@ -413,6 +413,15 @@ class PassThroughEntry(EntryPolicy):
         there: the wheel's friction windows reclassify it, and if it is grippier the slip falls
         far below the target and the channel goes back to the pass-through ramp, whose next
         entry classifies it at once. The slip target stays. Returns it.
+
+        A re-dump of a wheel still locking never raises the torque: a dumped channel whose
+        controller is already below that hold keeps its command. On Burckhardt's snow a locked
+        front wheel keeps 0.10 of its road's 0.19, less than the hold's torque takes: each
+        re-dump put the command back up to that hold (145 → 254 N·m every 80 ms), and the
+        front wheels stood for 3.8 s after dry → snow at 40 km/h (r13's jump-high-low-slow).
+        On the paper's tyre,
+        whose locked wheel keeps 0.94 of snow's peak, the lower command cost the robustness
+        campaign's jump-high-low-50 0.4 % (1.097 → 1.101 × the bound from the jump).
         """
         fw = self.fw
         lowest = self.classes[-1]
@@ -422,8 +431,11 @@ class PassThroughEntry(EntryPolicy):
         mu = pwl_interpolate(lowest.target_q15, lowest.curve)[0]
         start = (self._predicted_hold_dnm(core, wheels[0], mu)
                  * fw.entry_torque_share_q15) >> Q15_FRAC_BITS
-        core.controllers[channel].reset(min(start, limit))
         state = self.channels[channel]
+        if state.dumped and max(core.slips[w] for w in wheels) >= LOCKING_SLIP_Q15:
+            # Dumped already and still locking: that hold did not bring the wheel back.
+            start = min(start, core.commands_dnm[channel])
+        core.controllers[channel].reset(min(start, limit))
         state.hold_off = self.reentry_hold_ticks
         state.low_ticks = 0
         state.jump_ticks = 0

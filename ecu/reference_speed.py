@@ -16,7 +16,9 @@ wheels slip. This estimator is a complementary filter with two modes:
   alone, with its learned bias removed and the deceleration **limited** to what a car can do
   (``ref_decel_max_mm_s2``) — deceleration-limited extrapolation with accelerometer fusion —
   and it is bounded from below by the fastest wheel: a wheel faster than the estimate proves it
-  too low, and pulls it up (2^−shift of the gap per tick). A wheel within ``ref_confirm_mm_s``
+  too low, and pulls it up (2^−shift of the gap per tick, at most ``ref_pullup_max_mm_s2``:
+  a wheel spinning back up after a dump overshoots the car while its tyre's force lags, and
+  an estimate that followed it would read phantom slip). A wheel within ``ref_confirm_mm_s``
   of the estimate confirms it; the time since the last confirmation is the estimate's age.
 
 A wheel whose sensor the supervision has degraded (:mod:`abs_ecu.wheel_channels`) is left out
@@ -145,6 +147,8 @@ class ReferenceSpeedEstimator:
         self.wheel_gain_q16 = (cal.ref_wheel_gain_1_s * tick_us << GAIN_FRAC_BITS) // 1_000_000
         self.bias_gain_q16 = (cal.ref_bias_gain_1_s2 * tick_us << GAIN_FRAC_BITS) // 1_000_000
         self.dt_q24 = (tick_us << 24) // 1_000_000
+        self.pullup_cap_q8 = max(1, rshift_round(cal.ref_pullup_max_mm_s2 * self.dt_q24,
+                                                 24 - REF_FRAC_BITS))
         self.age_max_ticks = cal.ticks(cal.ref_age_max_ms * 1000, tick_us)
         self.free_delay_ticks = cal.ticks(cal.ref_free_delay_ms * 1000, tick_us)
         self.state = ReferenceSpeedState()
@@ -246,7 +250,8 @@ class ReferenceSpeedEstimator:
             if speeds:
                 fastest = max(speeds) << REF_FRAC_BITS
                 if fastest > predicted:
-                    pullup = rshift_round(fastest - predicted, cal.ref_pullup_shift)
+                    pullup = min(rshift_round(fastest - predicted, cal.ref_pullup_shift),
+                                 self.pullup_cap_q8 * n)
                     predicted += pullup
                     s.pullup_q8 = min(PULLUP_MAX_Q8, s.pullup_q8 + pullup)
                 if fastest >= predicted - (cal.ref_confirm_mm_s << REF_FRAC_BITS):

@@ -39,6 +39,7 @@ typedef struct {
     int32_t ref_bias_gain_1_s2;
     int32_t ref_bias_max_mm_s2;
     int32_t ref_pullup_shift;
+    int32_t ref_pullup_max_mm_s2;
     int32_t ref_confirm_mm_s;
     int32_t ref_age_max_ms;
     int32_t ref_free_delay_ms;

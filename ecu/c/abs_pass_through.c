@@ -238,13 +238,23 @@ __attribute__((noinline)) static int32_t dump(abs_core_t *core, int32_t channel,
     int32_t target;
     int32_t mu = abs_class_mu_q14(lowest, lowest->target_q15);
     int32_t start;
+    int32_t locking = 0;
     for (w = 0; w < cfg->channel_wheel_count[channel]; w++) {
         abs_slip_target_overshot(&core->state.targets[cfg->channel_wheels[channel][w]],
                                  &cfg->targets);
+        if (core->state.slips_q15[cfg->channel_wheels[channel][w]] >= ABS_LOCKING_SLIP_Q15) {
+            locking = 1;
+        }
     }
     target = min_target(core, channel);
     start = (int32_t)(((int64_t)predicted_hold_dnm(core, cfg->channel_wheels[channel][0], mu)
                        * cfg->fw->entry_torque_share_q15) >> ABS_Q15_FRAC_BITS);
+    /* Dumped already and still locking: that hold did not bring the wheel back, and a
+       re-dump never raises the torque (PassThroughEntry._dump). */
+    if ((core->state.entry.pass_through.channels[channel].dumped != 0U) && (locking != 0)
+        && (start > (int32_t)core->state.commands_dnm[channel])) {
+        start = (int32_t)core->state.commands_dnm[channel];
+    }
     abs_core_controller_reset(core, channel, start < limit ? start : limit);
     core->state.entry.pass_through.channels[channel].hold_off =
         (uint8_t)cfg->pass_through.reentry_hold_ticks;

@@ -37,6 +37,14 @@ void abs_reference_speed_init(abs_reference_speed_config_t *config,
     config->bias_gain_q16 = (int32_t)(((int64_t)cal->ref_bias_gain_1_s2 * tick_us << 16)
                                       / 1000000);
     config->dt_q24 = (int32_t)(((int64_t)tick_us << 24) / 1000000);
+    /* The most the fastest wheel pulls the estimate up per tick: ref_pullup_max x dt, from
+       Q24 to Q8 (a shift of 24 - ABS_REF_FRAC_BITS = 16; <= 2^20 x 2^18 < 2^38 before it;
+       at least 1). */
+    config->pullup_cap_q8 = (int32_t)abs_rshift_round_i64(
+        (int64_t)cal->ref_pullup_max_mm_s2 * config->dt_q24, 16U);
+    if (config->pullup_cap_q8 < 1) {
+        config->pullup_cap_q8 = 1;
+    }
     config->age_max_ticks = (int32_t)abs_calibration_ticks((int64_t)cal->ref_age_max_ms * 1000,
                                                            tick_us);
     config->free_delay_ticks = (int32_t)abs_calibration_ticks(
@@ -161,6 +169,10 @@ int32_t abs_reference_speed_step(abs_reference_speed_state_t *state,
             if (fastest_q8 > predicted) {
                 int64_t pullup = abs_rshift_round_i64(fastest_q8 - predicted,
                                                       (unsigned)cal->ref_pullup_shift);
+                int64_t cap = (int64_t)config->pullup_cap_q8 * n;
+                if (pullup > cap) {
+                    pullup = cap;
+                }
                 int64_t sum = (int64_t)state->pullup_q8 + pullup;
                 predicted += pullup;
                 state->pullup_q8 = (int32_t)(sum < PULLUP_MAX_Q8 ? sum : PULLUP_MAX_Q8);

@@ -35,6 +35,7 @@ typedef struct {
     int32_t wheel_gain_q16;
     int32_t bias_gain_q16;
     int32_t dt_q24;
+    int32_t pullup_cap_q8;
     int32_t age_max_ticks;
     int32_t free_delay_ticks;
     int32_t tick_us;
