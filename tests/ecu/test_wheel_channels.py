@@ -138,4 +138,5 @@ def test_the_reference_speed_ignores_a_degraded_wheel() -> None:
     assert estimator.v_mm_s == start
     for _ in range(50):
         estimator.step((ROLLING, 8000, ROLLING, ROLLING), 0, 0, True, 1)
-    assert estimator.v_mm_s > start + 1000
+    # Taken, it does, at the pull-up's bound (ref_pullup_max_mm_s2 × 50 ms).
+    assert estimator.v_mm_s >= start + FW.ref_pullup_max_mm_s2 * 50 * TICK_US // 1_000_000 - 1

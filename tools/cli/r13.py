@@ -47,6 +47,8 @@ from abs_bench.logs.buslog import read_log
 from abs_bench.reports import r13, r13_adhesion
 from abs_bench.reports.four_wheel import complete_four_wheel_summary, road_peak_friction
 from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
+from abs_bench.reports.hydraulics import CYCLE_BAND_HZ, GRADIENT_BAND_BAR_S, hydraulic_row
+from abs_bench.reports.hydraulics import HEADERS as HYDRAULIC_HEADERS
 from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
 from abs_bench.reports.results import fmt, markdown_table, write_json
 from abs_bench.runs import ecu_under_test
@@ -306,6 +308,11 @@ def build_report(results: dict[str, dict[str, dict[str, Any]]], controller: str,
                 dist_rows.append(cells)
             add(markdown_table(["surface", "bound m", *(f"{e}: m (/bound)" for e in ecus)],
                                dist_rows) + "\n")
+            for label in ecus:
+                table = hydraulic_distance_table(by_key["distance"], label)
+                if table is not None:
+                    add(f"#### {label}: the hydraulic modulator in those stops, {load}\n")
+                    add(table + "\n")
     add("## Figures\n")
     for load in results:
         for test in r13.tests(load):
@@ -315,6 +322,29 @@ def build_report(results: dict[str, dict[str, dict[str, Any]]], controller: str,
                     add(f"- {test.key}, {load}, {label}: ![{test.key} {load} {label}]({figure})")
     add("")
     return "\n".join(lines)
+
+
+def hydraulic_distance_table(distance: dict[str, dict[str, Any]], label: str) -> str | None:
+    """The figures a braking engineer reads of ``label``'s stops from 30 m/s (build and dump
+    gradients, ABS cycles, switchings, pump duty, pedal volume), as the plant measured them
+    (:mod:`abs_bench.reports.hydraulics`), beside the literature's bands; None when the car
+    had no hydraulic modulator."""
+    rows = [row for name, by_ecu in distance.items()
+            if label in by_ecu
+            and (row := hydraulic_row(name, by_ecu[label]["summary"])) is not None]
+    if not rows:
+        return None
+    lo, hi = GRADIENT_BAND_BAR_S
+    flo, fhi = CYCLE_BAND_HZ
+    return (f"Mean gradients between pressure turning points (F = FL, R = RL); the literature: "
+            f"{lo:.0f}–{hi:.0f} bar/s, ABS cycles {flo:g}–{fhi:g} Hz.\n\n"
+            + markdown_table([_cell(h) for h in HYDRAULIC_HEADERS],
+                             [[_cell(c) for c in row] for row in rows]))
+
+
+def _cell(text: str) -> str:
+    """A Markdown table cell: its pipes escaped (the gradients are "front|rear")."""
+    return text.replace("|", "\\|")
 
 
 def adhesion_table(results: dict[str, dict[str, dict[str, Any]]]) -> str:

@@ -88,3 +88,32 @@ def test_the_quarter_car_refuses_the_actuator_option(
     assert main(["run", "--bus", "inprocess", "--quiet", "--actuator", "hydraulic",
                  "--out", str(tmp_path / "out")]) == 2
     assert "--actuator" in capsys.readouterr().err
+
+
+def test_r13_shows_the_modulators_figures_of_its_stops_from_30_m_s(tmp_path: Path) -> None:
+    """``abs-bench r13 --actuator hydraulic``: beside the distances from 30 m/s, the figures
+    the plant measured in those stops (the r13 report's table), and no table for a car
+    without the modulator."""
+    from abs_bench.cli.r13 import hydraulic_distance_table
+
+    summaries = {}
+    for actuator in ("hydraulic", "torque"):
+        out = tmp_path / actuator
+        assert main([*RUN, "--actuator", actuator, "--surface", "wet_asphalt", "--speed", "15",
+                     "--out", str(out)]) == 0
+        summaries[actuator] = json.loads((out / "summary.json").read_text())
+    label = "four-wheel ECU"
+    table = hydraulic_distance_table(
+        {"wet_asphalt": {label: {"summary": summaries["hydraulic"]}}}, label)
+    assert table is not None
+    h = summaries["hydraulic"]["hydraulics"]
+    row = next(line for line in table.splitlines() if line.startswith("| wet_asphalt"))
+    assert f"{h['build_bar_s']['FL']:.0f}\\|{h['build_bar_s']['RL']:.0f}" in row
+    # Every row has the headers' cells: the pipes inside them are escaped.
+    cells = [line.replace("\\|", "").count("|") for line in table.splitlines()
+             if line.startswith("|")]
+    assert len(set(cells)) == 1 and cells[0] == 11
+    assert str(h["valve_switchings_total"]) in row
+    assert "1000–2000 bar/s" in table
+    assert hydraulic_distance_table(
+        {"wet_asphalt": {label: {"summary": summaries["torque"]}}}, label) is None
