@@ -522,19 +522,30 @@ def test_a_log_recorded_over_vcan0_is_intact_and_its_damage_is_found(car: Car,
 
 def test_a_stop_on_a_tick_of_the_truth_cycle_decodes_intact(tmp_path: Path) -> None:
     """The frames that end a run follow the same wheel-speed frames as the truth cycle's of the
-    last tick when the car stops on a tick of that cycle (the four-wheel car on dry asphalt from
-    30 m/s stops at tick 2640 of a 10 ms cycle): they are the run's end, not a second set."""
-    out = tmp_path / "stop"
-    assert main(["run", "--vehicle", "four-wheel", "--bus", "inprocess", "--quiet",
-                 "--no-plots", "--out", str(out)]) == 0
-    assert json.loads((out / "summary.json").read_text())["end_reason"] == "stopped"
-    # The case: no wheel-speed frame between the last cycle's clock frame and the ending one.
+    last tick when the car stops on a tick of that cycle (the four-wheel car on dry asphalt
+    stops on one of its 10 ms cycle from some initial speeds: 30 m/s did with the firmware of
+    stop 32, 28 and 25 m/s do with stop 33's): they are the run's end, not a second set. The
+    test looks for such a speed, so that a firmware change that moves the stop by a tick does
+    not take the case away."""
     wire = vehicle_description("four-wheel").wire
     clock_id = f"{CODEC.frame_id('PlantTruthVehicle'):03X}#"
     tick_id = f"{CODEC.frame_id(wire.message('wheel_speeds')):03X}#"
-    lines = (out / "bus.log").read_text().splitlines()
-    clocks = [i for i, line in enumerate(lines) if clock_id in line]
-    assert not any(tick_id in line for line in lines[clocks[-2]:clocks[-1]])
+
+    def stops_on_the_cycle(speed: str) -> Path | None:
+        out = tmp_path / f"stop-{speed}"
+        assert main(["run", "--vehicle", "four-wheel", "--bus", "inprocess", "--quiet",
+                     "--no-plots", "--speed", speed, "--out", str(out)]) == 0
+        assert json.loads((out / "summary.json").read_text())["end_reason"] == "stopped"
+        # The case: no wheel-speed frame between the last cycle's clock frame and the ending
+        # one.
+        lines = (out / "bus.log").read_text().splitlines()
+        clocks = [i for i, line in enumerate(lines) if clock_id in line]
+        return None if any(tick_id in line for line in lines[clocks[-2]:clocks[-1]]) else out
+
+    found = next((out for speed in ("30", "28", "25", "29", "31", "27", "26", "32")
+                  if (out := stops_on_the_cycle(speed)) is not None), None)
+    assert found is not None, "no initial speed stopped the car on a tick of the truth cycle"
+    out = found
     decoded = decode_log(read_log_records(out / "bus.log"))
     assert decoded.stats.audit.intact, decoded.stats.audit.findings
     assert main(["decode", str(out / "bus.log"), "--no-plots", "--out", str(tmp_path / "d")]) == 0
