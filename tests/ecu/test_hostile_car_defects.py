@@ -60,8 +60,9 @@ def test_a_locked_wheel_re_dumped_on_snow_is_not_braked_back_up(core: str) -> No
 
 def test_the_fastest_wheel_pulls_the_estimate_up_no_faster_than_its_bound() -> None:
     # Braking, the estimate at 12.6 m/s and a wheel spinning back up past the car to 16 m/s
-    # (Burckhardt's wet asphalt: a slip of −0.29): 20 ms of it took the estimate 3.5 m/s up
-    # before the bound; now at most ref_pullup_max·t (2 m/s² × 20 ms = 40 mm/s) and rounding.
+    # (Burckhardt's wet asphalt: a slip of −0.29): 40 ms of it took the estimate 3.5 m/s up
+    # before the bound; now at most ref_pullup_max·t (2 m/s² × 20 ms = 40 mm/s here) and
+    # rounding.
     est = ReferenceSpeedEstimator(FW, TICK_US)
     car = 12_600
     est.step((_raw(car),) * 4, 0, 0, braking=False)
