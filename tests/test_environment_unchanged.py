@@ -58,6 +58,7 @@ def test_reading_and_copying_the_environment_is_not_a_write() -> None:
     assert environ_writes(ast.parse(text)) == []
 
 
+@pytest.mark.slow
 def test_no_package_writes_the_environment() -> None:
     found = []
     for package in PACKAGES:

@@ -73,6 +73,7 @@ def _clean_env(tmp: Path) -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_the_wheel_holds_every_package(installed: Path) -> None:
     listing = _run([str(installed / "python"), "-c",
                     "import abs_bench.cli, abs_bench.runs.inprocess, abs_bench.campaigns.spec, "

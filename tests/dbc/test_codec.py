@@ -436,6 +436,7 @@ def test_values_encode_as_the_signals_by_name(case: tuple[str, dict[str, float |
     assert mc.encode([raw[name] for name in mc.signal_names]) == expected
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None)
 @given(case=_message_and_physical_values(), data=st.data())
 def test_physical_values_with_ints_encode_as_cantools(
@@ -475,6 +476,7 @@ def _acceptable(signal: SignalSpec, value: object, scaling: bool) -> bool:
         signal.raw_minimum <= signal.to_raw(value) <= signal.raw_maximum)
 
 
+@pytest.mark.slow
 @settings(max_examples=600, deadline=None)
 @given(
     message=st.sampled_from(default_codec().message_names),
@@ -502,6 +504,7 @@ def test_encode_takes_exactly_finite_numbers_in_range(
                 attempt()
 
 
+@pytest.mark.slow
 @settings(max_examples=600, deadline=None)
 @given(
     message=st.sampled_from(default_codec().message_names),

@@ -7,6 +7,7 @@ the DBC's counter signals.
 
 from __future__ import annotations
 
+import pytest
 from cantools.autosar.end_to_end import (
     apply_profile2_crc,
     check_profile2_crc,
@@ -43,6 +44,7 @@ def test_every_data_id_at_every_counter_matches_cantools() -> None:
             assert protected[0] == compute_profile2_crc(bytes(payload), data_id)
 
 
+@pytest.mark.slow
 @settings(max_examples=2000, deadline=None)
 @given(payload=st.binary(min_size=2, max_size=8), ids=DATA_IDS)
 def test_protect_and_check_match_cantools_helpers(payload: bytes, ids: tuple[int, ...]) -> None:

@@ -54,6 +54,7 @@ def key_file(tmp_path: Path) -> Path:
 # -- the control is the same -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 @pytest.mark.parametrize("car", [n for n, v in VEHICLES.items() if v.offers(Capability.SECOC)])
 def test_a_run_with_secoc_computes_what_it_computes_without(car: str, core: str, key_file: Path,
@@ -341,6 +342,7 @@ def test_status_and_hello_say_what_the_layer_did() -> None:
     assert ecu.on_watchdog()[-1] == hello[3]
 
 
+@pytest.mark.slow
 def test_bad_secoc_options_are_one_line_and_exit_2(tmp_path: Path) -> None:
     missing = str(tmp_path / "none.key")
     commands = [

@@ -453,6 +453,7 @@ def test_a_large_key_file_is_refused_before_it_is_read(tmp_path: Path) -> None:
         load_key(just)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["option", "environment"])
 def test_a_key_from_dev_zero_is_one_line_at_once_on_every_reader(tmp_path: Path,
                                                                  how: str) -> None:
@@ -490,6 +491,7 @@ def test_the_key_path_comes_from_the_option_else_the_environment(
     assert key_path(None) == tmp_path / "xdg" / "abs-can-bench" / "secoc-dev.key"
 
 
+@pytest.mark.slow
 def test_the_setup_command_makes_the_key_once(tmp_path: Path) -> None:
     env = {**os.environ, "ABS_BENCH_SECOC_KEY": str(tmp_path / "k.key")}
     command = [sys.executable, "-m", "abs_dbc.secoc_keys", "generate"]

@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from abs_dbc import c_build
 
 #: Tries the lock without waiting from another process: exit 3 if it is held, 0 if it is got.
@@ -38,6 +40,7 @@ BUILD = ("from abs_ecu import c_native\n"
          "print(c_native.build_native().artefact)\n")
 
 
+@pytest.mark.slow
 def test_three_processes_building_one_fresh_directory_all_get_the_program(tmp_path: Path
                                                                           ) -> None:
     env = {**os.environ, "ABS_ECU_C_BUILD_DIR": str(tmp_path)}

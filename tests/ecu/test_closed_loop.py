@@ -115,6 +115,7 @@ def check_first_build(surface: str, result: Any, bounds: tuple[float, float, flo
     assert result.summary["first_lock_time_s"] is None and not np.any(trace["wheel_locked"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surface", list(SURFACES))
 def test_slip_tracks_the_target_on_every_surface(surface: str) -> None:
     result, rec = run(surface)
@@ -129,6 +130,7 @@ def test_slip_tracks_the_target_on_every_surface(surface: str) -> None:
     assert rec.commands == result.summary["received_commands"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surface", list(SURFACES))
 def test_first_build_meets_its_bounds_with_sensor_noise(surface: str) -> None:
     """The noise the tests use (0.05 rad/s, 0.01 m/s), seeds 0–3: the worst of each figure."""
@@ -151,6 +153,7 @@ class PhaseRecordingCore(EcuCore):
         return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["flc-vzlc", "flc-vzlc-fixed", "flc", "pid"])
 @pytest.mark.parametrize("surface", ["dry_asphalt", "snow"])
 def test_every_regulator_takes_over_bumplessly(controller: str, surface: str) -> None:

@@ -271,6 +271,7 @@ pedal = st.builds(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(
     st.sampled_from(["flc-vzlc", "flc-vzlc-fixed", "flc"]),

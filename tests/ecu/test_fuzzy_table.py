@@ -75,6 +75,7 @@ def test_packaged_table_shape_and_size(table: FuzzyTableQ15) -> None:
     assert all(Q15_MIN <= v <= Q15_MAX for v in table.entries_q15)
 
 
+@pytest.mark.slow
 def test_knots_are_the_surface_rounded(table: FuzzyTableQ15, surface: FuzzySurface) -> None:
     axis = np.linspace(-1.0, 1.0, 33)
     ee, cc = np.meshgrid(axis, axis, indexing="ij")
@@ -101,6 +102,7 @@ def test_lookup_arithmetic_is_within_bound_of_exact_bilinear(e_q15: int, ce_q15:
     assert abs(out - _exact_bilinear(t, e_q15, ce_q15)) <= ARITHMETIC_BOUND_LSB
 
 
+@pytest.mark.slow
 def test_error_between_knots_is_within_measured_bound(surface: FuzzySurface) -> None:
     rng = np.random.default_rng(2024)
     e = rng.integers(Q15_MIN, Q15_MAX + 1, 1500)

@@ -36,6 +36,7 @@ def _raw(speed_mm_s: int) -> int:
     return round(speed_mm_s * 64 / FW.wheel_radius_mm)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_a_locked_wheel_re_dumped_on_snow_is_not_braked_back_up(core: str) -> None:
     # r13's dry → snow at 40 km/h on the hostile car: a locked front wheel on Burckhardt's snow

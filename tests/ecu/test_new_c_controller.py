@@ -122,6 +122,7 @@ def _edit_registry(header: Path) -> None:
     header.write_text(text, encoding="utf-8")
 
 
+@pytest.mark.slow
 def test_a_controller_in_three_files_is_built_and_found_in_the_table(tmp_path: Path) -> None:
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:

@@ -167,6 +167,7 @@ def tainted_four_wheel_calibration() -> FourWheelCalibration:
                          if f.name != "source"})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["flc-vzlc", "pid"])
 @pytest.mark.parametrize("slip_target", ["adaptive", "fixed"])
 def test_four_wheel_core_runs_a_stop_on_tainted_integers(controller: str,

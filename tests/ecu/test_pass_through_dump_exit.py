@@ -15,6 +15,7 @@ from abs_ecu.four_wheel_calibration import default_four_wheel_calibration
 FW = default_four_wheel_calibration()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_a_front_wheel_dumped_at_low_speed_on_dry_asphalt_is_braked_again(core: str) -> None:
     # The robustness campaign's 8 % downhill on dry asphalt: the grade reads as an accelerometer

@@ -25,6 +25,7 @@ def _run(key: str, core: str) -> tuple[robustness.RobustnessCase, np.ndarray, di
     return case, result.trace, row
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_dry_to_wet_asphalt_rebuilds_the_dumped_front_wheels_at_once(core: str) -> None:
     # The robustness campaign's dry → wet asphalt from 100 km/h. At the crossing (12.6 m/s)
@@ -50,6 +51,7 @@ def test_dry_to_wet_asphalt_rebuilds_the_dumped_front_wheels_at_once(core: str) 
     assert row["after_jump_over_bound"] < 1.10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_snow_to_wet_asphalt_passes(core: str) -> None:
     # Snow → wet asphalt from 80 km/h: after the jump the front wheels' target walks toward
@@ -61,6 +63,7 @@ def test_snow_to_wet_asphalt_passes(core: str) -> None:
     assert row["after_jump_over_bound"] < 1.10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_a_laden_car_on_snow_does_not_exit_its_dumps_as_on_a_grippier_road(core: str) -> None:
     # The torque balance divides by the calibrated car's load: r13's laden adhesion test on

@@ -4,6 +4,8 @@ the pass-through ramp, as one whose slip stays far below its target does."""
 
 from __future__ import annotations
 
+import pytest
+
 from abs_bench.reports import r13
 from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
@@ -21,6 +23,7 @@ def test_each_class_top_is_the_highest_point_of_its_curve() -> None:
         assert top > 0
 
 
+@pytest.mark.slow
 def test_the_rear_axle_leaves_snows_class_soon_after_it_meets_dry_asphalt() -> None:
     # r13's unladen low → high stop (snow → dry asphalt from 60 km/h), the Python core. Held at
     # snow's torque on dry asphalt, the rear wheels slip 0.010–0.014 against an exit threshold

@@ -25,6 +25,7 @@ def _run(key: str, core: str) -> tuple[robustness.RobustnessCase, np.ndarray, di
     return case, result.trace, result.summary
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_snow_to_dry_asphalt_brakes_the_front_wheels_on_the_asphalt_at_once(core: str) -> None:
     # The robustness campaign's snow → dry asphalt from 60 km/h. At the crossing the front
@@ -46,6 +47,7 @@ def test_snow_to_dry_asphalt_brakes_the_front_wheels_on_the_asphalt_at_once(core
     assert row["after_jump_over_bound"] < 1.10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_a_wheel_on_its_own_road_still_rebuilds_at_the_rebuild_share(core: str) -> None:
     # Issue 21's snow stop: after the first cycle the front wheels slip 0.004–0.014 against

@@ -14,6 +14,7 @@ from abs_bench.runs.inprocess import run_inprocess
 from abs_plant.four_wheel_load import LADEN
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_a_front_wheel_locking_during_the_release_dumps_at_once(core: str) -> None:
     # Cobblestone → snow from 100 km/h: the rear axle is released as the front axle meets the

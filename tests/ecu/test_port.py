@@ -50,6 +50,7 @@ def _summary(path: Path) -> dict[str, Any]:
     return {k: v for k, v in data.items() if k not in _NOT_COMPARED}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", [
     ["--surface", "wet_asphalt", "--wheel-noise", "0.05", "--vehicle-noise", "0.05", "--seed",
      "3"],
@@ -87,6 +88,7 @@ def test_our_tree_answers_frame_for_frame_as_the_c_app() -> None:
     assert port.ticks == ours.ticks == 2
 
 
+@pytest.mark.slow
 def test_a_foreign_tree_runs_in_process(tmp_path: Path) -> None:
     out, status = _run(tmp_path, "bb", ["--fw-src", str(BANG_BANG), "--surface", "snow",
                                         "--speed", "15"])
@@ -113,6 +115,7 @@ def _tree(tmp_path: Path, text: str) -> Path:
     return tree
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("make", "said"), [
     (lambda tmp: tmp / "absent", "is not a directory"),
     (lambda tmp: (tmp / "empty").mkdir() or tmp / "empty", "has none"),
@@ -147,6 +150,7 @@ def test_options_of_the_bench_firmware_are_refused_with_a_tree(
     assert len(err) == 1 and "Expected no --controller with --fw-src" in err[0], err
 
 
+@pytest.mark.slow
 def test_a_reply_beyond_the_interfaces_bounds_is_a_defect(tmp_path: Path) -> None:
     tree = _tree(tmp_path, ENTRY_POINTS.replace("return 0u; }\nuint32_t abs_port_on_frame",
                                                 "return 9u; }\nuint32_t abs_port_on_frame")

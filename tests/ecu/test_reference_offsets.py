@@ -30,6 +30,7 @@ FW = default_four_wheel_calibration()
 TICK_US = 1000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("core", "offset_m_s2"), [
     ("c", -0.3), ("c", 0.05), ("c", 0.3), ("python", -0.3), ("python", 0.05)])
 def test_the_car_stops_on_snow_with_an_unlearned_offset(core: str, offset_m_s2: float) -> None:
@@ -49,6 +50,7 @@ def test_the_car_stops_on_dry_asphalt_with_an_unlearned_offset(offset_m_s2: floa
     assert row["stopped"] and row["over_bound"] <= BOUND_SHARE_MAX, row
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("core", "load_state"), [
     ("c", UNLADEN), ("c", LADEN), ("python", LADEN)])
 def test_the_split_50_stop_brakes_at_the_split_bar(core: str, load_state: str) -> None:

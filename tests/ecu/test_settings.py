@@ -298,6 +298,7 @@ MOVING_ZERO = CAL.replace(z0_schedule=((5000, 29491), (16000, 26214)),
                           gain_schedule=((5000, 2560, 256000, 30), (16000, 3584, 179200, 50)))
 
 
+@pytest.mark.slow
 def test_the_zero_and_the_gain_schedule_switch_separately() -> None:
     runs = {}
     cal = MOVING_ZERO

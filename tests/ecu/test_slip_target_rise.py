@@ -5,6 +5,8 @@ in force still votes; and the stop that found it."""
 
 from __future__ import annotations
 
+import pytest
+
 from abs_bench.reports import robustness
 from abs_bench.runs.controllers import make_ecu_app
 from abs_bench.runs.inprocess import run_inprocess
@@ -72,6 +74,7 @@ def test_a_settled_estimate_still_votes() -> None:
     assert classes[-1] == nearest_class(11862, SLIP, CLASSES) != DRY
 
 
+@pytest.mark.slow
 def test_snow_to_dry_asphalt_keeps_the_front_wheels_on_dry_asphalts_class() -> None:
     # Before the rule: the front wheels took cobblestone's class 246 ms after the crossing, its
     # target ramped to 0.313, the wheels locked (slip 0.94) and the dump cost the stop 1.318 ×

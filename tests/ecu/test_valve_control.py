@@ -132,6 +132,7 @@ def test_the_applied_torques_are_the_pressures_over_the_torque_gain() -> None:
                                             round(CAL.max_mbar * 1024 / gains[3]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_the_torque_balance_reads_the_pressure_models_torque(core: str) -> None:
     """On the hydraulic car the four-wheel ECU's torque balance takes each wheel's applied

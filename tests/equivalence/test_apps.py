@@ -57,6 +57,7 @@ def _ticks_per_variant_reached() -> Iterator[None]:
 # -- closed loop ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surface", SURFACES)
 @pytest.mark.parametrize("noisy", [False, True])
 def test_closed_loop_flc_vzlc_on_every_surface(surface: str, noisy: bool) -> None:
@@ -68,6 +69,7 @@ def test_closed_loop_flc_vzlc_on_every_surface(surface: str, noisy: bool) -> Non
     assert ticks > 1000 and same_trace
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", VARIANTS[1:])
 @pytest.mark.parametrize("surface", ["dry_asphalt", "snow"])
 def test_closed_loop_other_variants(variant: str, surface: str) -> None:
@@ -79,6 +81,7 @@ def test_closed_loop_other_variants(variant: str, surface: str) -> None:
     assert ticks > 1000 and same_trace
 
 
+@pytest.mark.slow
 def test_closed_loop_with_a_pedal_release_and_reapply() -> None:
     scenario = Scenario(pedal=PedalProfile.parse("4000@0,0@0.6,2500@1.0,4000@1.5"),
                         end_time_s=2.5)
@@ -156,6 +159,7 @@ def test_pedal_errors_counter_plausibility_and_timeout(rx: RxCode) -> None:
         drv.tick(pedal=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", VARIANTS)
 def test_recovery_after_one_second_and_latched_faults(controller: str) -> None:
     drv = active(controller)
@@ -188,6 +192,7 @@ def test_slow_speed_and_low_speed_off() -> None:
 # -- app level: the frame tests of tests/ecu/test_app.py -----------------------------------
 
 
+@pytest.mark.slow
 def test_garbage_and_corrupt_frames_at_the_app() -> None:
     events = cdiff.random_events(1234, 3000, cdiff.StreamMix(crc=0.2, length=0.1, garbage=0.3))
     _count, _ticks, mismatch = cdiff.compare_apps(events, EcuApp(), CEcuApp())
@@ -216,6 +221,7 @@ mixes = st.builds(cdiff.StreamMix, crc=probability, length=probability,
                   pedal_missing=probability)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", VARIANTS)
 @settings(max_examples=STREAM_EXAMPLES, deadline=None, derandomize=True, database=None)
 @given(seed=st.integers(0, 2**32 - 1), mix=mixes)
@@ -288,6 +294,7 @@ def test_fixed_zero_variants() -> None:
             drv.tick()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("controller", "values"), [
     ("flc-vzlc", {"z0_schedule": 0}),
     ("flc-vzlc", {"gain_schedule": 0}),
@@ -329,6 +336,7 @@ def four_wheel_scenario(road: str, channels: int = 4) -> FourWheelScenario:
                              end_time_s=1.5, pedal=PEDAL_STEP, channels=channels, **SENSORS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", VARIANTS)
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_every_controller_on_every_vehicle(vehicle: str, controller: str) -> None:
@@ -342,6 +350,7 @@ def test_every_controller_on_every_vehicle(vehicle: str, controller: str) -> Non
     assert ticks > 1000 and same_trace
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("road", "controller", "slip_target", "rear_axle", "channels"), [
     ("dry_asphalt/snow", "flc-vzlc", "adaptive", "individual", 4),
     ("dry_asphalt,snow@8", "pid", "fixed", "individual", 3),
@@ -357,6 +366,7 @@ def test_four_wheel_layouts_and_slip_targets(road: str, controller: str, slip_ta
     assert ticks == 1500 and same_trace
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("road", ["wet_asphalt", "cobblestone"])
 def test_four_wheel_peak_guard_on_burckhardts_tyre(road: str) -> None:
     # On Burckhardt's tyre the slip target's peak guard acts (abs_ecu.slip_target): on wet
@@ -383,6 +393,7 @@ def test_four_wheel_peak_guard_on_burckhardts_tyre(road: str) -> None:
     assert ticks > 1000 and same_trace
 
 
+@pytest.mark.slow
 def test_four_wheel_while_the_reference_axle_probes() -> None:
     # Issue 21's stop on snow with an unlearned +0.3 m/s² offset: the rear axle is released
     # and the estimate re-measured (tests/ecu/test_reference_offsets.py) within these 4 s.
@@ -397,6 +408,7 @@ def test_four_wheel_while_the_reference_axle_probes() -> None:
     assert ticks == 4000 and same_trace
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("surface", "controller"), [
     ("cobblestone", "flc-vzlc"), ("dry_asphalt", "pid"), ("wet_asphalt,snow@20", "flc-vzlc"),
 ])
@@ -419,6 +431,7 @@ RARE = cdiff.FourWheelStreamMix(crc=0.001, length=0.0005, counter_repeat=0.0005,
                                 garbage=0.005, silence=0.0002, hello=0.001)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rear_axle", [None, "individual"])
 @pytest.mark.parametrize("controller", ["flc-vzlc", "pid", "bang-bang"])
 @pytest.mark.parametrize("mix", [cdiff.FourWheelStreamMix(), RARE], ids=["frequent", "rare"])
@@ -434,6 +447,7 @@ def test_four_wheel_random_frame_streams(controller: str, mix: cdiff.FourWheelSt
     assert ticks > 1900
 
 
+@pytest.mark.slow
 def test_four_wheel_while_wheel_speed_frames_are_lost() -> None:
     # 20 % of WheelSpeeds4W lost while the rear axle probes: the estimator and the axle step
     # by the ticks the counter says elapsed, in both firmwares alike.
@@ -449,6 +463,7 @@ def test_four_wheel_while_wheel_speed_frames_are_lost() -> None:
     assert ticks > 3000 and same_trace
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dropout", ["FL@1", "RR@1:0.05"], ids=["dead", "glitch"])
 @pytest.mark.parametrize("rear_axle", [None, "individual"])
 def test_four_wheel_with_a_dead_wheel_speed_channel(dropout: str, rear_axle: str | None) -> None:

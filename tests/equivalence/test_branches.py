@@ -327,6 +327,7 @@ def _plan_id(stream: cbranches.Stream, setup: cbranches.Setup) -> str:
     return f"{stream.name}-{setup.controller}-{setup.tick_us}us{calibration}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("stream", "setup"), [
     pytest.param(stream, setup, id=_plan_id(stream, setup)) for stream, setup in cbranches.plan()])
 def test_targeted_stream_equal_in_python_and_c_and_reaching_its_condition(

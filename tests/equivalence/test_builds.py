@@ -55,6 +55,7 @@ def stop_events() -> list[cdiff.Event]:
     return list(pil.ecu_input_events([e for e in sent if isinstance(e, Frame)]))
 
 
+@pytest.mark.slow
 def test_sanitizer_build_of_the_harness_runs_clean_and_equal() -> None:
     """-Wall -Wextra -Werror -fsanitize=undefined,address: built, run, and no report."""
     build = c_build.build_host_harness()
@@ -68,6 +69,7 @@ def test_sanitizer_build_of_the_harness_runs_clean_and_equal() -> None:
         assert pil.decode_output(output).frames == python_frames(events, controller)
 
 
+@pytest.mark.slow
 def test_a_deliberately_broken_rounding_is_caught_with_its_first_tick(
         capsys: pytest.CaptureFixture[str]) -> None:
     """ABS_BREAK_ROUNDING truncates the fuzzy lookup's last shift instead of rounding."""
@@ -102,6 +104,7 @@ def test_firmware_sources_hold_no_float_and_only_freestanding_headers() -> None:
             assert header in ("stdint.h", "stddef.h", "string.h"), (path.name, header)
 
 
+@pytest.mark.slow
 def test_control_path_coverage_is_reported_and_held(capsys: pytest.CaptureFixture[str]) -> None:
     figures = ccoverage.measure()
     with capsys.disabled():
@@ -116,6 +119,7 @@ def test_control_path_coverage_is_reported_and_held(capsys: pytest.CaptureFixtur
 pil_missing = pil.pil_unavailable_reason()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 def test_pil_stop_equals_python_and_image_has_no_float() -> None:
     events = stop_events()
@@ -131,6 +135,7 @@ def test_pil_stop_equals_python_and_image_has_no_float() -> None:
     assert not re.search(r"__aeabi_(d|f)\w+|phys_range", symbols)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_pil_random_streams_equal_python(variant: str) -> None:

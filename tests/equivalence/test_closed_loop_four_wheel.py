@@ -31,11 +31,13 @@ def _road(text: str) -> dict[str, Any]:
     return {"road_left": left, "road_right": right}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surface", ["dry_asphalt", "wet_asphalt", "cobblestone", "snow"])
 def test_every_surface(surface: str, fused_identical: Callable[..., RunResult]) -> None:
     fused_identical(FourWheelScenario(**_road(surface)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", [
     FourWheelScenario(**_road("dry_asphalt,snow@20"), channels=3),
     FourWheelScenario(**_road("dry_asphalt/snow")),

@@ -154,6 +154,7 @@ def test_a_value_off_the_wire_falls_back_untouched(monkeypatch: pytest.MonkeyPat
     assert ecu.snapshot() == python_ecu.snapshot() and ecu.ticks == python_ecu.ticks
 
 
+@pytest.mark.slow
 def test_a_road_of_the_most_segments_the_index_holds_runs_the_same_both_ways(
         fused_identical: Callable[..., RunResult]) -> None:
     """32 768 segments a millimetre apart: the stop crosses them all, the index reaches 32 767

@@ -95,6 +95,7 @@ class _Twin(ValveControl):
         return command
 
 
+@pytest.mark.slow
 def test_every_tick_of_a_hydraulic_stop_matches_python(tmp_path: Any) -> None:
     scenario = FourWheelScenario.from_mapping({
         "surface": "wet_asphalt,snow@10", "end_time_s": 2.0, "initial_speed_m_s": 20.0,
@@ -118,6 +119,7 @@ def test_every_tick_of_a_hydraulic_stop_matches_python(tmp_path: Any) -> None:
 # -- the C app's valve command (abs_app_use_valves) -------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_c_app_commands_the_valves_as_the_python_app() -> None:
     """Closed around the hydraulic car: every frame either app sends (ValveCmd4W before each
     BrakeTorqueCmd4W) and every state field, the valve control's included, at every tick; the
@@ -132,6 +134,7 @@ def test_the_c_app_commands_the_valves_as_the_python_app() -> None:
     assert ticks == 1500 and same_trace
 
 
+@pytest.mark.slow
 def test_the_c_app_commands_the_valves_on_random_frame_streams() -> None:
     """Corrupt, short and missing frames, silences and hellos: the valve control steps on every
     tick (answered or not) alike, its command goes out with the same counter."""

@@ -159,6 +159,7 @@ def test_a_scenario_carries_its_faults_and_a_fault_free_one_is_unchanged() -> No
         Scenario.from_mapping({"faults": "drop:WheelSpeed"})
 
 
+@pytest.mark.slow
 def test_the_run_command_refuses_a_bad_fault_in_one_line(tmp_path: object) -> None:
     done = subprocess.run(
         [sys.executable, "-m", "abs_bench.cli", "run", "--bus", "inprocess", "--fault",

@@ -143,6 +143,7 @@ def test_a_widened_truth_signal_keeps_the_bytes_of_every_non_negative_value(
         assert raw == round(value / spec.scale)  # the unsigned field's bits, unchanged
 
 
+@pytest.mark.slow
 def test_a_re_accelerating_wheel_of_the_four_wheel_car_ends_its_run_normally() -> None:
     # Snow, then dry asphalt from 40 m, from 60 km/h on Burckhardt's tyre: a wheel the ECU
     # releases on the dry road spins up past the car, its force lagging the slip by the

@@ -214,12 +214,14 @@ def _cases() -> Iterator[tuple[str, Scenario, TorqueLaw]]:
            lambda tick: 4000.0 * (tick % 50 < 25))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("scenario", "law"), [(s, law) for _, s, law in _cases()],
                          ids=[name for name, _, _ in _cases()])
 def test_compiled_run_equals_the_python_run(scenario: Scenario, law: TorqueLaw) -> None:
     assert _assert_same_run(scenario, law) > 100
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(
     segments=st.lists(st.tuples(st.integers(1, 60), st.floats(-1000.0, 6000.0)), min_size=1,

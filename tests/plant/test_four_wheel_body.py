@@ -44,6 +44,7 @@ def _rows(scenario: FourWheelScenario, stepper: str) -> np.ndarray:
     return np.array(rows)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tyre", ["paper", "burckhardt"])
 def test_the_compiled_stepper_equals_python_on_the_sprung_body(tyre: str) -> None:
     scenario = _scenario(tyre=tyre, surface="dry_asphalt/wet_asphalt,snow@9", end_time_s=0.6,

@@ -46,6 +46,7 @@ def _open_loop_rows(scenario: FourWheelScenario, stepper: str) -> np.ndarray:
     return np.array(rows)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("road", ["dry_asphalt,snow@7", "wet_asphalt/cobblestone"])
 def test_the_compiled_stepper_equals_python_on_burckhardts_tyre(road: str) -> None:
     scenario = _scenario(surface=road, grade_pct="3,-6@5:2", accel_noise_m_s2=0.05,

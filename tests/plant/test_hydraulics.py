@@ -107,6 +107,7 @@ def test_dump_gradient_and_the_accumulator_fills_then_the_pump_empties_it() -> N
     assert min(modulator.volumes[ACCUMULATOR0 + k] for k in range(2)) >= 0.0
 
 
+@pytest.mark.slow
 def test_hold_keeps_the_pressure() -> None:
     modulator = HydraulicModulator(P, H)
     force = pedal_force_for_pressure_n(120.0 * BAR_PA, P)

@@ -69,6 +69,7 @@ def test_a_curve_tighter_than_the_bench_takes_is_refused() -> None:
     assert FourWheelScenario.from_mapping(curved.to_mapping()) == curved
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", ["turn-dry-100-r500", "turn-snow-80-r1000"])
 def test_braking_in_a_turn_keeps_the_car_in_its_lane(key: str) -> None:
     # Before the rear axle's cap (abs_ecu.cornering) the ECU held the rear wheels at the

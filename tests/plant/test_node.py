@@ -45,6 +45,7 @@ def run_node(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[st
     return subprocess.run([*NODE, *args], capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_open_loop_writes_trace_and_summary_with_table_iv_figures(tmp_path: Path) -> None:
     trace, summary = tmp_path / "trace.csv", tmp_path / "summary.json"
     done = run_node(
@@ -66,6 +67,7 @@ def test_open_loop_writes_trace_and_summary_with_table_iv_figures(tmp_path: Path
     assert json.loads(done.stdout.strip().splitlines()[-1])["end_reason"] == "end_time"
 
 
+@pytest.mark.slow
 def test_any_vehicle_runs_open_loop_with_its_trace_exact_in_npy_and_csv(
         tmp_path: Path, car: Car) -> None:
     csv, npy = tmp_path / "trace.csv", tmp_path / "trace.npy"
@@ -83,6 +85,7 @@ def test_any_vehicle_runs_open_loop_with_its_trace_exact_in_npy_and_csv(
     assert all(np.all(rows[name][:-1] == 200.0) for name in commands)
 
 
+@pytest.mark.slow
 def test_sigterm_ends_the_run_cleanly_with_what_was_recorded(tmp_path: Path, car: Car) -> None:
     trace, summary = tmp_path / "trace.csv", tmp_path / "summary.json"
     proc = subprocess.Popen(
@@ -104,6 +107,7 @@ def test_sigterm_ends_the_run_cleanly_with_what_was_recorded(tmp_path: Path, car
     assert rows["tick"][-1] == result["ticks"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
@@ -123,11 +127,13 @@ def test_bad_input_is_one_line_and_a_non_zero_exit(args: list[str], expected: st
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
+@pytest.mark.slow
 def test_open_loop_needs_exactly_one_torque_source() -> None:
     done = run_node("--mode", "open-loop", *VIRTUAL)
     assert done.returncode == 2 and "exactly one of --torque-nm" in done.stderr
 
 
+@pytest.mark.slow
 def test_lockstep_without_an_ecu_says_so(tmp_path: Path, car: Car) -> None:
     done = run_node("--vehicle", car.name, "--mode", "lockstep", "--ecu-wait-s", "0.5",
                     *VIRTUAL)
@@ -136,6 +142,7 @@ def test_lockstep_without_an_ecu_says_so(tmp_path: Path, car: Car) -> None:
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.slow
 def test_bad_scenario_file_names_the_field(tmp_path: Path) -> None:
     scenario = tmp_path / "s.toml"
     scenario.write_text('initial_speed_m_s = 20.0\nsurface = "gravel"\n')

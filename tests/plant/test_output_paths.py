@@ -106,6 +106,7 @@ def test_the_temporary_name_keeps_the_suffix_unless_readers_glob_it(tmp_path: Pa
 # -- abs-plant ---------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_plant_node_refuses_outputs_that_would_replace_its_scenario(tmp_path: Path) -> None:
     scenario = tmp_path / "scenario.json"
     scenario.write_text('{"end_time_s": 0.1}\n', encoding="utf-8")

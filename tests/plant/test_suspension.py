@@ -47,6 +47,7 @@ def _simulate(force_n: float, seconds: float, x0: Sequence[float] = (0.0, 0.0, 0
     return np.array(times), np.array(states), np.array(loads)
 
 
+@pytest.mark.slow
 def test_front_load_builds_over_the_first_cycle_then_settles_at_the_rigid_transfer() -> None:
     decel = 9.0  # m/s², a hard stop
     force = -CAR.mass_kg * decel
@@ -65,6 +66,7 @@ def test_front_load_builds_over_the_first_cycle_then_settles_at_the_rigid_transf
     assert loads[-1].sum() == pytest.approx(CAR.mass_kg * CAR.gravity_m_s2, rel=1e-4)
 
 
+@pytest.mark.slow
 def test_pitch_mode_is_near_one_and_a_half_hertz_and_damped_as_set() -> None:
     f_pitch = C.pitch_frequency_hz()
     assert 1.3 < f_pitch < 1.7

@@ -104,6 +104,7 @@ def test_netns_runs_of_two_workers_give_the_inprocess_rows(tmp_path: Path) -> No
         assert _figures(row) == _figures(by_bus["inprocess"][point])
 
 
+@pytest.mark.slow
 def test_a_run_in_a_sandbox_of_its_own_gives_the_inprocess_row() -> None:
     reason = sandbox.unavailable_reason()
     if reason is not None:
@@ -140,6 +141,7 @@ def test_netns_runs_take_the_slip_target_of_the_campaign() -> None:
             != rows["netns", "adaptive"]["stopping_distance_m"])
 
 
+@pytest.mark.slow
 def test_a_run_in_a_sandbox_of_its_own_takes_its_slip_target() -> None:
     reason = sandbox.unavailable_reason()
     if reason is not None:

@@ -82,6 +82,7 @@ def local_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return where / "ds"
 
 
+@pytest.mark.slow
 def test_a_dask_cluster_gives_the_same_dataset_as_the_local_pool(
         local_dataset: Path, tmp_path: Path) -> None:
     from distributed import Client, LocalCluster
@@ -213,6 +214,7 @@ def small_plan(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
     yield plan(campaign, tmp_path_factory.mktemp("empty"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("wrapper", [dying_task, raising_task], ids=["killed", "raising"])
 def test_a_failing_run_is_retried_once_then_recorded_as_failed(
         wrapper: Any, small_plan: Any, tmp_path: Path) -> None:
@@ -297,6 +299,7 @@ def test_ctrl_c_keeps_what_finished_and_the_same_command_resumes(tmp_path: Path)
 # -- report -------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_report_is_written_and_a_worst_case_command_makes_that_run(
         local_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     done = write_report(local_dataset, tmp_path / "report", worst=3)
@@ -322,6 +325,7 @@ def test_the_report_is_written_and_a_worst_case_command_makes_that_run(
     assert summary["scenario"]["surface"] == worst["scenario_surface"]
 
 
+@pytest.mark.slow
 def test_a_worst_case_command_of_a_faulted_campaign_makes_the_faulted_run(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     campaign = {"name": "faulted", "scenario": {"end_time_s": 0.3},
@@ -350,6 +354,7 @@ def test_a_worst_case_command_of_a_faulted_campaign_makes_the_faulted_run(
     assert flatten({"f": summary["faults"]})["f"] == faulted[FAULT_HITS_COLUMN]
 
 
+@pytest.mark.slow
 def test_a_report_of_a_sampled_campaign_bands_its_speeds(tmp_path: Path) -> None:
     """Rows made one by one (no cluster needed), many distinct speeds: shown as bands."""
     campaign = campaign_from_mapping({

@@ -52,6 +52,7 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return where / "ds"
 
 
+@pytest.mark.slow
 def test_each_row_is_abs_bench_run_with_that_slip_target(dataset: Path, tmp_path: Path) -> None:
     rows = read_rows(dataset, "slip")
     assert len(rows) == 4 and all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
@@ -86,6 +87,7 @@ def test_the_campaign_files_axis_is_the_command_lines(tmp_path: Path) -> None:
     assert {r.slip_target_mode for r in only.runs} == {"adaptive"}
 
 
+@pytest.mark.slow
 def test_the_report_tells_the_modes_apart_and_its_command_makes_the_run(
         dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     done = write_report(dataset, tmp_path / "report", worst=2)

@@ -41,6 +41,7 @@ def one_error_line(stderr: str) -> str:
 # -- fault times --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text", [
     "drop:WheelSpeed:from=1e308", "drop:WheelSpeed:to=1e308", "drop:WheelSpeed:for=1e308",
     "drop:WheelSpeed:from=16000:for=1000", "delay:WheelSpeed:by=1e308",
@@ -69,6 +70,7 @@ def test_a_fault_time_past_the_longest_run_is_one_line_in_run_and_up_front_in_sw
 # -- road segments ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["python", "c"])
 def test_a_scenario_file_of_too_many_segments_is_one_line_before_anything_is_written(
     core: str, tmp_path: Path

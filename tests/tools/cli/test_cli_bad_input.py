@@ -128,6 +128,7 @@ def test_unwritable_out_file_is_refused_before_the_work(
     assert "--out" in one_error_line(capsys.readouterr().err)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bad", BAD_FILES.values(), ids=BAD_FILES.keys())
 @pytest.mark.parametrize("option", ["--trace", "--summary"])
 def test_abs_plant_refuses_an_unwritable_output_before_the_run(
@@ -170,6 +171,7 @@ NOT_JSON_OR_TOML = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("content", NOT_JSON_OR_TOML.values(), ids=NOT_JSON_OR_TOML.keys())
 @pytest.mark.parametrize("suffix", [".json", ".toml"])
 @pytest.mark.parametrize("program", ["abs-bench run", "abs-plant"])
@@ -222,6 +224,7 @@ def _over(message: str, signal: str) -> float:
 PEDAL_OVER = _over("DriverBrakeDemand", "PedalTorqueDemand")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options", [
     ["--end-time", "1e308"],
     ["--end-time", repr(_over("PlantTruthKinematics",
@@ -298,6 +301,7 @@ def test_sensor_noise_saturates_at_the_wire_instead_of_failing(tmp_path: Path) -
     assert min(speeds) < v_max
 
 
+@pytest.mark.slow
 def test_a_new_run_clears_the_previous_runs_files_first(tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert main(["run", "--bus", "inprocess", "--surface", "all", "--end-time", "0.05",
@@ -363,6 +367,7 @@ def test_abs_ecu_turns_an_os_error_into_one_line(
 
 # ----- numbers that are no numbers, and argparse's own errors ---------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [
     ["abs_ecu.node", "--tick-ms", "inf"],
     ["abs_ecu.node", "--tick-ms", "nan"],

@@ -53,6 +53,7 @@ def test_help_lists_every_subcommand_and_imports_none_of_them() -> None:
     assert not [name for name in HEAVY if name in modules]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["run", "replay", "sweep", "sandbox"])
 def test_a_subcommand_imports_its_own_module_only(command: str) -> None:
     status, out, modules = imported_after([command, "--help"])

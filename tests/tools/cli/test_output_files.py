@@ -80,6 +80,7 @@ def limited_writes(max_bytes: int) -> Callable[[], None]:
 # -- the commands -------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_run_never_writes_through_a_link_and_clears_an_older_faulted_runs_ecu_log(
         tmp_path: Path) -> None:
     out = tmp_path / "shared"
@@ -101,6 +102,7 @@ def test_run_never_writes_through_a_link_and_clears_an_older_faulted_runs_ecu_lo
     assert (out / "bus-ecu.log").is_file() and (out / "trace.csv").is_file()
 
 
+@pytest.mark.slow
 def test_run_refuses_an_out_that_would_clear_its_scenario_file(tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
@@ -126,6 +128,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_decode_refuses_the_logs_own_directory_and_never_follows_a_link(
         recorded: Path, tmp_path: Path) -> None:
     before = {name: (recorded / name).read_bytes() for name in ("summary.json", "trace.csv")}
@@ -144,6 +147,7 @@ def test_decode_refuses_the_logs_own_directory_and_never_follows_a_link(
     assert sorted(p.name for p in out.iterdir()) == ["summary.json", "trace.csv"]
 
 
+@pytest.mark.slow
 def test_sweep_report_refuses_the_dataset_itself_and_never_follows_a_link(
         tmp_path: Path) -> None:
     dataset = tmp_path / "sweeps"
@@ -159,6 +163,7 @@ def test_sweep_report_refuses_the_dataset_itself_and_never_follows_a_link(
     assert (report / "report.md").is_file()
 
 
+@pytest.mark.slow
 def test_the_fault_campaign_never_writes_through_a_link(tmp_path: Path) -> None:
     out = tmp_path / "faults"
     victims = plant_links(out, ["faults.md", "faults.json", "faults.png"], tmp_path / "victims")
@@ -169,6 +174,7 @@ def test_the_fault_campaign_never_writes_through_a_link(tmp_path: Path) -> None:
     assert (out / "faults.md").stat().st_size > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("log_format", "max_bytes", "fails"), [
     ("log", 100_000, "bus.log"),     # the log itself does not fit
     ("blf", 300_000, "trace.csv"),   # the log fits (Vector's BLF compresses), the trace not
@@ -187,6 +193,7 @@ def test_a_full_disk_is_one_line_naming_the_file_and_nothing_half_written(
         assert entry.stat().st_size <= max_bytes
 
 
+@pytest.mark.slow
 def test_a_full_disk_in_decode_and_in_the_sweep_report(recorded: Path, tmp_path: Path) -> None:
     decoded = tmp_path / "decoded"
     done = cli("decode", str(recorded / "bus.log"), "--out", str(decoded),
@@ -247,6 +254,7 @@ def test_a_killed_owners_scratch_is_reclaimed_and_a_live_ones_kept(tmp_path: Pat
     assert reclaim_stale(tmp_path, "abs-x-") == [kept]
 
 
+@pytest.mark.slow
 def test_a_sigkilled_faulted_sweep_leaves_scratch_the_next_sweep_reclaims(
         tmp_path: Path) -> None:
     scratch = tmp_path / "tmp"

@@ -20,6 +20,7 @@ from abs_bench.reports import r13
 from abs_plant.four_wheel_trace import FOUR_WHEEL_TRACE_DTYPE
 
 
+@pytest.mark.slow
 def test_one_r13_test_runs_with_its_three_ecus_and_is_judged(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["r13", "--tests", "sudden-high-40", "--load", "unladen", "--no-plots",
@@ -39,6 +40,7 @@ def test_one_r13_test_runs_with_its_three_ecus_and_is_judged(
     assert "locks >15 km/h" in four["figures"] and "sudden-high-40" in out
 
 
+@pytest.mark.slow
 def test_the_abs_failed_test_sees_the_warning_and_the_drivers_demand_passed_through(
         tmp_path: Path) -> None:
     code = main(["r13", "--tests", "abs-failed", "--load", "unladen", "--ecus", "four_wheel",
@@ -63,6 +65,7 @@ def test_the_abs_failed_test_sees_the_warning_and_the_drivers_demand_passed_thro
 LOOP_KEYS = ("inprocess_loop", "inprocess_loop_fallback")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("key", "actuator", "loop"), [
     ("sudden-low-40", "torque", "fused"),
     # The C core in the Python loop: faults on the link, and the valves (neither is in the

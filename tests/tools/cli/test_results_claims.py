@@ -51,6 +51,7 @@ def record(tmp_path: Path, name: str, *options: str) -> Path:
 # -- replay runs the run's ECU ------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("options", "other"), [
     (("--surface", "cobblestone", "--slip-target", "adaptive"), {"slip_target": "fixed"}),
     (("--controller", "pid", "--pid-kp", "3000"), {"kp_dnm": 60000}),
@@ -90,6 +91,7 @@ def adaptive_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
                   "--end-time", "0.5", "--slip-target", "adaptive")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("content", "words"), [
     (b"{not json", "is not"),
     (b"[1, 2, 3]", "summary of an abs-bench run"),
@@ -116,6 +118,7 @@ def test_a_corrupt_or_foreign_summary_beside_the_log_is_refused_in_one_line(
         assert given.returncode == 0, given.stderr
 
 
+@pytest.mark.slow
 def test_no_summary_another_calibration_or_settings_without_a_controller_are_refused(
         adaptive_run: Path, tmp_path: Path) -> None:
     log = tmp_path / "bus.log"
@@ -134,6 +137,7 @@ def test_no_summary_another_calibration_or_settings_without_a_controller_are_ref
         done.stderr)
 
 
+@pytest.mark.slow
 def test_replay_on_the_pil_core_refuses_what_its_harness_cannot_carry(
         adaptive_run: Path, tmp_path: Path) -> None:
     done = cli("replay", str(adaptive_run / "bus.log"), "--core", "pil")
@@ -149,6 +153,7 @@ def test_replay_on_the_pil_core_refuses_what_its_harness_cannot_carry(
 # -- faults that never acted ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_faults_that_never_became_active_are_said_to_be_so_not_unnoticed() -> None:
     """``faults --end-time 0.01``: every fault starts at 0.5 s, after the run."""
     cases = campaign_cases(("WheelSpeed",), quick=True)
@@ -159,6 +164,7 @@ def test_faults_that_never_became_active_are_said_to_be_so_not_unnoticed() -> No
     assert NEVER_ACTIVE not in {r.detected for r in long.results}
 
 
+@pytest.mark.slow
 def test_run_says_a_fault_never_became_active(tmp_path: Path) -> None:
     done = cli("run", "--bus", "inprocess", "--quiet", "--no-plots", "--end-time", "0.2",
                "--fault", "drop:WheelSpeed:from=1", "--out", str(tmp_path / "out"))
@@ -169,6 +175,7 @@ def test_run_says_a_fault_never_became_active(tmp_path: Path) -> None:
 # -- options that would be ignored ----------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("argv", "words"), [
     (["run", "--bus", "inprocess", "--mode", "realtime"], "--mode lockstep with --bus inprocess"),
     (["run", "--bus", "inprocess", "--fault", "drop:WheelSpeed:rate=0.1", "--fault-path",
@@ -199,6 +206,7 @@ def test_an_option_that_would_be_ignored_is_refused_before_anything_is_written(
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_sweep_takes_every_controller_run_offers(tmp_path: Path) -> None:
     dataset = tmp_path / "sweeps"
     done = cli("sweep", "--controller", "none", "flc", "--setting", "none:torque_dnm=8000",
@@ -225,6 +233,7 @@ def test_sweep_takes_every_controller_run_offers(tmp_path: Path) -> None:
 # -- a campaign's rows ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_second_sweep_of_a_campaign_while_one_runs_is_refused_naming_it(
         tmp_path: Path) -> None:
     dataset = tmp_path / "sweeps"
@@ -252,6 +261,7 @@ def test_a_second_sweep_of_a_campaign_while_one_runs_is_refused_naming_it(
         pass
 
 
+@pytest.mark.slow
 def test_two_sweeps_at_once_run_each_run_once(tmp_path: Path) -> None:
     dataset = tmp_path / "sweeps"
     argv = [sys.executable, "-m", "abs_bench.cli", "sweep", "--name", "twice", "--speed", "20",

@@ -84,6 +84,7 @@ def vehicle_run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPat
     return name, out
 
 
+@pytest.mark.slow
 def test_run_inprocess_writes_every_output(recorded_run: Path) -> None:
     for name in ("bus.log", "trace.csv", "summary.json", "scenario.json", "slip.png",
                  "speed.png", "torque.png", "distance.png", "overview.png"):
@@ -94,6 +95,7 @@ def test_run_inprocess_writes_every_output(recorded_run: Path) -> None:
     assert summary["ticks"] == 600
 
 
+@pytest.mark.slow
 def test_decode_of_the_log_reproduces_the_trace(vehicle_run: tuple[str, Path]) -> None:
     name, recorded_run = vehicle_run
     check_decoded_trace(name, recorded_run)
@@ -156,6 +158,7 @@ DECODED_SUMMARY = {
 }
 
 
+@pytest.mark.slow
 def test_cli_decode_writes_trace_summary_and_plots(vehicle_run: tuple[str, Path],
                                                    tmp_path: Path) -> None:
     name, recorded_run = vehicle_run
@@ -252,6 +255,7 @@ def test_cli_replay_exits_non_zero_on_a_difference(vehicle_run: tuple[str, Path]
     assert main(["replay", str(log), "--bus", "inprocess"]) == 1
 
 
+@pytest.mark.slow
 def test_cantools_decode_shows_the_signals_of_bus_log(recorded_run: Path) -> None:
     from abs_dbc import DBC_PATH
 
@@ -263,6 +267,7 @@ def test_cantools_decode_shows_the_signals_of_bus_log(recorded_run: Path) -> Non
         assert text in done.stdout, text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv, expected", [
     (["run", "--bus", "nonsense"], "Expected --bus auto, inprocess or <interface>:<channel>"),
     (["run", "--bus", "inprocess", "--surface", "ice"], "Expected a surface among"),

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from typing import Any
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -94,6 +95,7 @@ def test_the_checks_catch_a_firmware_that_breaks_the_rules() -> None:
     assert crash.crashes == 1 and "IndexError" in crash.failures[0]
 
 
+@pytest.mark.slow
 def test_the_fuzz_command_prints_its_counts() -> None:
     done = subprocess.run(
         [sys.executable, "-m", "abs_bench.cli", "fuzz", "--frames", "400", "--examples", "3",

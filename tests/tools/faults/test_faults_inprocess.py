@@ -41,6 +41,7 @@ def faulted_run(car: Car, specs: list[str], end_time_s: float = 1.0
     return result.trace, result.summary
 
 
+@pytest.mark.slow
 def test_a_seeded_fault_run_is_reproducible_and_its_seed_matters(car: Car) -> None:
     spec = f"corrupt:{car.tick_message}:bits=1:rate=0.2:from=0.3:seed={{}}"
     first, summary = faulted_run(car, [spec.format(1)])
@@ -67,6 +68,7 @@ def test_a_burst_of_stale_crcs_faults_the_ecu_within_its_debounce() -> None:
     assert app.core.outputs.counters.streams[0].crc == 50
 
 
+@pytest.mark.slow
 def test_faults_on_the_command_stream_are_counted_by_the_plant(car: Car) -> None:
     command = car.command_message
     _, summary = faulted_run(car, [f"duplicate:{command}:from=0.2:for=100ms"])
@@ -111,6 +113,7 @@ def test_a_late_answer_of_a_slow_ecu_is_late_but_not_foreign(car: Car) -> None:
     assert app.stats.late == 9 and app.stats.foreign == 0 and app.stats.missed == 10
 
 
+@pytest.mark.slow
 def test_run_with_faults_logs_both_sides_of_the_link_and_says_what_happened(
         tmp_path: Path, car: Car) -> None:
     out = tmp_path / "run"
@@ -142,6 +145,7 @@ def test_run_with_faults_logs_both_sides_of_the_link_and_says_what_happened(
         assert sum(f.arbitration_id == 0x7A5 for _t, f in side) == babbled
 
 
+@pytest.mark.slow
 def test_an_open_loop_run_has_no_link_to_fault(tmp_path: Path) -> None:
     done = subprocess.run(
         [*BENCH, "run", "--bus", "inprocess", "--controller", "none", "--torque-nm", "100",
@@ -151,6 +155,7 @@ def test_an_open_loop_run_has_no_link_to_fault(tmp_path: Path) -> None:
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_the_campaign_covers_every_kind_and_holds_on_a_sample(tmp_path: Path, car: Car) -> None:
     messages = control_messages(car.name)
     cases = campaign_cases(messages)

@@ -51,6 +51,7 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
         np.array_equal(a[c], b[c], equal_nan=a[c].dtype.kind == "f") for c in a.dtype.names or ())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("car", SECOC_VEHICLES)
 def test_a_spoofed_command_flood_brakes_the_car_without_secoc_and_is_rejected_with_it(
         car: str, key_file: Path, tmp_path: Path) -> None:
@@ -77,6 +78,7 @@ def test_a_spoofed_command_flood_brakes_the_car_without_secoc_and_is_rejected_wi
     assert len(logged) == hits
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("car", SECOC_VEHICLES)
 def test_a_re_signed_e2e_crc_fails_the_mac_and_a_replay_is_a_replay(car: str, key_file: Path,
                                                                    tmp_path: Path) -> None:

@@ -40,6 +40,7 @@ def stop(car: Car, faults: list[str], core: str = "python") -> tuple[dict[str, A
     return summary, states
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loss", [
     "drop:{message}:rate=0.03:seed=11",
     "drop:{message}:rate=0.2:from=0.5:seed=11",

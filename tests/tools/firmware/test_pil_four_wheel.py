@@ -34,6 +34,7 @@ def sil_run(scenario: FourWheelScenario, controller: str, slip_target: str | Non
     return [f for who, f in sent if who == "PLANT"], [f for who, f in sent if who == "ECU"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("controller", "surfaces", "slip_target", "rear_axle"), [
     ("flc-vzlc", "dry_asphalt/snow", None, None),  # split-μ, the vehicle's defaults
     ("pid", "dry_asphalt,snow@30", "fixed", "individual"),
@@ -73,6 +74,7 @@ def test_each_vehicle_image_links_its_own_firmware_alone() -> None:
     assert not re.search(r"__aeabi_(d|f)\w+", symbols)  # no float on the target
 
 
+@pytest.mark.slow
 def test_worst_stack_of_the_four_wheel_image_is_within_512_bytes() -> None:
     image = pil.build_image(pil.REPLAY, FOUR_WHEEL)
     worst, path = pil.worst_stack_bytes(image)

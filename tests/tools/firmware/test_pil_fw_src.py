@@ -44,6 +44,7 @@ uint32_t abs_port_on_watchdog(abs_port_frame_t out[]) { (void)out; return 0u; }
 """
 
 
+@pytest.mark.slow
 def test_the_bang_bang_image_sends_the_frames_of_its_sil_run() -> None:
     """A noisy stop on snow (not pil-report's dry asphalt): the tree releases and applies."""
     scenario = Scenario(road=SurfaceProfile.uniform("snow"), end_time_s=1.5,
@@ -60,6 +61,7 @@ def test_the_bang_bang_image_sends_the_frames_of_its_sil_run() -> None:
     assert result.counts and max(result.counts) > 0 and result.stack_bytes > 0
 
 
+@pytest.mark.slow
 def test_our_firmware_as_a_tree_gives_the_frames_of_our_own_image() -> None:
     """``ecu/c`` through its adapter, in the port image, against our quarter car's replay image
     (the flc-vzlc controller, the packaged calibration: what the adapter starts)."""
@@ -105,6 +107,7 @@ def _tree(tmp_path: Path, source: str) -> Path:
     return tree
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("make", "said"), [
     (lambda tmp: tmp / "none", "is not a directory"),
     (lambda tmp: _tree(tmp, '#include "abs_port.h"\nint x = ;\n'),
@@ -128,6 +131,7 @@ def test_a_bad_tree_is_one_line(make: object, said: str, tmp_path: Path,
     assert said.format(tree=tree) in err[0], err
 
 
+@pytest.mark.slow
 def test_a_call_the_stack_walk_cannot_resolve_is_one_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A call through a table of functions: no ``.member = function`` names its targets, so the
@@ -149,6 +153,7 @@ def test_a_call_the_stack_walk_cannot_resolve_is_one_line(
     assert "(void)calls[pick](out);" in err[0], err
 
 
+@pytest.mark.slow
 def test_the_cross_link_names_the_missing_entry_point(tmp_path: Path) -> None:
     with pytest.raises(BenchError, match="undefined reference to `abs_port_on_watchdog'"):
         pil.build_port_image(_tree(tmp_path, HOST_ONLY_WATCHDOG))

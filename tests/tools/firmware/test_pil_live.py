@@ -86,6 +86,7 @@ def test_slcan_lines_that_are_not_frames(line: bytes) -> None:
     assert slcan_frame(line) is None
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 def test_stack_bound_counts_the_runtime_helpers_frames() -> None:
     """The 64-bit division GCC calls from the scheduled gains is libgcc's __aeabi_ldivmod
@@ -102,6 +103,7 @@ def test_stack_bound_counts_the_runtime_helpers_frames() -> None:
     assert worst >= frames["__aeabi_ldivmod"] + frames["__udivmoddi4"]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(pil_missing is not None, reason=f"PIL: {pil_missing}")
 @pytest.mark.parametrize("kind", [pil.REPLAY, pil.LIVE])
 def test_worst_stack_of_both_firmwares_is_within_512_bytes(kind: str) -> None:

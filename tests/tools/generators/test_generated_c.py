@@ -32,10 +32,12 @@ def test_installed_generators_are_the_pins() -> None:
     assert set(generated_c.pinned_versions()) == set(generated_c.GENERATORS)
 
 
+@pytest.mark.slow
 def test_generated_c_equals_the_record() -> None:
     assert generated_c.check_record() == []
 
 
+@pytest.mark.slow
 def test_a_changed_generation_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
     digests = generated_c.generated_digests()
     assert set(digests) == {"abs_dbc.h", "abs_dbc.c", "abs_plant_dbc.h", "abs_plant_dbc.c"}

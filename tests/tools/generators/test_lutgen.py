@@ -14,6 +14,7 @@ from abs_bench.generators import lutgen
 from abs_ecu.fuzzy_table import default_fuzzy_table, parse_fuzzy_table
 
 
+@pytest.mark.slow
 def test_regeneration_is_bit_exact() -> None:
     assert lutgen.check_table() is None
     regenerated = lutgen.render_document(lutgen.table_document())
@@ -21,6 +22,7 @@ def test_regeneration_is_bit_exact() -> None:
     assert parse_fuzzy_table(regenerated).sha256 == default_fuzzy_table().sha256
 
 
+@pytest.mark.slow
 def test_check_reports_a_changed_entry(tmp_path: Path) -> None:
     doc = json.loads(lutgen.default_table_path().read_text("utf-8"))
     doc["table_q15"][16][16] = 1
@@ -30,6 +32,7 @@ def test_check_reports_a_changed_entry(tmp_path: Path) -> None:
     assert problem is not None and "table entries" in problem
 
 
+@pytest.mark.slow
 def test_cli_check_and_write(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     target = tmp_path / "t.json"
     assert cli.main(["lutgen", "--out", str(target)]) == 0
@@ -87,6 +90,7 @@ def test_bilinear_float_reproduces_knots_and_midpoints() -> None:
     assert lutgen.bilinear_float(table, [-0.5], [0.5]).tolist() == [3.0]  # rows 0–1, cols 1–2
 
 
+@pytest.mark.slow
 def test_grid_measurement_on_small_grids() -> None:
     rng = np.random.default_rng(3)
     pts = (rng.uniform(-1, 1, 400), rng.uniform(-1, 1, 400))

@@ -241,6 +241,7 @@ def _decode_damaged(damaged: list[str], tmp_path: Path) -> tuple[str, re.Match[s
     return message, found
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", DAMAGES)
 def test_decode_finds_the_damage_says_where_and_exits_3(
     name: str, lines: list[str], tmp_path: Path
@@ -270,6 +271,7 @@ def test_replay_of_a_damaged_log_blames_the_log_not_the_firmware(
     assert "damaged log" in err and "compared only what it vouches for" in err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FOUR_WHEEL_DAMAGES)
 def test_decode_of_a_damaged_four_wheel_log_says_where_and_exits_3(
     name: str, four_wheel_lines: list[str], tmp_path: Path
@@ -450,6 +452,7 @@ NOT_LOGS: dict[str, tuple[str, Callable[[bytes], bytes]]] = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NOT_LOGS)
 @pytest.mark.parametrize("command", ["decode", "replay"])
 def test_a_file_that_is_no_intact_log_is_one_line(
@@ -467,6 +470,7 @@ def test_a_file_that_is_no_intact_log_is_one_line(
     assert len([row for row in done.stderr.splitlines() if row.strip()]) == 1, done.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".log", ".blf"])
 def test_random_byte_damage_never_escapes_as_anything_but_one_error(
     suffix: str, run_dir: Path, tmp_path: Path
@@ -520,6 +524,7 @@ def test_a_log_recorded_over_vcan0_is_intact_and_its_damage_is_found(car: Car,
     assert len(damaged.trace) == 100
 
 
+@pytest.mark.slow
 def test_a_stop_on_a_tick_of_the_truth_cycle_decodes_intact(tmp_path: Path) -> None:
     """The frames that end a run follow the same wheel-speed frames as the truth cycle's of the
     last tick when the car stops on a tick of that cycle (the four-wheel car on dry asphalt

@@ -57,6 +57,7 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return _record(where, "short", 10.0), _record(where, "long", 100.0)
 
 
+@pytest.mark.slow
 def test_a_replays_memory_does_not_grow_with_the_log(logs: tuple[Path, Path]) -> None:
     short, long = logs
     assert long.stat().st_size > 9 * short.stat().st_size
@@ -68,6 +69,7 @@ def test_a_replays_memory_does_not_grow_with_the_log(logs: tuple[Path, Path]) ->
     assert long_kb - short_kb < ALLOWED_GROWTH_KB, (short_kb, long_kb)
 
 
+@pytest.mark.slow
 def test_decode_streams_too_but_keeps_its_trace(logs: tuple[Path, Path]) -> None:
     """decode's output is the trace, so it grows with it; what it keeps besides is packed."""
     short, long = logs
@@ -93,6 +95,7 @@ def test_a_foreign_log_is_given_up_after_its_first_frames(scan: object) -> None:
     assert taken[0] == FOREIGN_FRAMES_LIMIT
 
 
+@pytest.mark.slow
 def test_a_foreign_log_on_the_command_line_is_one_line(tmp_path: Path) -> None:
     log = tmp_path / "other-car.log"
     with log.open("w", encoding="ascii") as handle:

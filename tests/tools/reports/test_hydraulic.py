@@ -15,6 +15,7 @@ from abs_bench.reports.hydraulics import hydraulic_table
 RUN = ["run", "--bus", "inprocess", "--quiet", "--no-plots", "--vehicle", "four-wheel"]
 
 
+@pytest.mark.slow
 def test_a_hydraulic_stop_measures_its_figures_and_prints_them(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
@@ -34,6 +35,7 @@ def test_a_hydraulic_stop_measures_its_figures_and_prints_them(
         "hydraulic modulator")[1]
 
 
+@pytest.mark.slow
 def test_the_c_firmware_commands_the_valves_as_the_python_does(tmp_path: Path) -> None:
     """``--core c``: the C app's valve control (``abs_app_use_valves``) sends ValveCmd4W
     before each command, as the Python app: the same bus log, trace and figures."""
@@ -53,6 +55,7 @@ def test_the_c_firmware_commands_the_valves_as_the_python_does(tmp_path: Path) -
     assert "actuator" in c["inprocess_loop_fallback"]  # the fused loop models torques only
 
 
+@pytest.mark.slow
 def test_r13_runs_every_ecu_on_the_hydraulic_car(tmp_path: Path) -> None:
     """``r13 --actuator hydraulic``: each of the suite's ECUs commands the valves (no valve
     command missed)."""
@@ -90,6 +93,7 @@ def test_the_quarter_car_refuses_the_actuator_option(
     assert "--actuator" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_r13_shows_the_modulators_figures_of_its_stops_from_30_m_s(tmp_path: Path) -> None:
     """``abs-bench r13 --actuator hydraulic``: beside the distances from 30 m/s, the figures
     the plant measured in those stops (the r13 report's table), and no table for a car

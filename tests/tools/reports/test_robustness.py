@@ -168,6 +168,7 @@ def test_the_bound_takes_the_tyres_own_peak() -> None:
     assert (kind, own) == (pytest.approx(0.906, abs=1e-3), pytest.approx(1.000, abs=2e-3))
 
 
+@pytest.mark.slow
 def test_the_campaign_on_another_car_says_so_in_its_report_and_json(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     key = "offset+0.05-snow"
@@ -204,6 +205,7 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], words: str, tmp_path:
     assert not (tmp_path / "out" / "robustness.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", ["wheel-dropout-fl-snow", "wheel-glitch-fl-snow",
                                  "tone-wheel-missing-tooth-fl-dry", "tone-wheel-air-gap-fl-snow"])
 def test_one_dead_wheel_speed_sensor_degrades_only_its_wheel(key: str) -> None:

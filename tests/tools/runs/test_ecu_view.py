@@ -36,6 +36,7 @@ class CommandFirst:
         return first + rest
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vehicle", VIEWED)
 def test_the_ecu_view_does_not_depend_on_the_order_of_the_ecus_replies(vehicle: str) -> None:
     description = vehicle_description(vehicle)
@@ -50,6 +51,7 @@ def test_the_ecu_view_does_not_depend_on_the_order_of_the_ecus_replies(vehicle: 
     assert np.count_nonzero(as_sent.trace[stamp] == as_sent.trace["tick"]) > 0  # a view at all
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vehicle", VIEWED)
 def test_the_view_filled_chunk_by_chunk_equals_the_view_of_the_whole_log(vehicle: str) -> None:
     # Longer than one chunk of the recorder (CHUNK_ROWS rows): the view crosses chunk edges.

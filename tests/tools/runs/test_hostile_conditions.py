@@ -138,6 +138,7 @@ def test_status_watch_dates_faults_by_the_tick_they_answer() -> None:
     assert summary["ecu_fault_entries"] == 1 and summary["ecu_final_state"] == "FAULT"
 
 
+@pytest.mark.slow
 def test_a_latched_sensor_fault_is_in_the_summary_and_the_table(tmp_path: Path) -> None:
     # Sensor noise far beyond the plausibility checks: the ECU latches a wheel-speed fault
     # and hands the driver's torque through; the wheel locks. The run must say why.

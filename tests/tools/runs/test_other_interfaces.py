@@ -63,6 +63,7 @@ def _in_process(tmp_path: Path, *vehicle: str) -> bytes:
     return (out / "trace.csv").read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vehicle", [[], ["--vehicle", "four-wheel"]],
                          ids=["quarter-car", "four-wheel"])
 def test_a_lockstep_run_over_udp_multicast_gives_the_in_process_trace(
@@ -77,6 +78,7 @@ def test_a_lockstep_run_over_udp_multicast_gives_the_in_process_trace(
     assert (out / "bus.log").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_an_external_ecu_on_another_interface_is_driven_as_the_benchs_own(
         group: str, tmp_path: Path, external_ecu: subprocess.Popen[bytes]) -> None:
     out = tmp_path / "external"
@@ -87,6 +89,7 @@ def test_an_external_ecu_on_another_interface_is_driven_as_the_benchs_own(
     assert (out / "trace.csv").read_bytes() == _in_process(tmp_path)
 
 
+@pytest.mark.slow
 def test_real_time_against_an_external_ecu_is_judged_by_its_trial(
         group: str, tmp_path: Path, external_ecu: subprocess.Popen[bytes],
         capsys: pytest.CaptureFixture[str]) -> None:

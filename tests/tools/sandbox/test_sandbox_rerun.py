@@ -49,6 +49,7 @@ def _command_lines(tmp_path: Path) -> dict[str, list[str]]:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["run", "compare", "conformance", "faults", "fuzz", "r13",
                                      "robustness", "replay"])
 def test_a_command_runs_itself_again_inside_with_the_sandbox_bus(
