@@ -58,6 +58,21 @@ def offset_scenario(road: str, offset_m_s2: float) -> FourWheelScenario:
     return FourWheelScenario.from_mapping(mapping)
 
 
+def fmt_ratio(ratio: float | None) -> str:
+    """A distance over its bound to 3 decimals, or to as many more as keep it off the bar.
+
+    1.1000926 read "1.100 × its bound (> 1.1)" on a failing case: the figure that failed has
+    to show that it is over (1.10009).
+    """
+    if ratio is None:
+        return fmt(None)
+    for digits in range(3, 8):
+        text = f"{ratio:.{digits}f}"
+        if (float(text) > BOUND_SHARE_MAX) == (ratio > BOUND_SHARE_MAX):
+            return text
+    return repr(ratio)
+
+
 def run_case(road: str, offset_m_s2: float, core: str) -> dict[str, Any]:
     """One stop in-process: the completed summary's figures this campaign reads."""
     scenario = offset_scenario(road, offset_m_s2)
@@ -111,7 +126,7 @@ def table(rows: Sequence[dict[str, Any]]) -> str:
             z += f" (≥ {r['split_bar']:.3f})"
         cells.append([r["road"], f"{r['offset_m_s2']:+g}", r["core"],
                       "yes" if r["stopped"] else "**no**", fmt(r["distance_m"], 2),
-                      fmt(r["bound_m"], 2), fmt(r["over_bound"], 3), z,
+                      fmt(r["bound_m"], 2), fmt_ratio(r["over_bound"]), z,
                       fmt(r["final_speed_m_s"], 2),
                       f"{fmt(r['ref_error_max_m_s'], 3)} / {fmt(r['ref_error_rms_m_s'], 3)}",
                       fmt(r["longest_lock_s"], 3), "yes" if r["passed"] else "**no**"])

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from abs_bench.campaigns.bounds import road_bound_m
 from abs_bench.reports import r13
-from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, CASE, CONTROLLER
+from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, CASE, CONTROLLER, fmt_ratio
 from abs_bench.reports.four_wheel import (
     complete_four_wheel_summary,
     point_mass_params,
@@ -334,10 +334,10 @@ def judge(case: RobustnessCase, summary: Mapping[str, Any], trace: NDArray[np.vo
         failed.append("a wheel locked")
     after = after_jump(trace, scenario) if case.distance == AFTER_JUMP else None
     if case.distance == BOUND and stopped and (ratio is None or ratio > BOUND_SHARE_MAX):
-        failed.append(f"distance {fmt(ratio, 3)} × bound (> {BOUND_SHARE_MAX:g})")
+        failed.append(f"distance {fmt_ratio(ratio)} × bound (> {BOUND_SHARE_MAX:g})")
     if case.distance == AFTER_JUMP and stopped and (after is None
                                                     or after[2] > BOUND_SHARE_MAX):
-        failed.append(f"distance from the jump {fmt(after and after[2], 3)} × its bound "
+        failed.append(f"distance from the jump {fmt_ratio(after and after[2])} × its bound "
                       f"(> {BOUND_SHARE_MAX:g})")
     low_to_high = scenario.road_left == scenario.road_right and _rises(scenario.road_left)
     recovery = r13.recovery_time_s(trace, scenario) if low_to_high else None
@@ -478,10 +478,10 @@ def table(rows: Sequence[Mapping[str, Any]]) -> str:
             cells.append([r["key"], r["title"], r["core"], "", "", "", "", "", "", "", "",
                           "**no**", f"run refused: {r['error']}"])
             continue
-        ratio = fmt(r["over_bound"], 3)
+        ratio = fmt_ratio(r["over_bound"])
         if r["distance_judged"] == AFTER_JUMP:
             ratio += (f"; from the jump at {fmt(r['jump_speed_m_s'], 1)} m/s: "
-                      f"{fmt(r['after_jump_over_bound'], 3)} (judged)")
+                      f"{fmt_ratio(r['after_jump_over_bound'])} (judged)")
         elif r["distance_judged"] != BOUND:
             ratio += f" ({r['distance_judged']})"
         cells.append([r["key"], r["title"], r["core"], "yes" if r["stopped"] else "**no**",

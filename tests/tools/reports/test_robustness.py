@@ -24,7 +24,7 @@ from abs_bench.campaigns.bounds import (
 )
 from abs_bench.cli import main
 from abs_bench.reports import robustness
-from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX
+from abs_bench.reports.accel_offsets import BOUND_SHARE_MAX, fmt_ratio
 from abs_bench.reports.four_wheel import point_mass_params
 from abs_bench.reports.kinematics import PointMass
 from abs_plant.four_wheel_scenario import FourWheelScenario
@@ -240,3 +240,16 @@ def test_another_ecu_program_is_judged_case_by_case_as_the_bench_ecu(tmp_path: P
             if k not in ("core", "ecu_first_fault", "ecu_final_state")}
     assert same == {k: bench[k] for k in same}
     assert (tmp_path / "cmd" / "ecu-cmd" / key / "bus.log").stat().st_size > 0
+
+
+@pytest.mark.parametrize(("ratio", "text"), [
+    (1.1000926, "1.1001"),     # over the bar: printed over it (3 decimals read "1.100")
+    (1.10000004, "1.10000004"),  # beyond 7 decimals: every digit
+    (1.0999, "1.100"),         # under it: 1.100 is not over 1.1, three decimals do
+    (1.2345, "1.234"),
+    (0.5, "0.500"),
+    (None, "–"),
+])
+def test_a_ratio_is_printed_on_its_side_of_the_bar(ratio: float | None, text: str) -> None:
+    assert BOUND_SHARE_MAX == 1.10
+    assert fmt_ratio(ratio) == text
