@@ -419,9 +419,11 @@ class PassThroughEntry(EntryPolicy):
         front wheel keeps 0.10 of its road's 0.19, less than the hold's torque takes: each
         re-dump put the command back up to that hold (145 → 254 N·m every 80 ms), and the
         front wheels stood for 3.8 s after dry → snow at 40 km/h (r13's jump-high-low-slow).
-        On the paper's tyre,
-        whose locked wheel keeps 0.94 of snow's peak, the lower command cost the robustness
-        campaign's jump-high-low-50 0.4 % (1.097 → 1.101 × the bound from the jump).
+        On the paper's tyre, whose locked wheel keeps 0.94 of snow's peak, the lower command
+        cost the robustness campaign's jump-high-low-50 0.4 % (1.097 → 1.101 × the bound from
+        the jump). Keeping it only while the wheel's slip does not fall (the wheel not spinning
+        back up) won that back but let the hostile car's front wheels lock 21 times for up to
+        0.19 s: its wheel and tyre oscillate, so one tick's slip says nothing.
         """
         fw = self.fw
         lowest = self.classes[-1]
