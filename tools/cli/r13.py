@@ -47,7 +47,7 @@ from abs_bench.logs.buslog import read_log
 from abs_bench.reports import r13, r13_adhesion
 from abs_bench.reports.four_wheel import complete_four_wheel_summary, road_peak_friction
 from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
-from abs_bench.reports.hydraulics import CYCLE_BAND_HZ, GRADIENT_BAND_BAR_S, hydraulic_row
+from abs_bench.reports.hydraulics import CYCLE_BAND_HZ, GRADIENT_BAND_BAR_S, hydraulic_rows
 from abs_bench.reports.hydraulics import HEADERS as HYDRAULIC_HEADERS
 from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
 from abs_bench.reports.results import fmt, markdown_table, write_json
@@ -329,9 +329,8 @@ def hydraulic_distance_table(distance: dict[str, dict[str, Any]], label: str) ->
     gradients, ABS cycles, switchings, pump duty, pedal volume), as the plant measured them
     (:mod:`abs_bench.reports.hydraulics`), beside the literature's bands; None when the car
     had no hydraulic modulator."""
-    rows = [row for name, by_ecu in distance.items()
-            if label in by_ecu
-            and (row := hydraulic_row(name, by_ecu[label]["summary"])) is not None]
+    rows = hydraulic_rows({name: by_ecu[label]["summary"] for name, by_ecu in distance.items()
+                           if label in by_ecu})
     if not rows:
         return None
     lo, hi = GRADIENT_BAND_BAR_S

@@ -62,7 +62,7 @@ def fmt_ratio(ratio: float | None) -> str:
     """A distance over its bound to 3 decimals, or to as many more as keep it off the bar.
 
     1.1000926 read "1.100 × its bound (> 1.1)" on a failing case: the figure that failed has
-    to show that it is over (1.10009).
+    to show that it is over (1.1001).
     """
     if ratio is None:
         return fmt(None)

@@ -40,10 +40,15 @@ def hydraulic_row(label: str, summary: Mapping[str, Any]) -> list[str] | None:
             f"{h['pedal_feedback_cm3']:.1f} ({h['pedal_pushback_cm3']:.1f})"]
 
 
+def hydraulic_rows(summaries: Mapping[str, Mapping[str, Any]]) -> list[list[str]]:
+    """The rows of the runs that had the modulator, by label."""
+    return [row for label, summary in summaries.items()
+            if (row := hydraulic_row(label, summary)) is not None]
+
+
 def hydraulic_table(summaries: Mapping[str, Mapping[str, Any]]) -> str | None:
     """The table of the runs that had the modulator (None if none had), with the bands."""
-    rows = [row for label, summary in summaries.items()
-            if (row := hydraulic_row(label, summary)) is not None]
+    rows = hydraulic_rows(summaries)
     if not rows:
         return None
     lo, hi = GRADIENT_BAND_BAR_S
