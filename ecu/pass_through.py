@@ -23,6 +23,13 @@ slipperiest class can give (:meth:`PassThroughEntry._dump_outgripped`: the dump 
 class's torque on a grippier road, dry asphalt → wet asphalt); its rebuild climbs at the first
 cycle's rate only up to the torque that holds that least μ (what the road has shown it takes,
 even past its peak).
+A dumped channel also exits so, with its slip back below the target, once its wheels' friction
+windows have classified the road grippier than the one in force at the dump
+(:meth:`PassThroughEntry._reclassified`); the rebuild climbs up to the torque that holds what the
+new class gives at the target. Without it the dump's torque stayed until the slip fell to a
+quarter of the target, which a reference estimate a few per cent high never lets it reach: the
+controller, its integrator bounded by the front axle's yaw window, then climbs back at a crawl
+(the hostile car's adhesion test on dry asphalt: 1.8 s from 250 to 1100 N·m, z_AL 0.462).
 After an entry or a dump it holds off another for ``reentry_hold_ms``; so does the reference
 axle's release, for every front channel, except for a wheel still slipping on into a lock.
 
@@ -79,8 +86,9 @@ class ChannelState:
     jump_ticks: int = 0  # uint8: ticks of the exit's count that showed a μ-jump
     jumped: int = 0  # uint8: what this rebuild follows (JUMP_NONE, JUMP_GRIP, JUMP_DUMPED)
     dump_mu_q14: int = 0  # uint16: the least torque-balance μ read past the target since a dump
+    dump_class: int = 0  # uint8: the slipperiest class in force on the channel's wheels at the dump
 
-    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1 + 1 + 1 + 2
+    C_SIZE_BYTES = 1 + 2 + 1 + 1 + 2 + 1 + 1 + 1 + 1 + 2 + 1
 
 
 class PassThroughEntry(EntryPolicy):
@@ -137,6 +145,7 @@ class PassThroughEntry(EntryPolicy):
             channel.jump_ticks = 0
             channel.jumped = 0
             channel.dump_mu_q14 = 0
+            channel.dump_class = CLASS_UNKNOWN
 
     def controlled(self, channel: int) -> bool:
         return self.channels[channel].phase == CONTROL
@@ -207,6 +216,13 @@ class PassThroughEntry(EntryPolicy):
             # Far past the target and still slipping further: not the first cycle's
             # overshoot dying away, a road that holds less than the controller asks.
             target = self._dump(core, channel, wheels, limit_dnm)
+        elif state.dumped and slip < target and self._reclassified(core, wheels, state):
+            # The wheels' friction windows have shown, since the dump, a grippier road than the
+            # one in force at it: the dump's torque (the slipperiest class's) is far below what
+            # this road holds, and the controller, its integrator bounded by the front axle's
+            # yaw window, would take it back up at its own crawl.
+            state.dump_mu_q14 = self._class_mu_q14(core, wheels, target)
+            target = self._exit(core, channel, wheels, JUMP_DUMPED)
         elif (((slip << Q15_FRAC_BITS) < target * fw.exit_slip_share_q15
                or self._grippier(core, wheels, slip, target))
               and (v_mm_s > fw.exit_min_speed_mm_s or state.dumped)):
@@ -221,18 +237,9 @@ class PassThroughEntry(EntryPolicy):
             else:
                 state.jump_ticks = 0
             if state.low_ticks >= self.exit_ticks or state.jump_ticks >= self.jump_ticks:
-                # A grippier road: start over as at the first cycle, from this command, with
-                # the target the entry will classify again.
-                state.phase = PASS_THROUGH
-                state.ramp_dnm = core.commands_dnm[channel]
-                state.jumped = (JUMP_NONE if state.jump_ticks < self.jump_ticks
-                                else JUMP_DUMPED if state.dumped else JUMP_GRIP)
-                state.low_ticks = 0
-                state.jump_ticks = 0
-                state.dumped = 0
-                for wheel in wheels:
-                    core.targets[wheel].restart()
-                target = cal.slip_target_q15
+                target = self._exit(core, channel, wheels,
+                                    JUMP_NONE if state.jump_ticks < self.jump_ticks
+                                    else JUMP_DUMPED if state.dumped else JUMP_GRIP)
         else:
             state.low_ticks = 0
             state.jump_ticks = 0
@@ -243,6 +250,22 @@ class PassThroughEntry(EntryPolicy):
                                                                   estimate))
             return sat_range(torque, 0, limit_dnm), True
         return min(limit_dnm, state.ramp_dnm), False
+
+    def _exit(self, core: EcuCore, channel: int, wheels: tuple[int, ...], jumped: int) -> int:
+        """A grippier road: start over as at the first cycle, from this command, with the target
+        the entry will classify again; ``jumped`` says what the rebuild follows. Returns the
+        target (the calibration's default)."""
+        state = self.channels[channel]
+        state.phase = PASS_THROUGH
+        state.ramp_dnm = core.commands_dnm[channel]
+        state.jumped = jumped
+        state.low_ticks = 0
+        state.jump_ticks = 0
+        state.dumped = 0
+        state.dump_class = CLASS_UNKNOWN
+        for wheel in wheels:
+            core.targets[wheel].restart()
+        return self.calibration.slip_target_q15
 
     def _grippier(self, core: EcuCore, wheels: tuple[int, ...], slip_q15: int,
                   target_q15: int) -> bool:
@@ -443,4 +466,35 @@ class PassThroughEntry(EntryPolicy):
         state.jump_ticks = 0
         state.dumped = 1
         state.dump_mu_q14 = DUMP_MU_NONE
+        state.dump_class = self._slipperiest_class(core, wheels)
         return target
+
+    def _slipperiest_class(self, core: EcuCore, wheels: tuple[int, ...]) -> int:
+        """The class in force on ``wheels`` whose curve reaches the least μ (UNKNOWN if any
+        wheel has none)."""
+        worst = CLASS_UNKNOWN
+        for w in wheels:
+            surface = core.targets[w].state.surface_class
+            if surface == CLASS_UNKNOWN:
+                return CLASS_UNKNOWN
+            if worst == CLASS_UNKNOWN or (self.class_tops_q14[surface - 1]
+                                          < self.class_tops_q14[worst - 1]):
+                worst = surface
+        return worst
+
+    def _class_mu_q14(self, core: EcuCore, wheels: tuple[int, ...], target_q15: int) -> int:
+        """The μ the slipperiest class in force on ``wheels`` gives at ``target_q15``."""
+        surface = self._slipperiest_class(core, wheels)
+        return pwl_interpolate(target_q15, self.classes[surface - 1].curve)[0]
+
+    def _reclassified(self, core: EcuCore, wheels: tuple[int, ...],
+                      state: ChannelState) -> bool:
+        """Whether a dumped channel's wheels, back below their target, have been classified
+        since the dump on a grippier road than the one in force at it: every wheel's class now
+        reaches a higher μ than that one's."""
+        if state.dump_class == CLASS_UNKNOWN:
+            return False
+        now = self._slipperiest_class(core, wheels)
+        return (now != CLASS_UNKNOWN
+                and self.class_tops_q14[now - 1] > self.class_tops_q14[state.dump_class - 1])
+

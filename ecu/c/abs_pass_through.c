@@ -109,6 +109,63 @@ static int dump_outgripped(const abs_core_t *core, const abs_pass_through_channe
                      + cfg->fw->exit_jump_margin_q14));
 }
 
+/* The class in force on the channel's wheels whose curve reaches the least mu; 0 (unknown) if
+ * any wheel has none (PassThroughEntry._slipperiest_class). */
+static uint8_t slipperiest_class(const abs_core_t *core, int32_t channel)
+{
+    const abs_core_config_t *cfg = &core->config;
+    uint8_t worst = 0u;
+    int known = 1;
+    int32_t w;
+    for (w = 0; w < (int32_t)cfg->channel_wheel_count[channel]; w++) {
+        uint8_t surface = core->state.targets[cfg->channel_wheels[channel][w]].surface_class;
+        if (surface == 0u) {
+            known = 0;
+        } else if ((worst == 0u)
+                   || (cfg->pass_through.class_top_mu_q14[surface - 1u]
+                       < cfg->pass_through.class_top_mu_q14[worst - 1u])) {
+            worst = surface;
+        } else {
+            /* a grippier class than the worst so far */
+        }
+    }
+    return (known != 0) ? worst : 0u;
+}
+
+/* A dumped channel's wheels have been classified since the dump on a grippier road than the one
+ * in force at it: every wheel's class now reaches a higher mu (PassThroughEntry._reclassified). */
+static int reclassified(const abs_core_t *core, int32_t channel,
+                        const abs_pass_through_channel_t *state)
+{
+    const abs_core_config_t *cfg = &core->config;
+    uint8_t now = slipperiest_class(core, channel);
+    return (state->dump_class != 0u) && (now != 0u)
+           && (cfg->pass_through.class_top_mu_q14[now - 1u]
+               > cfg->pass_through.class_top_mu_q14[state->dump_class - 1u]);
+}
+
+/* A grippier road: start over as at the first cycle, from this command, with the target the
+ * entry will classify again; jumped says what the rebuild follows (PassThroughEntry._exit).
+ * Returns the target (the calibration's default). */
+static int32_t exit_to_pass_through(abs_core_t *core, int32_t channel, uint8_t jumped)
+{
+    abs_core_config_t *cfg = &core->config;
+    abs_pass_through_channel_t *state = &core->state.entry.pass_through.channels[channel];
+    int32_t w;
+    state->phase = ABS_PHASE_PASS_THROUGH;
+    state->ramp_dnm = core->state.commands_dnm[channel];
+    state->jumped = jumped;
+    state->low_ticks = 0;
+    state->jump_ticks = 0;
+    state->dumped = 0;
+    state->dump_class = 0;
+    for (w = 0; w < (int32_t)cfg->channel_wheel_count[channel]; w++) {
+        abs_slip_target_restart(&core->state.targets[cfg->channel_wheels[channel][w]],
+                                &cfg->targets);
+    }
+    return cfg->cal->slip_target_q15;
+}
+
 static void pass_through_reset(abs_core_t *core, const int32_t limits[])
 {
     int32_t c;
@@ -125,6 +182,7 @@ static void pass_through_reset(abs_core_t *core, const int32_t limits[])
         channel->jump_ticks = 0;
         channel->jumped = 0;
         channel->dump_mu_q14 = 0;
+        channel->dump_class = 0;
     }
 }
 
@@ -262,6 +320,7 @@ __attribute__((noinline)) static int32_t dump(abs_core_t *core, int32_t channel,
     core->state.entry.pass_through.channels[channel].jump_ticks = 0;
     core->state.entry.pass_through.channels[channel].dumped = 1;
     core->state.entry.pass_through.channels[channel].dump_mu_q14 = (uint16_t)ABS_DUMP_MU_NONE;
+    core->state.entry.pass_through.channels[channel].dump_class = slipperiest_class(core, channel);
     return target;
 }
 
@@ -323,7 +382,6 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
     const abs_calibration_t *cal = cfg->cal;
     abs_pass_through_channel_t *state = &core->state.entry.pass_through.channels[channel];
     const uint8_t *wheels = cfg->channel_wheels[channel];
-    int32_t w;
     int locking = 0;
     int jump;
     if (cfg->speed_api->speed_rear_released(core) != 0) {
@@ -371,6 +429,13 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
                    >= (int64_t)target * fw->reentry_share_q15
                && (slip > state->last_slip_q15 || slip >= ABS_LOCKING_SLIP_Q15)) {
         target = dump(core, channel, limit);
+    } else if ((state->dumped != 0u) && (slip < target) && (reclassified(core, channel, state) != 0)) {
+        /* The wheels' friction windows have shown, since the dump, a grippier road than the one
+         * in force at it: rebuild at the first cycle's rate up to what its class holds at the
+         * target (pass_through.py). */
+        uint8_t surface = slipperiest_class(core, channel);
+        state->dump_mu_q14 = (uint16_t)abs_class_mu_q14(&fw->classes[surface - 1u], target);
+        target = exit_to_pass_through(core, channel, (uint8_t)ABS_JUMP_DUMPED);
     } else if (((((int64_t)slip << ABS_Q15_FRAC_BITS) < (int64_t)target * fw->exit_slip_share_q15)
                 || (grippier(core, channel, slip, target) != 0))
                && (v > fw->exit_min_speed_mm_s || state->dumped != 0u)) {
@@ -384,22 +449,15 @@ static int32_t pass_through_step(abs_core_t *core, int32_t channel, int32_t slip
         }
         if (state->low_ticks >= cfg->pass_through.exit_ticks
             || state->jump_ticks >= cfg->pass_through.jump_ticks) {
-            state->phase = ABS_PHASE_PASS_THROUGH;
-            state->ramp_dnm = core->state.commands_dnm[channel];
+            uint8_t jumped;
             if ((int32_t)state->jump_ticks < cfg->pass_through.jump_ticks) {
-                state->jumped = (uint8_t)ABS_JUMP_NONE;
+                jumped = (uint8_t)ABS_JUMP_NONE;
             } else if (state->dumped != 0u) {
-                state->jumped = (uint8_t)ABS_JUMP_DUMPED;
+                jumped = (uint8_t)ABS_JUMP_DUMPED;
             } else {
-                state->jumped = (uint8_t)ABS_JUMP_GRIP;
+                jumped = (uint8_t)ABS_JUMP_GRIP;
             }
-            state->low_ticks = 0;
-            state->jump_ticks = 0;
-            state->dumped = 0;
-            for (w = 0; w < cfg->channel_wheel_count[channel]; w++) {
-                abs_slip_target_restart(&core->state.targets[wheels[w]], &cfg->targets);
-            }
-            target = cal->slip_target_q15;
+            target = exit_to_pass_through(core, channel, jumped);
         }
     } else {
         state->low_ticks = 0;

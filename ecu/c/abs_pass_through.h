@@ -33,6 +33,7 @@ typedef struct {
     uint8_t dumped;
     uint8_t jump_ticks;
     uint8_t jumped;
+    uint8_t dump_class;  /* the slipperiest class in force on the channel's wheels at the dump */
 } abs_pass_through_channel_t;
 
 typedef struct {

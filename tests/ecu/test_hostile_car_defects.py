@@ -8,11 +8,15 @@ firmware, on both cores where a stop shows it:
 * the fastest wheel pulled the reference speed up at any rate, so a wheel overshooting the car
   as it spun back up took the estimate above the car (``ref_pullup_max_mm_s2``);
 * the inertial check took the whole car's tyre force reversing within a frame for a broken
-  accelerometer (``accel_step_max_mm_s2``).
+  accelerometer (``accel_step_max_mm_s2``);
+* a dumped channel whose wheels' friction windows then classified a grippier road than the one in
+  force at the dump stayed at the slipperiest class's torque, rebuilt at the controller's crawl
+  (:meth:`abs_ecu.pass_through.PassThroughEntry._reclassified`).
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from abs_bench.reports import r13
@@ -57,6 +61,29 @@ def test_a_locked_wheel_re_dumped_on_snow_is_not_braked_back_up(core: str) -> No
     # The stop still meets snow with its front wheels locking (else this proves nothing).
     assert locks["fl"] and locks["fr"]
     assert longest < 0.1, locks
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("core", ["python", "c"])
+def test_a_dump_on_dry_asphalt_is_rebuilt_once_the_road_is_classified_grippier(core: str) -> None:
+    # r13's adhesion test on dry asphalt, unladen, on the hostile car: the front wheels dump at
+    # 8.5 m/s, their re-entry reads snow in the wheels' oscillation at the dump's torque and
+    # dumps again to snow's hold (≈ 250 N·m); the friction windows then vote dry asphalt, but
+    # the slip exit (a quarter of the target) never came and the controller, its integrator
+    # held in the front axle's yaw window, took 1.8 s to climb to 1100 N·m: z_AL 0.462 over
+    # 40 → 20 km/h. The channel now rebuilds at the first cycle's rate once the windows show the
+    # grippier road: z_AL 0.668.
+    test = next(t for t in r13.tests(UNLADEN, HOSTILE) if t.key == "adhesion-dry_asphalt")
+    app = make_ecu_app("flc-vzlc", test.scenario.control_tick_s, core, vehicle="four-wheel",
+                       actuator=test.scenario.actuator)
+    trace = run_inprocess(test.scenario, app).trace
+    v, t = trace["vehicle_speed_m_s"], trace["t_s"]
+    t_m = float(t[np.argmax(v <= 20 / 3.6)] - t[np.argmax(v <= 40 / 3.6)])
+    z_al = 0.566 / t_m
+    braking = t >= r13.BRAKE_AT_S + 0.1
+    # The front wheels did dump to the slipperiest class's torque (else this proves nothing).
+    assert np.nanmin(trace["torque_cmd_nm_fl"][braking]) < 300.0
+    assert z_al > 0.6, z_al
 
 
 def test_the_fastest_wheel_pulls_the_estimate_up_no_faster_than_its_bound() -> None:
