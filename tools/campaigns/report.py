@@ -46,7 +46,7 @@ from abs_bench.campaigns.commands import reproduce_command
 from abs_bench.campaigns.dataset import PARTITION, latest_rows_sql, require_dataset
 from abs_bench.campaigns.heatmaps import Grid, draw_heatmap
 from abs_bench.reports.metrics import ADHESION_THRESHOLD, TARGET_SLIP
-from abs_bench.reports.results import fmt, markdown_table
+from abs_bench.reports.results import fmt, markdown_table, md_cell
 from abs_bench.runs.controllers import default_slip_target
 from abs_dbc.vehicles import DEFAULT_VEHICLE
 from abs_plant.errors import OutputPathError
@@ -372,7 +372,7 @@ def _failures(con: duckdb.DuckDBPyConnection, name: str) -> list[str]:
     total = sum(n for _e, n, _k in rows)
     return [f"### Failed runs: {total}", "",
             markdown_table(["reason", "runs", "e.g. run key"],
-                           [[str(e).replace("|", "\\|"), str(n), f"`{k}`"]
+                           [[md_cell(str(e)), str(n), f"`{k}`"]
                             for e, n, k in rows], "lrl"), ""]
 
 

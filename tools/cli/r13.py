@@ -50,7 +50,7 @@ from abs_bench.reports.four_wheel_plots import write_four_wheel_figure
 from abs_bench.reports.hydraulics import CYCLE_BAND_HZ, GRADIENT_BAND_BAR_S, hydraulic_rows
 from abs_bench.reports.hydraulics import HEADERS as HYDRAULIC_HEADERS
 from abs_bench.reports.r13_adhesion import AXLES, AxleAdhesion, measure_axle
-from abs_bench.reports.results import fmt, markdown_table, write_json
+from abs_bench.reports.results import fmt, markdown_table, md_cell, write_json
 from abs_bench.runs import ecu_under_test
 from abs_bench.runs.buses import BusSpec
 from abs_bench.runs.controllers import (
@@ -337,13 +337,8 @@ def hydraulic_distance_table(distance: dict[str, dict[str, Any]], label: str) ->
     flo, fhi = CYCLE_BAND_HZ
     return (f"Mean gradients between pressure turning points (F = FL, R = RL); the literature: "
             f"{lo:.0f}–{hi:.0f} bar/s, ABS cycles {flo:g}–{fhi:g} Hz.\n\n"
-            + markdown_table([_cell(h) for h in HYDRAULIC_HEADERS],
-                             [[_cell(c) for c in row] for row in rows]))
-
-
-def _cell(text: str) -> str:
-    """A Markdown table cell: its pipes escaped (the gradients are "front|rear")."""
-    return text.replace("|", "\\|")
+            + markdown_table([md_cell(h) for h in HYDRAULIC_HEADERS],
+                             [[md_cell(c) for c in row] for row in rows]))
 
 
 def adhesion_table(results: dict[str, dict[str, dict[str, Any]]]) -> str:

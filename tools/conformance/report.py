@@ -16,6 +16,7 @@ from pathlib import Path
 
 from abs_bench.conformance.cases import LATE_MEDIAN_MS, fault_cases
 from abs_bench.conformance.checks import CheckResult
+from abs_bench.reports.results import md_cell
 from abs_plant.output_paths import write_text_replacing
 
 JUNIT_NAME = "conformance.xml"
@@ -94,7 +95,7 @@ def markdown(results: Sequence[CheckResult], properties: dict[str, str]) -> str:
         "|---|---|---|",
     ]
     for result in results:
-        detail = result.detail.replace("|", "\\|")
+        detail = md_cell(result.detail)
         shown = {"pass": "pass", "fail": "**FAIL**", "inconclusive": "inconclusive"}
         lines.append(f"| `{result.name}` | {shown[result.verdict]} | "
                      f"{detail} |")

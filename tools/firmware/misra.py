@@ -39,6 +39,7 @@ from pathlib import Path
 
 from abs_bench.errors import BenchError
 from abs_bench.generators.generated_c import normalised_sha256
+from abs_bench.reports.results import md_cell
 from abs_bench.runs import closed_loop_build
 from abs_dbc import c_build as dbc_c_build
 from abs_dbc.codec import DBC_PATH
@@ -315,7 +316,7 @@ def render_markdown(records: Sequence[Deviation]) -> str:
              "| rule | status | where | reason |", "|---|---|---|---|"]
     for record in sorted(records, key=lambda r: (_rule_key(r.rule), r.status, r.where)):
         where = "<br>".join(f"`{w}`" for w in record.where)
-        reason = record.reason.replace("|", "\\|").replace("\n", " ")
+        reason = md_cell(record.reason).replace("\n", " ")
         lines.append(f"| {record.rule} | {record.status} | {where} | {reason} |")
     return "\n".join(lines) + "\n"
 

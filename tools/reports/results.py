@@ -122,6 +122,12 @@ def text_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(headers), rule, *(line(row) for row in rows)])
 
 
+def md_cell(text: str) -> str:
+    """``text`` as one cell of a Markdown table: its pipes escaped (r13's gradients are
+    "front|rear", a MISRA reason or a check's detail may hold one)."""
+    return text.replace("|", "\\|")
+
+
 def markdown_table(
     headers: Sequence[str], rows: Sequence[Sequence[str]], align: str | None = None
 ) -> str:
